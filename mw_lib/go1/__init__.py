@@ -1,0 +1,40 @@
+"""The Unitree Go1 model: constants, the MJCF builder, the `Physics` accessors and a stand env."""
+
+from mw_lib.go1 import constants
+from mw_lib.go1.model import build_model
+from mw_lib.go1.physics import Go1Layout, Physics, gravity_in_base
+
+
+def load_physics(feet_only: bool = False, **model_kwargs) -> Physics:
+    """Returns a `Physics` of the Go1 on its floor, at the home keyframe."""
+    root = build_model(feet_only=feet_only, **model_kwargs)
+    physics = Physics.from_xml_string(root.to_xml_string())
+    reset_to_home(physics)
+    return physics
+
+
+def reset_to_home(physics: Physics) -> None:
+    """Puts the robot at the home keyframe (pose and servo targets) with zero velocity."""
+    key = physics.model.name2id(constants.HOME_KEYFRAME, "key")
+    with physics.reset_context():
+        physics.data.qpos[:] = physics.model.key_qpos[key]
+        physics.data.qvel[:] = 0
+        physics.data.ctrl[:] = physics.model.key_ctrl[key]
+
+
+def place_on_floor(physics: Physics, clearance: float = 0.0) -> None:
+    """Shifts the trunk vertically so that the lowest foot sphere rests `clearance` m above the floor.
+
+    Call after changing joint angles at reset: a foot started inside the floor is pushed out by
+    the contact solver with hundreds of newtons and launches the robot.
+    """
+    import mujoco
+
+    mujoco.mj_kinematics(physics.model.ptr, physics.data.ptr)
+    lowest = physics.data.site_xpos[physics.layout.foot_sites, 2].min() - constants.FOOT_RADIUS
+    physics.data.qpos[2] += clearance - lowest
+    mujoco.mj_kinematics(physics.model.ptr, physics.data.ptr)
+
+
+__all__ = ["constants", "build_model", "Go1Layout", "Physics", "gravity_in_base", "load_physics",
+           "reset_to_home", "place_on_floor"]
