@@ -240,3 +240,50 @@ class Oscillators:
     def observation(self):
         """Returns (cos phi_i, sin phi_i) for the four legs, interleaved (8,)."""
         return observation(self.phi)
+
+
+def relative_phases(phi):
+    """Returns each leg's phase minus the RF phase, wrapped to [0, 2 pi) (..., 4); RF's is 0.
+
+    A trot is (0, pi, pi, 0): diagonal pairs in phase, the two pairs in anti-phase.
+    """
+    phi = np.asarray(phi, dtype=float)
+    return wrap(phi - phi[..., :1])
+
+
+def rollout(phi0, omega_tilde, sigma, xi, seconds, grf=toy_contact_grf, physics_dt=0.002):
+    """Runs the batched oscillators for `seconds` with G re-evaluated once per physics step.
+
+    Args:
+      phi0: initial phases (n_envs, 4).
+      omega_tilde, sigma, xi: parameters (n_envs,), e.g. from `mode_parameters`.
+      grf: a callable phi -> G (n_envs, 4) (a contact model, `toy_contact_grf` by default), or a
+        fixed G array that broadcasts to (n_envs, 4) (0 for free running, `CONSTANT_G` feedback-free).
+      physics_dt: the step (s) at which G is sampled; the oscillators sub-step it at `OSC_DT`.
+    Returns:
+      (t (n_t,), phi (n_t, n_envs, 4), G (n_t, n_envs, 4)): samples at the start of every physics
+      step plus the final state, G being the force applied over the step that starts there.
+    """
+    n = int(round(seconds / physics_dt))
+    phi = np.array(phi0, dtype=float)
+    phis, gs = [phi], []
+    for _ in range(n):
+        g = grf(phi) if callable(grf) else np.broadcast_to(np.asarray(grf, dtype=float), phi.shape)
+        phi = integrate(phi, g, omega_tilde, sigma, xi, physics_dt)
+        phis.append(phi)
+        gs.append(g)
+    gs.append(grf(phi) if callable(grf) else gs[-1] if gs else np.zeros_like(phi))
+    return np.arange(n + 1) * physics_dt, np.stack(phis), np.stack(gs)
+
+
+def stable_phase(grf, omega_tilde=STAND_OMEGA, sigma=STAND_SIGMA, xi=STAND_XI):
+    """Returns the phase (rad) where a leg under constant load G stops, or NaN where it keeps turning.
+
+    dphi/dt = 0 at cos phi* = omega_tilde / (sigma G) - xi; the zero is stable where
+    d(dphi/dt)/dphi = sigma G sin phi < 0, i.e. on the stance half: phi* = 2 pi - arccos(...).
+    With the stand parameters and the standing load G = 0.25 this is exactly 3 pi / 2.
+    """
+    g = np.asarray(grf, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c = omega_tilde / (sigma * g) - xi
+    return np.where(np.abs(c) <= 1.0, TWO_PI - np.arccos(np.clip(c, -1.0, 1.0)), np.nan)

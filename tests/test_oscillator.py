@@ -182,3 +182,21 @@ def test_walk_mode_holds_the_trot_from_the_m_based_start():
     rel = np.mod(phi - phi[:, :1], 2 * PI)[0]
     assert _angle_error(rel[3], 0.0) < 0.05 and _angle_error(rel[1], rel[2]) < 0.05
     assert _angle_error(rel[1], PI) < 0.15
+
+
+def test_stable_phase_is_where_the_loaded_leg_stops():
+    # Stand parameters: cos phi* = 1 / (4 G) - 1; G = 0.25 -> 3 pi / 2, G = 1 -> 2 pi - arccos(-0.75).
+    np.testing.assert_allclose(osc.stable_phase([0.25, 1.0]), [1.5 * PI, 2 * PI - np.arccos(-0.75)])
+    assert np.isnan(osc.stable_phase(0.1))  # too light: rate 1 - 0.4 (cos phi + 1) > 0 everywhere
+    omega, sigma, xi = osc.mode_parameters(np.zeros(1), 0.0)
+    phi = osc.integrate(np.full((1, 4), 4.0), np.full((1, 4), 0.6), omega, sigma, xi, 30.0)
+    assert _angle_error(phi, osc.stable_phase(0.6)) < 1e-6
+
+
+def test_rollout_samples_and_relative_phases():
+    omega, sigma, xi = osc.mode_parameters(np.array([0.8, 0.8]), 2 * PI * np.array([1.0, 2.0]))
+    t, phi, g = osc.rollout(np.zeros((2, 4)), omega, sigma, xi, 0.5, grf=0.0)
+    assert t.shape == (251,) and phi.shape == g.shape == (251, 2, 4)
+    assert _angle_error(phi[-1], (omega * 0.5)[:, None]) < 1e-12
+    trot = np.array([0.5 * PI, 1.5 * PI, 1.5 * PI, 0.5 * PI])
+    np.testing.assert_allclose(osc.relative_phases(trot), [0, PI, PI, 0])
