@@ -127,14 +127,25 @@ def list_notebooks(notebooks_dir: Path = NOTEBOOKS_DIR, only=None) -> list[Path]
 
 
 def _check_kernel(kernel_name: str) -> None:
+    """Checks that the kernel exists and, for ours, that it runs this interpreter's environment."""
+    # Look in the venv's kernels before the user's (~/.local/share/jupyter), so that a `mw_lib`
+    # kernel registered by another checkout cannot shadow this one.
+    os.environ.setdefault("JUPYTER_PREFER_ENV_PATH", "1")
     from jupyter_client.kernelspec import KernelSpecManager, NoSuchKernel
 
     try:
-        KernelSpecManager().get_kernel_spec(kernel_name)
+        spec = KernelSpecManager().get_kernel_spec(kernel_name)
     except NoSuchKernel:
         raise NotebookError("(all)", None, "", "NoSuchKernel",
                             f"Jupyter kernel {kernel_name!r} is not registered; run "
                             "`make setup` (bash environment/setup.sh)") from None
+    if kernel_name == KERNEL_NAME:
+        kernel_bin = Path(os.path.abspath(spec.argv[0])).parent
+        our_bin = Path(os.path.abspath(sys.executable)).parent
+        if kernel_bin != our_bin:
+            raise NotebookError("(all)", None, "", "KernelMismatch",
+                                f"kernel {kernel_name!r} ({spec.resource_dir}) runs {spec.argv[0]}, "
+                                f"not this environment's {sys.executable}; run `make setup` here")
 
 
 def _source_cell_index(nb, index: int) -> int:

@@ -106,3 +106,13 @@ def test_record_metrics_round_trip(tmp_path, monkeypatch):
     path = record_metrics("99_x", {"a": 1.5}, smoke=True)
     assert path.parent == tmp_path / "metrics"
     assert load_metrics("99_x", tmp_path) == {"a": 1.5}
+
+
+def test_kernel_of_another_environment_is_refused(monkeypatch):
+    import sys
+
+    from mw_lib import runner
+
+    monkeypatch.setattr(sys, "executable", "/elsewhere/.venv/bin/python")
+    with pytest.raises(NotebookError, match="make setup"):
+        runner._check_kernel(runner.KERNEL_NAME)
