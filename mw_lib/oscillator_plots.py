@@ -19,6 +19,13 @@ SWING_COLOR = "tab:blue"
 STANCE_COLOR = "tab:brown"
 
 
+def _break_wraps(phi):
+    """Returns a copy of a wrapped phase trace with NaN where it jumps across 0 / 2 pi (no vertical lines)."""
+    out = np.array(phi, dtype=float)
+    out[1:][np.abs(np.diff(out)) > np.pi] = np.nan
+    return out
+
+
 def _ring_axes(ax):
     ax.set_aspect("equal")
     ax.set_xlim(-1.5, 1.5)
@@ -104,8 +111,8 @@ def free_running_figure(freqs_hz, seconds, constant_g=osc.CONSTANT_G, physics_dt
     fig, axes = plt.subplots(1, 3, figsize=(15, 4))
     colors = plt.cm.viridis(np.linspace(0, 0.9, n))
     for k in range(n):
-        axes[0].plot(t, phi_free[:, k, 0], color=colors[k], label=f"{freqs_hz[k]:g} Hz")
-        axes[1].plot(t, phi_const[:, k, 0], color=colors[k], label=f"{freqs_hz[k]:g} Hz")
+        axes[0].plot(t, _break_wraps(phi_free[:, k, 0]), color=colors[k], label=f"{freqs_hz[k]:g} Hz")
+        axes[1].plot(t, _break_wraps(phi_const[:, k, 0]), color=colors[k], label=f"{freqs_hz[k]:g} Hz")
         rate = osc.phase_rate(phi_const[:, k, :1], g[:, k, :1], omega[k], sigma[k], xi[k])[:, 0]
         axes[2].plot(phi_const[:, k, 0], rate / (2 * np.pi), ".", ms=1.5, color=colors[k],
                      label=f"{freqs_hz[k]:g} Hz")
@@ -129,7 +136,7 @@ def stand_figure(t, phi, grf_range=(0.13, 1.0)):
     fig, axes = plt.subplots(1, 2, figsize=(12, 4))
     ax = axes[0]
     for k in range(phi.shape[1]):
-        ax.plot(t, phi[:, k], lw=1)
+        ax.plot(t, _break_wraps(phi[:, k]), lw=1)
     ax.axhline(1.5 * np.pi, color="k", ls="--", lw=0.8, label="3 pi / 2")
     ax.set_yticks(np.arange(5) * 0.5 * np.pi, ["0", "pi/2", "pi", "3pi/2", "2pi"])
     ax.set_xlabel("time (s)")
@@ -142,7 +149,7 @@ def stand_figure(t, phi, grf_range=(0.13, 1.0)):
     ax.plot(g, phi_star)
     ax.axhline(1.5 * np.pi, color="k", ls="--", lw=0.8)
     ax.axvline(0.25, color="k", ls=":", lw=0.8)
-    ax.set_yticks([np.pi, 1.25 * np.pi, 1.5 * np.pi], ["pi", "5pi/4", "3pi/2"])
+    ax.set_yticks(np.arange(4, 9) * 0.25 * np.pi, ["pi", "5pi/4", "3pi/2", "7pi/4", "2pi"])
     ax.set_xlabel("normalized GRF G of the leg")
     ax.set_ylabel("stable phase (rad)")
     ax.set_title("where a loaded leg settles (none for G < 1/8)")
@@ -161,13 +168,14 @@ def trot_figure(runs, cycles_shown=3.0, freq_hz=2.0):
     fig, axes = plt.subplots(len(runs), 2, figsize=(14, 3.4 * len(runs)), squeeze=False,
                              gridspec_kw={"width_ratios": [1.6, 1]})
     for row, (title, t, phi, g) in enumerate(runs):
-        rel = osc.relative_phases(phi)
+        # Shown in [-pi/2, 3pi/2) so that neither 0 nor pi sits on the wrap.
+        rel = osc.wrap(osc.relative_phases(phi) + 0.5 * np.pi) - 0.5 * np.pi
         ax = axes[row, 0]
         for leg in range(1, 4):
             ax.plot(t, rel[:, leg], ".", ms=1, color=LEG_COLORS[leg], label=f"{LEG_NAMES[leg]} - RF")
         ax.axhline(np.pi, color="k", ls=":", lw=0.8)
-        ax.set_yticks(np.arange(5) * 0.5 * np.pi, ["0", "pi/2", "pi", "3pi/2", "2pi"])
-        ax.set_ylim(-0.1, 2 * np.pi + 0.1)
+        ax.set_yticks(np.arange(-1, 4) * 0.5 * np.pi, ["-pi/2", "0", "pi/2", "pi", "3pi/2"])
+        ax.set_ylim(-0.5 * np.pi - 0.1, 1.5 * np.pi + 0.1)
         ax.set_xlabel("time (s)")
         ax.set_ylabel("phase relative to RF (rad)")
         ax.set_title(title)
@@ -178,7 +186,7 @@ def trot_figure(runs, cycles_shown=3.0, freq_hz=2.0):
             ax.plot(t[keep], g[keep, leg], color=LEG_COLORS[leg], label=LEG_NAMES[leg])
         ax.set_xlabel("time (s)")
         ax.set_ylabel("G (toy contact model)")
-        ax.set_title(f"last {cycles_shown:g} cycles")
+        ax.set_title(f"last {cycles_shown:g} cycles (diagonal partners overlap in a trot)")
         ax.legend(fontsize=8, ncol=4)
     fig.tight_layout()
     return fig
