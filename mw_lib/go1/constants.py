@@ -101,7 +101,9 @@ THIGH_CAPSULE_LENGTH = 0.2
 CALF_CAPSULE_RADIUS = 0.01
 CALF_CAPSULE_LENGTH = 0.2
 FOOT_FRICTION = (0.8, 0.02, 0.01)
-FOOT_CONDIM = 6
+# Menagerie uses condim 6 (torsional and rolling friction); we use 3 (sliding friction only, the
+# usual point-foot contact of legged-robot training): 1.7x faster physics while walking.
+FOOT_CONDIM = 3
 FOOT_SOLIMP = (0.015, 1.0, 0.031)
 FLOOR_FRICTION = (1.0, 0.005, 0.0001)
 # Touch-sensor zone: a sphere slightly larger than the foot, so every foot-floor contact point
@@ -155,11 +157,13 @@ DEFAULT_JOINT_POSE = np.array([
 ])
 
 # ---------------------------------------------------------------------------------------------
-# Simulation options (Menagerie): 500 Hz physics, elliptic cone, impratio 100.
+# Simulation options: 500 Hz physics and an elliptic friction cone as Menagerie; impratio 1
+# (MuJoCo's default) instead of Menagerie's 100, which costs 1.8x physics time while walking and
+# matters little with sliding-only foot contacts.
 # ---------------------------------------------------------------------------------------------
 PHYSICS_TIMESTEP = 0.002
 CONTROL_TIMESTEP = 0.01
-IMPRATIO = 100.0
+IMPRATIO = 1.0
 
 # ---------------------------------------------------------------------------------------------
 # Visuals: a Go1 reads as a dark grey trunk with black legs; the RF leg is lit (the paper lights it).

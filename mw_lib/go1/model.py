@@ -163,6 +163,8 @@ def build_model(feet_only: bool = False, kp: float = c.DEFAULT_KP, kd: float = c
         root.sensor.add("jointpos", name=f"{name}_pos", joint=name)
     for name in c.JOINT_NAMES:
         root.sensor.add("jointvel", name=f"{name}_vel", joint=name)
+    for name in c.JOINT_NAMES:
+        root.sensor.add("actuatorfrc", name=f"{name}_torque", actuator=name)
 
     qpos_home = np.concatenate([[0, 0, c.HOME_TRUNK_HEIGHT, 1, 0, 0, 0], c.HOME_JOINT_POSE])
     root.keyframe.add("key", name=c.HOME_KEYFRAME, qpos=qpos_home, ctrl=c.HOME_JOINT_POSE)

@@ -28,6 +28,9 @@ class Go1Layout:
     accelerometer: np.ndarray  # (3,)
     orientation: np.ndarray  # (4,) framequat of the IMU site (w, x, y, z)
     velocimeter: np.ndarray  # (3,) base linear velocity in the base frame
+    joint_pos: np.ndarray  # (12,) sensordata addresses of the joint angle sensors
+    joint_vel: np.ndarray  # (12,) sensordata addresses of the joint velocity sensors
+    joint_torque: np.ndarray  # (12,) sensordata addresses of the actuator torque sensors
     trunk_body: int
     foot_sites: np.ndarray  # (4,) site ids
     foot_geoms: np.ndarray  # (4,) geom ids
@@ -56,6 +59,9 @@ class Go1Layout:
             accelerometer=sensor(c.ACCELEROMETER_SENSOR),
             orientation=sensor(c.ORIENTATION_SENSOR),
             velocimeter=sensor(c.VELOCIMETER_SENSOR),
+            joint_pos=np.concatenate([sensor(f"{n}_pos") for n in c.JOINT_NAMES]),
+            joint_vel=np.concatenate([sensor(f"{n}_vel") for n in c.JOINT_NAMES]),
+            joint_torque=np.concatenate([sensor(f"{n}_torque") for n in c.JOINT_NAMES]),
             trunk_body=obj(mujoco.mjtObj.mjOBJ_BODY, c.ROOT_BODY),
             foot_sites=np.array([obj(mujoco.mjtObj.mjOBJ_SITE, n) for n in c.FOOT_NAMES]),
             foot_geoms=np.array([obj(mujoco.mjtObj.mjOBJ_GEOM, n) for n in c.FOOT_NAMES]),
@@ -83,6 +89,18 @@ class Go1Layout:
     def base_quaternion(self, sensordata: np.ndarray) -> np.ndarray:
         """Returns the trunk's orientation quaternion (w, x, y, z) in the world frame (..., 4)."""
         return sensordata[..., self.orientation]
+
+    def joint_angles(self, sensordata: np.ndarray) -> np.ndarray:
+        """Returns the 12 joint angles (..., 12), rad."""
+        return sensordata[..., self.joint_pos]
+
+    def joint_velocities(self, sensordata: np.ndarray) -> np.ndarray:
+        """Returns the 12 joint velocities (..., 12), rad/s."""
+        return sensordata[..., self.joint_vel]
+
+    def joint_torques(self, sensordata: np.ndarray) -> np.ndarray:
+        """Returns the 12 actuator torques (..., 12), N m, after the torque limit."""
+        return sensordata[..., self.joint_torque]
 
 
 def gravity_in_base(quat: np.ndarray) -> np.ndarray:
