@@ -1,0 +1,11 @@
+"""Music analysis for the music-driven walker: offline features, an online (causal) beat tracker,
+tempo folding, and the music data (synthesized stand-ins, rendered real music, AIST++ loader,
+10-s training segments). Definitions: DESIGN.md sections 1, 4 and 5."""
+
+from mw_lib.music.audio import load_audio
+from mw_lib.music.envelope import FPS, onset_envelope
+from mw_lib.music.features import BEAT_PHASE, MusicFeatures, analyze, beat_phase, smoothed_beat_train
+from mw_lib.music.tempo import estimate_tempo, tempo_to_step_freq
+
+__all__ = ["FPS", "BEAT_PHASE", "MusicFeatures", "analyze", "beat_phase", "smoothed_beat_train",
+           "estimate_tempo", "tempo_to_step_freq", "load_audio", "onset_envelope"]
