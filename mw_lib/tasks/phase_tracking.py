@@ -231,8 +231,9 @@ class PhaseTrackingCore:
             self.next_push[idx] = np.iinfo(np.int64).max
 
     def _draw_push_delay(self, k: int) -> np.ndarray:
+        """Returns k random delays (control steps) to the next push, uniform in [0.5, 1.5] x the mean."""
         mean_steps = self.config.randomization.push_interval_s / c.CONTROL_TIMESTEP
-        return self.steps[:k] * 0 + self.random.integers(int(0.5 * mean_steps), int(1.5 * mean_steps) + 1, k)
+        return self.random.integers(int(0.5 * mean_steps), int(1.5 * mean_steps) + 1, k)
 
     # --- control ----------------------------------------------------------------------------
     def targets(self, action: np.ndarray) -> np.ndarray:

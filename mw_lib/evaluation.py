@@ -1,0 +1,97 @@
+"""Evaluation protocols of the low-level policy (DESIGN.md sections 5 and 6).
+
+`evaluate_frequency_tracking(policy, freqs_hz, vx_mps=0.8, seconds, warmup_s)` runs one robot per
+commanded frequency (in one batch, no domain randomization), records G_RF, base height and
+velocity at 500 Hz, and returns the per-frequency metrics of the paper's Fig. 6 and 7.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from mw_lib import analysis
+from mw_lib.go1 import constants as c
+from mw_lib.tasks.phase_tracking import NO_RANDOMIZATION, BatchedPhaseTracking
+
+# The paper's six test frequencies (Hz) and forward-velocity command (m/s).
+PAPER_FREQS_HZ = (1.5, 2.0, 2.5, 3.0, 3.5, 4.0)
+PAPER_VX_MPS = 0.8
+
+
+def rollout_low_level(policy, freqs_hz, vx_mps=PAPER_VX_MPS, seconds=8.0, seed=0,
+                      grf_source=None, feet_only=None):
+    """Runs the policy at fixed commands; returns per-physics-step traces and fall flags.
+
+    Returns a dict: 'dt' (s), 'grf' (n, T, 4) simulated G, 'phi' (n, T, 4), 'base_height' (n, T),
+    'base_velocity' (n, T, 3), 'base_x' (n, T_control) and 'fell' (n,) (a robot that falls is frozen
+    from then on: its traces end at the fall).
+    """
+    freqs = np.atleast_1d(np.asarray(freqs_hz, dtype=float))
+    cfg = dataclasses.replace(policy.task_config, randomization=NO_RANDOMIZATION,
+                              episode_seconds=seconds + 1.0)
+    if grf_source is not None:
+        cfg = dataclasses.replace(cfg, grf_source=grf_source)
+    if feet_only is not None:
+        cfg = dataclasses.replace(cfg, feet_only=feet_only)
+    env = BatchedPhaseTracking(len(freqs), cfg, seed=seed)
+    env.reset()
+    env.set_commands(vx_mps, freqs)
+    n_steps = int(round(seconds / c.CONTROL_TIMESTEP))
+    traces = {k: [] for k in ("grf", "phi", "base_height", "base_velocity")}
+    base_x = []
+    fell = np.zeros(len(freqs), dtype=bool)
+    fall_step = np.full(len(freqs), n_steps)
+    obs = env.observe(noise=False)
+    for step in range(n_steps):
+        obs, _, terminated, _, rec = env.step(policy(obs), record=True)
+        for k in traces:
+            traces[k].append(rec[k])
+        base_x.append(env.qpos[:, 0].copy())
+        newly = terminated & ~fell
+        fall_step[newly] = step
+        fell |= terminated
+    out = {k: np.concatenate(v, axis=1) for k, v in traces.items()}
+    out["base_x"] = np.stack(base_x, axis=1)
+    out["dt"] = float(env.models[0].opt.timestep)
+    out["fell"] = fell
+    out["fall_step"] = fall_step
+    out["freqs_hz"] = freqs
+    out["vx_mps"] = vx_mps
+    return out
+
+
+def frequency_tracking_metrics(traces: dict, warmup_s: float = 3.0, window_s: float = 5.0) -> list:
+    """Returns one metrics dict per commanded frequency from `rollout_low_level` traces.
+
+    The window is `window_s` seconds (2500 samples at 500 Hz) after `warmup_s`; the deviation is
+    measured over the whole post-warm-up trace when it is longer (more cycles at low f).
+    """
+    dt = traces["dt"]
+    start = int(round(warmup_s / dt))
+    window = int(round(window_s / dt))
+    per_step = int(round(c.CONTROL_TIMESTEP / dt))
+    rows = []
+    for i, f in enumerate(traces["freqs_hz"]):
+        g_rf = traces["grf"][i, start:, 0]
+        dev = analysis.frequency_deviation(g_rf, dt, f)
+        height = traces["base_height"][i, start:start + window]
+        x = traces["base_x"][i]
+        c0 = start // per_step
+        speed = (x[-1] - x[c0]) / ((len(x) - 1 - c0) * c.CONTROL_TIMESTEP)
+        rows.append({"freq_hz_cmd": float(f), **dev, "speed_mps": float(speed),
+                     **analysis.base_height_stats(height), "fell": bool(traces["fell"][i])})
+    return rows
+
+
+def evaluate_frequency_tracking(policy, freqs_hz=PAPER_FREQS_HZ, vx_mps=PAPER_VX_MPS, seconds=20.0,
+                                warmup_s=3.0, seed=0, grf_source=None, with_traces=True) -> dict:
+    """Runs the Fig. 6 / 7 protocol; returns {'per_freq': [metrics...], 'traces': ...}."""
+    traces = rollout_low_level(policy, freqs_hz, vx_mps, seconds=seconds, seed=seed,
+                               grf_source=grf_source)
+    out = {"per_freq": frequency_tracking_metrics(traces, warmup_s=warmup_s),
+           "vx_mps": vx_mps, "seconds": seconds, "warmup_s": warmup_s, "seed": seed}
+    if with_traces:
+        out["traces"] = traces
+    return out

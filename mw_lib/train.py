@@ -1,0 +1,235 @@
+"""PPO training of the low-level phase tracker with stable-baselines3 (CPU, both cores).
+
+`train_low_level(PPOConfig(...), TaskConfig(...), out_dir)` trains, checkpoints, evaluates and
+writes into `out_dir`:
+
+    policy.zip            the SB3 PPO model (final)
+    vecnormalize.pkl      the observation-normalization statistics beside it
+    policy.json           the sidecar: configs, seed, git commit, env steps, wall time, steps/s,
+                          final metrics (the frequency-tracking evaluation)
+    checkpoints/          periodic snapshots (model + normalization)
+    tensorboard/          TensorBoard logs (SB3's scalars, every reward term as reward/<name>,
+                          periodic frequency-tracking evaluations as eval/<metric>)
+
+`python -m mw_lib.train --out DIR [--total-steps N] [--seed S] [--plain]` runs it from a shell.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+
+from mw_lib import REPO_ROOT
+from mw_lib.tasks.phase_tracking import TaskConfig
+
+# Frequencies (Hz) checked by the periodic evaluation during training.
+_TRAIN_EVAL_FREQS = (1.5, 2.5, 4.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class PPOConfig:
+    """Hyper-parameters of the low-level PPO run (CleanRL style: every field documented)."""
+
+    seed: int = 1
+    """seed of the task's random generator, PPO and torch"""
+    total_steps: int = 20_000_000
+    """environment (control) steps to train for"""
+    n_envs: int = 32
+    """robots simulated in parallel (one process; physics on `n_threads` threads)"""
+    n_threads: int = 2
+    """C++ threads of mujoco.rollout (use both cores)"""
+    torch_threads: int = 2
+    """torch intra-op threads for the PPO update"""
+    n_steps: int = 256
+    """steps per environment per rollout (rollout size n_envs * n_steps)"""
+    batch_size: int = 4096
+    """minibatch size of the PPO update"""
+    n_epochs: int = 5
+    """passes over each rollout"""
+    learning_rate: float = 3e-4
+    """initial learning rate (Adam)"""
+    learning_rate_final: float = 5e-5
+    """learning rate at the end (linear schedule)"""
+    gamma: float = 0.99
+    """discount factor (per 10-ms control step)"""
+    gae_lambda: float = 0.95
+    """GAE lambda"""
+    clip_range: float = 0.2
+    """PPO clip range"""
+    ent_coef: float = 0.0
+    """entropy bonus"""
+    vf_coef: float = 0.5
+    """value-loss weight"""
+    max_grad_norm: float = 1.0
+    """gradient clipping"""
+    target_kl: float | None = 0.03
+    """early-stop an update's epochs when the approximate KL exceeds this"""
+    net_arch: tuple = (256, 256, 128)
+    """hidden layers of the policy and value networks (separate, ELU)"""
+    log_std_init: float = -1.0
+    """initial log standard deviation of the Gaussian policy (std 0.37 in action units)"""
+    checkpoint_every: int = 2_000_000
+    """environment steps between checkpoints"""
+    eval_every: int = 1_000_000
+    """environment steps between frequency-tracking evaluations"""
+    progress_bar: bool = True
+    """show SB3's progress bar"""
+
+
+def git_commit() -> str:
+    """Returns the current git commit (with '-dirty' if the tree has changes), or 'unknown'."""
+    try:
+        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO_ROOT, capture_output=True,
+                             text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                               cwd=REPO_ROOT, capture_output=True, text=True).stdout.strip()
+        return sha + ("-dirty" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def config_to_dict(config) -> dict:
+    """Returns a dataclass config (nested) as plain JSON-able values."""
+    return json.loads(json.dumps(dataclasses.asdict(config), default=str))
+
+
+def _make_callbacks(ppo_cfg: PPOConfig, task_cfg: TaskConfig, out_dir: Path, vec_env):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class TrainingCallback(BaseCallback):
+        """Logs every reward term, checkpoints, and evaluates frequency tracking periodically."""
+
+        def __init__(self):
+            super().__init__()
+            self._term_sums: dict = {}
+            self._term_count = 0
+            self._next_ckpt = ppo_cfg.checkpoint_every
+            self._next_eval = ppo_cfg.eval_every
+            self.evaluations: list = []
+
+        def _on_step(self) -> bool:
+            for name, value in vec_env.task.last_terms.items():
+                self._term_sums[name] = self._term_sums.get(name, 0.0) + float(np.mean(value))
+            self._term_count += 1
+            if self.num_timesteps >= self._next_ckpt:
+                self._next_ckpt += ppo_cfg.checkpoint_every
+                ckpt = out_dir / "checkpoints" / f"step_{self.num_timesteps:09d}"
+                ckpt.mkdir(parents=True, exist_ok=True)
+                self.model.save(ckpt / "policy.zip")
+                self.model.get_vec_normalize_env().save(str(ckpt / "vecnormalize.pkl"))
+            if self.num_timesteps >= self._next_eval:
+                self._next_eval += ppo_cfg.eval_every
+                self._evaluate()
+            return True
+
+        def _on_rollout_end(self) -> None:
+            for name, total in self._term_sums.items():
+                self.logger.record(f"reward/{name}", total / max(1, self._term_count))
+            self._term_sums, self._term_count = {}, 0
+
+        def _evaluate(self):
+            from mw_lib.evaluation import evaluate_frequency_tracking
+            from mw_lib.policy import LowLevelPolicy
+
+            policy = LowLevelPolicy.from_model(self.model, self.model.get_vec_normalize_env(), task_cfg)
+            result = evaluate_frequency_tracking(policy, _TRAIN_EVAL_FREQS, seconds=8.0, warmup_s=3.0)
+            row = {"env_steps": int(self.num_timesteps)}
+            for r in result["per_freq"]:
+                f = r["freq_hz_cmd"]
+                row[f"dev_{f}"] = r["deviation_mean_hz"]
+                row[f"speed_{f}"] = r["speed_mps"]
+                row[f"fell_{f}"] = r["fell"]
+                self.logger.record(f"eval/deviation_hz_{f}", r["deviation_mean_hz"])
+                self.logger.record(f"eval/speed_mps_{f}", r["speed_mps"])
+                self.logger.record(f"eval/fell_{f}", float(r["fell"]))
+            self.evaluations.append(row)
+            print("eval", json.dumps(row), flush=True)
+
+    return TrainingCallback()
+
+
+def train_low_level(ppo_cfg: PPOConfig = PPOConfig(), task_cfg: TaskConfig = TaskConfig(),
+                    out_dir: Path | str = "scratch/low_level", final_eval: bool = True) -> dict:
+    """Trains the phase tracker; returns the sidecar dict (also written to out_dir/policy.json)."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.logger import configure
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from mw_lib.tasks.vec_env import PhaseTrackingVecEnv
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    torch.manual_seed(ppo_cfg.seed)
+    torch.set_num_threads(ppo_cfg.torch_threads)
+    env = PhaseTrackingVecEnv(ppo_cfg.n_envs, task_cfg, seed=ppo_cfg.seed, n_threads=ppo_cfg.n_threads)
+    venv = VecNormalize(env, norm_obs=True, norm_reward=True, clip_obs=10.0, gamma=ppo_cfg.gamma)
+    lr0, lr1 = ppo_cfg.learning_rate, ppo_cfg.learning_rate_final
+    model = PPO(
+        "MlpPolicy", venv, learning_rate=lambda progress: lr1 + (lr0 - lr1) * progress,
+        n_steps=ppo_cfg.n_steps, batch_size=ppo_cfg.batch_size, n_epochs=ppo_cfg.n_epochs,
+        gamma=ppo_cfg.gamma, gae_lambda=ppo_cfg.gae_lambda, clip_range=ppo_cfg.clip_range,
+        ent_coef=ppo_cfg.ent_coef, vf_coef=ppo_cfg.vf_coef, max_grad_norm=ppo_cfg.max_grad_norm,
+        target_kl=ppo_cfg.target_kl, seed=ppo_cfg.seed, device="cpu", verbose=0,
+        policy_kwargs=dict(net_arch=dict(pi=list(ppo_cfg.net_arch), vf=list(ppo_cfg.net_arch)),
+                           activation_fn=torch.nn.ELU, log_std_init=ppo_cfg.log_std_init),
+    )
+    model.set_logger(configure(str(out_dir / "tensorboard"), ["stdout", "csv", "tensorboard"]))
+    callback = _make_callbacks(ppo_cfg, task_cfg, out_dir, env)
+    start = time.time()
+    model.learn(total_timesteps=ppo_cfg.total_steps, callback=callback,
+                progress_bar=ppo_cfg.progress_bar)
+    wall = time.time() - start
+    model.save(out_dir / "policy.zip")
+    venv.save(str(out_dir / "vecnormalize.pkl"))
+    sidecar = {
+        "kind": "low_level_phase_tracker",
+        "ppo_config": config_to_dict(ppo_cfg),
+        "task_config": config_to_dict(task_cfg),
+        "seed": ppo_cfg.seed,
+        "git_commit": git_commit(),
+        "env_steps": int(model.num_timesteps),
+        "wall_time_s": wall,
+        "env_steps_per_s": model.num_timesteps / wall,
+        "training_evaluations": callback.evaluations,
+        "command": "python -m mw_lib.train " + " ".join(
+            [f"--out {out_dir}", f"--total-steps {ppo_cfg.total_steps}", f"--seed {ppo_cfg.seed}"]
+            + (["--plain"] if not task_cfg.trajectory_prior else [])),
+    }
+    if final_eval:
+        from mw_lib.evaluation import evaluate_frequency_tracking
+        from mw_lib.policy import LowLevelPolicy
+
+        policy = LowLevelPolicy.from_model(model, venv, task_cfg)
+        sidecar["final_metrics"] = evaluate_frequency_tracking(policy, seconds=20.0, warmup_s=3.0,
+                                                               with_traces=False)
+    (out_dir / "policy.json").write_text(json.dumps(sidecar, indent=2, default=float))
+    return sidecar
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", required=True, type=Path)
+    parser.add_argument("--total-steps", type=int, default=PPOConfig.total_steps)
+    parser.add_argument("--seed", type=int, default=PPOConfig.seed)
+    parser.add_argument("--n-envs", type=int, default=PPOConfig.n_envs)
+    parser.add_argument("--plain", action="store_true",
+                        help="no foot-trajectory prior: actions are offsets from the default pose")
+    parser.add_argument("--no-progress", action="store_true")
+    args = parser.parse_args(argv)
+    task_cfg = TaskConfig(trajectory_prior=not args.plain,
+                          action_scale=(0.2, 0.5, 0.5) if args.plain else TaskConfig.action_scale)
+    ppo_cfg = PPOConfig(total_steps=args.total_steps, seed=args.seed, n_envs=args.n_envs,
+                        progress_bar=not args.no_progress)
+    sidecar = train_low_level(ppo_cfg, task_cfg, args.out)
+    print(json.dumps({k: sidecar[k] for k in ("env_steps", "wall_time_s", "env_steps_per_s")}))
+
+
+if __name__ == "__main__":
+    main()
