@@ -22,6 +22,9 @@ LEVEL_FACTORS = (1 / 3, 0.5, 1.0, 2.0, 3.0)
 PRIOR_POWER = 1.0
 # The level twice as fast is taken when its salience reaches this fraction of the chosen one's.
 FASTER_LEVEL_RATIO = 0.9
+# Below this comb score (mean normalized autocorrelation) the envelope has no tempo: white
+# noise scores about 0.06, synthesized beats about 0.9.
+MIN_PERIODICITY = 0.15
 # Candidate tempo grid (BPM), log spaced.
 _BPM_GRID = np.exp(np.linspace(np.log(MIN_BPM), np.log(MAX_BPM), 1200))
 
@@ -83,7 +86,7 @@ def estimate_tempo(env: np.ndarray, prior: bool = True, octave: bool = True) -> 
     acf = autocorrelation(env, max_lag)
     lags = 60.0 * FPS / _BPM_GRID
     score = comb_score(acf, lags)
-    if not np.isfinite(score).all() or np.max(score) <= 0.05:
+    if not np.isfinite(score).all() or np.max(score) < MIN_PERIODICITY:
         raise TempoError("no periodic beat found in the audio (onset envelope has no tempo)")
     weighted = score * (tempo_prior(_BPM_GRID) if prior else 1.0)
     best = int(np.argmax(weighted))
