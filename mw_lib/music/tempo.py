@@ -24,7 +24,7 @@ PRIOR_POWER = 1.0
 FASTER_LEVEL_RATIO = 0.9
 # Below this comb score (mean normalized autocorrelation) the envelope has no tempo: white
 # noise scores about 0.06, synthesized beats about 0.9.
-MIN_PERIODICITY = 0.15
+MIN_PERIODICITY = 0.1
 # Candidate tempo grid (BPM), log spaced.
 _BPM_GRID = np.exp(np.linspace(np.log(MIN_BPM), np.log(MAX_BPM), 1200))
 
