@@ -155,7 +155,8 @@ def _make_callbacks(ppo_cfg: PPOConfig, task_cfg: TaskConfig, out_dir: Path, vec
 
 
 def train_low_level(ppo_cfg: PPOConfig = PPOConfig(), task_cfg: TaskConfig = TaskConfig(),
-                    out_dir: Path | str = "scratch/low_level", final_eval: bool = True) -> dict:
+                    out_dir: Path | str = "scratch/low_level", final_eval: bool = True,
+                    quiet: bool = False) -> dict:
     """Trains the phase tracker; returns the sidecar dict (also written to out_dir/policy.json)."""
     import torch
     from stable_baselines3 import PPO
@@ -180,7 +181,8 @@ def train_low_level(ppo_cfg: PPOConfig = PPOConfig(), task_cfg: TaskConfig = Tas
         policy_kwargs=dict(net_arch=dict(pi=list(ppo_cfg.net_arch), vf=list(ppo_cfg.net_arch)),
                            activation_fn=torch.nn.ELU, log_std_init=ppo_cfg.log_std_init),
     )
-    model.set_logger(configure(str(out_dir / "tensorboard"), ["stdout", "csv", "tensorboard"]))
+    formats = ["csv", "tensorboard"] if quiet else ["stdout", "csv", "tensorboard"]
+    model.set_logger(configure(str(out_dir / "tensorboard"), formats))
     callback = _make_callbacks(ppo_cfg, task_cfg, out_dir, env)
     start = time.time()
     model.learn(total_timesteps=ppo_cfg.total_steps, callback=callback,

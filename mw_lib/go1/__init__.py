@@ -13,13 +13,23 @@ def load_physics(feet_only: bool = False, **model_kwargs) -> Physics:
     return physics
 
 
-def reset_to_home(physics: Physics) -> None:
-    """Puts the robot at the home keyframe (pose and servo targets) with zero velocity."""
+def reset_to_home(physics: Physics, joint_offsets=None, ctrl=None) -> None:
+    """Resets the simulation to the home keyframe, at rest, feet on the floor.
+
+    Args:
+      joint_offsets: optional (12,) offsets (rad) added to the home joint angles.
+      ctrl: optional (12,) servo targets; the keyframe's (the home pose) by default.
+    """
     key = physics.model.name2id(constants.HOME_KEYFRAME, "key")
+    # reset_context() resets all of mjData first (qpos to the model's qpos0, i.e. straight legs),
+    # so everything must be set inside one context.
     with physics.reset_context():
         physics.data.qpos[:] = physics.model.key_qpos[key]
         physics.data.qvel[:] = 0
-        physics.data.ctrl[:] = physics.model.key_ctrl[key]
+        if joint_offsets is not None:
+            physics.data.qpos[physics.layout.qpos_joints] += joint_offsets
+        place_on_floor(physics)
+        physics.data.ctrl[:] = physics.model.key_ctrl[key] if ctrl is None else ctrl
 
 
 def place_on_floor(physics: Physics, clearance: float = 0.0) -> None:

@@ -527,15 +527,11 @@ class PhaseTracking(base.Task):
             physics.add_substep_callback(self._after_substep)
 
     def initialize_episode(self, physics):
-        from mw_lib.go1 import place_on_floor, reset_to_home
+        from mw_lib.go1 import reset_to_home
 
         self._ensure_core(physics)
-        reset_to_home(physics)
         noise = self.core.random.uniform(-_INIT_JOINT_NOISE, _INIT_JOINT_NOISE, c.N_JOINTS)
-        with physics.reset_context():
-            physics.data.qpos[physics.layout.qpos_joints] += noise
-            place_on_floor(physics)
-            physics.data.ctrl[:] = c.DEFAULT_JOINT_POSE
+        reset_to_home(physics, joint_offsets=noise, ctrl=c.DEFAULT_JOINT_POSE)
         callbacks = physics._substep_callbacks
         physics.clear_substep_callbacks()
         physics.step(int(round(_SETTLE_SECONDS / physics.timestep())))

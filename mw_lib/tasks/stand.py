@@ -11,7 +11,7 @@ from dm_control.suite import base
 from dm_control.utils import rewards
 
 from mw_lib.go1 import constants as c
-from mw_lib.go1 import place_on_floor, reset_to_home
+from mw_lib.go1 import reset_to_home
 from mw_lib.go1.model import build_model
 from mw_lib.go1.physics import Physics
 
@@ -43,12 +43,8 @@ class Stand(base.Task):
         self._default_pose = np.asarray(default_pose, dtype=float)
 
     def initialize_episode(self, physics):
-        reset_to_home(physics)
         noise = self.random.uniform(-_INIT_JOINT_NOISE, _INIT_JOINT_NOISE, c.N_JOINTS)
-        with physics.reset_context():
-            physics.data.qpos[physics.layout.qpos_joints] += noise
-            place_on_floor(physics)
-            physics.data.ctrl[:] = self._default_pose
+        reset_to_home(physics, joint_offsets=noise, ctrl=self._default_pose)
         super().initialize_episode(physics)
 
     def action_spec(self, physics):

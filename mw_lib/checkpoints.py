@@ -1,0 +1,38 @@
+"""Where the shipped policies live under results/checkpoints/, and how to load them."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from mw_lib import RESULTS_DIR
+from mw_lib.errors import CheckpointError
+
+CHECKPOINTS_DIR = RESULTS_DIR / "checkpoints"
+# One low-level policy per G source that fed its oscillators in training (DESIGN.md section 2).
+LOW_LEVEL_DIRS = {
+    "sim": CHECKPOINTS_DIR / "low_level_sim",
+    "predicted": CHECKPOINTS_DIR / "low_level_predicted",
+    "constant": CHECKPOINTS_DIR / "low_level_constant",
+}
+# The plain joint-target ablation (no foot-trajectory prior).
+LOW_LEVEL_PLAIN_DIR = CHECKPOINTS_DIR / "low_level_plain"
+
+
+def low_level_dir(grf: str = "sim") -> Path:
+    """Returns the folder of the shipped low-level policy for G source `grf`."""
+    if grf not in LOW_LEVEL_DIRS:
+        raise CheckpointError(f"unknown G source {grf!r}; choose one of {sorted(LOW_LEVEL_DIRS)}")
+    return LOW_LEVEL_DIRS[grf]
+
+
+def load_low_level(grf: str = "sim", folder: Path | None = None):
+    """Returns the shipped (or given) low-level policy as a `LowLevelPolicy`."""
+    from mw_lib.policy import LowLevelPolicy
+
+    folder = Path(folder) if folder is not None else low_level_dir(grf)
+    if not (folder / "policy.zip").exists():
+        hint = {"predicted": "the GRF-estimator curriculum (notebook 05) has not shipped a policy yet",
+                "constant": "the feedback-free policy (notebook 05) has not been shipped yet"}.get(grf, "")
+        raise CheckpointError(f"no low-level policy for --grf {grf} at {folder}"
+                              + (f": {hint}" if hint else "; train it with notebook 03"))
+    return LowLevelPolicy.load(folder)

@@ -1,0 +1,116 @@
+"""`python -m mw_lib bench`: physics, environment and training throughput on this machine.
+
+Reports (steps per second):
+- `physics_steps_per_s_full`, `physics_steps_per_s_feet_only`: bare `mj_step` of the standing model;
+- `stand_env_control_steps_per_s`: the minimal dm_control stand environment at 100 Hz control;
+- `task_physics_limit_env_steps_per_s`: the phase-tracking model's physics alone (rollout of the
+  walking robots, 5 physics steps per control step, the same threads), expressed in control steps;
+- `task_env_steps_per_s`: the batched phase-tracking task (oscillators, observations, rewards,
+  resets) under random actions;
+- `ppo_env_steps_per_s`: SB3 PPO learning on the vectorized task (rollouts and updates);
+and the ratios of the last two to the physics limit.
+"""
+
+from __future__ import annotations
+
+import time
+
+import mujoco
+import numpy as np
+
+from mw_lib.go1 import constants as c
+from mw_lib.go1.model import build_model
+
+NAME = "bench"
+HELP = "measure physics, environment and PPO steps per second"
+
+
+def add_arguments(parser):
+    parser.add_argument("--seconds", type=float, default=3.0, help="time per measurement (s)")
+    parser.add_argument("--n-envs", type=int, default=32, help="robots in the batched task")
+    parser.add_argument("--threads", type=int, default=2, help="rollout threads")
+    parser.add_argument("--ppo-steps", type=int, default=32768, help="env steps of the PPO probe")
+
+
+def _rate(fn, seconds: float, per_call: int) -> float:
+    fn()  # warm-up
+    n, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        fn()
+        n += 1
+    return n * per_call / (time.perf_counter() - start)
+
+
+def physics_rate(feet_only: bool, seconds: float) -> float:
+    model = mujoco.MjModel.from_xml_string(build_model(feet_only=feet_only).to_xml_string())
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, 0)
+    data.ctrl[:] = c.DEFAULT_JOINT_POSE
+    return _rate(lambda: mujoco.mj_step(model, data, 100), seconds, 100)
+
+
+def stand_env_rate(seconds: float) -> float:
+    from mw_lib.tasks.stand import stand
+
+    env = stand(random=0, time_limit=1e9)
+    env.reset()
+    action = np.zeros(c.N_JOINTS)
+    return _rate(lambda: env.step(action), seconds, 1)
+
+
+def task_rates(n_envs: int, threads: int, seconds: float) -> dict:
+    from mujoco import rollout
+
+    from mw_lib.tasks.phase_tracking import N_SUBSTEPS, BatchedPhaseTracking
+
+    env = BatchedPhaseTracking(n_envs, seed=0, n_threads=threads)
+    env.reset()
+    rng = np.random.default_rng(0)
+
+    def task_step():
+        _, _, term, trunc = env.step(rng.uniform(-1, 1, (n_envs, 12)))
+        done = np.flatnonzero(term | trunc)
+        if len(done):
+            env.reset(done)
+
+    for _ in range(50):  # start walking
+        task_step()
+    task = _rate(task_step, seconds, n_envs)
+    # The physics alone: the same models, states, threads and rollout calls, no task logic.
+    controls = np.repeat(env.core.last_targets[:, None, :], N_SUBSTEPS, axis=1)
+    states, sensors = env._rollout_out
+    state0 = env.state.copy()
+
+    def physics_step():
+        rollout.rollout(env.models, env._datas, state0, controls, nstep=N_SUBSTEPS,
+                        persistent_pool=threads > 1, skip_checks=True, state=states, sensordata=sensors)
+
+    limit = _rate(physics_step, seconds, n_envs)
+    return {"task_env_steps_per_s": task, "task_physics_limit_env_steps_per_s": limit}
+
+
+def ppo_rate(n_envs: int, threads: int, steps: int) -> float:
+    import tempfile
+
+    from mw_lib.train import PPOConfig, train_low_level
+
+    cfg = PPOConfig(total_steps=steps, n_envs=n_envs, n_threads=threads, progress_bar=False,
+                    eval_every=10**12, checkpoint_every=10**12)
+    with tempfile.TemporaryDirectory() as tmp:
+        sidecar = train_low_level(cfg, out_dir=tmp, final_eval=False, quiet=True)
+    return sidecar["env_steps_per_s"]
+
+
+def run(args) -> dict:
+    out = {
+        "physics_steps_per_s_full": physics_rate(False, args.seconds),
+        "physics_steps_per_s_feet_only": physics_rate(True, args.seconds),
+        "stand_env_control_steps_per_s": stand_env_rate(args.seconds),
+    }
+    out.update(task_rates(args.n_envs, args.threads, args.seconds))
+    out["ppo_env_steps_per_s"] = ppo_rate(args.n_envs, args.threads, args.ppo_steps)
+    limit = out["task_physics_limit_env_steps_per_s"]
+    out["task_to_physics_ratio"] = out["task_env_steps_per_s"] / limit
+    out["ppo_to_physics_ratio"] = out["ppo_env_steps_per_s"] / limit
+    out.update({"n_envs": args.n_envs, "threads": args.threads})
+    return out
