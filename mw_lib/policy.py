@@ -47,16 +47,19 @@ class LowLevelPolicy:
                    vec_normalize.epsilon, task_config)
 
     @classmethod
-    def load(cls, folder) -> "LowLevelPolicy":
+    def load(cls, folder, task_config: TaskConfig | None = None) -> "LowLevelPolicy":
+        """Loads a policy folder; a periodic checkpoint (no policy.json) needs `task_config`."""
         from stable_baselines3 import PPO
 
         folder = Path(folder)
         paths = {n: folder / n for n in ("policy.zip", "vecnormalize.pkl", "policy.json")}
-        for name, path in paths.items():
-            if not path.exists():
+        needed = ("policy.zip", "vecnormalize.pkl") + (() if task_config is not None else ("policy.json",))
+        for name in needed:
+            if not paths[name].exists():
                 raise CheckpointError(f"checkpoint folder {folder} lacks {name}")
-        sidecar = json.loads(paths["policy.json"].read_text())
-        task_config = task_config_from_dict(sidecar["task_config"])
+        sidecar = json.loads(paths["policy.json"].read_text()) if paths["policy.json"].exists() else {}
+        if sidecar:
+            task_config = task_config_from_dict(sidecar["task_config"])
         model = PPO.load(paths["policy.zip"], device="cpu")
         if model.observation_space.shape != (OBSERVATION_SIZE,) or model.action_space.shape != (ACTION_SIZE,):
             raise CheckpointError(

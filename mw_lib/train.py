@@ -167,6 +167,7 @@ def train_low_level(ppo_cfg: PPOConfig = PPOConfig(), task_cfg: TaskConfig = Tas
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    commit = git_commit()  # the code that trains, before anything changes during a long run
     torch.manual_seed(ppo_cfg.seed)
     torch.set_num_threads(ppo_cfg.torch_threads)
     env = PhaseTrackingVecEnv(ppo_cfg.n_envs, task_cfg, seed=ppo_cfg.seed, n_threads=ppo_cfg.n_threads)
@@ -195,7 +196,7 @@ def train_low_level(ppo_cfg: PPOConfig = PPOConfig(), task_cfg: TaskConfig = Tas
         "ppo_config": config_to_dict(ppo_cfg),
         "task_config": config_to_dict(task_cfg),
         "seed": ppo_cfg.seed,
-        "git_commit": git_commit(),
+        "git_commit": commit,
         "env_steps": int(model.num_timesteps),
         "wall_time_s": wall,
         "env_steps_per_s": model.num_timesteps / wall,
