@@ -17,7 +17,9 @@ rad/s), gravity in the base frame (3, unit), velocity command (3: v_x, v_y m/s, 
 joint angles relative to the home pose (12, rad; the
 posture the robot stands in, so standing reads ~0 — the servo targets of the default pose differ
 from it by the gravity compensation), joint velocities (12, rad/s), oscillator
-phases as (cos, sin) per leg (8), previous action (12, in [-1, 1]).
+phases as (cos, sin) per leg (8), previous action (12, in [-1, 1]). The readings are MuJoCo's
+sensors of the last physics step, which MuJoCo evaluates before it integrates: they are at most
+one physics step (2 ms) old, like a real robot's sensor pipeline.
 """
 
 from __future__ import annotations
@@ -564,6 +566,7 @@ class PhaseTracking(base.Task):
         self.core.steps += 1
 
     def get_observation(self, physics):
+        self._ensure_core(physics)  # observation_spec() asks before the first episode
         flat = self.core.observe(physics.data.sensordata[None])[0]
         obs = collections.OrderedDict()
         start = 0
