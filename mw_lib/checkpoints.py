@@ -35,4 +35,20 @@ def load_low_level(grf: str = "sim", folder: Path | None = None):
                 "constant": "the feedback-free policy (notebook 05) has not been shipped yet"}.get(grf, "")
         raise CheckpointError(f"no low-level policy for --grf {grf} at {folder}"
                               + (f": {hint}" if hint else "; train it with notebook 03"))
-    return LowLevelPolicy.load(folder)
+    policy = LowLevelPolicy.load(folder)
+    attach_grf_estimator(policy, folder, required=grf == "predicted")
+    return policy
+
+
+def attach_grf_estimator(policy, folder: Path, required: bool = False):
+    """Sets `policy.grf_estimator` from the folder's grf_estimator.pt (None where it has none)."""
+    from mw_lib.grf_estimator import ESTIMATOR_FILE, GrfEstimator
+
+    folder = Path(folder)
+    if (folder / ESTIMATOR_FILE).exists():
+        policy.grf_estimator = GrfEstimator.load(folder)
+    elif required:
+        raise CheckpointError(f"the 'predicted' policy at {folder} lacks its GRF estimator {ESTIMATOR_FILE}")
+    else:
+        policy.grf_estimator = None
+    return policy

@@ -12,6 +12,7 @@ import dataclasses
 import numpy as np
 
 from mw_lib import analysis
+from mw_lib.errors import CheckpointError
 from mw_lib.go1 import constants as c
 from mw_lib.tasks.phase_tracking import NO_RANDOMIZATION, BatchedPhaseTracking
 
@@ -36,6 +37,12 @@ def rollout_low_level(policy, freqs_hz, vx_mps=PAPER_VX_MPS, seconds=8.0, seed=0
     if feet_only is not None:
         cfg = dataclasses.replace(cfg, feet_only=feet_only)
     env = BatchedPhaseTracking(len(freqs), cfg, seed=seed)
+    if cfg.grf_source == "predicted":  # deployment: G_pred alone (rho = 1)
+        estimator = getattr(policy, "grf_estimator", None)
+        if estimator is None:
+            raise CheckpointError("grf_source 'predicted' needs the policy's GRF estimator "
+                                  "(policy.grf_estimator; mw_lib.checkpoints.load_low_level attaches it)")
+        env.core.set_grf_estimator(estimator, rho=1.0)
     env.reset()
     env.set_commands(vx_mps, freqs)
     n_steps = int(round(seconds / c.CONTROL_TIMESTEP))

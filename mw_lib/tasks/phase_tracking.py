@@ -120,7 +120,8 @@ class TaskConfig:
     action_scale: tuple = (0.1, 0.25, 0.25)
     """rad per unit action for (abduction, hip, knee); the action is clipped to [-1, 1]"""
     grf_source: str = "sim"
-    """what feeds the oscillators: 'sim' (foot force sensors) or 'constant' (G = 0.25)"""
+    """what feeds the oscillators: 'sim' (foot force sensors), 'constant' (G = 0.25) or 'predicted'
+    (the GRF estimator mixed with sim: min((1 - rho) G_sim + rho G_pred, 1); see set_grf_estimator)"""
     fall_height_m: float = 0.15
     """the episode ends when the trunk is lower than this (m)"""
     fall_gravity_z: float = -0.5
@@ -134,8 +135,8 @@ class TaskConfig:
     """domain randomization"""
 
     def __post_init__(self):
-        if self.grf_source not in ("sim", "constant"):
-            raise ValueError(f"grf_source must be 'sim' or 'constant', got {self.grf_source!r}")
+        if self.grf_source not in osc.GRF_SOURCES:
+            raise ValueError(f"grf_source must be one of {osc.GRF_SOURCES}, got {self.grf_source!r}")
 
 
 def observation_index(name: str) -> slice:
@@ -187,6 +188,15 @@ class PhaseTrackingCore:
         self.next_push = np.zeros(n_envs, dtype=int)
         self.episode_steps = int(round(config.episode_seconds / c.CONTROL_TIMESTEP))
         self._resample_steps = max(1, int(round(config.command_resample_s / c.CONTROL_TIMESTEP)))
+        # The 'predicted' G source (mw_lib.grf_estimator): the estimator (a numpy callable), its
+        # weight rho in the mixture with G_sim (1 at deployment), its input history, and the latest
+        # inputs, G_sim target and prediction (held over the control step's physics sub-steps).
+        self.grf_estimator = None
+        self.rho = 1.0
+        self._grf_history = None
+        self.grf_inputs = None
+        self.grf_target = np.zeros((n_envs, c.N_LEGS))
+        self.g_pred = np.zeros((n_envs, c.N_LEGS))
 
     # --- commands and oscillator modes ------------------------------------------------------
     @property
@@ -266,10 +276,30 @@ class PhaseTrackingCore:
             return np.full(np.shape(foot_forces), osc.CONSTANT_G)
         return osc.normalized_grf(foot_forces, self.layout.total_mass)
 
+    def set_grf_estimator(self, estimator, rho: float | None = None) -> None:
+        """Sets the GRF estimator of the 'predicted' source (a `GrfEstimator`) and optionally rho."""
+        self.grf_estimator = estimator
+        self._grf_history = estimator.new_history(self.n)
+        if rho is not None:
+            self.rho = float(rho)
+
+    def predict_grf(self, sensordata: np.ndarray) -> None:
+        """Once per control step, 'predicted' source only: G_pred from the latest proprioception."""
+        if self.config.grf_source != "predicted":
+            return
+        if self.grf_estimator is None:
+            raise ObservationError("grf_source 'predicted' needs an estimator: core.set_grf_estimator(...)")
+        self.grf_inputs = self._grf_history.push(self.layout, sensordata, fresh=self.steps == 0)
+        self.grf_target = self.layout.normalized_grf(sensordata)
+        self.g_pred = self.grf_estimator(self.grf_inputs)
+
     def advance_oscillators(self, sensordata: np.ndarray, duration: float) -> np.ndarray:
         """Integrates the oscillators over one physics step (1 kHz sub-steps); returns sim G (n, 4)."""
         g_sim = self.layout.normalized_grf(sensordata)
-        self.grf = g_sim if self.config.grf_source == "sim" else np.full_like(g_sim, osc.CONSTANT_G)
+        if self.config.grf_source == "predicted":
+            self.grf = osc.mixed_grf(g_sim, self.g_pred, self.rho)
+        else:
+            self.grf = g_sim if self.config.grf_source == "sim" else np.full_like(g_sim, osc.CONSTANT_G)
         omega_tilde, sigma, xi = self.oscillator_parameters()
         self.phi = osc.integrate(self.phi, self.grf, omega_tilde, sigma, xi, duration)
         return g_sim
@@ -443,6 +473,7 @@ class BatchedPhaseTracking:
         """
         core = self.core
         prev_action = core.last_action.copy()
+        core.predict_grf(self.sensordata)
         targets = core.targets(action)
         controls = core.control_sequence(targets)
         states, sensordata = self._rollout_out
@@ -547,6 +578,7 @@ class PhaseTracking(base.Task):
 
     def before_step(self, action, physics):
         self._prev_action = self.core.last_action[0].copy()
+        self.core.predict_grf(physics.data.sensordata[None])
         targets = self.core.targets(np.asarray(action, float)[None])
         self._controls = self.core.control_sequence(targets)[0]
         self._substep = 0

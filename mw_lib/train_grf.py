@@ -1,0 +1,246 @@
+"""Low-level policies for the 'predicted' and 'constant' G sources, fine-tuned from the sim policy.
+
+The paper trains its GRF estimator online during low-level PPO (section III-C): after every
+rollout the estimator is fitted with MSE(G_sim, G_pred) on that rollout, and the oscillators are
+fed the mixture G = min((1 - rho) G_sim + rho G_pred, 1) with rho = iteration / N, N the number of
+PPO iterations (rollouts), so that the policy gets used to the predicted feedback gradually.
+`GrfCurriculumCallback` does exactly this inside SB3's PPO. The feedback-free policy (G = 0.25) is
+plain PPO with `grf_source='constant'`.
+
+On this repository's CPU budget both are fine-tuned from the shipped sim policy instead of being
+trained from scratch (the sidecar says so and names the initial policy):
+
+    python -m mw_lib.train_grf --source predicted --init results/checkpoints/low_level_sim \\
+        --out results/checkpoints/low_level_predicted --total-steps 2000000
+
+writes into --out: policy.zip, vecnormalize.pkl, policy.json (configs, seed, git commit at the
+start, env steps, wall time, steps/s, the curriculum's per-iteration rho and estimator MSE, final
+metrics of `evaluate_frequency_tracking` with the policy's G source), and for 'predicted'
+grf_estimator.pt + grf_estimator.json; tensorboard/ and checkpoints/ as `mw_lib.train` does.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+
+from mw_lib import oscillator as osc
+from mw_lib.grf_estimator import EstimatorConfig, GrfEstimator, collect_dataset
+from mw_lib.tasks.phase_tracking import TaskConfig
+from mw_lib.train import PPOConfig, config_to_dict, git_commit
+
+# The fine-tune's PPO settings: the low-level trainer's, with a smaller learning rate (the policy
+# starts trained) and no periodic evaluation (a final one is in the sidecar).
+FINE_TUNE_PPO = dataclasses.replace(PPOConfig(), total_steps=2_000_000, seed=2, learning_rate=1e-4,
+                                    learning_rate_final=2e-5, checkpoint_every=1_000_000,
+                                    eval_every=10**12)
+# Robots and seconds of the held-out rollouts on which the final estimator's MSE is measured.
+_HELDOUT_ENVS = 16
+_HELDOUT_SECONDS = 5.0
+_HELDOUT_SEED = 12345
+
+
+class GrfCurriculumCallback(BaseCallback):
+    """Trains the GRF estimator on each rollout and raises rho = iteration / N (paper eq. 8).
+
+    During a rollout it records, every control step, the estimator inputs the environments' core
+    computed and the simulated G of the same reading; at the rollout's end it fits `estimator`
+    (the trainer's copy) on them, sets rho = rho_schedule(iteration, n_iterations) and sends the
+    weights and rho to the environments. All environments live in one process here
+    (`PhaseTrackingVecEnv`), so sending is `core.grf_estimator.set_state(...)` on the core that
+    steps the physics, which holds its own copy of the estimator (as a worker process would).
+    """
+
+    def __init__(self, estimator: GrfEstimator, task, n_iterations: int, verbose: int = 0):
+        super().__init__(verbose)
+        self.estimator = estimator
+        self.task = task
+        self.n_iterations = int(n_iterations)
+        self.iteration = 0
+        self.history: list = []
+        self._inputs: list = []
+        self._targets: list = []
+
+    @property
+    def rho(self) -> float:
+        """Returns the estimator's weight in the mixture for the current iteration."""
+        return osc.rho_schedule(self.iteration, self.n_iterations)
+
+    def send_weights(self) -> None:
+        """Copies the estimator's weights and the current rho into the environments' core."""
+        core = self.task.core
+        if core.grf_estimator is None or core.grf_estimator is self.estimator:
+            core.set_grf_estimator(GrfEstimator(self.estimator.config))
+        core.grf_estimator.set_state(self.estimator.state())
+        core.rho = self.rho
+
+    def _on_training_start(self) -> None:
+        self.send_weights()
+
+    def _on_rollout_start(self) -> None:
+        self._inputs, self._targets = [], []
+
+    def _on_step(self) -> bool:
+        core = self.task.core
+        self._inputs.append(core.grf_inputs.copy())
+        self._targets.append(core.grf_target.copy())
+        return True
+
+    def _on_rollout_end(self) -> None:
+        x = np.concatenate(self._inputs)
+        y = np.concatenate(self._targets)
+        self._inputs, self._targets = [], []
+        stats = self.estimator.fit(x, y)
+        row = {"iteration": self.iteration, "rho": self.rho, "samples": len(x), **stats}
+        self.iteration += 1
+        self.send_weights()
+        row["rho_next"] = self.rho
+        self.history.append(row)
+        for key in ("rho", "mse_before", "mse_after"):
+            self.logger.record(f"estimator/{key}", row[key])
+
+
+def _lr_schedule(lr0: float, lr1: float):
+    return lambda progress: lr1 + (lr0 - lr1) * progress
+
+
+def _init_task_config(init: Path) -> tuple[TaskConfig, dict]:
+    """Returns the initial policy's task config (TaskConfig() for a periodic checkpoint) and sidecar."""
+    from mw_lib.policy import task_config_from_dict
+
+    sidecar_path = init / "policy.json"
+    if sidecar_path.exists():
+        sidecar = json.loads(sidecar_path.read_text())
+        return task_config_from_dict(sidecar["task_config"]), sidecar
+    return TaskConfig(), {}
+
+
+def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
+              estimator_cfg: EstimatorConfig = EstimatorConfig(), rho_iterations: int | None = None,
+              final_eval: bool = True, final_eval_seconds: float = 20.0, quiet: bool = False) -> dict:
+    """Fine-tunes the policy in `init` with G source `source`; returns the sidecar (policy.json).
+
+    `rho_iterations` is N in rho = iteration / N (default: the run's number of PPO iterations,
+    so rho rises from 0 to (N - 1) / N over the run and the shipped policy runs at rho = 1).
+    """
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import CallbackList
+    from stable_baselines3.common.logger import configure
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from mw_lib.errors import CheckpointError
+    from mw_lib.tasks.vec_env import PhaseTrackingVecEnv
+    from mw_lib.train import _make_callbacks
+
+    if source not in ("predicted", "constant", "sim"):
+        raise ValueError(f"source must be 'predicted', 'constant' or 'sim', got {source!r}")
+    init, out_dir = Path(init), Path(out_dir)
+    for name in ("policy.zip", "vecnormalize.pkl"):
+        if not (init / name).exists():
+            raise CheckpointError(f"initial policy folder {init} lacks {name}")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    commit = git_commit()
+    init_cfg, init_sidecar = _init_task_config(init)
+    task_cfg = dataclasses.replace(init_cfg, grf_source=source)
+    torch.manual_seed(ppo_cfg.seed)
+    torch.set_num_threads(ppo_cfg.torch_threads)
+    env = PhaseTrackingVecEnv(ppo_cfg.n_envs, task_cfg, seed=ppo_cfg.seed, n_threads=ppo_cfg.n_threads)
+    venv = VecNormalize.load(str(init / "vecnormalize.pkl"), env)
+    venv.training, venv.norm_reward = True, True
+    lr = _lr_schedule(ppo_cfg.learning_rate, ppo_cfg.learning_rate_final)
+    model = PPO.load(init / "policy.zip", env=venv, device="cpu",
+                     custom_objects={"learning_rate": lr, "lr_schedule": lr,
+                                     "clip_range": ppo_cfg.clip_range},
+                     n_steps=ppo_cfg.n_steps, batch_size=ppo_cfg.batch_size,
+                     n_epochs=ppo_cfg.n_epochs, target_kl=ppo_cfg.target_kl, seed=ppo_cfg.seed)
+    model.set_random_seed(ppo_cfg.seed)
+    formats = ["csv", "tensorboard"] if quiet else ["stdout", "csv", "tensorboard"]
+    model.set_logger(configure(str(out_dir / "tensorboard"), formats))
+    callbacks = [_make_callbacks(ppo_cfg, task_cfg, out_dir, env)]
+    n_iterations = math.ceil(ppo_cfg.total_steps / (ppo_cfg.n_envs * ppo_cfg.n_steps))
+    curriculum = None
+    if source == "predicted":
+        curriculum = GrfCurriculumCallback(GrfEstimator(estimator_cfg), env.task,
+                                           rho_iterations or n_iterations)
+        callbacks.append(curriculum)
+    start = time.time()
+    model.learn(total_timesteps=ppo_cfg.total_steps, callback=CallbackList(callbacks),
+                progress_bar=ppo_cfg.progress_bar, reset_num_timesteps=True)
+    wall = time.time() - start
+    model.save(out_dir / "policy.zip")
+    venv.save(str(out_dir / "vecnormalize.pkl"))
+    sidecar = {
+        "kind": "low_level_phase_tracker",
+        "grf_source": source,
+        "fine_tuned_from": {"folder": str(init), "git_commit": init_sidecar.get("git_commit"),
+                            "env_steps": init_sidecar.get("env_steps")},
+        "ppo_config": config_to_dict(ppo_cfg),
+        "task_config": config_to_dict(task_cfg),
+        "seed": ppo_cfg.seed,
+        "git_commit": commit,
+        "env_steps": int(model.num_timesteps),
+        "wall_time_s": wall,
+        "env_steps_per_s": model.num_timesteps / wall,
+        "ppo_iterations": n_iterations,
+        "command": f"python -m mw_lib.train_grf --source {source} --init {init} --out {out_dir} "
+                   f"--total-steps {ppo_cfg.total_steps} --seed {ppo_cfg.seed}"
+                   + (f" --rho-iterations {rho_iterations}" if rho_iterations else ""),
+    }
+    from mw_lib.policy import LowLevelPolicy
+
+    policy = LowLevelPolicy.from_model(model, venv, task_cfg)
+    if curriculum is not None:
+        estimator = curriculum.estimator
+        policy.grf_estimator = estimator
+        sidecar["estimator_config"] = config_to_dict(estimator_cfg)
+        sidecar["rho_iterations"] = curriculum.n_iterations
+        sidecar["curriculum"] = curriculum.history
+        heldout = collect_dataset(policy, n_envs=_HELDOUT_ENVS, seconds=_HELDOUT_SECONDS,
+                                  seed=_HELDOUT_SEED, history_steps=estimator.history_steps,
+                                  contact_threshold_n=estimator.contact_threshold_n)
+        sidecar["estimator_heldout_mse"] = estimator.mse(heldout["inputs"], heldout["targets"])
+        sidecar["estimator_heldout"] = {"n_envs": _HELDOUT_ENVS, "seconds": _HELDOUT_SECONDS,
+                                        "seed": _HELDOUT_SEED, "rho": 1.0,
+                                        "samples": len(heldout["targets"])}
+        estimator.save(out_dir, extra={"trained_with_policy": str(out_dir),
+                                       "heldout_mse": sidecar["estimator_heldout_mse"]})
+    if final_eval:
+        from mw_lib.evaluation import evaluate_frequency_tracking
+
+        sidecar["final_metrics"] = evaluate_frequency_tracking(
+            policy, seconds=final_eval_seconds, warmup_s=3.0, grf_source=source, with_traces=False)
+    (out_dir / "policy.json").write_text(json.dumps(sidecar, indent=2, default=float))
+    return sidecar
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--source", required=True, choices=("predicted", "constant"))
+    parser.add_argument("--init", required=True, type=Path, help="folder of the sim policy to start from")
+    parser.add_argument("--out", required=True, type=Path)
+    parser.add_argument("--total-steps", type=int, default=FINE_TUNE_PPO.total_steps)
+    parser.add_argument("--seed", type=int, default=FINE_TUNE_PPO.seed)
+    parser.add_argument("--n-envs", type=int, default=FINE_TUNE_PPO.n_envs)
+    parser.add_argument("--rho-iterations", type=int, default=None,
+                        help="N of rho = iteration / N (default: the run's PPO iterations)")
+    parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument("--no-final-eval", action="store_true")
+    args = parser.parse_args(argv)
+    ppo_cfg = dataclasses.replace(FINE_TUNE_PPO, total_steps=args.total_steps, seed=args.seed,
+                                  n_envs=args.n_envs, progress_bar=not args.no_progress)
+    sidecar = fine_tune(args.source, args.init, args.out, ppo_cfg, rho_iterations=args.rho_iterations,
+                        final_eval=not args.no_final_eval)
+    keys = ("env_steps", "wall_time_s", "env_steps_per_s", "estimator_heldout_mse")
+    print(json.dumps({k: sidecar[k] for k in keys if k in sidecar}))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,198 @@
+"""The GRF estimator, the 'predicted' G source and its rho curriculum (paper section III-C)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from mw_lib import oscillator as osc
+from mw_lib.errors import CheckpointError, ObservationError
+from mw_lib.go1 import constants as c
+from mw_lib.grf_estimator import (FRAME_SIZE, EstimatorConfig, GrfEstimator, InputHistory,
+                                  collect_dataset, input_frame)
+from mw_lib.tasks.phase_tracking import (NO_RANDOMIZATION, BatchedPhaseTracking, PhaseTrackingCore,
+                                         TaskConfig)
+
+SMALL = EstimatorConfig(history_steps=2, hidden=(16, 16), epochs=2, batch_size=64)
+QUIET = TaskConfig(randomization=NO_RANDOMIZATION)
+
+
+class ZeroPolicy:
+    """Stands still on the trajectory prior: actions 0, with the task config a policy carries."""
+
+    def __init__(self, task_config=QUIET):
+        self.task_config = task_config
+
+    def __call__(self, obs):
+        return np.zeros((len(obs), c.N_JOINTS))
+
+
+class FixedEstimator:
+    """A stand-in estimator that returns a fixed G_pred and counts its calls."""
+
+    history_steps = 1
+    contact_threshold_n = 1.0
+
+    def __init__(self, g_pred):
+        self.g_pred = np.asarray(g_pred, dtype=float)
+        self.calls = 0
+
+    def new_history(self, n):
+        return InputHistory(n, 1)
+
+    def __call__(self, inputs):
+        self.calls += 1
+        return np.broadcast_to(self.g_pred, (len(inputs), c.N_LEGS)).copy()
+
+
+@pytest.fixture(scope="module")
+def env():
+    task = BatchedPhaseTracking(2, QUIET, seed=0)
+    task.reset()
+    return task
+
+
+def test_estimator_input_and_output_shapes_and_range():
+    est = GrfEstimator(SMALL)
+    assert est.input_size == 2 * FRAME_SIZE == 56
+    x = np.random.default_rng(0).normal(0, 50.0, (7, est.input_size))  # far outside any data
+    g = est(x)
+    assert g.shape == (7, 4)
+    assert np.all((g >= 0) & (g <= 1))
+    with pytest.raises(ObservationError, match="56"):
+        est(np.zeros((7, 28)))
+
+
+def test_inputs_read_from_sensordata_through_the_layout(env):
+    frame = input_frame(env.layout, env.sensordata)
+    assert frame.shape == (2, FRAME_SIZE)
+    np.testing.assert_allclose(frame[:, :12], env.layout.joint_angles(env.sensordata) - c.HOME_JOINT_POSE)
+    np.testing.assert_allclose(frame[:, 12:24], env.layout.joint_velocities(env.sensordata))
+    assert np.all(frame[:, 24:] == 1.0)  # standing: every foot switch closed
+    history = InputHistory(2, 3)
+    first = history.push(env.layout, env.sensordata, fresh=np.array([True, True]))
+    np.testing.assert_allclose(first.reshape(2, 3, FRAME_SIZE), np.repeat(frame[:, None], 3, axis=1))
+    later = env.sensordata.copy()
+    later[:, env.layout.touch] = 0.0  # both robots in the air
+    x = history.push(env.layout, later, fresh=np.array([False, True])).reshape(2, 3, FRAME_SIZE)
+    assert np.all(x[:, 0, 24:] == 0.0)  # newest first
+    assert np.all(x[0, 1, 24:] == 1.0) and np.all(x[1, 1, 24:] == 0.0)  # robot 1 restarted
+
+
+def test_numpy_forward_matches_torch_and_fit_learns():
+    import torch
+
+    rng = np.random.default_rng(1)
+    est = GrfEstimator(dataclasses.replace(SMALL, batch_size=100, learning_rate=3e-3))
+    x = rng.normal(size=(1000, est.input_size))
+    y = 1 / (1 + np.exp(-(x[:, :4] - x[:, 4:8])))  # a learnable target in (0, 1)
+    stats = est.fit(x, y, epochs=10)
+    assert stats["mse_after"] < 0.5 * stats["mse_before"]
+    with torch.no_grad():
+        z = torch.as_tensor(((x - est.in_mean) / est.in_std).astype(np.float32))
+        reference = torch.sigmoid(est.net(z)).numpy()
+    np.testing.assert_allclose(est(x), reference, atol=1e-5)
+
+
+def test_save_and_load_round_trip(tmp_path):
+    est = GrfEstimator(SMALL)
+    x = np.random.default_rng(2).normal(size=(300, est.input_size))
+    est.fit(x, np.full((300, 4), 0.3), epochs=1)
+    est.save(tmp_path)
+    back = GrfEstimator.load(tmp_path)
+    assert back.config == SMALL
+    np.testing.assert_array_equal(back(x), est(x))
+    with pytest.raises(CheckpointError, match="lacks"):
+        GrfEstimator.load(tmp_path / "nowhere")
+
+
+def test_rho_schedule_is_iteration_over_n():
+    n = 8
+    assert [osc.rho_schedule(k, n) for k in range(n + 2)] == [k / n for k in range(n + 1)] + [1.0]
+    assert osc.rho_schedule(0, 0) == 0.0
+
+
+def test_predicted_source_mixes_g_in_the_oscillator_step():
+    """Hand-made case: G = min(0.75 G_sim + 0.25 G_pred, 1), integrated in two 1-ms Euler steps."""
+    from mujoco import MjModel
+
+    from mw_lib.go1.model import build_model
+    from mw_lib.go1.physics import Go1Layout
+
+    model = MjModel.from_xml_string(build_model().to_xml_string())
+    layout = Go1Layout.from_model(model)
+    core = PhaseTrackingCore(1, TaskConfig(grf_source="predicted"), layout, np.random.default_rng(0))
+    g_sim = np.array([0.4, 0.6, 1.0, 0.2])
+    g_pred = np.array([0.8, 0.1, 0.9, 0.0])
+    sensordata = np.zeros((1, model.nsensordata))
+    sensordata[0, layout.touch] = g_sim * c.GRAVITY * layout.total_mass
+    sensordata[0, layout.touch[2]] *= 1.5  # saturates: G_sim = min(1.5, 1) = 1
+    estimator = FixedEstimator(g_pred)
+    core.set_grf_estimator(estimator, rho=0.25)
+    core.set_commands(np.array([0]), 0.8, 2.0)
+    core.phi[:] = [0.3, 2.0, 4.0, 5.5]
+    core.predict_grf(sensordata)
+    np.testing.assert_allclose(core.grf_target[0], g_sim)
+    expected_g = np.minimum(0.75 * g_sim + 0.25 * g_pred, 1.0)  # [0.5, 0.475, 0.975, 0.15]
+    phi = core.phi[0].copy()
+    omega, sigma = 2 * np.pi * 2.0, 2 * np.pi
+    for _ in range(2):
+        phi = phi + 1e-3 * (omega - sigma * expected_g * np.cos(phi))
+    returned = core.advance_oscillators(sensordata, 0.002)
+    np.testing.assert_allclose(core.grf[0], expected_g)
+    np.testing.assert_allclose(returned[0], g_sim)  # the sim G is still what is returned
+    np.testing.assert_allclose(core.phi[0], np.mod(phi, 2 * np.pi), atol=1e-12)
+    core.rho = 1.0
+    core.advance_oscillators(sensordata, 0.002)
+    np.testing.assert_allclose(core.grf[0], g_pred)
+
+
+def test_prediction_is_made_once_per_control_step_and_held():
+    task = BatchedPhaseTracking(2, dataclasses.replace(QUIET, grf_source="predicted"), seed=0)
+    estimator = FixedEstimator([0.25, 0.5, 0.75, 1.0])
+    task.core.set_grf_estimator(estimator, rho=1.0)
+    task.reset()
+    task.set_commands(0.8, 2.0)
+    for _ in range(3):
+        task.step(np.zeros((2, c.N_JOINTS)))
+    assert estimator.calls == 3  # 3 control steps, 15 physics steps
+    np.testing.assert_allclose(task.core.grf, [[0.25, 0.5, 0.75, 1.0]] * 2)
+    sim = BatchedPhaseTracking(1, QUIET, seed=0)
+    with pytest.raises(ValueError, match="grf_source"):
+        TaskConfig(grf_source="estimated")
+    sim.core.predict_grf(sim.sensordata)  # no-op for the other sources
+    assert sim.core.grf_inputs is None
+
+
+def test_collect_dataset_pairs_inputs_with_sim_g():
+    data = collect_dataset(ZeroPolicy(), n_envs=2, seconds=0.1, history_steps=3)
+    assert data["inputs"].shape == (20, 3 * FRAME_SIZE)
+    assert data["targets"].shape == (20, 4)
+    assert np.all((data["targets"] >= 0) & (data["targets"] <= 1))
+    assert set(np.unique(data["inputs"][:, 24:28])) <= {0.0, 1.0}
+
+
+def test_curriculum_sends_weights_to_the_core_that_steps_the_physics():
+    """A 3-iteration PPO run: rho = 0, 1/3, 2/3 and the core's estimator equals the trainer's."""
+    from stable_baselines3 import PPO
+
+    from mw_lib.tasks.vec_env import PhaseTrackingVecEnv
+    from mw_lib.train_grf import GrfCurriculumCallback
+
+    vec_env = PhaseTrackingVecEnv(2, dataclasses.replace(QUIET, grf_source="predicted"), seed=0,
+                                  n_threads=1)
+    model = PPO("MlpPolicy", vec_env, n_steps=16, batch_size=32, n_epochs=1, device="cpu", seed=0,
+                policy_kwargs=dict(net_arch=[16]))
+    trainer = GrfEstimator(SMALL)
+    callback = GrfCurriculumCallback(trainer, vec_env.task, n_iterations=3)
+    model.learn(total_timesteps=3 * 32, callback=callback)
+    assert [row["rho"] for row in callback.history] == [0.0, 1 / 3, 2 / 3]
+    assert [row["samples"] for row in callback.history] == [32, 32, 32]
+    core = vec_env.task.core
+    assert core.rho == 1.0 and core.grf_estimator is not trainer  # its own copy, as a worker's
+    for key, value in trainer.state().items():
+        np.testing.assert_array_equal(core.grf_estimator.state()[key], value)
+    assert not np.allclose(trainer.in_std, 1.0)  # the normalization was fitted and sent too
+    vec_env.task.step(np.zeros((2, c.N_JOINTS)))  # the next physics step uses the sent weights
+    np.testing.assert_allclose(core.g_pred, trainer(core.grf_inputs))
+    np.testing.assert_allclose(core.grf, osc.mixed_grf(vec_env.task.last_grf_sim, core.g_pred, 1.0))
