@@ -22,12 +22,12 @@ PAPER_VX_MPS = 0.8
 
 
 def rollout_low_level(policy, freqs_hz, vx_mps=PAPER_VX_MPS, seconds=8.0, seed=0,
-                      grf_source=None, feet_only=None):
+                      grf_source=None, feet_only=None, keep_states=False):
     """Runs the policy at fixed commands; returns per-physics-step traces and fall flags.
 
     Returns a dict: 'dt' (s), 'grf' (n, T, 4) simulated G, 'phi' (n, T, 4), 'base_height' (n, T),
-    'base_velocity' (n, T, 3), 'base_x' (n, T_control) and 'fell' (n,) (a robot that falls is frozen
-    from then on: its traces end at the fall).
+    'base_velocity' (n, T, 3), 'base_x' (n, T_control), 'fell' (n,) and 'fall_step' (n,), and with
+    `keep_states` the full-physics states after every control step 'states' (n, T_control, nstate).
     """
     freqs = np.atleast_1d(np.asarray(freqs_hz, dtype=float))
     cfg = dataclasses.replace(policy.task_config, randomization=NO_RANDOMIZATION,
@@ -47,7 +47,7 @@ def rollout_low_level(policy, freqs_hz, vx_mps=PAPER_VX_MPS, seconds=8.0, seed=0
     env.set_commands(vx_mps, freqs)
     n_steps = int(round(seconds / c.CONTROL_TIMESTEP))
     traces = {k: [] for k in ("grf", "phi", "base_height", "base_velocity")}
-    base_x = []
+    base_x, states = [], []
     fell = np.zeros(len(freqs), dtype=bool)
     fall_step = np.full(len(freqs), n_steps)
     obs = env.observe(noise=False)
@@ -56,11 +56,15 @@ def rollout_low_level(policy, freqs_hz, vx_mps=PAPER_VX_MPS, seconds=8.0, seed=0
         for k in traces:
             traces[k].append(rec[k])
         base_x.append(env.qpos[:, 0].copy())
+        if keep_states:
+            states.append(env.state.copy())
         newly = terminated & ~fell
         fall_step[newly] = step
         fell |= terminated
     out = {k: np.concatenate(v, axis=1) for k, v in traces.items()}
     out["base_x"] = np.stack(base_x, axis=1)
+    if keep_states:
+        out["states"] = np.stack(states, axis=1)
     out["dt"] = float(env.models[0].opt.timestep)
     out["fell"] = fell
     out["fall_step"] = fall_step
@@ -102,3 +106,20 @@ def evaluate_frequency_tracking(policy, freqs_hz=PAPER_FREQS_HZ, vx_mps=PAPER_VX
     if with_traces:
         out["traces"] = traces
     return out
+
+
+def film_strip_frames(policy, freq_hz, vx_mps=PAPER_VX_MPS, start_s=4.0, n_frames=5,
+                      every_n_frames=10, video_fps=60.0, seed=0, height=240, width=320):
+    """Returns the frames of the paper's Fig. 5 protocol: `n_frames` images, every `every_n_frames`
+    frames of a `video_fps` video, from `start_s` seconds into a walk at `freq_hz`."""
+    from mw_lib.render import StateRenderer
+
+    times = start_s + np.arange(n_frames) * every_n_frames / video_fps
+    traces = rollout_low_level(policy, [freq_hz], vx_mps, seconds=times[-1] + 0.05, seed=seed,
+                               keep_states=True)
+    steps = np.round(times / c.CONTROL_TIMESTEP).astype(int) - 1
+    renderer = StateRenderer(height=height, width=width)
+    try:
+        return [renderer.render(traces["states"][0, k]) for k in steps], times
+    finally:
+        renderer.close()

@@ -216,6 +216,29 @@ def train_low_level(ppo_cfg: PPOConfig = PPOConfig(), task_cfg: TaskConfig = Tas
     return sidecar
 
 
+# Files of a run folder that make up a shipped policy (small; committed under results/checkpoints/).
+SHIPPED_FILES = ("policy.zip", "vecnormalize.pkl", "policy.json")
+
+
+def ship(run_dir, dest) -> Path:
+    """Copies a finished run's policy, normalization, sidecar and training log into `dest`.
+
+    The training log (SB3's progress.csv) is copied as `progress.csv` for the learning curves;
+    TensorBoard event files and periodic checkpoints stay in the run folder.
+    """
+    import shutil
+
+    run_dir, dest = Path(run_dir), Path(dest)
+    missing = [n for n in SHIPPED_FILES if not (run_dir / n).exists()]
+    if missing:
+        raise FileNotFoundError(f"{run_dir} is not a finished run: it lacks {missing}")
+    dest.mkdir(parents=True, exist_ok=True)
+    for name in SHIPPED_FILES:
+        shutil.copy2(run_dir / name, dest / name)
+    shutil.copy2(run_dir / "tensorboard" / "progress.csv", dest / "progress.csv")
+    return dest
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", required=True, type=Path)

@@ -23,6 +23,9 @@ FLOOR_GEOM = "floor"
 HOME_KEYFRAME = "home"
 TRACKING_CAMERA = "track"
 SIDE_CAMERA = "side"
+# Camera positions relative to the trunk (m).
+TRACKING_CAMERA_POS = (0.55, -0.75, 0.25)
+SIDE_CAMERA_POS = (0.0, -0.95, 0.05)
 
 
 def joint_name(leg: str, joint: str) -> str:

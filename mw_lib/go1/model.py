@@ -25,6 +25,16 @@ def _collides(enabled: bool) -> dict:
     return dict(contype=0, conaffinity=0)
 
 
+def _look_at(pos, target=(0.0, 0.0, 0.0)) -> tuple:
+    """Returns MJCF `xyaxes` of a camera at `pos` looking at `target` with the world's z up."""
+    forward = np.asarray(target, float) - np.asarray(pos, float)
+    forward /= np.linalg.norm(forward)
+    x_axis = np.cross(forward, (0.0, 0.0, 1.0))
+    x_axis /= np.linalg.norm(x_axis)
+    y_axis = np.cross(x_axis, forward)
+    return tuple(np.round(np.concatenate([x_axis, y_axis]), 6))
+
+
 def _add_scene(root: mjcf.RootElement) -> None:
     """Adds the floor, lights, sky and textures."""
     root.asset.add("texture", name="skybox", type="skybox", builtin="gradient",
@@ -137,10 +147,13 @@ def build_model(feet_only: bool = False, kp: float = c.DEFAULT_KP, kd: float = c
                   pos=(front_x + 0.022, side * 0.035, 0.005), material="eye",
                   group=_VISUAL_GROUP, contype=0, conaffinity=0, mass=0)
     trunk.add("site", name=c.IMU_SITE, pos=(0, 0, 0), size=(0.01,), group=4)
-    trunk.add("camera", name=c.TRACKING_CAMERA, mode="trackcom", pos=(0.6, -1.3, 0.45),
-              xyaxes=(0.9, 0.42, 0, -0.12, 0.26, 0.96))
-    trunk.add("camera", name=c.SIDE_CAMERA, mode="trackcom", pos=(0, -1.2, 0.2),
-              xyaxes=(1, 0, 0, 0, 0.15, 1))
+    # Cameras that follow the robot: a three-quarter view from the front right (the lit RF leg's
+    # side) and a side view; both look at a point just below the trunk.
+    look = (0.0, 0.0, -0.08)
+    trunk.add("camera", name=c.TRACKING_CAMERA, mode="trackcom", pos=c.TRACKING_CAMERA_POS,
+              xyaxes=_look_at(c.TRACKING_CAMERA_POS, look))
+    trunk.add("camera", name=c.SIDE_CAMERA, mode="trackcom", pos=c.SIDE_CAMERA_POS,
+              xyaxes=_look_at(c.SIDE_CAMERA_POS, look))
 
     foot_sites = [_add_leg(trunk, i, feet_only, mark_rf) for i in range(c.N_LEGS)]
 

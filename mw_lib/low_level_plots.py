@@ -1,0 +1,86 @@
+"""Figures of the low-level experiments (paper Fig. 5, 6, 7) and of its training."""
+
+from __future__ import annotations
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from mw_lib import analysis
+
+
+def learning_curves(progress, axes=None):
+    """Plots episode return, forward-velocity tracking and r_Phase against environment steps."""
+    if axes is None:
+        _, axes = plt.subplots(1, 3, figsize=(13, 3.2))
+    steps = progress["time/total_timesteps"] / 1e6
+    axes[0].plot(steps, progress["rollout/ep_rew_mean"])
+    axes[0].set(title="episode return", xlabel="env steps (M)")
+    axes[1].plot(steps, progress["reward/tracking_lin_vel"], label="velocity tracking")
+    axes[1].set(title="velocity tracking term (per step)", xlabel="env steps (M)")
+    phase = progress["reward/stance_grf"] + progress["reward/swing_grf"]
+    axes[2].plot(steps, phase)
+    axes[2].set(title="r_Phase (stance + swing terms, per step)", xlabel="env steps (M)")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    return axes
+
+
+def grf_with_touchdowns(grf_rf, dt, n_samples=2500, ax=None, freq_hz=None):
+    """Fig. 6(a): normalized G_RF over `n_samples` samples with touchdowns as red dashed lines."""
+    if ax is None:
+        _, ax = plt.subplots(figsize=(10, 3))
+    g = np.asarray(grf_rf)[:n_samples]
+    ax.plot(np.arange(len(g)), g, lw=1.0, label="$G_{RF}$")
+    for i in analysis.touchdown_indices(g):
+        ax.axvline(i, color="r", ls="--", lw=0.8)
+    title = "normalized GRF of the RF leg" + (f" at {freq_hz} Hz" if freq_hz else "")
+    ax.set(xlabel=f"time step ({1 / dt:.0f} Hz)", ylabel="$G_{RF}$", title=title + " (red: touchdowns)")
+    return ax
+
+
+def frequency_deviation(rows, ax=None, target_hz=0.05):
+    """Fig. 6(b): mean and standard deviation of (per-cycle f - command) per commanded f."""
+    if ax is None:
+        _, ax = plt.subplots(figsize=(5, 3.5))
+    f = [r["freq_hz_cmd"] for r in rows]
+    mean = np.array([r["deviation_mean_hz"] for r in rows])
+    std = np.sqrt([r["deviation_var"] for r in rows])
+    ax.errorbar(f, mean, yerr=std, fmt="o", capsize=4)
+    ax.axhspan(-target_hz, target_hz, color="g", alpha=0.15, label=f"|mean| < {target_hz} Hz (paper)")
+    ax.axhline(0, color="k", lw=0.5)
+    ax.set(xlabel="commanded f (Hz)", ylabel="frequency deviation (Hz)", title="stepping-frequency deviation")
+    ax.legend(loc="best", fontsize=8)
+    return ax
+
+
+def base_height_trace(height, dt, ax=None, freq_hz=None):
+    """Fig. 7(a): base height over time."""
+    if ax is None:
+        _, ax = plt.subplots(figsize=(10, 3))
+    h = np.asarray(height)
+    ax.plot(np.arange(len(h)) * dt, h)
+    ax.set(xlabel="time (s)", ylabel="base height (m)",
+           title="base height" + (f" at {freq_hz} Hz" if freq_hz else ""))
+    return ax
+
+
+def base_height_range(rows, ax=None):
+    """Fig. 7(b): base-height range (max - min) against commanded f."""
+    if ax is None:
+        _, ax = plt.subplots(figsize=(5, 3.5))
+    f = [r["freq_hz_cmd"] for r in rows]
+    ax.bar(f, [100 * r["base_height_range_m"] for r in rows], width=0.3)
+    ax.set(xlabel="commanded f (Hz)", ylabel="base-height range (cm)", title="base-height range vs f")
+    return ax
+
+
+def film_strip(frames, axes=None, title=None):
+    """Fig. 5: a row of frames."""
+    if axes is None:
+        fig, axes = plt.subplots(1, len(frames), figsize=(2.6 * len(frames), 2.2))
+    for ax, frame in zip(np.atleast_1d(axes), frames):
+        ax.imshow(frame)
+        ax.axis("off")
+    if title:
+        np.atleast_1d(axes)[0].set_title(title, loc="left", fontsize=10)
+    return axes

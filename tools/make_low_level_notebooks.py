@@ -1,0 +1,252 @@
+"""Writes notebooks/03_train_low_level.ipynb and 04_frequency_tracking.ipynb (unexecuted).
+
+Run: .venv/bin/python tools/make_low_level_notebooks.py
+"""
+
+from pathlib import Path
+
+import nbformat as nbf
+
+ROOT = Path(__file__).resolve().parent.parent
+md = nbf.v4.new_markdown_cell
+code = nbf.v4.new_code_cell
+KERNEL = {"display_name": "Python (mw_lib)", "language": "python", "name": "mw_lib"}
+
+
+def write(name, cells):
+    nb = nbf.v4.new_notebook(cells=cells, metadata={"kernelspec": KERNEL,
+                                                    "language_info": {"name": "python"}})
+    nbf.write(nb, ROOT / "notebooks" / name)
+
+
+nb03 = [
+md("""# 03 · Training the low-level phase tracker
+
+Stage 1 of the paper (section III-B): a PPO policy π_l(a | s, φ) that makes the Go1's legs follow
+four phase oscillators at any commanded velocity v and stepping frequency f. The oscillators are
+integrated at 1 kHz inside the 500-Hz physics loop from the feet's normalized ground reaction
+forces; the policy sees their phases (cos, sin) and acts at 100 Hz; r_Phase rewards load in stance
+(φ in [π, 2π)) and penalizes it in swing. Velocity and frequency commands are randomized
+independently (v_x in [0.6, 1.0] m/s, f in [1, 4] Hz, 10% "stand" commands), with domain
+randomization of friction, trunk mass, motor strength, action latency (0-20 ms), sensor noise and
+pushes.
+
+**A departure, and why.** Within the budget this repository sets itself (a 2-core CPU, at most two
+hours of training), plain joint-target PPO learned 2.5-4 Hz but not the slow end reliably in a
+feasibility probe. So the shipped policy acts as a *residual* on a phase-driven foot-trajectory
+prior (`mw_lib.gait_prior`, in the spirit of policies modulating trajectory generators): the
+oscillator phase sets where each foot goes (swing arc / stance stroke), the policy learns balance
+and how to load the feet. The plain variant (actions = offsets from the default pose) is the
+ablation (`PLAIN = True`).
+
+By default (`TRAIN = False`) the notebook loads the shipped policy from
+`results/checkpoints/low_level_sim/` and shows how it was trained; `TRAIN = True` retrains it with
+the full parameters below (about 75 minutes here). A smoke run trains for a few thousand steps
+into a scratch folder and never touches `results/`."""),
+code("""SMOKE = False
+TRAIN = False             # retrain instead of loading the shipped policy
+PLAIN = False             # the ablation: no foot-trajectory prior
+TOTAL_STEPS = 10_000_000  # environment steps (10 ms each)
+N_ENVS = 32               # robots simulated together (mujoco.rollout on 2 threads)
+SEED = 1                  # seed of the task, PPO and torch""", metadata={"tags": ["parameters"]}),
+code("""# Derived sizes. A smoke run trains briefly, always into scratch.
+if SMOKE:
+    TRAIN, TOTAL_STEPS, N_ENVS = True, 8192, 8
+print(f"SMOKE={SMOKE} TRAIN={TRAIN} PLAIN={PLAIN} TOTAL_STEPS={TOTAL_STEPS:,} N_ENVS={N_ENVS} SEED={SEED}")"""),
+code("""import dataclasses
+import json
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from mw_lib import REPO_ROOT, low_level_plots
+from mw_lib.checkpoints import LOW_LEVEL_DIRS, LOW_LEVEL_PLAIN_DIR
+from mw_lib.export import export_torchscript, load_torchscript
+from mw_lib.policy import LowLevelPolicy
+from mw_lib.runner import output_dir, record_metrics
+from mw_lib.tasks.phase_tracking import TaskConfig
+from mw_lib.train import PPOConfig, ship, train_low_level
+
+OUT = output_dir(SMOKE)
+FIG_DIR = OUT / "figures"
+FIG_DIR.mkdir(parents=True, exist_ok=True)
+shipped_dir = LOW_LEVEL_PLAIN_DIR if PLAIN else LOW_LEVEL_DIRS["sim"]
+task_cfg = TaskConfig(trajectory_prior=not PLAIN,
+                      action_scale=(0.2, 0.5, 0.5) if PLAIN else TaskConfig.action_scale)
+ppo_cfg = PPOConfig(total_steps=TOTAL_STEPS, seed=SEED, n_envs=N_ENVS, progress_bar=True)
+if SMOKE:
+    ppo_cfg = dataclasses.replace(ppo_cfg, n_steps=256, batch_size=1024, eval_every=4096,
+                                  checkpoint_every=4096)"""),
+md("""## The configuration
+
+Every number of the run: PPO's hyper-parameters and the task's commands, reward scales, action
+scaling and randomization. The same dataclasses are written into the policy's sidecar."""),
+code("""pd.DataFrame({"value": {k: str(v) for k, v in dataclasses.asdict(ppo_cfg).items()}})"""),
+code("""cfg = dataclasses.asdict(task_cfg)
+reward_scales = {k: v for k, v in cfg.pop("reward").items()}
+pd.concat([pd.DataFrame({"task": {k: str(v) for k, v in cfg.items() if k != "randomization"}}),
+           pd.DataFrame({"randomization": {k: str(v) for k, v in cfg["randomization"].items()}}),
+           pd.DataFrame({"reward": {k: str(v) for k, v in reward_scales.items()}})], axis=1).fillna("")"""),
+md("""## Train, or load the shipped policy
+
+Training writes into a run folder (`runs/...`, not committed: TensorBoard logs, periodic
+checkpoints) and then ships the final policy, its observation normalization, its sidecar and its
+training log into `results/checkpoints/`. Throughput (environment steps per second with PPO in the
+loop) is recorded in the sidecar."""),
+code("""if TRAIN:
+    run_dir = (OUT / "runs" if SMOKE else REPO_ROOT / "runs") / f"low_level_{'plain' if PLAIN else 'prior'}_s{SEED}"
+    sidecar = train_low_level(ppo_cfg, task_cfg, run_dir, final_eval=not SMOKE)
+    policy_dir = run_dir if SMOKE else ship(run_dir, shipped_dir)
+    if SMOKE:
+        (run_dir / "progress.csv").write_bytes((run_dir / "tensorboard" / "progress.csv").read_bytes())
+        (run_dir / "policy.json").write_text(json.dumps(sidecar, default=float))
+else:
+    policy_dir = shipped_dir
+sidecar = json.loads((policy_dir / "policy.json").read_text())
+policy = LowLevelPolicy.load(policy_dir)
+print(f"policy: {policy_dir}")
+print(f"env steps {sidecar['env_steps']:,}, wall time {sidecar['wall_time_s'] / 60:.1f} min, "
+      f"{sidecar['env_steps_per_s']:.0f} env steps/s, commit {sidecar['git_commit'][:12]}")"""),
+md("""## Learning curves
+
+Episode return, the velocity-tracking term and r_Phase (its stance and swing halves summed), per
+control step, over training. Every reward term is logged separately (TensorBoard `reward/<name>`)."""),
+code("""progress = pd.read_csv(policy_dir / "progress.csv")
+low_level_plots.learning_curves(progress)
+plt.tight_layout()
+plt.savefig(FIG_DIR / f"low_level_learning_curves{'_plain' if PLAIN else ''}.png", dpi=120)
+plt.show()"""),
+md("""## Frequency tracking during training
+
+Every million steps the trainer ran the policy at 1.5, 2.5 and 4.0 Hz (v = 0.8 m/s, no
+randomization) and logged the mean stepping-frequency deviation and the forward speed."""),
+code("""evals = pd.DataFrame(sidecar.get("training_evaluations", []))
+evals"""),
+md("""## Final metrics (the Fig. 6 protocol, 20 s per frequency)
+
+Measured right after training on the shipped policy; notebook 04 re-measures them and draws the
+figures."""),
+code("""final = pd.DataFrame(sidecar["final_metrics"]["per_freq"]) if "final_metrics" in sidecar else pd.DataFrame()
+final"""),
+md("""## Deployment: TorchScript
+
+The paper deploys its policies as TorchScript. The export folds the observation normalization in;
+the exported module and the SB3 policy must give the same actions."""),
+code("""ts_path = export_torchscript(policy, (OUT / "policy_smoke.ts") if SMOKE else (policy_dir / "policy_torchscript.pt"))
+if not SMOKE:
+    (policy_dir / "policy_torchscript.json").write_text(json.dumps(
+        {"exported_from": "policy.zip + vecnormalize.pkl", "sidecar": "policy.json",
+         "input": "raw observation (n, 53)", "output": "action (n, 12) in [-1, 1]"}, indent=2))
+obs = np.random.default_rng(0).normal(size=(64, 53))
+max_diff = float(np.abs(load_torchscript(ts_path)(obs) - policy(obs)).max())
+print(f"TorchScript vs SB3: max |action difference| = {max_diff:.2e}")
+assert max_diff < 1e-5"""),
+code("""record_metrics("03_train_low_level", {
+    "env_steps": sidecar["env_steps"], "wall_time_s": sidecar["wall_time_s"],
+    "env_steps_per_s": sidecar["env_steps_per_s"], "torchscript_max_diff": max_diff,
+    "final_metrics": sidecar.get("final_metrics", {}).get("per_freq", [])}, SMOKE)"""),
+]
+
+nb04 = [
+md("""# 04 · Frequency tracking with the low-level policy (paper Fig. 5, 6, 7)
+
+The paper's first experiment: only the low-level phase tracker and the oscillators, on flat
+ground, commanded to walk at v = 0.8 m/s at six nominal frequencies f in {1.5, 2.0, ..., 4.0} Hz.
+The stepping frequency is read off the RF leg's normalized GRF sampled at 500 Hz: a touchdown is a
+rising crossing of a small threshold, a gait cycle the time between consecutive touchdowns, the
+deviation the per-cycle frequency minus f (mean and variance over the window after a warm-up).
+The paper reports |mean deviation| < 0.05 Hz and variance < 0.01 at every f, and a base whose
+height varies less at higher f.
+
+Targets we hold ourselves to: the paper's numbers (aiming under 0.02 Hz), forward speed within
+0.1 m/s of 0.8, no fall in 20 s at any f, and a gait that visibly changes with f."""),
+code("""SMOKE = False
+FREQS_HZ = [1.5, 2.0, 2.5, 3.0, 3.5, 4.0]  # commanded stepping frequencies
+VX_MPS = 0.8                              # forward velocity command
+SECONDS = 20.0                            # simulated time per frequency
+WARMUP_S = 3.0                            # excluded from the metrics
+WINDOW_S = 5.0                            # base-height window (2500 samples at 500 Hz), as the paper
+GRF = "sim"                               # which shipped policy / G source
+SEED = 0""", metadata={"tags": ["parameters"]}),
+code("""# Derived sizes: a smoke run simulates 8 s per frequency.
+if SMOKE:
+    SECONDS = 8.0
+print(f"SMOKE={SMOKE}: {len(FREQS_HZ)} frequencies x {SECONDS} s at v = {VX_MPS} m/s")"""),
+code("""import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from mw_lib import low_level_plots
+from mw_lib.checkpoints import load_low_level
+from mw_lib.evaluation import film_strip_frames, frequency_tracking_metrics, rollout_low_level
+from mw_lib.runner import output_dir, record_metrics
+
+OUT = output_dir(SMOKE)
+FIG_DIR, TABLE_DIR = OUT / "figures", OUT / "tables"
+FIG_DIR.mkdir(parents=True, exist_ok=True)
+TABLE_DIR.mkdir(parents=True, exist_ok=True)
+policy = load_low_level(GRF)"""),
+md("""## Run the six frequencies
+
+One robot per frequency, simulated together, no domain randomization, oscillators fed the
+simulated GRF."""),
+code("""traces = rollout_low_level(policy, FREQS_HZ, VX_MPS, seconds=SECONDS, seed=SEED)
+rows = frequency_tracking_metrics(traces, warmup_s=WARMUP_S, window_s=WINDOW_S)
+for r in rows:  # stride length and duty factor show how the gait changes with f
+    i = FREQS_HZ.index(r["freq_hz_cmd"])
+    g = traces["grf"][i, int(WARMUP_S / traces["dt"]):, 0]
+    r["duty_factor"] = float(np.mean(g > 0.05))
+    r["stride_m"] = r["speed_mps"] / r["freq_hz_measured"] if r["freq_hz_measured"] else float("nan")
+table = pd.DataFrame(rows).set_index("freq_hz_cmd")
+table"""),
+md("""## Fig. 6 (a): the RF leg's normalized GRF at 2.0 Hz, 2500 samples at 500 Hz
+
+Red dashed lines: touchdowns (the first upward crossing of each cycle)."""),
+code("""i2 = FREQS_HZ.index(2.0) if 2.0 in FREQS_HZ else 0
+start = int(WARMUP_S / traces["dt"])
+low_level_plots.grf_with_touchdowns(traces["grf"][i2, start:, 0], traces["dt"], freq_hz=FREQS_HZ[i2])
+plt.tight_layout(); plt.savefig(FIG_DIR / "fig6a_grf_touchdowns.png", dpi=120); plt.show()"""),
+md("""## Fig. 6 (b): frequency deviation per commanded frequency
+
+Mean (dots) and standard deviation (bars) of per-cycle frequency minus command; the green band is
+the paper's |mean| < 0.05 Hz."""),
+code("""low_level_plots.frequency_deviation(rows)
+plt.tight_layout(); plt.savefig(FIG_DIR / "fig6b_frequency_deviation.png", dpi=120); plt.show()"""),
+md("""## Fig. 7: base height at 2.0 Hz over 5 s, and its range against f"""),
+code("""fig, axes = plt.subplots(1, 2, figsize=(13, 3.5), gridspec_kw={"width_ratios": [2, 1]})
+window = slice(start, start + int(WINDOW_S / traces["dt"]))
+low_level_plots.base_height_trace(traces["base_height"][i2, window], traces["dt"], ax=axes[0], freq_hz=FREQS_HZ[i2])
+low_level_plots.base_height_range(rows, ax=axes[1])
+plt.tight_layout(); plt.savefig(FIG_DIR / "fig7_base_height.png", dpi=120); plt.show()"""),
+md("""## Fig. 5: film strips at 4.0 and 1.5 Hz
+
+Five frames, every 10th frame of a 60-fps video (1/6 s apart), the RF leg lit. At 4.0 Hz the robot
+takes short quick steps; at 1.5 Hz long slow strides."""),
+code("""fig, axes = plt.subplots(2, 5, figsize=(14, 4.4))
+for row, f in zip(axes, (4.0, 1.5)):
+    frames, times = film_strip_frames(policy, f, VX_MPS, start_s=4.0, seed=SEED)
+    low_level_plots.film_strip(frames, axes=row, title=f"{f} Hz")
+plt.tight_layout(); plt.savefig(FIG_DIR / "fig5_film_strips.png", dpi=110); plt.show()"""),
+md("""## The table, and the targets
+
+Written to `results/tables/frequency_tracking.{csv,md}`."""),
+code("""cols = ["freq_hz_measured", "deviation_mean_hz", "deviation_var", "speed_mps", "base_height_mean_m",
+        "base_height_range_m", "duty_factor", "stride_m", "n_cycles", "fell"]
+out_table = table[cols]
+out_table.to_csv(TABLE_DIR / "frequency_tracking.csv")
+(TABLE_DIR / "frequency_tracking.md").write_text(out_table.to_markdown(floatfmt=".4f"))
+checks = {
+    "|mean deviation| < 0.05 Hz at every f": bool((out_table.deviation_mean_hz.abs() < 0.05).all()),
+    "|mean deviation| < 0.02 Hz at every f": bool((out_table.deviation_mean_hz.abs() < 0.02).all()),
+    "deviation variance < 0.01 at every f": bool((out_table.deviation_var < 0.01).all()),
+    "speed within 0.1 m/s of 0.8 at every f": bool(((out_table.speed_mps - VX_MPS).abs() < 0.1).all()),
+    f"no falls in {SECONDS:.0f} s": bool(not out_table.fell.any()),
+}
+pd.Series(checks, name="met")"""),
+code("""record_metrics("04_frequency_tracking", {"per_freq": rows, "checks": checks, "seconds": SECONDS}, SMOKE)"""),
+]
+
+write("03_train_low_level.ipynb", nb03)
+write("04_frequency_tracking.ipynb", nb04)
+print("wrote notebooks 03 and 04")
