@@ -1,0 +1,333 @@
+"""Rhythm synchronization: the modulator's music, its policies, and walking to a track (Table I).
+
+- `training_tracks()` / `training_bank()`: what the high level trains on: synthetic beat tracks
+  over the whole trained frequency range (with tempo drift and tempo changes) and the stand-in
+  AIST library, keeping the three Table I stand-ins (`TABLE1_IDS`) and the real-music set out.
+- `HighLevelPolicy`, `load_high_level(reward)`: a trained modulator as a callable obs -> action,
+  and `ZeroModulator`, delta_omega = 0 (frequency matched, phase left alone) as a baseline.
+- `walk_to_music(...)`: runs the hierarchical controller (no domain randomization) on one or more
+  tracks and returns the traces; `rhythm_metrics(...)` the metrics of DESIGN.md section 5;
+  `dance(audio)`: analysis, fold, rollout and metrics of one audio file (the `dance` command).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import pickle
+from pathlib import Path
+
+import numpy as np
+
+from mw_lib import analysis
+from mw_lib.checkpoints import CHECKPOINTS_DIR
+from mw_lib.errors import CheckpointError, MwError, TempoError
+from mw_lib.go1 import constants as c
+from mw_lib.tasks import phase_modulation as pm
+
+# The paper's three tracks (Table I, Fig. 8): their stand-ins are held out of training.
+TABLE1_IDS = ("mLO1", "mJS4", "mJB1")
+# Where the shipped modulators live, one per reward.
+HIGH_LEVEL_DIRS = {r: CHECKPOINTS_DIR / f"high_level_{r}" for r in pm.REWARDS}
+# Seconds excluded from the metrics at the start of a run: the gait starts from a stand and the
+# modulator pulls the phase in (a half-cycle error takes 1.6 s at the bound).
+WARMUP_S = 4.0
+# Synthetic training tracks: count, length (s) and tempo range (BPM, 1.05-3.9 Hz at fold 1).
+N_SYNTHETIC = 60
+SYNTHETIC_SECONDS = 30.0
+SYNTHETIC_BPM = (63.0, 234.0)
+# Largest relative tempo drift and tempo step of a synthetic track.
+SYNTHETIC_DRIFT = 0.02
+SYNTHETIC_TEMPO_STEP = 0.15
+
+
+# ---------------------------------------------------------------------------------------------
+# Training music.
+# ---------------------------------------------------------------------------------------------
+
+def synthetic_beats(tempo_bpm, seconds, seed, drift=0.0, tempo_changes=None) -> np.ndarray:
+    """Returns the beat times (s) of a synthesized track (`mw_lib.music.synth`'s beat clock; the
+    audio is not needed: the modulator observes only tempo and phase)."""
+    from mw_lib.music.synth import SR, beat_clock
+
+    rng = np.random.default_rng(seed)
+    first_beat = 0.1 + 0.4 * rng.random()
+    t_grid, pos = beat_clock(tempo_bpm, seconds, first_beat, drift, tempo_changes, rng, SR)
+    n_beats = int(np.floor(np.interp(seconds, t_grid, pos))) + 1
+    beats = np.interp(np.arange(n_beats), pos, t_grid)
+    return beats[(beats >= 0) & (beats < seconds)]
+
+
+def training_tracks(n_synthetic: int = N_SYNTHETIC, n_standins: int | None = None, seed: int = 0):
+    """Returns the training tracks [(name, beat_times_s, seconds)].
+
+    n_synthetic synthetic tracks, tempos log-uniform over SYNTHETIC_BPM, each with a slow drift
+    (up to 2 %) and every second one with a tempo step (up to 15 %) at a random time; then the
+    stand-in AIST library (all 60 ids but TABLE1_IDS; n_standins limits it, None: all).
+    """
+    from mw_lib.music.standins import STANDIN_SECONDS, aist_ids, standin_track
+
+    rng = np.random.default_rng(seed)
+    lo, hi = np.log(SYNTHETIC_BPM[0]), np.log(SYNTHETIC_BPM[1])
+    tracks = []
+    for i in range(n_synthetic):
+        tempo = float(np.exp(rng.uniform(lo, hi)))
+        drift = float(rng.uniform(0, SYNTHETIC_DRIFT))
+        changes = None
+        if i % 2 == 1:
+            new = tempo * (1 + rng.uniform(-SYNTHETIC_TEMPO_STEP, SYNTHETIC_TEMPO_STEP))
+            changes = [(float(rng.uniform(5, SYNTHETIC_SECONDS - 5)),
+                        float(np.clip(new, *SYNTHETIC_BPM)))]
+        beats = synthetic_beats(tempo, SYNTHETIC_SECONDS, seed=1000 + 7919 * seed + i, drift=drift,
+                                tempo_changes=changes)
+        tracks.append((f"synth{i:02d}_{tempo:.0f}bpm", beats, SYNTHETIC_SECONDS))
+    ids = [a for a in aist_ids() if a not in TABLE1_IDS]
+    for aist_id in ids[:n_standins] if n_standins is not None else ids:
+        _, _, beats = standin_track(aist_id)
+        tracks.append((f"standin_{aist_id}", beats, STANDIN_SECONDS))
+    return tracks
+
+
+def training_bank(n_synthetic: int = N_SYNTHETIC, n_standins: int | None = None,
+                  seed: int = 0) -> pm.MusicBank:
+    """Returns the training tracks as a `MusicBank` (each folded by its median tempo)."""
+    return pm.MusicBank.from_tracks(training_tracks(n_synthetic, n_standins, seed))
+
+
+# ---------------------------------------------------------------------------------------------
+# Policies.
+# ---------------------------------------------------------------------------------------------
+
+class HighLevelPolicy:
+    """A trained modulator: raw observations (n, 11) -> deterministic actions (n, 1) in [-1, 1]."""
+
+    def __init__(self, sb3_policy, obs_mean, obs_var, clip_obs, epsilon, sidecar=None):
+        self.sb3_policy = sb3_policy
+        self.obs_mean = np.asarray(obs_mean, dtype=np.float64)
+        self.obs_var = np.asarray(obs_var, dtype=np.float64)
+        self.clip_obs = float(clip_obs)
+        self.epsilon = float(epsilon)
+        self.sidecar = sidecar or {}
+
+    @classmethod
+    def from_model(cls, model, vec_normalize, sidecar=None) -> "HighLevelPolicy":
+        rms = vec_normalize.obs_rms
+        return cls(model.policy, rms.mean.copy(), rms.var.copy(), vec_normalize.clip_obs,
+                   vec_normalize.epsilon, sidecar)
+
+    @classmethod
+    def load(cls, folder) -> "HighLevelPolicy":
+        """Loads policy.zip, vecnormalize.pkl and (if present) the sidecar policy.json of a folder."""
+        from stable_baselines3 import PPO
+
+        folder = Path(folder)
+        for name in ("policy.zip", "vecnormalize.pkl"):
+            if not (folder / name).exists():
+                raise CheckpointError(f"modulator folder {folder} lacks {name}")
+        model = PPO.load(folder / "policy.zip", device="cpu")
+        if model.observation_space.shape != (pm.OBSERVATION_SIZE,):
+            raise CheckpointError(f"{folder / 'policy.zip'} observes {model.observation_space.shape}, "
+                                  f"not the modulator's ({pm.OBSERVATION_SIZE},)")
+        with open(folder / "vecnormalize.pkl", "rb") as fh:
+            vec_normalize = pickle.load(fh)
+        sidecar_path = folder / "policy.json"
+        sidecar = json.loads(sidecar_path.read_text()) if sidecar_path.exists() else {}
+        return cls.from_model(model, vec_normalize, sidecar)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        import torch
+
+        obs = pm.check_observation(obs)
+        z = np.clip((obs - self.obs_mean) / np.sqrt(self.obs_var + self.epsilon),
+                    -self.clip_obs, self.clip_obs)
+        with torch.no_grad():
+            action = self.sb3_policy._predict(torch.as_tensor(z, dtype=torch.float32),
+                                              deterministic=True).numpy()
+        return np.clip(action.reshape(-1, pm.ACTION_SIZE), -1.0, 1.0)
+
+
+class ZeroModulator:
+    """The baseline modulator: delta_omega = 0 (the oscillators run at the music's frequency)."""
+
+    sidecar: dict = {}
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return np.zeros((len(np.atleast_2d(obs)), pm.ACTION_SIZE))
+
+
+def load_high_level(reward: str = "rhythm", folder=None) -> HighLevelPolicy:
+    """Returns the shipped (or given) modulator trained with `reward`."""
+    if reward not in HIGH_LEVEL_DIRS:
+        raise CheckpointError(f"unknown reward {reward!r}; choose one of {sorted(HIGH_LEVEL_DIRS)}")
+    folder = Path(folder) if folder is not None else HIGH_LEVEL_DIRS[reward]
+    if not (folder / "policy.zip").exists():
+        raise CheckpointError(f"no {reward} modulator at {folder}; train it with notebook 06 "
+                              "(python -m mw_lib.train_high_level)")
+    return HighLevelPolicy.load(folder)
+
+
+def low_level_for(high_policy):
+    """Returns the low-level policy a modulator was trained with (its sidecar's folder when that
+    still exists, else the shipped one)."""
+    from mw_lib.checkpoints import load_low_level
+    from mw_lib.policy import LowLevelPolicy
+    from mw_lib.tasks.phase_tracking import TaskConfig
+
+    folder = (getattr(high_policy, "sidecar", None) or {}).get("low_level", {}).get("folder")
+    if folder:
+        path = Path(folder)
+        if not path.is_absolute():
+            from mw_lib import REPO_ROOT
+
+            path = REPO_ROOT / path
+        if (path / "policy.zip").exists():
+            has_sidecar = (path / "policy.json").exists()
+            return LowLevelPolicy.load(path, task_config=None if has_sidecar else TaskConfig())
+    return load_low_level("sim")
+
+
+# ---------------------------------------------------------------------------------------------
+# Walking to music.
+# ---------------------------------------------------------------------------------------------
+
+def walk_to_music(high_policy, low_policy, bank: pm.MusicBank, seconds: float, seed: int = 0,
+                  record_qpos: bool = False, starts=None) -> dict:
+    """Runs the hierarchical controller on every track of `bank` at once (one robot each, from its
+    first frame, no domain randomization) for `seconds`; returns the traces.
+
+    Keys: 'dt' (s, 500 Hz), 'grf' (n, T, 4), 'phi' (n, T, 4), 'base_height' (n, T), 'omega_tilde'
+    (n, K) rad/s at 20 Hz, 'omega_m' (n, K), 'high_times' (K,) the start of each 50-ms step,
+    'fell' (n,), 'qpos' (n, T_100Hz, nq) with record_qpos, 'step_beats' [n arrays of s].
+    """
+    n = len(bank.track_names)
+    frames_needed = int(round(seconds * pm.MUSIC_FPS))
+    if np.any(bank.track_frames < frames_needed):
+        raise MwError(f"tracks shorter than the {seconds} s asked for: "
+                      f"{[nm for nm, f in zip(bank.track_names, bank.track_frames) if f < frames_needed]}")
+    cfg = pm.ModulationConfig(segment_seconds=seconds, low_level_randomization=False)
+    task = pm.BatchedPhaseModulation(low_policy, bank, n, cfg, seed=seed)
+    obs = task.reset(starts=bank.track_starts if starts is None else starts)
+    n_high = int(round(seconds / pm.HIGH_LEVEL_DT))
+    traces = {k: [] for k in ("grf", "phi", "base_height", "qpos")}
+    omega_tilde, omega_m = [], []
+    fell = np.zeros(n, dtype=bool)
+    for _ in range(n_high):
+        omega_m.append(2 * np.pi * task._music(task.frame())[0])
+        obs, _, terminated, _, rec = task.step(high_policy(obs)[:, 0], record=True)
+        for k in ("grf", "phi", "base_height"):
+            traces[k].append(rec[k])
+        if record_qpos:
+            traces["qpos"].append(rec["qpos"])
+        omega_tilde.append(rec["omega_tilde"])
+        fell |= terminated
+    out = {k: np.concatenate(v, axis=1) for k, v in traces.items() if v}
+    out["dt"] = c.PHYSICS_TIMESTEP
+    out["omega_tilde"] = np.stack(omega_tilde, axis=1)
+    out["omega_m"] = np.stack(omega_m, axis=1)
+    out["high_times"] = np.arange(n_high) * pm.HIGH_LEVEL_DT
+    out["fell"] = fell
+    out["seconds"] = seconds
+    out["step_beats"] = [bank.beat_times[(bank.beat_times >= s / pm.MUSIC_FPS)
+                                         & (bank.beat_times < s / pm.MUSIC_FPS + seconds)]
+                         - s / pm.MUSIC_FPS for s in bank.track_starts]
+    return out
+
+
+def rhythm_metrics(grf_rf, dt, step_beats, omega_tilde, seconds, warmup_s: float = WARMUP_S,
+                   high_dt: float = pm.HIGH_LEVEL_DT) -> dict:
+    """Returns the metrics of one run: `dt_max_s`, `dt_mean_s`, `beat_f_measure`, `omega_std` and
+    the events.
+
+    The window runs from `warmup_s` to the end less half a step period (the last beat's footfall
+    must fit in the trace); it holds the step beats scored and the 20-Hz omega_tilde samples.
+    Kinematic beats are taken from the whole trace so that a beat at the window's edge finds its
+    nearest footfall.
+    """
+    beats = np.asarray(step_beats, dtype=float)
+    kin = analysis.kinematic_beats(grf_rf, dt)
+    period = float(np.median(np.diff(beats))) if beats.size > 1 else 0.5
+    end = seconds - 0.5 * period
+    scored = beats[(beats >= warmup_s) & (beats <= end)]
+    if scored.size == 0:
+        raise TempoError(f"no beats between {warmup_s} s and {end:.2f} s to score")
+    align = analysis.beat_alignment(scored, kin[(kin >= warmup_s - 0.5 * period) & (kin <= seconds)])
+    k = np.arange(len(omega_tilde)) * high_dt
+    window = (k >= warmup_s) & (k <= end)
+    return {"dt_max_s": align["dt_max_s"], "dt_mean_s": align["dt_mean_s"],
+            "beat_f_measure": align["beat_f_measure"],
+            "omega_std": analysis.omega_std(np.asarray(omega_tilde)[window]),
+            "dt_signed_mean_s": float(np.mean(align["dt_s"])), "n_beats": int(scored.size),
+            "kinematic_beats": kin, "window_s": (float(warmup_s), float(end))}
+
+
+def evaluate_bank(high_policy, low_policy, bank: pm.MusicBank, seconds: float,
+                  warmup_s: float = WARMUP_S, seed: int = 0) -> list[dict]:
+    """Runs `walk_to_music` on every track and returns one row of metrics per track."""
+    traces = walk_to_music(high_policy, low_policy, bank, seconds, seed=seed)
+    rows = []
+    for i, name in enumerate(bank.track_names):
+        m = rhythm_metrics(traces["grf"][i, :, pm.RF], traces["dt"], traces["step_beats"][i],
+                           traces["omega_tilde"][i], seconds, warmup_s)
+        rows.append({"track": name, "fold": float(bank.folds[i]), "fell": bool(traces["fell"][i]),
+                     **{k: v for k, v in m.items() if k not in ("kinematic_beats",)}})
+    return rows
+
+
+@dataclasses.dataclass
+class DanceResult:
+    """What `dance` found and did (see `as_dict` for the `dance` command's keys)."""
+
+    tempo_bpm: float
+    freq_hz: float
+    fold: float
+    metrics: dict
+    music_beats: np.ndarray
+    step_beats: np.ndarray
+    traces: dict
+    seconds: float
+    reward: str
+
+    def as_dict(self) -> dict:
+        m = self.metrics
+        return {"tempo_bpm": self.tempo_bpm, "freq_hz": self.freq_hz, "fold": self.fold,
+                "dt_max_s": m["dt_max_s"], "dt_mean_s": m["dt_mean_s"],
+                "beat_f_measure": m["beat_f_measure"], "omega_std": m["omega_std"],
+                "fell": bool(self.traces["fell"][0]), "music_beats": np.round(self.music_beats, 4),
+                "kinematic_beats": np.round(m["kinematic_beats"], 4),
+                "step_beats": np.round(self.step_beats, 4), "n_beats_scored": m["n_beats"],
+                "window_s": m["window_s"], "seconds": self.seconds, "reward": self.reward}
+
+
+def dance(audio_or_path, sr=None, seconds: float = 20.0, reward: str = "rhythm",
+          high_policy=None, low_policy=None, warmup_s: float = WARMUP_S, seed: int = 0,
+          record_qpos: bool = False) -> DanceResult:
+    """Analyses the music, folds its tempo into [1, 4] Hz, walks the robot to it for `seconds`
+    (at most the audio's length) and scores the footfalls against the (folded) beats.
+
+    Raises AudioError (bad audio), TempoError (no tempo, or one that cannot be folded), MwError
+    (too short to score after the warm-up), CheckpointError (no modulator shipped).
+    """
+    from mw_lib.music import analyze, tempo_to_step_freq
+    from mw_lib.music.audio import get_audio
+
+    audio, sr = get_audio(audio_or_path, sr)
+    duration = audio.size / sr
+    seconds = min(float(seconds), duration)
+    if seconds < warmup_s + 2.0:
+        raise MwError(f"{seconds:.1f} s of music leave under 2 s to score after the {warmup_s}-s "
+                      "warm-up; pass a longer --seconds or a longer track")
+    feats = analyze(audio, sr)
+    freq_hz, fold = tempo_to_step_freq(feats.tempo_bpm)
+    if feats.beat_times.size < 2:
+        raise TempoError("the analysis found fewer than two beats")
+    high_policy = high_policy if high_policy is not None else load_high_level(reward)
+    low_policy = low_policy if low_policy is not None else low_level_for(high_policy)
+    bank = pm.MusicBank.from_tracks([("audio", feats.beat_times, duration)], fold=fold)
+    traces = walk_to_music(high_policy, low_policy, bank, seconds, seed=seed, record_qpos=record_qpos)
+    steps = traces["step_beats"][0]
+    metrics = rhythm_metrics(traces["grf"][0, :, pm.RF], traces["dt"], steps,
+                             traces["omega_tilde"][0], seconds, warmup_s)
+    music = feats.beat_times[feats.beat_times < seconds]
+    return DanceResult(tempo_bpm=float(feats.tempo_bpm), freq_hz=float(freq_hz), fold=float(fold),
+                       metrics=metrics, music_beats=music, step_beats=steps, traces=traces,
+                       seconds=seconds, reward=reward)

@@ -1,0 +1,455 @@
+"""The high-level phase-modulation task: a frozen phase tracker walks while a modulator nudges its
+oscillators' frequency so that the RF footfall lands on the music's beats.
+
+The paper's stage 2 (section III-D). Every 50 ms (20 Hz) the modulator observes the music and the
+oscillators and outputs delta_omega; the oscillators then run at omega_tilde = omega_m + delta_omega
+for the next five low-level steps (100 Hz policy, 500 Hz physics, 1 kHz oscillators), during which
+the frozen low-level policy (`mw_lib.policy.LowLevelPolicy`) walks at 0.8 m/s.
+
+Observation (11, DESIGN.md section 3), in this order:
+  step_frequency (1): the music tempo as the folded stepping frequency f_m = fold * tempo / 60 Hz
+      (one RF footfall per folded beat), scaled to (f_m - 2.5) / 1.5 so that the trained range
+      [1, 4] Hz maps onto [-1, 1];
+  music_phase (2): (cos theta, sin theta), theta = 3 pi / 2 on every (folded) beat;
+  oscillator_phases (8): (cos phi_i, sin phi_i) per leg, RF, LF, RH, LH (as the low level sees them).
+Action (1): a in [-1, 1]; delta_omega = DELTA_OMEGA_MAX * a (rad/s).
+
+Rewards (one selected by `ModulationConfig.reward`, averaged over the five 10-ms steps of a
+high-level step): 'rhythm' r_Rhythm on the RF phase against theta; 'reward1' (paper eq. 9) on the
+RF phase at the smoothed beats; 'reward2' (eq. 10), -1 per music beat with no kinematic beat
+within 70 ms, from the simulated G_RF at 500 Hz (`rewards.KinematicBeatStream`, `Reward2Stream`).
+
+`BatchedPhaseModulation` steps n robots together on a `BatchedPhaseTracking`;
+`PhaseModulationVecEnv` puts it behind SB3's VecEnv (auto-reset on random music segments).
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+
+import numpy as np
+
+from mw_lib import oscillator as osc
+from mw_lib import rewards
+from mw_lib.errors import ObservationError
+from mw_lib.go1 import constants as c
+from mw_lib.tasks.phase_tracking import NO_RANDOMIZATION, N_SUBSTEPS, BatchedPhaseTracking
+
+OBSERVATION_LAYOUT = collections.OrderedDict([
+    ("step_frequency", 1),
+    ("music_phase", 2),
+    ("oscillator_phases", 8),
+])
+OBSERVATION_SIZE = sum(OBSERVATION_LAYOUT.values())  # 11
+ACTION_SIZE = 1
+# Frames per second of the music features (one frame per 10-ms low-level step).
+MUSIC_FPS = 100
+# Period of the modulator (s): 20 Hz.
+HIGH_LEVEL_DT = 0.05
+# Low-level (10 ms) steps per high-level step.
+LOW_STEPS_PER_HIGH = int(round(HIGH_LEVEL_DT / c.CONTROL_TIMESTEP))  # 5
+# Largest |delta_omega| (rad/s). +-2 rad/s is +-0.32 Hz: it pulls a half-cycle phase error (pi rad)
+# in 1.6 s, a sixth of a 10-s segment, while keeping omega_tilde within about 20 % of omega_m over
+# the 1.3-3.7 Hz that music folds into (so the low level stays near the commands it was trained on).
+DELTA_OMEGA_MAX = 2.0
+# Forward-velocity command of every rhythm experiment (m/s).
+VX_MPS = 0.8
+# Centre and half-width (Hz) of the step-frequency observation's scaling.
+FREQ_OBS_CENTER_HZ = 0.5 * (osc.FREQ_MIN_HZ + osc.FREQ_MAX_HZ)
+FREQ_OBS_HALF_RANGE_HZ = 0.5 * (osc.FREQ_MAX_HZ - osc.FREQ_MIN_HZ)
+# Index of the oscillator bound to the music (RF).
+RF = 0
+REWARDS = ("rhythm", "reward1", "reward2")
+
+
+@dataclasses.dataclass(frozen=True)
+class ModulationConfig:
+    """Configuration of the phase-modulation task (reward, action bound, episode, low-level DR)."""
+
+    reward: str = "rhythm"
+    """which reward trains the modulator: 'rhythm', 'reward1' or 'reward2'"""
+    rhythm_sigma: float = rewards.RHYTHM_SIGMA
+    """sharpness sigma of r_Rhythm = exp(-sigma |obs(phi_RF) - obs(theta)|^2)"""
+    delta_omega_max: float = DELTA_OMEGA_MAX
+    """bound of |delta_omega| (rad/s)"""
+    vx_mps: float = VX_MPS
+    """forward-velocity command of the low level (m/s)"""
+    segment_seconds: float = 10.0
+    """episode length: one music segment (s)"""
+    low_level_randomization: bool = True
+    """keep the low level's domain randomization (friction, mass, motor strength, latency,
+    sensor noise, pushes) while the modulator trains; evaluation always switches it off"""
+    reward2_tolerance_s: float = rewards.REWARD2_TOLERANCE_S
+    """Reward2: a kinematic beat within this many seconds meets a music beat"""
+
+    def __post_init__(self):
+        if self.reward not in REWARDS:
+            raise ValueError(f"reward must be one of {REWARDS}, got {self.reward!r}")
+        if self.delta_omega_max <= 0:
+            raise ValueError(f"delta_omega_max must be positive, got {self.delta_omega_max}")
+
+
+def observation_index(name: str) -> slice:
+    """Returns the slice of the flat 11-element observation holding `name`."""
+    start = 0
+    for key, size in OBSERVATION_LAYOUT.items():
+        if key == name:
+            return slice(start, start + size)
+        start += size
+    raise KeyError(f"no observation element {name!r}; elements: {list(OBSERVATION_LAYOUT)}")
+
+
+def scale_step_frequency(freq_hz):
+    """Returns the observed step frequency (f - 2.5) / 1.5 for f in Hz ([1, 4] Hz -> [-1, 1])."""
+    return (np.asarray(freq_hz, dtype=float) - FREQ_OBS_CENTER_HZ) / FREQ_OBS_HALF_RANGE_HZ
+
+
+def modulator_observation(step_freq_hz, theta, phi) -> np.ndarray:
+    """Returns the 11-element observations (n, 11) from f_m (n,) Hz, theta (n,) and phi (n, 4) rad."""
+    f = np.atleast_1d(np.asarray(step_freq_hz, dtype=float))
+    theta = np.atleast_1d(np.asarray(theta, dtype=float))
+    phi = np.atleast_2d(np.asarray(phi, dtype=float))
+    return np.concatenate([scale_step_frequency(f)[:, None], np.cos(theta)[:, None],
+                           np.sin(theta)[:, None], osc.observation(phi)], axis=-1)
+
+
+def check_observation(obs: np.ndarray) -> np.ndarray:
+    """Returns `obs` as a float array (n, 11) or raises ObservationError naming what is wrong."""
+    obs = np.asarray(obs, dtype=float)
+    if obs.ndim == 1:
+        obs = obs[None]
+    if obs.ndim != 2 or obs.shape[1] != OBSERVATION_SIZE:
+        raise ObservationError(
+            f"a modulator observation has {OBSERVATION_SIZE} elements "
+            f"({', '.join(f'{k} {v}' for k, v in OBSERVATION_LAYOUT.items())}); got shape {obs.shape}")
+    if not np.all(np.isfinite(obs)):
+        raise ObservationError("observation holds non-finite values")
+    return obs
+
+
+# ---------------------------------------------------------------------------------------------
+# Music the task plays: concatenated tracks at 100 fps.
+# ---------------------------------------------------------------------------------------------
+
+def fold_beats(beat_times, fold: float) -> np.ndarray:
+    """Returns the beats the RF foot steps on for a tempo fold (a power of two, DESIGN.md section 3).
+
+    fold 1: the beats themselves; fold 2^k: 2^k - 1 evenly spaced steps inserted in every
+    inter-beat interval; fold 1 / 2^k: every 2^k-th beat, starting with the first.
+    """
+    beats = np.asarray(beat_times, dtype=float)
+    if fold <= 0 or not np.isclose(np.log2(fold), np.round(np.log2(fold))):
+        raise ValueError(f"fold must be a power of two, got {fold}")
+    if fold >= 1:
+        k = int(round(fold))
+        if k == 1 or beats.size < 2:
+            return beats.copy()
+        frac = np.arange(k) / k
+        inner = beats[:-1, None] + np.diff(beats)[:, None] * frac[None, :]
+        return np.concatenate([inner.ravel(), beats[-1:]])
+    return beats[::int(round(1.0 / fold))].copy()
+
+
+@dataclasses.dataclass
+class MusicBank:
+    """Tracks laid end to end as per-frame arrays at 100 fps (frame k of the bank at k / 100 s).
+
+    The arrays hold what the task needs of the music once folded to stepping: theta (rad) of
+    the step beats, the smoothed step-beat train B, and the local step frequency f_m (Hz).
+    `beat_times` are the step beats in bank seconds. Segments never cross a track boundary.
+    """
+
+    theta: np.ndarray
+    """music phase per frame (rad), 3 pi / 2 on each step beat"""
+    beat_smoothed: np.ndarray
+    """smoothed step-beat train per frame (peak ~1 on the beats)"""
+    step_freq_hz: np.ndarray
+    """local stepping frequency f_m per frame (Hz), fold * local tempo / 60"""
+    beat_times: np.ndarray
+    """step beats (s from the bank's start)"""
+    track_names: list
+    """names of the tracks in order"""
+    track_starts: np.ndarray
+    """first frame of each track"""
+    track_frames: np.ndarray
+    """frames of each track"""
+    folds: np.ndarray
+    """tempo fold of each track"""
+
+    @classmethod
+    def from_tracks(cls, tracks, fold=None) -> "MusicBank":
+        """Builds the bank from [(name, beat_times_s, seconds)]; each track folded by its median tempo
+        (or by `fold` if given)."""
+        from mw_lib.music import tempo_to_step_freq
+        from mw_lib.music.features import beat_phase, smoothed_beat_train, tempo_curve
+
+        theta, smooth, freq, beats, starts, frames, folds, names = [], [], [], [], [], [], [], []
+        offset = 0
+        for name, beat_times, seconds in tracks:
+            bt = np.asarray(beat_times, dtype=float)
+            n = int(round(seconds * MUSIC_FPS))
+            tempo = 60.0 / float(np.median(np.diff(bt)))
+            k = fold if fold is not None else tempo_to_step_freq(tempo)[1]
+            steps = fold_beats(bt, k)
+            times = np.arange(n) / MUSIC_FPS
+            theta.append(beat_phase(steps, times))
+            smooth.append(smoothed_beat_train(steps, n))
+            freq.append(np.clip(tempo_curve(steps, times) / 60.0, osc.FREQ_MIN_HZ, osc.FREQ_MAX_HZ))
+            beats.append(steps + offset / MUSIC_FPS)
+            starts.append(offset)
+            frames.append(n)
+            folds.append(k)
+            names.append(name)
+            offset += n
+        return cls(theta=np.concatenate(theta), beat_smoothed=np.concatenate(smooth),
+                   step_freq_hz=np.concatenate(freq), beat_times=np.concatenate(beats),
+                   track_names=names, track_starts=np.asarray(starts), track_frames=np.asarray(frames),
+                   folds=np.asarray(folds, dtype=float))
+
+    def __len__(self) -> int:
+        return self.theta.size
+
+    def sample_starts(self, k: int, segment_frames: int, random: np.random.Generator) -> np.ndarray:
+        """Returns k random segment starts (frames), each segment inside one track (tracks long
+        enough for a segment are drawn in proportion to their number of possible starts)."""
+        room = np.maximum(self.track_frames - segment_frames - 1, -1) + 1
+        if room.sum() <= 0:
+            raise ValueError(f"no track holds a {segment_frames}-frame segment")
+        track = random.choice(len(room), size=k, p=room / room.sum())
+        return self.track_starts[track] + random.integers(0, room[track])
+
+
+# ---------------------------------------------------------------------------------------------
+# The batched task.
+# ---------------------------------------------------------------------------------------------
+
+class BatchedPhaseModulation:
+    """`n_envs` robots with frozen low-level policies and a 20-Hz modulator each, stepped together.
+
+    No auto-reset: `step` returns terminated (a fall) / truncated (end of the segment) flags and the
+    caller resets with `reset(idx)`.
+    """
+
+    def __init__(self, low_policy, bank: MusicBank, n_envs: int,
+                 config: ModulationConfig = ModulationConfig(), seed: int = 0, n_threads: int = 1):
+        self.low_policy = low_policy
+        self.bank = bank
+        self.config = config
+        self.n = n_envs
+        task_cfg = dataclasses.replace(low_policy.task_config,
+                                       episode_seconds=config.segment_seconds + 1.0)
+        if not config.low_level_randomization:
+            task_cfg = dataclasses.replace(task_cfg, randomization=NO_RANDOMIZATION)
+        self.low = BatchedPhaseTracking(n_envs, task_cfg, seed=seed, n_threads=n_threads)
+        self.random = self.low.random
+        self.segment_frames = int(round(config.segment_seconds * MUSIC_FPS))
+        self.episode_steps = int(round(config.segment_seconds / HIGH_LEVEL_DT))
+        self.start = np.zeros(n_envs, dtype=int)
+        self.steps = np.zeros(n_envs, dtype=int)
+        self.delta_omega = np.zeros(n_envs)
+        self.omega_tilde = np.zeros(n_envs)
+        self._low_obs = np.zeros((n_envs, 53))
+        self._kinematic = rewards.KinematicBeatStream(n_envs)
+        # The kinematic-beat detector runs on one clock for all environments (s since construction);
+        # `_episode_t0` is that clock at each environment's reset.
+        self._clock = 0.0
+        self._episode_t0 = np.zeros(n_envs)
+        self._reward2 = rewards.Reward2Stream(n_envs, tolerance_s=config.reward2_tolerance_s)
+        self.last_terms: dict = {}
+
+    # --- time and music ---------------------------------------------------------------------
+    def frame(self) -> np.ndarray:
+        """Returns the current music frame of each environment (n,): segment start + 10-ms steps."""
+        return self.start + self.low.core.steps
+
+    def time_s(self) -> np.ndarray:
+        """Returns the episode time of each environment (n,), s."""
+        return self.low.core.steps * c.CONTROL_TIMESTEP
+
+    def _music(self, frame):
+        f = np.minimum(frame, len(self.bank) - 1)
+        return self.bank.step_freq_hz[f], self.bank.theta[f], self.bank.beat_smoothed[f]
+
+    # --- episode ----------------------------------------------------------------------------
+    def reset(self, idx=None, starts=None) -> np.ndarray:
+        """Resets environments `idx` (all by default) onto music segments starting at frames
+        `starts` (random by default); returns the observations of all (n, 11)."""
+        idx = np.arange(self.n) if idx is None else np.asarray(idx, dtype=int)
+        if starts is None:
+            starts = self.bank.sample_starts(len(idx), self.segment_frames, self.random)
+        self.start[idx] = starts
+        self._low_obs = self.low.reset(idx)
+        freq, _, _ = self._music(self.start[idx])
+        self.low.set_commands(self.config.vx_mps, freq, idx)
+        self._low_obs[idx] = self.low.observe()[idx]
+        self.steps[idx] = 0
+        self.delta_omega[idx] = 0.0
+        self.omega_tilde[idx] = 2 * np.pi * self.low.core.freq_hz[idx]
+        self._episode_t0[idx] = self._clock
+        self._kinematic.peak_value[idx] = -np.inf
+        self._kinematic.peak_time[idx] = np.nan
+        mask = np.zeros(self.n, dtype=bool)
+        mask[idx] = True
+        self._reward2.reset(mask)
+        return self.observe()
+
+    def observe(self) -> np.ndarray:
+        """Returns the 11-element observations (n, 11) at the current time."""
+        freq, theta, _ = self._music(self.frame())
+        return modulator_observation(freq, theta, self.low.core.phi)
+
+    def step(self, action: np.ndarray, record: bool = False):
+        """Advances every environment by one high-level step (50 ms: 5 low-level steps).
+
+        Returns (obs (n, 11), reward (n,), terminated (n,), truncated (n,)); with `record`, also a
+        dict: 'grf' (n, 25, 4) and 'phi' (n, 25, 4) at 500 Hz, 'base_height' (n, 25),
+        'qpos' (n, 5, nq) after each low-level step, 'omega_tilde' (n,) rad/s applied.
+        """
+        action = np.asarray(action, dtype=float).reshape(-1)
+        if action.shape != (self.n,):
+            raise ObservationError(f"expected {self.n} modulator actions, got shape {np.shape(action)}")
+        cfg = self.config
+        freq, _, _ = self._music(self.frame())
+        self.delta_omega = cfg.delta_omega_max * np.clip(action, -1.0, 1.0)
+        omega_lo, omega_hi = 2 * np.pi * osc.FREQ_MIN_HZ, 2 * np.pi * osc.FREQ_MAX_HZ
+        self.omega_tilde = np.clip(2 * np.pi * freq + self.delta_omega, omega_lo, omega_hi)
+        self.low.core.freq_hz[:] = self.omega_tilde / (2 * np.pi)
+        t_before = self.time_s()
+        terminated = np.zeros(self.n, dtype=bool)
+        rhythm = np.zeros(self.n)
+        r1 = np.zeros(self.n)
+        kin_report = np.full(self.n, np.nan)
+        trace = collections.defaultdict(list) if record else None
+        need_kin = cfg.reward == "reward2"
+        physics_dt = c.PHYSICS_TIMESTEP
+        for _ in range(LOW_STEPS_PER_HIGH):
+            out = self.low.step(self.low_policy(self._low_obs), record=record or need_kin)
+            self._low_obs = out[0]
+            terminated |= out[2]
+            _, theta, smooth = self._music(self.frame())
+            phi_rf = self.low.core.phi[:, RF]
+            rhythm += rewards.rhythm_reward(phi_rf, theta, cfg.rhythm_sigma) / LOW_STEPS_PER_HIGH
+            r1 += rewards.reward1(smooth, phi_rf) / LOW_STEPS_PER_HIGH
+            if need_kin or record:
+                rec = out[4]
+                if need_kin:
+                    for k in range(N_SUBSTEPS):
+                        report = self._kinematic.step(self._clock + (k + 1) * physics_dt,
+                                                      rec["grf"][:, k, RF])
+                        kin_report = np.where(np.isnan(report), kin_report,
+                                              report - self._episode_t0)
+                if record:
+                    for key in ("grf", "phi", "base_height"):
+                        trace[key].append(rec[key])
+                    trace["qpos"].append(self.low.qpos.copy())
+            self._clock += c.CONTROL_TIMESTEP
+        terms = {"rhythm": rhythm, "reward1": r1}
+        if need_kin:
+            terms["reward2"] = self._reward2.step(self.time_s(), self._music_beat(t_before), kin_report)
+        self.last_terms = terms
+        reward = terms[cfg.reward].copy()
+        self.steps += 1
+        truncated = (self.steps >= self.episode_steps) & ~terminated
+        obs = self.observe()
+        if record:
+            rec = {k: np.concatenate(v, axis=1) if k != "qpos" else np.stack(v, axis=1)
+                   for k, v in trace.items()}
+            rec["omega_tilde"] = self.omega_tilde.copy()
+            return obs, reward, terminated, truncated, rec
+        return obs, reward, terminated, truncated
+
+    def _music_beat(self, t_before) -> np.ndarray:
+        """Returns the episode time of a step beat in (t_before, now] per environment, else NaN."""
+        beats = self.bank.beat_times
+        seg0 = self.start / MUSIC_FPS
+        lo = np.searchsorted(beats, seg0 + t_before, side="right")
+        hi = np.searchsorted(beats, seg0 + self.time_s(), side="right")
+        has = hi > lo
+        return np.where(has, beats[np.maximum(hi - 1, 0)] - seg0, np.nan)
+
+
+# ---------------------------------------------------------------------------------------------
+# SB3 adapter.
+# ---------------------------------------------------------------------------------------------
+
+def _vec_env_base():
+    from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+
+    return VecEnv
+
+
+def make_vec_env(low_policy, bank: MusicBank, n_envs: int, config: ModulationConfig = ModulationConfig(),
+                 seed: int = 0, n_threads: int = 2):
+    """Returns a `PhaseModulationVecEnv` (SB3 VecEnv, auto-reset on random segments)."""
+    return PhaseModulationVecEnv(low_policy, bank, n_envs, config, seed, n_threads)
+
+
+class PhaseModulationVecEnv(_vec_env_base()):
+    """`n_envs` modulated robots behind SB3's VecEnv interface, with auto-reset.
+
+    `infos[i]` carries 'terminal_observation', 'TimeLimit.truncated' and 'episode' at episode ends.
+    """
+
+    def __init__(self, low_policy, bank: MusicBank, n_envs: int,
+                 config: ModulationConfig = ModulationConfig(), seed: int = 0, n_threads: int = 2):
+        import gymnasium as gym
+
+        self.task = BatchedPhaseModulation(low_policy, bank, n_envs, config, seed=seed,
+                                           n_threads=n_threads)
+        self.render_mode = None
+        super().__init__(n_envs, gym.spaces.Box(-np.inf, np.inf, (OBSERVATION_SIZE,), np.float32),
+                         gym.spaces.Box(-1.0, 1.0, (ACTION_SIZE,), np.float32))
+        self._actions = np.zeros(n_envs)
+        self._returns = np.zeros(n_envs)
+        self._lengths = np.zeros(n_envs, dtype=int)
+        self._seed = seed
+
+    def reset(self):
+        self._returns[:] = 0
+        self._lengths[:] = 0
+        return self.task.reset().astype(np.float32)
+
+    def step_async(self, actions):
+        self._actions = np.asarray(actions, dtype=float).reshape(self.num_envs)
+
+    def step_wait(self):
+        obs, reward, terminated, truncated = self.task.step(self._actions)
+        self._returns += reward
+        self._lengths += 1
+        done = terminated | truncated
+        infos = [{} for _ in range(self.num_envs)]
+        ended = np.flatnonzero(done)
+        if len(ended):
+            for i in ended:
+                infos[i]["terminal_observation"] = obs[i].astype(np.float32)
+                infos[i]["TimeLimit.truncated"] = bool(truncated[i])
+                infos[i]["episode"] = {"r": float(self._returns[i]), "l": int(self._lengths[i])}
+            obs = self.task.reset(ended)
+            self._returns[ended] = 0
+            self._lengths[ended] = 0
+        return obs.astype(np.float32), reward.astype(np.float32), done, infos
+
+    def close(self):
+        pass
+
+    def seed(self, seed=None):  # SB3 API; the task's generator was seeded at construction
+        return [self._seed + i for i in range(self.num_envs)]
+
+    def get_attr(self, attr_name, indices=None):
+        return [getattr(self, attr_name) for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name, value, indices=None):
+        setattr(self, attr_name, value)
+
+    def env_method(self, method_name, *method_args, indices=None, **method_kwargs):
+        return [getattr(self, method_name)(*method_args, **method_kwargs)
+                for _ in self._get_indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class, indices=None):
+        return [False for _ in self._get_indices(indices)]
+
+    def _get_indices(self, indices):
+        if indices is None:
+            return range(self.num_envs)
+        return [indices] if isinstance(indices, int) else indices

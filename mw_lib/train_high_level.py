@@ -1,0 +1,241 @@
+"""PPO training of the high-level phase modulator with stable-baselines3 (CPU, both cores).
+
+`train_high_level(HighLevelConfig(...), ModulationConfig(reward=...), out_dir)` trains the
+modulator on top of a frozen low-level policy and writes into `out_dir`:
+
+    policy.zip            the SB3 PPO model (final)
+    vecnormalize.pkl      the observation-normalization statistics beside it
+    policy.json           the sidecar: configs, seed, git commit, the low-level policy it was trained
+                          on, training tracks, env steps, wall time, steps/s, final metrics
+                          (Table I tracks, no domain randomization)
+    tensorboard/          TensorBoard logs (SB3's scalars and every reward term as reward/<name>)
+
+    python -m mw_lib.train_high_level --reward rhythm --out DIR [--total-steps N] [--seed S]
+                                      [--low-level FOLDER]
+
+One high-level step is 50 ms of simulated time: 5 low-level policy steps, 25 physics steps.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from mw_lib import REPO_ROOT
+from mw_lib.tasks.phase_modulation import ModulationConfig
+
+
+@dataclasses.dataclass(frozen=True)
+class HighLevelConfig:
+    """Hyper-parameters of the modulator's PPO run (every field documented)."""
+
+    seed: int = 1
+    """seed of the task's random generator, PPO and torch"""
+    total_steps: int = 250_000
+    """high-level (50 ms) environment steps to train for, summed over the environments"""
+    n_envs: int = 32
+    """robots simulated in parallel (one process; physics on `n_threads` threads)"""
+    n_threads: int = 2
+    """C++ threads of mujoco.rollout"""
+    torch_threads: int = 1
+    """torch intra-op threads (the networks are small; the physics takes the other core)"""
+    n_steps: int = 64
+    """steps per environment per rollout (3.2 s of music; rollout size n_envs * n_steps)"""
+    batch_size: int = 512
+    """minibatch size of the PPO update"""
+    n_epochs: int = 10
+    """passes over each rollout"""
+    learning_rate: float = 3e-4
+    """initial learning rate (Adam; linear schedule to `learning_rate_final`)"""
+    learning_rate_final: float = 1e-4
+    """learning rate at the end"""
+    gamma: float = 0.98
+    """discount factor per 50-ms step (horizon about 2.5 s, a few beats)"""
+    gae_lambda: float = 0.95
+    """GAE lambda"""
+    clip_range: float = 0.2
+    """PPO clip range"""
+    ent_coef: float = 0.0
+    """entropy bonus"""
+    vf_coef: float = 0.5
+    """value-loss weight"""
+    max_grad_norm: float = 0.5
+    """gradient clipping"""
+    net_arch: tuple = (64, 64)
+    """hidden layers of the policy and value networks (separate, tanh)"""
+    log_std_init: float = -0.7
+    """initial log std of the Gaussian action (0.5 of the bound: +-1 rad/s of delta_omega)"""
+    n_synthetic: int = 60
+    """synthetic training tracks (mw_lib.rhythm.training_tracks)"""
+    n_standins: int | None = None
+    """stand-in AIST tracks used (None: all but the Table I three)"""
+    max_wall_s: float | None = None
+    """stop early after this much wall time (s); the sidecar then says so"""
+    final_eval: bool = True
+    """evaluate on the Table I stand-ins at the end and store the metrics in the sidecar"""
+
+
+def _callback(vec_env, cfg: HighLevelConfig):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class TrainingCallback(BaseCallback):
+        """Logs every reward term per rollout and enforces the wall-time budget."""
+
+        def __init__(self):
+            super().__init__()
+            self._sums: dict = {}
+            self._count = 0
+            self._start = time.time()
+            self.stopped_early = False
+
+        def _on_step(self) -> bool:
+            for name, value in vec_env.task.last_terms.items():
+                self._sums[name] = self._sums.get(name, 0.0) + float(np.mean(value))
+            self._count += 1
+            if cfg.max_wall_s is not None and time.time() - self._start > cfg.max_wall_s:
+                self.stopped_early = True
+                return False
+            return True
+
+        def _on_rollout_end(self) -> None:
+            for name, total in self._sums.items():
+                self.logger.record(f"reward/{name}", total / max(1, self._count))
+            self.logger.record("modulator/delta_omega_abs_mean",
+                               float(np.mean(np.abs(vec_env.task.delta_omega))))
+            self._sums, self._count = {}, 0
+
+    return TrainingCallback()
+
+
+def train_high_level(cfg: HighLevelConfig = HighLevelConfig(),
+                     mod_cfg: ModulationConfig = ModulationConfig(),
+                     out_dir: Path | str = "scratch/high_level", low_level_folder=None,
+                     quiet: bool = True, progress_bar: bool = False) -> dict:
+    """Trains one modulator; returns the sidecar dict (also written to out_dir/policy.json).
+
+    low_level_folder: the frozen phase tracker (default: the shipped results/checkpoints/low_level_sim;
+    a periodic checkpoint folder without a sidecar is loaded with the default TaskConfig).
+    """
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.logger import configure
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from mw_lib.checkpoints import low_level_dir
+    from mw_lib.policy import LowLevelPolicy
+    from mw_lib.rhythm import TABLE1_IDS, HighLevelPolicy, training_tracks
+    from mw_lib.tasks.phase_modulation import MusicBank, PhaseModulationVecEnv
+    from mw_lib.tasks.phase_tracking import TaskConfig
+    from mw_lib.train import config_to_dict, git_commit
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    commit = git_commit()
+    low_folder = Path(low_level_folder) if low_level_folder is not None else low_level_dir("sim")
+    has_sidecar = (low_folder / "policy.json").exists()
+    low = LowLevelPolicy.load(low_folder, task_config=None if has_sidecar else TaskConfig())
+    torch.manual_seed(cfg.seed)
+    torch.set_num_threads(cfg.torch_threads)
+    tracks = training_tracks(cfg.n_synthetic, cfg.n_standins, seed=0)
+    bank = MusicBank.from_tracks(tracks)
+    env = PhaseModulationVecEnv(low, bank, cfg.n_envs, mod_cfg, seed=cfg.seed, n_threads=cfg.n_threads)
+    venv = VecNormalize(env, norm_obs=True, norm_reward=True, clip_obs=10.0, gamma=cfg.gamma)
+    lr0, lr1 = cfg.learning_rate, cfg.learning_rate_final
+    model = PPO(
+        "MlpPolicy", venv, learning_rate=lambda progress: lr1 + (lr0 - lr1) * progress,
+        n_steps=cfg.n_steps, batch_size=cfg.batch_size, n_epochs=cfg.n_epochs, gamma=cfg.gamma,
+        gae_lambda=cfg.gae_lambda, clip_range=cfg.clip_range, ent_coef=cfg.ent_coef,
+        vf_coef=cfg.vf_coef, max_grad_norm=cfg.max_grad_norm, seed=cfg.seed, device="cpu", verbose=0,
+        policy_kwargs=dict(net_arch=dict(pi=list(cfg.net_arch), vf=list(cfg.net_arch)),
+                           activation_fn=torch.nn.Tanh, log_std_init=cfg.log_std_init),
+    )
+    formats = ["csv", "tensorboard"] if quiet else ["stdout", "csv", "tensorboard"]
+    model.set_logger(configure(str(out_dir / "tensorboard"), formats))
+    callback = _callback(env, cfg)
+    start = time.time()
+    model.learn(total_timesteps=cfg.total_steps, callback=callback, progress_bar=progress_bar)
+    wall = time.time() - start
+    model.save(out_dir / "policy.zip")
+    venv.save(str(out_dir / "vecnormalize.pkl"))
+    try:
+        low_rel = str(low_folder.resolve().relative_to(REPO_ROOT))
+    except ValueError:
+        low_rel = str(low_folder.resolve())
+    steps = int(model.num_timesteps)
+    sidecar = {
+        "kind": "high_level_phase_modulator",
+        "reward": mod_cfg.reward,
+        "ppo_config": config_to_dict(cfg),
+        "modulation_config": config_to_dict(mod_cfg),
+        "seed": cfg.seed,
+        "git_commit": commit,
+        "low_level": {"folder": low_rel, "shipped": low_folder.resolve() == low_level_dir("sim").resolve(),
+                      "git_commit": getattr(low, "sidecar", {}).get("git_commit"),
+                      "env_steps": getattr(low, "sidecar", {}).get("env_steps")},
+        "training_tracks": [t[0] for t in tracks],
+        "held_out": list(TABLE1_IDS) + ["real-music set (mw_lib.music.real_music)"],
+        "env_steps": steps,
+        "low_level_steps": steps * 5,
+        "physics_steps": steps * 25,
+        "simulated_seconds": steps * 0.05,
+        "wall_time_s": wall,
+        "env_steps_per_s": steps / wall,
+        "stopped_early_by_wall_budget": bool(callback.stopped_early),
+        "command": "python -m mw_lib.train_high_level " + " ".join(
+            [f"--reward {mod_cfg.reward}", f"--out {out_dir}", f"--total-steps {cfg.total_steps}",
+             f"--seed {cfg.seed}", f"--low-level {low_rel}"]
+            + ([f"--max-wall-s {cfg.max_wall_s:g}"] if cfg.max_wall_s else [])),
+    }
+    if cfg.final_eval:
+        sidecar["final_metrics"] = evaluate_table1(HighLevelPolicy.from_model(model, venv), low)
+    (out_dir / "policy.json").write_text(json.dumps(sidecar, indent=2, default=float))
+    return sidecar
+
+
+def table1_bank(seconds: float | None = None):
+    """Returns the Table I stand-ins (mLO1, mJS4, mJB1) as a MusicBank with their true beats."""
+    from mw_lib.music.standins import STANDIN_SECONDS, standin_track
+    from mw_lib.rhythm import TABLE1_IDS
+    from mw_lib.tasks.phase_modulation import MusicBank
+
+    return MusicBank.from_tracks([(a, standin_track(a)[2], seconds or STANDIN_SECONDS)
+                                  for a in TABLE1_IDS])
+
+
+def evaluate_table1(high, low, seconds: float = 20.0) -> list[dict]:
+    """Quick check of a modulator: metrics on the Table I stand-ins (true beats, no DR)."""
+    from mw_lib.rhythm import evaluate_bank
+
+    return evaluate_bank(high, low, table1_bank(), seconds)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--reward", choices=("rhythm", "reward1", "reward2"), default="rhythm")
+    parser.add_argument("--out", required=True, type=Path)
+    parser.add_argument("--total-steps", type=int, default=HighLevelConfig.total_steps)
+    parser.add_argument("--seed", type=int, default=HighLevelConfig.seed)
+    parser.add_argument("--n-envs", type=int, default=HighLevelConfig.n_envs)
+    parser.add_argument("--low-level", type=Path, default=None,
+                        help="low-level policy folder (default: the shipped low_level_sim)")
+    parser.add_argument("--max-wall-s", type=float, default=None)
+    parser.add_argument("--no-eval", action="store_true")
+    args = parser.parse_args(argv)
+    cfg = HighLevelConfig(total_steps=args.total_steps, seed=args.seed, n_envs=args.n_envs,
+                          max_wall_s=args.max_wall_s, final_eval=not args.no_eval)
+    sidecar = train_high_level(cfg, ModulationConfig(reward=args.reward), args.out, args.low_level,
+                               quiet=False)
+    print(json.dumps({k: sidecar[k] for k in ("env_steps", "wall_time_s", "env_steps_per_s")}))
+    if "final_metrics" in sidecar:
+        for row in sidecar["final_metrics"]:
+            print(json.dumps({k: row[k] for k in ("track", "dt_max_s", "dt_mean_s", "omega_std",
+                                                  "beat_f_measure", "fell")}))
+
+
+if __name__ == "__main__":
+    main()
