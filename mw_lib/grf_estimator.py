@@ -162,7 +162,7 @@ class GrfEstimator:
             h = h @ w + b
             if i < len(self._np_layers) - 1:
                 h = _elu(h)
-        return (1.0 / (1.0 + np.exp(-h))).astype(float)
+        return (0.5 + 0.5 * np.tanh(0.5 * h)).astype(float)  # the sigmoid, without overflow
 
     def predict_from_sensordata(self, layout, sensordata: np.ndarray) -> np.ndarray:
         """Returns G_pred (n, 4) from one sensor reading, as at the start of an episode."""

@@ -1,0 +1,138 @@
+"""How fast the gait settles into a steady trot after a walk command from standing.
+
+The paper (section II-B) argues that without an initial-phase intervention the oscillators' relative
+phases must be "guided" into a trot by the GRF feedback alone, which takes seconds, and that the
+M-based initial phases (pi / 2 for the lower-load diagonal pair M, 3 pi / 2 for the others) make
+the gait converge quickly. `settling_experiment` measures it:
+
+1. every robot is reset and stands for `stand_s` seconds under the stand command (v_x = 0: the
+   stand-mode oscillators hold every phase near 3 pi / 2);
+2. the walk command (v_x, f) arrives; with `initial='M'` the phases restart from the load as in
+   eq. 7 (`oscillator.initial_phases`, what the task does on a stand -> walk switch); with
+   `initial='stand'` they are left where standing put them (no intervention);
+3. the trot error is recorded at 500 Hz and the settle time is measured from the command.
+
+Steady trot (the definition used in the outputs): the trot error
+
+    e(t) = max(|d(phi_RF - phi_LH)|, |d(phi_LF - phi_RH)|, |d(phi_RF - phi_LF - pi)|),
+
+d wrapping an angle to (-pi, pi], stays below `TROT_TOLERANCE_RAD` for `TROT_HOLD_S` seconds
+without a break; the settle time is the start of the first such stretch (NaN if none begins early
+enough to complete within the run). Both diagonal pairs in phase and the two pairs in anti-phase.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from mw_lib import oscillator as osc
+from mw_lib.go1 import constants as c
+
+# Largest trot error (rad) that still counts as a trot: 45 degrees of phase (1/8 of a cycle).
+TROT_TOLERANCE_RAD = np.pi / 4
+# How long the trot error must stay within the tolerance (s).
+TROT_HOLD_S = 1.0
+# Ways of starting the oscillators at the walk command.
+INITIAL_MODES = ("M", "stand")
+
+
+def _angle(x):
+    """Returns the angle(s) wrapped to (-pi, pi]."""
+    return np.pi - np.mod(np.pi - np.asarray(x, dtype=float), osc.TWO_PI)
+
+
+def trot_error(phi) -> np.ndarray:
+    """Returns the trot error e (rad, in [0, pi]) of phases (..., 4) in the order RF, LF, RH, LH."""
+    phi = np.asarray(phi, dtype=float)
+    rf, lf, rh, lh = (phi[..., i] for i in range(4))
+    return np.max(np.abs(np.stack([_angle(rf - lh), _angle(lf - rh), _angle(rf - lf - np.pi)])), axis=0)
+
+
+def settle_time(error: np.ndarray, dt: float, tolerance: float = TROT_TOLERANCE_RAD,
+                hold_s: float = TROT_HOLD_S) -> float:
+    """Returns the first time (s) from which `error` (T,) stays below `tolerance` for `hold_s`."""
+    ok = np.asarray(error) < tolerance
+    hold = max(1, int(round(hold_s / dt)))
+    if len(ok) < hold:
+        return float("nan")
+    # Length of the run of True ending at each sample; a stretch of `hold` ends at the first index
+    # whose run reaches `hold`.
+    run = np.zeros(len(ok), dtype=int)
+    count = 0
+    for i, v in enumerate(ok):
+        count = count + 1 if v else 0
+        run[i] = count
+    hits = np.flatnonzero(run >= hold)
+    return float("nan") if len(hits) == 0 else float((hits[0] - hold + 1) * dt)
+
+
+def settling_experiment(policy, freqs_hz, vx_mps: float = 0.8, initial: str = "M",
+                        n_seeds: int = 4, stand_s: float = 1.0, seconds: float = 8.0,
+                        grf_source: str | None = None, seed: int = 0,
+                        tolerance: float = TROT_TOLERANCE_RAD, hold_s: float = TROT_HOLD_S) -> dict:
+    """Runs n_seeds robots per frequency from standing into a walk; returns settle times and errors.
+
+    The robots carry the task's physical randomization and sensor noise (so the runs differ) but
+    no pushes. `grf_source` defaults to the policy's; 'predicted' uses `policy.grf_estimator`.
+    Returns 'freqs_hz' (n,), 'settle_s' (n,) (NaN: never settled), 'error' (n, T) the trot error
+    at 500 Hz from the walk command, 'fell' (n,), 'dt', 'phi0' (n, 4) the phases at the command,
+    and the settings.
+    """
+    from mw_lib.tasks.phase_tracking import BatchedPhaseTracking
+
+    if initial not in INITIAL_MODES:
+        raise ValueError(f"initial must be one of {INITIAL_MODES}, got {initial!r}")
+    freqs = np.repeat(np.asarray(freqs_hz, dtype=float), n_seeds)
+    n = len(freqs)
+    dr = dataclasses.replace(policy.task_config.randomization, push_interval_s=1e9)
+    cfg = dataclasses.replace(policy.task_config, randomization=dr,
+                              episode_seconds=stand_s + seconds + 1.0)
+    if grf_source is not None:
+        cfg = dataclasses.replace(cfg, grf_source=grf_source)
+    env = BatchedPhaseTracking(n, cfg, seed=seed)
+    if cfg.grf_source == "predicted":
+        env.core.set_grf_estimator(policy.grf_estimator, rho=1.0)
+    obs = env.reset()
+    env.set_commands(0.0, freqs)
+    fell = np.zeros(n, dtype=bool)
+    for _ in range(int(round(stand_s / c.CONTROL_TIMESTEP))):
+        obs, _, terminated, _ = env.step(policy(obs))
+        fell |= terminated
+    idx = np.arange(n)
+    env.core.set_commands(idx, vx_mps, freqs)
+    if initial == "M":
+        env.core.phi[:] = osc.initial_phases(env.core.vx_cmd, env.layout.foot_forces(env.sensordata))
+    phi0 = env.core.phi.copy()
+    obs = env.observe()
+    phis = []
+    for _ in range(int(round(seconds / c.CONTROL_TIMESTEP))):
+        obs, _, terminated, _, rec = env.step(policy(obs), record=True)
+        phis.append(rec["phi"])
+        fell |= terminated
+    phi = np.concatenate(phis, axis=1)  # (n, T, 4), after every physics step
+    dt = float(env.models[0].opt.timestep)
+    error = trot_error(phi)
+    settle = np.array([settle_time(e, dt, tolerance, hold_s) for e in error])
+    settle[fell] = np.nan
+    return {"freqs_hz": freqs, "settle_s": settle, "error": error, "fell": fell, "dt": dt,
+            "phi0": phi0, "initial": initial, "vx_mps": vx_mps, "stand_s": stand_s,
+            "seconds": seconds, "grf_source": cfg.grf_source, "tolerance_rad": tolerance,
+            "hold_s": hold_s}
+
+
+def summarize(result: dict) -> list:
+    """Returns one row per frequency: median and max settle time, share settled, falls."""
+    rows = []
+    for f in np.unique(result["freqs_hz"]):
+        sel = result["freqs_hz"] == f
+        s = result["settle_s"][sel]
+        ok = np.isfinite(s)
+        rows.append({"grf_source": result["grf_source"], "initial": result["initial"],
+                     "freq_hz": float(f), "runs": int(sel.sum()),
+                     "settled_share": float(ok.mean()),
+                     "settle_median_s": float(np.median(s[ok])) if ok.any() else float("nan"),
+                     "settle_max_s": float(np.max(s[ok])) if ok.any() else float("nan"),
+                     "fell": int(result["fell"][sel].sum())})
+    return rows

@@ -1,0 +1,116 @@
+"""Figures of notebook 05: the GRF estimator, the three G sources, and gait settling."""
+
+from __future__ import annotations
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from mw_lib import analysis
+from mw_lib.go1 import constants as c
+
+# One colour per G source, used in every figure.
+SOURCE_COLORS = {"sim": "tab:blue", "predicted": "tab:orange", "constant": "tab:green"}
+SOURCE_LABELS = {"sim": "simulated G", "predicted": "predicted G (estimator)",
+                 "constant": "constant G = 0.25"}
+
+
+def prediction_trace(trace: dict, legs=(0, 1, 2, 3), axes=None):
+    """Plots G_sim and G_pred against time for `legs` (a trace from `rollout_predictions`)."""
+    if axes is None:
+        fig, axes = plt.subplots(len(legs), 1, figsize=(9, 1.6 * len(legs) + 0.6), sharex=True,
+                                 squeeze=False)
+        axes = axes[:, 0]
+    for ax, leg in zip(axes, legs):
+        ax.plot(trace["t"], trace["g_sim"][:, leg], color="k", lw=1.4, label="G_sim (simulator)")
+        ax.plot(trace["t"], trace["g_pred"][:, leg], color=SOURCE_COLORS["predicted"], lw=1.2,
+                ls="--", label="G_pred (estimator)")
+        ax.set_ylabel(f"G {c.LEG_NAMES[leg]}")
+        ax.set_ylim(-0.05, 1.05)
+    axes[0].legend(loc="upper right", fontsize=8, ncol=2)
+    axes[-1].set_xlabel("time (s)")
+    return axes
+
+
+def grf_rf_by_source(traces_by_source: dict, freq_hz: float, n_samples: int = 2500,
+                     warmup_s: float = 3.0, axes=None):
+    """Fig. 6(a) per G source: G_RF over `n_samples` physics steps at `freq_hz`, touchdowns dashed."""
+    sources = list(traces_by_source)
+    if axes is None:
+        fig, axes = plt.subplots(len(sources), 1, figsize=(9, 1.7 * len(sources) + 0.5),
+                                 sharex=True, squeeze=False)
+        axes = axes[:, 0]
+    for ax, source in zip(axes, sources):
+        tr = traces_by_source[source]
+        i = int(np.argmin(np.abs(np.asarray(tr["freqs_hz"]) - freq_hz)))
+        dt = tr["dt"]
+        start = int(round(warmup_s / dt))
+        g = tr["grf"][i, start:start + n_samples, 0]
+        t = np.arange(len(g)) * dt
+        ax.plot(t, g, color=SOURCE_COLORS[source], lw=1.0)
+        for td in analysis.touchdown_times(g, dt):
+            ax.axvline(td, color="r", ls="--", lw=0.7)
+        ax.set_ylabel("G_RF")
+        ax.set_title(f"{SOURCE_LABELS[source]} · f = {tr['freqs_hz'][i]:.1f} Hz", fontsize=9)
+    axes[-1].set_xlabel(f"time after the {warmup_s:.0f}-s warm-up (s)")
+    return axes
+
+
+def deviation_by_source(rows_by_source: dict, ax=None, target_hz: float = 0.05):
+    """Fig. 6(b) per G source: mean frequency deviation +- its standard deviation against f."""
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6.5, 3.5))
+    sources = list(rows_by_source)
+    width = 0.12
+    for k, source in enumerate(sources):
+        rows = rows_by_source[source]
+        f = np.array([r["freq_hz_cmd"] for r in rows])
+        mean = np.array([r["deviation_mean_hz"] for r in rows])
+        std = np.sqrt(np.array([r["deviation_var"] for r in rows]))
+        fell = np.array([r["fell"] for r in rows])
+        x = f + (k - (len(sources) - 1) / 2) * width
+        ax.errorbar(x, mean, yerr=std, fmt="o", color=SOURCE_COLORS[source], capsize=3,
+                    label=SOURCE_LABELS[source])
+        if fell.any():
+            ax.plot(x[fell], mean[fell], "x", color="k", ms=9)
+    ax.axhspan(-target_hz, target_hz, color="0.9", zorder=0, label=f"paper: |mean| < {target_hz} Hz")
+    ax.axhline(0, color="k", lw=0.6)
+    ax.set_xlabel("commanded stepping frequency f (Hz)")
+    ax.set_ylabel("frequency deviation (Hz)")
+    ax.legend(fontsize=8)
+    return ax
+
+
+def settling(results: list, ax_curve=None, ax_bar=None):
+    """Median trot error after the walk command, and settle times, for each (source, initial)."""
+    if ax_curve is None or ax_bar is None:
+        _, (ax_curve, ax_bar) = plt.subplots(1, 2, figsize=(12, 3.8),
+                                             gridspec_kw={"width_ratios": [1.6, 1]})
+    labels, positions = [], []
+    for k, res in enumerate(results):
+        t = np.arange(res["error"].shape[1]) * res["dt"]
+        color = SOURCE_COLORS[res["grf_source"]]
+        ls = "-" if res["initial"] == "M" else ":"
+        med = np.median(res["error"], axis=0)
+        lo, hi = np.percentile(res["error"], [25, 75], axis=0)
+        name = f"{res['grf_source']}, {'M-based' if res['initial'] == 'M' else 'no intervention'}"
+        ax_curve.plot(t, med, color=color, ls=ls, lw=1.3, label=name)
+        ax_curve.fill_between(t, lo, hi, color=color, alpha=0.12)
+        s = res["settle_s"]
+        never = ~np.isfinite(s)
+        y = np.where(never, res["seconds"], s)
+        jitter = np.random.default_rng(k).uniform(-0.15, 0.15, len(y))
+        ax_bar.scatter(y, k + jitter, s=10, color=color, marker="o" if res["initial"] == "M" else "s",
+                       alpha=0.7)
+        if never.any():
+            ax_bar.scatter(y[never], k + jitter[never], s=30, color="k", marker="x")
+        labels.append(name)
+        positions.append(k)
+    tol = results[0]["tolerance_rad"]
+    ax_curve.axhline(tol, color="k", lw=0.7, ls="--", label=f"tolerance {np.degrees(tol):.0f} deg")
+    ax_curve.set_xlabel("time after the walk command (s)")
+    ax_curve.set_ylabel("trot error (rad)")
+    ax_curve.set_ylim(0, np.pi)
+    ax_curve.legend(fontsize=7, ncol=2)
+    ax_bar.set_yticks(positions, labels, fontsize=8)
+    ax_bar.set_xlabel(f"settle time (s; x: none within {results[0]['seconds']:.0f} s)")
+    return ax_curve, ax_bar
