@@ -1,4 +1,4 @@
-"""Writes notebooks/01_music_features.ipynb (unexecuted) with nbformat: python -m mw_lib.music.make_notebook"""
+"""Writes notebooks/01_music_features.ipynb (unexecuted) with nbformat: .venv/bin/python tools/make_music_notebook.py"""
 import os; os.chdir(__import__("mw_lib").REPO_ROOT)
 import nbformat as nbf
 from jupyter_client.kernelspec import KernelSpecManager
@@ -45,9 +45,11 @@ from mw_lib.music import analyze, real_music, standin_track, tempo_to_step_freq
 from mw_lib.music.evaluate import (ABLATIONS as ABLATION_TRACKERS, LIBROSA, OURS_OFFLINE, OURS_ONLINE,
                                    evaluate, summary_table, to_markdown, write_table)
 from mw_lib.music.standins import PAPER_TEMPOS, aist_ids
+from mw_lib.runner import output_dir, record_metrics
 
-FIG_DIR = RESULTS_DIR / "figures"
-TABLE_DIR = RESULTS_DIR / "tables" if not SMOKE else REPO_ROOT / "scratch" / "tables"
+OUT = output_dir(SMOKE)  # results/ normally; a scratch folder in smoke runs
+FIG_DIR = OUT / "figures"
+TABLE_DIR = OUT / "tables"
 FIG_DIR.mkdir(parents=True, exist_ok=True)
 np.random.seed(SEED)
 pd.set_option("display.precision", 3)"""),
@@ -116,6 +118,7 @@ else:
     print("ablations skipped (SMOKE)")"""),
 code("""# Key metrics, for the smoke test to read back.
 key = {f"{r.set}/{r.tracker}/f_measure": round(float(r.f_measure), 4) for r in table.itertuples()}
+record_metrics("01_music_features", key, SMOKE)
 key"""),
 md("""## What this shows
 

@@ -1,0 +1,64 @@
+"""Guards on the shipped low-level policy (results/checkpoints/low_level_sim/) and its command."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from mw_lib.checkpoints import low_level_dir, load_low_level
+from mw_lib.errors import CheckpointError
+from mw_lib.evaluation import evaluate_frequency_tracking
+from mw_lib.export import load_torchscript
+
+TRACK_FREQUENCY_KEYS = {"freq_hz_cmd", "freq_hz_measured", "deviation_mean_hz", "deviation_var",
+                        "speed_mps", "base_height_mean_m", "base_height_range_m", "fell"}
+
+
+@pytest.fixture(scope="module")
+def policy():
+    return load_low_level("sim")
+
+
+def test_sidecar_records_how_the_policy_was_made(policy):
+    side = policy.sidecar
+    for key in ("ppo_config", "task_config", "seed", "git_commit", "env_steps", "wall_time_s",
+                "env_steps_per_s", "final_metrics", "command"):
+        assert key in side, key
+    assert side["wall_time_s"] <= 2 * 3600  # the 2-hour budget on this 2-core machine
+
+
+@pytest.mark.slow
+def test_shipped_policy_steps_at_2_and_3_hz(policy):
+    result = evaluate_frequency_tracking(policy, [2.0, 3.0], seconds=10.0, warmup_s=3.0,
+                                         with_traces=False)
+    for row in result["per_freq"]:
+        assert not row["fell"], row
+        assert abs(row["freq_hz_measured"] - row["freq_hz_cmd"]) < 0.1, row
+
+
+def test_torchscript_export_matches_the_policy(policy):
+    path = low_level_dir("sim") / "policy_torchscript.pt"
+    obs = np.random.default_rng(3).normal(size=(16, 53))
+    np.testing.assert_allclose(load_torchscript(path)(obs), policy(obs), atol=1e-5)
+
+
+def test_track_frequency_prints_every_key():
+    out = subprocess.run([sys.executable, "-m", "mw_lib", "track-frequency", "--freq-hz", "2.5",
+                          "--seconds", "5", "--json"], capture_output=True, text=True, check=True)
+    result = json.loads(out.stdout)
+    assert TRACK_FREQUENCY_KEYS <= set(result)
+    assert result["freq_hz_cmd"] == 2.5
+
+
+def test_track_frequency_rejects_bad_input_with_a_message():
+    out = subprocess.run([sys.executable, "-m", "mw_lib", "track-frequency", "--freq-hz", "6",
+                          "--json"], capture_output=True, text=True)
+    assert out.returncode == 2 and "outside the trained range" in out.stderr
+    assert out.stdout == ""
+
+
+def test_missing_checkpoint_is_named(tmp_path):
+    with pytest.raises(CheckpointError, match="no low-level policy"):
+        load_low_level("sim", folder=tmp_path)
