@@ -13,7 +13,9 @@ with z0 the home pose's foot height, H the swing height, and L = v_x / (2 f) the
 duty factor needs to carry the trunk at v_x when stepping at f (clipped to `MAX_STROKE`). In stand
 mode L = 0 and H = 0. Joint angles come from closed-form 2-link inverse kinematics (equal thigh and
 calf lengths); the gravity-compensation offsets of `DEFAULT_JOINT_POSE` are added so that stance
-holds the robot's weight as the stand pose does (without them the legs fold under Kp = 20).
+holds the robot's weight as the stand pose does (without them the legs fold under Kp = 20). A
+trot carries the weight on two legs, not four, so in walk mode the offsets are scaled by
+`STANCE_LOAD_GAIN` in stance and `SWING_LOAD_GAIN` in swing (a swing leg carries only itself).
 """
 
 from __future__ import annotations
@@ -29,8 +31,11 @@ MAX_STROKE = 0.24
 # Foot height below the thigh joint at the home pose (m): 2 l cos(0.9 rad).
 STANCE_DEPTH = c.THIGH_LENGTH * np.cos(c.HOME_LEG_POSE[1]) + c.CALF_LENGTH * np.cos(
     c.HOME_LEG_POSE[1] + c.HOME_LEG_POSE[2])
-# Static servo offsets that hold the weight (DEFAULT - HOME), per joint.
+# Static servo offsets that hold the weight on four legs (DEFAULT - HOME), per joint.
 GRAVITY_OFFSETS = c.DEFAULT_JOINT_POSE - c.HOME_JOINT_POSE
+# Scale of those offsets for a stance leg of a trot (two legs carry the weight) and a swing leg.
+STANCE_LOAD_GAIN = 2.0
+SWING_LOAD_GAIN = 0.5
 
 
 def stroke_length(vx_cmd, freq_hz):
@@ -85,4 +90,6 @@ def joint_targets(phi, vx_cmd, freq_hz, stand):
     hip, knee = leg_inverse_kinematics(x, z)
     abduction = np.zeros_like(hip)
     q = np.stack([abduction, hip, knee], axis=-1).reshape(*hip.shape[:-1], c.N_JOINTS)
-    return q + GRAVITY_OFFSETS
+    in_stance = np.mod(phi, 2 * np.pi) >= np.pi
+    gain = np.where(stand[..., None], 1.0, np.where(in_stance, STANCE_LOAD_GAIN, SWING_LOAD_GAIN))
+    return q + GRAVITY_OFFSETS * np.repeat(gain, 3, axis=-1)

@@ -124,6 +124,7 @@ def test_observations_conform_to_spec_and_are_finite():
 
 def test_sensor_accessors_agree_with_mujoco_state():
     p = load_physics()
+    p.data.ctrl[:] = c.DEFAULT_JOINT_POSE
     p.step(100)
     np.testing.assert_allclose(p.joint_angles(), p.data.qpos[7:])
     np.testing.assert_allclose(p.joint_velocities(), p.data.qvel[6:])

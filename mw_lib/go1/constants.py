@@ -123,7 +123,11 @@ JOINT_RANGE = {
 }
 TORQUE_LIMIT = {"abduction": 23.7, "hip": 23.7, "knee": 35.55}
 VELOCITY_LIMIT = {"abduction": 50.0, "hip": 28.0, "knee": 28.0}
-JOINT_DAMPING = {"abduction": 1.0, "hip": 2.0, "knee": 2.0}
+# Passive joint damping (N m s / rad). Menagerie has 2 (abduction 1), four times the servo's
+# Kd = 0.5: with Kp = 20 that makes each joint a 1.3-Hz low-pass (time constant (2 + 0.5) / 20 s),
+# too slow for 4-Hz stepping; the paper's Isaac Gym Go1 (walk-these-ways URDF) has none. We keep
+# a small 0.1 for numerical damping, so Kd dominates as on the paper's robot model.
+JOINT_DAMPING = {"abduction": 0.1, "hip": 0.1, "knee": 0.1}
 JOINT_ARMATURE = 0.01
 JOINT_FRICTIONLOSS = 0.2
 # PD gains of the joint position servos (walk-these-ways / the oscillator paper).

@@ -117,7 +117,7 @@ class TaskConfig:
     """commands are redrawn this often within an episode (s)"""
     trajectory_prior: bool = True
     """add the phase-driven foot-trajectory prior (mw_lib.gait_prior) under the policy's residual"""
-    action_scale: tuple = (0.1, 0.25, 0.25)
+    action_scale: tuple = (0.15, 0.4, 0.4)
     """rad per unit action for (abduction, hip, knee); the action is clipped to [-1, 1]"""
     grf_source: str = "sim"
     """what feeds the oscillators: 'sim' (foot force sensors), 'constant' (G = 0.25) or 'predicted'
