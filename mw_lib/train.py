@@ -112,6 +112,11 @@ def _make_callbacks(ppo_cfg: PPOConfig, task_cfg: TaskConfig, out_dir: Path, vec
             self._next_ckpt = ppo_cfg.checkpoint_every
             self._next_eval = ppo_cfg.eval_every
             self.evaluations: list = []
+            self.collect_seconds = 0.0  # wall time spent collecting rollouts (env + inference)
+            self._collect_start = None
+
+        def _on_rollout_start(self) -> None:
+            self._collect_start = time.time()
 
         def _on_step(self) -> bool:
             for name, value in vec_env.task.last_terms.items():
@@ -129,6 +134,8 @@ def _make_callbacks(ppo_cfg: PPOConfig, task_cfg: TaskConfig, out_dir: Path, vec
             return True
 
         def _on_rollout_end(self) -> None:
+            if self._collect_start is not None:
+                self.collect_seconds += time.time() - self._collect_start
             for name, total in self._term_sums.items():
                 self.logger.record(f"reward/{name}", total / max(1, self._term_count))
             self._term_sums, self._term_count = {}, 0
@@ -200,6 +207,8 @@ def train_low_level(ppo_cfg: PPOConfig = PPOConfig(), task_cfg: TaskConfig = Tas
         "env_steps": int(model.num_timesteps),
         "wall_time_s": wall,
         "env_steps_per_s": model.num_timesteps / wall,
+        "rollout_collection_s": callback.collect_seconds,
+        "collect_env_steps_per_s": model.num_timesteps / max(callback.collect_seconds, 1e-9),
         "training_evaluations": callback.evaluations,
         "command": "python -m mw_lib.train " + " ".join(
             [f"--out {out_dir}", f"--total-steps {ppo_cfg.total_steps}", f"--seed {ppo_cfg.seed}"]

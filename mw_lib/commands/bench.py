@@ -7,8 +7,10 @@ Reports (steps per second):
   walking robots, 5 physics steps per control step, the same threads), expressed in control steps;
 - `task_env_steps_per_s`: the batched phase-tracking task (oscillators, observations, rewards,
   resets) under random actions;
+- `ppo_collect_env_steps_per_s`: SB3 PPO collecting rollouts (task + policy inference), the
+  training path's environment side;
 - `ppo_env_steps_per_s`: SB3 PPO learning on the vectorized task (rollouts and updates);
-and the ratios of the last two to the physics limit.
+and the ratios of the last three to the physics limit.
 """
 
 from __future__ import annotations
@@ -89,7 +91,7 @@ def task_rates(n_envs: int, threads: int, seconds: float) -> dict:
     return {"task_env_steps_per_s": task, "task_physics_limit_env_steps_per_s": limit}
 
 
-def ppo_rate(n_envs: int, threads: int, steps: int) -> float:
+def ppo_rates(n_envs: int, threads: int, steps: int) -> dict:
     import tempfile
 
     from mw_lib.train import PPOConfig, train_low_level
@@ -98,7 +100,8 @@ def ppo_rate(n_envs: int, threads: int, steps: int) -> float:
                     eval_every=10**12, checkpoint_every=10**12)
     with tempfile.TemporaryDirectory() as tmp:
         sidecar = train_low_level(cfg, out_dir=tmp, final_eval=False, quiet=True)
-    return sidecar["env_steps_per_s"]
+    return {"ppo_env_steps_per_s": sidecar["env_steps_per_s"],
+            "ppo_collect_env_steps_per_s": sidecar["collect_env_steps_per_s"]}
 
 
 def run(args) -> dict:
@@ -108,9 +111,10 @@ def run(args) -> dict:
         "stand_env_control_steps_per_s": stand_env_rate(args.seconds),
     }
     out.update(task_rates(args.n_envs, args.threads, args.seconds))
-    out["ppo_env_steps_per_s"] = ppo_rate(args.n_envs, args.threads, args.ppo_steps)
+    out.update(ppo_rates(args.n_envs, args.threads, args.ppo_steps))
     limit = out["task_physics_limit_env_steps_per_s"]
     out["task_to_physics_ratio"] = out["task_env_steps_per_s"] / limit
+    out["ppo_collect_to_physics_ratio"] = out["ppo_collect_env_steps_per_s"] / limit
     out["ppo_to_physics_ratio"] = out["ppo_env_steps_per_s"] / limit
     out.update({"n_envs": args.n_envs, "threads": args.threads})
     return out
