@@ -1,0 +1,52 @@
+"""The phase-driven foot-trajectory prior: trajectories, inverse kinematics, load compensation."""
+
+import numpy as np
+import pytest
+
+from mw_lib import gait_prior as gp
+from mw_lib.go1 import constants as c
+
+
+def forward_kinematics(hip, knee):
+    """Foot (x, z) in the thigh-joint frame, worked out by hand for the Go1's sagittal chain."""
+    l1, l2 = c.THIGH_LENGTH, c.CALF_LENGTH
+    return (-l1 * np.sin(hip) - l2 * np.sin(hip + knee), -l1 * np.cos(hip) - l2 * np.cos(hip + knee))
+
+
+@pytest.mark.parametrize("x, z", [(0.0, -0.2648), (0.1, -0.25), (-0.12, -0.22), (0.05, -0.3)])
+def test_inverse_kinematics_inverts_forward_kinematics(x, z):
+    hip, knee = gp.leg_inverse_kinematics(np.array(x), np.array(z))
+    assert knee < 0  # the Go1's knees bend backward
+    np.testing.assert_allclose(forward_kinematics(hip, knee), (x, z), atol=1e-9)
+
+
+def test_home_pose_is_the_mid_stance_target():
+    hip, knee = gp.leg_inverse_kinematics(np.array(0.0), np.array(-gp.STANCE_DEPTH))
+    np.testing.assert_allclose([hip, knee], [0.9, -1.8], atol=1e-9)
+
+
+def test_trajectory_lifts_in_swing_and_sweeps_back_in_stance():
+    phi = np.linspace(0, 2 * np.pi, 9)[:-1][None, :].repeat(1, 0)
+    x, z = gp.foot_targets(phi.reshape(2, 4), np.array([0.2, 0.2]), np.array([0.07, 0.07]))
+    x, z = x.ravel(), z.ravel()
+    # Swing (phi < pi): from the back (-L/2) through the apex (+H at pi/2) to the front.
+    np.testing.assert_allclose([x[0], x[2]], [-0.1, 0.0], atol=1e-12)
+    np.testing.assert_allclose(z[2], -gp.STANCE_DEPTH + 0.07)
+    # Stance: on the ground, front to back, mid-stance (3 pi / 2) under the hip.
+    np.testing.assert_allclose(z[4:], -gp.STANCE_DEPTH)
+    np.testing.assert_allclose([x[4], x[6]], [0.1, 0.0], atol=1e-12)
+    assert x[5] > x[6] > x[7]
+
+
+def test_stroke_carries_the_trunk_at_the_commanded_speed():
+    np.testing.assert_allclose(gp.stroke_length(0.8, 4.0), 0.1)  # v / (2 f) with 50% duty
+    assert gp.stroke_length(0.8, 1.0) == gp.MAX_STROKE
+
+
+def test_stand_mode_holds_the_default_pose_and_walk_stance_doubles_the_load_offsets():
+    phi = np.full((1, 4), 1.5 * np.pi)
+    stand = gp.joint_targets(phi, np.array([0.0]), np.array([2.0]), np.array([True]))
+    np.testing.assert_allclose(stand[0], c.DEFAULT_JOINT_POSE, atol=1e-9)
+    walk = gp.joint_targets(phi, np.array([0.0001]), np.array([2.0]), np.array([False]))
+    np.testing.assert_allclose(walk[0], c.HOME_JOINT_POSE + gp.STANCE_LOAD_GAIN * gp.GRAVITY_OFFSETS,
+                               atol=1e-3)
