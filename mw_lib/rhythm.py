@@ -32,6 +32,10 @@ HIGH_LEVEL_DIRS = {r: CHECKPOINTS_DIR / f"high_level_{r}" for r in pm.REWARDS}
 # Seconds excluded from the metrics at the start of a run: the gait starts from a stand and the
 # modulator pulls the phase in (a half-cycle error takes 1.6 s at the bound).
 WARMUP_S = 4.0
+# Physics samples per 10-ms control step.
+N_PER_CONTROL = int(round(c.CONTROL_TIMESTEP / c.PHYSICS_TIMESTEP))
+# Shipped extra seeds of a modulator: high_level_{reward}_s{seed} (the main one is seed 1).
+EXTRA_SEED_DIR = "high_level_{reward}_s{seed}"
 # Synthetic training tracks: count, length (s) and tempo range (BPM, 1.05-3.9 Hz at fold 1).
 N_SYNTHETIC = 60
 SYNTHETIC_SECONDS = 30.0
@@ -166,6 +170,13 @@ def load_high_level(reward: str = "rhythm", folder=None) -> HighLevelPolicy:
     return HighLevelPolicy.load(folder)
 
 
+def seed_dir(reward: str, seed: int) -> Path:
+    """Returns the folder of a modulator trained with `reward` and `seed` (seed 1: the shipped one)."""
+    if seed == 1:
+        return HIGH_LEVEL_DIRS[reward]
+    return CHECKPOINTS_DIR / EXTRA_SEED_DIR.format(reward=reward, seed=seed)
+
+
 def low_level_for(high_policy):
     """Returns the low-level policy a modulator was trained with (its sidecar's folder when that
     still exists, else the shipped one)."""
@@ -199,6 +210,17 @@ def walk_to_music(high_policy, low_policy, bank: pm.MusicBank, seconds: float, s
     (n, K) rad/s at 20 Hz, 'omega_m' (n, K), 'high_times' (K,) the start of each 50-ms step,
     'fell' (n,), 'qpos' (n, T_100Hz, nq) with record_qpos, 'step_beats' [n arrays of s].
     """
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # the networks are tiny: one thread is fastest, more only contend
+    try:
+        return _walk_to_music(high_policy, low_policy, bank, seconds, seed, record_qpos, starts)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _walk_to_music(high_policy, low_policy, bank, seconds, seed, record_qpos, starts) -> dict:
     n = len(bank.track_names)
     frames_needed = int(round(seconds * pm.MUSIC_FPS))
     if np.any(bank.track_frames < frames_needed):
@@ -206,7 +228,8 @@ def walk_to_music(high_policy, low_policy, bank: pm.MusicBank, seconds: float, s
                       f"{[nm for nm, f in zip(bank.track_names, bank.track_frames) if f < frames_needed]}")
     cfg = pm.ModulationConfig(segment_seconds=seconds, low_level_randomization=False)
     task = pm.BatchedPhaseModulation(low_policy, bank, n, cfg, seed=seed)
-    obs = task.reset(starts=bank.track_starts if starts is None else starts)
+    starts = bank.track_starts if starts is None else np.asarray(starts, dtype=int)
+    obs = task.reset(starts=starts)
     n_high = int(round(seconds / pm.HIGH_LEVEL_DT))
     traces = {k: [] for k in ("grf", "phi", "base_height", "qpos")}
     omega_tilde, omega_m = [], []
@@ -227,9 +250,14 @@ def walk_to_music(high_policy, low_policy, bank: pm.MusicBank, seconds: float, s
     out["high_times"] = np.arange(n_high) * pm.HIGH_LEVEL_DT
     out["fell"] = fell
     out["seconds"] = seconds
+    # The RF phase after each 10-ms step and the music phase of that moment (100 Hz).
+    out["phi_rf_100hz"] = out["phi"][:, N_PER_CONTROL - 1::N_PER_CONTROL, pm.RF]
+    frames = starts[:, None] + 1 + np.arange(
+        out["phi_rf_100hz"].shape[1])[None, :]
+    out["theta_100hz"] = bank.theta[np.minimum(frames, len(bank) - 1)]
     out["step_beats"] = [bank.beat_times[(bank.beat_times >= s / pm.MUSIC_FPS)
                                          & (bank.beat_times < s / pm.MUSIC_FPS + seconds)]
-                         - s / pm.MUSIC_FPS for s in bank.track_starts]
+                         - s / pm.MUSIC_FPS for s in starts]
     return out
 
 
@@ -261,9 +289,11 @@ def rhythm_metrics(grf_rf, dt, step_beats, omega_tilde, seconds, warmup_s: float
 
 
 def evaluate_bank(high_policy, low_policy, bank: pm.MusicBank, seconds: float,
-                  warmup_s: float = WARMUP_S, seed: int = 0) -> list[dict]:
-    """Runs `walk_to_music` on every track and returns one row of metrics per track."""
-    traces = walk_to_music(high_policy, low_policy, bank, seconds, seed=seed)
+                  warmup_s: float = WARMUP_S, seed: int = 0, traces: dict | None = None) -> list[dict]:
+    """Runs `walk_to_music` on every track (unless its `traces` are given) and returns one row of
+    metrics per track."""
+    if traces is None:
+        traces = walk_to_music(high_policy, low_policy, bank, seconds, seed=seed)
     rows = []
     for i, name in enumerate(bank.track_names):
         m = rhythm_metrics(traces["grf"][i, :, pm.RF], traces["dt"], traces["step_beats"][i],

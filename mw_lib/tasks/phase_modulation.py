@@ -196,7 +196,7 @@ class MusicBank:
             theta.append(beat_phase(steps, times))
             smooth.append(smoothed_beat_train(steps, n))
             freq.append(np.clip(tempo_curve(steps, times) / 60.0, osc.FREQ_MIN_HZ, osc.FREQ_MAX_HZ))
-            beats.append(steps + offset / MUSIC_FPS)
+            beats.append(steps[(steps >= 0) & (steps < n / MUSIC_FPS)] + offset / MUSIC_FPS)
             starts.append(offset)
             frames.append(n)
             folds.append(k)

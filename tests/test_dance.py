@@ -1,0 +1,97 @@
+"""The `dance` command and the rhythm evaluation (mw_lib/rhythm.py, DESIGN.md sections 5 and 7)."""
+
+import json
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from mw_lib import REPO_ROOT, cli, rhythm
+from mw_lib.errors import AudioError, MwError
+from mw_lib.tasks.phase_tracking import TaskConfig
+
+DANCE_KEYS = ("tempo_bpm", "freq_hz", "fold", "dt_max_s", "dt_mean_s", "beat_f_measure", "omega_std",
+              "fell", "music_beats", "kinematic_beats")
+SHIPPED = rhythm.HIGH_LEVEL_DIRS["rhythm"] / "policy.zip"
+needs_shipped = pytest.mark.skipif(
+    not SHIPPED.exists(), reason=f"the rhythm modulator is not shipped yet ({SHIPPED} missing; "
+                                 "train it with notebook 06)")
+
+
+class ZeroLowLevel:
+    task_config = TaskConfig()
+
+    def __call__(self, obs):
+        return np.zeros((len(obs), 12))
+
+
+@pytest.fixture(scope="module")
+def clean_120(tmp_path_factory):
+    """A clean 120-BPM stand-in (no drift, swing or noise) as a wav file, and its beats."""
+    import soundfile as sf
+
+    from mw_lib.music import synthesize_track
+
+    audio, sr, beats = synthesize_track(120.0, 16.0, seed=5, style="house")
+    path = tmp_path_factory.mktemp("dance") / "clean_120.wav"
+    sf.write(path, audio, sr)
+    return path, beats
+
+
+def test_dance_pipeline_reports_every_key(clean_120):
+    path, beats = clean_120
+    result = rhythm.dance(path, seconds=7.0, high_policy=rhythm.ZeroModulator(),
+                          low_policy=ZeroLowLevel(), warmup_s=3.0)
+    out = cli._to_jsonable(result.as_dict())
+    for key in DANCE_KEYS:
+        assert key in out, key
+    assert out["tempo_bpm"] == pytest.approx(120.0, abs=1.0)
+    assert out["freq_hz"] == pytest.approx(2.0, abs=0.02) and out["fold"] == 1.0
+    assert out["omega_std"] == pytest.approx(0.0, abs=0.05)  # no modulation: omega_m only
+    assert len(out["music_beats"]) == pytest.approx(14, abs=1)
+    json.dumps(out)
+
+
+def test_dance_rejects_bad_input(tmp_path, clean_120):
+    with pytest.raises(AudioError, match="not found"):
+        rhythm.dance(tmp_path / "missing.wav")
+    with pytest.raises(MwError, match="warm-up"):
+        rhythm.dance(clean_120[0], seconds=3.0)
+    code = cli.main(["dance", str(tmp_path / "missing.wav"), "--json"])
+    assert code == 2
+
+
+@needs_shipped
+def test_dance_command_prints_every_key():
+    from mw_lib.music.standins import STANDIN_DIR, standin_track
+
+    standin_track("mJS4")
+    wav = STANDIN_DIR / "mJS4_30s.wav"
+    proc = subprocess.run([sys.executable, "-m", "mw_lib", "dance", str(wav), "--seconds", "8",
+                           "--json"], cwd=REPO_ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    for key in DANCE_KEYS:
+        assert key in out, key
+    assert out["fold"] == 1.0 and not out["fell"]
+
+
+@needs_shipped
+def test_shipped_rhythm_modulator_keeps_dt_max_under_a_tenth_of_a_second(clean_120):
+    result = rhythm.dance(clean_120[0], seconds=16.0, reward="rhythm")
+    assert not result.traces["fell"][0]
+    assert result.metrics["dt_max_s"] < 0.1, result.metrics
+
+
+@needs_shipped
+@pytest.mark.skipif(shutil.which("ffmpeg") is None, reason="ffmpeg is not installed")
+def test_dance_video(tmp_path, clean_120):
+    out = tmp_path / "walk.mp4"
+    code = cli.main(["dance", str(clean_120[0]), "--seconds", "3.5", "--warmup", "1", "--video",
+                     str(out), "--json"])
+    assert code == 0 and out.stat().st_size > 10_000
+    probe = subprocess.run(["ffprobe", "-v", "error", "-show_entries", "stream=codec_type", "-of",
+                            "csv=p=0", str(out)], capture_output=True, text=True)
+    assert set(probe.stdout.split()) == {"video", "audio"}

@@ -1,0 +1,400 @@
+"""Writes notebooks/06_train_high_level.ipynb and 07_rhythm_sync.ipynb (unexecuted).
+
+Run: .venv/bin/python tools/make_rhythm_notebooks.py
+"""
+
+from pathlib import Path
+
+import nbformat as nbf
+
+ROOT = Path(__file__).resolve().parent.parent
+md = nbf.v4.new_markdown_cell
+code = nbf.v4.new_code_cell
+KERNEL = {"display_name": "Python (mw_lib)", "language": "python", "name": "mw_lib"}
+
+
+def write(name, cells):
+    nb = nbf.v4.new_notebook(cells=cells, metadata={"kernelspec": KERNEL,
+                                                    "language_info": {"name": "python"}})
+    nbf.write(nb, ROOT / "notebooks" / name)
+
+
+nb06 = [
+md("""# 06 · Training the high-level phase modulator
+
+Stage 2 of the paper (section III-D). The low-level phase tracker of notebook 03 is frozen; a
+second, small PPO policy π_h(δω | ω_m, θ_m, φ) runs at 20 Hz on top of it and shifts the
+oscillators' frequency, ω̃ = ω_m + δω, so that the RF leg's phase follows the music's phase.
+
+**Observation (11).** The music tempo as the folded stepping frequency f_m = fold · tempo / 60 Hz
+(one RF footfall per beat, folded by powers of two into the trained 1-4 Hz), observed as
+(f_m - 2.5) / 1.5 so that 1-4 Hz reads -1..1; the music phase θ as (cos, sin), θ = 3π/2 on every
+beat; the four oscillator phases as (cos, sin) (RF, LF, RH, LH). VecNormalize standardizes them
+further during training (its statistics ship with the policy).
+
+**Action.** a in [-1, 1], δω = 2 a rad/s. ±2 rad/s (±0.32 Hz) removes a half-cycle phase error
+in 1.6 s, a sixth of a training segment, and keeps ω̃ within about 20 % of ω_m over the 1.3-3.7 Hz
+that music folds into, close to the commands the low level was trained on.
+
+**Rewards (the ablation of Table I).** `rhythm`: r_Rhythm = exp(-σ |obs(φ_RF) - obs(θ)|²), σ = 1;
+`reward1` (eq. 9): B(t) · exp(-(φ_RF - 3π/2)²) with B the smoothed beat train; `reward2` (eq. 10):
+-1 for each music beat that no kinematic beat (peak of G_RF in a stance, from the simulated GRF
+at 500 Hz) meets within 70 ms, +1 otherwise. Each is averaged over the five 10-ms steps of a
+high-level step. A fall ends the episode. The three runs share every other setting and the seed.
+
+**Domain randomization.** Kept on while the modulator trains (the low level's friction, trunk
+mass, motor strength, action latency, sensor noise and pushes): the modulator should work on the
+robots the low level was made for, not on one nominal robot. Every evaluation switches it off.
+
+**Music.** 10-s segments (as the paper) drawn from 60 synthetic beat tracks (63-234 BPM, slow
+tempo drift, every second one with a tempo step) and the stand-in AIST library (57 tracks, 80-135
+BPM) — without the three Table I stand-ins (mLO1, mJS4, mJB1) and without the real-music set,
+which notebook 07 uses for testing.
+
+**Budget.** One high-level step is 5 low-level steps, 25 physics steps (50 ms simulated). Each
+policy trains for the same number of high-level steps, sized to about 12 minutes on this 2-core
+machine. By default (`TRAIN = False`) the notebook loads the shipped policies from
+`results/checkpoints/high_level_{rhythm,reward1,reward2}/`; a smoke run trains three tiny
+policies into a scratch folder and never touches `results/`."""),
+code("""SMOKE = False
+TRAIN = False                          # retrain instead of loading the shipped policies
+REWARDS = ["rhythm", "reward1", "reward2"]
+TOTAL_STEPS = 600_000                  # high-level (50 ms) env steps per policy
+N_ENVS = 32                            # robots simulated together
+SEED = 1                               # seed of the task, PPO and torch (same for all three)
+MAX_WALL_S = None                      # optional wall-clock cap per policy (s)
+N_SYNTHETIC = 60                       # synthetic training tracks
+N_STANDINS = None                      # stand-in AIST tracks (None: all 57 not in Table I)
+LOW_LEVEL = None                       # low-level policy folder (None: the shipped low_level_sim)""",
+     metadata={"tags": ["parameters"]}),
+code("""# Derived sizes: a smoke run trains three tiny policies on a few tracks, into scratch.
+if SMOKE:
+    TRAIN, TOTAL_STEPS, N_ENVS, N_SYNTHETIC, N_STANDINS = True, 1024, 8, 4, 3
+print(f"SMOKE={SMOKE} TRAIN={TRAIN} rewards={REWARDS} TOTAL_STEPS={TOTAL_STEPS:,} N_ENVS={N_ENVS} SEED={SEED}")"""),
+code("""import dataclasses
+import json
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from mw_lib import REPO_ROOT, rhythm, rhythm_plots
+from mw_lib.runner import output_dir, record_metrics
+from mw_lib.tasks import phase_modulation as pm
+from mw_lib.train import ship
+from mw_lib.train_high_level import HighLevelConfig, train_high_level
+
+OUT = output_dir(SMOKE)
+FIG_DIR, TABLE_DIR = OUT / "figures", OUT / "tables"
+FIG_DIR.mkdir(parents=True, exist_ok=True)
+TABLE_DIR.mkdir(parents=True, exist_ok=True)
+hl_cfg = HighLevelConfig(total_steps=TOTAL_STEPS, seed=SEED, n_envs=N_ENVS, max_wall_s=MAX_WALL_S,
+                         n_synthetic=N_SYNTHETIC, n_standins=N_STANDINS)
+if SMOKE:
+    hl_cfg = dataclasses.replace(hl_cfg, n_steps=32, batch_size=128)"""),
+md("""## The training music
+
+Tempo (as stepping frequency at fold 1) of every training track, against the three held-out
+Table I stand-ins. The synthetic tracks cover the whole trained 1-4 Hz range, the stand-in
+library only 1.3-2.25 Hz; mJB1's 3.03 Hz is reached only through the synthetic tracks."""),
+code("""tracks = rhythm.training_tracks(N_SYNTHETIC, N_STANDINS)
+bank = pm.MusicBank.from_tracks(tracks)
+freqs = [60 / np.median(np.diff(b)) / 60 for _, b, _ in tracks]
+kind = ["synthetic" if n.startswith("synth") else "stand-in library" for n, _, _ in tracks]
+fig, ax = plt.subplots(figsize=(8, 2.8))
+for k, color in (("synthetic", "tab:purple"), ("stand-in library", "tab:gray")):
+    ax.hist([f for f, kk in zip(freqs, kind) if kk == k], bins=np.linspace(1, 4, 31), alpha=0.7,
+            label=k, color=color)
+for aist_id, bpm in {"mLO1": 89.6, "mJS4": 120.0, "mJB1": 181.8}.items():
+    ax.axvline(bpm / 60, color="k", ls="--", lw=1)
+    ax.text(bpm / 60, ax.get_ylim()[1] * 0.9, f" {aist_id} (held out)", fontsize=8)
+ax.set_xlabel("step frequency f_m (Hz)"); ax.set_ylabel("tracks"); ax.legend(fontsize=8)
+ax.set_title(f"{len(tracks)} training tracks, {len(bank) / 100 / 60:.1f} min of music")
+plt.tight_layout(); plt.savefig(FIG_DIR / "high_level_training_music.png", dpi=120); plt.show()
+assert not any(n.endswith(tuple(rhythm.TABLE1_IDS)) for n, _, _ in tracks)"""),
+md("""## The configuration
+
+The PPO hyper-parameters and the task's settings, as written into each policy's sidecar."""),
+code("""pd.concat([pd.DataFrame({"ppo": {k: str(v) for k, v in dataclasses.asdict(hl_cfg).items()}}),
+           pd.DataFrame({"task": {k: str(v) for k, v in dataclasses.asdict(pm.ModulationConfig()).items()}})],
+          axis=1).fillna("")"""),
+md("""## Train, or load the shipped policies
+
+Training writes each run into `runs/high_level_<reward>_s<seed>/` (not committed: TensorBoard logs
+with every reward term as `reward/<name>`) and then ships the policy, its observation
+normalization, its sidecar and its training log into `results/checkpoints/high_level_<reward>/`.
+The sidecar records the low-level policy the modulator was trained on, the training tracks, the
+env steps, wall time and throughput, and a first evaluation on the Table I stand-ins."""),
+code("""sidecars, progress = {}, {}
+for reward in REWARDS:
+    shipped = rhythm.HIGH_LEVEL_DIRS[reward]
+    if TRAIN:
+        run_dir = (OUT / "runs" if SMOKE else REPO_ROOT / "runs") / f"high_level_{reward}_s{SEED}"
+        sidecar = train_high_level(hl_cfg, pm.ModulationConfig(reward=reward), run_dir, LOW_LEVEL)
+        policy_dir = run_dir if SMOKE else ship(run_dir, shipped)
+        if SMOKE:
+            (run_dir / "progress.csv").write_bytes((run_dir / "tensorboard" / "progress.csv").read_bytes())
+    else:
+        policy_dir = shipped
+    sidecars[reward] = json.loads((policy_dir / "policy.json").read_text())
+    progress[reward] = pd.read_csv(policy_dir / "progress.csv")
+summary = pd.DataFrame({r: {"env_steps": s["env_steps"], "simulated_h": s["simulated_seconds"] / 3600,
+                            "wall_time_min": s["wall_time_s"] / 60, "env_steps_per_s": s["env_steps_per_s"],
+                            "low_level": s["low_level"]["folder"], "low_level_shipped": s["low_level"]["shipped"],
+                            "git_commit": s["git_commit"][:12]} for r, s in sidecars.items()}).T
+summary"""),
+md("""## Learning curves
+
+Left: each policy's own reward per 50-ms step. Middle: r_Rhythm, which the task logs under every
+reward, so the three runs can be compared on one scale of phase alignment. Right: episode length
+(200 steps = a whole 10-s segment without a fall)."""),
+code("""rhythm_plots.learning_curves(progress)
+plt.tight_layout(); plt.savefig(FIG_DIR / "high_level_learning_curves.png", dpi=120); plt.show()"""),
+md("""## First evaluation (from the sidecars)
+
+Right after training, each policy walked 20 s to each Table I stand-in (ground-truth beats, no
+randomization; metrics after a 4-s warm-up). Notebook 07 re-measures these and builds Table I."""),
+code("""rows = [{"reward": r, **{k: v for k, v in m.items() if k != "window_s"}}
+        for r, s in sidecars.items() for m in s.get("final_metrics", [])]
+first_eval = pd.DataFrame(rows)
+if len(first_eval):
+    first_eval = first_eval.set_index(["track", "reward"]).sort_index()
+    first_eval.to_csv(TABLE_DIR / "high_level_first_eval.csv")
+    (TABLE_DIR / "high_level_first_eval.md").write_text(first_eval.to_markdown(floatfmt=".4f"))
+first_eval"""),
+code("""record_metrics("06_train_high_level", {
+    r: {"env_steps": s["env_steps"], "wall_time_s": s["wall_time_s"], "env_steps_per_s": s["env_steps_per_s"],
+        "final_metrics": s.get("final_metrics", [])} for r, s in sidecars.items()}, SMOKE)"""),
+]
+
+nb07 = [
+md("""# 07 · Rhythm synchronization (paper Table I and Fig. 8)
+
+The hierarchical controller walks the Go1 at 0.8 m/s to music: the music is analysed into beats,
+its tempo folded into a stepping frequency f_m, and the modulator of notebook 06 adjusts
+ω̃ = 2π f_m + δω at 20 Hz so that the RF foot's peak ground force (its *kinematic beat*) falls on
+the beats. Three modulators are compared, trained with r_Rhythm (ours, the paper's), Reward1 and
+Reward2; a fourth row, δω = 0, shows what frequency matching alone gives (the phase is then
+wherever the gait happened to start).
+
+**Protocol.** Each track is walked for `SECONDS` s from a stand, one robot per track, no domain
+randomization, deterministic policies. The controller is given the track's ground-truth beats
+(the stand-ins and the real-music set know them exactly). Metrics (DESIGN.md section 5) use the
+beats from `WARMUP_S` to the end less half a period: Δt = time from each beat to the nearest
+kinematic beat, `dt_max_s` (the paper's Δt_max) and `dt_mean_s` the max and mean |Δt|,
+`beat_f_measure` the mir_eval F-measure at ±70 ms, `omega_std` the standard deviation of ω̃
+(rad/s) sampled at 20 Hz over the same window (the paper's σ(ω̃)).
+
+Tracks: the stand-ins of the paper's three AIST tracks at its tempos (mLO1 89.6, mJS4 120.0,
+mJB1 181.8 BPM; synthesized, 0.3 % tempo drift, swing on the jazz ones), all held out of
+training. Beyond the paper: the real-music set (public-domain dance tunes rendered with a General
+MIDI soundfont, 60-200 BPM), tracks with tempo steps, and extra training seeds when shipped."""),
+code("""SMOKE = False
+SECONDS = 20.0        # simulated seconds per track
+WARMUP_S = 4.0        # excluded from the metrics
+N_REAL = 24           # real-music excerpts (all 24)
+FIG8_START_S = 12.0   # start of the 4-s segments of Fig. 8
+SEED = 0              # simulation seed""", metadata={"tags": ["parameters"]}),
+code("""# Derived sizes: a smoke run walks 9 s per track on two real excerpts.
+if SMOKE:
+    SECONDS, WARMUP_S, N_REAL, FIG8_START_S = 9.0, 3.0, 2, 4.0
+print(f"SMOKE={SMOKE}: {SECONDS} s per track, warm-up {WARMUP_S} s, {N_REAL} real excerpts")"""),
+code("""import json
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from mw_lib import rhythm, rhythm_plots
+from mw_lib.errors import CheckpointError
+from mw_lib.music import real_music
+from mw_lib.runner import output_dir, record_metrics
+from mw_lib.tasks import phase_modulation as pm
+from mw_lib.train_high_level import table1_bank
+
+OUT = output_dir(SMOKE)
+FIG_DIR, TABLE_DIR = OUT / "figures", OUT / "tables"
+FIG_DIR.mkdir(parents=True, exist_ok=True)
+TABLE_DIR.mkdir(parents=True, exist_ok=True)
+policies = {}
+for reward in pm.REWARDS:
+    try:
+        policies[reward] = rhythm.load_high_level(reward)
+    except CheckpointError as err:
+        if not SMOKE:
+            raise
+        print(f"smoke run without a shipped {reward} modulator ({err}); using delta_omega = 0")
+        policies[reward] = rhythm.ZeroModulator()
+policies["none"] = rhythm.ZeroModulator()
+low = rhythm.low_level_for(policies["rhythm"])
+print("low level:", getattr(low, "sidecar", {}).get("command", "shipped"))
+for r, p in policies.items():
+    s = p.sidecar
+    if s:
+        print(f"{r:8s} {s['env_steps']:,} steps, seed {s['seed']}, trained on {s['low_level']['folder']}")"""),
+md("""## Table I
+
+Every modulator on the three held-out stand-ins. The paper's values (Δt_max s, σ(ω̃) rad/s) are
+shown beside ours."""),
+code("""PAPER = {("mLO1", "rhythm"): (0.06, 0.045), ("mLO1", "reward1"): (0.45, 1.925), ("mLO1", "reward2"): (0.23, 0.707),
+         ("mJS4", "rhythm"): (0.01, 0.040), ("mJS4", "reward1"): (0.04, 3.832), ("mJS4", "reward2"): (0.08, 0.782),
+         ("mJB1", "rhythm"): (0.03, 0.043), ("mJB1", "reward1"): (0.05, 2.911), ("mJB1", "reward2"): (0.06, 1.172)}
+BPM = {"mLO1": 89.6, "mJS4": 120.0, "mJB1": 181.8}
+bank1 = table1_bank()
+rows, all_traces = [], {}
+for reward, policy in policies.items():
+    all_traces[reward] = rhythm.walk_to_music(policy, low, bank1, SECONDS, seed=SEED)
+    for row in rhythm.evaluate_bank(policy, low, bank1, SECONDS, WARMUP_S, traces=all_traces[reward]):
+        paper = PAPER.get((row["track"], reward), (np.nan, np.nan))
+        rows.append({"music": f"{row['track']} ({BPM[row['track']]})", "reward": reward,
+                     "dt_max_s": row["dt_max_s"], "omega_std": row["omega_std"], "dt_mean_s": row["dt_mean_s"],
+                     "beat_f_measure": row["beat_f_measure"], "fell": row["fell"],
+                     "paper_dt_max_s": paper[0], "paper_omega_std": paper[1]})
+table1 = pd.DataFrame(rows).set_index(["music", "reward"])
+table1.to_csv(TABLE_DIR / "table1_rhythm_sync.csv")
+(TABLE_DIR / "table1_rhythm_sync.md").write_text(table1.to_markdown(floatfmt=".3f"))
+table1"""),
+md("""The paper's layout: Δt_max and σ(ω̃) per track and reward."""),
+code("""wide = table1[["dt_max_s", "omega_std"]].unstack("reward")
+wide = wide.reindex(columns=[(m, r) for r in ["rhythm", "reward1", "reward2", "none"] for m in ["dt_max_s", "omega_std"]])
+wide.round(3)"""),
+code("""targets = {"rhythm": {"mLO1": 0.06, "mJS4": 0.01, "mJB1": 0.03}}
+ours = table1.xs("rhythm", level="reward")
+checks = {f"rhythm dt_max <= paper on {m}": bool(ours.loc[f"{m} ({BPM[m]})", "dt_max_s"] <= t + 1e-9)
+          for m, t in targets["rhythm"].items()}
+checks["rhythm omega_std <= 0.045 on all three"] = bool((ours["omega_std"] <= 0.045).all())
+checks["rhythm dt_max < 0.1 s on all three"] = bool((ours["dt_max_s"] < 0.1).all())
+checks["no falls"] = bool(not table1["fell"].any())
+pd.Series(checks, name="met")"""),
+md("""## Fig. 8: beat alignment on mLO1 and mJS4
+
+A 4-s segment with the rhythm-reward modulator: G_RF of the RF leg, its kinematic beats (the
+maximum of each cycle, blue dotted) and the music beats (green dotted)."""),
+code("""traces = all_traces["rhythm"]
+fig, axes = plt.subplots(2, 1, figsize=(9, 5.2))
+for ax, name in zip(axes, ["mLO1", "mJS4"]):
+    i = bank1.track_names.index(name)
+    rhythm_plots.beat_alignment(traces["grf"][i, :, pm.RF], traces["dt"], traces["step_beats"][i],
+                                FIG8_START_S, 4.0, ax=ax, title=f"{name} stand-in ({BPM[name]} BPM), rhythm reward")
+plt.tight_layout(); plt.savefig(FIG_DIR / "fig8_beat_alignment.png", dpi=120); plt.show()"""),
+md("""## How each modulator gets there
+
+The RF phase minus the music phase, and ω̃, over the whole walk to mJS4, for every modulator.
+r_Rhythm pulls the phase error to a constant and then holds ω̃ almost still; the sparse rewards
+leave the controller to correct in bursts."""),
+code("""name = "mJS4"
+i = bank1.track_names.index(name)
+fig, axes = plt.subplots(2, 1, figsize=(10, 5.5), sharex=True)
+for reward, tr in all_traces.items():
+    t100 = (np.arange(tr["phi_rf_100hz"].shape[1]) + 1) * 0.01
+    color = rhythm_plots.REWARD_COLORS[reward]
+    rhythm_plots.phase_error(t100, tr["phi_rf_100hz"][i], tr["theta_100hz"][i], ax=axes[0], label=reward, color=color)
+    rhythm_plots.omega_trace(tr["high_times"], tr["omega_tilde"][i], ax=axes[1], label=reward, color=color)
+axes[1].plot(traces["high_times"], traces["omega_m"][i], "k--", lw=0.8, label=r"$\\omega_m$")
+for ax in axes:
+    ax.axvline(WARMUP_S, color="0.6", ls=":")
+    ax.legend(fontsize=8, ncol=5)
+axes[0].set_title(f"{name} stand-in: phase error and intrinsic frequency")
+plt.tight_layout(); plt.savefig(FIG_DIR / "rhythm_phase_error_mJS4.png", dpi=120); plt.show()"""),
+md("""## Beyond the paper: real music
+
+The real-music set: public-domain dance tunes (reels, jigs, hornpipes, clogs, strathspeys) from
+the music21 corpus rendered with a General MIDI soundfont, 60-200 BPM, beats from the score. None
+of it was used in training."""),
+code("""real = real_music(N_REAL)
+real_tracks = [(rid, beats, min(audio.size / sr, SECONDS + 1)) for rid, audio, sr, beats in real]
+bank_real = pm.MusicBank.from_tracks(real_tracks)
+rows = []
+for reward, policy in policies.items():
+    for row in rhythm.evaluate_bank(policy, low, bank_real, SECONDS, WARMUP_S, seed=SEED):
+        rows.append({"reward": reward, **{k: row[k] for k in ("track", "fold", "dt_max_s", "dt_mean_s",
+                                                               "beat_f_measure", "omega_std", "fell")}})
+real_rows = pd.DataFrame(rows)
+real_rows["step_hz"] = real_rows["track"].map({n: f for n, f in zip(bank_real.track_names,
+    [np.median(bank_real.step_freq_hz[s:s + n]) for s, n in zip(bank_real.track_starts, bank_real.track_frames)])})
+real_rows.to_csv(TABLE_DIR / "rhythm_real_music_per_track.csv", index=False)
+real_summary = real_rows.groupby("reward").agg(
+    tracks=("track", "size"), dt_max_s_median=("dt_max_s", "median"), dt_mean_s_mean=("dt_mean_s", "mean"),
+    beat_f_measure_mean=("beat_f_measure", "mean"), omega_std_mean=("omega_std", "mean"),
+    share_dt_max_under_0_1=("dt_max_s", lambda x: float(np.mean(x < 0.1))), falls=("fell", "sum"))
+real_summary = real_summary.reindex([r for r in ["rhythm", "reward1", "reward2", "none"] if r in real_summary.index])
+real_summary.to_csv(TABLE_DIR / "rhythm_real_music.csv")
+(TABLE_DIR / "rhythm_real_music.md").write_text(real_summary.to_markdown(floatfmt=".3f"))
+real_summary"""),
+code("""fig, ax = plt.subplots(figsize=(8, 3))
+for reward in real_summary.index:
+    sub = real_rows[real_rows.reward == reward]
+    ax.scatter(sub.step_hz, sub.dt_mean_s, label=reward, color=rhythm_plots.REWARD_COLORS[reward], s=18)
+ax.set_xlabel("step frequency f_m (Hz)"); ax.set_ylabel("dt_mean (s)"); ax.set_yscale("log")
+ax.set_title("real-music set: mean |Δt| per excerpt"); ax.legend(fontsize=8)
+plt.tight_layout(); plt.savefig(FIG_DIR / "rhythm_real_music.png", dpi=120); plt.show()"""),
+md("""## Beyond the paper: tempo changes
+
+Synthetic tracks whose tempo steps at 10 s (±10-20 %) or drifts by ±3 %. The modulator observes
+the local tempo; after a step the phase has to be pulled in again, so the metrics are taken over
+the whole walk after the warm-up, step included."""),
+code("""changes = [("100->120 BPM", 100, [(10.0, 120)], 0.0), ("140->115 BPM", 140, [(10.0, 115)], 0.0),
+           ("90->108 BPM", 90, [(10.0, 108)], 0.0), ("160->190 BPM", 160, [(10.0, 190)], 0.0),
+           ("125 BPM, 3% drift", 125, None, 0.03), ("75 BPM, 3% drift", 75, None, 0.03)]
+if SMOKE:
+    changes = changes[:2]
+seconds_tc = max(SECONDS, 16.0) if not SMOKE else SECONDS
+tc_tracks = [(name, rhythm.synthetic_beats(bpm, seconds_tc + 1, seed=77 + k, drift=d, tempo_changes=ch), seconds_tc + 1)
+             for k, (name, bpm, ch, d) in enumerate(changes)]
+bank_tc = pm.MusicBank.from_tracks(tc_tracks)
+rows, tc_traces = [], {}
+for reward, policy in policies.items():
+    tc_traces[reward] = rhythm.walk_to_music(policy, low, bank_tc, seconds_tc, seed=SEED)
+    for row in rhythm.evaluate_bank(policy, low, bank_tc, seconds_tc, WARMUP_S, traces=tc_traces[reward]):
+        rows.append({"track": row["track"], "reward": reward, **{k: row[k] for k in (
+            "dt_max_s", "dt_mean_s", "beat_f_measure", "omega_std", "fell")}})
+tempo_changes = pd.DataFrame(rows).set_index(["track", "reward"])
+tempo_changes.to_csv(TABLE_DIR / "rhythm_tempo_changes.csv")
+(TABLE_DIR / "rhythm_tempo_changes.md").write_text(tempo_changes.to_markdown(floatfmt=".3f"))
+tempo_changes.unstack("reward")[["dt_max_s", "omega_std"]].round(3)"""),
+code("""tr = tc_traces["rhythm"]
+fig, axes = plt.subplots(2, 1, figsize=(10, 5), sharex=True)
+i = 0
+t100 = (np.arange(tr["phi_rf_100hz"].shape[1]) + 1) * 0.01
+rhythm_plots.phase_error(t100, tr["phi_rf_100hz"][i], tr["theta_100hz"][i], ax=axes[0], label="rhythm")
+rhythm_plots.omega_trace(tr["high_times"], tr["omega_tilde"][i], tr["omega_m"][i], ax=axes[1], label="rhythm")
+axes[0].set_title(f"{bank_tc.track_names[i]}: the rhythm modulator through a tempo step")
+plt.tight_layout(); plt.savefig(FIG_DIR / "rhythm_tempo_step.png", dpi=120); plt.show()"""),
+md("""## Beyond the paper: training seeds
+
+Modulators trained with other seeds (same budget) are shipped as
+`results/checkpoints/high_level_<reward>_s<seed>/` when there was time to train them; this cell
+reports mean and spread of the Table I metrics over the seeds found (seed 1 is the main policy)."""),
+code("""seed_rows = []
+for reward in pm.REWARDS:
+    for seed in (1, 2, 3):
+        folder = rhythm.seed_dir(reward, seed)
+        if not (folder / "policy.zip").exists():
+            continue
+        pol = policies[reward] if seed == 1 else rhythm.HighLevelPolicy.load(folder)
+        for row in rhythm.evaluate_bank(pol, low, bank1, SECONDS, WARMUP_S, seed=SEED):
+            seed_rows.append({"reward": reward, "seed": seed, "track": row["track"],
+                              **{k: row[k] for k in ("dt_max_s", "dt_mean_s", "beat_f_measure", "omega_std")}})
+seeds = pd.DataFrame(seed_rows)
+if len(seeds) and seeds.seed.nunique() > 1:
+    seed_summary = seeds.groupby(["track", "reward"]).agg(["mean", "std", "count"])
+    seed_summary.to_csv(TABLE_DIR / "rhythm_seeds.csv")
+    (TABLE_DIR / "rhythm_seeds.md").write_text(seed_summary.to_markdown(floatfmt=".3f"))
+else:
+    seed_summary = pd.DataFrame()
+    print("only seed 1 is shipped: no spread over seeds to report")
+seed_summary"""),
+code("""def _row(df, music, reward):
+    r = df.loc[(music, reward)]
+    return {k: float(r[k]) for k in ("dt_max_s", "omega_std", "dt_mean_s", "beat_f_measure")} | {"fell": bool(r["fell"])}
+
+record_metrics("07_rhythm_sync", {
+    "table1": {f"{m.split()[0]}/{r}": _row(table1, m, r) for m, r in table1.index},
+    "checks": checks,
+    "real_music": real_summary.reset_index().to_dict(orient="records"),
+    "seconds": SECONDS, "warmup_s": WARMUP_S}, SMOKE)"""),
+]
+
+write("06_train_high_level.ipynb", nb06)
+write("07_rhythm_sync.ipynb", nb07)
+print("wrote notebooks 06 and 07")
