@@ -85,10 +85,12 @@ def frequency_tracking_metrics(traces: dict, warmup_s: float = 3.0, window_s: fl
     per_step = int(round(c.CONTROL_TIMESTEP / dt))
     rows = []
     for i, f in enumerate(traces["freqs_hz"]):
-        g_rf = traces["grf"][i, start:, 0]
+        # A robot that fell is measured up to its fall (afterwards the trace is not a gait).
+        end = (traces["fall_step"][i] + 1) * per_step if traces["fell"][i] else traces["grf"].shape[1]
+        g_rf = traces["grf"][i, start:end, 0]
         dev = analysis.frequency_deviation(g_rf, dt, f)
-        height = traces["base_height"][i, start:start + window]
-        x = traces["base_x"][i]
+        height = traces["base_height"][i, start:min(start + window, max(end, start + 1))]
+        x = traces["base_x"][i, :max(end // per_step, start // per_step + 2)]
         c0 = start // per_step
         speed = (x[-1] - x[c0]) / ((len(x) - 1 - c0) * c.CONTROL_TIMESTEP)
         rows.append({"freq_hz_cmd": float(f), **dev, "speed_mps": float(speed),
