@@ -244,7 +244,26 @@ checks = {
     f"no falls in {SECONDS:.0f} s": bool(not out_table.fell.any()),
 }
 pd.Series(checks, name="met")"""),
-code("""record_metrics("04_frequency_tracking", {"per_freq": rows, "checks": checks, "seconds": SECONDS}, SMOKE)"""),
+md("""## Ablation: plain joint targets (no foot-trajectory prior)
+
+The same protocol on the plain variant (actions are offsets from the default pose; see notebook 03
+for its budget). Written to `results/tables/frequency_tracking_plain.{csv,md}`."""),
+code("""from mw_lib.checkpoints import LOW_LEVEL_PLAIN_DIR
+
+if (LOW_LEVEL_PLAIN_DIR / "policy.zip").exists():
+    plain = load_low_level(folder=LOW_LEVEL_PLAIN_DIR)
+    plain_rows = frequency_tracking_metrics(rollout_low_level(plain, FREQS_HZ, VX_MPS, seconds=SECONDS, seed=SEED),
+                                            warmup_s=WARMUP_S, window_s=WINDOW_S)
+    plain_table = pd.DataFrame(plain_rows).set_index("freq_hz_cmd")
+    plain_table.to_csv(TABLE_DIR / "frequency_tracking_plain.csv")
+    (TABLE_DIR / "frequency_tracking_plain.md").write_text(plain_table.to_markdown(floatfmt=".4f"))
+    print(f"plain variant: {plain.sidecar['env_steps']:,} env steps of training")
+    display(plain_table)
+else:
+    plain_rows = None
+    print(f"no plain-variant policy shipped at {LOW_LEVEL_PLAIN_DIR}")"""),
+code("""record_metrics("04_frequency_tracking", {"per_freq": rows, "checks": checks, "seconds": SECONDS,
+                                         "plain_per_freq": plain_rows}, SMOKE)"""),
 ]
 
 write("03_train_low_level.ipynb", nb03)
