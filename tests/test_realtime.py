@@ -1,0 +1,334 @@
+"""The real-time controller (mw_lib/realtime, paper section IV-C): clocks and rates, the audio
+stream's latency model, latency compensation, underrun and silence, TorchScript, the bridge."""
+
+import logging
+import time
+
+import numpy as np
+import pytest
+
+from mw_lib import rhythm
+from mw_lib.checkpoints import low_level_dir
+from mw_lib.errors import MwError, ObservationError
+from mw_lib.realtime import RealtimeConfig, RealtimeController, SimClock, WallClock, run_realtime
+from mw_lib.realtime import bridge
+from mw_lib.realtime.audio import FileStream, ThreadedFileStream
+from mw_lib.realtime.music import MusicFollower
+
+LOW_LEVEL = low_level_dir("sim") / "policy.zip"
+needs_low_level = pytest.mark.skipif(
+    not LOW_LEVEL.exists(), reason=f"no shipped low-level policy ({LOW_LEVEL} missing; notebook 03)")
+HIGH_LEVEL = rhythm.HIGH_LEVEL_DIRS["rhythm"] / "policy.zip"
+needs_high_level = pytest.mark.skipif(
+    not HIGH_LEVEL.exists(), reason=f"the rhythm modulator is not shipped yet ({HIGH_LEVEL} missing; "
+                                    "notebook 06)")
+RESULT_KEYS = ("tempo_bpm", "freq_hz", "fold", "dt_max_s", "dt_mean_s", "beat_f_measure",
+               "omega_std", "fell", "music_beats", "kinematic_beats", "timing", "audio")
+
+
+@pytest.fixture(scope="module")
+def low_policy():
+    if not LOW_LEVEL.exists():
+        pytest.skip(f"no shipped low-level policy ({LOW_LEVEL} missing)")
+    from mw_lib.checkpoints import load_low_level
+
+    return load_low_level("sim")
+
+
+@pytest.fixture(scope="module")
+def track():
+    """A clean 120-BPM synthesized track (15 s) and its true beats."""
+    from mw_lib.music import synthesize_track
+
+    audio, sr, beats = synthesize_track(120.0, 15.0, seed=3, style="house")
+    return audio, sr, beats
+
+
+def _run(track, low_policy, seconds, **kwargs):
+    audio, sr, beats = track
+    return run_realtime(audio, sr, seconds=seconds, clock="sim", high_policy=rhythm.ZeroModulator(),
+                        low_policy=low_policy, reference_beats=beats, **kwargs)
+
+
+# --- clocks and rates ---------------------------------------------------------------------------
+
+def test_sim_clock_never_sleeps_and_never_goes_back():
+    clock = SimClock()
+    clock.start()
+    tic = time.perf_counter()
+    clock.sleep_until(100.0)
+    assert clock.now() == 100.0 and time.perf_counter() - tic < 0.01
+    clock.sleep_until(50.0)  # in the past: returns at once, time stays
+    assert clock.now() == 100.0
+    with pytest.raises(ValueError):
+        clock.advance(-1.0)
+    wall = WallClock()
+    wall.start()
+    wall.sleep_until(0.02)
+    assert 0.02 <= wall.now() < 0.2
+
+
+@needs_low_level
+def test_rates_hold_exactly_on_the_simulated_clock(track, low_policy):
+    out = _run(track, low_policy, seconds=5.0, return_traces=True)
+    t = out["timing"]
+    assert t["ticks"] == 500 and t["high_level_ticks"] == 100
+    assert t["physics_steps"] == 2500 and t["oscillator_substeps"] == 5000  # 1 kHz
+    assert t["low_level"]["count"] == 500 and t["env_step"]["count"] == 500  # 100 Hz
+    assert t["high_level"]["count"] == 100  # 20 Hz
+    assert t["deadline_misses"] == 0 and t["lag_max_s"] == 0.0
+    # The high level infers every 50 ms once the tracker has a tempo (after 3 s of audio).
+    assert out["walk_start_s"] == pytest.approx(3.0)
+    assert np.allclose(np.diff(out["traces"]["query_now"]), 0.05)
+    assert t["high_level_inferences"] == 40
+    assert t["audio_blocks"] == 249  # 20-ms blocks; the 250th arrives at 5.00 s, after the last tick
+    for key in RESULT_KEYS:
+        assert key in out, key
+
+
+@needs_low_level
+def test_a_simulated_run_is_deterministic(track, low_policy):
+    a = _run(track, low_policy, seconds=4.0, return_traces=True)
+    b = _run(track, low_policy, seconds=4.0, return_traces=True)
+    assert np.array_equal(a["traces"]["grf_rf"], b["traces"]["grf_rf"])
+    assert np.array_equal(a["traces"]["theta"], b["traces"]["theta"])
+
+
+# --- the audio stream and latency compensation --------------------------------------------------
+
+def test_file_stream_stamps_blocks_late_by_the_latency(track):
+    audio, sr, _ = track
+    stream = FileStream(audio, sr, block_s=0.02, latency_s=0.05, dropouts=[(1.0, 1.1)])
+    stream.start(SimClock())
+    assert stream.poll(0.069) == []  # block 0 (music 0-20 ms) arrives at 20 + 50 ms
+    first = stream.poll(0.07)
+    assert len(first) == 1 and first[0].t_start_s == pytest.approx(0.05)
+    blocks = stream.poll(2.0)
+    starts = np.array([b.t_start_s for b in blocks]) - 0.05
+    assert not np.any((starts >= 1.0 - 1e-9) & (starts < 1.1 - 1e-9))  # the dropout
+    assert stream.dropped == 5
+    with pytest.raises(MwError, match="wall clock"):
+        ThreadedFileStream(audio, sr).start(SimClock())
+
+
+def test_threaded_stream_delivers_the_same_blocks_on_the_wall_clock(track):
+    audio, sr, _ = track
+    clock = WallClock()
+    stream = ThreadedFileStream(audio[: sr // 4], sr, block_s=0.02, latency_s=0.03)
+    clock.start()
+    stream.start(clock)
+    try:
+        clock.sleep_until(0.4)
+        blocks = stream.poll(clock.now())
+    finally:
+        stream.close()
+    reference = FileStream(audio[: sr // 4], sr, block_s=0.02, latency_s=0.03)
+    reference.start(SimClock())
+    expected = reference.poll(10.0)
+    assert [b.t_start_s for b in blocks] == [b.t_start_s for b in expected]
+    assert all(b.arrival_s >= e.arrival_s - 1e-6 for b, e in zip(blocks, expected))
+    assert stream.finished
+
+
+def _follow(track, latency_s, compensate, seconds=8.0):
+    """Feeds the track through a FileStream into a follower on the simulated clock; returns
+    (follower, [(now, query) at 20 Hz])."""
+    audio, sr, _ = track
+    stream = FileStream(audio, sr, latency_s=latency_s)
+    stream.start(SimClock())
+    follower = MusicFollower(sr, latency_s=latency_s, compensate=compensate)
+    queries = []
+    for k in range(int(seconds / 0.01)):
+        now = k * 0.01
+        follower.ingest(stream.poll(now), now)
+        follower.update(now)
+        if k % 5 == 0 and follower.walking:
+            queries.append((now, follower.query(now)))
+    return follower, queries
+
+
+@pytest.mark.parametrize("latency_s, tol, tempo_tol", [(0.05, 1e-9, 1e-9), (0.1, 1e-3, 0.05)])
+def test_compensation_is_exact_for_a_known_latency(track, latency_s, tol, tempo_tol):
+    """With the latency added back, the phase used equals the undelayed stream's phase (from the
+    same estimate: the one made with the music heard up to now - latency), for every inference.
+
+    0.05 s is exact to float rounding; at 0.1 s the tracker's update schedule (times relative to
+    its first block's stamp) rounds one estimate a block later on the shifted time axis, which
+    moves the tempo by < 0.05 BPM and the phase by < 1e-3 rad (< 0.1 ms)."""
+    undelayed, _ = _follow(track, 0.0, True)
+    _, queries = _follow(track, latency_s, True)
+    assert len(queries) > 80
+    for now, q in queries:
+        ref = undelayed.query_estimate(undelayed._estimate_index(now - latency_s), now)
+        assert abs(np.angle(np.exp(1j * (q.theta - ref.theta)))) < tol
+        assert q.tempo_bpm == pytest.approx(ref.tempo_bpm, abs=tempo_tol)
+
+
+def test_without_compensation_the_phase_lags_by_the_latency(track):
+    from mw_lib.music.features import beat_phase
+
+    _, _, beats = track
+    for compensate, expected_lag_s in ((True, 0.0), (False, 0.1)):
+        _, queries = _follow(track, 0.1, compensate)
+        now = np.array([n for n, _ in queries if n >= 4.0])
+        theta = np.array([q.theta for n, q in queries if n >= 4.0])
+        err = np.angle(np.exp(1j * (theta - beat_phase(beats, now))))
+        lag_s = -np.mean(err) / (2 * np.pi * 2.0)  # 120 BPM: 2 Hz
+        assert lag_s == pytest.approx(expected_lag_s, abs=0.012)
+
+
+@needs_low_level
+def test_controller_reports_the_phase_error_with_and_without_compensation(track, low_policy):
+    on = _run(track, low_policy, seconds=9.0, latency_s=0.08, compensate=True, warmup_s=1.0)
+    off = _run(track, low_policy, seconds=9.0, latency_s=0.08, compensate=False, warmup_s=1.0)
+    assert on["music_phase_error_signed_s"] == pytest.approx(0.0, abs=0.012)
+    assert off["music_phase_error_signed_s"] == pytest.approx(-0.08, abs=0.012)
+    assert on["latency_s"] == 0.08 and on["compensate"] and not off["compensate"]
+
+
+# --- underrun and silence -----------------------------------------------------------------------
+
+@needs_low_level
+def test_underrun_walks_on_at_the_last_tempo_then_stands(track, low_policy, caplog):
+    with caplog.at_level(logging.WARNING, logger="mw_lib.realtime"):
+        out = _run(track, low_policy, seconds=10.0, dropouts=[(6.0, 100.0)], return_traces=True)
+    kinds = [(e["kind"], e["state"]) for e in out["audio"]["events"]]
+    assert kinds == [("walk", "ok"), ("underrun", "hold"), ("stand", "lost")]
+    t_under = out["audio"]["events"][1]["t_s"]
+    t_stand = out["audio"]["events"][2]["t_s"]
+    assert 6.0 + 0.2 <= t_under <= 6.0 + 0.2 + 0.03  # no block for underrun_s
+    assert t_stand == pytest.approx(t_under + 2.0, abs=0.011)  # hold_s of walking on
+    assert out["audio"]["state"] == "lost"
+    assert any("underrun" in m and "last tempo" in m for m in out["audio"]["messages"])
+    assert any("underrun" in r.getMessage() for r in caplog.records)
+    assert any("stands" in r.getMessage() for r in caplog.records)
+    tr = out["traces"]
+    vx = tr["vx_cmd"]
+    t100 = np.arange(len(vx)) * 0.01
+    assert np.all(vx[(t100 > 3.1) & (t100 < t_stand - 0.01)] > 0.5)  # walking through the hold
+    assert np.all(vx[t100 > t_stand + 0.01] == 0.0)  # stand mode
+    hold = (tr["query_now"] > t_under) & (tr["query_now"] < t_stand)
+    assert hold.sum() >= 38 and np.ptp(tr["tempo_bpm"][hold]) == 0.0  # the last tempo, held
+
+
+@needs_low_level
+def test_silence_after_music_and_a_silent_stream(track, low_policy):
+    audio, sr, beats = track
+    quiet = audio.copy()
+    quiet[int(6.0 * sr):] = 0.0
+    out = run_realtime(quiet, sr, seconds=10.0, clock="sim", high_policy=rhythm.ZeroModulator(),
+                       low_policy=low_policy, reference_beats=beats)
+    kinds = [e["kind"] for e in out["audio"]["events"]]
+    assert kinds == ["walk", "silence", "stand"]
+    assert out["audio"]["events"][1]["t_s"] == pytest.approx(7.0, abs=0.05)  # silence_s = 1 s
+    silent = run_realtime(np.zeros(8 * sr, np.float32), sr, seconds=8.0, clock="sim",
+                          high_policy=rhythm.ZeroModulator(), low_policy=low_policy)
+    assert [e["kind"] for e in silent["audio"]["events"]] == ["silence"]
+    assert "silent" in silent["audio"]["messages"][0] and "stands" in silent["audio"]["messages"][0]
+    assert silent["walk_start_s"] is None and silent["tempo_bpm"] is None
+    assert silent["dt_max_s"] is None and "never walked" in silent["metrics_skipped"]
+    assert silent["timing"]["high_level_inferences"] == 0 and not silent["fell"]
+
+
+# --- TorchScript, wall clock, config ------------------------------------------------------------
+
+@needs_low_level
+def test_torchscript_networks_match_their_references(low_policy):
+    from mw_lib.grf_estimator import GrfEstimator
+    from mw_lib.realtime.deploy import grf_estimator_torchscript, low_level_torchscript
+
+    act = low_level_torchscript(low_policy)
+    obs = np.random.default_rng(1).normal(size=(3, 53))
+    assert np.allclose(act(obs), low_policy(obs), atol=1e-5)
+    est = GrfEstimator()  # untrained weights: the export, not the estimate, is under test
+    ts = grf_estimator_torchscript(est)
+    x = np.random.default_rng(2).normal(size=(5, est.input_size))
+    assert np.allclose(ts(x), est(x), atol=1e-5)
+    assert ts.new_history(2).frames.shape == (2, est.history_steps, 28)
+
+
+@needs_low_level
+def test_wall_clock_run_reports_timing(track, low_policy):
+    audio, sr, beats = track
+    out = run_realtime(audio, sr, seconds=1.0, clock="wall", high_policy=rhythm.ZeroModulator(),
+                       low_policy=low_policy, reference_beats=beats)
+    t = out["timing"]
+    assert out["clock"] == "wall" and out["stream"] == "ThreadedFileStream"
+    assert 0.8 < t["real_time_factor"] <= 1.0 + 1e-3 and t["wall_seconds"] >= 1.0
+    for name in ("oscillator", "low_level", "high_level", "env_step", "tick", "audio"):
+        assert t[name]["p99_s"] is not None and t[name]["median_s"] <= t[name]["p99_s"], name
+    assert t["tick"]["budget_s"] == 0.01 and t["high_level"]["budget_s"] == 0.05
+    assert t["oscillator"]["budget_s"] == 0.001
+    assert isinstance(t["deadline_misses"], int) and "load_average_1_5_15" in t["machine"]
+
+
+def test_config_rejects_bad_values():
+    with pytest.raises(MwError, match="latency_s"):
+        RealtimeConfig(latency_s=-0.1)
+    with pytest.raises(MwError, match="grf"):
+        RealtimeConfig(grf="constant")
+    with pytest.raises(MwError, match="sample rate"):
+        run_realtime(np.zeros(100), None, clock="sim", high_policy=rhythm.ZeroModulator())
+
+
+@needs_high_level
+@needs_low_level
+def test_shipped_modulator_runs_in_real_time_loop():
+    from mw_lib.music import standin_track
+
+    audio, sr, beats = standin_track("mJS4")
+    out = run_realtime(audio, sr, seconds=10.0, clock="sim", reference_beats=beats, warmup_s=2.0)
+    for key in RESULT_KEYS:
+        assert key in out, key
+    assert out["fold"] == 1.0 and out["timing"]["high_level_inferences"] > 100
+
+
+# --- the bridge ---------------------------------------------------------------------------------
+
+@needs_low_level
+def test_bridge_reproduces_the_task_observation_and_servo_targets(low_policy):
+    import dataclasses
+
+    from mw_lib.tasks.phase_tracking import NO_RANDOMIZATION, BatchedPhaseTracking
+
+    cfg = dataclasses.replace(low_policy.task_config, randomization=NO_RANDOMIZATION)
+    env = BatchedPhaseTracking(1, cfg, seed=0)
+    env.reset()
+    env.set_commands(0.8, 2.0)
+    for _ in range(7):
+        env.step(low_policy(env.observe(noise=False)))
+    core = env.core
+    state = bridge.low_state_from_sim(env, t_s=0.07)
+    obs = bridge.policy_observation(state, core.vx_cmd[0], core.phi[0], core.last_action[0])
+    assert obs.shape == (53,) and np.allclose(obs, env.observe(noise=False)[0])
+    action = np.random.default_rng(0).uniform(-1, 1, 12)
+    cmd = bridge.joint_command(0.07, action, core.phi[0], core.vx_cmd[0], core.freq_hz[0], cfg)
+    assert np.allclose(cmd.q_des, core.targets(action[None])[0])
+    assert cmd.kp.shape == cmd.kd.shape == cmd.tau_ff.shape == (12,) and np.all(cmd.dq_des == 0)
+    assert bridge.grf_estimator_frame(state).shape == (28,)
+
+
+def test_bridge_dataclasses_check_shapes():
+    z = np.zeros
+    state = bridge.LowState(0.0, z(3), [1, 0, 0, 0], z(12), z(12), z(4))
+    assert np.allclose(state.gravity_in_base(), [0, 0, -1])
+    with pytest.raises(ObservationError, match="joint_pos"):
+        bridge.LowState(0.0, z(3), [1, 0, 0, 0], z(11), z(12), z(4))
+    with pytest.raises(ObservationError, match="non-finite"):
+        bridge.LowCommand(0.0, np.full(12, np.nan), z(12), z(12))
+    osc_state = bridge.OscillatorState(0.0, z(4), z(4), 2 * np.pi * 2, False)
+    assert osc_state.phi.shape == (4,)
+    step = bridge.ModulatorStep(0.0, 120.0, 1.0, 1.5 * np.pi, z(4), 0.1, 12.6)
+    assert step.phi.shape == (4,)
+    with pytest.raises(ObservationError):
+        bridge.ModulatorStep(0.0, 120.0, 1.0, 0.0, z(3), 0.0, 0.0)
+
+
+def test_controller_needs_an_estimator_for_predicted_grf(low_policy):
+    cfg = RealtimeConfig(seconds=1.0, grf="predicted")
+    low_policy.grf_estimator, saved = None, low_policy.grf_estimator
+    try:
+        with pytest.raises(MwError, match="GRF estimator"):
+            RealtimeController(rhythm.ZeroModulator(), low_policy, cfg, "sim", 22050)
+    finally:
+        low_policy.grf_estimator = saved
