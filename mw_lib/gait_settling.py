@@ -12,13 +12,21 @@ the gait converge quickly. `settling_experiment` measures it:
    `initial='stand'` they are left where standing put them (no intervention);
 3. the trot error is recorded at 500 Hz and the settle time is measured from the command.
 
-Steady trot (the definition used in the outputs): the trot error
+Steady trot (the definition used in the outputs): both diagonal pairs in phase and the two pairs
+in anti-phase *in time*, i.e. the three relative-phase errors
 
-    e(t) = max(|d(phi_RF - phi_LH)|, |d(phi_LF - phi_RH)|, |d(phi_RF - phi_LF - pi)|),
+    d(psi_RF - psi_LH),  d(psi_LF - psi_RH),  d(psi_RF - psi_LF - pi)
 
-d wrapping an angle to (-pi, pi], stays below `TROT_TOLERANCE_RAD` for `TROT_HOLD_S` seconds
-without a break; the settle time is the start of the first such stretch (NaN if none begins early
-enough to complete within the run). Both diagonal pairs in phase and the two pairs in anti-phase.
+near 0 (d wraps an angle to (-pi, pi]), psi being timing phases. The oscillator phase phi itself
+turns at a varying rate (the feedback term -sigma G cos phi depends on where a leg is on the ring),
+so legs half a cycle apart in time ripple around pi apart in phi (by up to 1 / f rad with
+G = 0.25). Leg j's timing phase counts its cycles between the times c_k its oscillator passes pi
+(the gait clock's touch-down), linearly in time: psi_j = 2 pi (k + (t - c_k) / (c_{k+1} - c_k)),
+extended before the first and after the last crossing at the first and last cycles' rates. The
+trot error e(t) is the largest of the three errors' magnitudes. The
+gait is a steady trot from the first time e stays below `TROT_TOLERANCE_RAD` for `TROT_HOLD_S`
+seconds without a break; that time, counted from the walk command, is the settle time (NaN if no
+such stretch completes within the run).
 """
 
 from __future__ import annotations
@@ -43,11 +51,50 @@ def _angle(x):
     return np.pi - np.mod(np.pi - np.asarray(x, dtype=float), osc.TWO_PI)
 
 
-def trot_error(phi) -> np.ndarray:
-    """Returns the trot error e (rad, in [0, pi]) of phases (..., 4) in the order RF, LF, RH, LH."""
+def trot_phase_errors(phi) -> np.ndarray:
+    """Returns the three signed relative-phase errors (3, ...) of phases (..., 4) (RF, LF, RH, LH)."""
     phi = np.asarray(phi, dtype=float)
     rf, lf, rh, lh = (phi[..., i] for i in range(4))
-    return np.max(np.abs(np.stack([_angle(rf - lh), _angle(lf - rh), _angle(rf - lf - np.pi)])), axis=0)
+    return np.stack([_angle(rf - lh), _angle(lf - rh), _angle(rf - lf - np.pi)])
+
+
+def trot_error(phi) -> np.ndarray:
+    """Returns the instantaneous trot error (rad, in [0, pi]) of phases (..., 4)."""
+    return np.max(np.abs(trot_phase_errors(phi)), axis=0)
+
+
+def timing_phases(phi: np.ndarray, dt: float, level: float = np.pi) -> np.ndarray:
+    """Returns the timing phases psi (T, 4) of an oscillator-phase trace (T, 4); NaN where undefined.
+
+    psi_j rises by 2 pi between consecutive times leg j's phase passes `level` (linear in time;
+    crossing times interpolated between samples), extended before the first and after the last
+    crossing at the first and last cycles' rates; NaN for a leg that passes `level` fewer than
+    twice. Phases must advance (walk mode, f > 1 Hz).
+    """
+    phi = np.asarray(phi, dtype=float)
+    t = np.arange(phi.shape[0]) * dt
+    out = np.full(phi.shape, np.nan)
+    for j in range(phi.shape[1]):
+        x = np.unwrap(phi[:, j])
+        cycle = np.floor((x - level) / osc.TWO_PI)
+        idx = np.flatnonzero(np.diff(cycle) > 0)
+        if len(idx) < 2:
+            continue
+        target = level + osc.TWO_PI * cycle[idx + 1]
+        crossings = t[idx] + dt * (target - x[idx]) / (x[idx + 1] - x[idx])
+        out[:, j] = np.interp(t, crossings, osc.TWO_PI * np.arange(len(crossings)))
+        # Before the first and after the last crossing: the first and last cycles' rates.
+        before, after = t < crossings[0], t > crossings[-1]
+        out[before, j] = osc.TWO_PI * (t[before] - crossings[0]) / (crossings[1] - crossings[0])
+        out[after, j] = osc.TWO_PI * (len(crossings) - 1 + (t[after] - crossings[-1])
+                                      / (crossings[-1] - crossings[-2]))
+    return out
+
+
+def timing_trot_error(phi: np.ndarray, dt: float) -> np.ndarray:
+    """Returns the trot error e(t) (T,) of the timing phases of a trace (T, 4); pi where undefined."""
+    err = trot_error(timing_phases(phi, dt))
+    return np.where(np.isfinite(err), err, np.pi)
 
 
 def settle_time(error: np.ndarray, dt: float, tolerance: float = TROT_TOLERANCE_RAD,
@@ -76,8 +123,9 @@ def settling_experiment(policy, freqs_hz, vx_mps: float = 0.8, initial: str = "M
 
     The robots carry the task's physical randomization and sensor noise (so the runs differ) but
     no pushes. `grf_source` defaults to the policy's; 'predicted' uses `policy.grf_estimator`.
-    Returns 'freqs_hz' (n,), 'settle_s' (n,) (NaN: never settled), 'error' (n, T) the trot error
-    at 500 Hz from the walk command, 'fell' (n,), 'dt', 'phi0' (n, 4) the phases at the command,
+    Returns 'freqs_hz' (n,), 'settle_s' (n,) (NaN: never settled), 'error' (n, T) the
+    trot error of the timing phases at 500 Hz from the walk command, 'error_instant' (n, T) without the
+    timing phases (of the oscillator phases themselves), 'fell' (n,), 'dt', 'phi0' (n, 4) the phases at the command,
     and the settings.
     """
     from mw_lib.tasks.phase_tracking import BatchedPhaseTracking
@@ -113,10 +161,11 @@ def settling_experiment(policy, freqs_hz, vx_mps: float = 0.8, initial: str = "M
         fell |= terminated
     phi = np.concatenate(phis, axis=1)  # (n, T, 4), after every physics step
     dt = float(env.models[0].opt.timestep)
-    error = trot_error(phi)
+    error = np.stack([timing_trot_error(p, dt) for p in phi])
     settle = np.array([settle_time(e, dt, tolerance, hold_s) for e in error])
     settle[fell] = np.nan
-    return {"freqs_hz": freqs, "settle_s": settle, "error": error, "fell": fell, "dt": dt,
+    return {"freqs_hz": freqs, "settle_s": settle, "error": error, "error_instant": trot_error(phi),
+            "fell": fell, "dt": dt,
             "phi0": phi0, "initial": initial, "vx_mps": vx_mps, "stand_s": stand_s,
             "seconds": seconds, "grf_source": cfg.grf_source, "tolerance_rad": tolerance,
             "hold_s": hold_s}

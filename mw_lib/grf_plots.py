@@ -73,6 +73,9 @@ def deviation_by_source(rows_by_source: dict, ax=None, target_hz: float = 0.05):
         if fell.any():
             ax.plot(x[fell], mean[fell], "x", color="k", ms=9)
     ax.axhspan(-target_hz, target_hz, color="0.9", zorder=0, label=f"paper: |mean| < {target_hz} Hz")
+    worst = max(abs(r["deviation_mean_hz"]) for rows in rows_by_source.values() for r in rows)
+    if worst > 0.5:  # a policy that loses the frequency: keep the others readable
+        ax.set_yscale("symlog", linthresh=0.1)
     ax.axhline(0, color="k", lw=0.6)
     ax.set_xlabel("commanded stepping frequency f (Hz)")
     ax.set_ylabel("frequency deviation (Hz)")
@@ -83,7 +86,7 @@ def deviation_by_source(rows_by_source: dict, ax=None, target_hz: float = 0.05):
 def settling(results: list, ax_curve=None, ax_bar=None):
     """Median trot error after the walk command, and settle times, for each (source, initial)."""
     if ax_curve is None or ax_bar is None:
-        _, (ax_curve, ax_bar) = plt.subplots(1, 2, figsize=(12, 3.8),
+        _, (ax_curve, ax_bar) = plt.subplots(1, 2, figsize=(12, 3.8), layout="constrained",
                                              gridspec_kw={"width_ratios": [1.6, 1]})
     labels, positions = [], []
     for k, res in enumerate(results):
@@ -108,7 +111,7 @@ def settling(results: list, ax_curve=None, ax_bar=None):
     tol = results[0]["tolerance_rad"]
     ax_curve.axhline(tol, color="k", lw=0.7, ls="--", label=f"tolerance {np.degrees(tol):.0f} deg")
     ax_curve.set_xlabel("time after the walk command (s)")
-    ax_curve.set_ylabel("trot error (rad)")
+    ax_curve.set_ylabel("trot error of the timing phases (rad)")
     ax_curve.set_ylim(0, np.pi)
     ax_curve.legend(fontsize=7, ncol=2)
     ax_bar.set_yticks(positions, labels, fontsize=8)

@@ -1,0 +1,252 @@
+"""Writes notebooks/05_grf_estimator.ipynb (unexecuted).
+
+Run: .venv/bin/python tools/make_notebook_05.py
+"""
+
+from pathlib import Path
+
+import nbformat as nbf
+
+ROOT = Path(__file__).resolve().parent.parent
+md = nbf.v4.new_markdown_cell
+code = nbf.v4.new_code_cell
+KERNEL = {"display_name": "Python (mw_lib)", "language": "python", "name": "mw_lib"}
+
+cells = [
+md("""# 05 · The GRF estimator and the three G sources
+
+The paper's section III-C. The oscillators need each foot's normalized ground reaction force
+G_i = min(N_i / (g M), 1), which a real Go1 does not measure reliably. Two ways out:
+
+- **constant**: G = 0.25 for every leg, which turns the oscillators into feedback-free clocks;
+- **predicted**: a small network estimates G from proprioception (joint angles and velocities
+  and a binary foot-contact indicator per foot, the paper's s and I) at 100 Hz. It is trained
+  online during PPO with MSE against the simulator's G while the oscillators are fed the mixture
+  G = min((1 - rho) G_sim + rho G_pred, 1), rho = iteration / N, so the policy meets the predicted
+  feedback gradually.
+
+Our estimator (`mw_lib/grf_estimator.py`) is an MLP (84 -> 128 -> 128 -> 4, ELU, sigmoid output)
+whose input is the last three 10-ms frames of (joint angles - home, joint velocities, contact);
+contact means the foot's touch sensor reads more than 1 N, like a foot switch. The curriculum is
+`mw_lib.train_grf.GrfCurriculumCallback`. **A departure, and why**: on this repository's two CPU
+cores the predicted and constant policies are *fine-tuned* from the shipped sim policy (notebook 03)
+for a few million steps rather than trained from scratch; the predicted fine-tune runs the paper's
+schedule rho = iteration / N over all of its iterations, starting with an untrained estimator.
+
+This notebook measures: the estimator's MSE on held-out rollouts and a predicted-versus-true
+trace; the paper's Fig. 6 protocol (v = 0.8 m/s, f = 1.5 ... 4.0 Hz) for the three G sources side
+by side; and how long the gait takes to settle into a steady trot after a walk command from
+standing, with and without the M-based initial phases (`mw_lib/gait_settling.py` defines
+"steady trot" precisely).
+
+By default (`TRAIN = False`) it loads the shipped policies from
+`results/checkpoints/low_level_{sim,predicted,constant}/`; `TRAIN = True` fine-tunes the predicted
+and constant ones again (about 20 minutes each here; the shell equivalent is
+`python -m mw_lib.train_grf --source predicted --init results/checkpoints/low_level_sim --out DIR
+--total-steps N`). Produces `results/figures/05_*.png`, `results/tables/05_*.csv` and the metrics
+`results/metrics/05_grf_estimator.json`. A smoke run fine-tunes for a thousand steps into a scratch
+folder and never touches `results/`."""),
+code("""SMOKE = False
+TRAIN = False                       # fine-tune the predicted and constant policies again
+TRAIN_STEPS = 2_000_000             # environment steps of each fine-tune (10 ms each)
+HELDOUT_ENVS = 16                   # robots of the held-out rollouts for the estimator's MSE
+HELDOUT_SECONDS = 10.0              # simulated seconds of those rollouts
+TRACE_FREQ_HZ = 2.0                 # the predicted-versus-true trace: frequency (Hz) ...
+TRACE_SECONDS = 3.0                 # ... and length (s)
+FIG6_SECONDS = 20.0                 # Fig. 6 protocol: simulated seconds per frequency (3-s warm-up)
+SETTLE_FREQS_HZ = [1.5, 2.0, 3.0, 4.0]  # settling: commanded frequencies (Hz) ...
+SETTLE_SEEDS = 8                    # ... robots per frequency ...
+SETTLE_SECONDS = 8.0                # ... seconds after the walk command ...
+STAND_SECONDS = 1.0                 # ... after standing this long
+SEED = 0""", metadata={"tags": ["parameters"]}),
+code("""# Derived sizes. A smoke run fine-tunes briefly into scratch and shrinks every experiment.
+if SMOKE:
+    TRAIN, TRAIN_STEPS = True, 1024
+    HELDOUT_ENVS, HELDOUT_SECONDS, TRACE_SECONDS, FIG6_SECONDS = 4, 2.0, 1.5, 6.0
+    SETTLE_FREQS_HZ, SETTLE_SEEDS, SETTLE_SECONDS = [2.0], 2, 3.0
+print(f"SMOKE={SMOKE} TRAIN={TRAIN} TRAIN_STEPS={TRAIN_STEPS:,} HELDOUT={HELDOUT_ENVS}x{HELDOUT_SECONDS}s "
+      f"FIG6={FIG6_SECONDS}s SETTLE={SETTLE_FREQS_HZ} x{SETTLE_SEEDS} x{SETTLE_SECONDS}s")"""),
+code("""import dataclasses
+import json
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from IPython.display import display
+
+from mw_lib import gait_settling, grf_plots
+from mw_lib.checkpoints import load_low_level, low_level_dir
+from mw_lib.evaluation import PAPER_FREQS_HZ, evaluate_frequency_tracking
+from mw_lib.grf_estimator import collect_dataset, rollout_predictions
+from mw_lib.runner import output_dir, record_metrics
+
+OUT = output_dir(SMOKE)
+FIG_DIR, TABLE_DIR = OUT / "figures", OUT / "tables"
+FIG_DIR.mkdir(parents=True, exist_ok=True)
+TABLE_DIR.mkdir(parents=True, exist_ok=True)
+SOURCES = ("sim", "predicted", "constant")
+metrics = {"smoke": SMOKE}
+
+def save(fig, name):
+    fig.savefig(FIG_DIR / name, dpi=120, bbox_inches="tight")
+    display(fig)
+    plt.close(fig)
+
+def save_table(df, name):
+    df.to_csv(TABLE_DIR / f"{name}.csv", index=False, float_format="%.4g")
+    display(df)
+print("outputs ->", OUT)"""),
+md("""## The three policies
+
+The sim policy is notebook 03's. With `TRAIN`, the predicted and constant ones are fine-tuned from
+it here (`mw_lib.train_grf.fine_tune`), otherwise loaded; each folder's `policy.json` records how it
+was made (initial policy, env steps, wall time, git commit)."""),
+code("""folders = {s: low_level_dir(s) for s in SOURCES}
+if TRAIN:
+    from mw_lib.train_grf import FINE_TUNE_PPO, fine_tune
+
+    ppo_cfg = dataclasses.replace(FINE_TUNE_PPO, total_steps=TRAIN_STEPS, progress_bar=False,
+                                  **(dict(n_envs=8, n_steps=64, batch_size=256) if SMOKE else {}))
+    for source in ("predicted", "constant"):
+        folders[source] = OUT / "checkpoints" / f"low_level_{source}"
+        fine_tune(source, low_level_dir("sim"), folders[source], ppo_cfg, final_eval=not SMOKE, quiet=True)
+policies = {s: load_low_level(s, folders[s]) for s in SOURCES}
+estimator = policies["predicted"].grf_estimator
+rows = []
+for s, p in policies.items():
+    sc = p.sidecar
+    rows.append({"policy": s, "grf_source": p.task_config.grf_source, "env_steps": sc.get("env_steps"),
+                 "wall_time_min": sc.get("wall_time_s", float("nan")) / 60,
+                 "env_steps_per_s": sc.get("env_steps_per_s"),
+                 "fine_tuned_from": (sc.get("fine_tuned_from") or {}).get("folder", "-"),
+                 "git_commit": sc.get("git_commit")})
+display(pd.DataFrame(rows))"""),
+md("""## The curriculum
+
+Per PPO iteration (one rollout of 32 robots x 256 steps), the estimator's MSE on the rollout just
+collected, before it is fitted on it (so on data it has not seen) and after, and rho. rho starts
+at 0 with an untrained estimator and reaches (N - 1) / N in the last iteration; the shipped policy
+then runs on G_pred alone (rho = 1)."""),
+code("""curriculum = pd.DataFrame(policies["predicted"].sidecar.get("curriculum", []))
+if len(curriculum):
+    fig, ax = plt.subplots(figsize=(8, 3.2))
+    ax.semilogy(curriculum["iteration"], curriculum["mse_before"], label="MSE on the new rollout, before fitting")
+    ax.semilogy(curriculum["iteration"], curriculum["mse_after"], label="after fitting", alpha=0.7)
+    ax.set_xlabel("PPO iteration"); ax.set_ylabel("MSE(G_sim, G_pred)")
+    ax2 = ax.twinx(); ax2.plot(curriculum["iteration"], curriculum["rho"], color="k", ls=":", label="rho")
+    ax2.set_ylabel("rho = iteration / N"); ax2.set_ylim(0, 1.02)
+    ax.legend(loc="upper center", fontsize=8); ax2.legend(loc="upper right", fontsize=8)
+    save(fig, "05_curriculum.png")
+    metrics["curriculum_iterations"] = len(curriculum)
+    metrics["curriculum_mse_before_first"] = float(curriculum["mse_before"].iloc[0])
+    metrics["curriculum_mse_before_last"] = float(curriculum["mse_before"].iloc[-1])"""),
+md("""## The estimator on held-out rollouts
+
+Fresh rollouts (a seed the training never used, the training distribution: random commands,
+domain randomization, falls reset) of two policies: the predicted policy running on its own G_pred
+(rho = 1, deployment) and the sim policy (whose oscillators follow G_sim, so the estimator sees a
+policy it was not trained with). The MSE is against the simulator's G of the same reading.
+Two baselines put the number in scale: the constant 0.25, and "contact x c", which predicts a
+single value c for every foot whose switch is closed (c fitted on the held-out data itself, so it
+is the best any contact-only rule of that form can do)."""),
+code("""def mse_rows(name, data):
+    x, y = data["inputs"], data["targets"]
+    pred = estimator(x)
+    contact = x[:, 24:28]
+    c_best = float((y * contact).sum() / max(contact.sum(), 1))
+    row = {"rollouts_of": name, "samples": len(y),
+           "mse_estimator": float(np.mean((pred - y) ** 2)),
+           "mse_constant_0.25": float(np.mean((0.25 - y) ** 2)),
+           "mse_contact_x_c": float(np.mean((c_best * contact - y) ** 2)),
+           "r2_estimator": float(1 - np.mean((pred - y) ** 2) / np.var(y))}
+    for leg, leg_name in enumerate(("RF", "LF", "RH", "LH")):
+        row[f"mse_{leg_name}"] = float(np.mean((pred[:, leg] - y[:, leg]) ** 2))
+    return row
+
+heldout = {
+    "predicted policy, G_pred (rho = 1)": collect_dataset(policies["predicted"], HELDOUT_ENVS, HELDOUT_SECONDS,
+                                                         seed=1000 + SEED, history_steps=estimator.history_steps),
+    "sim policy, G_sim": collect_dataset(policies["sim"], HELDOUT_ENVS, HELDOUT_SECONDS, seed=1000 + SEED,
+                                         history_steps=estimator.history_steps),
+}
+mse_table = pd.DataFrame([mse_rows(k, v) for k, v in heldout.items()])
+save_table(mse_table, "05_estimator_mse")
+metrics["estimator_heldout_mse"] = float(mse_table["mse_estimator"].iloc[0])
+metrics["estimator_heldout_mse_sim_policy"] = float(mse_table["mse_estimator"].iloc[1])
+metrics["heldout_mse_constant_baseline"] = float(mse_table["mse_constant_0.25"].iloc[0])"""),
+code("""trace = rollout_predictions(policies["predicted"], estimator, freq_hz=TRACE_FREQ_HZ, seconds=TRACE_SECONDS + 2.0)
+keep = trace["t"] >= min(2.0, trace["t"][-1] / 2)  # after the start-up
+trace = {k: v[keep] for k, v in trace.items()}
+axes = grf_plots.prediction_trace(trace)
+axes[0].set_title(f"predicted policy at v = 0.8 m/s, f = {TRACE_FREQ_HZ} Hz, oscillators fed G_pred: "
+                  f"G_sim vs G_pred (MSE {np.mean((trace['g_pred'] - trace['g_sim']) ** 2):.4f})", fontsize=9)
+save(axes[0].figure, "05_grf_prediction_trace.png")"""),
+md("""## Frequency tracking with each G source (the paper's Fig. 6 protocol)
+
+v = 0.8 m/s, f = 1.5 ... 4.0 Hz, one robot per frequency, no randomization; touchdowns are rising
+edges of the simulated G_RF (the real foot, whatever fed the oscillators); the deviation is
+measured after a 3-s warm-up. Each policy runs with the G source it was trained with. The paper
+reports mean deviations under 0.05 Hz and variances under 0.01 for its (sim-fed) policy."""),
+code("""evals = {s: evaluate_frequency_tracking(policies[s], PAPER_FREQS_HZ, seconds=FIG6_SECONDS, warmup_s=3.0,
+                                       grf_source=s, seed=SEED) for s in SOURCES}
+axes = grf_plots.grf_rf_by_source({s: e["traces"] for s, e in evals.items()}, freq_hz=2.0,
+                                  n_samples=min(2500, int((FIG6_SECONDS - 3.0) / 0.002)))
+save(axes[0].figure, "05_fig6a_grf_rf_by_source.png")
+ax = grf_plots.deviation_by_source({s: e["per_freq"] for s, e in evals.items()})
+ax.set_title("frequency deviation per G source (x: fell)", fontsize=9)
+save(ax.figure, "05_fig6b_deviation_by_source.png")
+table = pd.DataFrame([{"grf_source": s, **{k: r[k] for k in ("freq_hz_cmd", "freq_hz_measured", "deviation_mean_hz",
+                                                            "deviation_var", "n_cycles", "speed_mps",
+                                                            "base_height_mean_m", "base_height_range_m", "fell")}}
+                      for s, e in evals.items() for r in e["per_freq"]])
+save_table(table, "05_frequency_tracking_by_source")
+for s in SOURCES:
+    sel = table[table.grf_source == s]
+    metrics[f"{s}_max_abs_deviation_hz"] = float(sel["deviation_mean_hz"].abs().max())
+    metrics[f"{s}_max_deviation_var"] = float(sel["deviation_var"].max())
+    metrics[f"{s}_falls"] = int(sel["fell"].sum())"""),
+md("""## Settling into a trot from standing
+
+Each robot stands for `STAND_SECONDS` under the stand command (the stand-mode oscillators hold
+every phase near 3 pi / 2), then receives v = 0.8 m/s at f. **M-based**: the phases restart at
+pi / 2 for the lower-load diagonal pair M and 3 pi / 2 for the other pair (eq. 7), already a trot.
+**No intervention**: the phases stay where standing put them (all near 3 pi / 2, a pronk), and only
+the GRF feedback can pull the pairs apart.
+
+*Steady trot* (`mw_lib/gait_settling.py`): both diagonal pairs in phase and the pairs in
+anti-phase in *time*. Each leg's timing phase psi counts its cycles linearly in time between the
+moments its oscillator passes pi (the oscillator phase itself speeds up and slows down round the
+ring, so even a perfect trot ripples in phi); the trot error e(t) = max(|d(psi_RF - psi_LH)|,
+|d(psi_LF - psi_RH)|, |d(psi_RF - psi_LF - pi)|) (d wraps to (-pi, pi]) must stay below 45 degrees
+(pi / 4, an eighth of a cycle) for 1 s without a break; the settle time is the start of the first
+such second, counted from the walk command (before a leg's first crossing its timing phase is
+extended back at its first cycle's rate).
+The robots keep the task's physical randomization and sensor noise (no pushes), so runs differ.
+With G = 0.25 there is no feedback, all four oscillators obey the same equation, and the relative
+phases they start with never change: without intervention that policy can never trot."""),
+code("""settle_results, settle_rows = [], []
+for s in SOURCES:
+    for initial in gait_settling.INITIAL_MODES:
+        res = gait_settling.settling_experiment(policies[s], SETTLE_FREQS_HZ, vx_mps=0.8, initial=initial,
+                                                n_seeds=SETTLE_SEEDS, stand_s=STAND_SECONDS,
+                                                seconds=SETTLE_SECONDS, grf_source=s, seed=SEED)
+        settle_results.append(res)
+        settle_rows += gait_settling.summarize(res)
+ax_curve, ax_bar = grf_plots.settling(settle_results)
+ax_curve.set_title("median (and quartiles) of the trot error over all runs", fontsize=9)
+save(ax_curve.figure, "05_settling.png")
+settle_table = pd.DataFrame(settle_rows)
+save_table(settle_table, "05_settling")
+for res in settle_results:
+    key = f"settle_{res['grf_source']}_{res['initial']}"
+    s = res["settle_s"]
+    metrics[key + "_median_s"] = float(np.nanmedian(s)) if np.isfinite(s).any() else float("nan")
+    metrics[key + "_settled_share"] = float(np.isfinite(s).mean())"""),
+code("""path = record_metrics("05_grf_estimator", metrics, SMOKE)
+print(json.dumps(metrics, indent=1, default=float))
+print("metrics ->", path)"""),
+]
+
+nb = nbf.v4.new_notebook(cells=cells, metadata={"kernelspec": KERNEL, "language_info": {"name": "python"}})
+nbf.write(nb, ROOT / "notebooks" / "05_grf_estimator.ipynb")
+print("wrote notebooks/05_grf_estimator.ipynb")
