@@ -196,3 +196,20 @@ def test_curriculum_sends_weights_to_the_core_that_steps_the_physics():
     vec_env.task.step(np.zeros((2, c.N_JOINTS)))  # the next physics step uses the sent weights
     np.testing.assert_allclose(core.g_pred, trainer(core.grf_inputs))
     np.testing.assert_allclose(core.grf, osc.mixed_grf(vec_env.task.last_grf_sim, core.g_pred, 1.0))
+
+
+def test_evaluation_runs_the_predicted_source_with_the_policys_estimator(tmp_path):
+    from mw_lib.checkpoints import attach_grf_estimator
+    from mw_lib.evaluation import rollout_low_level
+
+    policy = ZeroPolicy()
+    with pytest.raises(CheckpointError, match="lacks its GRF estimator"):
+        attach_grf_estimator(policy, tmp_path, required=True)
+    attach_grf_estimator(policy, tmp_path)
+    with pytest.raises(CheckpointError, match="estimator"):
+        rollout_low_level(policy, [2.0], seconds=0.05, grf_source="predicted")
+    GrfEstimator(SMALL).save(tmp_path)
+    attach_grf_estimator(policy, tmp_path, required=True)
+    assert policy.grf_estimator.config == SMALL
+    traces = rollout_low_level(policy, [2.0], seconds=0.05, grf_source="predicted")
+    assert traces["grf"].shape == (1, 25, 4)
