@@ -213,3 +213,15 @@ def test_evaluation_runs_the_predicted_source_with_the_policys_estimator(tmp_pat
     assert policy.grf_estimator.config == SMALL
     traces = rollout_low_level(policy, [2.0], seconds=0.05, grf_source="predicted")
     assert traces["grf"].shape == (1, 25, 4)
+
+
+@pytest.mark.notebook
+@pytest.mark.slow
+def test_notebook_05_records_its_metrics(smoke_notebook):
+    from mw_lib.runner import load_metrics
+
+    m = load_metrics("05_grf_estimator", smoke_notebook("05_grf_estimator.ipynb"))
+    assert m["smoke"] is True
+    assert 0.0 <= m["estimator_heldout_mse"] < 0.25
+    # Feedback-free oscillators that start in phase (standing) stay in phase: never a trot.
+    assert m["settle_constant_stand_settled_share"] == 0.0
