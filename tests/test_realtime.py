@@ -13,7 +13,7 @@ from mw_lib.errors import MwError, ObservationError
 from mw_lib.realtime import RealtimeConfig, RealtimeController, SimClock, WallClock, run_realtime
 from mw_lib.realtime import bridge
 from mw_lib.realtime.audio import FileStream, ThreadedFileStream
-from mw_lib.realtime.music import MusicFollower
+from mw_lib.realtime.music import follow
 
 LOW_LEVEL = low_level_dir("sim") / "policy.zip"
 needs_low_level = pytest.mark.skipif(
@@ -131,20 +131,9 @@ def test_threaded_stream_delivers_the_same_blocks_on_the_wall_clock(track):
 
 
 def _follow(track, latency_s, compensate, seconds=8.0):
-    """Feeds the track through a FileStream into a follower on the simulated clock; returns
-    (follower, [(now, query) at 20 Hz])."""
+    """The follower alone on the track (simulated clock): (follower, [(now, query) at 20 Hz])."""
     audio, sr, _ = track
-    stream = FileStream(audio, sr, latency_s=latency_s)
-    stream.start(SimClock())
-    follower = MusicFollower(sr, latency_s=latency_s, compensate=compensate)
-    queries = []
-    for k in range(int(seconds / 0.01)):
-        now = k * 0.01
-        follower.ingest(stream.poll(now), now)
-        follower.update(now)
-        if k % 5 == 0 and follower.walking:
-            queries.append((now, follower.query(now)))
-    return follower, queries
+    return follow(audio, sr, seconds, latency_s=latency_s, compensate=compensate)
 
 
 @pytest.mark.parametrize("latency_s, tol, tempo_tol", [(0.05, 1e-9, 1e-9), (0.1, 1e-3, 0.05)])
@@ -332,3 +321,22 @@ def test_controller_needs_an_estimator_for_predicted_grf(low_policy):
             RealtimeController(rhythm.ZeroModulator(), low_policy, cfg, "sim", 22050)
     finally:
         low_policy.grf_estimator = saved
+
+
+# --- notebook 08 ----------------------------------------------------------------------------------
+
+@pytest.mark.notebook
+@pytest.mark.slow
+def test_notebook_08_smoke_metrics(smoke_notebook):
+    from mw_lib.runner import load_metrics
+
+    m = load_metrics("08_realtime", smoke_notebook("08_realtime.ipynb"))
+    assert 0.9 < m["real_time_factor"] <= 1.0 + 1e-3
+    assert m["unthrottled_real_time_factor"] > 1.0  # the loop is faster than real time
+    for name in ("oscillator", "low_level", "high_level", "env_step", "tick"):
+        assert m["median_s"][name] < m["budget_s"][name], name
+    # The phase the high level sees: compensated ~0, uncompensated ~ -latency.
+    assert m["phase_error_signed_s_compensated"] == pytest.approx(0.0, abs=0.015)
+    assert m["phase_error_signed_s_uncompensated"] == pytest.approx(-m["max_latency_ms"] / 1e3, abs=0.015)
+    assert m["burst_estimates_off_median5"] <= m["burst_estimates_off_no_median"]
+    assert m["underrun_events"][:3] == ["walk", "underrun", "stand"]

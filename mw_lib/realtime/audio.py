@@ -18,6 +18,7 @@ controller adds the known latency back when it asks for the phase (`MusicFollowe
 
 Faults for tests and experiments: `dropouts=[(start_s, end_s), ...]` in music time; the blocks
 that start inside a window never arrive (an underrun: the stream stalls, the tracker hears a gap).
+`add_noise_bursts` mixes loud white-noise spikes into a signal (what the median filter is for).
 """
 
 from __future__ import annotations
@@ -258,6 +259,20 @@ class MicrophoneStream:
             self._stream.stop()
             self._stream.close()
             self._stream = None
+
+
+def add_noise_bursts(audio, sr: int, times_s, duration_s: float = 0.1, amplitude: float = 1.0,
+                     seed: int = 0) -> np.ndarray:
+    """Returns a copy of mono `audio` with white-noise bursts (std `amplitude`, full scale 1) of
+    `duration_s` starting at each of `times_s`."""
+    out = as_mono(audio, sr).copy()
+    rng = np.random.default_rng(seed)
+    n = max(1, int(round(duration_s * sr)))
+    for t in times_s:
+        i = int(round(float(t) * sr))
+        seg = out[i:i + n]
+        seg += (amplitude * rng.standard_normal(seg.size)).astype(np.float32)
+    return out
 
 
 STREAMS = ("clock", "thread", "mic")

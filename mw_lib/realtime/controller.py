@@ -32,6 +32,7 @@ import numpy as np
 from mw_lib import oscillator as osc
 from mw_lib.errors import MwError, TempoError
 from mw_lib.go1 import constants as c
+from mw_lib.music.online import WINDOW_S
 from mw_lib.realtime import audio as rt_audio
 from mw_lib.realtime.clock import make_clock
 from mw_lib.realtime.music import HOLD_S, SILENCE_RMS, SILENCE_S, UNDERRUN_S, MusicFollower
@@ -68,6 +69,8 @@ class RealtimeConfig:
     ('clock' on the simulated clock, 'thread' on the wall clock)"""
     median_of: int = 5
     """length of the tracker's median filter over tempo estimates (1: no filter)"""
+    tracker_window_s: float = WINDOW_S
+    """trailing window (s) over which the tracker estimates tempo and phase"""
     underrun_s: float = UNDERRUN_S
     """no block for this long (s) is an underrun"""
     silence_s: float = SILENCE_S
@@ -125,7 +128,8 @@ class RealtimeController:
         self.follower = MusicFollower(
             sr, latency_s=config.latency_s, compensate=config.compensate, median_of=config.median_of,
             underrun_s=config.underrun_s, silence_s=config.silence_s,
-            silence_rms=config.silence_rms, hold_s=config.hold_s, block_s=config.block_s)
+            silence_rms=config.silence_rms, hold_s=config.hold_s, block_s=config.block_s,
+            window_s=config.tracker_window_s)
         self.timers = {
             "oscillator": RateTimer("oscillator", OSCILLATOR_HZ),
             "low_level": RateTimer("low_level", LOW_LEVEL_HZ),
@@ -438,6 +442,7 @@ def run_realtime(audio_path_or_array, sr=None, seconds: float = 20.0, latency_s:
         "timing": run["timing"], "audio": controller.follower.summary(),
         "walk_start_s": run["walk_start_s"], "latency_s": config.latency_s,
         "compensate": config.compensate, "median_of": config.median_of,
+        "tracker_window_s": config.tracker_window_s,
         "clock": "sim" if getattr(clock_obj, "simulated", False) else "wall",
         "stream": type(stream).__name__, "reward": reward, "seconds": run["seconds"],
     }

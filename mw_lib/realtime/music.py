@@ -253,3 +253,29 @@ class MusicFollower:
                 "events": [dataclasses.asdict(e) for e in self.events],
                 "messages": [e.message for e in self.events],
                 "n_estimates": len(self._heard)}
+
+
+def follow(audio, sr: int, seconds: float | None = None, latency_s: float = 0.0,
+           compensate: bool = True, block_s: float = 0.02, dropouts=(), tick_s: float = 0.01,
+           query_every: int = 5, **follower_kwargs):
+    """Runs a `MusicFollower` alone (no robot) on a `FileStream` on the simulated clock, ticking
+    every `tick_s` and querying every `query_every` ticks (20 Hz) like the controller.
+
+    Returns (follower, [(now, MusicQuery), ...]) for the queries made while walking.
+    """
+    from mw_lib.realtime.audio import FileStream
+    from mw_lib.realtime.clock import SimClock
+
+    stream = FileStream(audio, sr, block_s=block_s, latency_s=latency_s, dropouts=dropouts)
+    stream.start(SimClock())
+    follower = MusicFollower(sr, latency_s=latency_s, compensate=compensate, block_s=block_s,
+                             **follower_kwargs)
+    seconds = stream.audio.size / stream.sr if seconds is None else seconds
+    queries = []
+    for k in range(int(round(seconds / tick_s))):
+        now = k * tick_s
+        follower.ingest(stream.poll(now), now)
+        follower.update(now)
+        if k % query_every == 0 and follower.walking:
+            queries.append((now, follower.query(now)))
+    return follower, queries
