@@ -201,6 +201,41 @@ def low_level_for(high_policy):
 # Walking to music.
 # ---------------------------------------------------------------------------------------------
 
+def modulation_config_for(high_policy, **overrides) -> pm.ModulationConfig:
+    """Returns the task config a modulator was trained with (from its sidecar: reward, bound,
+    footfall calibration), with `overrides` applied; the default config for a policy without one."""
+    d = dict((getattr(high_policy, "sidecar", None) or {}).get("modulation_config", {}))
+    for key in ("kinematic_phase_hz", "kinematic_phase_rad"):
+        if key in d:
+            d[key] = tuple(d[key])
+    known = {f.name for f in dataclasses.fields(pm.ModulationConfig)}
+    d = {k: v for k, v in d.items() if k in known}
+    d.update(overrides)
+    return pm.ModulationConfig(**d)
+
+
+def calibrate_kinematic_phase(low_policy, freqs_hz=(1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0),
+                              seconds: float = 10.0, warmup_s: float = WARMUP_S, seed: int = 0):
+    """Measures where the low level's kinematic beat falls in the RF oscillator's cycle.
+
+    Walks one robot per frequency with delta_omega = 0 (no randomization) and returns
+    (freqs_hz, phases_rad): the circular mean of phi_RF at the kinematic beats after `warmup_s`.
+    """
+    tracks = [(f"{f:g}Hz", np.arange(0.25, seconds + 1, 1.0 / f), seconds + 1) for f in freqs_hz]
+    bank = pm.MusicBank.from_tracks(tracks, fold=1.0)
+    tr = walk_to_music(ZeroModulator(), low_policy, bank, seconds, seed=seed)
+    phases = []
+    for i in range(len(tracks)):
+        kin = analysis.kinematic_beats(tr["grf"][i, :, pm.RF], tr["dt"])
+        idx = np.round(kin[kin >= warmup_s] / tr["dt"]).astype(int)
+        idx = idx[idx < tr["phi"].shape[1]]
+        if idx.size == 0:
+            raise MwError(f"the low level made no footfall at {freqs_hz[i]} Hz: cannot calibrate")
+        phi = tr["phi"][i, idx, pm.RF]
+        phases.append(float(np.mod(np.angle(np.mean(np.exp(1j * phi))), 2 * np.pi)))
+    return tuple(float(f) for f in freqs_hz), tuple(phases)
+
+
 def walk_to_music(high_policy, low_policy, bank: pm.MusicBank, seconds: float, seed: int = 0,
                   record_qpos: bool = False, starts=None) -> dict:
     """Runs the hierarchical controller on every track of `bank` at once (one robot each, from its
@@ -226,7 +261,7 @@ def _walk_to_music(high_policy, low_policy, bank, seconds, seed, record_qpos, st
     if np.any(bank.track_frames < frames_needed):
         raise MwError(f"tracks shorter than the {seconds} s asked for: "
                       f"{[nm for nm, f in zip(bank.track_names, bank.track_frames) if f < frames_needed]}")
-    cfg = pm.ModulationConfig(segment_seconds=seconds, low_level_randomization=False)
+    cfg = modulation_config_for(high_policy, segment_seconds=seconds, low_level_randomization=False)
     task = pm.BatchedPhaseModulation(low_policy, bank, n, cfg, seed=seed)
     starts = bank.track_starts if starts is None else np.asarray(starts, dtype=int)
     obs = task.reset(starts=starts)
@@ -278,7 +313,10 @@ def rhythm_metrics(grf_rf, dt, step_beats, omega_tilde, seconds, warmup_s: float
     scored = beats[(beats >= warmup_s) & (beats <= end)]
     if scored.size == 0:
         raise TempoError(f"no beats between {warmup_s} s and {end:.2f} s to score")
-    align = analysis.beat_alignment(scored, kin[(kin >= warmup_s - 0.5 * period) & (kin <= seconds)])
+    # Kinematic beats within half a period of the scored beats (so the F-measure counts no footfall
+    # outside the window as a false positive; the nearest-beat dt still sees every footfall).
+    near = kin[(kin >= scored[0] - 0.5 * period) & (kin <= scored[-1] + 0.5 * period)]
+    align = analysis.beat_alignment(scored, near if near.size else kin)
     k = np.arange(len(omega_tilde)) * high_dt
     window = (k >= warmup_s) & (k <= end)
     return {"dt_max_s": align["dt_max_s"], "dt_mean_s": align["dt_mean_s"],

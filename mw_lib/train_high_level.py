@@ -11,7 +11,7 @@ modulator on top of a frozen low-level policy and writes into `out_dir`:
     tensorboard/          TensorBoard logs (SB3's scalars and every reward term as reward/<name>)
 
     python -m mw_lib.train_high_level --reward rhythm --out DIR [--total-steps N] [--seed S]
-                                      [--low-level FOLDER]
+                                      [--low-level FOLDER] [--max-wall-s S] [--ship]
 
 One high-level step is 50 ms of simulated time: 5 low-level policy steps, 25 physics steps.
 """
@@ -36,7 +36,7 @@ class HighLevelConfig:
 
     seed: int = 1
     """seed of the task's random generator, PPO and torch"""
-    total_steps: int = 250_000
+    total_steps: int = 1_000_000
     """high-level (50 ms) environment steps to train for, summed over the environments"""
     n_envs: int = 32
     """robots simulated in parallel (one process; physics on `n_threads` threads)"""
@@ -68,12 +68,16 @@ class HighLevelConfig:
     """gradient clipping"""
     net_arch: tuple = (64, 64)
     """hidden layers of the policy and value networks (separate, tanh)"""
-    log_std_init: float = -0.7
-    """initial log std of the Gaussian action (0.5 of the bound: +-1 rad/s of delta_omega)"""
+    log_std_init: float = -1.5
+    """initial log std of the Gaussian action (0.22 of the bound: 0.45 rad/s of delta_omega; more
+    exploration noise is mostly paid for by the delta_omega rate cost)"""
     n_synthetic: int = 60
     """synthetic training tracks (mw_lib.rhythm.training_tracks)"""
     n_standins: int | None = None
     """stand-in AIST tracks used (None: all but the Table I three)"""
+    calibrate_footfall: bool = True
+    """measure where the frozen low level's kinematic beat falls in the RF cycle before training and
+    shift the phase targets by it (ModulationConfig.kinematic_phase_*), unless the config has a table"""
     max_wall_s: float | None = None
     """stop early after this much wall time (s); the sidecar then says so"""
     final_eval: bool = True
@@ -141,6 +145,11 @@ def train_high_level(cfg: HighLevelConfig = HighLevelConfig(),
     low = LowLevelPolicy.load(low_folder, task_config=None if has_sidecar else TaskConfig())
     torch.manual_seed(cfg.seed)
     torch.set_num_threads(cfg.torch_threads)
+    if cfg.calibrate_footfall and not mod_cfg.kinematic_phase_hz:
+        from mw_lib.rhythm import calibrate_kinematic_phase
+
+        hz, rad = calibrate_kinematic_phase(low)
+        mod_cfg = dataclasses.replace(mod_cfg, kinematic_phase_hz=hz, kinematic_phase_rad=rad)
     tracks = training_tracks(cfg.n_synthetic, cfg.n_standins, seed=0)
     bank = MusicBank.from_tracks(tracks)
     env = PhaseModulationVecEnv(low, bank, cfg.n_envs, mod_cfg, seed=cfg.seed, n_threads=cfg.n_threads)
@@ -192,7 +201,7 @@ def train_high_level(cfg: HighLevelConfig = HighLevelConfig(),
             + ([f"--max-wall-s {cfg.max_wall_s:g}"] if cfg.max_wall_s else [])),
     }
     if cfg.final_eval:
-        sidecar["final_metrics"] = evaluate_table1(HighLevelPolicy.from_model(model, venv), low)
+        sidecar["final_metrics"] = evaluate_table1(HighLevelPolicy.from_model(model, venv, sidecar), low)
     (out_dir / "policy.json").write_text(json.dumps(sidecar, indent=2, default=float))
     return sidecar
 
@@ -225,12 +234,20 @@ def main(argv=None):
                         help="low-level policy folder (default: the shipped low_level_sim)")
     parser.add_argument("--max-wall-s", type=float, default=None)
     parser.add_argument("--no-eval", action="store_true")
+    parser.add_argument("--ship", action="store_true",
+                        help="copy the finished policy into results/checkpoints/high_level_<reward>/ "
+                             "(seed 1) or high_level_<reward>_s<seed>/")
     args = parser.parse_args(argv)
     cfg = HighLevelConfig(total_steps=args.total_steps, seed=args.seed, n_envs=args.n_envs,
                           max_wall_s=args.max_wall_s, final_eval=not args.no_eval)
     sidecar = train_high_level(cfg, ModulationConfig(reward=args.reward), args.out, args.low_level,
                                quiet=False)
     print(json.dumps({k: sidecar[k] for k in ("env_steps", "wall_time_s", "env_steps_per_s")}))
+    if args.ship:
+        from mw_lib.rhythm import seed_dir
+        from mw_lib.train import ship
+
+        print("shipped to", ship(args.out, seed_dir(args.reward, args.seed)))
     if "final_metrics" in sidecar:
         for row in sidecar["final_metrics"]:
             print(json.dumps({k: row[k] for k in ("track", "dt_max_s", "dt_mean_s", "omega_std",

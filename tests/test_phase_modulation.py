@@ -180,3 +180,56 @@ def test_vec_env_resets_at_the_end_of_a_segment():
         obs, reward, done, infos = env.step_wait()
     assert done.all() and infos[0]["TimeLimit.truncated"] and infos[0]["episode"]["l"] == 10
     assert env.task.steps.tolist() == [0, 0]
+
+
+def test_dm_env_front_end_conforms_to_its_specs_and_is_deterministic():
+    bank = steady_bank(seconds=12.0)
+    cfg = pm.ModulationConfig(segment_seconds=1.0)
+
+    def run(seed):
+        env = pm.phase_modulation(ZeroLowLevel(), bank, cfg, seed=seed)
+        ts = env.reset(start=10)
+        spec = env.observation_spec()
+        assert list(ts.observation) == list(spec) == list(pm.OBSERVATION_LAYOUT)
+        for name, value in ts.observation.items():
+            spec[name].validate(value)
+        env.action_spec().validate(np.array([0.5]))
+        out = []
+        actions = np.sin(np.arange(20))
+        for a in actions:
+            ts = env.step([a])
+            out.append(np.concatenate(list(ts.observation.values())))
+        assert ts.last() and ts.discount == 1.0  # 20 steps of 50 ms: the 1-s segment ended
+        return np.array(out)
+
+    np.testing.assert_array_equal(run(3), run(3))
+
+
+def test_delta_omega_rate_cost_is_subtracted_from_the_reward():
+    bank = steady_bank()
+    cfg = pm.ModulationConfig(reward="rhythm", segment_seconds=2.0, low_level_randomization=False,
+                              delta_omega_rate_cost=0.5)
+    task = pm.BatchedPhaseModulation(ZeroLowLevel(), bank, 1, cfg)
+    theta0 = bank.theta[0]
+    task.low = ScriptedLowLevel(1, phi0_rf=np.array([theta0]))
+    task.reset(starts=np.zeros(1, dtype=int))
+    _, r, _, _ = task.step(np.array([0.5]))  # delta_omega 0 -> 1 rad/s: cost 0.5 x 1^2
+    assert task.last_terms["delta_omega_rate"][0] == pytest.approx(-0.5)
+    assert r[0] == pytest.approx(task.last_terms["rhythm"][0] - 0.5)
+    _, r, _, _ = task.step(np.array([0.5]))  # no change: no cost
+    assert task.last_terms["delta_omega_rate"][0] == 0.0
+
+
+def test_footfall_calibration_shifts_the_phase_targets():
+    bank = steady_bank()
+    offset = 0.4
+    cfg = pm.ModulationConfig(reward="rhythm", segment_seconds=2.0, low_level_randomization=False,
+                              kinematic_phase_hz=(1.0, 4.0),
+                              kinematic_phase_rad=(1.5 * PI + offset, 1.5 * PI + offset))
+    assert pm.phase_shift(cfg, [2.0])[0] == pytest.approx(offset)
+    task = pm.BatchedPhaseModulation(ZeroLowLevel(), bank, 1, cfg)
+    task.low = ScriptedLowLevel(1, phi0_rf=np.array([bank.theta[0] + offset]))
+    obs = task.reset(starts=np.zeros(1, dtype=int))
+    np.testing.assert_allclose(obs[0, 1:3], [np.cos(bank.theta[0] + offset), np.sin(bank.theta[0] + offset)])
+    _, r, _, _ = task.step(np.zeros(1))
+    assert r[0] == pytest.approx(1.0)  # phi_RF leads theta by exactly the calibrated offset

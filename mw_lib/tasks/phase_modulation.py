@@ -14,13 +14,23 @@ Observation (11, DESIGN.md section 3), in this order:
   oscillator_phases (8): (cos phi_i, sin phi_i) per leg, RF, LF, RH, LH (as the low level sees them).
 Action (1): a in [-1, 1]; delta_omega = DELTA_OMEGA_MAX * a (rad/s).
 
+Footfall-phase calibration: DESIGN.md puts the RF kinematic beat (peak G_RF) at phi = 3 pi / 2,
+but a trained low level puts it where its gait does (ours: soon after touchdown, phi ~ 3.3-3.6
+rad). With a calibration table (`ModulationConfig.kinematic_phase_*`, measured on the frozen low
+level by `mw_lib.rhythm.calibrate_kinematic_phase`), the observed music phase and the phase-based
+rewards use theta + shift(f_m), shift = phi_kinematic(f_m) - 3 pi / 2, so that aligning the phase
+rings puts the footfall, not phi_RF = 3 pi / 2, on the beat. Without a table the shift is 0.
+
 Rewards (one selected by `ModulationConfig.reward`, averaged over the five 10-ms steps of a
 high-level step): 'rhythm' r_Rhythm on the RF phase against theta; 'reward1' (paper eq. 9) on the
 RF phase at the smoothed beats; 'reward2' (eq. 10), -1 per music beat with no kinematic beat
 within 70 ms, from the simulated G_RF at 500 Hz (`rewards.KinematicBeatStream`, `Reward2Stream`).
+Every reward has the same smoothness cost subtracted, `delta_omega_rate_cost` x the squared change
+of delta_omega between high-level steps (not in the paper; see DELTA_OMEGA_RATE_COST).
 
 `BatchedPhaseModulation` steps n robots together on a `BatchedPhaseTracking`;
-`PhaseModulationVecEnv` puts it behind SB3's VecEnv (auto-reset on random music segments).
+`PhaseModulationVecEnv` puts it behind SB3's VecEnv (auto-reset on random music segments);
+`phase_modulation()` returns one robot as a `dm_env.Environment` (OrderedDict observations).
 """
 
 from __future__ import annotations
@@ -53,6 +63,12 @@ LOW_STEPS_PER_HIGH = int(round(HIGH_LEVEL_DT / c.CONTROL_TIMESTEP))  # 5
 # in 1.6 s, a sixth of a 10-s segment, while keeping omega_tilde within about 20 % of omega_m over
 # the 1.3-3.7 Hz that music folds into (so the low level stays near the commands it was trained on).
 DELTA_OMEGA_MAX = 2.0
+# Scale of the delta_omega rate cost (per (rad/s)^2 of change per 50-ms step). Without it r_Rhythm
+# teaches the modulator to cancel the oscillators' own speed ripple within each cycle (the GRF
+# feedback speeds phi up after touchdown and slows it before lift-off): in a probe the RF phase
+# followed theta closely but omega_tilde rippled at the step frequency with a std of 0.3-0.5 rad/s.
+# 0.5 cut that to ~0.1 rad/s in the same probe (1.0: ~0.07, with slower learning).
+DELTA_OMEGA_RATE_COST = 0.5
 # Forward-velocity command of every rhythm experiment (m/s).
 VX_MPS = 0.8
 # Centre and half-width (Hz) of the step-frequency observation's scaling.
@@ -82,12 +98,35 @@ class ModulationConfig:
     sensor noise, pushes) while the modulator trains; evaluation always switches it off"""
     reward2_tolerance_s: float = rewards.REWARD2_TOLERANCE_S
     """Reward2: a kinematic beat within this many seconds meets a music beat"""
+    delta_omega_rate_cost: float = DELTA_OMEGA_RATE_COST
+    """scale of the cost (delta_omega_t - delta_omega_{t-1})^2 (rad^2/s^2) subtracted from every
+    reward: a smoothness term like legged_gym's action rate, against corrections within a cycle"""
+    kinematic_phase_hz: tuple = ()
+    """footfall-phase calibration: step frequencies (Hz) of the table below (empty: none)"""
+    kinematic_phase_rad: tuple = ()
+    """... the RF oscillator phase at which the low level's kinematic beat (peak G_RF) falls at each
+    frequency; the phase-based rewards and the observed music phase are shifted by its difference
+    to 3 pi / 2, so that the kinematic beat, not phi_RF = 3 pi / 2, lands on the beat"""
 
     def __post_init__(self):
+        if len(self.kinematic_phase_hz) != len(self.kinematic_phase_rad):
+            raise ValueError("kinematic_phase_hz and kinematic_phase_rad must have the same length")
         if self.reward not in REWARDS:
             raise ValueError(f"reward must be one of {REWARDS}, got {self.reward!r}")
         if self.delta_omega_max <= 0:
             raise ValueError(f"delta_omega_max must be positive, got {self.delta_omega_max}")
+
+
+def phase_shift(config: ModulationConfig, step_freq_hz) -> np.ndarray:
+    """Returns the footfall-phase calibration (rad) at step frequencies f (Hz): the RF phase of the
+    kinematic beat minus 3 pi / 2 (0 without a calibration table). The task compares phi_RF with
+    theta + shift, so that a phase-aligned gait puts its GRF peak on the beat."""
+    f = np.asarray(step_freq_hz, dtype=float)
+    if not config.kinematic_phase_hz:
+        return np.zeros_like(f)
+    hz = np.asarray(config.kinematic_phase_hz, dtype=float)
+    rad = np.unwrap(np.asarray(config.kinematic_phase_rad, dtype=float))
+    return np.interp(f, hz, rad) - rewards.BEAT_PHASE
 
 
 def observation_index(name: str) -> slice:
@@ -297,7 +336,7 @@ class BatchedPhaseModulation:
     def observe(self) -> np.ndarray:
         """Returns the 11-element observations (n, 11) at the current time."""
         freq, theta, _ = self._music(self.frame())
-        return modulator_observation(freq, theta, self.low.core.phi)
+        return modulator_observation(freq, theta + phase_shift(self.config, freq), self.low.core.phi)
 
     def step(self, action: np.ndarray, record: bool = False):
         """Advances every environment by one high-level step (50 ms: 5 low-level steps).
@@ -311,6 +350,7 @@ class BatchedPhaseModulation:
             raise ObservationError(f"expected {self.n} modulator actions, got shape {np.shape(action)}")
         cfg = self.config
         freq, _, _ = self._music(self.frame())
+        previous = self.delta_omega
         self.delta_omega = cfg.delta_omega_max * np.clip(action, -1.0, 1.0)
         omega_lo, omega_hi = 2 * np.pi * osc.FREQ_MIN_HZ, 2 * np.pi * osc.FREQ_MAX_HZ
         self.omega_tilde = np.clip(2 * np.pi * freq + self.delta_omega, omega_lo, omega_hi)
@@ -327,10 +367,11 @@ class BatchedPhaseModulation:
             out = self.low.step(self.low_policy(self._low_obs), record=record or need_kin)
             self._low_obs = out[0]
             terminated |= out[2]
-            _, theta, smooth = self._music(self.frame())
+            f_now, theta, smooth = self._music(self.frame())
+            shift = phase_shift(cfg, f_now)
             phi_rf = self.low.core.phi[:, RF]
-            rhythm += rewards.rhythm_reward(phi_rf, theta, cfg.rhythm_sigma) / LOW_STEPS_PER_HIGH
-            r1 += rewards.reward1(smooth, phi_rf) / LOW_STEPS_PER_HIGH
+            rhythm += rewards.rhythm_reward(phi_rf, theta + shift, cfg.rhythm_sigma) / LOW_STEPS_PER_HIGH
+            r1 += rewards.reward1(smooth, phi_rf - shift) / LOW_STEPS_PER_HIGH
             if need_kin or record:
                 rec = out[4]
                 if need_kin:
@@ -347,8 +388,11 @@ class BatchedPhaseModulation:
         terms = {"rhythm": rhythm, "reward1": r1}
         if need_kin:
             terms["reward2"] = self._reward2.step(self.time_s(), self._music_beat(t_before), kin_report)
-        self.last_terms = terms
         reward = terms[cfg.reward].copy()
+        if cfg.delta_omega_rate_cost:
+            terms["delta_omega_rate"] = -cfg.delta_omega_rate_cost * (self.delta_omega - previous) ** 2
+            reward += terms["delta_omega_rate"]
+        self.last_terms = terms
         self.steps += 1
         truncated = (self.steps >= self.episode_steps) & ~terminated
         obs = self.observe()
@@ -453,3 +497,70 @@ class PhaseModulationVecEnv(_vec_env_base()):
         if indices is None:
             return range(self.num_envs)
         return [indices] if isinstance(indices, int) else indices
+
+
+# ---------------------------------------------------------------------------------------------
+# dm_env front end (one robot).
+# ---------------------------------------------------------------------------------------------
+
+def phase_modulation(low_policy, bank: MusicBank, config: ModulationConfig = ModulationConfig(),
+                     seed: int = 0):
+    """Returns the phase-modulation task for one robot as a `dm_env.Environment`."""
+    return PhaseModulationEnvironment(low_policy, bank, config, seed)
+
+
+def _dm_env_base():
+    import dm_env
+
+    return dm_env.Environment
+
+
+class PhaseModulationEnvironment(_dm_env_base()):
+    """One modulated robot behind the dm_env interface: observations are an OrderedDict in
+    OBSERVATION_LAYOUT order, the action is delta_omega / bound in [-1, 1], one step is 50 ms.
+    A fall ends the episode with discount 0; the end of the segment with discount 1."""
+
+    def __init__(self, low_policy, bank: MusicBank, config: ModulationConfig = ModulationConfig(),
+                 seed: int = 0):
+        self.task = BatchedPhaseModulation(low_policy, bank, 1, config, seed=seed)
+        self._needs_reset = True
+
+    def _observation(self, flat):
+        out = collections.OrderedDict()
+        for name, size in OBSERVATION_LAYOUT.items():
+            out[name] = flat[0, observation_index(name)].copy()
+        return out
+
+    def reset(self, start=None):
+        import dm_env
+
+        self._needs_reset = False
+        starts = None if start is None else np.array([int(start)])
+        return dm_env.restart(self._observation(self.task.reset(starts=starts)))
+
+    def step(self, action):
+        import dm_env
+
+        if self._needs_reset:
+            return self.reset()
+        obs, reward, terminated, truncated = self.task.step(np.asarray(action, float).reshape(1))
+        observation = self._observation(obs)
+        if terminated[0]:
+            self._needs_reset = True
+            return dm_env.termination(float(reward[0]), observation)
+        if truncated[0]:
+            self._needs_reset = True
+            return dm_env.truncation(float(reward[0]), observation)
+        return dm_env.transition(float(reward[0]), observation)
+
+    def observation_spec(self):
+        from dm_env import specs
+
+        return collections.OrderedDict(
+            (name, specs.Array((size,), float, name=name)) for name, size in OBSERVATION_LAYOUT.items())
+
+    def action_spec(self):
+        from dm_env import specs
+
+        return specs.BoundedArray((ACTION_SIZE,), float, minimum=-1.0, maximum=1.0,
+                                  name="delta_omega_over_bound")
