@@ -42,6 +42,18 @@ that music folds into, close to the commands the low level was trained on.
 at 500 Hz) meets within 70 ms, +1 otherwise. Each is averaged over the five 10-ms steps of a
 high-level step. A fall ends the episode. The three runs share every other setting and the seed.
 
+**Two additions to the paper, and why.** (1) *Footfall calibration.* DESIGN.md puts the RF
+kinematic beat (peak G_RF) at φ = 3π/2, but our low level's peak comes soon after touchdown, at
+φ ≈ 3.2-3.6 rad depending on f: aligning φ_RF with θ would put every footfall about 0.1 s before
+the beat. Before training, the trainer walks the frozen low level at 1-4 Hz with δω = 0, measures
+the RF phase at its kinematic beats, and the task shifts the observed music phase and the
+phase-based targets (r_Rhythm, Reward1) by φ_kin(f_m) - 3π/2 (the table is in each sidecar).
+Reward2 looks at the footfalls themselves and needs no calibration. (2) *Smoothness.* Every reward
+has 0.5 · (Δδω)² subtracted, Δδω the change of δω (rad/s) between 50-ms steps (like legged_gym's
+action-rate term). Without it a probe showed r_Rhythm teaching the modulator to cancel the
+oscillator's own speed ripple within each cycle (the GRF feedback speeds φ up after touchdown and
+slows it before lift-off), with σ(ω̃) of 0.3-0.5 rad/s, ten times the paper's.
+
 **Domain randomization.** Kept on while the modulator trains (the low level's friction, trunk
 mass, motor strength, action latency, sensor noise and pushes): the modulator should work on the
 robots the low level was made for, not on one nominal robot. Every evaluation switches it off.
@@ -52,14 +64,14 @@ BPM) — without the three Table I stand-ins (mLO1, mJS4, mJB1) and without the 
 which notebook 07 uses for testing.
 
 **Budget.** One high-level step is 5 low-level steps, 25 physics steps (50 ms simulated). Each
-policy trains for the same number of high-level steps, sized to about 12 minutes on this 2-core
-machine. By default (`TRAIN = False`) the notebook loads the shipped policies from
+policy trains for the same number of high-level steps (1 M steps, 14 h of simulated walking),
+sized to about 12 minutes on this 2-core machine. By default (`TRAIN = False`) the notebook loads the shipped policies from
 `results/checkpoints/high_level_{rhythm,reward1,reward2}/`; a smoke run trains three tiny
 policies into a scratch folder and never touches `results/`."""),
 code("""SMOKE = False
 TRAIN = False                          # retrain instead of loading the shipped policies
 REWARDS = ["rhythm", "reward1", "reward2"]
-TOTAL_STEPS = 600_000                  # high-level (50 ms) env steps per policy
+TOTAL_STEPS = 1_000_000                # high-level (50 ms) env steps per policy
 N_ENVS = 32                            # robots simulated together
 SEED = 1                               # seed of the task, PPO and torch (same for all three)
 MAX_WALL_S = None                      # optional wall-clock cap per policy (s)
