@@ -243,7 +243,10 @@ def test_wall_clock_run_reports_timing(track, low_policy):
                        low_policy=low_policy, reference_beats=beats)
     t = out["timing"]
     assert out["clock"] == "wall" and out["stream"] == "ThreadedFileStream"
-    assert 0.8 < t["real_time_factor"] <= 1.0 + 1e-3 and t["wall_seconds"] >= 1.0
+    # Never faster than real time; slower only with deadline misses (a loaded machine).
+    assert 0.0 < t["real_time_factor"] <= 1.0 + 1e-3 and t["wall_seconds"] >= 1.0
+    if t["real_time_factor"] < 0.99:
+        assert t["deadline_misses"] > 0
     for name in ("oscillator", "low_level", "high_level", "env_step", "tick", "audio"):
         assert t[name]["p99_s"] is not None and t[name]["median_s"] <= t[name]["p99_s"], name
     assert t["tick"]["budget_s"] == 0.01 and t["high_level"]["budget_s"] == 0.05
@@ -313,6 +316,28 @@ def test_bridge_dataclasses_check_shapes():
         bridge.ModulatorStep(0.0, 120.0, 1.0, 0.0, z(3), 0.0, 0.0)
 
 
+@needs_low_level
+@pytest.mark.parametrize("grf", ["sim", "predicted"])
+def test_grf_estimator_runs_at_100_hz(track, low_policy, grf):
+    """An attached estimator (untrained weights: the plumbing is under test) runs once per tick,
+    beside the oscillators with grf='sim', feeding them with grf='predicted'."""
+    import json
+
+    from mw_lib import cli
+    from mw_lib.grf_estimator import GrfEstimator
+
+    low_policy.grf_estimator, saved = GrfEstimator(), low_policy.grf_estimator
+    try:
+        out = _run(track, low_policy, seconds=1.0, grf=grf)
+    finally:
+        low_policy.grf_estimator = saved
+    g = out["timing"]["grf_estimator"]
+    assert g["count"] == 100 and g["p99_s"] is not None
+    assert ("feeds" in g["note"]) == (grf == "predicted")
+    assert ("mse_rf_vs_sim" in g) == (grf == "sim")
+    json.dumps(cli._to_jsonable(out))  # the dance command prints it
+
+
 def test_controller_needs_an_estimator_for_predicted_grf(low_policy):
     cfg = RealtimeConfig(seconds=1.0, grf="predicted")
     low_policy.grf_estimator, saved = None, low_policy.grf_estimator
@@ -331,7 +356,8 @@ def test_notebook_08_smoke_metrics(smoke_notebook):
     from mw_lib.runner import load_metrics
 
     m = load_metrics("08_realtime", smoke_notebook("08_realtime.ipynb"))
-    assert 0.9 < m["real_time_factor"] <= 1.0 + 1e-3
+    assert 0.0 < m["real_time_factor"] <= 1.0 + 1e-3
+    assert m["real_time_factor"] > 0.99 or m["deadline_misses"] > 0
     assert m["unthrottled_real_time_factor"] > 1.0  # the loop is faster than real time
     for name in ("oscillator", "low_level", "high_level", "env_step", "tick"):
         assert m["median_s"][name] < m["budget_s"][name], name

@@ -124,6 +124,13 @@ class RealtimeController:
         if config.grf == "predicted" and estimator is None:
             raise MwError("grf='predicted' needs a low-level policy with a GRF estimator "
                           "(load_low_level('predicted'))")
+        self.grf_note = "feeds the oscillators" if config.grf == "predicted" else (
+            "runs beside the oscillators (its G is not fed to them)")
+        if estimator is None:
+            estimator = _shipped_estimator()
+            self.grf_note = ("the low-level policy has no GRF estimator; the shipped one of "
+                             "low_level_predicted runs beside the oscillators" if estimator is not None
+                             else "no GRF estimator shipped (low_level_predicted/grf_estimator.pt)")
         self.grf_ts = grf_estimator_torchscript(estimator) if estimator is not None else None
         self.follower = MusicFollower(
             sr, latency_s=config.latency_s, compensate=config.compensate, median_of=config.median_of,
@@ -203,12 +210,13 @@ class RealtimeController:
             core.set_grf_estimator(_TimedEstimator(self.grf_ts, timers["grf_estimator"]), rho=1.0)
         n_ticks = int(round(cfg.seconds / TICK_S))
         rec = {k: [] for k in ("grf_rf", "phi_rf", "base_height", "omega_tilde", "high_t", "query",
-                               "query_now", "delta_omega", "vx_cmd", "lag_s")}
+                               "query_now", "delta_omega", "vx_cmd", "lag_s", "g_pred_rf",
+                               "g_sim_rf")}
         fell_at, walking, walk_start = None, False, None
         misses, high_ticks, n_blocks = 0, 0, 0
+        wall0 = time.perf_counter()
         clock.start()
         stream.start(clock)
-        wall0 = time.perf_counter()
         for k in range(n_ticks):
             deadline = k * TICK_S
             clock.sleep_until(deadline)
@@ -242,7 +250,9 @@ class RealtimeController:
             action = timers["low_level"].time(self.low_ts, obs)
             if grf_history is not None and cfg.grf == "sim":
                 inputs = grf_history.push(self.env.layout, env.sensordata, fresh=core.steps == 0)
-                timers["grf_estimator"].time(self.grf_ts, inputs)
+                g_pred = timers["grf_estimator"].time(self.grf_ts, inputs)
+                rec["g_pred_rf"].append(float(g_pred[0, pm.RF]))
+                rec["g_sim_rf"].append(float(self.env.layout.normalized_grf(env.sensordata)[0, pm.RF]))
             # 4. physics and oscillators
             out = timers["env_step"].time(env.step, action, record=True)
             obs, terminated, trace = out[0], out[2], out[4]
@@ -260,8 +270,10 @@ class RealtimeController:
         sim_seconds = n_ticks * TICK_S
         lag = np.asarray(rec["lag_s"])
         timing = {name: t.summary() for name, t in timers.items()}
-        if self.grf_ts is None:
-            timing["grf_estimator"]["note"] = "the low-level policy has no GRF estimator"
+        timing["grf_estimator"]["note"] = self.grf_note
+        if rec["g_pred_rf"]:
+            g_pred, g_sim = np.asarray(rec["g_pred_rf"]), np.asarray(rec["g_sim_rf"])
+            timing["grf_estimator"]["mse_rf_vs_sim"] = float(np.mean((g_pred - g_sim) ** 2))
         timing.update(
             real_time_factor=sim_seconds / wall if wall > 0 else None,
             deadline_misses=int(misses), ticks=n_ticks, high_level_ticks=high_ticks,
@@ -273,6 +285,15 @@ class RealtimeController:
             low_level_source=getattr(self.low_ts, "source", None), machine=machine_load())
         return {"rec": rec, "timing": timing, "fell_at_s": fell_at, "walk_start_s": walk_start,
                 "seconds": sim_seconds}
+
+
+def _shipped_estimator():
+    """The GRF estimator shipped with the 'predicted' low level, or None."""
+    from mw_lib.checkpoints import low_level_dir
+    from mw_lib.grf_estimator import ESTIMATOR_FILE, GrfEstimator
+
+    folder = low_level_dir("predicted")
+    return GrfEstimator.load(folder) if (folder / ESTIMATOR_FILE).exists() else None
 
 
 class _TimedEstimator:
