@@ -219,21 +219,26 @@ def calibrate_kinematic_phase(low_policy, freqs_hz=(1.0, 1.5, 2.0, 2.5, 3.0, 3.5
     """Measures where the low level's kinematic beat falls in the RF oscillator's cycle.
 
     Walks one robot per frequency with delta_omega = 0 (no randomization) and returns
-    (freqs_hz, phases_rad): the circular mean of phi_RF at the kinematic beats after `warmup_s`.
+    (freqs_hz, phases_rad): the circular mean of phi_RF at the kinematic beats after `warmup_s`,
+    for every frequency at which the robot stepped without falling (MwError if at none).
     """
     tracks = [(f"{f:g}Hz", np.arange(0.25, seconds + 1, 1.0 / f), seconds + 1) for f in freqs_hz]
     bank = pm.MusicBank.from_tracks(tracks, fold=1.0)
     tr = walk_to_music(ZeroModulator(), low_policy, bank, seconds, seed=seed)
-    phases = []
-    for i in range(len(tracks)):
+    hz, phases = [], []
+    for i, f in enumerate(freqs_hz):
         kin = analysis.kinematic_beats(tr["grf"][i, :, pm.RF], tr["dt"])
         idx = np.round(kin[kin >= warmup_s] / tr["dt"]).astype(int)
         idx = idx[idx < tr["phi"].shape[1]]
-        if idx.size == 0:
-            raise MwError(f"the low level made no footfall at {freqs_hz[i]} Hz: cannot calibrate")
+        if tr["fell"][i] or idx.size < 2:
+            continue
         phi = tr["phi"][i, idx, pm.RF]
+        hz.append(float(f))
         phases.append(float(np.mod(np.angle(np.mean(np.exp(1j * phi))), 2 * np.pi)))
-    return tuple(float(f) for f in freqs_hz), tuple(phases)
+    if not hz:
+        raise MwError(f"the low level fell or made no footfall at every one of {list(freqs_hz)} Hz: "
+                      "cannot calibrate its footfall phase")
+    return tuple(hz), tuple(phases)
 
 
 def walk_to_music(high_policy, low_policy, bank: pm.MusicBank, seconds: float, seed: int = 0,

@@ -145,11 +145,17 @@ def train_high_level(cfg: HighLevelConfig = HighLevelConfig(),
     low = LowLevelPolicy.load(low_folder, task_config=None if has_sidecar else TaskConfig())
     torch.manual_seed(cfg.seed)
     torch.set_num_threads(cfg.torch_threads)
+    calibration = "given" if mod_cfg.kinematic_phase_hz else "off"
     if cfg.calibrate_footfall and not mod_cfg.kinematic_phase_hz:
+        from mw_lib.errors import MwError
         from mw_lib.rhythm import calibrate_kinematic_phase
 
-        hz, rad = calibrate_kinematic_phase(low)
-        mod_cfg = dataclasses.replace(mod_cfg, kinematic_phase_hz=hz, kinematic_phase_rad=rad)
+        try:
+            hz, rad = calibrate_kinematic_phase(low)
+            mod_cfg = dataclasses.replace(mod_cfg, kinematic_phase_hz=hz, kinematic_phase_rad=rad)
+            calibration = "measured"
+        except MwError as err:  # a low level that cannot walk (e.g. an early checkpoint)
+            calibration = f"failed: {err}"
     tracks = training_tracks(cfg.n_synthetic, cfg.n_standins, seed=0)
     bank = MusicBank.from_tracks(tracks)
     env = PhaseModulationVecEnv(low, bank, cfg.n_envs, mod_cfg, seed=cfg.seed, n_threads=cfg.n_threads)
@@ -186,6 +192,7 @@ def train_high_level(cfg: HighLevelConfig = HighLevelConfig(),
         "low_level": {"folder": low_rel, "shipped": low_folder.resolve() == low_level_dir("sim").resolve(),
                       "git_commit": getattr(low, "sidecar", {}).get("git_commit"),
                       "env_steps": getattr(low, "sidecar", {}).get("env_steps")},
+        "footfall_calibration": calibration,
         "training_tracks": [t[0] for t in tracks],
         "held_out": list(TABLE1_IDS) + ["real-music set (mw_lib.music.real_music)"],
         "env_steps": steps,
