@@ -175,6 +175,37 @@ def test_controller_reports_the_phase_error_with_and_without_compensation(track,
     assert on["latency_s"] == 0.08 and on["compensate"] and not off["compensate"]
 
 
+class RecordingModulator:
+    """delta_omega = 0, keeping the observations it was given; trained with a footfall table."""
+
+    sidecar = {"modulation_config": {"kinematic_phase_hz": [1.0, 4.0], "kinematic_phase_rad": [3.5, 3.5],
+                                     "delta_omega_max": 1.5}}
+
+    def __init__(self):
+        self.observations = []
+
+    def __call__(self, obs):
+        self.observations.append(np.array(obs, copy=True))
+        return np.zeros((len(obs), 1))
+
+
+@needs_low_level
+def test_modulator_observes_the_calibrated_phase_as_in_training(track, low_policy):
+    from mw_lib.tasks import phase_modulation as pm
+
+    high = RecordingModulator()
+    audio, sr, beats = track
+    out = run_realtime(audio, sr, seconds=4.0, clock="sim", high_policy=high, low_policy=low_policy,
+                       reference_beats=beats, return_traces=True)
+    obs = np.concatenate(high.observations)
+    theta_obs = np.arctan2(obs[:, pm.observation_index("music_phase")][:, 1],
+                           obs[:, pm.observation_index("music_phase")][:, 0])
+    expected = out["traces"]["theta"] + (3.5 - 1.5 * np.pi)
+    assert obs.shape == (20, 11) and np.allclose(np.angle(np.exp(1j * (theta_obs - expected))), 0, atol=1e-9)
+    f = out["traces"]["step_freq_hz"]
+    assert np.allclose(obs[:, 0], pm.scale_step_frequency(f))
+
+
 # --- underrun and silence -----------------------------------------------------------------------
 
 @needs_low_level

@@ -113,9 +113,12 @@ class RealtimeController:
         self.clock = make_clock(clock)
         self.high = high_policy
         self.low_ts = low_level_torchscript(low_policy, low_level_folder)
-        mod = (getattr(high_policy, "sidecar", None) or {}).get("modulation_config", {})
-        self.delta_omega_max = float(mod.get("delta_omega_max", pm.DELTA_OMEGA_MAX))
-        self.vx_mps = float(mod.get("vx_mps", pm.VX_MPS))
+        from mw_lib.rhythm import modulation_config_for
+
+        # What the modulator was trained with: its bound, speed and footfall-phase calibration.
+        self.modulation = modulation_config_for(high_policy)
+        self.delta_omega_max = float(self.modulation.delta_omega_max)
+        self.vx_mps = float(self.modulation.vx_mps)
         task_cfg = dataclasses.replace(low_policy.task_config, randomization=NO_RANDOMIZATION,
                                        episode_seconds=config.seconds + 10.0, grf_source=config.grf)
         self.env = BatchedPhaseTracking(1, task_cfg, seed=config.seed)
@@ -176,7 +179,10 @@ class RealtimeController:
         query = self.follower.query(now)
         omega = float(osc.mode_parameters(self.core.vx_cmd, 2 * np.pi * self.core.freq_hz)[0][0])
         if query is not None:
-            obs = pm.modulator_observation(query.step_freq_hz, query.theta, self.core.phi)
+            # The modulator observes the music phase shifted by its footfall calibration (as in
+            # training: the RF kinematic beat, not phi_RF = 3 pi / 2, belongs on the beat).
+            shift = float(pm.phase_shift(self.modulation, query.step_freq_hz))
+            obs = pm.modulator_observation(query.step_freq_hz, query.theta + shift, self.core.phi)
             action = float(np.clip(np.asarray(self.high(obs)).reshape(-1)[0], -1.0, 1.0))
             delta = self.delta_omega_max * action
             omega = float(np.clip(2 * np.pi * query.step_freq_hz + delta,
