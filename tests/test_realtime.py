@@ -285,6 +285,18 @@ def test_wall_clock_run_reports_timing(track, low_policy):
     assert isinstance(t["deadline_misses"], int) and "load_average_1_5_15" in t["machine"]
 
 
+def test_microphone_needs_sounddevice_and_the_wall_clock():
+    with pytest.raises(MwError, match="wall clock"):
+        run_realtime(None, 22050, clock="sim", stream="mic", high_policy=rhythm.ZeroModulator(),
+                     low_policy=object())
+    try:
+        import sounddevice  # noqa: F401
+    except ImportError:
+        with pytest.raises(MwError, match="sounddevice"):
+            run_realtime(None, 22050, clock="wall", stream="mic", high_policy=rhythm.ZeroModulator(),
+                         low_policy=object())
+
+
 def test_config_rejects_bad_values():
     with pytest.raises(MwError, match="latency_s"):
         RealtimeConfig(latency_s=-0.1)

@@ -286,6 +286,8 @@ def make_stream(kind: str, audio, sr, block_s: float, latency_s: float, dropouts
     if kind not in STREAMS:
         raise MwError(f"stream must be 'auto' or one of {STREAMS}, got {kind!r}")
     if kind == "mic":
+        if simulated:
+            raise MwError("a microphone needs the wall clock (clock='wall')")
         return MicrophoneStream(sr or 22050, block_s)
     cls = FileStream if kind == "clock" else ThreadedFileStream
     return cls(audio, sr, block_s=block_s, latency_s=latency_s, dropouts=dropouts)

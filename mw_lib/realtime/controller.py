@@ -420,8 +420,10 @@ def run_realtime(audio_path_or_array, sr=None, seconds: float = 20.0, latency_s:
     """Walks the robot to an audio stream with the real-time controller; returns the result dict.
 
     audio_path_or_array: a file (wav, flac, ogg, mp3) or a mono array with `sr`, played in
-        real time in timestamped blocks; `config_overrides` (or `config`) set the rest of
-        `RealtimeConfig` (block_s, stream, median_of, hold_s, dropouts, grf, ...).
+        real time in timestamped blocks; None with stream='mic' (the default input device through
+        the optional sounddevice, wall clock; no metrics unless `reference_beats`).
+        `config_overrides` (or `config`) set the rest of `RealtimeConfig` (block_s, stream,
+        median_of, tracker_window_s, hold_s, dropouts, grf, ...).
     clock: 'wall' (real time, sleeping to the monotonic clock) or 'sim' (simulated: no sleeping,
         exact rates, deterministic; measures the algorithm, not the machine).
     reward: which shipped modulator (`mw_lib.rhythm.load_high_level`) unless `high_policy`.
@@ -438,8 +440,13 @@ def run_realtime(audio_path_or_array, sr=None, seconds: float = 20.0, latency_s:
     """
     from mw_lib import rhythm
 
-    audio, sr = _load_audio(audio_path_or_array, sr)
-    seconds = min(float(seconds), audio.size / sr)
+    if config_overrides.get("stream", getattr(config, "stream", None)) == "mic":
+        if audio_path_or_array is not None:
+            raise MwError("stream='mic' listens to the microphone: pass None as the audio")
+        audio, sr = None, int(sr or 22050)
+    else:
+        audio, sr = _load_audio(audio_path_or_array, sr)
+        seconds = min(float(seconds), audio.size / sr)
     if config is None:
         config = RealtimeConfig(seconds=seconds, latency_s=latency_s, compensate=compensate,
                                 warmup_s=warmup_s, seed=seed, **config_overrides)
@@ -456,7 +463,7 @@ def run_realtime(audio_path_or_array, sr=None, seconds: float = 20.0, latency_s:
                                   config.dropouts, getattr(clock_obj, "simulated", False))
     controller = RealtimeController(high_policy, low_policy, config, clock_obj, sr, folder)
     run = controller.run(stream)
-    if reference_beats is None:
+    if reference_beats is None and audio is not None:
         reference_beats = _offline_beats(audio, sr)
     metrics = score(run, reference_beats, config.warmup_s)
     music = np.asarray(reference_beats if reference_beats is not None else [], dtype=float)
