@@ -278,6 +278,28 @@ checks["rhythm omega_std <= 0.045 on all three"] = bool((ours["omega_std"] <= 0.
 checks["rhythm dt_max < 0.1 s on all three"] = bool((ours["dt_max_s"] < 0.1).all())
 checks["no falls"] = bool(not table1["fell"].any())
 pd.Series(checks, name="met")"""),
+md("""## End to end: the same tracks through the beat tracker (`python -m mw_lib dance`)
+
+Table I gives the controller the stand-ins' true beats. Here each stand-in's audio goes through
+the whole `dance` pipeline instead: offline analysis (tempo, beats), fold, the rhythm modulator,
+and the metrics against the *tracked* beats, as the paper did with its tracker's estimates."""),
+code("""from mw_lib.music.standins import STANDIN_DIR, standin_track
+
+rows = []
+for aist_id in rhythm.TABLE1_IDS:
+    standin_track(aist_id)
+    res = rhythm.dance(STANDIN_DIR / f"{aist_id}_30s.wav", seconds=SECONDS, reward="rhythm",
+                       high_policy=policies["rhythm"], low_policy=low, warmup_s=WARMUP_S, seed=SEED)
+    d = res.as_dict()
+    truth = standin_track(aist_id)[2]
+    rows.append({"music": aist_id, "tempo_bpm_tracked": d["tempo_bpm"], "freq_hz": d["freq_hz"], "fold": d["fold"],
+                 "tracked_vs_true_beat_max_s": float(np.max(np.abs(
+                     d["music_beats"][:, None] - truth[None, :]).min(axis=1)[d["music_beats"] > WARMUP_S])),
+                 **{k: d[k] for k in ("dt_max_s", "dt_mean_s", "beat_f_measure", "omega_std", "fell")}})
+end_to_end = pd.DataFrame(rows).set_index("music")
+end_to_end.to_csv(TABLE_DIR / "rhythm_end_to_end.csv")
+(TABLE_DIR / "rhythm_end_to_end.md").write_text(end_to_end.to_markdown(floatfmt=".3f"))
+end_to_end"""),
 md("""## Fig. 8: beat alignment on mLO1 and mJS4
 
 A 4-s segment with the rhythm-reward modulator: G_RF of the RF leg, its kinematic beats (the
