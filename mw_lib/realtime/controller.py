@@ -24,6 +24,7 @@ music's beats (offline analysis of the same audio, or `reference_beats`) like `m
 from __future__ import annotations
 
 import dataclasses
+import gc
 import time
 from pathlib import Path
 
@@ -199,9 +200,16 @@ class RealtimeController:
         """Runs the loop for `config.seconds` on `stream`; returns the traces and the timing."""
         threads = self._torch.get_num_threads()
         self._torch.set_num_threads(1)  # tiny networks: one thread is fastest, more only contend
+        # No cyclic garbage collection inside the loop (its pauses are the worst latency spikes
+        # of a Python control loop); reference counting still frees everything the loop drops.
+        gc_was_enabled = gc.isenabled()
+        gc.collect()
+        gc.disable()
         try:
             return self._run(stream)
         finally:
+            if gc_was_enabled:
+                gc.enable()
             self._torch.set_num_threads(threads)
             stream.close()
 
