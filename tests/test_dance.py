@@ -95,3 +95,29 @@ def test_dance_video(tmp_path, clean_120):
     probe = subprocess.run(["ffprobe", "-v", "error", "-show_entries", "stream=codec_type", "-of",
                             "csv=p=0", str(out)], capture_output=True, text=True)
     assert set(probe.stdout.split()) == {"video", "audio"}
+
+
+@pytest.mark.notebook
+@pytest.mark.slow
+def test_06_smoke_trains_the_three_modulators(smoke_notebook):
+    from mw_lib.runner import load_metrics
+
+    m = load_metrics("06_train_high_level", smoke_notebook("06_train_high_level.ipynb"))
+    assert set(m) == {"rhythm", "reward1", "reward2"}
+    for reward, row in m.items():
+        assert row["env_steps"] >= 1024 and row["env_steps_per_s"] > 0, reward
+        assert {r["track"] for r in row["final_metrics"]} == set(rhythm.TABLE1_IDS)
+
+
+@pytest.mark.notebook
+@pytest.mark.slow
+def test_07_smoke_records_table1(smoke_notebook):
+    from mw_lib.runner import load_metrics
+
+    m = load_metrics("07_rhythm_sync", smoke_notebook("07_rhythm_sync.ipynb"))
+    assert {k.split("/")[0] for k in m["table1"]} == set(rhythm.TABLE1_IDS)
+    assert {k.split("/")[1] for k in m["table1"]} == {"rhythm", "reward1", "reward2", "none"}
+    if SHIPPED.exists():
+        for track in rhythm.TABLE1_IDS:
+            row = m["table1"][f"{track}/rhythm"]
+            assert not row["fell"] and row["dt_max_s"] < 0.1, (track, row)
