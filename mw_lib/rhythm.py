@@ -191,6 +191,10 @@ def low_level_for(high_policy):
             from mw_lib import REPO_ROOT
 
             path = REPO_ROOT / path
+        from mw_lib.checkpoints import low_level_dir
+
+        if path.resolve() == low_level_dir("sim").resolve():
+            return load_low_level("sim")
         if (path / "policy.zip").exists():
             has_sidecar = (path / "policy.json").exists()
             return LowLevelPolicy.load(path, task_config=None if has_sidecar else TaskConfig())
