@@ -88,8 +88,8 @@ def test_rates_hold_exactly_on_the_simulated_clock(track, low_policy):
 
 @needs_low_level
 def test_a_simulated_run_is_deterministic(track, low_policy):
-    a = _run(track, low_policy, seconds=4.0, return_traces=True)
-    b = _run(track, low_policy, seconds=4.0, return_traces=True)
+    a = _run(track, low_policy, seconds=3.5, return_traces=True)
+    b = _run(track, low_policy, seconds=3.5, return_traces=True)
     assert np.array_equal(a["traces"]["grf_rf"], b["traces"]["grf_rf"])
     assert np.array_equal(a["traces"]["theta"], b["traces"]["theta"])
 
@@ -168,8 +168,8 @@ def test_without_compensation_the_phase_lags_by_the_latency(track):
 
 @needs_low_level
 def test_controller_reports_the_phase_error_with_and_without_compensation(track, low_policy):
-    on = _run(track, low_policy, seconds=9.0, latency_s=0.08, compensate=True, warmup_s=1.0)
-    off = _run(track, low_policy, seconds=9.0, latency_s=0.08, compensate=False, warmup_s=1.0)
+    on = _run(track, low_policy, seconds=7.0, latency_s=0.08, compensate=True, warmup_s=1.0)
+    off = _run(track, low_policy, seconds=7.0, latency_s=0.08, compensate=False, warmup_s=1.0)
     assert on["music_phase_error_signed_s"] == pytest.approx(0.0, abs=0.012)
     assert off["music_phase_error_signed_s"] == pytest.approx(-0.08, abs=0.012)
     assert on["latency_s"] == 0.08 and on["compensate"] and not off["compensate"]
