@@ -225,7 +225,7 @@ class RealtimeController:
         n_ticks = int(round(cfg.seconds / TICK_S))
         rec = {k: [] for k in ("grf_rf", "phi_rf", "base_height", "omega_tilde", "high_t", "query",
                                "query_now", "delta_omega", "vx_cmd", "lag_s", "g_pred_rf",
-                               "g_sim_rf")}
+                               "g_sim_rf", "qpos")}
         fell_at, walking, walk_start = None, False, None
         misses, high_ticks, n_blocks = 0, 0, 0
         wall0 = time.perf_counter()
@@ -276,6 +276,7 @@ class RealtimeController:
             rec["phi_rf"].append(trace["phi"][0, :, pm.RF])
             rec["base_height"].append(trace["base_height"][0])
             rec["vx_cmd"].append(float(core.vx_cmd[0]))
+            rec["qpos"].append(env.qpos[0].copy())
             timers["tick"].add(time.perf_counter() - tic)
             if clock.now() > deadline + TICK_S + _MISS_EPS:
                 misses += 1
@@ -443,7 +444,8 @@ def run_realtime(audio_path_or_array, sr=None, seconds: float = 20.0, latency_s:
     deadline_misses, counts of ticks, inferences, physics and oscillator steps, machine load),
     audio (state, events, messages of the stream watchdog), walk_start_s, window_s,
     music_phase_error_rad, metrics_skipped, latency_s, compensate, clock, reward, seconds;
-    with return_traces, 'traces' (20-Hz inference times, theta, tempo, omega_tilde; 500-Hz G_RF).
+    with return_traces, 'traces' (20-Hz inference times, theta, tempo, omega_tilde; 500-Hz G_RF
+    and phi_RF; 100-Hz v_x command and qpos, for rendering a video).
     Metrics are None (and metrics_skipped says why) when the robot never walked.
     """
     from mw_lib import rhythm
@@ -502,6 +504,7 @@ def run_realtime(audio_path_or_array, sr=None, seconds: float = 20.0, latency_s:
             "grf_rf": np.concatenate(rec["grf_rf"]) if rec["grf_rf"] else np.zeros(0),
             "phi_rf": np.concatenate(rec["phi_rf"]) if rec["phi_rf"] else np.zeros(0),
             "base_height": np.concatenate(rec["base_height"]) if rec["base_height"] else np.zeros(0),
+            "qpos": np.asarray(rec["qpos"]),  # (T, nq) after each 10-ms tick (for rendering)
             "dt": c.PHYSICS_TIMESTEP, "tracker_estimates": [
                 dataclasses.asdict(e) for e in controller.follower.tracker.estimates]}
     return result
