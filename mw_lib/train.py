@@ -248,6 +248,89 @@ def ship(run_dir, dest) -> Path:
     return dest
 
 
+# Frequencies (Hz) of checkpoint selection: between the paper's test frequencies (1.5, 2.0, ...,
+# 4.0 Hz), so that the test protocol of notebook 04 is not the selection criterion.
+VALIDATION_FREQS_HZ = (1.25, 1.75, 2.25, 2.75, 3.25, 3.75)
+
+
+def validation_score(policy, seconds: float = 12.0) -> dict:
+    """Returns the selection metrics of a policy at the validation frequencies (v = 0.8 m/s).
+
+    `score` = max |mean deviation| (Hz) + 1 per fall + |speed - 0.8| summed (lower is better).
+    """
+    from mw_lib.evaluation import evaluate_frequency_tracking
+
+    rows = evaluate_frequency_tracking(policy, VALIDATION_FREQS_HZ, seconds=seconds, warmup_s=3.0,
+                                       with_traces=False)["per_freq"]
+    worst_dev = max(abs(r["deviation_mean_hz"]) for r in rows)
+    falls = sum(r["fell"] for r in rows)
+    speed_err = sum(abs(r["speed_mps"] - 0.8) for r in rows)
+    return {"score": worst_dev + falls + speed_err, "max_abs_deviation_hz": worst_dev,
+            "falls": falls, "speed_error_sum_mps": speed_err, "per_freq": rows}
+
+
+def select_checkpoint(run_dir, task_cfg: TaskConfig = TaskConfig()) -> list:
+    """Scores the run's periodic checkpoints and its final policy on the validation frequencies.
+
+    Returns rows sorted best first: {'folder', 'env_steps', 'score', ...}.
+    """
+    from mw_lib.policy import LowLevelPolicy
+
+    run_dir = Path(run_dir)
+    folders = sorted((run_dir / "checkpoints").glob("step_*"))
+    if (run_dir / "policy.zip").exists():
+        folders.append(run_dir)
+    rows = []
+    for folder in folders:
+        steps = int(folder.name.split("_")[1]) if folder.name.startswith("step_") else None
+        policy = LowLevelPolicy.load(folder, task_config=task_cfg)
+        if steps is None:
+            steps = int(policy.sidecar.get("env_steps", -1)) if hasattr(policy, "sidecar") else -1
+        rows.append({"folder": str(folder), "env_steps": steps, **validation_score(policy)})
+    return sorted(rows, key=lambda r: r["score"])
+
+
+def ship_checkpoint(run_dir, checkpoint_folder, dest, selection: list) -> Path:
+    """Ships a selected periodic checkpoint of a finished run with a sidecar of its own.
+
+    The sidecar is the run's (config, seed, commit, command) with the checkpoint's env steps and
+    the wall time up to it (from the training log), and the selection table that chose it.
+    """
+    import shutil
+
+    import pandas as pd
+
+    run_dir, checkpoint_folder, dest = Path(run_dir), Path(checkpoint_folder), Path(dest)
+    run_sidecar = json.loads((run_dir / "policy.json").read_text())
+    progress = pd.read_csv(run_dir / "tensorboard" / "progress.csv")
+    if checkpoint_folder.resolve() == run_dir.resolve():
+        return ship(run_dir, dest)
+    steps = int(checkpoint_folder.name.split("_")[1])
+    upto = progress[progress["time/total_timesteps"] <= steps]
+    dest.mkdir(parents=True, exist_ok=True)
+    shutil.copy2(checkpoint_folder / "policy.zip", dest / "policy.zip")
+    shutil.copy2(checkpoint_folder / "vecnormalize.pkl", dest / "vecnormalize.pkl")
+    upto.to_csv(dest / "progress.csv", index=False)
+    wall = float(upto["time/time_elapsed"].iloc[-1])
+    sidecar = dict(run_sidecar)
+    sidecar.update({
+        "env_steps": steps, "wall_time_s": wall, "env_steps_per_s": steps / wall,
+        "selected_checkpoint": checkpoint_folder.name,
+        "selection": {"criterion": "validation_score at VALIDATION_FREQS_HZ (mw_lib.train)",
+                      "validation_freqs_hz": list(VALIDATION_FREQS_HZ),
+                      "candidates": [{k: r[k] for k in ("folder", "env_steps", "score",
+                                                         "max_abs_deviation_hz", "falls",
+                                                         "speed_error_sum_mps")} for r in selection]},
+        "run_final_metrics": run_sidecar.get("final_metrics"),
+        "training_evaluations": [e for e in run_sidecar.get("training_evaluations", [])
+                                 if e["env_steps"] <= steps],
+        "command": run_sidecar["command"] + f"  # then ship checkpoints/{checkpoint_folder.name}",
+    })
+    sidecar.pop("final_metrics", None)
+    (dest / "policy.json").write_text(json.dumps(sidecar, indent=2, default=float))
+    return dest
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", required=True, type=Path)
