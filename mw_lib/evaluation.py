@@ -92,8 +92,12 @@ def frequency_tracking_metrics(traces: dict, warmup_s: float = 3.0, window_s: fl
         height = traces["base_height"][i, start:min(start + window, max(end, start + 1))]
         x = traces["base_x"][i, :max(end // per_step, start // per_step + 2)]
         c0 = start // per_step
-        speed = (x[-1] - x[c0]) / ((len(x) - 1 - c0) * c.CONTROL_TIMESTEP)
+        progress = (x[-1] - x[c0]) / ((len(x) - 1 - c0) * c.CONTROL_TIMESTEP)
+        # Forward speed: the trunk's velocity along its own heading (base frame x), averaged; the
+        # world-x progress is lower when the heading drifts.
+        speed = traces["base_velocity"][i, start:max(end, start + 1), 0].mean()
         rows.append({"freq_hz_cmd": float(f), **dev, "speed_mps": float(speed),
+                     "progress_x_mps": float(progress),
                      **analysis.base_height_stats(height), "fell": bool(traces["fell"][i])})
     return rows
 

@@ -68,6 +68,23 @@ def cost_swing_grf(phi, grf):
     return np.sum(np.asarray(grf, dtype=float) * np.maximum(0.0, np.sin(phi)), axis=-1)
 
 
+# G above which a foot counts as touching the ground (the touchdown threshold of DESIGN.md 5).
+SWING_CONTACT_THRESHOLD = 0.05
+
+
+def cost_swing_contact(phi, grf, threshold=SWING_CONTACT_THRESHOLD):
+    """Returns the number of feet touching the ground in swing, smoothed: sum_i [phi_i < pi] min(G_i / threshold, 1).
+
+    r_Phase weighs swing load by sin phi, which vanishes right after lift-off (phi -> 0) and before
+    touchdown (phi -> pi): a foot that taps the ground early in a long swing (slow gaits) costs
+    little, yet counts as an extra step. This term (in the spirit of walk-these-ways' contact
+    tracking) costs any swing contact alike. (n_envs,), in [0, 4].
+    """
+    phi = np.mod(np.asarray(phi, dtype=float), 2 * np.pi)
+    swing = phi < np.pi
+    return np.sum(swing * np.minimum(np.asarray(grf, dtype=float) / threshold, 1.0), axis=-1)
+
+
 def rhythm_reward(phi_rf, theta, sigma=RHYTHM_SIGMA):
     """Returns r_Rhythm = exp(-sigma |obs(phi_RF) - obs(theta)|^2) (n_envs,), in [exp(-4 sigma), 1].
 
@@ -291,6 +308,7 @@ TERMS = {
     "phase": (phase_reward, ("phi", "grf")),
     "stance_grf": (stance_grf_reward, ("phi", "grf")),
     "swing_grf": (cost_swing_grf, ("phi", "grf")),
+    "swing_contact": (cost_swing_contact, ("phi", "grf")),
     "orientation": (cost_orientation, ("gravity_base",)),
     "lin_vel_z": (cost_lin_vel_z, ("lin_vel_z",)),
     "ang_vel_xy": (cost_ang_vel_xy, ("ang_vel_xy",)),
@@ -323,6 +341,8 @@ class RewardConfig:
     """scale of the stance half of r_Phase (rewards load in stance)"""
     swing_grf: float = -5.0
     """scale of the swing half of r_Phase (penalizes load in swing)"""
+    swing_contact: float = 0.0
+    """scale of the swing-contact cost (any foot on the ground in swing)"""
     orientation: float = -1.0
     """scale of the tilt cost (gravity xy in the base frame)"""
     lin_vel_z: float = 0.0

@@ -163,8 +163,12 @@ def _make_callbacks(ppo_cfg: PPOConfig, task_cfg: TaskConfig, out_dir: Path, vec
 
 def train_low_level(ppo_cfg: PPOConfig = PPOConfig(), task_cfg: TaskConfig = TaskConfig(),
                     out_dir: Path | str = "scratch/low_level", final_eval: bool = True,
-                    quiet: bool = False) -> dict:
-    """Trains the phase tracker; returns the sidecar dict (also written to out_dir/policy.json)."""
+                    quiet: bool = False, init_from: Path | str | None = None) -> dict:
+    """Trains the phase tracker; returns the sidecar dict (also written to out_dir/policy.json).
+
+    With `init_from` (a policy folder: policy.zip + vecnormalize.pkl) training continues from that
+    policy and its normalization statistics (fine-tuning) instead of starting from scratch.
+    """
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.logger import configure
@@ -178,7 +182,11 @@ def train_low_level(ppo_cfg: PPOConfig = PPOConfig(), task_cfg: TaskConfig = Tas
     torch.manual_seed(ppo_cfg.seed)
     torch.set_num_threads(ppo_cfg.torch_threads)
     env = PhaseTrackingVecEnv(ppo_cfg.n_envs, task_cfg, seed=ppo_cfg.seed, n_threads=ppo_cfg.n_threads)
-    venv = VecNormalize(env, norm_obs=True, norm_reward=True, clip_obs=10.0, gamma=ppo_cfg.gamma)
+    if init_from is not None:
+        venv = VecNormalize.load(str(Path(init_from) / "vecnormalize.pkl"), env)
+        venv.training, venv.norm_reward = True, True
+    else:
+        venv = VecNormalize(env, norm_obs=True, norm_reward=True, clip_obs=10.0, gamma=ppo_cfg.gamma)
     lr0, lr1 = ppo_cfg.learning_rate, ppo_cfg.learning_rate_final
     model = PPO(
         "MlpPolicy", venv, learning_rate=lambda progress: lr1 + (lr0 - lr1) * progress,
@@ -189,6 +197,8 @@ def train_low_level(ppo_cfg: PPOConfig = PPOConfig(), task_cfg: TaskConfig = Tas
         policy_kwargs=dict(net_arch=dict(pi=list(ppo_cfg.net_arch), vf=list(ppo_cfg.net_arch)),
                            activation_fn=torch.nn.ELU, log_std_init=ppo_cfg.log_std_init),
     )
+    if init_from is not None:
+        model.set_parameters(str(Path(init_from) / "policy.zip"), exact_match=True, device="cpu")
     formats = ["csv", "tensorboard"] if quiet else ["stdout", "csv", "tensorboard"]
     model.set_logger(configure(str(out_dir / "tensorboard"), formats))
     callback = _make_callbacks(ppo_cfg, task_cfg, out_dir, env)
@@ -210,9 +220,12 @@ def train_low_level(ppo_cfg: PPOConfig = PPOConfig(), task_cfg: TaskConfig = Tas
         "rollout_collection_s": callback.collect_seconds,
         "collect_env_steps_per_s": model.num_timesteps / max(callback.collect_seconds, 1e-9),
         "training_evaluations": callback.evaluations,
+        "init_from": str(init_from) if init_from is not None else None,
         "command": "python -m mw_lib.train " + " ".join(
             [f"--out {out_dir}", f"--total-steps {ppo_cfg.total_steps}", f"--seed {ppo_cfg.seed}"]
-            + (["--plain"] if not task_cfg.trajectory_prior else [])),
+            + (["--plain"] if not task_cfg.trajectory_prior else [])
+            + ([f"--init {init_from}", f"--swing-contact {task_cfg.reward.swing_contact}",
+                f"--lr {ppo_cfg.learning_rate}"] if init_from is not None else [])),
     }
     if final_eval:
         from mw_lib.evaluation import evaluate_frequency_tracking
@@ -340,12 +353,20 @@ def main(argv=None):
     parser.add_argument("--plain", action="store_true",
                         help="no foot-trajectory prior: actions are offsets from the default pose")
     parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument("--init", type=Path, default=None,
+                        help="fine-tune from this policy folder (policy.zip + vecnormalize.pkl)")
+    parser.add_argument("--swing-contact", type=float, default=0.0,
+                        help="scale of the swing-contact cost (rewards.cost_swing_contact)")
+    parser.add_argument("--lr", type=float, default=PPOConfig.learning_rate, help="initial learning rate")
     args = parser.parse_args(argv)
+    base = TaskConfig()
     task_cfg = TaskConfig(trajectory_prior=not args.plain,
-                          action_scale=(0.2, 0.5, 0.5) if args.plain else TaskConfig.action_scale)
+                          action_scale=(0.2, 0.5, 0.5) if args.plain else TaskConfig.action_scale,
+                          reward=dataclasses.replace(base.reward, swing_contact=args.swing_contact))
     ppo_cfg = PPOConfig(total_steps=args.total_steps, seed=args.seed, n_envs=args.n_envs,
-                        progress_bar=not args.no_progress)
-    sidecar = train_low_level(ppo_cfg, task_cfg, args.out)
+                        progress_bar=not args.no_progress, learning_rate=args.lr,
+                        learning_rate_final=min(args.lr, PPOConfig.learning_rate_final))
+    sidecar = train_low_level(ppo_cfg, task_cfg, args.out, init_from=args.init)
     print(json.dumps({k: sidecar[k] for k in ("env_steps", "wall_time_s", "env_steps_per_s")}))
 
 

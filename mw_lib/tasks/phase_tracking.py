@@ -334,7 +334,7 @@ class PhaseTrackingCore:
         vel = L.base_velocity(sensordata)
         gyro = L.base_angular_velocity(sensordata)
         terms = rewards.compute_terms(
-            dataclasses.replace(cfg, stance_grf=0.0, swing_grf=0.0, phase=0.0),
+            dataclasses.replace(cfg, stance_grf=0.0, swing_grf=0.0, phase=0.0, swing_contact=0.0),
             lin_vel_xy=vel[:, :2],
             lin_vel_cmd_xy=np.stack([self.vx_cmd, np.zeros(self.n)], axis=-1),
             yaw_rate=gyro[:, 2], yaw_rate_cmd=np.zeros(self.n),
@@ -349,7 +349,8 @@ class PhaseTrackingCore:
     def phase_terms(self, phi: np.ndarray, grf: np.ndarray) -> dict:
         """Returns the r_Phase terms (stance and swing halves, scaled) for phases and G (n, 4)."""
         cfg = self.config.reward
-        scales = {"stance_grf": cfg.stance_grf, "swing_grf": cfg.swing_grf, "phase": cfg.phase}
+        scales = {"stance_grf": cfg.stance_grf, "swing_grf": cfg.swing_grf, "phase": cfg.phase,
+                  "swing_contact": cfg.swing_contact}
         out = {}
         for name, scale in scales.items():
             if scale:
