@@ -9,20 +9,41 @@ import numpy as np
 
 # G_RF threshold whose rising crossings are touchdowns (dimensionless, DESIGN.md section 5).
 TOUCHDOWN_THRESHOLD = 0.05
+# A rising crossing counts as a touchdown only after the foot was unloaded (G below the threshold)
+# for at least this long (s): a foot that leaves the ground for less has not taken a step (contact
+# bounce, a dragged toe). The paper marks "the first upward moment of each cycle"; the shortest
+# real swing here lasts ~100 ms (4 Hz), so 50 ms separates steps from bounces at every f in [1, 4].
+MIN_UNLOADED_S = 0.05
 # mir_eval's F-measure window for beat alignment (s).
 BEAT_F_WINDOW_S = 0.07
 
 
-def touchdown_indices(grf: np.ndarray, threshold: float = TOUCHDOWN_THRESHOLD) -> np.ndarray:
-    """Returns the sample indices where G rises through `threshold` (first sample above it)."""
+def touchdown_indices(grf: np.ndarray, threshold: float = TOUCHDOWN_THRESHOLD,
+                      min_unloaded_samples: int = 0) -> np.ndarray:
+    """Returns the sample indices where G rises through `threshold` (first sample above it).
+
+    With `min_unloaded_samples`, only rises that follow at least that many samples at or below the
+    threshold count (a trace's first rise counts when the trace starts unloaded for that long).
+    """
     g = np.asarray(grf, dtype=float)
-    return np.flatnonzero((g[1:] > threshold) & (g[:-1] <= threshold)) + 1
+    rises = np.flatnonzero((g[1:] > threshold) & (g[:-1] <= threshold)) + 1
+    if min_unloaded_samples <= 1 or len(rises) == 0:
+        return rises
+    above = np.flatnonzero(g > threshold)
+    keep = []
+    for r in rises:
+        previous = above[above < r]
+        last_loaded = previous[-1] if len(previous) else -1
+        unloaded = r - last_loaded - 1 if last_loaded >= 0 else r
+        if unloaded >= min_unloaded_samples:
+            keep.append(r)
+    return np.asarray(keep, dtype=int)
 
 
 def touchdown_times(grf: np.ndarray, dt: float, threshold: float = TOUCHDOWN_THRESHOLD,
-                    t0: float = 0.0) -> np.ndarray:
+                    t0: float = 0.0, min_unloaded_s: float = MIN_UNLOADED_S) -> np.ndarray:
     """Returns the touchdown times (s) of a G trace sampled every `dt` seconds from `t0`."""
-    return t0 + touchdown_indices(grf, threshold) * dt
+    return t0 + touchdown_indices(grf, threshold, int(round(min_unloaded_s / dt))) * dt
 
 
 def per_cycle_frequency(touchdowns_s: np.ndarray) -> np.ndarray:
@@ -56,7 +77,7 @@ def kinematic_beats(grf: np.ndarray, dt: float, threshold: float = TOUCHDOWN_THR
     the foot has lifted off again (G back under the threshold) before the trace ends.
     """
     g = np.asarray(grf, dtype=float)
-    td = touchdown_indices(g, threshold)
+    td = touchdown_indices(g, threshold, int(round(MIN_UNLOADED_S / dt)))
     if len(td) == 0:
         return np.zeros(0)
     bounds = list(td) + [len(g)]

@@ -31,7 +31,7 @@ def grf_with_touchdowns(grf_rf, dt, n_samples=2500, ax=None, freq_hz=None):
         _, ax = plt.subplots(figsize=(10, 3))
     g = np.asarray(grf_rf)[:n_samples]
     ax.plot(np.arange(len(g)), g, lw=1.0, label="$G_{RF}$")
-    for i in analysis.touchdown_indices(g):
+    for i in analysis.touchdown_indices(g, min_unloaded_samples=int(round(analysis.MIN_UNLOADED_S / dt))):
         ax.axvline(i, color="r", ls="--", lw=0.8)
     title = "normalized GRF of the RF leg" + (f" at {freq_hz} Hz" if freq_hz else "")
     ax.set(xlabel=f"time step ({1 / dt:.0f} Hz)", ylabel="$G_{RF}$", title=title + " (red: touchdowns)")
