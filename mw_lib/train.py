@@ -346,86 +346,55 @@ def ship_checkpoint(run_dir, checkpoint_folder, dest, selection: list) -> Path:
 
 @dataclasses.dataclass(frozen=True)
 class LowLevelRecipe:
-    """How the shipped low-level policy is made: train, select a checkpoint, fine-tune."""
+    """How the shipped low-level policy is made: train from scratch, then select a checkpoint."""
 
-    stage1_steps: int = 8_000_000
-    """environment steps of the from-scratch run (its learning-rate schedule spans them)"""
-    stage1_seed: int = 1
-    """seed of the from-scratch run"""
-    stage2_steps: int = 2_500_000
-    """environment steps of the fine-tune from the selected checkpoint"""
-    stage2_seed: int = 2
-    """seed of the fine-tune"""
-    stage2_learning_rate: float = 1e-4
-    """initial learning rate of the fine-tune (decays to PPOConfig.learning_rate_final)"""
-    stage2_swing_contact: float = -2.0
-    """scale of the swing-contact cost added in the fine-tune (the slow-gait extra-step fix)"""
+    total_steps: int = 8_000_000
+    """environment steps of the run (its learning-rate schedule spans them)"""
+    seed: int = 1
+    """seed of the run"""
     n_envs: int = 32
     """robots simulated in parallel"""
 
 
 def train_recipe(recipe: LowLevelRecipe, runs_dir, dest, progress_bar: bool = True) -> dict:
-    """Runs the recipe: stage 1 from scratch, selection on the validation frequencies, stage 2.
+    """Trains, scores every periodic checkpoint on the validation frequencies, ships the best.
 
-    Ships the stage-2 policy into `dest` with a sidecar holding both stages (configs, commits,
-    commands, steps and wall times, the selection table) and the final metrics; returns it.
+    Late in training the policy learned to put the RF foot down again shortly after lift-off in
+    slow gaits (an extra step); the validation frequencies (between the test ones) catch it
+    without looking at the test protocol. Returns the shipped sidecar.
     """
-    runs_dir = Path(runs_dir)
-    base = TaskConfig()
-    stage1_dir = runs_dir / f"low_level_prior_s{recipe.stage1_seed}"
-    stage1 = train_low_level(PPOConfig(total_steps=recipe.stage1_steps, seed=recipe.stage1_seed,
-                                       n_envs=recipe.n_envs, progress_bar=progress_bar),
-                             base, stage1_dir)
-    selection = select_checkpoint(stage1_dir, base)
-    chosen = Path(selection[0]["folder"])
-    stage2_dir = runs_dir / f"low_level_prior_s{recipe.stage1_seed}_ft"
-    task2 = dataclasses.replace(base, reward=dataclasses.replace(
-        base.reward, swing_contact=recipe.stage2_swing_contact))
-    ppo2 = PPOConfig(total_steps=recipe.stage2_steps, seed=recipe.stage2_seed, n_envs=recipe.n_envs,
-                     learning_rate=recipe.stage2_learning_rate, progress_bar=progress_bar)
-    train_low_level(ppo2, task2, stage2_dir, init_from=chosen)
-    return ship_finetuned(stage1_dir, chosen, stage2_dir, dest, selection, recipe)
+    run_dir = Path(runs_dir) / f"low_level_prior_s{recipe.seed}"
+    task = TaskConfig()
+    train_low_level(PPOConfig(total_steps=recipe.total_steps, seed=recipe.seed,
+                              n_envs=recipe.n_envs, progress_bar=progress_bar), task, run_dir)
+    selection = select_checkpoint(run_dir, task)
+    return finish_shipping(run_dir, Path(selection[0]["folder"]), dest, selection, recipe)
 
 
-def ship_finetuned(stage1_dir, chosen, stage2_dir, dest, selection, recipe: LowLevelRecipe,
-                   stage1_commit: str | None = None) -> dict:
-    """Ships the fine-tuned policy with a sidecar that records both training stages."""
-    import pandas as pd
+def finish_shipping(run_dir, chosen, dest, selection, recipe: LowLevelRecipe,
+                    run_commit: str | None = None) -> dict:
+    """Ships the chosen checkpoint and adds the recipe and its final metrics to the sidecar."""
+    from mw_lib.evaluation import evaluate_frequency_tracking
+    from mw_lib.policy import LowLevelPolicy
 
-    stage1_dir, chosen, stage2_dir = Path(stage1_dir), Path(chosen), Path(stage2_dir)
-    ship(stage2_dir, dest)
-    stage1 = json.loads((stage1_dir / "policy.json").read_text())
-    stage2 = json.loads((stage2_dir / "policy.json").read_text())
-    progress1 = pd.read_csv(stage1_dir / "tensorboard" / "progress.csv")
-    steps1 = int(chosen.name.split("_")[1]) if chosen.name.startswith("step_") else stage1["env_steps"]
-    wall1 = float(progress1[progress1["time/total_timesteps"] <= steps1]["time/time_elapsed"].iloc[-1])
-    progress2 = pd.read_csv(dest / "progress.csv")
-    progress1 = progress1[progress1["time/total_timesteps"] <= steps1]
-    progress2["time/total_timesteps"] += steps1
-    progress2["time/time_elapsed"] += wall1
-    pd.concat([progress1, progress2]).to_csv(dest / "progress.csv", index=False)
-    sidecar = dict(stage2)
-    sidecar.update({
-        "recipe": config_to_dict(recipe),
-        "env_steps": steps1 + stage2["env_steps"],
-        "wall_time_s": wall1 + stage2["wall_time_s"],
-        "env_steps_per_s": (steps1 + stage2["env_steps"]) / (wall1 + stage2["wall_time_s"]),
-        "stage1": {"command": stage1["command"], "git_commit": stage1_commit or stage1["git_commit"],
-                   "seed": stage1["seed"], "ppo_config": stage1["ppo_config"],
-                   "task_config": stage1["task_config"], "selected_checkpoint": chosen.name,
-                   "env_steps": steps1, "wall_time_s": wall1,
-                   "training_evaluations": stage1.get("training_evaluations", [])},
-        "stage2": {"command": stage2["command"], "git_commit": stage2["git_commit"],
-                   "env_steps": stage2["env_steps"], "wall_time_s": stage2["wall_time_s"]},
-        "selection": {"criterion": "validation_score at VALIDATION_FREQS_HZ (mw_lib.train)",
-                      "validation_freqs_hz": list(VALIDATION_FREQS_HZ),
-                      "candidates": [{k: r[k] for k in ("folder", "env_steps", "score",
-                                                         "max_abs_deviation_hz", "falls",
-                                                         "speed_error_sum_mps")} for r in selection]},
-        "command": f"{stage1['command']}; select by validation_score; {stage2['command']}",
-    })
-    (Path(dest) / "policy.json").write_text(json.dumps(sidecar, indent=2, default=float))
+    dest = ship_checkpoint(run_dir, chosen, dest, selection)
+    sidecar = json.loads((dest / "policy.json").read_text())
+    if run_commit is not None:
+        sidecar["git_commit"] = run_commit
+    sidecar["recipe"] = config_to_dict(recipe)
+    sidecar["command"] += "  (mw_lib.train.train_recipe, notebook 03 with TRAIN=True)"
+    policy = LowLevelPolicy.load(dest, task_config=task_config_from_sidecar(sidecar))
+    sidecar["final_metrics"] = evaluate_frequency_tracking(policy, seconds=20.0, warmup_s=3.0,
+                                                           with_traces=False)
+    (dest / "policy.json").write_text(json.dumps(sidecar, indent=2, default=float))
     return sidecar
+
+
+def task_config_from_sidecar(sidecar: dict) -> TaskConfig:
+    """Returns the TaskConfig a sidecar records."""
+    from mw_lib.policy import task_config_from_dict
+
+    return task_config_from_dict(sidecar["task_config"])
 
 
 def main(argv=None):

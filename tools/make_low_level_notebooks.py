@@ -39,15 +39,13 @@ oscillator phase sets where each foot goes (swing arc / stance stroke), the poli
 and how to load the feet. The plain variant (actions = offsets from the default pose) is the
 ablation (`PLAIN = True`).
 
-**How the shipped policy is made** (`mw_lib.train.LowLevelRecipe`, run by `train_recipe`):
-1. 8 M steps from scratch (seed 1);
-2. its periodic checkpoints are scored on *validation* frequencies between the test ones
-   (1.25, 1.75, ..., 3.75 Hz: worst deviation + falls + speed error) and the best is kept — late
-   in stage 1 the policy learned to tap the RF foot down again early in long (slow) swings, which
-   counts as an extra step at 1.25-2.25 Hz;
-3. a 2.5 M-step fine-tune from it (seed 2, learning rate 1e-4) that adds a swing-contact cost (any
-   foot on the ground during its swing half, which r_Phase weighs by sin φ and so barely sees
-   right after lift-off).
+**How the shipped policy is made** (`mw_lib.train.LowLevelRecipe`, run by `train_recipe`): 8 M
+steps from scratch (seed 1), checkpoints every 2 M; each checkpoint is scored on *validation*
+frequencies between the test ones (1.25, 1.75, ..., 3.75 Hz: worst mean deviation + falls + speed
+error) and the best is shipped. Late in training the policy learned to put the RF foot down again
+shortly after lift-off in slow gaits — an extra step that the validation catches without looking
+at the test protocol of notebook 04. (A fine-tune with a cost on any swing contact, tried to
+remove it, taught the feet to graze the ground instead and was dropped.)
 
 By default (`TRAIN = False`) the notebook loads the shipped policy from
 `results/checkpoints/low_level_sim/` and shows how it was trained; `TRAIN = True` reruns the whole
@@ -56,8 +54,7 @@ never touches `results/`."""),
 code("""SMOKE = False
 TRAIN = False             # retrain instead of loading the shipped policy
 PLAIN = False             # the ablation: no foot-trajectory prior
-TOTAL_STEPS = 8_000_000   # environment steps (10 ms each) of stage 1 (or of the plain run)
-FINETUNE_STEPS = 2_500_000  # stage 2
+TOTAL_STEPS = 8_000_000   # environment steps (10 ms each)
 N_ENVS = 32               # robots simulated together (mujoco.rollout on 2 threads)
 SEED = 1                  # seed of the task, PPO and torch""", metadata={"tags": ["parameters"]}),
 code("""# Derived sizes. A smoke run trains briefly, always into scratch.
@@ -106,8 +103,7 @@ checkpoints) and then ships the final policy, its observation normalization, its
 training log into `results/checkpoints/`. Throughput (environment steps per second with PPO in the
 loop) is recorded in the sidecar."""),
 code("""if TRAIN and not SMOKE and not PLAIN:
-    recipe = LowLevelRecipe(stage1_steps=TOTAL_STEPS, stage1_seed=SEED, stage2_steps=FINETUNE_STEPS,
-                            n_envs=N_ENVS)
+    recipe = LowLevelRecipe(total_steps=TOTAL_STEPS, seed=SEED, n_envs=N_ENVS)
     train_recipe(recipe, REPO_ROOT / "runs", shipped_dir)
     policy_dir = shipped_dir
 elif TRAIN:
@@ -124,13 +120,11 @@ policy = LowLevelPolicy.load(policy_dir)
 print(f"policy: {policy_dir}")
 print(f"env steps {sidecar['env_steps']:,}, wall time {sidecar['wall_time_s'] / 60:.1f} min, "
       f"{sidecar['env_steps_per_s']:.0f} env steps/s, commit {sidecar['git_commit'][:12]}")
-for stage in ("stage1", "stage2"):
-    if stage in sidecar:
-        st = sidecar[stage]
-        print(f"{stage}: {st['env_steps']:,} steps, {st['wall_time_s'] / 60:.1f} min, commit {st['git_commit'][:12]}: {st['command']}")"""),
-md("""## Checkpoint selection (stage 1)
+if "selected_checkpoint" in sidecar:
+    print(f"selected checkpoint {sidecar['selected_checkpoint']} of: {sidecar['command']}")"""),
+md("""## Checkpoint selection
 
-The validation scores of stage 1's checkpoints (lower is better); the best one was fine-tuned."""),
+The validation scores of the run's checkpoints (lower is better); the best one is shipped."""),
 code("""pd.DataFrame(sidecar["selection"]["candidates"]) if "selection" in sidecar else print("no selection (single-stage run)")"""),
 md("""## Learning curves
 
@@ -145,7 +139,7 @@ md("""## Frequency tracking during training
 
 Every million steps the trainer ran the policy at 1.5, 2.5 and 4.0 Hz (v = 0.8 m/s, no
 randomization) and logged the mean stepping-frequency deviation and the forward speed."""),
-code("""evals = pd.DataFrame(sidecar.get("stage1", sidecar).get("training_evaluations", []))
+code("""evals = pd.DataFrame(sidecar.get("training_evaluations", []))
 evals"""),
 md("""## Final metrics (the Fig. 6 protocol, 20 s per frequency)
 
