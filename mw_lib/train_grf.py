@@ -231,11 +231,14 @@ def main(argv=None):
     parser.add_argument("--n-envs", type=int, default=FINE_TUNE_PPO.n_envs)
     parser.add_argument("--rho-iterations", type=int, default=None,
                         help="N of rho = iteration / N (default: the run's PPO iterations)")
+    parser.add_argument("--threads", type=int, default=FINE_TUNE_PPO.n_threads,
+                        help="physics threads and torch threads (1 when sharing the CPU)")
     parser.add_argument("--no-progress", action="store_true")
     parser.add_argument("--no-final-eval", action="store_true")
     args = parser.parse_args(argv)
     ppo_cfg = dataclasses.replace(FINE_TUNE_PPO, total_steps=args.total_steps, seed=args.seed,
-                                  n_envs=args.n_envs, progress_bar=not args.no_progress)
+                                  n_envs=args.n_envs, n_threads=args.threads,
+                                  torch_threads=args.threads, progress_bar=not args.no_progress)
     sidecar = fine_tune(args.source, args.init, args.out, ppo_cfg, rho_iterations=args.rho_iterations,
                         final_eval=not args.no_final_eval)
     keys = ("env_steps", "wall_time_s", "env_steps_per_s", "estimator_heldout_mse")
