@@ -36,7 +36,7 @@ class HighLevelConfig:
 
     seed: int = 1
     """seed of the task's random generator, PPO and torch"""
-    total_steps: int = 1_000_000
+    total_steps: int = 400_000
     """high-level (50 ms) environment steps to train for, summed over the environments"""
     n_envs: int = 32
     """robots simulated in parallel (one process; physics on `n_threads` threads)"""

@@ -64,14 +64,15 @@ BPM) — without the three Table I stand-ins (mLO1, mJS4, mJB1) and without the 
 which notebook 07 uses for testing.
 
 **Budget.** One high-level step is 5 low-level steps, 25 physics steps (50 ms simulated). Each
-policy trains for the same number of high-level steps (1 M steps, 14 h of simulated walking),
-sized to about 12 minutes on this 2-core machine. By default (`TRAIN = False`) the notebook loads the shipped policies from
+policy trains for the same number of high-level steps (400 k steps, 5.6 h of simulated
+walking), sized to at most about 12 minutes on this 2-core machine while it shares the cores
+with another training run (about 550 steps/s then; about twice that alone). By default (`TRAIN = False`) the notebook loads the shipped policies from
 `results/checkpoints/high_level_{rhythm,reward1,reward2}/`; a smoke run trains three tiny
 policies into a scratch folder and never touches `results/`."""),
 code("""SMOKE = False
 TRAIN = False                          # retrain instead of loading the shipped policies
 REWARDS = ["rhythm", "reward1", "reward2"]
-TOTAL_STEPS = 1_000_000                # high-level (50 ms) env steps per policy
+TOTAL_STEPS = 400_000                  # high-level (50 ms) env steps per policy
 N_ENVS = 32                            # robots simulated together
 SEED = 1                               # seed of the task, PPO and torch (same for all three)
 MAX_WALL_S = None                      # optional wall-clock cap per policy (s)
