@@ -1,0 +1,736 @@
+"""The reproduction report: every paper figure and table beside ours, with a verdict decided by code.
+
+`build_report(inputs_root, own_root, out_path)` reads the files the notebooks wrote under
+`inputs_root` (results/: tables/, metrics/, figures/) and notebook 09's own figures and metrics
+under `own_root` (results/ in a full run, a scratch folder in a smoke run), and writes one
+Markdown page. Every number in it is read from those files; the only numbers typed in here are
+the paper's claims (`PAPER`, each with where the paper states it) and the thresholds that turn a
+comparison into a verdict (below, each with its reason).
+
+**Verdicts.** `reproduced`: the paper's claim holds for ours by the stated criterion; `close`: it
+holds by the looser criterion given beside it; `not reproduced`: neither. A section's verdict is the
+worst of its claims' verdicts.
+
+**Missing inputs.** Every input a section reads is required: a missing file raises
+`MissingInputError` naming it, so a report can never carry a stale or invented number. Exactly two
+inputs are optional, because their absence is a documented state rather than a failure:
+`tables/rhythm_seeds.csv` (notebook 07 writes it only when extra training seeds are shipped) and
+the plain-PPO ablation in `metrics/04_frequency_tracking.json` (`plain_per_freq`, null when the
+ablation checkpoint is not shipped). `build_report(..., allow_missing=True)` instead replaces a
+section whose inputs are missing with a visible "not available: <file> missing" line (for drafts;
+the notebook's default is False).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+
+from mw_lib.errors import MwError
+
+# ---------------------------------------------------------------------------------------------
+# The paper's claims (the only numbers typed in), with where the paper states them.
+# ---------------------------------------------------------------------------------------------
+
+PAPER = {
+    # Section IV-A, Fig. 6(b): "average frequency deviations less than 0.05 and variance under 0.01
+    # for all tested frequencies" (v = 0.8 m/s, f = 1.5 ... 4.0 Hz).
+    "freq_dev_mean_hz": 0.05,
+    "freq_dev_var": 0.01,
+    "freqs_hz": (1.5, 2.0, 2.5, 3.0, 3.5, 4.0),
+    # Table I: (dt_max s, sigma(omega_tilde) rad/s) per track and reward.
+    "table1": {
+        ("mLO1", "rhythm"): (0.06, 0.045), ("mLO1", "reward1"): (0.45, 1.925),
+        ("mLO1", "reward2"): (0.23, 0.707),
+        ("mJS4", "rhythm"): (0.01, 0.040), ("mJS4", "reward1"): (0.04, 3.832),
+        ("mJS4", "reward2"): (0.08, 0.782),
+        ("mJB1", "rhythm"): (0.03, 0.043), ("mJB1", "reward1"): (0.05, 2.911),
+        ("mJB1", "reward2"): (0.06, 1.172),
+    },
+    "table1_bpm": {"mLO1": 89.6, "mJS4": 120.0, "mJB1": 181.8},
+    # Section IV-C: oscillators 1000 Hz, low level and GRF estimator 100 Hz, high level 20 Hz.
+    "rates_hz": {"oscillator": 1000, "low_level": 100, "high_level": 20},
+}
+REWARDS = ("rhythm", "reward1", "reward2")
+VERDICTS = ("reproduced", "close", "not reproduced")
+
+# ---------------------------------------------------------------------------------------------
+# Thresholds that turn comparisons into verdicts.
+# ---------------------------------------------------------------------------------------------
+
+# Fig. 6 "close": the paper's bounds missed at one frequency at most, or every |mean| under twice
+# the paper's bound.
+FREQ_CLOSE_FACTOR = 2.0
+# Fig. 7: the base-height range must fall with f: Spearman correlation of range against f at most
+# this (reproduced); any negative correlation is "close".
+BASE_HEIGHT_RHO = -0.9
+# Fig. 5 / Fig. 1: two gaits are "distinct" when their strides (Fig. 5) or step frequencies
+# (Fig. 1) differ by at least this factor.
+DISTINCT_GAIT_RATIO = 1.5
+# Table I, dt_max: ours within this of the paper's value is reproduced (two frames of the paper's
+# 100-fps music grid, on which its own dt are quantized).
+DT_MAX_TOL_S = 0.02
+# ... within this absolute bound is close (the paper: "all three rewards achieved strong beat
+# synchronization with low time difference"; a tenth of a second is a sixteenth note at 150 BPM).
+DT_MAX_CLOSE_S = 0.1
+# Table I, sigma(omega_tilde): ours within this of the paper's (rad/s) is reproduced ...
+OMEGA_STD_TOL = 0.02
+# ... under this is close (still 7x below the smallest sigma of the paper's ablation rewards).
+OMEGA_STD_CLOSE = 0.1
+# Table I ranking: the rhythm reward's dt_max may exceed another reward's by this much and still
+# count as "best" (one frame of the 100-fps grid).
+RANK_DT_TOL_S = 0.01
+# Fig. 8: beat F-measure (mir_eval, 70 ms) of the rhythm controller on mLO1 and mJS4.
+FIG8_F_REPRODUCED = 0.9
+FIG8_F_CLOSE = 0.7
+# Fig. 9: share of beats whose lamp flash (+-50 ms) meets an RF kinematic beat.
+FIG9_SHARE_REPRODUCED = 0.9
+FIG9_SHARE_CLOSE = 0.5
+# Real time: the loop keeps up when the real-time factor is at least this and at most this share
+# of ticks miss their deadline.
+REAL_TIME_FACTOR_MIN = 0.99
+DEADLINE_MISS_SHARE_MAX = 0.01
+# Fig. 2: beat tracking on the stand-ins (known beats): mir_eval F-measure of our offline tracker.
+BEAT_F_REPRODUCED = 0.95
+BEAT_F_CLOSE = 0.8
+# Fig. 4: the stand-mode oscillators converge to 3 pi / 2 within this (rad); the feedback-free
+# oscillator (G = 0.25) runs at sqrt(f^2 - (sigma G / 2 pi)^2) within this (Hz).
+STAND_ERROR_RAD = 1e-3
+CONSTANT_G_FREQ_TOL_HZ = 0.01
+
+
+class MissingInputError(MwError, FileNotFoundError):
+    """An input file of the report that does not exist (the message names it)."""
+
+
+@dataclasses.dataclass
+class Verdict:
+    level: str
+    """one of VERDICTS"""
+    reason: str
+    """one line: the numbers and the criterion that decided it"""
+
+    def __post_init__(self):
+        if self.level not in VERDICTS:
+            raise ValueError(f"verdict must be one of {VERDICTS}, got {self.level!r}")
+
+    def markdown(self) -> str:
+        mark = {"reproduced": "✅", "close": "🟡", "not reproduced": "❌"}[self.level]
+        return f"{mark} **{self.level}**: {self.reason}"
+
+
+def worst(verdicts) -> str:
+    """The worst level among verdicts (reproduced < close < not reproduced)."""
+    return max((v.level for v in verdicts), key=VERDICTS.index)
+
+
+@dataclasses.dataclass
+class Section:
+    key: str
+    """short id (used in the summary)"""
+    title: str
+    paper: str
+    """what the paper claims (Markdown)"""
+    body: list
+    """Markdown lines of ours: tables, notes"""
+    figures: list
+    """[(caption, Path)] figures to link"""
+    verdicts: list
+    """[Verdict]; empty for the sections beyond the paper"""
+
+    @property
+    def level(self) -> str | None:
+        return worst(self.verdicts) if self.verdicts else None
+
+
+class Inputs:
+    """Reads the report's input files, raising MissingInputError with the path when one is missing,
+    and remembers every file it read."""
+
+    def __init__(self, root: Path):
+        self.root = Path(root)
+        self.used: list[Path] = []
+
+    def path(self, rel: str, required: bool = True) -> Path | None:
+        p = self.root / rel
+        if not p.is_file():
+            if required:
+                raise MissingInputError(f"{p} missing")
+            return None
+        if p not in self.used:
+            self.used.append(p)
+        return p
+
+    def csv(self, name: str, required: bool = True):
+        import pandas as pd
+
+        p = self.path(f"tables/{name}", required)
+        return None if p is None else pd.read_csv(p)
+
+    def metrics(self, name: str) -> dict:
+        return json.loads(self.path(f"metrics/{name}.json").read_text())
+
+    def figure(self, name: str) -> Path:
+        return self.path(f"figures/{name}")
+
+
+# ---------------------------------------------------------------------------------------------
+# Formatting.
+# ---------------------------------------------------------------------------------------------
+
+def fmt(x, nd: int = 3) -> str:
+    if x is None:
+        return "-"
+    if isinstance(x, (bool, np.bool_)):
+        return "yes" if x else "no"
+    if isinstance(x, (int, np.integer)):
+        return str(int(x))
+    try:
+        x = float(x)
+    except (TypeError, ValueError):
+        return str(x)
+    if not np.isfinite(x):
+        return "-"
+    return f"{x:.{nd}f}"
+
+
+def _cell(v) -> str:
+    return str(v).replace("|", "\\|").replace("\n", " ")
+
+
+def md_table(headers, rows) -> list[str]:
+    """Markdown table lines; '|' inside a cell is escaped."""
+    lines = ["| " + " | ".join(_cell(h) for h in headers) + " |", "|" + "---|" * len(headers)]
+    lines += ["| " + " | ".join(_cell(v) for v in row) + " |" for row in rows]
+    return lines
+
+
+def _bool(v) -> bool:
+    if isinstance(v, str):
+        return v.strip().lower() in ("true", "1", "yes")
+    return bool(v)
+
+
+# ---------------------------------------------------------------------------------------------
+# The sections on the paper's figures and tables.
+# ---------------------------------------------------------------------------------------------
+
+def section_fig2(inp: Inputs) -> Section:
+    bt = inp.csv("beat_tracking.csv")
+    fig = inp.figure("fig2_music_features.png")
+    rows = bt[bt["tracker"].isin(["ours offline", "ours online", "librosa default"])]
+    body = md_table(["set", "tracker", "tracks", "F-measure", "CMLt", "AMLt", "median tempo error (%)"],
+                    [(r.set, r.tracker, fmt(r.tracks), fmt(r.f_measure), fmt(r.cmlt), fmt(r.amlt),
+                      fmt(r.tempo_error_median_pct, 2)) for r in rows.itertuples()])
+    ours = bt[(bt["set"] == "stand-ins") & (bt["tracker"] == "ours offline")]
+    if ours.empty:
+        raise MissingInputError(f"{inp.root / 'tables/beat_tracking.csv'} has no 'stand-ins, ours offline' row")
+    f = float(ours["f_measure"].iloc[0])
+    level = "reproduced" if f >= BEAT_F_REPRODUCED else "close" if f >= BEAT_F_CLOSE else "not reproduced"
+    return Section("fig2", "Fig. 2: music features", (
+        "Envelope, beats, the beat train smoothed by a 1-D convolution and the interpolated beat "
+        "phase (3π/2 on each beat) at 100 Hz, for 3 s of 120-BPM music. A visualization: no number."),
+        body, [("our Fig. 2 (120-BPM stand-in)", fig)],
+        [Verdict(level, f"the features rest on the beats; our offline tracker finds the stand-ins' known "
+                        f"beats with F = {f:.3f} (reproduced at ≥ {BEAT_F_REPRODUCED}, close at ≥ {BEAT_F_CLOSE})")])
+
+
+def section_fig4(inp: Inputs) -> Section:
+    m = inp.metrics("02_oscillator")
+    fig = inp.figure("fig4_oscillator_loop.png")
+    verdicts = []
+    err = float(m["stand_final_error_rad"])
+    verdicts.append(Verdict("reproduced" if err < STAND_ERROR_RAD else "not reproduced",
+                            f"stand mode (ω̃ = 1, σ = 4, ξ = 1) holds every phase at 3π/2: final error "
+                            f"{err:.1e} rad (criterion < {STAND_ERROR_RAD:g})"))
+    rows, worst_err = [], 0.0
+    for key in sorted(k for k in m if k.startswith("constant_g_freq_hz_at_")):
+        f_cmd = float(key.rsplit("_", 1)[1])
+        expected = np.sqrt(f_cmd ** 2 - 0.25 ** 2)  # sigma G / 2 pi = 2 pi 0.25 / 2 pi
+        worst_err = max(worst_err, abs(m[key] - expected))
+        rows.append((fmt(f_cmd, 1), fmt(m[key]), fmt(expected)))
+    verdicts.append(Verdict("reproduced" if worst_err < CONSTANT_G_FREQ_TOL_HZ else "not reproduced",
+                            f"feedback-free (G = 0.25) oscillators run at √(f² − 0.25²) Hz (the ring's "
+                            f"slower and faster halves): largest error {worst_err:.4f} Hz "
+                            f"(criterion < {CONSTANT_G_FREQ_TOL_HZ})"))
+    body = ["Feedback-free oscillator (G = 0.25), measured against the analytic mean frequency:", ""]
+    body += md_table(["f command (Hz)", "measured (Hz)", "√(f² − 0.25²) (Hz)"], rows)
+    body += ["", f"M-based start: final diagonal-pair error {fmt(m.get('trot_m_based_final_diagonal_error_rad'), 4)} rad; "
+             f"without intervention {fmt(m.get('trot_no_intervention_final_diagonal_error_rad'), 4)} rad."]
+    return Section("fig4", "Fig. 4: the oscillator phase loop", (
+        "φ̇ = ω̃ − σ G (cos φ + ξ): the phase accelerates in [π/2, 3π/2) at landing and decelerates in "
+        "the other half; swing [0, π), stance [π, 2π). A diagram: no number."),
+        body, [("our Fig. 4", fig)], verdicts)
+
+
+def section_fig5(inp: Inputs) -> Section:
+    ft = inp.csv("frequency_tracking.csv")
+    fig = inp.figure("fig5_film_strips.png")
+    lo, hi = ft[ft.freq_hz_cmd == 1.5].iloc[0], ft[ft.freq_hz_cmd == 4.0].iloc[0]
+    ratio = float(lo.stride_m / hi.stride_m)
+    fell = _bool(lo.fell) or _bool(hi.fell)
+    body = md_table(["f (Hz)", "stride (m)", "duty factor", "base-height range (cm)", "fell"],
+                    [(fmt(r.freq_hz_cmd, 1), fmt(r.stride_m), fmt(r.duty_factor), fmt(100 * r.base_height_range_m, 1),
+                      fmt(_bool(r.fell))) for r in (lo, hi)])
+    level = "reproduced" if ratio >= DISTINCT_GAIT_RATIO and not fell else "not reproduced"
+    return Section("fig5", "Fig. 5: gait film strips at 4.0 and 1.5 Hz", (
+        "Five frames every 10 frames of a 60-fps video at 4.0 and 1.5 Hz (hardware): diverse gaits."),
+        body, [("our Fig. 5 (simulation, same frame spacing)", fig)],
+        [Verdict(level, f"stride at 1.5 Hz is {ratio:.2f}× that at 4.0 Hz, no fall: two distinct gaits "
+                        f"(criterion: ratio ≥ {DISTINCT_GAIT_RATIO}, no fall)")])
+
+
+def freq_verdict(rows, label: str) -> Verdict:
+    """The Fig. 6 criterion on rows with deviation_mean_hz, deviation_var, fell."""
+    bound, var_bound = PAPER["freq_dev_mean_hz"], PAPER["freq_dev_var"]
+    dev = np.array([abs(float(r["deviation_mean_hz"])) for r in rows])
+    var = np.array([float(r["deviation_var"]) for r in rows])
+    fell = np.array([_bool(r["fell"]) for r in rows])
+    ok = (dev < bound) & (var < var_bound) & ~fell
+    text = (f"{label}: |mean deviation| ≤ {dev.max():.3f} Hz, variance ≤ {var.max():.4f}, "
+            f"{int(fell.sum())} falls; paper's bounds (< {bound} Hz, < {var_bound}) met at {int(ok.sum())} of {len(ok)} f")
+    if ok.all():
+        return Verdict("reproduced", text)
+    if (not fell.any()) and ((~ok).sum() <= 1 or (dev < FREQ_CLOSE_FACTOR * bound).all()):
+        return Verdict("close", text + f" (close: one miss at most, or all under {FREQ_CLOSE_FACTOR:g}× the bound)")
+    return Verdict("not reproduced", text)
+
+
+def section_fig6(inp: Inputs) -> Section:
+    ft = inp.csv("frequency_tracking.csv")
+    figs = [("Fig. 6(a): G_RF at 2 Hz with touchdowns", inp.figure("fig6a_grf_touchdowns.png")),
+            ("Fig. 6(b): deviation per f", inp.figure("fig6b_frequency_deviation.png"))]
+    rows = ft.to_dict("records")
+    body = md_table(["f (Hz)", "measured (Hz)", "mean deviation (Hz)", "paper: mean", "variance", "paper: variance",
+                     "speed (m/s)", "fell"],
+                    [(fmt(r["freq_hz_cmd"], 1), fmt(r["freq_hz_measured"]), f"{r['deviation_mean_hz']:+.3f}",
+                      f"< {PAPER['freq_dev_mean_hz']}", fmt(r["deviation_var"], 4), f"< {PAPER['freq_dev_var']}",
+                      fmt(r["speed_mps"], 2), fmt(_bool(r["fell"]))) for r in rows])
+    return Section("fig6", "Fig. 6: frequency tracking of the low level", (
+        f"v = 0.8 m/s, f = 1.5 ... 4.0 Hz: mean frequency deviation < {PAPER['freq_dev_mean_hz']} Hz and "
+        f"variance < {PAPER['freq_dev_var']} at every f (section IV-A)."),
+        body, figs, [freq_verdict(rows, "ours (G from the simulator)")])
+
+
+def section_fig7(inp: Inputs) -> Section:
+    ft = inp.csv("frequency_tracking.csv").sort_values("freq_hz_cmd")
+    fig = inp.figure("fig7_base_height.png")
+    f, rng = ft["freq_hz_cmd"].to_numpy(float), ft["base_height_range_m"].to_numpy(float)
+    rho = float(np.corrcoef(np.argsort(np.argsort(f)), np.argsort(np.argsort(rng)))[0, 1])
+    monotone = bool(np.all(np.diff(rng) < 0))
+    level = "reproduced" if rho <= BASE_HEIGHT_RHO else "close" if rho < 0 else "not reproduced"
+    body = md_table(["f (Hz)", "base-height mean (m)", "range (cm)"],
+                    [(fmt(a, 1), fmt(m), fmt(100 * r, 1)) for a, m, r in
+                     zip(f, ft["base_height_mean_m"], rng)])
+    return Section("fig7", "Fig. 7: base height against step frequency", (
+        "(a) base height at 2 Hz over 5 s shows good stability; (b) the range of base height "
+        "decreases with increasing frequency (no numbers given)."),
+        body, [("our Fig. 7", fig)],
+        [Verdict(level, f"range from {100 * rng[0]:.1f} cm at {f[0]:g} Hz to {100 * rng[-1]:.1f} cm at {f[-1]:g} Hz, "
+                        f"Spearman ρ = {rho:.2f}{' (strictly decreasing)' if monotone else ''} "
+                        f"(reproduced at ρ ≤ {BASE_HEIGHT_RHO}, close at ρ < 0)")])
+
+
+def section_grf(inp: Inputs) -> Section:
+    m = inp.metrics("05_grf_estimator")
+    by_source = inp.csv("05_frequency_tracking_by_source.csv")
+    mse = inp.csv("05_estimator_mse.csv")
+    settle = inp.csv("05_settling.csv")
+    figs = [("frequency deviation per G source", inp.figure("05_fig6b_deviation_by_source.png")),
+            ("G_RF per G source", inp.figure("05_fig6a_grf_rf_by_source.png")),
+            ("G_sim against G_pred", inp.figure("05_grf_prediction_trace.png")),
+            ("settling into a trot from standing", inp.figure("05_settling.png"))]
+    body = ["Estimator MSE on held-out rollouts (against the simulator's G):", ""]
+    body += md_table(["rollouts of", "samples", "MSE estimator", "MSE constant 0.25", "MSE contact × c", "R²"],
+                     [(r["rollouts_of"], fmt(r["samples"]), fmt(r["mse_estimator"], 4), fmt(r["mse_constant_0.25"], 4),
+                       fmt(r["mse_contact_x_c"], 4), fmt(r["r2_estimator"])) for r in mse.to_dict("records")])
+    body += ["", "Fig. 6 protocol per G source (each policy runs on the G it was trained with):", ""]
+    rows = []
+    verdicts = []
+    for source in ("sim", "predicted", "constant"):
+        sel = by_source[by_source.grf_source == source].to_dict("records")
+        if not sel:
+            raise MissingInputError(f"{inp.root / 'tables/05_frequency_tracking_by_source.csv'} has no {source!r} rows")
+        dev = max(abs(float(r["deviation_mean_hz"])) for r in sel)
+        var = max(float(r["deviation_var"]) for r in sel)
+        rows.append((source, f"{dev:.3f}", f"{var:.4f}", fmt(sum(_bool(r["fell"]) for r in sel))))
+        if source != "sim":
+            verdicts.append(freq_verdict(sel, f"G {source}"))
+    body += md_table(["G source", "max |mean deviation| (Hz)", "max variance", "falls"], rows)
+    body += ["", "Settling into a steady trot after a walk command from standing (M-based initial phases "
+             "against none):", ""]
+    body += md_table(list(settle.columns), [[fmt(v, 2) if isinstance(v, float) else v for v in r]
+                                            for r in settle.itertuples(index=False)])
+    sim_m, sim_s = m.get("settle_sim_M_median_s"), m.get("settle_sim_stand_median_s")
+    if sim_m is None or sim_s is None:
+        raise MissingInputError(f"{inp.root / 'metrics/05_grf_estimator.json'} lacks settle_sim_* keys")
+    share_m, share_s = m.get("settle_sim_M_settled_share", 0), m.get("settle_sim_stand_settled_share", 0)
+    faster = (np.isfinite(sim_m) and (not np.isfinite(sim_s) or sim_m < sim_s)) or share_m > share_s
+    verdicts.append(Verdict("reproduced" if faster else "not reproduced",
+                            f"with the M-based initial phases the sim policy trots after a median {fmt(sim_m, 2)} s "
+                            f"({100 * share_m:.0f} % settled) against {fmt(sim_s, 2)} s ({100 * share_s:.0f} %) "
+                            "without (criterion: faster, or more runs settled)"))
+    return Section("grf", "Section III-C: the GRF estimator (and the initial-phase setup)", (
+        "A network predicting G from proprioception (joint states, contact indicators), trained "
+        "online with MSE and a curriculum ρ = iteration / N, lets the feedback oscillators run "
+        "without force sensors; a constant G = 0.25 degrades them to feedback-free clocks. The "
+        "initial phases of eq. 7 let the tracker converge quickly to a stable gait (no numbers given)."),
+        body, figs, verdicts)
+
+
+def _table1(inp: Inputs):
+    t1 = inp.csv("table1_rhythm_sync.csv")
+    t1["track"] = t1["music"].str.split().str[0]
+    return t1
+
+
+def section_table1(inp: Inputs) -> Section:
+    t1 = _table1(inp)
+    body = ["Δt_max (s) and σ(ω̃) (rad/s), ours / paper; `none` is δω = 0 (frequency matched, phase "
+            "left where the gait started), not in the paper.", ""]
+    rows, verdicts = [], []
+    get = {(r["track"], r["reward"]): r for r in t1.to_dict("records")}
+    for track, bpm in PAPER["table1_bpm"].items():
+        row = [f"{track} ({bpm})"]
+        for reward in (*REWARDS, "none"):
+            r = get.get((track, reward))
+            if r is None:
+                raise MissingInputError(f"{inp.root / 'tables/table1_rhythm_sync.csv'} has no row {track}/{reward}")
+            paper = PAPER["table1"].get((track, reward))
+            if paper:
+                row += [f"{r['dt_max_s']:.3f} / {paper[0]:.2f}", f"{r['omega_std']:.3f} / {paper[1]:.3f}"]
+            else:
+                row += [f"{r['dt_max_s']:.3f}", f"{r['omega_std']:.3f}"]
+        rows.append(row)
+        ours, (p_dt, p_om) = get[(track, "rhythm")], PAPER["table1"][(track, "rhythm")]
+        dt, om, fell = float(ours["dt_max_s"]), float(ours["omega_std"]), _bool(ours["fell"])
+        lvl_dt = ("reproduced" if dt <= p_dt + DT_MAX_TOL_S else "close" if dt <= DT_MAX_CLOSE_S else "not reproduced")
+        lvl_om = ("reproduced" if om <= p_om + OMEGA_STD_TOL else "close" if om <= OMEGA_STD_CLOSE
+                  else "not reproduced")
+        level = "not reproduced" if fell else max(lvl_dt, lvl_om, key=VERDICTS.index)
+        verdicts.append(Verdict(level, f"{track}, rhythm reward: Δt_max {dt:.3f} s vs {p_dt} (reproduced within "
+                                       f"+{DT_MAX_TOL_S} s, close ≤ {DT_MAX_CLOSE_S} s), σ(ω̃) {om:.3f} vs {p_om} "
+                                       f"(within +{OMEGA_STD_TOL}, close ≤ {OMEGA_STD_CLOSE})"
+                                       + ("; the robot fell" if fell else "")))
+    headers = ["music (BPM)"] + [f"{r} {m}" for r in (*REWARDS, "none") for m in ("Δt_max", "σ(ω̃)")]
+    body += md_table(headers, rows)
+    # The paper's ranking claim: ours has the lowest sigma and the best alignment on every track.
+    lowest_sigma, best_dt = [], []
+    for track in PAPER["table1_bpm"]:
+        ours = get[(track, "rhythm")]
+        others = [get[(track, r)] for r in REWARDS[1:]]
+        lowest_sigma.append(all(ours["omega_std"] < o["omega_std"] for o in others))
+        best_dt.append(all(ours["dt_max_s"] <= o["dt_max_s"] + RANK_DT_TOL_S for o in others))
+    n = len(lowest_sigma)
+    rank_level = ("reproduced" if all(lowest_sigma) and all(best_dt) else
+                  "close" if all(lowest_sigma) or all(best_dt) else "not reproduced")
+    verdicts.append(Verdict(rank_level, f"ranking: the rhythm reward has the lowest σ(ω̃) on {sum(lowest_sigma)} of {n} "
+                                        f"tracks and the best Δt_max (within {RANK_DT_TOL_S} s) on {sum(best_dt)} of {n} "
+                                        "(paper: best on both, every track)"))
+    body += ["", "Also measured: mean |Δt| and beat F-measure (70 ms) per track and reward:", ""]
+    body += md_table(["track", "reward", "dt_mean (s)", "beat F", "fell"],
+                     [(r["track"], r["reward"], fmt(r["dt_mean_s"]), fmt(r["beat_f_measure"]), fmt(_bool(r["fell"])))
+                      for r in t1.to_dict("records")])
+    return Section("table1", "Table I: rhythm synchronization on three tracks × three rewards", (
+        "Δt_max 0.06 / 0.01 / 0.03 s and σ(ω̃) 0.045 / 0.040 / 0.043 rad/s with the rhythm reward on "
+        "mLO1 / mJS4 / mJB1; Reward1 and Reward2 align too but with much larger σ(ω̃) (0.7-3.8 rad/s). "
+        "Ours runs on synthesized stand-ins at the paper's tempos (AIST++ audio is not redistributable)."),
+        body, [("phase error and ω̃ on mJS4, every modulator", inp.figure("rhythm_phase_error_mJS4.png"))],
+        verdicts)
+
+
+def section_fig8(inp: Inputs) -> Section:
+    t1 = _table1(inp)
+    fig = inp.figure("fig8_beat_alignment.png")
+    verdicts, rows = [], []
+    for track in ("mLO1", "mJS4"):
+        r = t1[(t1.track == track) & (t1.reward == "rhythm")]
+        if r.empty:
+            raise MissingInputError(f"{inp.root / 'tables/table1_rhythm_sync.csv'} has no row {track}/rhythm")
+        r = r.iloc[0]
+        f = float(r["beat_f_measure"])
+        rows.append((track, fmt(f), fmt(r["dt_mean_s"]), fmt(r["dt_max_s"])))
+        level = "reproduced" if f >= FIG8_F_REPRODUCED else "close" if f >= FIG8_F_CLOSE else "not reproduced"
+        verdicts.append(Verdict(level, f"{track}: beat F-measure {f:.3f} at ±70 ms (reproduced ≥ {FIG8_F_REPRODUCED}, "
+                                       f"close ≥ {FIG8_F_CLOSE})"))
+    return Section("fig8", "Fig. 8: beat alignment on mLO1 and mJS4", (
+        "4-s segments: the kinematic beats (peak G_RF per cycle) fall on the music beats: \"a strong "
+        "correlation between the robot's action and the music\" (no number beyond Table I)."),
+        md_table(["track", "beat F (70 ms)", "dt_mean (s)", "dt_max (s)"], rows),
+        [("our Fig. 8 (rhythm reward)", fig)], verdicts)
+
+
+def section_realtime(inp: Inputs) -> Section:
+    m = inp.metrics("08_realtime")
+    timing = inp.csv("realtime_timing.csv")
+    latency = inp.csv("realtime_latency.csv")
+    figs = [("compute time per component against its budget", inp.figure("realtime_timing.png")),
+            ("latency compensation", inp.figure("realtime_latency.png")),
+            ("median filter and noise bursts", inp.figure("realtime_median_filter.png"))]
+    body = md_table(["component", "calls", "budget (ms)", "median (ms)", "p99 (ms)", "max (ms)", "p99 / budget"],
+                    [(r["component"], fmt(r["calls"]), fmt(r["budget_ms"], 1), fmt(r["median_ms"], 3),
+                      fmt(r["p99_ms"], 3), fmt(r["max_ms"], 3), fmt(r["p99_of_budget"], 3))
+                     for r in timing.to_dict("records")])
+    rtf, misses, ticks = float(m["real_time_factor"]), int(m["deadline_misses"]), int(m["ticks"])
+    over = [r["component"] for r in timing.to_dict("records") if float(r["p99_of_budget"]) > 1.0]
+    body += ["", f"Wall clock, {fmt(m['timing_seconds'], 0)} s: real-time factor {rtf:.4f}, {misses} deadline misses "
+             f"of {ticks} ticks; unthrottled (simulated clock) factor {fmt(m['unthrottled_real_time_factor'], 2)}; "
+             f"machine load (1 min) {fmt(m.get('machine_load_1min'), 2)}; modulator: {m.get('modulator')}.", ""]
+    keeps_up = rtf >= REAL_TIME_FACTOR_MIN and misses <= DEADLINE_MISS_SHARE_MAX * ticks
+    level = "reproduced" if keeps_up and not over else "close" if keeps_up else "not reproduced"
+    verdicts = [Verdict(level, f"1000 / 100 / 20 Hz on this machine: p99 over budget for {over or 'no component'}; "
+                               f"real-time factor {rtf:.3f} (≥ {REAL_TIME_FACTOR_MIN}), deadline misses "
+                               f"{misses}/{ticks} (≤ {100 * DEADLINE_MISS_SHARE_MAX:g} %)")]
+    lat = int(m["max_latency_ms"])
+    pe_c, pe_u = float(m["phase_error_signed_s_compensated"]), float(m["phase_error_signed_s_uncompensated"])
+    dt_c, dt_u = float(m["dt_max_s_compensated"]), float(m["dt_max_s_uncompensated"])
+    body += [f"Latency compensation at {lat} ms added latency (mean over the swept tracks): signed error of the "
+             f"phase the high level used {pe_c:+.3f} s compensated, {pe_u:+.3f} s not; Δt_max {dt_c:.3f} s "
+             f"compensated, {dt_u:.3f} s not.", ""]
+    fixed = abs(pe_c) < 0.25 * lat / 1e3 and abs(pe_u) > 0.5 * lat / 1e3
+    verdicts.append(Verdict("reproduced" if fixed and dt_c <= dt_u else "close" if fixed else "not reproduced",
+                            f"timestamped phase: |phase error| {abs(pe_c):.3f} s with compensation against "
+                            f"{abs(pe_u):.3f} s without at {lat} ms (criterion: under a quarter of the latency with, "
+                            "over half without, and Δt_max no worse)"))
+    off1, off5 = int(m["burst_estimates_off_no_median"]), int(m["burst_estimates_off_median5"])
+    body += [f"Median filter (5 estimates), short tracker window with noise bursts: tempo estimates off by "
+             f"> 4 %: {off1} without, {off5} with.", ""]
+    verdicts.append(Verdict("reproduced" if off5 < off1 or (off5 == off1 == 0) else "not reproduced",
+                            f"median filter: {off1} → {off5} tempo estimates off by > 4 % under noise bursts"
+                            + (" (the bursts moved no estimate: nothing to remove)" if off1 == 0 else "")))
+    body += ["Latency sweep (simulated clock):", ""]
+    body += md_table(["track", "latency (ms)", "compensate", "Δt_max (s)", "phase error signed (s)", "fell"],
+                     [(r["track"], fmt(r["latency_ms"]), fmt(_bool(r["compensate"])), fmt(r["dt_max_s"]),
+                       f"{float(r['music_phase_error_signed_s']):+.3f}", fmt(_bool(r["fell"])))
+                      for r in latency.to_dict("records")])
+    return Section("realtime", "Section IV-C: the real-time controller", (
+        "On the robot: oscillators 1000 Hz, low level and GRF estimator 100 Hz (TorchScript), high level "
+        "20 Hz, microphone input; remedies: a balanced music window, timestamped audio with the phase "
+        "computed for the current time before each inference, a median filter over 5 tempo estimates. "
+        "Claimed to run in real time on hardware (no timing numbers given)."),
+        body, figs, verdicts)
+
+
+def section_own_figures(own: Inputs) -> list[Section]:
+    """Fig. 1, 9 and 3, made by notebook 09 (figures and metrics under its own output folder)."""
+    m = own.metrics("09_report")
+    fig1, fig9, fig3 = own.figure("fig1_two_gaits.png"), own.figure("fig9_beat_lamp.png"), own.figure("fig3_hierarchy.png")
+    g = m["fig1"]
+    tracks = list(g["tracks"])
+    freqs = [float(g["freq_hz"][t]) for t in tracks]
+    ratio = max(freqs) / min(freqs)
+    fell = any(g["fell"][t] for t in tracks)
+    body1 = md_table(["track", "tempo (BPM)", "fold", "step frequency (Hz)", "fell"],
+                     [(t, fmt(g["tempo_bpm"][t], 1), fmt(g["fold"][t], 2), fmt(g["freq_hz"][t], 2), fmt(g["fell"][t]))
+                      for t in tracks])
+    body1 += ["", f"Frames from the {g['controller']}."]
+    s1 = Section("fig1", "Fig. 1: the robot walking to mLO1 and mJB1 (simulation counterpart)", (
+        "Outdoors on a Go1: rhythm-synchronized walking to mLO1 (89.6 BPM) and mJB1 (181.8 BPM), two "
+        "distinct gaits, the RF leg lit."), body1, [("our Fig. 1", fig1)],
+        [Verdict("reproduced" if ratio >= DISTINCT_GAIT_RATIO and not fell else "not reproduced",
+                 f"step frequencies {' and '.join(f'{f:.2f}' for f in freqs)} Hz ({ratio:.2f}×), "
+                 f"{'a fall' if fell else 'no fall'} (criterion: ≥ {DISTINCT_GAIT_RATIO}×, no fall)")])
+    a = m["fig9"]
+    share = float(a["share_within_window"])
+    level = "reproduced" if share >= FIG9_SHARE_REPRODUCED else "close" if share >= FIG9_SHARE_CLOSE else "not reproduced"
+    body9 = [f"{a['track']} stand-in, {a['beats']} beats after {fmt(a['start_s'], 1)} s: the lamp (on within "
+             f"±{1e3 * a['window_s']:.0f} ms of a beat) meets an RF kinematic beat on {100 * share:.0f} % of them; "
+             f"beat-to-footfall signed mean {1e3 * a['dt_signed_mean_s']:+.0f} ms, max |Δt| "
+             f"{1e3 * a['dt_max_s']:.0f} ms. {a['controller']}."]
+    s9 = Section("fig9", "Fig. 9: key frames with a beat light beside the RF leg (simulation counterpart)", (
+        "The robot suspended; a light strip near the sound source flashes on the music beats beside "
+        "the RF leg's light strip: the footfall visibly meets the beat."), body9, [("our Fig. 9", fig9)],
+        [Verdict(level, f"{100 * share:.0f} % of beats meet an RF footfall within the lamp's ±{1e3 * a['window_s']:.0f} ms "
+                        f"(reproduced ≥ {100 * FIG9_SHARE_REPRODUCED:.0f} %, close ≥ {100 * FIG9_SHARE_CLOSE:.0f} %)")])
+    h = m["fig3"]
+    body3 = [f"Drawn from {h['track']} at t = {fmt(h['t_s'], 2)} s of the rollout: θ = {fmt(h['theta'], 2)} rad, "
+             f"φ = ({', '.join(fmt(p, 2) for p in h['phi'])}) rad, f_m = {fmt(h['f_m_hz'], 3)} Hz, δω = "
+             f"{h['delta_omega']:+.3f} rad/s, ω̃ = {fmt(h['omega_tilde'], 3)} rad/s, G = "
+             f"({', '.join(fmt(x, 2) for x in h['grf'])})."]
+    finite = bool(np.all(np.isfinite(h["phi"])) and np.isfinite(h["theta"]))
+    s3 = Section("fig3", "Fig. 3: the controller hierarchy", (
+        "The hierarchy with the music phase ring (green dot: the current music frame) and the "
+        "oscillator phase ring (four legs; oscillator 1, RF, bound to the beat). A diagram."),
+        body3, [("our Fig. 3, drawn from a rollout", fig3)],
+        [Verdict("reproduced" if finite and not h["fell"] else "not reproduced",
+                 "drawn from the state of a real rollout (no fall), every number in it from that instant")])
+    return [s1, s9, s3]
+
+
+# ---------------------------------------------------------------------------------------------
+# Beyond the paper.
+# ---------------------------------------------------------------------------------------------
+
+def section_beyond(inp: Inputs) -> Section:
+    body = []
+    real = inp.csv("rhythm_real_music.csv")
+    body += ["**Held-out real music** (public-domain dance tunes rendered with a General MIDI soundfont, "
+             "60-200 BPM, beats from the score; none used in training):", ""]
+    body += md_table(["reward", "tracks", "median Δt_max (s)", "mean dt_mean (s)", "mean beat F", "mean σ(ω̃)",
+                      "share Δt_max < 0.1 s", "falls"],
+                     [(r["reward"], fmt(r["tracks"]), fmt(r["dt_max_s_median"]), fmt(r["dt_mean_s_mean"]),
+                       fmt(r["beat_f_measure_mean"]), fmt(r["omega_std_mean"]), fmt(r["share_dt_max_under_0_1"], 2),
+                       fmt(r["falls"])) for r in real.to_dict("records")])
+    e2e = inp.csv("rhythm_end_to_end.csv")
+    body += ["", "**End to end through our beat tracker** (`python -m mw_lib dance` on the stand-ins' audio; "
+             "the metrics against the tracked beats):", ""]
+    body += md_table(["music", "tracked tempo (BPM)", "step f (Hz)", "fold", "tracked vs true beats, max (s)",
+                      "Δt_max (s)", "beat F", "σ(ω̃)", "fell"],
+                     [(r["music"], fmt(r["tempo_bpm_tracked"], 1), fmt(r["freq_hz"], 2), fmt(r["fold"], 2),
+                       fmt(r["tracked_vs_true_beat_max_s"]), fmt(r["dt_max_s"]), fmt(r["beat_f_measure"]),
+                       fmt(r["omega_std"]), fmt(_bool(r["fell"]))) for r in e2e.to_dict("records")])
+    tc = inp.csv("rhythm_tempo_changes.csv")
+    body += ["", "**Tempo changes** (synthetic beats with a tempo step at 10 s or a 3 % drift; metrics over "
+             "the whole walk after the warm-up, step included):", ""]
+    body += md_table(["track", "reward", "Δt_max (s)", "dt_mean (s)", "beat F", "σ(ω̃)", "fell"],
+                     [(r["track"], r["reward"], fmt(r["dt_max_s"]), fmt(r["dt_mean_s"]), fmt(r["beat_f_measure"]),
+                       fmt(r["omega_std"]), fmt(_bool(r["fell"]))) for r in tc.to_dict("records")])
+    seeds = inp.csv("rhythm_seeds.csv", required=False)  # optional: written only when seeds are shipped
+    body += ["", "**Training seeds**:", ""]
+    if seeds is None:
+        body += ["only seed 1 of each modulator is shipped (`tables/rhythm_seeds.csv` not written by notebook "
+                 "07): no spread over seeds to report."]
+    else:
+        body += md_table(list(seeds.columns), [[fmt(v) for v in r] for r in seeds.itertuples(index=False)])
+    rob = inp.csv("realtime_median_filter_robot.csv")
+    m8 = inp.metrics("08_realtime")
+    body += ["", "**Robustness of the real-time loop**: the robot walking to a track with loud noise bursts "
+             "(short tracker window), with and without the median filter:", ""]
+    body += md_table(list(rob.columns), [[fmt(v) for v in r] for r in rob.itertuples(index=False)])
+    body += ["", f"Audio underrun (the stream stalls, then returns): events {', '.join(m8['underrun_events']) or 'none'}."]
+    bt = inp.csv("beat_tracking.csv")
+    real_bt = bt[bt["set"] == "real music"]
+    body += ["", "**Beat tracking on real music** (24 rendered excerpts with score beats):", ""]
+    body += md_table(["tracker", "F-measure", "CMLt", "AMLt", "tempo within 4 %", "octave errors"],
+                     [(r.tracker, fmt(r.f_measure), fmt(r.cmlt), fmt(r.amlt), fmt(r.tempo_within_4pct, 2),
+                       fmt(r.octave_errors)) for r in real_bt.itertuples()])
+    m4 = inp.metrics("04_frequency_tracking")
+    plain = m4.get("plain_per_freq")  # optional: null when the plain-PPO ablation is not shipped
+    body += ["", "**Low-level ablation: plain joint-target PPO** (no foot-trajectory prior):", ""]
+    if plain:
+        body += md_table(["f (Hz)", "mean deviation (Hz)", "variance", "speed (m/s)", "fell"],
+                         [(fmt(r["freq_hz_cmd"], 1), f"{r['deviation_mean_hz']:+.3f}", fmt(r["deviation_var"], 4),
+                           fmt(r["speed_mps"], 2), fmt(_bool(r["fell"]))) for r in plain])
+    else:
+        body += ["not shipped (`plain_per_freq` is null in `metrics/04_frequency_tracking.json`)."]
+    figs = [("real music: mean |Δt| per excerpt", inp.figure("rhythm_real_music.png")),
+            ("the rhythm modulator through a tempo step", inp.figure("rhythm_tempo_step.png"))]
+    return Section("beyond", "Beyond the paper", "Not in the paper.", body, figs, [])
+
+
+# ---------------------------------------------------------------------------------------------
+# The page.
+# ---------------------------------------------------------------------------------------------
+
+# Sections in report order: (key, builder, reads from 'inputs' or 'own').
+SECTIONS = (
+    ("fig1", None, "own"), ("fig2", section_fig2, "inputs"), ("fig3", None, "own"),
+    ("fig4", section_fig4, "inputs"), ("fig5", section_fig5, "inputs"), ("fig6", section_fig6, "inputs"),
+    ("fig7", section_fig7, "inputs"), ("grf", section_grf, "inputs"), ("table1", section_table1, "inputs"),
+    ("fig8", section_fig8, "inputs"), ("realtime", section_realtime, "inputs"), ("fig9", None, "own"),
+)
+
+
+def _rel(path: Path, start: Path) -> str:
+    return Path(os.path.relpath(Path(path).resolve(), Path(start).resolve())).as_posix()
+
+
+def _git_commit(root: Path) -> str:
+    try:
+        out = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=root, capture_output=True,
+                             text=True, timeout=10)
+        return out.stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def collect_sections(inputs_root: Path, own_root: Path, allow_missing: bool = False):
+    """Builds every section; returns (sections, missing, inputs, own). A missing input raises
+    MissingInputError unless allow_missing, which records it and leaves the section out."""
+    inp, own = Inputs(inputs_root), Inputs(own_root)
+    built, missing = {}, []
+    try:
+        for s in section_own_figures(own):
+            built[s.key] = s
+    except MissingInputError as err:
+        if not allow_missing:
+            raise
+        for key in ("fig1", "fig3", "fig9"):
+            missing.append((key, str(err)))
+    for key, builder, _ in SECTIONS:
+        if builder is None:
+            continue
+        try:
+            built[key] = builder(inp)
+        except MissingInputError as err:
+            if not allow_missing:
+                raise
+            missing.append((key, str(err)))
+    try:
+        built["beyond"] = section_beyond(inp)
+    except MissingInputError as err:
+        if not allow_missing:
+            raise
+        missing.append(("beyond", str(err)))
+    order = [k for k, _, _ in SECTIONS] + ["beyond"]
+    return [built[k] for k in order if k in built], missing, inp, own
+
+
+def render_markdown(sections, missing, out_path: Path, inp: Inputs, own: Inputs, smoke: bool = False) -> str:
+    out_dir = Path(out_path).parent
+    from mw_lib import REPO_ROOT
+
+    lines = ["# Reproduction report: \"Music-Driven Legged Robots: Synchronized Walking to Rhythmic Beats\"", "",
+             f"Generated by `notebooks/09_report.ipynb` (`mw_lib.report.build_report`) at "
+             f"{datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}, git "
+             f"`{_git_commit(REPO_ROOT)}`{' — SMOKE run (fewer rendered frames)' if smoke else ''}. Every number below "
+             "is read from the files the notebooks wrote (listed at the end); the paper's claims and the "
+             "verdict thresholds are the constants of `mw_lib/report.py`. Everything here is simulation "
+             "(MuJoCo, our own Go1 model and training); the paper's Fig. 1, 5 and 9 and section IV-C are hardware.",
+             "", "## Summary", ""]
+    rows = []
+    for s in sections:
+        if not s.verdicts:
+            continue
+        rows.append((s.title.split(":")[0], s.level, "; ".join(v.reason for v in s.verdicts if v.level == s.level)))
+    for key, err in missing:
+        rows.append((key, "not available", f"not available: {err}"))
+    lines += md_table(["paper item", "verdict", "deciding claim"], rows)
+    counts = {lvl: sum(r[1] == lvl for r in rows) for lvl in (*VERDICTS, "not available")}
+    lines += ["", ", ".join(f"{n} {lvl}" for lvl, n in counts.items() if n) + ".", ""]
+    for s in sections:
+        lines += [f"## {s.title}", "", f"**Paper.** {s.paper}", "", "**Ours.**", ""] + s.body + [""]
+        for caption, path in s.figures:
+            lines += [f"![{caption}]({_rel(path, out_dir)})", f"*{caption}* (`{_rel(path, out_dir)}`)", ""]
+        for v in s.verdicts:
+            lines += [f"- {v.markdown()}"]
+        lines += [""]
+    for key, err in missing:
+        lines += [f"## {key}", "", f"**not available: {err}** (built with allow_missing=True)", ""]
+    lines += ["## Inputs", "", "Every file this report read:", ""]
+    lines += [f"- `{_rel(p, out_dir)}`" for p in [*inp.used, *own.used]]
+    return "\n".join(lines) + "\n"
+
+
+def build_report(inputs_root: Path, own_root: Path, out_path: Path, allow_missing: bool = False,
+                 smoke: bool = False) -> dict:
+    """Writes the report to out_path; returns {'path', 'verdicts' {key: level}, 'missing', 'inputs'}.
+
+    inputs_root: where notebooks 01-08 wrote (results/); own_root: where notebook 09 wrote its
+    figures and metrics. Raises MissingInputError naming the first missing input (unless
+    allow_missing). Nothing is written when it raises.
+    """
+    sections, missing, inp, own = collect_sections(inputs_root, own_root, allow_missing)
+    text = render_markdown(sections, missing, Path(out_path), inp, own, smoke)
+    out_path = Path(out_path)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    out_path.write_text(text)
+    return {"path": out_path, "verdicts": {s.key: s.level for s in sections if s.verdicts},
+            "claims": {s.key: [dataclasses.asdict(v) for v in s.verdicts] for s in sections},
+            "missing": missing, "inputs": [str(p) for p in [*inp.used, *own.used]]}
