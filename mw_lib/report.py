@@ -15,8 +15,8 @@ worst of its claims' verdicts.
 `MissingInputError` naming it, so a report can never carry a stale or invented number. Exactly two
 inputs are optional, because their absence is a documented state rather than a failure:
 `tables/rhythm_seeds.csv` (notebook 07 writes it only when extra training seeds are shipped) and
-the plain-PPO ablation in `metrics/04_frequency_tracking.json` (`plain_per_freq`, null when the
-ablation checkpoint is not shipped). `build_report(..., allow_missing=True)` instead replaces a
+`tables/frequency_tracking_plain.csv` (the plain-PPO low-level ablation, written by notebook 04
+only when that checkpoint is shipped); the report then says so in their place. `build_report(..., allow_missing=True)` instead replaces a
 section whose inputs are missing with a visible "not available: <file> missing" line (for drafts;
 the notebook's default is False).
 """
@@ -610,15 +610,14 @@ def section_beyond(inp: Inputs) -> Section:
     body += md_table(["tracker", "F-measure", "CMLt", "AMLt", "tempo within 4 %", "octave errors"],
                      [(r.tracker, fmt(r.f_measure), fmt(r.cmlt), fmt(r.amlt), fmt(r.tempo_within_4pct, 2),
                        fmt(r.octave_errors)) for r in real_bt.itertuples()])
-    m4 = inp.metrics("04_frequency_tracking")
-    plain = m4.get("plain_per_freq")  # optional: null when the plain-PPO ablation is not shipped
-    body += ["", "**Low-level ablation: plain joint-target PPO** (no foot-trajectory prior):", ""]
-    if plain:
+    plain = inp.csv("frequency_tracking_plain.csv", required=False)  # optional: the ablation may be unshipped
+    body += ["", "**Low-level ablation: plain joint-target PPO** (no foot-trajectory prior, shorter budget):", ""]
+    if plain is not None:
         body += md_table(["f (Hz)", "mean deviation (Hz)", "variance", "speed (m/s)", "fell"],
-                         [(fmt(r["freq_hz_cmd"], 1), f"{r['deviation_mean_hz']:+.3f}", fmt(r["deviation_var"], 4),
-                           fmt(r["speed_mps"], 2), fmt(_bool(r["fell"]))) for r in plain])
+                         [(fmt(r["freq_hz_cmd"], 1), f"{float(r['deviation_mean_hz']):+.3f}", fmt(r["deviation_var"], 4),
+                           fmt(r["speed_mps"], 2), fmt(_bool(r["fell"]))) for r in plain.to_dict("records")])
     else:
-        body += ["not shipped (`plain_per_freq` is null in `metrics/04_frequency_tracking.json`)."]
+        body += ["not shipped (`tables/frequency_tracking_plain.csv` not written by notebook 04)."]
     figs = [("real music: mean |Δt| per excerpt", inp.figure("rhythm_real_music.png")),
             ("the rhythm modulator through a tempo step", inp.figure("rhythm_tempo_step.png"))]
     return Section("beyond", "Beyond the paper", "Not in the paper.", body, figs, [])

@@ -391,7 +391,7 @@ def fig3_hierarchy(snapshot: dict, robot_image: np.ndarray | None = None):
     _block(ax, (xs[0], y), w, h, "high level π_h  (20 Hz)", [
         f"obs (11):",
         f" f_m obs  {o[0]:+.2f}  (f_m {s['f_m_hz']:.2f} Hz)",
-        f" cos,sin(θ+{s['theta_shift']:+.2f}) {o[1]:+.2f} {o[2]:+.2f}",
+        f" cos,sin(θ{s['theta_shift']:+.2f}) {o[1]:+.2f} {o[2]:+.2f}",
         f" cos,sin φ_RF  {o[3]:+.2f} {o[4]:+.2f}",
         f" cos,sin φ_LF  {o[5]:+.2f} {o[6]:+.2f}",
         f" cos,sin φ_RH  {o[7]:+.2f} {o[8]:+.2f}",
@@ -418,7 +418,7 @@ def fig3_hierarchy(snapshot: dict, robot_image: np.ndarray | None = None):
         f"base height {s['base_height_m']:.3f} m",
         f"speed x {s['speed_x_mps']:.2f} m/s"], (0.95, 0.95, 0.95))
     if robot_image is not None:
-        inset = fig.add_axes((xs[3] / 1.72 + 0.012, y + 0.02, w / 1.72 - 0.024, 0.24))
+        inset = fig.add_axes((xs[3] / 1.72 + 0.012, y + 0.015, w / 1.72 - 0.024, 0.2))
         inset.imshow(robot_image), inset.set_xticks([]), inset.set_yticks([])
     mid = y + h / 2
     _arrow(ax, (xs[0] + w, mid), (xs[1], mid), "δω")
