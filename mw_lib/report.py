@@ -472,7 +472,8 @@ def section_realtime(inp: Inputs) -> Section:
     latency = inp.csv("realtime_latency.csv")
     figs = [("compute time per component against its budget", inp.figure("realtime_timing.png")),
             ("latency compensation", inp.figure("realtime_latency.png")),
-            ("median filter and noise bursts", inp.figure("realtime_median_filter.png"))]
+            ("median filter and noise bursts", inp.figure("realtime_median_filter.png")),
+            ("audio underrun: walk on, stand, resume", inp.figure("realtime_underrun.png"))]
     body = md_table(["component", "calls", "budget (ms)", "median (ms)", "p99 (ms)", "max (ms)", "p99 / budget"],
                     [(r["component"], fmt(r["calls"]), fmt(r["budget_ms"], 1), fmt(r["median_ms"], 3),
                       fmt(r["p99_ms"], 3), fmt(r["max_ms"], 3), fmt(r["p99_of_budget"], 3))

@@ -32,7 +32,7 @@ LAMP_WINDOW_S = 0.05
 # Lamp: radius (m), offset from the RF thigh in the trunk frame (m: ahead, to the right, up) and
 # its colours lit / unlit (RGBA), emission when lit.
 LAMP_RADIUS_M = 0.03
-LAMP_OFFSET_M = (0.22, -0.10, 0.02)
+LAMP_OFFSET_M = (0.16, -0.08, 0.05)
 LAMP_RGBA_ON = (0.15, 1.0, 0.25, 1.0)
 LAMP_RGBA_OFF = (0.12, 0.16, 0.12, 1.0)
 LAMP_EMISSION = 0.9
@@ -209,14 +209,15 @@ def fig1_times(rollout: DanceRollout, track: str, start_s: float, n_frames: int)
     return first + np.arange(n_frames) * period / n_frames
 
 
-def fig1_two_gaits(rollout: DanceRollout, renderer: FrameRenderer, start_s: float, n_frames: int = 4):
+def fig1_two_gaits(rollout: DanceRollout, renderer: FrameRenderer, start_s: float, n_frames: int = 4,
+                   tracks=FIG1_TRACKS):
     """Fig. 1 (simulation): a row of frames per track over one step cycle, RF leg lit, with the
     track's tempo, fold and step frequency; returns the figure."""
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(len(rollout.tracks), n_frames, figsize=(2.6 * n_frames, 2.3 * len(rollout.tracks)),
+    fig, axes = plt.subplots(len(tracks), n_frames, figsize=(2.6 * n_frames, 2.3 * len(tracks)),
                              squeeze=False)
-    for row, track in enumerate(rollout.tracks):
+    for row, track in enumerate(tracks):
         i = rollout.index(track)
         times = fig1_times(rollout, track, start_s, n_frames)
         beats = rollout.beats(track)
