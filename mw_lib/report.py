@@ -295,6 +295,9 @@ def freq_verdict(rows, label: str) -> Verdict:
     ok = (dev < bound) & (var < var_bound) & ~fell
     text = (f"{label}: |mean deviation| ≤ {dev.max():.3f} Hz, variance ≤ {var.max():.4f}, "
             f"{int(fell.sum())} falls; paper's bounds (< {bound} Hz, < {var_bound}) met at {int(ok.sum())} of {len(ok)} f")
+    missed = [f"{float(r['freq_hz_cmd']):g}" for r, k in zip(rows, ok) if not k and "freq_hz_cmd" in r]
+    if missed:
+        text += f" (missed at {', '.join(missed)} Hz)"
     if ok.all():
         return Verdict("reproduced", text)
     if (not fell.any()) and ((~ok).sum() <= 1 or (dev < FREQ_CLOSE_FACTOR * bound).all()):
