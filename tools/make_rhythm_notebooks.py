@@ -65,8 +65,9 @@ which notebook 07 uses for testing.
 
 **Budget.** One high-level step is 5 low-level steps, 25 physics steps (50 ms simulated). Each
 policy trains for the same number of high-level steps (400 k steps, 5.6 h of simulated
-walking), sized to at most about 12 minutes on this 2-core machine while it shares the cores
-with another training run (about 550 steps/s then; about twice that alone). By default (`TRAIN = False`) the notebook loads the shipped policies from
+walking). Measured on this 2-core machine: about 1000 steps/s with the cores to itself (Reward1
+6.3 min, Reward2 6.9 min), 384 steps/s for the rhythm run, which shared the cores with two other
+training runs (17.4 min); a smoke run of 1024 steps takes seconds. By default (`TRAIN = False`) the notebook loads the shipped policies from
 `results/checkpoints/high_level_{rhythm,reward1,reward2}/`; a smoke run trains three tiny
 policies into a scratch folder and never touches `results/`."""),
 code("""SMOKE = False
