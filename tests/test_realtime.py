@@ -409,3 +409,27 @@ def test_notebook_08_smoke_metrics(smoke_notebook):
     assert m["phase_error_signed_s_uncompensated"] == pytest.approx(-m["max_latency_ms"] / 1e3, abs=0.015)
     assert m["burst_estimates_off_median5"] <= m["burst_estimates_off_no_median"]
     assert m["underrun_events"][:3] == ["walk", "underrun", "stand"]
+
+
+@pytest.mark.slow
+def test_dance_realtime_command_reports_timing(tmp_path):
+    """`dance AUDIO --realtime --json`: the wall-clock controller behind the CLI, every key present."""
+    import json
+    import subprocess
+    import sys
+
+    import soundfile as sf
+
+    from mw_lib.music import standin_track
+
+    audio, sr, _ = standin_track("mJS4")
+    path = tmp_path / "mJS4.wav"
+    sf.write(path, audio[: int(12 * sr)], sr)
+    out = subprocess.run([sys.executable, "-m", "mw_lib", "dance", str(path), "--seconds", "10",
+                          "--realtime", "--json"], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    result = json.loads(out.stdout)
+    for key in ("tempo_bpm", "freq_hz", "fold", "dt_max_s", "dt_mean_s", "beat_f_measure",
+                "omega_std", "fell", "music_beats", "kinematic_beats", "timing"):
+        assert key in result, key
+    assert result["timing"]["real_time_factor"] > 0.9

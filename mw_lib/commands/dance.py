@@ -31,6 +31,9 @@ def add_arguments(parser):
     parser.add_argument("--checkpoint", default=None, help="modulator folder (default: the shipped one)")
     parser.add_argument("--video", default=None, metavar="OUT.mp4",
                         help="render the walk (MuJoCo offscreen) with the music as its sound track")
+    parser.add_argument("--realtime", action="store_true",
+                        help="run against the wall clock with the audio streamed in 20-ms blocks "
+                             "(mw_lib.realtime); adds `timing`")
 
 
 def run(args) -> dict:
@@ -48,6 +51,13 @@ def run(args) -> dict:
     if args.checkpoint is not None:
         high = rhythm.HighLevelPolicy.load(args.checkpoint)
     warmup = rhythm.WARMUP_S if args.warmup is None else args.warmup
+    if args.realtime:
+        if args.video is not None:
+            raise MwError("--video is not available with --realtime (render the offline run instead)")
+        from mw_lib.realtime import run_realtime
+
+        return run_realtime(args.audio, seconds=args.seconds, reward=args.reward, clock="wall",
+                            high_policy=high, warmup_s=warmup, seed=args.seed)
     result = rhythm.dance(args.audio, seconds=args.seconds, reward=args.reward, high_policy=high,
                           warmup_s=warmup, seed=args.seed, record_qpos=args.video is not None)
     out = result.as_dict()
