@@ -416,11 +416,13 @@ def section_table1(inp: Inputs) -> Section:
         lvl_dt = ("reproduced" if dt <= p_dt + DT_MAX_TOL_S else "close" if dt <= DT_MAX_CLOSE_S else "not reproduced")
         lvl_om = ("reproduced" if om <= p_om + OMEGA_STD_TOL else "close" if om <= OMEGA_STD_CLOSE
                   else "not reproduced")
-        level = "not reproduced" if fell else max(lvl_dt, lvl_om, key=VERDICTS.index)
-        verdicts.append(Verdict(level, f"{track}, rhythm reward: Δt_max {dt:.3f} s vs {p_dt} (reproduced within "
-                                       f"+{DT_MAX_TOL_S} s, close ≤ {DT_MAX_CLOSE_S} s), σ(ω̃) {om:.3f} vs {p_om} "
-                                       f"(within +{OMEGA_STD_TOL}, close ≤ {OMEGA_STD_CLOSE})"
-                                       + ("; the robot fell" if fell else "")))
+        fall = "; the robot fell" if fell else ""
+        verdicts.append(Verdict("not reproduced" if fell else lvl_dt,
+                                f"{track}, rhythm reward: Δt_max {dt:.3f} s vs the paper's {p_dt} s (reproduced within "
+                                f"+{DT_MAX_TOL_S} s, close ≤ {DT_MAX_CLOSE_S} s){fall}"))
+        verdicts.append(Verdict("not reproduced" if fell else lvl_om,
+                                f"{track}, rhythm reward: σ(ω̃) {om:.3f} vs the paper's {p_om} rad/s (reproduced within "
+                                f"+{OMEGA_STD_TOL}, close ≤ {OMEGA_STD_CLOSE}){fall}"))
     headers = ["music (BPM)"] + [f"{r} {m}" for r in (*REWARDS, "none") for m in ("Δt_max", "σ(ω̃)")]
     body += md_table(headers, rows)
     # The paper's ranking claim: ours has the lowest sigma and the best alignment on every track.
