@@ -150,6 +150,8 @@ if report["missing"]:
 code("""display(Markdown(report["path"].read_text()))"""),
 ]
 
+for i, cell in enumerate(cells):  # stable ids: regenerating leaves an unchanged notebook alone
+    cell["id"] = f"nb09-cell{i:02d}"
 nb = nbf.v4.new_notebook(cells=cells, metadata={"kernelspec": KERNEL, "language_info": {"name": "python"}})
 nbf.write(nb, ROOT / "notebooks" / "09_report.ipynb")
 print("wrote notebooks/09_report.ipynb")
