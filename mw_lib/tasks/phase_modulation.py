@@ -45,6 +45,7 @@ from mw_lib import rewards
 from mw_lib.errors import ObservationError
 from mw_lib.go1 import constants as c
 from mw_lib.tasks.phase_tracking import NO_RANDOMIZATION, N_SUBSTEPS, BatchedPhaseTracking
+from mw_lib.tasks.vec_env import BatchedTaskVecEnv
 
 OBSERVATION_LAYOUT = collections.OrderedDict([
     ("step_frequency", 1),
@@ -417,86 +418,27 @@ class BatchedPhaseModulation:
 # SB3 adapter.
 # ---------------------------------------------------------------------------------------------
 
-def _vec_env_base():
-    from stable_baselines3.common.vec_env.base_vec_env import VecEnv
-
-    return VecEnv
-
-
 def make_vec_env(low_policy, bank: MusicBank, n_envs: int, config: ModulationConfig = ModulationConfig(),
                  seed: int = 0, n_threads: int = 2):
     """Returns a `PhaseModulationVecEnv` (SB3 VecEnv, auto-reset on random segments)."""
     return PhaseModulationVecEnv(low_policy, bank, n_envs, config, seed, n_threads)
 
 
-class PhaseModulationVecEnv(_vec_env_base()):
+class PhaseModulationVecEnv(BatchedTaskVecEnv):
     """`n_envs` modulated robots behind SB3's VecEnv interface, with auto-reset.
 
-    `infos[i]` carries 'terminal_observation', 'TimeLimit.truncated' and 'episode' at episode ends.
+    `infos[i]` carries 'terminal_observation', 'TimeLimit.truncated' and 'episode' at episode ends
+    (mw_lib.tasks.vec_env.BatchedTaskVecEnv); the task takes delta_omega / bound as a (n,) array.
     """
 
     def __init__(self, low_policy, bank: MusicBank, n_envs: int,
                  config: ModulationConfig = ModulationConfig(), seed: int = 0, n_threads: int = 2):
         import gymnasium as gym
 
-        self.task = BatchedPhaseModulation(low_policy, bank, n_envs, config, seed=seed,
-                                           n_threads=n_threads)
-        self.render_mode = None
-        super().__init__(n_envs, gym.spaces.Box(-np.inf, np.inf, (OBSERVATION_SIZE,), np.float32),
-                         gym.spaces.Box(-1.0, 1.0, (ACTION_SIZE,), np.float32))
-        self._actions = np.zeros(n_envs)
-        self._returns = np.zeros(n_envs)
-        self._lengths = np.zeros(n_envs, dtype=int)
-        self._seed = seed
-
-    def reset(self):
-        self._returns[:] = 0
-        self._lengths[:] = 0
-        return self.task.reset().astype(np.float32)
-
-    def step_async(self, actions):
-        self._actions = np.asarray(actions, dtype=float).reshape(self.num_envs)
-
-    def step_wait(self):
-        obs, reward, terminated, truncated = self.task.step(self._actions)
-        self._returns += reward
-        self._lengths += 1
-        done = terminated | truncated
-        infos = [{} for _ in range(self.num_envs)]
-        ended = np.flatnonzero(done)
-        if len(ended):
-            for i in ended:
-                infos[i]["terminal_observation"] = obs[i].astype(np.float32)
-                infos[i]["TimeLimit.truncated"] = bool(truncated[i])
-                infos[i]["episode"] = {"r": float(self._returns[i]), "l": int(self._lengths[i])}
-            obs = self.task.reset(ended)
-            self._returns[ended] = 0
-            self._lengths[ended] = 0
-        return obs.astype(np.float32), reward.astype(np.float32), done, infos
-
-    def close(self):
-        pass
-
-    def seed(self, seed=None):  # SB3 API; the task's generator was seeded at construction
-        return [self._seed + i for i in range(self.num_envs)]
-
-    def get_attr(self, attr_name, indices=None):
-        return [getattr(self, attr_name) for _ in self._get_indices(indices)]
-
-    def set_attr(self, attr_name, value, indices=None):
-        setattr(self, attr_name, value)
-
-    def env_method(self, method_name, *method_args, indices=None, **method_kwargs):
-        return [getattr(self, method_name)(*method_args, **method_kwargs)
-                for _ in self._get_indices(indices)]
-
-    def env_is_wrapped(self, wrapper_class, indices=None):
-        return [False for _ in self._get_indices(indices)]
-
-    def _get_indices(self, indices):
-        if indices is None:
-            return range(self.num_envs)
-        return [indices] if isinstance(indices, int) else indices
+        task = BatchedPhaseModulation(low_policy, bank, n_envs, config, seed=seed, n_threads=n_threads)
+        super().__init__(task, gym.spaces.Box(-np.inf, np.inf, (OBSERVATION_SIZE,), np.float32),
+                         gym.spaces.Box(-1.0, 1.0, (ACTION_SIZE,), np.float32), seed)
+        self._action_shape = (n_envs,)
 
 
 # ---------------------------------------------------------------------------------------------

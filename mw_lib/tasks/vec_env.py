@@ -19,20 +19,22 @@ OBSERVATION_SPACE = gym.spaces.Box(-np.inf, np.inf, (OBSERVATION_SIZE,), np.floa
 ACTION_SPACE = gym.spaces.Box(-1.0, 1.0, (ACTION_SIZE,), np.float32)
 
 
-class PhaseTrackingVecEnv(VecEnv):
-    """`n_envs` phase-tracking robots behind SB3's VecEnv interface, with auto-reset.
+class BatchedTaskVecEnv(VecEnv):
+    """SB3's VecEnv over a batched task (all robots in one process), with auto-reset.
 
-    `infos[i]` carries 'terminal_observation' and 'TimeLimit.truncated' at episode ends, and
-    'episode' (return 'r', length 'l') so SB3's logger reports episode statistics.
+    The task provides `reset(idx=None) -> obs (n, d)` and `step(actions) -> (obs, reward,
+    terminated, truncated)`. `infos[i]` carries 'terminal_observation' and 'TimeLimit.truncated'
+    at episode ends, and 'episode' (return 'r', length 'l') so SB3's logger reports episodes.
     """
 
-    def __init__(self, n_envs: int, config: TaskConfig = TaskConfig(), seed: int = 0,
-                 n_threads: int = 2):
-        self.task = BatchedPhaseTracking(n_envs, config, seed=seed, n_threads=n_threads)
-        super().__init__(n_envs, OBSERVATION_SPACE, ACTION_SPACE)
-        self._actions = np.zeros((n_envs, ACTION_SIZE))
-        self._returns = np.zeros(n_envs)
-        self._lengths = np.zeros(n_envs, dtype=int)
+    def __init__(self, task, observation_space, action_space, seed: int = 0):
+        self.task = task
+        self.render_mode = None
+        super().__init__(task.n, observation_space, action_space)
+        self._action_shape = (task.n,) + tuple(action_space.shape)
+        self._actions = np.zeros(self._action_shape)
+        self._returns = np.zeros(task.n)
+        self._lengths = np.zeros(task.n, dtype=int)
         self._seed = seed
 
     def reset(self):
@@ -41,7 +43,7 @@ class PhaseTrackingVecEnv(VecEnv):
         return self.task.reset().astype(np.float32)
 
     def step_async(self, actions):
-        self._actions = np.asarray(actions, dtype=float).reshape(self.num_envs, ACTION_SIZE)
+        self._actions = np.asarray(actions, dtype=float).reshape(self._action_shape)
 
     def step_wait(self):
         obs, reward, terminated, truncated = self.task.step(self._actions)
@@ -83,6 +85,15 @@ class PhaseTrackingVecEnv(VecEnv):
         if indices is None:
             return range(self.num_envs)
         return [indices] if isinstance(indices, int) else indices
+
+
+class PhaseTrackingVecEnv(BatchedTaskVecEnv):
+    """`n_envs` phase-tracking robots behind SB3's VecEnv interface (see `BatchedTaskVecEnv`)."""
+
+    def __init__(self, n_envs: int, config: TaskConfig = TaskConfig(), seed: int = 0,
+                 n_threads: int = 2):
+        task = BatchedPhaseTracking(n_envs, config, seed=seed, n_threads=n_threads)
+        super().__init__(task, OBSERVATION_SPACE, ACTION_SPACE, seed)
 
 
 class PhaseTrackingGymEnv(gym.Env):
