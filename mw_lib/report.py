@@ -597,13 +597,23 @@ def section_beyond(inp: Inputs) -> Section:
     body += md_table(["track", "reward", "Δt_max (s)", "dt_mean (s)", "beat F", "σ(ω̃)", "fell"],
                      [(r["track"], r["reward"], fmt(r["dt_max_s"]), fmt(r["dt_mean_s"]), fmt(r["beat_f_measure"]),
                        fmt(r["omega_std"]), fmt(_bool(r["fell"]))) for r in tc.to_dict("records")])
-    seeds = inp.csv("rhythm_seeds.csv", required=False)  # optional: written only when seeds are shipped
-    body += ["", "**Training seeds**:", ""]
-    if seeds is None:
+    seeds_path = inp.path("tables/rhythm_seeds.csv", required=False)  # optional: only with extra seeds shipped
+    body += ["", "**Training seeds** (Table I tracks; mean ± std over the shipped seeds of each modulator):", ""]
+    if seeds_path is None:
         body += ["only seed 1 of each modulator is shipped (`tables/rhythm_seeds.csv` not written by notebook "
                  "07): no spread over seeds to report."]
     else:
-        body += md_table(list(seeds.columns), [[fmt(v) for v in r] for r in seeds.itertuples(index=False)])
+        import pandas as pd
+
+        seeds = pd.read_csv(seeds_path, header=[0, 1], index_col=[0, 1])
+
+        def pm_(track_reward, col):
+            mean, std = seeds.loc[track_reward, (col, "mean")], seeds.loc[track_reward, (col, "std")]
+            return f"{mean:.3f} ± {std:.3f}" if np.isfinite(std) else f"{mean:.3f}"
+
+        body += md_table(["track", "reward", "seeds", "Δt_max (s)", "σ(ω̃) (rad/s)", "beat F"],
+                         [(t, r, fmt(int(seeds.loc[(t, r), ("dt_max_s", "count")])), pm_((t, r), "dt_max_s"),
+                           pm_((t, r), "omega_std"), pm_((t, r), "beat_f_measure")) for t, r in seeds.index])
     rob = inp.csv("realtime_median_filter_robot.csv")
     m8 = inp.metrics("08_realtime")
     body += ["", "**Robustness of the real-time loop**: the robot walking to a track with loud noise bursts "
