@@ -44,6 +44,7 @@ from mw_lib import oscillator as osc
 from mw_lib import rewards
 from mw_lib.errors import ObservationError
 from mw_lib.go1 import constants as c
+from mw_lib.tasks import phase_tracking
 from mw_lib.tasks.phase_tracking import NO_RANDOMIZATION, N_SUBSTEPS, BatchedPhaseTracking
 from mw_lib.tasks.vec_env import BatchedTaskVecEnv
 
@@ -156,16 +157,7 @@ def modulator_observation(step_freq_hz, theta, phi) -> np.ndarray:
 
 def check_observation(obs: np.ndarray) -> np.ndarray:
     """Returns `obs` as a float array (n, 11) or raises ObservationError naming what is wrong."""
-    obs = np.asarray(obs, dtype=float)
-    if obs.ndim == 1:
-        obs = obs[None]
-    if obs.ndim != 2 or obs.shape[1] != OBSERVATION_SIZE:
-        raise ObservationError(
-            f"a modulator observation has {OBSERVATION_SIZE} elements "
-            f"({', '.join(f'{k} {v}' for k, v in OBSERVATION_LAYOUT.items())}); got shape {obs.shape}")
-    if not np.all(np.isfinite(obs)):
-        raise ObservationError("observation holds non-finite values")
-    return obs
+    return phase_tracking.check_observation(obs, OBSERVATION_LAYOUT, "a modulator observation")
 
 
 # ---------------------------------------------------------------------------------------------

@@ -149,15 +149,18 @@ def observation_index(name: str) -> slice:
     raise KeyError(f"no observation element {name!r}; elements: {list(OBSERVATION_LAYOUT)}")
 
 
-def check_observation(obs: np.ndarray) -> np.ndarray:
-    """Returns `obs` as a float array (n, 53) or raises ObservationError naming what is wrong."""
+def check_observation(obs: np.ndarray, layout=OBSERVATION_LAYOUT,
+                      what: str = "a phase-tracker observation") -> np.ndarray:
+    """Returns `obs` as a float array (n, size of `layout`) or raises ObservationError naming what
+    is wrong (the expected elements, or non-finite values)."""
+    size = sum(layout.values())
     obs = np.asarray(obs, dtype=float)
     if obs.ndim == 1:
         obs = obs[None]
-    if obs.ndim != 2 or obs.shape[1] != OBSERVATION_SIZE:
+    if obs.ndim != 2 or obs.shape[1] != size:
         raise ObservationError(
-            f"a phase-tracker observation has {OBSERVATION_SIZE} elements "
-            f"({', '.join(f'{k} {v}' for k, v in OBSERVATION_LAYOUT.items())}); got shape {obs.shape}")
+            f"{what} has {size} elements "
+            f"({', '.join(f'{k} {v}' for k, v in layout.items())}); got shape {obs.shape}")
     if not np.all(np.isfinite(obs)):
         raise ObservationError("observation holds non-finite values")
     return obs
