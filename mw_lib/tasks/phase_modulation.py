@@ -133,12 +133,7 @@ def phase_shift(config: ModulationConfig, step_freq_hz) -> np.ndarray:
 
 def observation_index(name: str) -> slice:
     """Returns the slice of the flat 11-element observation holding `name`."""
-    start = 0
-    for key, size in OBSERVATION_LAYOUT.items():
-        if key == name:
-            return slice(start, start + size)
-        start += size
-    raise KeyError(f"no observation element {name!r}; elements: {list(OBSERVATION_LAYOUT)}")
+    return phase_tracking.observation_index(name, OBSERVATION_LAYOUT)
 
 
 def scale_step_frequency(freq_hz):

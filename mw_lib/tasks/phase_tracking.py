@@ -139,14 +139,14 @@ class TaskConfig:
             raise ValueError(f"grf_source must be one of {osc.GRF_SOURCES}, got {self.grf_source!r}")
 
 
-def observation_index(name: str) -> slice:
+def observation_index(name: str, layout=OBSERVATION_LAYOUT) -> slice:
     """Returns the slice of the flat observation holding `name` (see OBSERVATION_LAYOUT)."""
     start = 0
-    for key, size in OBSERVATION_LAYOUT.items():
+    for key, size in layout.items():
         if key == name:
             return slice(start, start + size)
         start += size
-    raise KeyError(f"no observation element {name!r}; elements: {list(OBSERVATION_LAYOUT)}")
+    raise KeyError(f"no observation element {name!r}; elements: {list(layout)}")
 
 
 def check_observation(obs: np.ndarray, layout=OBSERVATION_LAYOUT,
