@@ -40,14 +40,18 @@ class PPOConfig:
     """seed of the task's random generator, PPO and torch"""
     total_steps: int = 20_000_000
     """environment (control) steps to train for"""
-    n_envs: int = 32
-    """robots simulated in parallel (one process; physics on `n_threads` threads)"""
+    n_envs: int = 128
+    """robots simulated in parallel (one process; physics on `n_threads` threads). 128 robots x
+    64 steps keep the rollout of the shipped 32 x 256 run (8192 steps) while SB3's per-step cost
+    (policy inference, buffers, callback) is paid for four times as many robots: collection then
+    runs at more than half the physics limit (`python -m mw_lib bench`)"""
     n_threads: int = 2
     """C++ threads of mujoco.rollout (use both cores)"""
     torch_threads: int = 2
     """torch intra-op threads for the PPO update"""
-    n_steps: int = 256
-    """steps per environment per rollout (rollout size n_envs * n_steps)"""
+    n_steps: int = 64
+    """steps per environment per rollout (rollout size n_envs * n_steps; 0.64 s of walking, GAE
+    bootstraps from the value beyond it)"""
     batch_size: int = 4096
     """minibatch size of the PPO update"""
     n_epochs: int = 5
@@ -222,7 +226,8 @@ def train_low_level(ppo_cfg: PPOConfig = PPOConfig(), task_cfg: TaskConfig = Tas
         "training_evaluations": callback.evaluations,
         "init_from": str(init_from) if init_from is not None else None,
         "command": "python -m mw_lib.train " + " ".join(
-            [f"--out {out_dir}", f"--total-steps {ppo_cfg.total_steps}", f"--seed {ppo_cfg.seed}"]
+            [f"--out {out_dir}", f"--total-steps {ppo_cfg.total_steps}", f"--seed {ppo_cfg.seed}",
+             f"--n-envs {ppo_cfg.n_envs}", f"--n-steps {ppo_cfg.n_steps}"]
             + (["--plain"] if not task_cfg.trajectory_prior else [])
             + ([f"--init {init_from}", f"--swing-contact {task_cfg.reward.swing_contact}",
                 f"--lr {ppo_cfg.learning_rate}"] if init_from is not None else [])),
@@ -354,6 +359,8 @@ class LowLevelRecipe:
     """seed of the run"""
     n_envs: int = 32
     """robots simulated in parallel"""
+    n_steps: int = 256
+    """steps per robot per rollout"""
 
 
 def train_recipe(recipe: LowLevelRecipe, runs_dir, dest, progress_bar: bool = True) -> dict:
@@ -366,7 +373,8 @@ def train_recipe(recipe: LowLevelRecipe, runs_dir, dest, progress_bar: bool = Tr
     run_dir = Path(runs_dir) / f"low_level_prior_s{recipe.seed}"
     task = TaskConfig()
     train_low_level(PPOConfig(total_steps=recipe.total_steps, seed=recipe.seed,
-                              n_envs=recipe.n_envs, progress_bar=progress_bar), task, run_dir)
+                              n_envs=recipe.n_envs, n_steps=recipe.n_steps,
+                              progress_bar=progress_bar), task, run_dir)
     selection = select_checkpoint(run_dir, task)
     return finish_shipping(run_dir, Path(selection[0]["folder"]), dest, selection, recipe)
 
@@ -403,6 +411,7 @@ def main(argv=None):
     parser.add_argument("--total-steps", type=int, default=PPOConfig.total_steps)
     parser.add_argument("--seed", type=int, default=PPOConfig.seed)
     parser.add_argument("--n-envs", type=int, default=PPOConfig.n_envs)
+    parser.add_argument("--n-steps", type=int, default=PPOConfig.n_steps, help="steps per robot per rollout")
     parser.add_argument("--plain", action="store_true",
                         help="no foot-trajectory prior: actions are offsets from the default pose")
     parser.add_argument("--no-progress", action="store_true")
@@ -417,7 +426,7 @@ def main(argv=None):
                           action_scale=(0.2, 0.5, 0.5) if args.plain else TaskConfig.action_scale,
                           reward=dataclasses.replace(base.reward, swing_contact=args.swing_contact))
     ppo_cfg = PPOConfig(total_steps=args.total_steps, seed=args.seed, n_envs=args.n_envs,
-                        progress_bar=not args.no_progress, learning_rate=args.lr,
+                        n_steps=args.n_steps, progress_bar=not args.no_progress, learning_rate=args.lr,
                         learning_rate_final=min(args.lr, PPOConfig.learning_rate_final))
     sidecar = train_low_level(ppo_cfg, task_cfg, args.out, init_from=args.init)
     print(json.dumps({k: sidecar[k] for k in ("env_steps", "wall_time_s", "env_steps_per_s")}))

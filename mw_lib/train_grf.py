@@ -37,8 +37,10 @@ from mw_lib.tasks.phase_tracking import TaskConfig
 from mw_lib.train import PPOConfig, config_to_dict, git_commit
 
 # The fine-tune's PPO settings: the low-level trainer's, with a smaller learning rate (the policy
-# starts trained) and no periodic evaluation (a final one is in the sidecar).
+# starts trained) and no periodic evaluation (a final one is in the sidecar); 32 robots x 256 steps
+# as the shipped fine-tunes were run (PPOConfig's default is now 128 x 64, the same rollout size).
 FINE_TUNE_PPO = dataclasses.replace(PPOConfig(), total_steps=2_000_000, seed=2, learning_rate=1e-4,
+                                    n_envs=32, n_steps=256,
                                     learning_rate_final=2e-5, checkpoint_every=1_000_000,
                                     eval_every=10**12)
 # Robots and seconds of the held-out rollouts on which the final estimator's MSE is measured.

@@ -56,6 +56,7 @@ TRAIN = False             # retrain instead of loading the shipped policy
 PLAIN = False             # the ablation: no foot-trajectory prior
 TOTAL_STEPS = 8_000_000   # environment steps (10 ms each)
 N_ENVS = 32               # robots simulated together (mujoco.rollout on 2 threads)
+N_STEPS = 256             # steps per robot per rollout (the shipped run: 32 x 256)
 SEED = 1                  # seed of the task, PPO and torch""", metadata={"tags": ["parameters"]}),
 code("""# Derived sizes. A smoke run trains briefly, always into scratch.
 if SMOKE:
@@ -82,7 +83,8 @@ FIG_DIR.mkdir(parents=True, exist_ok=True)
 shipped_dir = LOW_LEVEL_PLAIN_DIR if PLAIN else LOW_LEVEL_DIRS["sim"]
 task_cfg = TaskConfig(trajectory_prior=not PLAIN,
                       action_scale=(0.2, 0.5, 0.5) if PLAIN else TaskConfig.action_scale)
-ppo_cfg = PPOConfig(total_steps=TOTAL_STEPS, seed=SEED, n_envs=N_ENVS, progress_bar=True)
+ppo_cfg = PPOConfig(total_steps=TOTAL_STEPS, seed=SEED, n_envs=N_ENVS, n_steps=N_STEPS,
+                    progress_bar=True)
 if SMOKE:
     ppo_cfg = dataclasses.replace(ppo_cfg, n_steps=256, batch_size=1024, eval_every=4096,
                                   checkpoint_every=4096)"""),
@@ -103,7 +105,7 @@ checkpoints) and then ships the final policy, its observation normalization, its
 training log into `results/checkpoints/`. Throughput (environment steps per second with PPO in the
 loop) is recorded in the sidecar."""),
 code("""if TRAIN and not SMOKE and not PLAIN:
-    recipe = LowLevelRecipe(total_steps=TOTAL_STEPS, seed=SEED, n_envs=N_ENVS)
+    recipe = LowLevelRecipe(total_steps=TOTAL_STEPS, seed=SEED, n_envs=N_ENVS, n_steps=N_STEPS)
     train_recipe(recipe, REPO_ROOT / "runs", shipped_dir)
     policy_dir = shipped_dir
 elif TRAIN:
