@@ -208,7 +208,7 @@ def test_dm_env_front_end_conforms_to_its_specs_and_is_deterministic():
 def test_delta_omega_rate_cost_is_subtracted_from_the_reward():
     bank = steady_bank()
     cfg = pm.ModulationConfig(reward="rhythm", segment_seconds=2.0, low_level_randomization=False,
-                              delta_omega_rate_cost=0.5)
+                              delta_omega_rate_cost=0.5, delta_omega_cost=0.0)
     task = pm.BatchedPhaseModulation(ZeroLowLevel(), bank, 1, cfg)
     theta0 = bank.theta[0]
     task.low = ScriptedLowLevel(1, phi0_rf=np.array([theta0]))
@@ -218,6 +218,20 @@ def test_delta_omega_rate_cost_is_subtracted_from_the_reward():
     assert r[0] == pytest.approx(task.last_terms["rhythm"][0] - 0.5)
     _, r, _, _ = task.step(np.array([0.5]))  # no change: no cost
     assert task.last_terms["delta_omega_rate"][0] == 0.0
+
+
+def test_delta_omega_cost_is_subtracted_from_every_reward():
+    bank = steady_bank()
+    for reward in pm.REWARDS:
+        cfg = pm.ModulationConfig(reward=reward, segment_seconds=2.0, low_level_randomization=False,
+                                  delta_omega_rate_cost=0.0, delta_omega_cost=0.25)
+        task = pm.BatchedPhaseModulation(ZeroLowLevel(), bank, 2, cfg)
+        task.low = ScriptedLowLevel(2, phi0_rf=np.full(2, bank.theta[0]))
+        task.reset(starts=np.zeros(2, dtype=int))
+        _, r, _, _ = task.step(np.array([0.5, -1.0]))  # delta_omega 1 and -2 rad/s
+        np.testing.assert_allclose(task.last_terms["delta_omega"], [-0.25, -1.0])
+        np.testing.assert_allclose(r, task.last_terms[reward] + task.last_terms["delta_omega"])
+        assert "delta_omega_rate" not in task.last_terms
 
 
 def test_footfall_calibration_shifts_the_phase_targets():

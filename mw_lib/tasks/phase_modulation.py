@@ -25,8 +25,9 @@ Rewards (one selected by `ModulationConfig.reward`, averaged over the five 10-ms
 high-level step): 'rhythm' r_Rhythm on the RF phase against theta; 'reward1' (paper eq. 9) on the
 RF phase at the smoothed beats; 'reward2' (eq. 10), -1 per music beat with no kinematic beat
 within 70 ms, from the simulated G_RF at 500 Hz (`rewards.KinematicBeatStream`, `Reward2Stream`).
-Every reward has the same smoothness cost subtracted, `delta_omega_rate_cost` x the squared change
-of delta_omega between high-level steps (not in the paper; see DELTA_OMEGA_RATE_COST).
+Every reward has the same two regularizers subtracted (not in the paper; see DELTA_OMEGA_RATE_COST
+and DELTA_OMEGA_COST): `delta_omega_rate_cost` x the squared change of delta_omega between
+high-level steps, and `delta_omega_cost` x delta_omega^2.
 
 `BatchedPhaseModulation` steps n robots together on a `BatchedPhaseTracking`;
 `PhaseModulationVecEnv` puts it behind SB3's VecEnv (auto-reset on random music segments);
@@ -71,6 +72,15 @@ DELTA_OMEGA_MAX = 2.0
 # followed theta closely but omega_tilde rippled at the step frequency with a std of 0.3-0.5 rad/s.
 # 0.5 cut that to ~0.1 rad/s in the same probe (1.0: ~0.07, with slower learning).
 DELTA_OMEGA_RATE_COST = 0.5
+# Scale of the delta_omega magnitude cost (per (rad/s)^2, each 50-ms step). The rate cost alone
+# left the modulator rippling at the step frequency (std 0.25 / 0.14 / 0.07 rad/s at 1.5 / 2.0 /
+# 3.0 Hz, 85 % of the variance at f_m): a proportional correction of the phase error, which the
+# GRF feedback makes ripple within each cycle, buys a little r_Rhythm; the rate cost weighs a ripple
+# at f_m by (2 pi f_m 50 ms)^2, only 0.22 at 1.5 Hz, so slow gaits rippled most. An effort cost on
+# delta_omega itself weighs every frequency alike; the steady correction the modulator needs (the
+# low level's own frequency offset, |delta_omega| <= 0.2 rad/s) costs <= 0.04 per step, against
+# r_Rhythm's 1. Not in the paper, like the rate cost (section III-D names no regularizer).
+DELTA_OMEGA_COST = 1.0
 # Forward-velocity command of every rhythm experiment (m/s).
 VX_MPS = 0.8
 # Centre and half-width (Hz) of the step-frequency observation's scaling.
@@ -103,6 +113,9 @@ class ModulationConfig:
     delta_omega_rate_cost: float = DELTA_OMEGA_RATE_COST
     """scale of the cost (delta_omega_t - delta_omega_{t-1})^2 (rad^2/s^2) subtracted from every
     reward: a smoothness term like legged_gym's action rate, against corrections within a cycle"""
+    delta_omega_cost: float = DELTA_OMEGA_COST
+    """scale of the cost delta_omega_t^2 (rad^2/s^2) subtracted from every reward: an effort term
+    that keeps the modulator's correction to what the phase error needs, at every frequency"""
     kinematic_phase_hz: tuple = ()
     """footfall-phase calibration: step frequencies (Hz) of the table below (empty: none)"""
     kinematic_phase_rad: tuple = ()
@@ -380,6 +393,9 @@ class BatchedPhaseModulation:
         if cfg.delta_omega_rate_cost:
             terms["delta_omega_rate"] = -cfg.delta_omega_rate_cost * (self.delta_omega - previous) ** 2
             reward += terms["delta_omega_rate"]
+        if cfg.delta_omega_cost:
+            terms["delta_omega"] = -cfg.delta_omega_cost * self.delta_omega ** 2
+            reward += terms["delta_omega"]
         self.last_terms = terms
         self.steps += 1
         truncated = (self.steps >= self.episode_steps) & ~terminated
