@@ -149,6 +149,48 @@ Measured right after training on the shipped policy; notebook 04 re-measures the
 figures."""),
 code("""final = pd.DataFrame(sidecar["final_metrics"]["per_freq"]) if "final_metrics" in sidecar else pd.DataFrame()
 final"""),
+md("""## Training throughput: the fast path (128 robots x 64 steps)
+
+SB3 pays a fixed cost per environment step (policy inference, the rollout buffer, the callback)
+for all robots at once. The shipped run stepped 32 robots x 256 steps per rollout; `PPOConfig`'s
+default is now 128 x 64 — the same 8192-step rollout — which pays that cost for four times as many
+robots. `python -m mw_lib bench --json --n-envs N` measures, at each robot count and on the same
+quiet machine, the physics alone (the task's own `mujoco.rollout` calls replayed), the task, and
+SB3 collecting and learning (`results/tables/bench_*.json`). A full training run at 128 x 64 (4 M
+steps, seed 1, `results/checkpoints/low_level_sim_128x64/`) shows the fast path learns the task as
+well; the shipped policy stays the 32 x 256 one, on which everything downstream was trained."""),
+code("""bench_rows = []
+for path in sorted((REPO_ROOT / "results" / "tables").glob("bench_*_envs.json"), key=lambda p: int(p.name.split("_")[1])):
+    b = json.loads(path.read_text())
+    bench_rows.append({"robots": b["n_envs"], "physics limit (env steps/s)": b["task_physics_limit_env_steps_per_s"],
+                       "task": b["task_env_steps_per_s"], "SB3 collect": b["ppo_collect_env_steps_per_s"],
+                       "SB3 end to end": b["ppo_env_steps_per_s"], "task / limit": b["task_to_physics_ratio"],
+                       "collect / limit": b["ppo_collect_to_physics_ratio"], "end to end / limit": b["ppo_to_physics_ratio"],
+                       "load (1 min)": b.get("load_average_1min")})
+bench_table = pd.DataFrame(bench_rows).round(2)
+bench_table"""),
+code("""fast_dir = REPO_ROOT / "results" / "checkpoints" / "low_level_sim_128x64"
+runs = {"shipped (32 x 256)": sidecar}
+if fast_dir.exists():
+    runs["fast path (128 x 64)"] = json.loads((fast_dir / "policy.json").read_text())
+run_rows = []
+for name, sc in runs.items():
+    per_f = sc.get("final_metrics", {}).get("per_freq", [])
+    run_rows.append({"run": name, "robots x steps": f"{sc['ppo_config']['n_envs']} x {sc['ppo_config']['n_steps']}",
+                     "env steps": sc["env_steps"], "wall (min)": sc["wall_time_s"] / 60,
+                     "env steps/s (end to end)": sc["env_steps_per_s"],
+                     "env steps/s (collect)": sc.get("collect_env_steps_per_s", np.nan),
+                     "max |deviation| (Hz)": max((abs(r["deviation_mean_hz"]) for r in per_f), default=np.nan),
+                     "falls": sum(r["fell"] for r in per_f),
+                     "speed (m/s)": f"{min(r['speed_mps'] for r in per_f):.2f}-{max(r['speed_mps'] for r in per_f):.2f}" if per_f else ""})
+run_table = pd.DataFrame(run_rows).round(3)
+table_dir = OUT / "tables"
+table_dir.mkdir(parents=True, exist_ok=True)
+bench_table.to_csv(table_dir / "training_throughput_bench.csv", index=False)
+run_table.to_csv(table_dir / "training_throughput_runs.csv", index=False)
+(table_dir / "training_throughput.md").write_text(
+    bench_table.to_markdown(index=False) + "\n\n" + run_table.to_markdown(index=False) + "\n")
+run_table"""),
 md("""## Deployment: TorchScript
 
 The paper deploys its policies as TorchScript. The export folds the observation normalization in;
