@@ -16,6 +16,8 @@ LOW_LEVEL_DIRS = {
 }
 # The plain joint-target ablation (no foot-trajectory prior).
 LOW_LEVEL_PLAIN_DIR = CHECKPOINTS_DIR / "low_level_plain"
+# The same recipe on the fast training path (128 robots x 64 steps per rollout; notebook 03).
+LOW_LEVEL_FAST_PATH_DIR = CHECKPOINTS_DIR / "low_level_sim_128x64"
 
 
 def low_level_dir(grf: str = "sim") -> Path:

@@ -29,6 +29,18 @@ def test_sidecar_records_how_the_policy_was_made(policy):
     assert side["wall_time_s"] <= 2 * 3600  # the 2-hour budget on this 2-core machine
 
 
+def test_fast_path_run_keeps_the_rollout_size_of_the_shipped_run(policy):
+    from mw_lib.checkpoints import LOW_LEVEL_FAST_PATH_DIR
+
+    fast = json.loads((LOW_LEVEL_FAST_PATH_DIR / "policy.json").read_text())
+    cfg, shipped = fast["ppo_config"], policy.sidecar["ppo_config"]
+    assert (cfg["n_envs"], cfg["n_steps"]) == (128, 64)
+    assert cfg["n_envs"] * cfg["n_steps"] == shipped["n_envs"] * shipped["n_steps"]
+    assert {k: v for k, v in cfg.items() if k not in ("n_envs", "n_steps", "total_steps")} == \
+        {k: v for k, v in shipped.items() if k not in ("n_envs", "n_steps", "total_steps")}
+    assert fast["selection"]["candidates"] and not any(r["fell"] for r in fast["final_metrics"]["per_freq"])
+
+
 @pytest.mark.slow
 def test_shipped_policy_steps_at_2_and_3_hz(policy):
     result = evaluate_frequency_tracking(policy, [2.0, 3.0], seconds=10.0, warmup_s=3.0,

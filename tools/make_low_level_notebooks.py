@@ -70,7 +70,7 @@ import numpy as np
 import pandas as pd
 
 from mw_lib import REPO_ROOT, low_level_plots
-from mw_lib.checkpoints import LOW_LEVEL_DIRS, LOW_LEVEL_PLAIN_DIR
+from mw_lib.checkpoints import LOW_LEVEL_DIRS, LOW_LEVEL_FAST_PATH_DIR, LOW_LEVEL_PLAIN_DIR
 from mw_lib.export import export_torchscript, load_torchscript
 from mw_lib.policy import LowLevelPolicy
 from mw_lib.runner import output_dir, record_metrics
@@ -169,7 +169,7 @@ for path in sorted((REPO_ROOT / "results" / "tables").glob("bench_*_envs.json"),
                        "load (1 min)": b.get("load_average_1min")})
 bench_table = pd.DataFrame(bench_rows).round(2)
 bench_table"""),
-code("""fast_dir = REPO_ROOT / "results" / "checkpoints" / "low_level_sim_128x64"
+code("""fast_dir = LOW_LEVEL_FAST_PATH_DIR
 runs = {"shipped (32 x 256)": sidecar}
 if fast_dir.exists():
     runs["fast path (128 x 64)"] = json.loads((fast_dir / "policy.json").read_text())
