@@ -92,6 +92,21 @@ def training_tracks(n_synthetic: int = N_SYNTHETIC, n_standins: int | None = Non
     return tracks
 
 
+# Validation tracks for choosing training settings: steady synthetic tempos across the folded range
+# (1.4-2.9 Hz steps), beat clocks seeded apart from the training tracks' (seeds 1000 + ...), 20 s
+# each. Neither the Table I stand-ins nor the real-music set is used to choose anything.
+VALIDATION_BPM = (84.0, 100.0, 126.0, 150.0, 176.0)
+VALIDATION_SECONDS = 20.0
+_VALIDATION_SEED = 50_000
+
+
+def validation_bank() -> pm.MusicBank:
+    """Returns the validation tracks (VALIDATION_BPM) as a `MusicBank` with their true beats."""
+    return pm.MusicBank.from_tracks([
+        (f"val_{bpm:.0f}", synthetic_beats(bpm, VALIDATION_SECONDS, seed=_VALIDATION_SEED + i),
+         VALIDATION_SECONDS) for i, bpm in enumerate(VALIDATION_BPM)])
+
+
 def training_bank(n_synthetic: int = N_SYNTHETIC, n_standins: int | None = None,
                   seed: int = 0) -> pm.MusicBank:
     """Returns the training tracks as a `MusicBank` (each folded by its median tempo)."""
@@ -214,6 +229,10 @@ def modulation_config_for(high_policy, **overrides) -> pm.ModulationConfig:
             d[key] = tuple(d[key])
     known = {f.name for f in dataclasses.fields(pm.ModulationConfig)}
     d = {k: v for k, v in d.items() if k in known}
+    if d:
+        # A sidecar written before a regularizer existed was trained without it.
+        d.setdefault("delta_omega_filter_s", 0.0)
+        d.setdefault("delta_omega_cost", 0.0)
     d.update(overrides)
     return pm.ModulationConfig(**d)
 

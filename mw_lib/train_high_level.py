@@ -36,7 +36,7 @@ class HighLevelConfig:
 
     seed: int = 1
     """seed of the task's random generator, PPO and torch"""
-    total_steps: int = 400_000
+    total_steps: int = 800_000
     """high-level (50 ms) environment steps to train for, summed over the environments"""
     n_envs: int = 32
     """robots simulated in parallel (one process; physics on `n_threads` threads)"""
@@ -54,8 +54,10 @@ class HighLevelConfig:
     """initial learning rate (Adam; linear schedule to `learning_rate_final`)"""
     learning_rate_final: float = 1e-4
     """learning rate at the end"""
-    gamma: float = 0.98
-    """discount factor per 50-ms step (horizon about 2.5 s, a few beats)"""
+    gamma: float = 0.995
+    """discount factor per 50-ms step (horizon about 10 s, one segment). With 0.98 (2.5 s) pulling a
+    half-cycle phase error in (1.6 s at the bound) paid off mostly beyond the horizon, and the
+    modulator dithered for seconds when it started in antiphase (tools/probe_modulator.py)"""
     gae_lambda: float = 0.95
     """GAE lambda"""
     clip_range: float = 0.2

@@ -112,10 +112,12 @@ def test_task_observes_the_music_and_its_oscillators():
 def test_action_sets_omega_tilde_within_the_bound():
     bank = steady_bank(freq_hz=2.0)
     task = pm.BatchedPhaseModulation(ZeroLowLevel(), bank, 3,
-                                     pm.ModulationConfig(low_level_randomization=False))
+                                     pm.ModulationConfig(low_level_randomization=False,
+                                                         delta_omega_filter_s=0.0))
     task.reset(starts=np.zeros(3, dtype=int))
     task.step(np.array([-5.0, 0.25, 1.0]))
     omega_m = 2 * PI * 2.0
+    np.testing.assert_allclose(task.delta_omega_command, [-2.0, 0.5, 2.0])
     np.testing.assert_allclose(task.delta_omega, [-2.0, 0.5, 2.0])
     np.testing.assert_allclose(task.omega_tilde, omega_m + task.delta_omega)
     np.testing.assert_allclose(task.low.core.freq_hz, task.omega_tilde / (2 * PI))
@@ -224,7 +226,8 @@ def test_delta_omega_cost_is_subtracted_from_every_reward():
     bank = steady_bank()
     for reward in pm.REWARDS:
         cfg = pm.ModulationConfig(reward=reward, segment_seconds=2.0, low_level_randomization=False,
-                                  delta_omega_rate_cost=0.0, delta_omega_cost=0.25)
+                                  delta_omega_rate_cost=0.0, delta_omega_cost=0.25,
+                                  delta_omega_filter_s=0.0)
         task = pm.BatchedPhaseModulation(ZeroLowLevel(), bank, 2, cfg)
         task.low = ScriptedLowLevel(2, phi0_rf=np.full(2, bank.theta[0]))
         task.reset(starts=np.zeros(2, dtype=int))
@@ -232,6 +235,25 @@ def test_delta_omega_cost_is_subtracted_from_every_reward():
         np.testing.assert_allclose(task.last_terms["delta_omega"], [-0.25, -1.0])
         np.testing.assert_allclose(r, task.last_terms[reward] + task.last_terms["delta_omega"])
         assert "delta_omega_rate" not in task.last_terms
+
+
+def test_delta_omega_filter_low_passes_the_command():
+    bank = steady_bank()
+    tau = 0.2
+    cfg = pm.ModulationConfig(reward="rhythm", segment_seconds=2.0, low_level_randomization=False,
+                              delta_omega_rate_cost=0.5, delta_omega_cost=0.0, delta_omega_filter_s=tau)
+    task = pm.BatchedPhaseModulation(ZeroLowLevel(), bank, 1, cfg)
+    task.low = ScriptedLowLevel(1, phi0_rf=np.array([bank.theta[0]]))
+    task.reset(starts=np.zeros(1, dtype=int))
+    alpha = 1 - np.exp(-pm.HIGH_LEVEL_DT / tau)
+    task.step(np.array([0.5]))  # command 1 rad/s
+    assert task.delta_omega[0] == pytest.approx(alpha)
+    assert task.last_terms["delta_omega_rate"][0] == pytest.approx(-0.5)  # on the command
+    task.step(np.array([0.5]))
+    assert task.delta_omega[0] == pytest.approx(1 - (1 - alpha) ** 2)
+    assert task.last_terms["delta_omega_rate"][0] == 0.0
+    f_m = task._music(task.frame())[0][0]
+    assert task.omega_tilde[0] == pytest.approx(2 * np.pi * f_m + task.delta_omega[0], abs=0.05)
 
 
 def test_footfall_calibration_shifts_the_phase_targets():

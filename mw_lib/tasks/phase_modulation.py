@@ -25,9 +25,10 @@ Rewards (one selected by `ModulationConfig.reward`, averaged over the five 10-ms
 high-level step): 'rhythm' r_Rhythm on the RF phase against theta; 'reward1' (paper eq. 9) on the
 RF phase at the smoothed beats; 'reward2' (eq. 10), -1 per music beat with no kinematic beat
 within 70 ms, from the simulated G_RF at 500 Hz (`rewards.KinematicBeatStream`, `Reward2Stream`).
-Every reward has the same two regularizers subtracted (not in the paper; see DELTA_OMEGA_RATE_COST
-and DELTA_OMEGA_COST): `delta_omega_rate_cost` x the squared change of delta_omega between
-high-level steps, and `delta_omega_cost` x delta_omega^2.
+Every reward has the same smoothness cost subtracted, `delta_omega_rate_cost` x the squared change
+of the command between high-level steps (and, off by default, `delta_omega_cost` x delta_omega^2);
+the oscillators run at the command low-passed with a 0.25-s time constant (DELTA_OMEGA_FILTER_S).
+Neither is in the paper; see the constants for why.
 
 `BatchedPhaseModulation` steps n robots together on a `BatchedPhaseTracking`;
 `PhaseModulationVecEnv` puts it behind SB3's VecEnv (auto-reset on random music segments);
@@ -66,21 +67,25 @@ LOW_STEPS_PER_HIGH = int(round(HIGH_LEVEL_DT / c.CONTROL_TIMESTEP))  # 5
 # in 1.6 s, a sixth of a 10-s segment, while keeping omega_tilde within about 20 % of omega_m over
 # the 1.3-3.7 Hz that music folds into (so the low level stays near the commands it was trained on).
 DELTA_OMEGA_MAX = 2.0
-# Scale of the delta_omega rate cost (per (rad/s)^2 of change per 50-ms step). Without it r_Rhythm
-# teaches the modulator to cancel the oscillators' own speed ripple within each cycle (the GRF
-# feedback speeds phi up after touchdown and slows it before lift-off): in a probe the RF phase
-# followed theta closely but omega_tilde rippled at the step frequency with a std of 0.3-0.5 rad/s.
-# 0.5 cut that to ~0.1 rad/s in the same probe (1.0: ~0.07, with slower learning).
-DELTA_OMEGA_RATE_COST = 0.5
-# Scale of the delta_omega magnitude cost (per (rad/s)^2, each 50-ms step). The rate cost alone
-# left the modulator rippling at the step frequency (std 0.25 / 0.14 / 0.07 rad/s at 1.5 / 2.0 /
-# 3.0 Hz, 85 % of the variance at f_m): a proportional correction of the phase error, which the
-# GRF feedback makes ripple within each cycle, buys a little r_Rhythm; the rate cost weighs a ripple
-# at f_m by (2 pi f_m 50 ms)^2, only 0.22 at 1.5 Hz, so slow gaits rippled most. An effort cost on
-# delta_omega itself weighs every frequency alike; the steady correction the modulator needs (the
-# low level's own frequency offset, |delta_omega| <= 0.2 rad/s) costs <= 0.04 per step, against
-# r_Rhythm's 1. Not in the paper, like the rate cost (section III-D names no regularizer).
-DELTA_OMEGA_COST = 1.0
+# Scale of the delta_omega rate cost (per (rad/s)^2 of change of the command per 50-ms step).
+# Without it r_Rhythm teaches the modulator to cancel the oscillators' own speed ripple within each
+# cycle (the GRF feedback speeds phi up after touchdown and slows it before lift-off): in a probe the
+# RF phase followed theta closely but omega_tilde rippled at the step frequency with a std of
+# 0.3-0.5 rad/s.
+DELTA_OMEGA_RATE_COST = 1.0
+# Time constant (s) of the low-pass between the modulator's command and the oscillators. A
+# proportional correction of the phase error ripples with it (the error itself ripples within each
+# cycle); the rate cost weighs a ripple at f_m by (2 pi f_m 50 ms)^2, only 0.22 at 1.5 Hz, so slow
+# gaits rippled most (omega_std 0.25 rad/s at 1.5 Hz with the rate cost alone). 0.25 s passes the
+# sub-hertz corrections that pull the phase in and attenuates the ripple at 1.5-3 Hz 2.6-4.8 times.
+# Probes on the validation tracks (results/tables/modulator_probes.md): omega_std 0.007-0.053
+# rad/s with dt_max <= 0.016 s, against 0.05-0.29 rad/s without the filter. Not in the paper,
+# like the rate cost (section III-D names no regularizer); action filters of this kind are common
+# in sim-to-real locomotion.
+DELTA_OMEGA_FILTER_S = 0.25
+# Scale of an effort cost delta_omega^2 (off). Tried against the ripple: it also slows the pull-in
+# from antiphase (dt_max 0.24-0.29 s on a validation track), so the filter does the job instead.
+DELTA_OMEGA_COST = 0.0
 # Forward-velocity command of every rhythm experiment (m/s).
 VX_MPS = 0.8
 # Centre and half-width (Hz) of the step-frequency observation's scaling.
@@ -116,6 +121,9 @@ class ModulationConfig:
     delta_omega_cost: float = DELTA_OMEGA_COST
     """scale of the cost delta_omega_t^2 (rad^2/s^2) subtracted from every reward: an effort term
     that keeps the modulator's correction to what the phase error needs, at every frequency"""
+    delta_omega_filter_s: float = DELTA_OMEGA_FILTER_S
+    """time constant (s) of a first-order low-pass between the modulator's command and the
+    oscillators (0: none); the rate cost applies to the command, omega_tilde to the filtered value"""
     kinematic_phase_hz: tuple = ()
     """footfall-phase calibration: step frequencies (Hz) of the table below (empty: none)"""
     kinematic_phase_rad: tuple = ()
@@ -130,6 +138,17 @@ class ModulationConfig:
             raise ValueError(f"reward must be one of {REWARDS}, got {self.reward!r}")
         if self.delta_omega_max <= 0:
             raise ValueError(f"delta_omega_max must be positive, got {self.delta_omega_max}")
+
+
+def filter_delta_omega(applied, command, config: ModulationConfig):
+    """Returns the delta_omega (rad/s) the oscillators run at after one 50-ms high-level step:
+    `applied` moved toward the modulator's `command` by a first-order low-pass with time constant
+    `config.delta_omega_filter_s` (the command itself when that is 0). Shared by the training task
+    and the real-time controller."""
+    if config.delta_omega_filter_s <= 0:
+        return command
+    alpha = 1.0 - np.exp(-HIGH_LEVEL_DT / config.delta_omega_filter_s)
+    return applied + alpha * (command - applied)
 
 
 def phase_shift(config: ModulationConfig, step_freq_hz) -> np.ndarray:
@@ -288,6 +307,7 @@ class BatchedPhaseModulation:
         self.start = np.zeros(n_envs, dtype=int)
         self.steps = np.zeros(n_envs, dtype=int)
         self.delta_omega = np.zeros(n_envs)
+        self.delta_omega_command = np.zeros(n_envs)
         self.omega_tilde = np.zeros(n_envs)
         self._low_obs = np.zeros((n_envs, 53))
         self._kinematic = rewards.KinematicBeatStream(n_envs)
@@ -325,6 +345,7 @@ class BatchedPhaseModulation:
         self._low_obs[idx] = self.low.observe()[idx]
         self.steps[idx] = 0
         self.delta_omega[idx] = 0.0
+        self.delta_omega_command[idx] = 0.0
         self.omega_tilde[idx] = 2 * np.pi * self.low.core.freq_hz[idx]
         self._episode_t0[idx] = self._clock
         self._kinematic.peak_value[idx] = -np.inf
@@ -351,8 +372,9 @@ class BatchedPhaseModulation:
             raise ObservationError(f"expected {self.n} modulator actions, got shape {np.shape(action)}")
         cfg = self.config
         freq, _, _ = self._music(self.frame())
-        previous = self.delta_omega
-        self.delta_omega = cfg.delta_omega_max * np.clip(action, -1.0, 1.0)
+        previous = self.delta_omega_command
+        self.delta_omega_command = cfg.delta_omega_max * np.clip(action, -1.0, 1.0)
+        self.delta_omega = filter_delta_omega(self.delta_omega, self.delta_omega_command, cfg)
         omega_lo, omega_hi = 2 * np.pi * osc.FREQ_MIN_HZ, 2 * np.pi * osc.FREQ_MAX_HZ
         self.omega_tilde = np.clip(2 * np.pi * freq + self.delta_omega, omega_lo, omega_hi)
         self.low.core.freq_hz[:] = self.omega_tilde / (2 * np.pi)
@@ -391,7 +413,7 @@ class BatchedPhaseModulation:
             terms["reward2"] = self._reward2.step(self.time_s(), self._music_beat(t_before), kin_report)
         reward = terms[cfg.reward].copy()
         if cfg.delta_omega_rate_cost:
-            terms["delta_omega_rate"] = -cfg.delta_omega_rate_cost * (self.delta_omega - previous) ** 2
+            terms["delta_omega_rate"] = -cfg.delta_omega_rate_cost * (self.delta_omega_command - previous) ** 2
             reward += terms["delta_omega_rate"]
         if cfg.delta_omega_cost:
             terms["delta_omega"] = -cfg.delta_omega_cost * self.delta_omega ** 2

@@ -1,0 +1,108 @@
+"""Probes the modulator's training settings on the validation tracks (not Table I, not real music).
+
+Each probe trains an r_Rhythm modulator (400 k high-level steps, seed 1, one rollout thread so two
+probes can share the two cores) with the given discount, delta_omega regularizers and initial
+policy noise, then walks it on `mw_lib.rhythm.validation_bank()` and writes one JSON row to
+runs/probes/<name>.json. `--summarize` gathers the rows into results/tables/modulator_probes.{csv,md}.
+
+    python tools/probe_modulator.py NAME --gamma 0.995 --rate-cost 1.0 --effort-cost 0.3 --log-std -1.5
+    python tools/probe_modulator.py NAME --evaluate FOLDER  # a modulator trained elsewhere, its sidecar's settings
+    python tools/probe_modulator.py --summarize
+"""
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+PROBES = ROOT / "runs" / "probes"
+
+
+def probe(name, gamma, rate_cost, effort_cost, log_std, total_steps, filter_s=0.0):
+    from mw_lib import rhythm
+    from mw_lib.tasks import phase_modulation as pm
+    from mw_lib.train_high_level import HighLevelConfig, train_high_level
+
+    cfg = HighLevelConfig(n_threads=1, log_std_init=log_std, final_eval=False, gamma=gamma,
+                          total_steps=total_steps)
+    mod = pm.ModulationConfig(reward="rhythm", delta_omega_rate_cost=rate_cost,
+                              delta_omega_cost=effort_cost, delta_omega_filter_s=filter_s)
+    out = ROOT / "runs" / f"probe_{name}"
+    train_high_level(cfg, mod, out, None, quiet=True)
+    high = rhythm.load_high_level(folder=out)
+    rows = rhythm.evaluate_bank(high, rhythm.low_level_for(high), rhythm.validation_bank(),
+                                rhythm.VALIDATION_SECONDS)
+    result = {"name": name, "gamma": gamma, "rate_cost": rate_cost, "effort_cost": effort_cost,
+              "log_std_init": log_std, "total_steps": total_steps, "filter_s": filter_s,
+              "per_track": [{k: r[k] for k in ("track", "dt_max_s", "dt_mean_s", "omega_std", "fell")}
+                            for r in rows]}
+    PROBES.mkdir(parents=True, exist_ok=True)
+    (PROBES / f"{name}.json").write_text(json.dumps(result, indent=1, default=float))
+    return result
+
+
+def evaluate(name, folder):
+    from mw_lib import rhythm
+
+    high = rhythm.load_high_level(folder=folder)
+    side = json.loads((Path(folder) / "policy.json").read_text())
+    ppo, mod = side["ppo_config"], side["modulation_config"]
+    rows = rhythm.evaluate_bank(high, rhythm.low_level_for(high), rhythm.validation_bank(),
+                                rhythm.VALIDATION_SECONDS)
+    result = {"name": name, "gamma": ppo["gamma"], "rate_cost": mod.get("delta_omega_rate_cost", 0.0),
+              "effort_cost": mod.get("delta_omega_cost", 0.0), "log_std_init": ppo["log_std_init"],
+              "total_steps": ppo["total_steps"], "folder": str(folder),
+              "filter_s": mod.get("delta_omega_filter_s", 0.0),
+              "per_track": [{k: r[k] for k in ("track", "dt_max_s", "dt_mean_s", "omega_std", "fell")}
+                            for r in rows]}
+    PROBES.mkdir(parents=True, exist_ok=True)
+    (PROBES / f"{name}.json").write_text(json.dumps(result, indent=1, default=float))
+    return result
+
+
+def summarize():
+    import pandas as pd
+
+    rows = []
+    for path in sorted(PROBES.glob("*.json")):
+        r = json.loads(path.read_text())
+        per = r["per_track"]
+        rows.append({"probe": r["name"], "gamma": r["gamma"], "rate_cost": r["rate_cost"],
+                     "effort_cost": r["effort_cost"], "log_std_init": r["log_std_init"],
+                     "filter_s": r.get("filter_s", 0.0),
+                     "max dt_max_s": max(t["dt_max_s"] for t in per),
+                     "mean dt_mean_s": float(np.mean([t["dt_mean_s"] for t in per])),
+                     "max omega_std": max(t["omega_std"] for t in per),
+                     "mean omega_std": float(np.mean([t["omega_std"] for t in per])),
+                     "falls": sum(t["fell"] for t in per)})
+    table = pd.DataFrame(rows).round(4)
+    out = ROOT / "results" / "tables"
+    table.to_csv(out / "modulator_probes.csv", index=False)
+    (out / "modulator_probes.md").write_text(table.to_markdown(index=False) + "\n")
+    print(table.to_string(index=False))
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("name", nargs="?")
+    parser.add_argument("--gamma", type=float, default=0.995)
+    parser.add_argument("--rate-cost", type=float, default=1.0)
+    parser.add_argument("--effort-cost", type=float, default=0.0)
+    parser.add_argument("--log-std", type=float, default=-1.5)
+    parser.add_argument("--filter-s", type=float, default=0.0, help="delta_omega low-pass time constant (s)")
+    parser.add_argument("--total-steps", type=int, default=400_000)
+    parser.add_argument("--evaluate", type=Path, default=None, help="score this modulator folder instead")
+    parser.add_argument("--summarize", action="store_true")
+    args = parser.parse_args()
+    if args.summarize:
+        summarize()
+    elif args.evaluate is not None:
+        result = evaluate(args.name, args.evaluate)
+    else:
+        result = probe(args.name, args.gamma, args.rate_cost, args.effort_cost, args.log_std,
+                       args.total_steps, args.filter_s)
+    if not args.summarize:
+        for row in result["per_track"]:  # noqa: F821 (result is set in both branches above)
+            print(json.dumps(row, default=float))
