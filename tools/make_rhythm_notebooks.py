@@ -44,17 +44,27 @@ that music folds into, close to the commands the low level was trained on.
 at 500 Hz) meets within 70 ms, +1 otherwise. Each is averaged over the five 10-ms steps of a
 high-level step. A fall ends the episode. The three runs share every other setting and the seed.
 
-**Two additions to the paper, and why.** (1) *Footfall calibration.* DESIGN.md puts the RF
+**Three additions to the paper, and why.** (1) *Footfall calibration.* DESIGN.md puts the RF
 kinematic beat (peak G_RF) at φ = 3π/2, but our low level's peak comes soon after touchdown, at
 φ ≈ 3.2-3.6 rad depending on f: aligning φ_RF with θ would put every footfall about 0.1 s before
 the beat. Before training, the trainer walks the frozen low level at 1-4 Hz with δω = 0, measures
 the RF phase at its kinematic beats, and the task shifts the observed music phase and the
 phase-based targets (r_Rhythm, Reward1) by φ_kin(f_m) - 3π/2 (the table is in each sidecar).
 Reward2 looks at the footfalls themselves and needs no calibration. (2) *Smoothness.* Every reward
-has 0.5 · (Δδω)² subtracted, Δδω the change of δω (rad/s) between 50-ms steps (like legged_gym's
-action-rate term). Without it a probe showed r_Rhythm teaching the modulator to cancel the
-oscillator's own speed ripple within each cycle (the GRF feedback speeds φ up after touchdown and
-slows it before lift-off), with σ(ω̃) of 0.3-0.5 rad/s, ten times the paper's.
+has 1.0 · (Δδω)² subtracted, Δδω the change of the command (rad/s) between 50-ms steps (like
+legged_gym's action-rate term). Without it a probe showed r_Rhythm teaching the modulator to
+cancel the oscillator's own speed ripple within each cycle (the GRF feedback speeds φ up after
+touchdown and slows it before lift-off), with σ(ω̃) of 0.3-0.5 rad/s, ten times the paper's.
+(3) *A low-pass between command and oscillators* (time constant 0.25 s). A proportional
+correction of the phase error ripples with it, because the error itself ripples within each
+cycle; the rate cost weighs a ripple at f_m by (2π f_m · 50 ms)², only 0.22 at 1.5 Hz, so slow
+gaits rippled most (σ(ω̃) 0.25 rad/s on mLO1 with the rate cost alone). The filter passes the
+sub-hertz corrections that pull the phase in and attenuates the ripple at 1.5-3 Hz 2.6-4.8 times.
+With it, a discount of 0.995 per 50-ms step (horizon ≈ 10 s, was 0.98 ≈ 2.5 s) lets the pull-in from
+antiphase pay off inside the horizon. These settings were chosen on five *validation* tracks
+(steady synthetic tempos 84-176 BPM, seeded apart from the training tracks; neither Table I nor
+the real music) by `tools/probe_modulator.py`: `results/tables/modulator_probes.md` lists every
+probe (rate and effort costs, filters, discounts, noise) with its worst dt_max and σ(ω̃).
 
 **Domain randomization.** Kept on while the modulator trains (the low level's friction, trunk
 mass, motor strength, action latency, sensor noise and pushes): the modulator should work on the
@@ -66,16 +76,15 @@ BPM) — without the three Table I stand-ins (mLO1, mJS4, mJB1) and without the 
 which notebook 07 uses for testing.
 
 **Budget.** One high-level step is 5 low-level steps, 25 physics steps (50 ms simulated). Each
-policy trains for the same number of high-level steps (400 k steps, 5.6 h of simulated
-walking). Measured on this 2-core machine: about 1000 steps/s with the cores to itself (Reward1
-6.3 min, Reward2 6.9 min), 384 steps/s for the rhythm run, which shared the cores with two other
-training runs (17.4 min); a smoke run of 1024 steps takes seconds. By default (`TRAIN = False`) the notebook loads the shipped policies from
+policy trains for the same number of high-level steps (800 k steps, 11.1 h of simulated
+walking); the wall time and steps per second of each run are in its sidecar and printed below; a
+smoke run of 1024 steps takes seconds. By default (`TRAIN = False`) the notebook loads the shipped policies from
 `results/checkpoints/high_level_{rhythm,reward1,reward2}/`; a smoke run trains three tiny
 policies into a scratch folder and never touches `results/`."""),
 code("""SMOKE = False
 TRAIN = False                          # retrain instead of loading the shipped policies
 REWARDS = ["rhythm", "reward1", "reward2"]
-TOTAL_STEPS = 400_000                  # high-level (50 ms) env steps per policy
+TOTAL_STEPS = 800_000                  # high-level (50 ms) env steps per policy
 N_ENVS = 32                            # robots simulated together
 SEED = 1                               # seed of the task, PPO and torch (same for all three)
 MAX_WALL_S = None                      # optional wall-clock cap per policy (s)
