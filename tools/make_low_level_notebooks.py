@@ -180,7 +180,7 @@ for name, sc in runs.items():
                      "env steps": sc["env_steps"], "wall (min)": sc["wall_time_s"] / 60,
                      "env steps/s (end to end)": sc["env_steps_per_s"],
                      "env steps/s (collect)": sc.get("collect_env_steps_per_s", np.nan),
-                     "max |deviation| (Hz)": max((abs(r["deviation_mean_hz"]) for r in per_f), default=np.nan),
+                     "max abs deviation (Hz)": max((abs(r["deviation_mean_hz"]) for r in per_f), default=np.nan),
                      "falls": sum(r["fell"] for r in per_f),
                      "speed (m/s)": f"{min(r['speed_mps'] for r in per_f):.2f}-{max(r['speed_mps'] for r in per_f):.2f}" if per_f else ""})
 run_table = pd.DataFrame(run_rows).round(3)
@@ -189,7 +189,7 @@ table_dir.mkdir(parents=True, exist_ok=True)
 bench_table.to_csv(table_dir / "training_throughput_bench.csv", index=False)
 run_table.to_csv(table_dir / "training_throughput_runs.csv", index=False)
 (table_dir / "training_throughput.md").write_text(
-    bench_table.to_markdown(index=False) + "\n\n" + run_table.to_markdown(index=False) + "\n")
+    bench_table.to_markdown(index=False) + "\\n\\n" + run_table.to_markdown(index=False) + "\\n")
 run_table"""),
 md("""## Deployment: TorchScript
 
