@@ -206,6 +206,28 @@ def test_modulator_observes_the_calibrated_phase_as_in_training(track, low_polic
     assert np.allclose(obs[:, 0], pm.scale_step_frequency(f))
 
 
+class ConstantModulator:
+    """Always commands the bound; trained (its sidecar says) with the 0.25-s delta_omega filter."""
+
+    sidecar = {"modulation_config": {"delta_omega_max": 2.0, "delta_omega_filter_s": 0.25}}
+
+    def __call__(self, obs):
+        return np.ones((len(obs), 1))
+
+
+@needs_low_level
+def test_controller_low_passes_delta_omega_as_in_training(track, low_policy):
+    from mw_lib.tasks import phase_modulation as pm
+
+    audio, sr, beats = track
+    out = run_realtime(audio, sr, seconds=2.0, clock="sim", high_policy=ConstantModulator(),
+                       low_policy=low_policy, reference_beats=beats, return_traces=True)
+    delta = np.asarray(out["traces"]["delta_omega"])
+    alpha = 1 - np.exp(-pm.HIGH_LEVEL_DT / 0.25)
+    k = np.arange(1, len(delta) + 1)
+    np.testing.assert_allclose(delta, 2.0 * (1 - (1 - alpha) ** k), rtol=1e-9)
+
+
 # --- underrun and silence -----------------------------------------------------------------------
 
 @needs_low_level
