@@ -156,9 +156,10 @@ for all robots at once. The shipped run stepped 32 robots x 256 steps per rollou
 default is now 128 x 64 — the same 8192-step rollout — which pays that cost for four times as many
 robots. `python -m mw_lib bench --json --n-envs N` measures, at each robot count and on the same
 quiet machine, the physics alone (the task's own `mujoco.rollout` calls replayed), the task, and
-SB3 collecting and learning (`results/tables/bench_*.json`). A full training run at 128 x 64 (4 M
-steps, seed 1, `results/checkpoints/low_level_sim_128x64/`) shows the fast path learns the task as
-well; the shipped policy stays the 32 x 256 one, on which everything downstream was trained."""),
+SB3 collecting and learning (`results/tables/bench_*.json`). The shipped recipe rerun at 128 x 64
+(8 M steps, seed 1, checkpoint selection on the validation frequencies,
+`results/checkpoints/low_level_sim_128x64/`) shows what the fast path learns in the same budget of
+steps; the shipped policy stays the 32 x 256 one, on which everything downstream was trained."""),
 code("""bench_rows = []
 for path in sorted((REPO_ROOT / "results" / "tables").glob("bench_*_envs.json"), key=lambda p: int(p.name.split("_")[1])):
     b = json.loads(path.read_text())
