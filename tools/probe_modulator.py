@@ -21,7 +21,7 @@ PROBES = ROOT / "runs" / "probes"
 
 
 def probe(name, gamma, rate_cost, effort_cost, log_std, total_steps, filter_s=0.0):
-    from mw_lib import rhythm
+    """Trains a probe modulator into runs/probe_<name>/ and scores it (its sidecar holds the settings)."""
     from mw_lib.tasks import phase_modulation as pm
     from mw_lib.train_high_level import HighLevelConfig, train_high_level
 
@@ -31,19 +31,11 @@ def probe(name, gamma, rate_cost, effort_cost, log_std, total_steps, filter_s=0.
                               delta_omega_cost=effort_cost, delta_omega_filter_s=filter_s)
     out = ROOT / "runs" / f"probe_{name}"
     train_high_level(cfg, mod, out, None, quiet=True)
-    high = rhythm.load_high_level(folder=out)
-    rows = rhythm.evaluate_bank(high, rhythm.low_level_for(high), rhythm.validation_bank(),
-                                rhythm.VALIDATION_SECONDS)
-    result = {"name": name, "gamma": gamma, "rate_cost": rate_cost, "effort_cost": effort_cost,
-              "log_std_init": log_std, "total_steps": total_steps, "filter_s": filter_s,
-              "per_track": [{k: r[k] for k in ("track", "dt_max_s", "dt_mean_s", "omega_std", "fell")}
-                            for r in rows]}
-    PROBES.mkdir(parents=True, exist_ok=True)
-    (PROBES / f"{name}.json").write_text(json.dumps(result, indent=1, default=float))
-    return result
+    return evaluate(name, out)
 
 
 def evaluate(name, folder):
+    """Scores the modulator in `folder` on the validation tracks; writes runs/probes/<name>.json."""
     from mw_lib import rhythm
 
     high = rhythm.load_high_level(folder=folder)
@@ -98,11 +90,9 @@ if __name__ == "__main__":
     args = parser.parse_args()
     if args.summarize:
         summarize()
-    elif args.evaluate is not None:
-        result = evaluate(args.name, args.evaluate)
     else:
-        result = probe(args.name, args.gamma, args.rate_cost, args.effort_cost, args.log_std,
-                       args.total_steps, args.filter_s)
-    if not args.summarize:
-        for row in result["per_track"]:  # noqa: F821 (result is set in both branches above)
+        result = (evaluate(args.name, args.evaluate) if args.evaluate is not None else
+                  probe(args.name, args.gamma, args.rate_cost, args.effort_cost, args.log_std,
+                        args.total_steps, args.filter_s))
+        for row in result["per_track"]:
             print(json.dumps(row, default=float))
