@@ -30,7 +30,7 @@ TABLE1_IDS = ("mLO1", "mJS4", "mJB1")
 # Where the shipped modulators live, one per reward.
 HIGH_LEVEL_DIRS = {r: CHECKPOINTS_DIR / f"high_level_{r}" for r in pm.REWARDS}
 # Seconds excluded from the metrics at the start of a run: the gait starts from a stand and the
-# modulator pulls the phase in (a half-cycle error takes 1.6 s at the bound).
+# modulator pulls the phase in (a half-cycle error takes 1.05 s at the bound).
 WARMUP_S = 4.0
 # Physics samples per 10-ms control step.
 N_PER_CONTROL = int(round(c.CONTROL_TIMESTEP / c.PHYSICS_TIMESTEP))
@@ -233,6 +233,7 @@ def modulation_config_for(high_policy, **overrides) -> pm.ModulationConfig:
         # A sidecar written before a regularizer existed was trained without it.
         d.setdefault("delta_omega_filter_s", 0.0)
         d.setdefault("delta_omega_cost", 0.0)
+        d.setdefault("delta_omega_filter_cycles", 0.0)
     d.update(overrides)
     return pm.ModulationConfig(**d)
 

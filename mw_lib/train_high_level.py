@@ -239,6 +239,8 @@ def main(argv=None):
     parser.add_argument("--total-steps", type=int, default=HighLevelConfig.total_steps)
     parser.add_argument("--seed", type=int, default=HighLevelConfig.seed)
     parser.add_argument("--n-envs", type=int, default=HighLevelConfig.n_envs)
+    parser.add_argument("--n-threads", type=int, default=HighLevelConfig.n_threads,
+                        help="rollout threads (1: two trainings share the two cores best)")
     parser.add_argument("--low-level", type=Path, default=None,
                         help="low-level policy folder (default: the shipped low_level_sim)")
     parser.add_argument("--max-wall-s", type=float, default=None)
@@ -248,7 +250,7 @@ def main(argv=None):
                              "(seed 1) or high_level_<reward>_s<seed>/")
     args = parser.parse_args(argv)
     cfg = HighLevelConfig(total_steps=args.total_steps, seed=args.seed, n_envs=args.n_envs,
-                          max_wall_s=args.max_wall_s, final_eval=not args.no_eval)
+                          n_threads=args.n_threads, max_wall_s=args.max_wall_s, final_eval=not args.no_eval)
     sidecar = train_high_level(cfg, ModulationConfig(reward=args.reward), args.out, args.low_level,
                                quiet=False)
     print(json.dumps({k: sidecar[k] for k in ("env_steps", "wall_time_s", "env_steps_per_s")}))

@@ -112,8 +112,9 @@ def test_task_observes_the_music_and_its_oscillators():
 def test_action_sets_omega_tilde_within_the_bound():
     bank = steady_bank(freq_hz=2.0)
     task = pm.BatchedPhaseModulation(ZeroLowLevel(), bank, 3,
-                                     pm.ModulationConfig(low_level_randomization=False,
-                                                         delta_omega_filter_s=0.0))
+                                     pm.ModulationConfig(low_level_randomization=False, delta_omega_max=2.0,
+                                                         delta_omega_filter_s=0.0,
+                                                         delta_omega_filter_cycles=0.0))
     task.reset(starts=np.zeros(3, dtype=int))
     task.step(np.array([-5.0, 0.25, 1.0]))
     omega_m = 2 * PI * 2.0
@@ -210,7 +211,7 @@ def test_dm_env_front_end_conforms_to_its_specs_and_is_deterministic():
 def test_delta_omega_rate_cost_is_subtracted_from_the_reward():
     bank = steady_bank()
     cfg = pm.ModulationConfig(reward="rhythm", segment_seconds=2.0, low_level_randomization=False,
-                              delta_omega_rate_cost=0.5, delta_omega_cost=0.0)
+                              delta_omega_rate_cost=0.5, delta_omega_cost=0.0, delta_omega_max=2.0)
     task = pm.BatchedPhaseModulation(ZeroLowLevel(), bank, 1, cfg)
     theta0 = bank.theta[0]
     task.low = ScriptedLowLevel(1, phi0_rf=np.array([theta0]))
@@ -226,8 +227,9 @@ def test_delta_omega_cost_is_subtracted_from_every_reward():
     bank = steady_bank()
     for reward in pm.REWARDS:
         cfg = pm.ModulationConfig(reward=reward, segment_seconds=2.0, low_level_randomization=False,
-                                  delta_omega_rate_cost=0.0, delta_omega_cost=0.25,
-                                  delta_omega_filter_s=0.0)
+                                  delta_omega_rate_cost=0.0, delta_omega_cost=0.25, delta_omega_max=2.0,
+                                  delta_omega_filter_s=0.0,
+                                  delta_omega_filter_cycles=0.0)
         task = pm.BatchedPhaseModulation(ZeroLowLevel(), bank, 2, cfg)
         task.low = ScriptedLowLevel(2, phi0_rf=np.full(2, bank.theta[0]))
         task.reset(starts=np.zeros(2, dtype=int))
@@ -241,7 +243,8 @@ def test_delta_omega_filter_low_passes_the_command():
     bank = steady_bank()
     tau = 0.2
     cfg = pm.ModulationConfig(reward="rhythm", segment_seconds=2.0, low_level_randomization=False,
-                              delta_omega_rate_cost=0.5, delta_omega_cost=0.0, delta_omega_filter_s=tau)
+                              delta_omega_rate_cost=0.5, delta_omega_cost=0.0, delta_omega_filter_s=tau, delta_omega_max=2.0,
+                              delta_omega_filter_cycles=0.0)
     task = pm.BatchedPhaseModulation(ZeroLowLevel(), bank, 1, cfg)
     task.low = ScriptedLowLevel(1, phi0_rf=np.array([bank.theta[0]]))
     task.reset(starts=np.zeros(1, dtype=int))
@@ -269,3 +272,49 @@ def test_footfall_calibration_shifts_the_phase_targets():
     np.testing.assert_allclose(obs[0, 1:3], [np.cos(bank.theta[0] + offset), np.sin(bank.theta[0] + offset)])
     _, r, _, _ = task.step(np.zeros(1))
     assert r[0] == pytest.approx(1.0)  # phi_RF leads theta by exactly the calibrated offset
+
+
+def test_cycle_mean_filter_nulls_a_ripple_at_the_step_frequency():
+    f_m = 2.0  # Hz: one cycle is 10 samples of 50 ms
+    filt = pm.DeltaOmegaFilter(2, pm.ModulationConfig(delta_omega_filter_s=0.0,
+                                                      delta_omega_filter_cycles=1.0))
+    assert filt.window_samples(f_m) == pytest.approx(10.0)
+    t = np.arange(60) * pm.HIGH_LEVEL_DT
+    ripple = 0.5 + 0.3 * np.sin(2 * np.pi * f_m * t + 0.7) + 0.1 * np.cos(4 * np.pi * f_m * t)
+    out = np.array([filt(np.array([r, 0.5]), np.full(2, f_m)) for r in ripple])
+    # From the first full cycle on, the ripple and its harmonic average out to the mean command.
+    np.testing.assert_allclose(out[9:, 0], 0.5, atol=1e-12)
+    # A step in the command ramps in over one cycle (0.1 per sample), then passes unchanged.
+    np.testing.assert_allclose(out[:10, 1], 0.05 * np.arange(1, 11), atol=1e-12)
+    np.testing.assert_allclose(out[10:, 1], 0.5, atol=1e-12)
+
+
+def test_cycle_mean_filter_window_is_fractional_and_follows_the_tempo():
+    filt = pm.DeltaOmegaFilter(1, pm.ModulationConfig(delta_omega_filter_s=0.0,
+                                                      delta_omega_filter_cycles=1.0))
+    # 1.5 Hz: 13.33 samples; a unit step has weight 1 per sample, 1/3 for the 14th.
+    out = [filt(np.ones(1), np.array([1.5]))[0] for _ in range(15)]
+    np.testing.assert_allclose(out[:13], np.arange(1, 14) / (40 / 3))
+    assert out[13] == pytest.approx(1.0) and out[14] == pytest.approx(1.0)
+    # A faster tempo shortens the window at once (4 Hz: 5 samples).
+    assert filt.window_samples(4.0) == pytest.approx(5.0)
+    filt.reset()
+    assert np.all(filt.history == 0) and filt.applied[0] == 0.0
+
+
+def test_cycle_mean_filter_runs_in_the_task_before_the_low_pass():
+    bank = steady_bank()
+    tau = 0.2
+    cfg = pm.ModulationConfig(reward="rhythm", segment_seconds=2.0, low_level_randomization=False,
+                              delta_omega_filter_s=tau, delta_omega_filter_cycles=1.0,
+                              delta_omega_max=2.0)
+    task = pm.BatchedPhaseModulation(ZeroLowLevel(), bank, 1, cfg)
+    task.low = ScriptedLowLevel(1, phi0_rf=np.array([bank.theta[0]]))
+    task.reset(starts=np.zeros(1, dtype=int))
+    f_m = task._music(task.frame())[0][0]
+    length = 1.0 / (f_m * pm.HIGH_LEVEL_DT)
+    alpha = 1 - np.exp(-pm.HIGH_LEVEL_DT / tau)
+    task.step(np.array([0.5]))  # command 1 rad/s: the moving average passes 1 / L of it
+    assert task.delta_omega[0] == pytest.approx(alpha / length)
+    task.reset(starts=np.zeros(1, dtype=int))
+    assert task.delta_omega[0] == 0.0 and np.all(task._filter.history == 0)

@@ -6,6 +6,7 @@ policy noise, then walks it on `mw_lib.rhythm.validation_bank()` and writes one 
 runs/probes/<name>.json. `--summarize` gathers the rows into results/tables/modulator_probes.{csv,md}.
 
     python tools/probe_modulator.py NAME --gamma 0.995 --rate-cost 1.0 --effort-cost 0.3 --log-std -1.5
+    python tools/probe_modulator.py NAME --filter-s 0 --filter-cycles 1 --bound 3 --total-steps 800000
     python tools/probe_modulator.py NAME --evaluate FOLDER  # a modulator trained elsewhere, its sidecar's settings
     python tools/probe_modulator.py --summarize
 """
@@ -20,7 +21,8 @@ ROOT = Path(__file__).resolve().parents[1]
 PROBES = ROOT / "runs" / "probes"
 
 
-def probe(name, gamma, rate_cost, effort_cost, log_std, total_steps, filter_s=0.0):
+def probe(name, gamma, rate_cost, effort_cost, log_std, total_steps, filter_s=0.0, filter_cycles=0.0,
+          bound=None):
     """Trains a probe modulator into runs/probe_<name>/ and scores it (its sidecar holds the settings)."""
     from mw_lib.tasks import phase_modulation as pm
     from mw_lib.train_high_level import HighLevelConfig, train_high_level
@@ -28,7 +30,9 @@ def probe(name, gamma, rate_cost, effort_cost, log_std, total_steps, filter_s=0.
     cfg = HighLevelConfig(n_threads=1, log_std_init=log_std, final_eval=False, gamma=gamma,
                           total_steps=total_steps)
     mod = pm.ModulationConfig(reward="rhythm", delta_omega_rate_cost=rate_cost,
-                              delta_omega_cost=effort_cost, delta_omega_filter_s=filter_s)
+                              delta_omega_cost=effort_cost, delta_omega_filter_s=filter_s,
+                              delta_omega_filter_cycles=filter_cycles,
+                              delta_omega_max=bound if bound is not None else pm.DELTA_OMEGA_MAX)
     out = ROOT / "runs" / f"probe_{name}"
     train_high_level(cfg, mod, out, None, quiet=True)
     return evaluate(name, out)
@@ -47,6 +51,8 @@ def evaluate(name, folder):
               "effort_cost": mod.get("delta_omega_cost", 0.0), "log_std_init": ppo["log_std_init"],
               "total_steps": ppo["total_steps"], "folder": str(folder),
               "filter_s": mod.get("delta_omega_filter_s", 0.0),
+              "filter_cycles": mod.get("delta_omega_filter_cycles", 0.0),
+              "bound": mod.get("delta_omega_max"),
               "per_track": [{k: r[k] for k in ("track", "dt_max_s", "dt_mean_s", "omega_std", "fell")}
                             for r in rows]}
     PROBES.mkdir(parents=True, exist_ok=True)
@@ -63,7 +69,8 @@ def summarize():
         per = r["per_track"]
         rows.append({"probe": r["name"], "gamma": r["gamma"], "rate_cost": r["rate_cost"],
                      "effort_cost": r["effort_cost"], "log_std_init": r["log_std_init"],
-                     "filter_s": r.get("filter_s", 0.0),
+                     "filter_s": r.get("filter_s", 0.0), "filter_cycles": r.get("filter_cycles", 0.0),
+                     "bound": r.get("bound") or 2.0, "total_steps": r.get("total_steps"),
                      "max dt_max_s": max(t["dt_max_s"] for t in per),
                      "mean dt_mean_s": float(np.mean([t["dt_mean_s"] for t in per])),
                      "max omega_std": max(t["omega_std"] for t in per),
@@ -84,6 +91,9 @@ if __name__ == "__main__":
     parser.add_argument("--effort-cost", type=float, default=0.0)
     parser.add_argument("--log-std", type=float, default=-1.5)
     parser.add_argument("--filter-s", type=float, default=0.0, help="delta_omega low-pass time constant (s)")
+    parser.add_argument("--filter-cycles", type=float, default=0.0,
+                        help="delta_omega moving average, in step periods of the music")
+    parser.add_argument("--bound", type=float, default=None, help="delta_omega bound (rad/s)")
     parser.add_argument("--total-steps", type=int, default=400_000)
     parser.add_argument("--evaluate", type=Path, default=None, help="score this modulator folder instead")
     parser.add_argument("--summarize", action="store_true")
@@ -93,6 +103,6 @@ if __name__ == "__main__":
     else:
         result = (evaluate(args.name, args.evaluate) if args.evaluate is not None else
                   probe(args.name, args.gamma, args.rate_cost, args.effort_cost, args.log_std,
-                        args.total_steps, args.filter_s))
+                        args.total_steps, args.filter_s, args.filter_cycles, args.bound))
         for row in result["per_track"]:
             print(json.dumps(row, default=float))

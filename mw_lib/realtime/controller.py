@@ -119,7 +119,8 @@ class RealtimeController:
         # What the modulator was trained with: its bound, speed and footfall-phase calibration.
         self.modulation = modulation_config_for(high_policy)
         self.delta_omega_max = float(self.modulation.delta_omega_max)
-        self._delta_omega = 0.0  # the delta_omega the oscillators run at (rad/s)
+        # The same filter between command and oscillators as in training (if any).
+        self._filter = pm.DeltaOmegaFilter(1, self.modulation)
         self.vx_mps = float(self.modulation.vx_mps)
         task_cfg = dataclasses.replace(low_policy.task_config, randomization=NO_RANDOMIZATION,
                                        episode_seconds=config.seconds + 10.0, grf_source=config.grf)
@@ -186,10 +187,7 @@ class RealtimeController:
             shift = float(pm.phase_shift(self.modulation, query.step_freq_hz))
             obs = pm.modulator_observation(query.step_freq_hz, query.theta + shift, self.core.phi)
             action = float(np.clip(np.asarray(self.high(obs)).reshape(-1)[0], -1.0, 1.0))
-            # The same low-pass between command and oscillators as in training (if any).
-            self._delta_omega = float(pm.filter_delta_omega(self._delta_omega, self.delta_omega_max * action,
-                                                            self.modulation))
-            delta = self._delta_omega
+            delta = float(self._filter(self.delta_omega_max * action, query.step_freq_hz)[0])
             omega = float(np.clip(2 * np.pi * query.step_freq_hz + delta,
                                   2 * np.pi * osc.FREQ_MIN_HZ, 2 * np.pi * osc.FREQ_MAX_HZ))
             self.core.freq_hz[:] = omega / (2 * np.pi)
@@ -209,7 +207,7 @@ class RealtimeController:
         gc_was_enabled = gc.isenabled()
         gc.collect()
         gc.disable()
-        self._delta_omega = 0.0
+        self._filter.reset()
         try:
             return self._run(stream)
         finally:

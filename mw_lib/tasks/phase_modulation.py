@@ -27,7 +27,8 @@ RF phase at the smoothed beats; 'reward2' (eq. 10), -1 per music beat with no ki
 within 70 ms, from the simulated G_RF at 500 Hz (`rewards.KinematicBeatStream`, `Reward2Stream`).
 Every reward has the same smoothness cost subtracted, `delta_omega_rate_cost` x the squared change
 of the command between high-level steps (and, off by default, `delta_omega_cost` x delta_omega^2);
-the oscillators run at the command low-passed with a 0.25-s time constant (DELTA_OMEGA_FILTER_S).
+the oscillators run at the command averaged over one step period of the music
+(`DeltaOmegaFilter`, DELTA_OMEGA_FILTER_CYCLES).
 Neither is in the paper; see the constants for why.
 
 `BatchedPhaseModulation` steps n robots together on a `BatchedPhaseTracking`;
@@ -63,26 +64,34 @@ MUSIC_FPS = 100
 HIGH_LEVEL_DT = 0.05
 # Low-level (10 ms) steps per high-level step.
 LOW_STEPS_PER_HIGH = int(round(HIGH_LEVEL_DT / c.CONTROL_TIMESTEP))  # 5
-# Largest |delta_omega| (rad/s). +-2 rad/s is +-0.32 Hz: it pulls a half-cycle phase error (pi rad)
-# in 1.6 s, a sixth of a 10-s segment, while keeping omega_tilde within about 20 % of omega_m over
-# the 1.3-3.7 Hz that music folds into (so the low level stays near the commands it was trained on).
-DELTA_OMEGA_MAX = 2.0
+# Largest |delta_omega| (rad/s). +-3 rad/s is +-0.48 Hz: it pulls a half-cycle phase error (pi rad)
+# in 1.05 s, a tenth of a 10-s segment, while keeping omega_tilde within about 30 % of omega_m over
+# the 1.5-3.7 Hz that most music folds into (omega_tilde is clipped to the trained 1-4 Hz). It was
+# 2 rad/s (1.6 s per half cycle): with the cycle-mean filter below, a validation probe at 2 rad/s
+# still dithered for seconds when it started in antiphase (omega_std 0.15 rad/s on one track),
+# one at 3 rad/s pulled in on every track (results/tables/modulator_probes.md, cyc1_b2 / cyc1_b3).
+DELTA_OMEGA_MAX = 3.0
 # Scale of the delta_omega rate cost (per (rad/s)^2 of change of the command per 50-ms step).
 # Without it r_Rhythm teaches the modulator to cancel the oscillators' own speed ripple within each
 # cycle (the GRF feedback speeds phi up after touchdown and slows it before lift-off): in a probe the
 # RF phase followed theta closely but omega_tilde rippled at the step frequency with a std of
 # 0.3-0.5 rad/s.
 DELTA_OMEGA_RATE_COST = 1.0
-# Time constant (s) of the low-pass between the modulator's command and the oscillators. A
-# proportional correction of the phase error ripples with it (the error itself ripples within each
-# cycle); the rate cost weighs a ripple at f_m by (2 pi f_m 50 ms)^2, only 0.22 at 1.5 Hz, so slow
-# gaits rippled most (omega_std 0.25 rad/s at 1.5 Hz with the rate cost alone). 0.25 s passes the
-# sub-hertz corrections that pull the phase in and attenuates the ripple at 1.5-3 Hz 2.6-4.8 times.
-# Probes on the validation tracks (results/tables/modulator_probes.md): omega_std 0.007-0.053
-# rad/s with dt_max <= 0.016 s, against 0.05-0.29 rad/s without the filter. Not in the paper,
-# like the rate cost (section III-D names no regularizer); action filters of this kind are common
-# in sim-to-real locomotion.
-DELTA_OMEGA_FILTER_S = 0.25
+# Time constant (s) of a first-order low-pass between the modulator's command and the oscillators
+# (0: none). A proportional correction of the phase error ripples with it (the error itself ripples
+# within each cycle); the rate cost weighs a ripple at f_m by (2 pi f_m 50 ms)^2, only 0.22 at
+# 1.5 Hz, so slow gaits rippled most (omega_std 0.25 rad/s at 1.5 Hz with the rate cost alone). A
+# 0.25-s low-pass (the previous default) attenuated the ripple at 1.5-3 Hz 2.6-4.8 times (validation
+# omega_std <= 0.053 rad/s); the cycle-mean filter below removes it instead, so this stage is off.
+DELTA_OMEGA_FILTER_S = 0.0
+# Length of a moving average of the command, in step periods of the music (0: none). One period
+# (1 / f_m) has zeros at f_m and its harmonics: the within-cycle ripple of the correction averages
+# out at every tempo, where a fixed low-pass is 0.4 cycles long at 1.5 Hz and 0.75 at 3 Hz. Delay:
+# half a cycle (0.14-0.33 s). Validation probes (results/tables/modulator_probes.md): omega_std
+# <= 0.013 rad/s and dt_max <= 0.013 s on all five tracks (cyc1_b3), against <= 0.053 rad/s and
+# 0.016 s with the 0.25-s low-pass. Neither filter is in the paper (section III-D names no
+# regularizer); action filters of this kind are common in sim-to-real locomotion.
+DELTA_OMEGA_FILTER_CYCLES = 1.0
 # Scale of an effort cost delta_omega^2 (off). Tried against the ripple: it also slows the pull-in
 # from antiphase (dt_max 0.24-0.29 s on a validation track), so the filter does the job instead.
 DELTA_OMEGA_COST = 0.0
@@ -124,6 +133,9 @@ class ModulationConfig:
     delta_omega_filter_s: float = DELTA_OMEGA_FILTER_S
     """time constant (s) of a first-order low-pass between the modulator's command and the
     oscillators (0: none); the rate cost applies to the command, omega_tilde to the filtered value"""
+    delta_omega_filter_cycles: float = DELTA_OMEGA_FILTER_CYCLES
+    """length of a moving average of the command, in step periods of the music (0: none); runs
+    before the low-pass (`DeltaOmegaFilter`)"""
     kinematic_phase_hz: tuple = ()
     """footfall-phase calibration: step frequencies (Hz) of the table below (empty: none)"""
     kinematic_phase_rad: tuple = ()
@@ -140,15 +152,51 @@ class ModulationConfig:
             raise ValueError(f"delta_omega_max must be positive, got {self.delta_omega_max}")
 
 
-def filter_delta_omega(applied, command, config: ModulationConfig):
-    """Returns the delta_omega (rad/s) the oscillators run at after one 50-ms high-level step:
-    `applied` moved toward the modulator's `command` by a first-order low-pass with time constant
-    `config.delta_omega_filter_s` (the command itself when that is 0). Shared by the training task
-    and the real-time controller."""
-    if config.delta_omega_filter_s <= 0:
-        return command
-    alpha = 1.0 - np.exp(-HIGH_LEVEL_DT / config.delta_omega_filter_s)
-    return applied + alpha * (command - applied)
+class DeltaOmegaFilter:
+    """The filter between the modulator's command and the oscillators, one state per robot (the
+    training task and the real-time controller both run it).
+
+    Two stages, each optional: a moving average of the command over `delta_omega_filter_cycles`
+    step periods of the music (window 1 / f_m: a boxcar exactly one gait cycle long has zeros at
+    f_m and its harmonics, so a correction that ripples within each cycle averages out at every
+    tempo, with a delay of half a cycle), then a first-order low-pass with time constant
+    `delta_omega_filter_s`. With both 0 the oscillators run at the command.
+    """
+
+    def __init__(self, n: int, config: ModulationConfig):
+        self.cycles = float(config.delta_omega_filter_cycles)
+        tau = float(config.delta_omega_filter_s)
+        self.alpha = 1.0 if tau <= 0 else 1.0 - np.exp(-HIGH_LEVEL_DT / tau)
+        # The longest window: `cycles` periods at the lowest step frequency, in 50-ms samples.
+        n_hist = int(np.ceil(self.cycles / (osc.FREQ_MIN_HZ * HIGH_LEVEL_DT))) + 1 if self.cycles > 0 else 1
+        self.history = np.zeros((n, n_hist))  # past commands (rad/s), newest first
+        self.applied = np.zeros(n)  # the filter's output (rad/s)
+
+    def reset(self, idx=None) -> None:
+        """Forgets the commands of robots `idx` (all by default): they start from delta_omega = 0."""
+        idx = slice(None) if idx is None else idx
+        self.history[idx] = 0.0
+        self.applied[idx] = 0.0
+
+    def window_samples(self, step_freq_hz) -> np.ndarray:
+        """Returns the moving-average window (50-ms samples, fractional) at step frequencies f_m."""
+        f = np.maximum(np.asarray(step_freq_hz, dtype=float), osc.FREQ_MIN_HZ)
+        return np.clip(self.cycles / (f * HIGH_LEVEL_DT), 1.0, self.history.shape[1])
+
+    def __call__(self, command, step_freq_hz) -> np.ndarray:
+        """Takes one 50-ms step with the modulator's `command` (n,) rad/s at the music's step
+        frequencies `step_freq_hz` (n,) Hz; returns the delta_omega (n,) the oscillators run at."""
+        command = np.broadcast_to(np.asarray(command, dtype=float), self.applied.shape)
+        if self.cycles > 0:
+            self.history = np.roll(self.history, 1, axis=1)
+            self.history[:, 0] = command
+            length = np.broadcast_to(self.window_samples(step_freq_hz), self.applied.shape)
+            # Weight 1 for the newest floor(L) samples and the fraction left for the next one: the
+            # weights sum to L, so a constant command passes unchanged.
+            weights = np.clip(length[:, None] - np.arange(self.history.shape[1])[None, :], 0.0, 1.0)
+            command = np.sum(self.history * weights, axis=1) / length
+        self.applied = self.applied + self.alpha * (command - self.applied)
+        return self.applied.copy()
 
 
 def phase_shift(config: ModulationConfig, step_freq_hz) -> np.ndarray:
@@ -308,6 +356,7 @@ class BatchedPhaseModulation:
         self.steps = np.zeros(n_envs, dtype=int)
         self.delta_omega = np.zeros(n_envs)
         self.delta_omega_command = np.zeros(n_envs)
+        self._filter = DeltaOmegaFilter(n_envs, config)
         self.omega_tilde = np.zeros(n_envs)
         self._low_obs = np.zeros((n_envs, 53))
         self._kinematic = rewards.KinematicBeatStream(n_envs)
@@ -346,6 +395,7 @@ class BatchedPhaseModulation:
         self.steps[idx] = 0
         self.delta_omega[idx] = 0.0
         self.delta_omega_command[idx] = 0.0
+        self._filter.reset(idx)
         self.omega_tilde[idx] = 2 * np.pi * self.low.core.freq_hz[idx]
         self._episode_t0[idx] = self._clock
         self._kinematic.peak_value[idx] = -np.inf
@@ -374,7 +424,7 @@ class BatchedPhaseModulation:
         freq, _, _ = self._music(self.frame())
         previous = self.delta_omega_command
         self.delta_omega_command = cfg.delta_omega_max * np.clip(action, -1.0, 1.0)
-        self.delta_omega = filter_delta_omega(self.delta_omega, self.delta_omega_command, cfg)
+        self.delta_omega = self._filter(self.delta_omega_command, freq)
         omega_lo, omega_hi = 2 * np.pi * osc.FREQ_MIN_HZ, 2 * np.pi * osc.FREQ_MAX_HZ
         self.omega_tilde = np.clip(2 * np.pi * freq + self.delta_omega, omega_lo, omega_hi)
         self.low.core.freq_hz[:] = self.omega_tilde / (2 * np.pi)
