@@ -100,11 +100,21 @@ VALIDATION_SECONDS = 20.0
 _VALIDATION_SEED = 50_000
 
 
-def validation_bank() -> pm.MusicBank:
-    """Returns the validation tracks (VALIDATION_BPM) as a `MusicBank` with their true beats."""
-    return pm.MusicBank.from_tracks([
-        (f"val_{bpm:.0f}", synthetic_beats(bpm, VALIDATION_SECONDS, seed=_VALIDATION_SEED + i),
-         VALIDATION_SECONDS) for i, bpm in enumerate(VALIDATION_BPM)])
+def validation_bank(n_offsets: int = 1) -> pm.MusicBank:
+    """Returns the validation tracks (VALIDATION_BPM) as a `MusicBank` with their true beats.
+
+    With n_offsets > 1, each tempo comes n_offsets times, its beats delayed by k / n_offsets of a
+    beat period (k = 0 .. n_offsets - 1), so that the robot starts at evenly spread phase errors
+    (antiphase included) instead of the one its beat clock happens to give.
+    """
+    tracks = []
+    for i, bpm in enumerate(VALIDATION_BPM):
+        beats = synthetic_beats(bpm, VALIDATION_SECONDS, seed=_VALIDATION_SEED + i)
+        for k in range(n_offsets):
+            shifted = beats + k / n_offsets * 60.0 / bpm
+            name = f"val_{bpm:.0f}" + (f"_o{k}" if n_offsets > 1 else "")
+            tracks.append((name, shifted[shifted < VALIDATION_SECONDS], VALIDATION_SECONDS))
+    return pm.MusicBank.from_tracks(tracks)
 
 
 def training_bank(n_synthetic: int = N_SYNTHETIC, n_standins: int | None = None,
@@ -290,7 +300,8 @@ def _walk_to_music(high_policy, low_policy, bank, seconds, seed, record_qpos, st
     if np.any(bank.track_frames < frames_needed):
         raise MwError(f"tracks shorter than the {seconds} s asked for: "
                       f"{[nm for nm, f in zip(bank.track_names, bank.track_frames) if f < frames_needed]}")
-    cfg = modulation_config_for(high_policy, segment_seconds=seconds, low_level_randomization=False)
+    cfg = modulation_config_for(high_policy, segment_seconds=seconds, low_level_randomization=False,
+                                phase_jump_prob=0.0)
     task = pm.BatchedPhaseModulation(low_policy, bank, n, cfg, seed=seed)
     starts = bank.track_starts if starts is None else np.asarray(starts, dtype=int)
     obs = task.reset(starts=starts)

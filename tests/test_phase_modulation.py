@@ -1,6 +1,7 @@
 """The high-level phase-modulation task (mw_lib/tasks/phase_modulation.py, DESIGN.md section 3):
 its observation, action, music bank and the three rewards on hand-made phases."""
 
+import dataclasses
 from types import SimpleNamespace
 
 import numpy as np
@@ -318,3 +319,30 @@ def test_cycle_mean_filter_runs_in_the_task_before_the_low_pass():
     assert task.delta_omega[0] == pytest.approx(alpha / length)
     task.reset(starts=np.zeros(1, dtype=int))
     assert task.delta_omega[0] == 0.0 and np.all(task._filter.history == 0)
+
+
+def test_phase_jump_skips_the_music_ahead_once_inside_the_window():
+    bank = steady_bank(freq_hz=2.0)
+    cfg = pm.ModulationConfig(reward="rhythm", segment_seconds=8.0, low_level_randomization=False,
+                              phase_jump_prob=1.0)
+    task = pm.BatchedPhaseModulation(ZeroLowLevel(), bank, 4, cfg, seed=3)
+    task.low = ScriptedLowLevel(4, phi0_rf=np.full(4, bank.theta[0]))
+    task.reset()
+    start0 = task.start.copy()
+    lo, hi = (w / pm.HIGH_LEVEL_DT for w in pm.PHASE_JUMP_WINDOW_S)
+    assert np.all((task.jump_step >= lo) & (task.jump_step < hi))
+    period_frames = pm.MUSIC_FPS / 2.0
+    for _ in range(int(hi) + 2):
+        task.step(np.zeros(4))
+    skipped = task.start - start0
+    assert np.all((skipped >= 0.25 * period_frames - 1) & (skipped <= 0.75 * period_frames + 1))
+    # The segment and its jump stay inside the track.
+    assert np.all(task.start + task.segment_frames <= len(bank))
+    cfg_off = dataclasses.replace(cfg, phase_jump_prob=0.0)
+    task = pm.BatchedPhaseModulation(ZeroLowLevel(), bank, 4, cfg_off, seed=3)
+    task.low = ScriptedLowLevel(4, phi0_rf=np.full(4, bank.theta[0]))
+    task.reset()
+    start0 = task.start.copy()
+    for _ in range(int(hi) + 2):
+        task.step(np.zeros(4))
+    np.testing.assert_array_equal(task.start, start0)

@@ -22,7 +22,7 @@ PROBES = ROOT / "runs" / "probes"
 
 
 def probe(name, gamma, rate_cost, effort_cost, log_std, total_steps, filter_s=0.0, filter_cycles=0.0,
-          bound=None):
+          bound=None, jump_prob=0.0, n_offsets=1):
     """Trains a probe modulator into runs/probe_<name>/ and scores it (its sidecar holds the settings)."""
     from mw_lib.tasks import phase_modulation as pm
     from mw_lib.train_high_level import HighLevelConfig, train_high_level
@@ -32,27 +32,29 @@ def probe(name, gamma, rate_cost, effort_cost, log_std, total_steps, filter_s=0.
     mod = pm.ModulationConfig(reward="rhythm", delta_omega_rate_cost=rate_cost,
                               delta_omega_cost=effort_cost, delta_omega_filter_s=filter_s,
                               delta_omega_filter_cycles=filter_cycles,
-                              delta_omega_max=bound if bound is not None else pm.DELTA_OMEGA_MAX)
+                              delta_omega_max=bound if bound is not None else pm.DELTA_OMEGA_MAX,
+                              phase_jump_prob=jump_prob)
     out = ROOT / "runs" / f"probe_{name}"
     train_high_level(cfg, mod, out, None, quiet=True)
-    return evaluate(name, out)
+    return evaluate(name, out, n_offsets)
 
 
-def evaluate(name, folder):
+def evaluate(name, folder, n_offsets=1):
     """Scores the modulator in `folder` on the validation tracks; writes runs/probes/<name>.json."""
     from mw_lib import rhythm
 
     high = rhythm.load_high_level(folder=folder)
     side = json.loads((Path(folder) / "policy.json").read_text())
     ppo, mod = side["ppo_config"], side["modulation_config"]
-    rows = rhythm.evaluate_bank(high, rhythm.low_level_for(high), rhythm.validation_bank(),
+    rows = rhythm.evaluate_bank(high, rhythm.low_level_for(high), rhythm.validation_bank(n_offsets),
                                 rhythm.VALIDATION_SECONDS)
     result = {"name": name, "gamma": ppo["gamma"], "rate_cost": mod.get("delta_omega_rate_cost", 0.0),
               "effort_cost": mod.get("delta_omega_cost", 0.0), "log_std_init": ppo["log_std_init"],
               "total_steps": ppo["total_steps"], "folder": str(folder),
               "filter_s": mod.get("delta_omega_filter_s", 0.0),
               "filter_cycles": mod.get("delta_omega_filter_cycles", 0.0),
-              "bound": mod.get("delta_omega_max"),
+              "bound": mod.get("delta_omega_max"), "jump_prob": mod.get("phase_jump_prob", 0.0),
+              "starts_per_tempo": n_offsets,
               "per_track": [{k: r[k] for k in ("track", "dt_max_s", "dt_mean_s", "omega_std", "fell")}
                             for r in rows]}
     PROBES.mkdir(parents=True, exist_ok=True)
@@ -70,7 +72,8 @@ def summarize():
         rows.append({"probe": r["name"], "gamma": r["gamma"], "rate_cost": r["rate_cost"],
                      "effort_cost": r["effort_cost"], "log_std_init": r["log_std_init"],
                      "filter_s": r.get("filter_s", 0.0), "filter_cycles": r.get("filter_cycles", 0.0),
-                     "bound": r.get("bound") or 2.0, "total_steps": r.get("total_steps"),
+                     "bound": r.get("bound") or 2.0, "jump_prob": r.get("jump_prob", 0.0),
+                     "total_steps": r.get("total_steps"), "starts": r.get("starts_per_tempo", 1),
                      "max dt_max_s": max(t["dt_max_s"] for t in per),
                      "mean dt_mean_s": float(np.mean([t["dt_mean_s"] for t in per])),
                      "max omega_std": max(t["omega_std"] for t in per),
@@ -94,6 +97,9 @@ if __name__ == "__main__":
     parser.add_argument("--filter-cycles", type=float, default=0.0,
                         help="delta_omega moving average, in step periods of the music")
     parser.add_argument("--bound", type=float, default=None, help="delta_omega bound (rad/s)")
+    parser.add_argument("--jump-prob", type=float, default=0.0, help="music phase jumps per episode")
+    parser.add_argument("--offsets", type=int, default=1,
+                        help="start phases per validation tempo (evenly spread over a beat period)")
     parser.add_argument("--total-steps", type=int, default=400_000)
     parser.add_argument("--evaluate", type=Path, default=None, help="score this modulator folder instead")
     parser.add_argument("--summarize", action="store_true")
@@ -101,8 +107,9 @@ if __name__ == "__main__":
     if args.summarize:
         summarize()
     else:
-        result = (evaluate(args.name, args.evaluate) if args.evaluate is not None else
+        result = (evaluate(args.name, args.evaluate, args.offsets) if args.evaluate is not None else
                   probe(args.name, args.gamma, args.rate_cost, args.effort_cost, args.log_std,
-                        args.total_steps, args.filter_s, args.filter_cycles, args.bound))
+                        args.total_steps, args.filter_s, args.filter_cycles, args.bound,
+                        args.jump_prob, args.offsets))
         for row in result["per_track"]:
             print(json.dumps(row, default=float))

@@ -95,6 +95,16 @@ DELTA_OMEGA_FILTER_CYCLES = 1.0
 # Scale of an effort cost delta_omega^2 (off). Tried against the ripple: it also slows the pull-in
 # from antiphase (dt_max 0.24-0.29 s on a validation track), so the filter does the job instead.
 DELTA_OMEGA_COST = 0.0
+# Music phase jumps while training (a robustness augmentation, not in the paper): with this
+# probability per episode the music skips ahead, once, by a random fraction PHASE_JUMP_FRACTION of a
+# beat period at a random time in PHASE_JUMP_WINDOW_S (s after the episode's start). A phase error
+# near antiphase otherwise occurs only in the first second of an episode that happens to start
+# there, so the modulator rarely learned to leave it: one probe sat near the unstable point for 3 s
+# on a held-out track before pulling in. A jump also rehearses what a tracker's irregular beats do
+# to real music.
+PHASE_JUMP_PROB = 0.0
+PHASE_JUMP_FRACTION = (0.25, 0.75)
+PHASE_JUMP_WINDOW_S = (3.0, 7.0)
 # Forward-velocity command of every rhythm experiment (m/s).
 VX_MPS = 0.8
 # Centre and half-width (Hz) of the step-frequency observation's scaling.
@@ -136,6 +146,11 @@ class ModulationConfig:
     delta_omega_filter_cycles: float = DELTA_OMEGA_FILTER_CYCLES
     """length of a moving average of the command, in step periods of the music (0: none); runs
     before the low-pass (`DeltaOmegaFilter`)"""
+    phase_jump_prob: float = PHASE_JUMP_PROB
+    """probability per episode of one music phase jump (a skip ahead by PHASE_JUMP_FRACTION of a
+    beat period at a time in PHASE_JUMP_WINDOW_S); evaluation switches it off"""
+    """length of a moving average of the command, in step periods of the music (0: none); runs
+    before the low-pass (`DeltaOmegaFilter`)"""
     kinematic_phase_hz: tuple = ()
     """footfall-phase calibration: step frequencies (Hz) of the table below (empty: none)"""
     kinematic_phase_rad: tuple = ()
@@ -148,6 +163,8 @@ class ModulationConfig:
             raise ValueError("kinematic_phase_hz and kinematic_phase_rad must have the same length")
         if self.reward not in REWARDS:
             raise ValueError(f"reward must be one of {REWARDS}, got {self.reward!r}")
+        if not 0.0 <= self.phase_jump_prob <= 1.0:
+            raise ValueError(f"phase_jump_prob must be in [0, 1], got {self.phase_jump_prob}")
         if self.delta_omega_max <= 0:
             raise ValueError(f"delta_omega_max must be positive, got {self.delta_omega_max}")
 
@@ -351,6 +368,11 @@ class BatchedPhaseModulation:
         self.low = BatchedPhaseTracking(n_envs, task_cfg, seed=seed, n_threads=n_threads)
         self.random = self.low.random
         self.segment_frames = int(round(config.segment_seconds * MUSIC_FPS))
+        # Frames a phase jump may skip (at most PHASE_JUMP_FRACTION[1] of the longest beat period):
+        # a segment is drawn that much shorter than its track so that a jump stays inside it.
+        self.max_jump_frames = (int(np.ceil(PHASE_JUMP_FRACTION[1] * MUSIC_FPS / osc.FREQ_MIN_HZ))
+                                if config.phase_jump_prob > 0 else 0)
+        self.jump_step = np.full(n_envs, -1)  # high-level step of each episode's jump (-1: none)
         self.episode_steps = int(round(config.segment_seconds / HIGH_LEVEL_DT))
         self.start = np.zeros(n_envs, dtype=int)
         self.steps = np.zeros(n_envs, dtype=int)
@@ -386,8 +408,14 @@ class BatchedPhaseModulation:
         `starts` (random by default); returns the observations of all (n, 11)."""
         idx = np.arange(self.n) if idx is None else np.asarray(idx, dtype=int)
         if starts is None:
-            starts = self.bank.sample_starts(len(idx), self.segment_frames, self.random)
+            starts = self.bank.sample_starts(len(idx), self.segment_frames + self.max_jump_frames,
+                                             self.random)
         self.start[idx] = starts
+        self.jump_step[idx] = -1
+        if self.config.phase_jump_prob > 0:
+            lo, hi = (int(round(w / HIGH_LEVEL_DT)) for w in PHASE_JUMP_WINDOW_S)
+            jumps = self.random.random(len(idx)) < self.config.phase_jump_prob
+            self.jump_step[idx] = np.where(jumps, self.random.integers(lo, hi, len(idx)), -1)
         self._low_obs = self.low.reset(idx)
         freq, _, _ = self._music(self.start[idx])
         self.low.set_commands(self.config.vx_mps, freq, idx)
@@ -470,6 +498,7 @@ class BatchedPhaseModulation:
             reward += terms["delta_omega"]
         self.last_terms = terms
         self.steps += 1
+        self._phase_jumps()
         truncated = (self.steps >= self.episode_steps) & ~terminated
         obs = self.observe()
         if record:
@@ -478,6 +507,16 @@ class BatchedPhaseModulation:
             rec["omega_tilde"] = self.omega_tilde.copy()
             return obs, reward, terminated, truncated, rec
         return obs, reward, terminated, truncated
+
+    def _phase_jumps(self) -> None:
+        """Skips the music of the environments whose jump is due ahead by a random fraction of a
+        beat period (their music phase jumps; tempo, robot and oscillators carry on)."""
+        due = np.flatnonzero(self.steps == self.jump_step)
+        if due.size == 0:
+            return
+        freq, _, _ = self._music(self.frame()[due])
+        fraction = self.random.uniform(*PHASE_JUMP_FRACTION, due.size)
+        self.start[due] += np.round(fraction * MUSIC_FPS / freq).astype(int)
 
     def _music_beat(self, t_before) -> np.ndarray:
         """Returns the episode time of a step beat in (t_before, now] per environment, else NaN."""
