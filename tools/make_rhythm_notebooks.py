@@ -34,9 +34,10 @@ oscillators' frequency, ω̃ = ω_m + δω, so that the RF leg's phase follows t
 beat; the four oscillator phases as (cos, sin) (RF, LF, RH, LH). VecNormalize standardizes them
 further during training (its statistics ship with the policy).
 
-**Action.** a in [-1, 1], δω = 2 a rad/s. ±2 rad/s (±0.32 Hz) removes a half-cycle phase error
-in 1.6 s, a sixth of a training segment, and keeps ω̃ within about 20 % of ω_m over the 1.3-3.7 Hz
-that music folds into, close to the commands the low level was trained on.
+**Action.** a in [-1, 1], δω = 3 a rad/s. ±3 rad/s (±0.48 Hz) removes a half-cycle phase error
+in 1.05 s, a tenth of a training segment, and keeps ω̃ within about 30 % of ω_m over the 1.5-3.7 Hz
+that most music folds into (ω̃ is clipped to the trained 1-4 Hz). The bound was 2 rad/s until a
+validation probe at 2 rad/s, with the filter below, dithered for seconds after an antiphase start.
 
 **Rewards (the ablation of Table I).** `rhythm`: r_Rhythm = exp(-σ |obs(φ_RF) - obs(θ)|²), σ = 1;
 `reward1` (eq. 9): B(t) · exp(-(φ_RF - 3π/2)²) with B the smoothed beat train; `reward2` (eq. 10):
@@ -55,14 +56,17 @@ has 1.0 · (Δδω)² subtracted, Δδω the change of the command (rad/s) betwe
 legged_gym's action-rate term). Without it a probe showed r_Rhythm teaching the modulator to
 cancel the oscillator's own speed ripple within each cycle (the GRF feedback speeds φ up after
 touchdown and slows it before lift-off), with σ(ω̃) of 0.3-0.5 rad/s, ten times the paper's.
-(3) *A low-pass between command and oscillators* (time constant 0.25 s). A proportional
-correction of the phase error ripples with it, because the error itself ripples within each
-cycle; the rate cost weighs a ripple at f_m by (2π f_m · 50 ms)², only 0.22 at 1.5 Hz, so slow
-gaits rippled most (σ(ω̃) 0.25 rad/s on mLO1 with the rate cost alone). The filter passes the
-sub-hertz corrections that pull the phase in and attenuates the ripple at 1.5-3 Hz 2.6-4.8 times.
-With it, a discount of 0.995 per 50-ms step (horizon ≈ 10 s, was 0.98 ≈ 2.5 s) lets the pull-in from
-antiphase pay off inside the horizon. These settings were chosen on five *validation* tracks
-(steady synthetic tempos 84-176 BPM, seeded apart from the training tracks; neither Table I nor
+(3) *A moving average of the command over one step period of the music* (window 1 / f_m) between
+the modulator and the oscillators. A proportional correction of the phase error ripples with it,
+because the error itself ripples within each cycle (the GRF feedback); the rate cost weighs a
+ripple at f_m by only (2π f_m · 50 ms)², 0.22 at 1.5 Hz, so slow gaits rippled most (σ(ω̃) 0.25
+rad/s on mLO1 with the rate cost alone). An average over exactly one cycle has zeros at f_m and its
+harmonics, so the ripple averages out at every tempo, for a delay of half a cycle (0.14-0.33 s);
+the 0.25-s first-order low-pass used before only attenuated it 2.6-4.8 times at 1.5-3 Hz (0.4 of a
+cycle at 1.5 Hz, 0.75 at 3 Hz). The filter is `phase_modulation.DeltaOmegaFilter`, the same object in
+the training task and the real-time controller. A discount of 0.995 per 50-ms step (horizon
+≈ 10 s, was 0.98 ≈ 2.5 s) lets the pull-in from antiphase pay off inside the horizon. These
+settings were chosen on five *validation* tracks (steady synthetic tempos 84-176 BPM, seeded apart from the training tracks; neither Table I nor
 the real music) by `tools/probe_modulator.py`: `results/tables/modulator_probes.md` lists every
 probe (rate and effort costs, filters, discounts, noise) with its worst dt_max and σ(ω̃).
 
