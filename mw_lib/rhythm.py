@@ -34,8 +34,9 @@ HIGH_LEVEL_DIRS = {r: CHECKPOINTS_DIR / f"high_level_{r}" for r in pm.REWARDS}
 WARMUP_S = 4.0
 # Physics samples per 10-ms control step.
 N_PER_CONTROL = int(round(c.CONTROL_TIMESTEP / c.PHYSICS_TIMESTEP))
-# Shipped extra seeds of a modulator: high_level_{reward}_s{seed} (the main one is seed 1).
-EXTRA_SEED_DIR = "high_level_{reward}_s{seed}"
+# Every shipped training seed of a modulator: high_level_{reward}_s{seed}; HIGH_LEVEL_DIRS hold a
+# copy of the seed chosen on the validation tracks (`mw_lib.modulator_selection`).
+SEED_DIR = "high_level_{reward}_s{seed}"
 # Synthetic training tracks: count, length (s) and tempo range (BPM, 1.05-3.9 Hz at fold 1).
 N_SYNTHETIC = 60
 SYNTHETIC_SECONDS = 30.0
@@ -196,10 +197,8 @@ def load_high_level(reward: str = "rhythm", folder=None) -> HighLevelPolicy:
 
 
 def seed_dir(reward: str, seed: int) -> Path:
-    """Returns the folder of a modulator trained with `reward` and `seed` (seed 1: the shipped one)."""
-    if seed == 1:
-        return HIGH_LEVEL_DIRS[reward]
-    return CHECKPOINTS_DIR / EXTRA_SEED_DIR.format(reward=reward, seed=seed)
+    """Returns the folder of the modulator trained with `reward` and `seed`."""
+    return CHECKPOINTS_DIR / SEED_DIR.format(reward=reward, seed=seed)
 
 
 def low_level_for(high_policy):

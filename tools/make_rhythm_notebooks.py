@@ -82,15 +82,20 @@ which notebook 07 uses for testing.
 **Budget.** One high-level step is 5 low-level steps, 25 physics steps (50 ms simulated). Each
 policy trains for the same number of high-level steps (800 k steps, 11.1 h of simulated
 walking); the wall time and steps per second of each run are in its sidecar and printed below; a
-smoke run of 1024 steps takes seconds. By default (`TRAIN = False`) the notebook loads the shipped policies from
-`results/checkpoints/high_level_{rhythm,reward1,reward2}/`; a smoke run trains three tiny
-policies into a scratch folder and never touches `results/`."""),
+smoke run of 1024 steps takes seconds. Every reward is trained with seeds 1, 2 and 3; the shipped
+policy of each reward is the seed chosen on the validation tracks by one rule for all three
+(`mw_lib.modulator_selection`: the smallest worst dt_max over five validation tempos, each from
+eight start phases, so that antiphase starts count; ties by the mean σ(ω̃)). The other seeds ship
+too, and notebook 07 reports the spread over all three. By default (`TRAIN = False`) the notebook
+loads the shipped policies from `results/checkpoints/high_level_{rhythm,reward1,reward2}/`; a
+smoke run trains three tiny policies (one seed) into a scratch folder and never touches
+`results/`."""),
 code("""SMOKE = False
 TRAIN = False                          # retrain instead of loading the shipped policies
 REWARDS = ["rhythm", "reward1", "reward2"]
 TOTAL_STEPS = 800_000                  # high-level (50 ms) env steps per policy
 N_ENVS = 32                            # robots simulated together
-SEED = 1                               # seed of the task, PPO and torch (same for all three)
+SEEDS = [1, 2, 3]                      # training seeds per reward (task, PPO and torch)
 MAX_WALL_S = None                      # optional wall-clock cap per policy (s)
 N_SYNTHETIC = 60                       # synthetic training tracks
 N_STANDINS = None                      # stand-in AIST tracks (None: all 57 not in Table I)
@@ -98,26 +103,26 @@ LOW_LEVEL = None                       # low-level policy folder (None: the ship
      metadata={"tags": ["parameters"]}),
 code("""# Derived sizes: a smoke run trains three tiny policies on a few tracks, into scratch.
 if SMOKE:
-    TRAIN, TOTAL_STEPS, N_ENVS, N_SYNTHETIC, N_STANDINS = True, 1024, 8, 4, 3
-print(f"SMOKE={SMOKE} TRAIN={TRAIN} rewards={REWARDS} TOTAL_STEPS={TOTAL_STEPS:,} N_ENVS={N_ENVS} SEED={SEED}")"""),
+    TRAIN, TOTAL_STEPS, N_ENVS, N_SYNTHETIC, N_STANDINS, SEEDS = True, 1024, 8, 4, 3, [1]
+print(f"SMOKE={SMOKE} TRAIN={TRAIN} rewards={REWARDS} TOTAL_STEPS={TOTAL_STEPS:,} N_ENVS={N_ENVS} SEEDS={SEEDS}")"""),
 code("""import dataclasses
 import json
+from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from mw_lib import REPO_ROOT, rhythm, rhythm_plots
+from mw_lib import REPO_ROOT, modulator_selection, rhythm, rhythm_plots
 from mw_lib.runner import output_dir, record_metrics
 from mw_lib.tasks import phase_modulation as pm
-from mw_lib.train import ship
 from mw_lib.train_high_level import HighLevelConfig, train_high_level
 
 OUT = output_dir(SMOKE)
 FIG_DIR, TABLE_DIR = OUT / "figures", OUT / "tables"
 FIG_DIR.mkdir(parents=True, exist_ok=True)
 TABLE_DIR.mkdir(parents=True, exist_ok=True)
-hl_cfg = HighLevelConfig(total_steps=TOTAL_STEPS, seed=SEED, n_envs=N_ENVS, max_wall_s=MAX_WALL_S,
+hl_cfg = HighLevelConfig(total_steps=TOTAL_STEPS, seed=SEEDS[0], n_envs=N_ENVS, max_wall_s=MAX_WALL_S,
                          n_synthetic=N_SYNTHETIC, n_standins=N_STANDINS)
 if SMOKE:
     hl_cfg = dataclasses.replace(hl_cfg, n_steps=32, batch_size=128)"""),
@@ -150,28 +155,53 @@ code("""pd.concat([pd.DataFrame({"ppo": {k: str(v) for k, v in dataclasses.asdic
 md("""## Train, or load the shipped policies
 
 Training writes each run into `runs/high_level_<reward>_s<seed>/` (not committed: TensorBoard logs
-with every reward term as `reward/<name>`) and then ships the policy, its observation
-normalization, its sidecar and its training log into `results/checkpoints/high_level_<reward>/`.
-The sidecar records the low-level policy the modulator was trained on, the training tracks, the
-env steps, wall time and throughput, and a first evaluation on the Table I stand-ins."""),
-code("""sidecars, progress = {}, {}
+with every reward term as `reward/<name>`) and scores it on the validation tracks
+(`modulator_selection.score`, 40 starts of 20 s); then every seed ships into
+`results/checkpoints/high_level_<reward>_s<seed>/` and the chosen one also into
+`results/checkpoints/high_level_<reward>/` (`modulator_selection.ship_selection`), each with its
+policy, observation normalization, sidecar and training log. The sidecar records the low-level
+policy the modulator was trained on, the training tracks, the env steps, wall time and throughput,
+a first evaluation on the Table I stand-ins, and (the chosen one) the scores of every candidate."""),
+code("""RUN_PATTERN = str((OUT / "runs" if SMOKE else REPO_ROOT / "runs") / "high_level_{reward}_s{seed}")
+if TRAIN:
+    for reward in REWARDS:
+        for seed in SEEDS:
+            run_dir = Path(RUN_PATTERN.format(reward=reward, seed=seed))
+            train_high_level(dataclasses.replace(hl_cfg, seed=seed), pm.ModulationConfig(reward=reward),
+                             run_dir, LOW_LEVEL)
+            if SMOKE:
+                (run_dir / "progress.csv").write_bytes((run_dir / "tensorboard" / "progress.csv").read_bytes())
+            else:
+                modulator_selection.score(run_dir)
+    if not SMOKE:
+        modulator_selection.ship_selection(RUN_PATTERN, REWARDS, SEEDS)
+sidecars, progress = {}, {}
 for reward in REWARDS:
-    shipped = rhythm.HIGH_LEVEL_DIRS[reward]
-    if TRAIN:
-        run_dir = (OUT / "runs" if SMOKE else REPO_ROOT / "runs") / f"high_level_{reward}_s{SEED}"
-        sidecar = train_high_level(hl_cfg, pm.ModulationConfig(reward=reward), run_dir, LOW_LEVEL)
-        policy_dir = run_dir if SMOKE else ship(run_dir, shipped)
-        if SMOKE:
-            (run_dir / "progress.csv").write_bytes((run_dir / "tensorboard" / "progress.csv").read_bytes())
-    else:
-        policy_dir = shipped
+    policy_dir = Path(RUN_PATTERN.format(reward=reward, seed=SEEDS[0])) if SMOKE else rhythm.HIGH_LEVEL_DIRS[reward]
     sidecars[reward] = json.loads((policy_dir / "policy.json").read_text())
     progress[reward] = pd.read_csv(policy_dir / "progress.csv")
-summary = pd.DataFrame({r: {"env_steps": s["env_steps"], "simulated_h": s["simulated_seconds"] / 3600,
+summary = pd.DataFrame({r: {"seed": s["seed"], "env_steps": s["env_steps"], "simulated_h": s["simulated_seconds"] / 3600,
                             "wall_time_min": s["wall_time_s"] / 60, "env_steps_per_s": s["env_steps_per_s"],
                             "low_level": s["low_level"]["folder"], "low_level_shipped": s["low_level"]["shipped"],
                             "git_commit": s["git_commit"][:12]} for r, s in sidecars.items()}).T
 summary"""),
+md("""## Which seed ships
+
+The validation scores of every candidate (from the shipped sidecars): the worst dt_max and
+σ(ω̃) over the 40 validation starts, their means, and how many starts had a beat more than 50 ms
+from a footfall. The spread between seeds trained on the same settings is large: most seeds lock
+from every start, but one may linger near the unstable antiphase point for seconds."""),
+code("""sel_rows = [{"reward": r, "seed": int(seed), "chosen": int(seed) == s["selection"]["chosen_seed"],
+             **{k: v for k, v in cand.items() if k not in ("reward", "seed")}}
+            for r, s in sidecars.items() if "selection" in s
+            for seed, cand in s["selection"]["candidates"].items()]
+selection = pd.DataFrame(sel_rows)
+if len(selection):
+    print(next(s["selection"]["rule"] for s in sidecars.values() if "selection" in s))
+    selection = selection.set_index(["reward", "seed"])
+else:
+    print("no selection in these sidecars (a smoke run trains one seed)")
+selection"""),
 md("""## Learning curves
 
 Left: each policy's own reward per 50-ms step. Middle: r_Rhythm, which the task logs under every
@@ -224,9 +254,9 @@ WARMUP_S = 4.0        # excluded from the metrics
 N_REAL = 24           # real-music excerpts (all 24)
 FIG8_START_S = 12.0   # start of the 4-s segments of Fig. 8
 SEED = 0              # simulation seed""", metadata={"tags": ["parameters"]}),
-code("""# Derived sizes: a smoke run walks 9 s per track on two real excerpts.
+code("""# Derived sizes: a smoke run walks 9 s per track on two real excerpts, two seeds per reward.
 if SMOKE:
-    SECONDS, WARMUP_S, N_REAL, FIG8_START_S = 9.0, 3.0, 2, 4.0
+    SECONDS, WARMUP_S, N_REAL, FIG8_START_S, SEEDS = 9.0, 3.0, 2, 4.0, (1, 2)
 print(f"SMOKE={SMOKE}: {SECONDS} s per track, warm-up {WARMUP_S} s, {N_REAL} real excerpts")"""),
 code("""import json
 
@@ -413,16 +443,17 @@ axes[0].set_title(f"{bank_tc.track_names[i]}: the rhythm modulator through a tem
 plt.tight_layout(); plt.savefig(FIG_DIR / "rhythm_tempo_step.png", dpi=120); plt.show()"""),
 md("""## Beyond the paper: training seeds
 
-Modulators trained with other seeds (same budget) are shipped as
-`results/checkpoints/high_level_<reward>_s<seed>/` when there was time to train them; this cell
-reports mean and spread of the Table I metrics over the seeds found (seed 1 is the main policy)."""),
+Every reward was trained with seeds 1, 2 and 3 (same budget and settings), shipped as
+`results/checkpoints/high_level_<reward>_s<seed>/`; the policies above are the seeds chosen on the
+validation tracks (notebook 06). This cell reports the mean and spread of the Table I metrics
+over all three seeds, the chosen one included: what a seed drawn at random would give."""),
 code("""seed_rows = []
 for reward in pm.REWARDS:
-    for seed in (1, 2, 3):
+    for seed in SEEDS:
         folder = rhythm.seed_dir(reward, seed)
         if not (folder / "policy.zip").exists():
             continue
-        pol = policies[reward] if seed == 1 else rhythm.HighLevelPolicy.load(folder)
+        pol = rhythm.HighLevelPolicy.load(folder)
         for row in rhythm.evaluate_bank(pol, low, bank1, SECONDS, WARMUP_S, seed=SEED):
             seed_rows.append({"reward": reward, "seed": seed, "track": row["track"],
                               **{k: row[k] for k in ("dt_max_s", "dt_mean_s", "beat_f_measure", "omega_std")}})
@@ -433,7 +464,7 @@ if len(seeds) and seeds.seed.nunique() > 1:
     (TABLE_DIR / "rhythm_seeds.md").write_text(seed_summary.to_markdown(floatfmt=".3f"))
 else:
     seed_summary = pd.DataFrame()
-    print("only seed 1 is shipped: no spread over seeds to report")
+    print("fewer than two seeds shipped: no spread over seeds to report")
 seed_summary"""),
 code("""def _row(df, music, reward):
     r = df.loc[(music, reward)]
