@@ -614,6 +614,19 @@ def section_beyond(inp: Inputs) -> Section:
         body += md_table(["track", "reward", "seeds", "Δt_max (s)", "σ(ω̃) (rad/s)", "beat F"],
                          [(t, r, fmt(int(seeds.loc[(t, r), ("dt_max_s", "count")])), pm_((t, r), "dt_max_s"),
                            pm_((t, r), "omega_std"), pm_((t, r), "beat_f_measure")) for t, r in seeds.index])
+    sel_path = inp.path("tables/modulator_selection.csv", required=False)  # written when seeds are selected
+    if sel_path is not None:
+        import pandas as pd
+
+        sel = pd.read_csv(sel_path)
+        chosen = ", ".join(f"{r['reward']} seed {r['seed']}" for r in sel[sel["chosen"]].to_dict("records"))
+        body += ["", f"The shipped modulators (Table I above) are the seeds chosen on the validation tracks "
+                     f"(worst Δt_max over 5 tempos × 8 start phases; neither Table I nor the real music): {chosen}.", ""]
+        body += md_table(["reward", "seed", "chosen", "worst Δt_max (s)", "worst σ(ω̃)", "mean σ(ω̃)",
+                          "starts with Δt_max > 0.05 s"],
+                         [(r["reward"], fmt(r["seed"]), "yes" if r["chosen"] else "", fmt(r["max_dt_max_s"]),
+                           fmt(r["max_omega_std"]), fmt(r["mean_omega_std"]), fmt(r["starts_over_0.05_s"]))
+                          for r in sel.to_dict("records")])
     rob = inp.csv("realtime_median_filter_robot.csv")
     m8 = inp.metrics("08_realtime")
     body += ["", "**Robustness of the real-time loop**: the robot walking to a track with loud noise bursts "
