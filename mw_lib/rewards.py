@@ -85,6 +85,21 @@ def cost_swing_contact(phi, grf, threshold=SWING_CONTACT_THRESHOLD):
     return np.sum(swing * np.minimum(np.asarray(grf, dtype=float) / threshold, 1.0), axis=-1)
 
 
+def phase_error_potential(phi_rf, theta, scale: float = 1.0):
+    """Returns the shaping potential Phi = -scale |wrap(phi_RF - theta)| / pi (n_envs,), in
+    [-scale, 0]: 0 in phase, -scale in antiphase, with the same slope everywhere (also next to
+    antiphase, where r_Rhythm is flat: exp(-4 sigma) .. exp(-3.5 sigma) over the last 0.5 rad).
+
+    Used as potential-based shaping gamma Phi(s') - Phi(s) (Ng, Harada & Russell 1999), which leaves
+    the optimal policy of the shaped reward unchanged.
+    Args:
+      phi_rf: RF oscillator phase (n_envs,), rad.
+      theta: (calibrated) music phase (n_envs,), rad.
+    """
+    err = np.angle(np.exp(1j * (np.asarray(phi_rf, dtype=float) - np.asarray(theta, dtype=float))))
+    return -scale * np.abs(err) / np.pi
+
+
 def rhythm_reward(phi_rf, theta, sigma=RHYTHM_SIGMA):
     """Returns r_Rhythm = exp(-sigma |obs(phi_RF) - obs(theta)|^2) (n_envs,), in [exp(-4 sigma), 1].
 

@@ -346,3 +346,32 @@ def test_phase_jump_skips_the_music_ahead_once_inside_the_window():
     for _ in range(int(hi) + 2):
         task.step(np.zeros(4))
     np.testing.assert_array_equal(task.start, start0)
+
+
+def test_phase_potential_shapes_the_rhythm_reward_only():
+    bank = steady_bank(freq_hz=2.0)
+    offsets = np.array([0.0, 2.5, -3.0])
+    gamma = 0.99
+    for reward in pm.REWARDS:
+        cfg = pm.ModulationConfig(reward=reward, segment_seconds=2.0, low_level_randomization=False,
+                                  delta_omega_rate_cost=0.0, phase_potential_scale=1.0,
+                                  phase_potential_gamma=gamma)
+        task = pm.BatchedPhaseModulation(ZeroLowLevel(), bank, 3, cfg)
+        task.low = ScriptedLowLevel(3, phi0_rf=bank.theta[0] + offsets)
+        task.reset(starts=np.zeros(3, dtype=int))
+        _, r, _, _ = task.step(np.zeros(3))  # the phases run at f_m: the phase error stays put
+        if reward != "rhythm":
+            assert "phase_potential" not in task.last_terms
+            np.testing.assert_allclose(r, task.last_terms[reward])
+            continue
+        # Phi = -|error| / pi, constant here: gamma Phi - Phi = (gamma - 1) Phi.
+        phi_potential = -np.abs(offsets) / np.pi
+        np.testing.assert_allclose(task.last_terms["phase_potential"], (gamma - 1) * phi_potential, atol=1e-3)
+        np.testing.assert_allclose(r, task.last_terms["rhythm"] + task.last_terms["phase_potential"])
+
+
+def test_phase_error_potential_has_one_slope_up_to_antiphase():
+    theta = np.zeros(4)
+    phi = np.array([0.0, 1.0, np.pi - 0.01, -(np.pi - 0.01)])
+    np.testing.assert_allclose(rewards.phase_error_potential(phi, theta, 2.0),
+                               -2.0 * np.abs(phi) / np.pi)

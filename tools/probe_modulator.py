@@ -22,18 +22,19 @@ PROBES = ROOT / "runs" / "probes"
 
 
 def probe(name, gamma, rate_cost, effort_cost, log_std, total_steps, filter_s=0.0, filter_cycles=0.0,
-          bound=None, jump_prob=0.0, n_offsets=1):
+          bound=None, jump_prob=0.0, n_offsets=1, potential=0.0, seed=1):
     """Trains a probe modulator into runs/probe_<name>/ and scores it (its sidecar holds the settings)."""
     from mw_lib.tasks import phase_modulation as pm
     from mw_lib.train_high_level import HighLevelConfig, train_high_level
 
     cfg = HighLevelConfig(n_threads=1, log_std_init=log_std, final_eval=False, gamma=gamma,
-                          total_steps=total_steps)
+                          total_steps=total_steps, seed=seed)
     mod = pm.ModulationConfig(reward="rhythm", delta_omega_rate_cost=rate_cost,
                               delta_omega_cost=effort_cost, delta_omega_filter_s=filter_s,
                               delta_omega_filter_cycles=filter_cycles,
                               delta_omega_max=bound if bound is not None else pm.DELTA_OMEGA_MAX,
-                              phase_jump_prob=jump_prob)
+                              phase_jump_prob=jump_prob, phase_potential_scale=potential,
+                              phase_potential_gamma=gamma)
     out = ROOT / "runs" / f"probe_{name}"
     train_high_level(cfg, mod, out, None, quiet=True)
     return evaluate(name, out, n_offsets)
@@ -54,7 +55,8 @@ def evaluate(name, folder, n_offsets=1):
               "filter_s": mod.get("delta_omega_filter_s", 0.0),
               "filter_cycles": mod.get("delta_omega_filter_cycles", 0.0),
               "bound": mod.get("delta_omega_max"), "jump_prob": mod.get("phase_jump_prob", 0.0),
-              "starts_per_tempo": n_offsets,
+              "starts_per_tempo": n_offsets, "potential": mod.get("phase_potential_scale", 0.0),
+              "seed": side["seed"],
               "per_track": [{k: r[k] for k in ("track", "dt_max_s", "dt_mean_s", "omega_std", "fell")}
                             for r in rows]}
     PROBES.mkdir(parents=True, exist_ok=True)
@@ -73,6 +75,7 @@ def summarize():
                      "effort_cost": r["effort_cost"], "log_std_init": r["log_std_init"],
                      "filter_s": r.get("filter_s", 0.0), "filter_cycles": r.get("filter_cycles", 0.0),
                      "bound": r.get("bound") or 2.0, "jump_prob": r.get("jump_prob", 0.0),
+                     "potential": r.get("potential", 0.0), "seed": r.get("seed", 1),
                      "total_steps": r.get("total_steps"), "starts": r.get("starts_per_tempo", 1),
                      "max dt_max_s": max(t["dt_max_s"] for t in per),
                      "mean dt_mean_s": float(np.mean([t["dt_mean_s"] for t in per])),
@@ -98,6 +101,8 @@ if __name__ == "__main__":
                         help="delta_omega moving average, in step periods of the music")
     parser.add_argument("--bound", type=float, default=None, help="delta_omega bound (rad/s)")
     parser.add_argument("--jump-prob", type=float, default=0.0, help="music phase jumps per episode")
+    parser.add_argument("--potential", type=float, default=0.0, help="phase-potential shaping scale")
+    parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--offsets", type=int, default=1,
                         help="start phases per validation tempo (evenly spread over a beat period)")
     parser.add_argument("--total-steps", type=int, default=400_000)
@@ -110,6 +115,6 @@ if __name__ == "__main__":
         result = (evaluate(args.name, args.evaluate, args.offsets) if args.evaluate is not None else
                   probe(args.name, args.gamma, args.rate_cost, args.effort_cost, args.log_std,
                         args.total_steps, args.filter_s, args.filter_cycles, args.bound,
-                        args.jump_prob, args.offsets))
+                        args.jump_prob, args.offsets, args.potential, args.seed))
         for row in result["per_track"]:
             print(json.dumps(row, default=float))

@@ -103,6 +103,16 @@ DELTA_OMEGA_COST = 0.0
 # on a held-out track before pulling in. A jump also rehearses what a tracker's irregular beats do
 # to real music.
 PHASE_JUMP_PROB = 0.0
+# Scale of a potential-based shaping of r_Rhythm (0: none): gamma Phi(s') - Phi(s) with
+# Phi = -scale |phase error| / pi (`rewards.phase_error_potential`), gamma the PPO discount.
+# r_Rhythm is nearly flat far from the beat (0.018 in antiphase, 0.024 half a radian from it, sigma
+# 1), so a modulator learns little there: every seed had start phases from which it lingered
+# near the unstable antiphase point for seconds before pulling in. The potential gives the same
+# pull per radian everywhere and, being potential-based, leaves r_Rhythm's optimal policy as it is.
+# Only the rhythm reward is shaped: the potential reads the phase error, which the ablation rewards
+# (Reward1, Reward2) must not be given.
+PHASE_POTENTIAL_SCALE = 0.0
+PHASE_POTENTIAL_GAMMA = 0.995
 PHASE_JUMP_FRACTION = (0.25, 0.75)
 PHASE_JUMP_WINDOW_S = (3.0, 7.0)
 # Forward-velocity command of every rhythm experiment (m/s).
@@ -146,6 +156,10 @@ class ModulationConfig:
     delta_omega_filter_cycles: float = DELTA_OMEGA_FILTER_CYCLES
     """length of a moving average of the command, in step periods of the music (0: none); runs
     before the low-pass (`DeltaOmegaFilter`)"""
+    phase_potential_scale: float = PHASE_POTENTIAL_SCALE
+    """scale of the potential-based shaping of r_Rhythm (rhythm reward only; 0: none)"""
+    phase_potential_gamma: float = PHASE_POTENTIAL_GAMMA
+    """discount of the shaping term gamma Phi(s') - Phi(s) (the PPO discount)"""
     phase_jump_prob: float = PHASE_JUMP_PROB
     """probability per episode of one music phase jump (a skip ahead by PHASE_JUMP_FRACTION of a
     beat period at a time in PHASE_JUMP_WINDOW_S); evaluation switches it off"""
@@ -373,6 +387,7 @@ class BatchedPhaseModulation:
         self.max_jump_frames = (int(np.ceil(PHASE_JUMP_FRACTION[1] * MUSIC_FPS / osc.FREQ_MIN_HZ))
                                 if config.phase_jump_prob > 0 else 0)
         self.jump_step = np.full(n_envs, -1)  # high-level step of each episode's jump (-1: none)
+        self._potential = np.zeros(n_envs)  # shaping potential Phi at the last observation
         self.episode_steps = int(round(config.segment_seconds / HIGH_LEVEL_DT))
         self.start = np.zeros(n_envs, dtype=int)
         self.steps = np.zeros(n_envs, dtype=int)
@@ -431,6 +446,7 @@ class BatchedPhaseModulation:
         mask = np.zeros(self.n, dtype=bool)
         mask[idx] = True
         self._reward2.reset(mask)
+        self._potential[idx] = self._phase_potential()[idx]
         return self.observe()
 
     def observe(self) -> np.ndarray:
@@ -490,6 +506,11 @@ class BatchedPhaseModulation:
         if need_kin:
             terms["reward2"] = self._reward2.step(self.time_s(), self._music_beat(t_before), kin_report)
         reward = terms[cfg.reward].copy()
+        if cfg.phase_potential_scale and cfg.reward == "rhythm":
+            potential = np.where(terminated, 0.0, self._phase_potential())
+            terms["phase_potential"] = cfg.phase_potential_gamma * potential - self._potential
+            self._potential = potential
+            reward += terms["phase_potential"]
         if cfg.delta_omega_rate_cost:
             terms["delta_omega_rate"] = -cfg.delta_omega_rate_cost * (self.delta_omega_command - previous) ** 2
             reward += terms["delta_omega_rate"]
@@ -507,6 +528,12 @@ class BatchedPhaseModulation:
             rec["omega_tilde"] = self.omega_tilde.copy()
             return obs, reward, terminated, truncated, rec
         return obs, reward, terminated, truncated
+
+    def _phase_potential(self) -> np.ndarray:
+        """Returns the shaping potential of every environment now (n,)."""
+        freq, theta, _ = self._music(self.frame())
+        return rewards.phase_error_potential(self.low.core.phi[:, RF], theta + phase_shift(self.config, freq),
+                                             self.config.phase_potential_scale)
 
     def _phase_jumps(self) -> None:
         """Skips the music of the environments whose jump is due ahead by a random fraction of a
