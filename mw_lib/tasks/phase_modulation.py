@@ -111,7 +111,7 @@ PHASE_JUMP_PROB = 0.0
 # pull per radian everywhere and, being potential-based, leaves r_Rhythm's optimal policy as it is.
 # Only the rhythm reward is shaped: the potential reads the phase error, which the ablation rewards
 # (Reward1, Reward2) must not be given.
-PHASE_POTENTIAL_SCALE = 0.0
+PHASE_POTENTIAL_SCALE = 1.0
 PHASE_POTENTIAL_GAMMA = 0.995
 PHASE_JUMP_FRACTION = (0.25, 0.75)
 PHASE_JUMP_WINDOW_S = (3.0, 7.0)
