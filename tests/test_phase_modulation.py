@@ -68,7 +68,8 @@ def steady_bank(freq_hz=2.0, seconds=12.0, first_beat=0.25):
 def scripted_task(reward, phase_offset, seconds=6.0):
     """Two robots on a 2-Hz beat, RF phase on the beat plus `phase_offset` (rad), no modulation."""
     bank = steady_bank()
-    cfg = pm.ModulationConfig(reward=reward, segment_seconds=seconds, low_level_randomization=False)
+    cfg = pm.ModulationConfig(reward=reward, segment_seconds=seconds, low_level_randomization=False,
+                              phase_potential_scale=0.0)
     task = pm.BatchedPhaseModulation(ZeroLowLevel(), bank, 2, cfg)
     # theta at frame 0: the first beat is at 0.25 s, theta = 3 pi / 2 there and grows 4 pi per second.
     theta0 = bank.theta[0]
@@ -212,7 +213,8 @@ def test_dm_env_front_end_conforms_to_its_specs_and_is_deterministic():
 def test_delta_omega_rate_cost_is_subtracted_from_the_reward():
     bank = steady_bank()
     cfg = pm.ModulationConfig(reward="rhythm", segment_seconds=2.0, low_level_randomization=False,
-                              delta_omega_rate_cost=0.5, delta_omega_cost=0.0, delta_omega_max=2.0)
+                              delta_omega_rate_cost=0.5, delta_omega_cost=0.0, delta_omega_max=2.0,
+                              phase_potential_scale=0.0)
     task = pm.BatchedPhaseModulation(ZeroLowLevel(), bank, 1, cfg)
     theta0 = bank.theta[0]
     task.low = ScriptedLowLevel(1, phi0_rf=np.array([theta0]))
@@ -228,7 +230,7 @@ def test_delta_omega_cost_is_subtracted_from_every_reward():
     bank = steady_bank()
     for reward in pm.REWARDS:
         cfg = pm.ModulationConfig(reward=reward, segment_seconds=2.0, low_level_randomization=False,
-                                  delta_omega_rate_cost=0.0, delta_omega_cost=0.25, delta_omega_max=2.0,
+                                  delta_omega_rate_cost=0.0, delta_omega_cost=0.25, delta_omega_max=2.0, phase_potential_scale=0.0,
                                   delta_omega_filter_s=0.0,
                                   delta_omega_filter_cycles=0.0)
         task = pm.BatchedPhaseModulation(ZeroLowLevel(), bank, 2, cfg)
