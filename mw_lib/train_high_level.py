@@ -142,6 +142,9 @@ def train_high_level(cfg: HighLevelConfig = HighLevelConfig(),
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     commit = git_commit()
+    if mod_cfg.phase_potential_scale and abs(mod_cfg.phase_potential_gamma - cfg.gamma) > 1e-12:
+        raise ValueError(f"the shaping's discount {mod_cfg.phase_potential_gamma} must be PPO's gamma "
+                         f"{cfg.gamma} (else it changes the optimal policy)")
     low_folder = Path(low_level_folder) if low_level_folder is not None else low_level_dir("sim")
     has_sidecar = (low_folder / "policy.json").exists()
     low = LowLevelPolicy.load(low_folder, task_config=None if has_sidecar else TaskConfig())

@@ -29,6 +29,7 @@ Every reward has the same smoothness cost subtracted, `delta_omega_rate_cost` x 
 of the command between high-level steps (and, off by default, `delta_omega_cost` x delta_omega^2);
 the oscillators run at the command averaged over one step period of the music
 (`DeltaOmegaFilter`, DELTA_OMEGA_FILTER_CYCLES).
+An optional potential-based shaping of the rhythm reward (PHASE_POTENTIAL_SCALE) is off.
 Neither is in the paper; see the constants for why.
 
 `BatchedPhaseModulation` steps n robots together on a `BatchedPhaseTracking`;
@@ -101,17 +102,21 @@ DELTA_OMEGA_COST = 0.0
 # near antiphase otherwise occurs only in the first second of an episode that happens to start
 # there, so the modulator rarely learned to leave it: one probe sat near the unstable point for 3 s
 # on a held-out track before pulling in. A jump also rehearses what a tracker's irregular beats do
-# to real music.
+# to real music. Off: two probes with jumps in half / all episodes (cyc1_b3_jump05, cyc1_b3_jump10 in
+# results/tables/modulator_probes.md) lingered near antiphase from more validation starts, not
+# fewer, and locked 5-10 ms further from the beat.
 PHASE_JUMP_PROB = 0.0
-# Scale of a potential-based shaping of r_Rhythm (0: none): gamma Phi(s') - Phi(s) with
-# Phi = -scale |phase error| / pi (`rewards.phase_error_potential`), gamma the PPO discount.
+# Scale of a potential-based shaping of r_Rhythm (0: none, the default): gamma Phi(s') - Phi(s)
+# with Phi = -scale |phase error| / pi (`rewards.phase_error_potential`), gamma the PPO discount.
 # r_Rhythm is nearly flat far from the beat (0.018 in antiphase, 0.024 half a radian from it, sigma
-# 1), so a modulator learns little there: every seed had start phases from which it lingered
-# near the unstable antiphase point for seconds before pulling in. The potential gives the same
-# pull per radian everywhere and, being potential-based, leaves r_Rhythm's optimal policy as it is.
-# Only the rhythm reward is shaped: the potential reads the phase error, which the ablation rewards
-# (Reward1, Reward2) must not be given.
-PHASE_POTENTIAL_SCALE = 1.0
+# 1), and every unshaped seed had start phases from which it lingered near the unstable antiphase
+# point for seconds; the potential gives the same pull per radian everywhere and, being
+# potential-based, leaves r_Rhythm's optimal policy as it is. Tried at scale 1 on seeds 1 and 2
+# (results/tables/modulator_probes.md, pot1_s1 / pot1_s2): worst validation dt_max 0.186 / 0.065 s
+# against 0.028 / 0.096 s unshaped (same seeds), no consistent gain, so it is off. It would shape
+# the rhythm reward only: the potential reads the phase error, which Reward1 and Reward2 must not
+# be given.
+PHASE_POTENTIAL_SCALE = 0.0
 PHASE_POTENTIAL_GAMMA = 0.995
 PHASE_JUMP_FRACTION = (0.25, 0.75)
 PHASE_JUMP_WINDOW_S = (3.0, 7.0)
