@@ -253,6 +253,7 @@ SECONDS = 20.0        # simulated seconds per track
 WARMUP_S = 4.0        # excluded from the metrics
 N_REAL = 24           # real-music excerpts (all 24)
 FIG8_START_S = 12.0   # start of the 4-s segments of Fig. 8
+SEEDS = (1, 2, 3)     # training seeds whose spread is reported
 SEED = 0              # simulation seed""", metadata={"tags": ["parameters"]}),
 code("""# Derived sizes: a smoke run walks 9 s per track on two real excerpts, two seeds per reward.
 if SMOKE:
