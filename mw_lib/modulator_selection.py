@@ -41,13 +41,17 @@ def score(folder, n_starts: int = N_STARTS, scores_dir=SCORES_DIR) -> dict:
                                 rhythm.VALIDATION_SECONDS)
     result = summarize(rows)
     result.update({"reward": side["reward"], "seed": side["seed"], "folder": str(folder),
-                   "per_track": [{k: r[k] for k in ("track", "dt_max_s", "dt_mean_s", "omega_std", "fell")}
-                                 for r in rows]})
+                   "per_track": per_track(rows)})
     scores_dir = Path(scores_dir)
     scores_dir.mkdir(parents=True, exist_ok=True)
     (scores_dir / f"{result['reward']}_s{result['seed']}.json").write_text(
         json.dumps(result, indent=1, default=float))
     return result
+
+
+def per_track(rows) -> list[dict]:
+    """Returns the per-track metrics kept with a candidate's scores."""
+    return [{k: r[k] for k in ("track", "dt_max_s", "dt_mean_s", "omega_std", "fell")} for r in rows]
 
 
 def summarize(rows) -> dict:

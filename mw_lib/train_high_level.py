@@ -56,7 +56,7 @@ class HighLevelConfig:
     """learning rate at the end"""
     gamma: float = 0.995
     """discount factor per 50-ms step (horizon about 10 s, one segment). With 0.98 (2.5 s) pulling a
-    half-cycle phase error in (1.6 s at the bound) paid off mostly beyond the horizon, and the
+    half-cycle phase error in (1.6 s at the 2-rad/s bound then) paid off mostly beyond the horizon, and the
     modulator dithered for seconds when it started in antiphase (tools/probe_modulator.py)"""
     gae_lambda: float = 0.95
     """GAE lambda"""
@@ -249,8 +249,9 @@ def main(argv=None):
     parser.add_argument("--max-wall-s", type=float, default=None)
     parser.add_argument("--no-eval", action="store_true")
     parser.add_argument("--ship", action="store_true",
-                        help="copy the finished policy into results/checkpoints/high_level_<reward>/ "
-                             "(seed 1) or high_level_<reward>_s<seed>/")
+                        help="copy the finished policy into results/checkpoints/high_level_<reward>_s<seed>/ "
+                             "(the main high_level_<reward>/ is chosen among the seeds by "
+                             "tools/select_modulator.py)")
     args = parser.parse_args(argv)
     cfg = HighLevelConfig(total_steps=args.total_steps, seed=args.seed, n_envs=args.n_envs,
                           n_threads=args.n_threads, max_wall_s=args.max_wall_s, final_eval=not args.no_eval)

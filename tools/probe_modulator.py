@@ -15,10 +15,15 @@ import argparse
 import json
 from pathlib import Path
 
-import numpy as np
+from mw_lib.modulator_selection import per_track
+from mw_lib.modulator_selection import summarize as summarize_tracks
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBES = ROOT / "runs" / "probes"
+# Columns of the probe table and the selection scores they show.
+SUMMARY_COLUMNS = {"max dt_max_s": "max_dt_max_s", "mean dt_mean_s": "mean_dt_mean_s",
+                   "max omega_std": "max_omega_std", "mean omega_std": "mean_omega_std",
+                   "falls": "falls"}
 
 
 def probe(name, gamma, rate_cost, effort_cost, log_std, total_steps, filter_s=0.0, filter_cycles=0.0,
@@ -57,8 +62,7 @@ def evaluate(name, folder, n_offsets=1):
               "bound": mod.get("delta_omega_max"), "jump_prob": mod.get("phase_jump_prob", 0.0),
               "starts_per_tempo": n_offsets, "potential": mod.get("phase_potential_scale", 0.0),
               "seed": side["seed"],
-              "per_track": [{k: r[k] for k in ("track", "dt_max_s", "dt_mean_s", "omega_std", "fell")}
-                            for r in rows]}
+              "per_track": per_track(rows)}
     PROBES.mkdir(parents=True, exist_ok=True)
     (PROBES / f"{name}.json").write_text(json.dumps(result, indent=1, default=float))
     return result
@@ -70,18 +74,14 @@ def summarize():
     rows = []
     for path in sorted(PROBES.glob("*.json")):
         r = json.loads(path.read_text())
-        per = r["per_track"]
+        scores = summarize_tracks(r["per_track"])
         rows.append({"probe": r["name"], "gamma": r["gamma"], "rate_cost": r["rate_cost"],
                      "effort_cost": r["effort_cost"], "log_std_init": r["log_std_init"],
                      "filter_s": r.get("filter_s", 0.0), "filter_cycles": r.get("filter_cycles", 0.0),
                      "bound": r.get("bound") or 2.0, "jump_prob": r.get("jump_prob", 0.0),
                      "potential": r.get("potential", 0.0), "seed": r.get("seed", 1),
                      "total_steps": r.get("total_steps"), "starts": r.get("starts_per_tempo", 1),
-                     "max dt_max_s": max(t["dt_max_s"] for t in per),
-                     "mean dt_mean_s": float(np.mean([t["dt_mean_s"] for t in per])),
-                     "max omega_std": max(t["omega_std"] for t in per),
-                     "mean omega_std": float(np.mean([t["omega_std"] for t in per])),
-                     "falls": sum(t["fell"] for t in per)})
+                     **{column: scores[key] for column, key in SUMMARY_COLUMNS.items()}})
     table = pd.DataFrame(rows).round(4)
     out = ROOT / "results" / "tables"
     table.to_csv(out / "modulator_probes.csv", index=False)

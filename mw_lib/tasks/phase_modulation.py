@@ -106,6 +106,8 @@ DELTA_OMEGA_COST = 0.0
 # results/tables/modulator_probes.md) lingered near antiphase from more validation starts, not
 # fewer, and locked 5-10 ms further from the beat.
 PHASE_JUMP_PROB = 0.0
+PHASE_JUMP_FRACTION = (0.25, 0.75)
+PHASE_JUMP_WINDOW_S = (3.0, 7.0)
 # Scale of a potential-based shaping of r_Rhythm (0: none, the default): gamma Phi(s') - Phi(s)
 # with Phi = -scale |phase error| / pi (`rewards.phase_error_potential`), gamma the PPO discount.
 # r_Rhythm is nearly flat far from the beat (0.018 in antiphase, 0.024 half a radian from it, sigma
@@ -118,8 +120,6 @@ PHASE_JUMP_PROB = 0.0
 # be given.
 PHASE_POTENTIAL_SCALE = 0.0
 PHASE_POTENTIAL_GAMMA = 0.995
-PHASE_JUMP_FRACTION = (0.25, 0.75)
-PHASE_JUMP_WINDOW_S = (3.0, 7.0)
 # Forward-velocity command of every rhythm experiment (m/s).
 VX_MPS = 0.8
 # Centre and half-width (Hz) of the step-frequency observation's scaling.
@@ -168,8 +168,6 @@ class ModulationConfig:
     phase_jump_prob: float = PHASE_JUMP_PROB
     """probability per episode of one music phase jump (a skip ahead by PHASE_JUMP_FRACTION of a
     beat period at a time in PHASE_JUMP_WINDOW_S); evaluation switches it off"""
-    """length of a moving average of the command, in step periods of the music (0: none); runs
-    before the low-pass (`DeltaOmegaFilter`)"""
     kinematic_phase_hz: tuple = ()
     """footfall-phase calibration: step frequencies (Hz) of the table below (empty: none)"""
     kinematic_phase_rad: tuple = ()
@@ -451,7 +449,8 @@ class BatchedPhaseModulation:
         mask = np.zeros(self.n, dtype=bool)
         mask[idx] = True
         self._reward2.reset(mask)
-        self._potential[idx] = self._phase_potential()[idx]
+        if self.config.phase_potential_scale:
+            self._potential[idx] = self._phase_potential()[idx]
         return self.observe()
 
     def observe(self) -> np.ndarray:
@@ -524,7 +523,8 @@ class BatchedPhaseModulation:
             reward += terms["delta_omega"]
         self.last_terms = terms
         self.steps += 1
-        self._phase_jumps()
+        if cfg.phase_jump_prob > 0:
+            self._phase_jumps()
         truncated = (self.steps >= self.episode_steps) & ~terminated
         obs = self.observe()
         if record:
