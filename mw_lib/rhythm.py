@@ -131,8 +131,9 @@ def training_bank(n_synthetic: int = N_SYNTHETIC, n_standins: int | None = None,
 class HighLevelPolicy:
     """A trained modulator: raw observations (n, 11) -> deterministic actions (n, 1) in [-1, 1]."""
 
-    def __init__(self, sb3_policy, obs_mean, obs_var, clip_obs, epsilon, sidecar=None):
+    def __init__(self, sb3_policy, obs_mean, obs_var, clip_obs, epsilon, sidecar=None, norm_obs=True):
         self.sb3_policy = sb3_policy
+        self.norm_obs = bool(norm_obs)  # False for modulators trained on raw observations
         self.obs_mean = np.asarray(obs_mean, dtype=np.float64)
         self.obs_var = np.asarray(obs_var, dtype=np.float64)
         self.clip_obs = float(clip_obs)
@@ -141,6 +142,10 @@ class HighLevelPolicy:
 
     @classmethod
     def from_model(cls, model, vec_normalize, sidecar=None) -> "HighLevelPolicy":
+        if not vec_normalize.norm_obs:  # trained on raw observations (no running statistics kept)
+            zeros, ones = np.zeros(pm.OBSERVATION_SIZE), np.ones(pm.OBSERVATION_SIZE)
+            return cls(model.policy, zeros, ones, vec_normalize.clip_obs, vec_normalize.epsilon, sidecar,
+                       norm_obs=False)
         rms = vec_normalize.obs_rms
         return cls(model.policy, rms.mean.copy(), rms.var.copy(), vec_normalize.clip_obs,
                    vec_normalize.epsilon, sidecar)
@@ -168,8 +173,10 @@ class HighLevelPolicy:
         import torch
 
         obs = pm.check_observation(obs)
-        z = np.clip((obs - self.obs_mean) / np.sqrt(self.obs_var + self.epsilon),
-                    -self.clip_obs, self.clip_obs)
+        z = obs
+        if self.norm_obs:
+            z = np.clip((obs - self.obs_mean) / np.sqrt(self.obs_var + self.epsilon),
+                        -self.clip_obs, self.clip_obs)
         with torch.no_grad():
             action = self.sb3_policy._predict(torch.as_tensor(z, dtype=torch.float32),
                                               deterministic=True).numpy()

@@ -70,6 +70,10 @@ class HighLevelConfig:
     """gradient clipping"""
     net_arch: tuple = (64, 64)
     """hidden layers of the policy and value networks (separate, tanh)"""
+    relative_phase_features: bool = True
+    """give the networks each oscillator's phase relative to the music's beside the observation
+    (`mw_lib.modulator_network.RelativePhaseFeatures`; observations then go in unscaled). Without
+    it a 64-64 modulator lingered for seconds at some large phase errors"""
     log_std_init: float = -1.5
     """initial log std of the Gaussian action (0.22 of the bound: 0.45 rad/s of delta_omega; more
     exploration noise is mostly paid for by the delta_omega rate cost)"""
@@ -164,15 +168,23 @@ def train_high_level(cfg: HighLevelConfig = HighLevelConfig(),
     tracks = training_tracks(cfg.n_synthetic, cfg.n_standins, seed=0)
     bank = MusicBank.from_tracks(tracks)
     env = PhaseModulationVecEnv(low, bank, cfg.n_envs, mod_cfg, seed=cfg.seed, n_threads=cfg.n_threads)
-    venv = VecNormalize(env, norm_obs=True, norm_reward=True, clip_obs=10.0, gamma=cfg.gamma)
+    # The relative-phase layer multiplies raw cos/sin pairs, so the observations (all in [-1, 1])
+    # are not rescaled for it; rewards are normalized either way.
+    venv = VecNormalize(env, norm_obs=not cfg.relative_phase_features, norm_reward=True, clip_obs=10.0,
+                        gamma=cfg.gamma)
+    policy_kwargs = dict(net_arch=dict(pi=list(cfg.net_arch), vf=list(cfg.net_arch)),
+                         activation_fn=torch.nn.Tanh, log_std_init=cfg.log_std_init)
+    if cfg.relative_phase_features:
+        from mw_lib.modulator_network import RelativePhaseFeatures
+
+        policy_kwargs["features_extractor_class"] = RelativePhaseFeatures
     lr0, lr1 = cfg.learning_rate, cfg.learning_rate_final
     model = PPO(
         "MlpPolicy", venv, learning_rate=lambda progress: lr1 + (lr0 - lr1) * progress,
         n_steps=cfg.n_steps, batch_size=cfg.batch_size, n_epochs=cfg.n_epochs, gamma=cfg.gamma,
         gae_lambda=cfg.gae_lambda, clip_range=cfg.clip_range, ent_coef=cfg.ent_coef,
         vf_coef=cfg.vf_coef, max_grad_norm=cfg.max_grad_norm, seed=cfg.seed, device="cpu", verbose=0,
-        policy_kwargs=dict(net_arch=dict(pi=list(cfg.net_arch), vf=list(cfg.net_arch)),
-                           activation_fn=torch.nn.Tanh, log_std_init=cfg.log_std_init),
+        policy_kwargs=policy_kwargs,
     )
     formats = ["csv", "tensorboard"] if quiet else ["stdout", "csv", "tensorboard"]
     model.set_logger(configure(str(out_dir / "tensorboard"), formats))
@@ -210,6 +222,7 @@ def train_high_level(cfg: HighLevelConfig = HighLevelConfig(),
         "command": "python -m mw_lib.train_high_level " + " ".join(
             [f"--reward {mod_cfg.reward}", f"--out {out_dir}", f"--total-steps {cfg.total_steps}",
              f"--seed {cfg.seed}", f"--low-level {low_rel}"]
+            + ([] if cfg.relative_phase_features else ["--no-relative-phases"])
             + ([f"--max-wall-s {cfg.max_wall_s:g}"] if cfg.max_wall_s else [])),
     }
     if cfg.final_eval:
@@ -248,13 +261,16 @@ def main(argv=None):
                         help="low-level policy folder (default: the shipped low_level_sim)")
     parser.add_argument("--max-wall-s", type=float, default=None)
     parser.add_argument("--no-eval", action="store_true")
+    parser.add_argument("--no-relative-phases", action="store_true",
+                        help="plain MLP on the (normalized) observation, as the modulators before it")
     parser.add_argument("--ship", action="store_true",
                         help="copy the finished policy into results/checkpoints/high_level_<reward>_s<seed>/ "
                              "(the main high_level_<reward>/ is chosen among the seeds by "
                              "tools/select_modulator.py)")
     args = parser.parse_args(argv)
     cfg = HighLevelConfig(total_steps=args.total_steps, seed=args.seed, n_envs=args.n_envs,
-                          n_threads=args.n_threads, max_wall_s=args.max_wall_s, final_eval=not args.no_eval)
+                          n_threads=args.n_threads, max_wall_s=args.max_wall_s, final_eval=not args.no_eval,
+                          relative_phase_features=not args.no_relative_phases)
     sidecar = train_high_level(cfg, ModulationConfig(reward=args.reward), args.out, args.low_level,
                                quiet=False)
     print(json.dumps({k: sidecar[k] for k in ("env_steps", "wall_time_s", "env_steps_per_s")}))
