@@ -15,11 +15,13 @@ if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--evaluate", type=Path, help="score this modulator folder")
     parser.add_argument("--ship", metavar="PATTERN", help="run folders, a pattern with {reward} and {seed}")
+    parser.add_argument("--scores-dir", type=Path, default=sel.SCORES_DIR,
+                        help="where the scores are written and read (default runs/selection)")
     args = parser.parse_args()
     if args.evaluate is not None:
-        result = sel.score(args.evaluate)
+        result = sel.score(args.evaluate, scores_dir=args.scores_dir)
         print(json.dumps({k: v for k, v in result.items() if k != "per_track"}, default=float))
     elif args.ship:
-        print(sel.ship_selection(args.ship).to_string(index=False))
+        print(sel.ship_selection(args.ship, scores_dir=args.scores_dir).to_string(index=False))
     else:
         parser.error("pass --evaluate FOLDER or --ship PATTERN")
