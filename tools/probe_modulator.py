@@ -27,13 +27,13 @@ SUMMARY_COLUMNS = {"max dt_max_s": "max_dt_max_s", "mean dt_mean_s": "mean_dt_me
 
 
 def probe(name, gamma, rate_cost, effort_cost, log_std, total_steps, filter_s=0.0, filter_cycles=0.0,
-          bound=None, jump_prob=0.0, n_offsets=1, potential=0.0, seed=1):
+          bound=None, jump_prob=0.0, n_offsets=1, potential=0.0, seed=1, relative_phases=True):
     """Trains a probe modulator into runs/probe_<name>/ and scores it (its sidecar holds the settings)."""
     from mw_lib.tasks import phase_modulation as pm
     from mw_lib.train_high_level import HighLevelConfig, train_high_level
 
     cfg = HighLevelConfig(n_threads=1, log_std_init=log_std, final_eval=False, gamma=gamma,
-                          total_steps=total_steps, seed=seed)
+                          total_steps=total_steps, seed=seed, relative_phase_features=relative_phases)
     mod = pm.ModulationConfig(reward="rhythm", delta_omega_rate_cost=rate_cost,
                               delta_omega_cost=effort_cost, delta_omega_filter_s=filter_s,
                               delta_omega_filter_cycles=filter_cycles,
@@ -61,7 +61,7 @@ def evaluate(name, folder, n_offsets=1):
               "filter_cycles": mod.get("delta_omega_filter_cycles", 0.0),
               "bound": mod.get("delta_omega_max"), "jump_prob": mod.get("phase_jump_prob", 0.0),
               "starts_per_tempo": n_offsets, "potential": mod.get("phase_potential_scale", 0.0),
-              "seed": side["seed"],
+              "seed": side["seed"], "relative_phases": ppo.get("relative_phase_features", False),
               "per_track": per_track(rows)}
     PROBES.mkdir(parents=True, exist_ok=True)
     (PROBES / f"{name}.json").write_text(json.dumps(result, indent=1, default=float))
@@ -80,6 +80,7 @@ def summarize():
                      "filter_s": r.get("filter_s", 0.0), "filter_cycles": r.get("filter_cycles", 0.0),
                      "bound": r.get("bound") or 2.0, "jump_prob": r.get("jump_prob", 0.0),
                      "potential": r.get("potential", 0.0), "seed": r.get("seed", 1),
+                     "relative_phases": r.get("relative_phases", False),
                      "total_steps": r.get("total_steps"), "starts": r.get("starts_per_tempo", 1),
                      **{column: scores[key] for column, key in SUMMARY_COLUMNS.items()}})
     table = pd.DataFrame(rows).round(4)
@@ -103,6 +104,8 @@ if __name__ == "__main__":
     parser.add_argument("--jump-prob", type=float, default=0.0, help="music phase jumps per episode")
     parser.add_argument("--potential", type=float, default=0.0, help="phase-potential shaping scale")
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--no-relative-phases", action="store_true",
+                        help="plain MLP on the normalized observation (the modulators before the layer)")
     parser.add_argument("--offsets", type=int, default=1,
                         help="start phases per validation tempo (evenly spread over a beat period)")
     parser.add_argument("--total-steps", type=int, default=400_000)
@@ -115,6 +118,7 @@ if __name__ == "__main__":
         result = (evaluate(args.name, args.evaluate, args.offsets) if args.evaluate is not None else
                   probe(args.name, args.gamma, args.rate_cost, args.effort_cost, args.log_std,
                         args.total_steps, args.filter_s, args.filter_cycles, args.bound,
-                        args.jump_prob, args.offsets, args.potential, args.seed))
+                        args.jump_prob, args.offsets, args.potential, args.seed,
+                        not args.no_relative_phases))
         for row in result["per_track"]:
             print(json.dumps(row, default=float))
