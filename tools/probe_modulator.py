@@ -16,6 +16,7 @@ import json
 from pathlib import Path
 
 from mw_lib.modulator_selection import per_track
+from mw_lib.tasks.phase_modulation import DELTA_OMEGA_RATE_COST
 from mw_lib.modulator_selection import summarize as summarize_tracks
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -94,7 +95,7 @@ if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("name", nargs="?")
     parser.add_argument("--gamma", type=float, default=0.995)
-    parser.add_argument("--rate-cost", type=float, default=1.0)
+    parser.add_argument("--rate-cost", type=float, default=DELTA_OMEGA_RATE_COST)
     parser.add_argument("--effort-cost", type=float, default=0.0)
     parser.add_argument("--log-std", type=float, default=-1.5)
     parser.add_argument("--filter-s", type=float, default=0.0, help="delta_omega low-pass time constant (s)")

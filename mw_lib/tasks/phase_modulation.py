@@ -76,8 +76,14 @@ DELTA_OMEGA_MAX = 3.0
 # Without it r_Rhythm teaches the modulator to cancel the oscillators' own speed ripple within each
 # cycle (the GRF feedback speeds phi up after touchdown and slows it before lift-off): in a probe the
 # RF phase followed theta closely but omega_tilde rippled at the step frequency with a std of
-# 0.3-0.5 rad/s.
-DELTA_OMEGA_RATE_COST = 1.0
+# 0.3-0.5 rad/s. It was 1.0 until the cycle-mean filter below took over the ripple; the cost also
+# flattens the command wherever the phase error ripples, which is worst at the unstable zero of the
+# correction (a steep crossing there means a large command ripple): with 1.0, modulators that start
+# near it lingered for seconds (0-5 of 40 validation starts per seed over 0.05 s). At 0.25, with the
+# relative-phase network (`mw_lib.modulator_network`), probes rel_rate025_s1/s2 pulled in from every
+# validation start (worst dt_max 0.026 / 0.013 s, results/tables/modulator_probes.md), for a mean
+# omega_std of 0.014 rad/s instead of 0.009-0.023.
+DELTA_OMEGA_RATE_COST = 0.25
 # Time constant (s) of a first-order low-pass between the modulator's command and the oscillators
 # (0: none). A proportional correction of the phase error ripples with it (the error itself ripples
 # within each cycle); the rate cost weighs a ripple at f_m by (2 pi f_m 50 ms)^2, only 0.22 at
