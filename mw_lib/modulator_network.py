@@ -4,13 +4,14 @@ the music, computed inside the network (the observation itself is unchanged, DES
 What r_Rhythm asks of the modulator depends on the phase error phi_RF - theta, but the observation
 holds the two phases separately as points on the unit circle, and a small tanh MLP has to learn the
 bilinear cos(phi - theta) = cos phi cos theta + sin phi sin theta from them. Our plain 64-64
-modulators learned it poorly far from the beat: started 2.3 rad from it on a held-out track, one
-followed the gait's position in its cycle (a +-0.3 command ripple) rather than the error, its
-cycle-mean push was ~0 and it lingered there for 3 s (scratch trace, section "Why" of issue 7's
-notes). `RelativePhaseFeatures` appends (cos, sin) of phi_i - theta for the four legs, so the error is
-an input and the rotation the task is nearly invariant to (music and gait shifted together) costs
-the network nothing to learn. It is an inductive bias of the architecture, the same for every reward:
-Reward1 and Reward2 see exactly the features r_Rhythm's modulator sees.
+modulators learned it poorly far from the beat: started 2.3-2.5 rad from it (a validation start, and
+the mJS4 stand-in for the previous shipped rhythm seed), their command followed the gait's position in
+its cycle (a +-0.3 ripple) more than the error, its cycle mean was close to zero, and they lingered
+there for seconds. `RelativePhaseFeatures` appends (cos, sin) of phi_i - theta for the four legs, so
+the error is an input, and the rotation the task is nearly invariant to (music and gait shifted
+together) costs the network nothing to learn. It is an inductive bias of the architecture, the same
+for every reward: Reward1 and Reward2 see exactly the features r_Rhythm's modulator sees. Probes
+with and without it are in results/tables/modulator_probes.md (column relative_phases).
 
 The layer reads raw observations (every element is already in [-1, 1]), so modulators built with it
 are trained without VecNormalize's observation scaling (`HighLevelConfig.relative_phase_features`).

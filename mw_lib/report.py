@@ -627,6 +627,18 @@ def section_beyond(inp: Inputs) -> Section:
                          [(r["reward"], fmt(r["seed"]), "yes" if r["chosen"] else "", fmt(r["max_dt_max_s"]),
                            fmt(r["max_omega_std"]), fmt(r["mean_omega_std"]), fmt(r["starts_over_0.05_s"]))
                           for r in sel.to_dict("records")])
+    sp_path = inp.path("tables/table1_start_phases.csv", required=False)  # notebook 07, start phases
+    if sp_path is not None:
+        import pandas as pd
+
+        sp = pd.read_csv(sp_path)
+        body += ["", "**Table I from every start phase** (each track walked again from evenly spread start "
+                     "phases, its beats delayed by fractions of a step period; Table I above is one of them):", ""]
+        body += md_table(["track", "reward", "starts", "median Δt_max (s)", "worst Δt_max (s)",
+                          "starts with Δt_max > 0.05 s", "median σ(ω̃)", "worst σ(ω̃)", "falls"],
+                         [(r["track"], r["reward"], fmt(r["starts"]), fmt(r["dt_max_median"]),
+                           fmt(r["dt_max_worst"]), fmt(r["starts_over_50ms"]), fmt(r["omega_std_median"]),
+                           fmt(r["omega_std_worst"]), fmt(r["falls"])) for r in sp.to_dict("records")])
     rob = inp.csv("realtime_median_filter_robot.csv")
     m8 = inp.metrics("08_realtime")
     body += ["", "**Robustness of the real-time loop**: the robot walking to a track with loud noise bursts "

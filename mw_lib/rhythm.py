@@ -101,21 +101,45 @@ VALIDATION_SECONDS = 20.0
 _VALIDATION_SEED = 50_000
 
 
-def validation_bank(n_offsets: int = 1) -> pm.MusicBank:
-    """Returns the validation tracks (VALIDATION_BPM) as a `MusicBank` with their true beats.
+def start_phase_tracks(tracks, n_offsets: int, step_bpm=None) -> list:
+    """Returns each track of [(name, beat_times_s, seconds)] n_offsets times, its beats delayed by
+    k / n_offsets of a step period (k = 0 .. n_offsets - 1; beats past `seconds` dropped), named
+    <name>_o<k>: the robot then starts at evenly spread phase errors, antiphase included, instead
+    of the one the track's first beat happens to give. The step period is that of the folded tempo
+    (`mw_lib.music.tempo_to_step_freq`) of the median beat interval, the one the RF foot steps at,
+    unless the step rates `step_bpm` (steps per minute, one per track) are given. n_offsets = 1
+    returns the tracks unchanged."""
+    from mw_lib.music import tempo_to_step_freq
 
-    With n_offsets > 1, each tempo comes n_offsets times, its beats delayed by k / n_offsets of a
-    beat period (k = 0 .. n_offsets - 1), so that the robot starts at evenly spread phase errors
-    (antiphase included) instead of the one its beat clock happens to give.
-    """
+    if n_offsets < 1:
+        raise ValueError(f"n_offsets must be at least 1, got {n_offsets}")
+    if n_offsets == 1:
+        return list(tracks)
+    out = []
+    for i, (name, beats, seconds) in enumerate(tracks):
+        beats = np.asarray(beats, dtype=float)
+        if step_bpm is not None:
+            rate = float(step_bpm[i])
+        else:
+            tempo = 60.0 / float(np.median(np.diff(beats)))
+            rate = tempo * tempo_to_step_freq(tempo)[1]
+        for k in range(n_offsets):
+            shifted = beats + k / n_offsets * 60.0 / rate
+            out.append((f"{name}_o{k}", shifted[shifted < seconds], seconds))
+    return out
+
+
+def validation_bank(n_offsets: int = 1) -> pm.MusicBank:
+    """Returns the validation tracks (VALIDATION_BPM) as a `MusicBank` with their true beats; with
+    n_offsets > 1 each from n_offsets start phases (`start_phase_tracks`)."""
     tracks = []
     for i, bpm in enumerate(VALIDATION_BPM):
         beats = synthetic_beats(bpm, VALIDATION_SECONDS, seed=_VALIDATION_SEED + i)
-        for k in range(n_offsets):
-            shifted = beats + k / n_offsets * 60.0 / bpm
-            name = f"val_{bpm:.0f}" + (f"_o{k}" if n_offsets > 1 else "")
-            tracks.append((name, shifted[shifted < VALIDATION_SECONDS], VALIDATION_SECONDS))
-    return pm.MusicBank.from_tracks(tracks)
+        tracks.append((f"val_{bpm:.0f}", beats, VALIDATION_SECONDS))
+    if n_offsets == 1:
+        tracks = [(name, beats[beats < VALIDATION_SECONDS], sec) for name, beats, sec in tracks]
+    # Shifted by fractions of the nominal beat period (every validation tempo steps at fold 1).
+    return pm.MusicBank.from_tracks(start_phase_tracks(tracks, n_offsets, VALIDATION_BPM))
 
 
 def training_bank(n_synthetic: int = N_SYNTHETIC, n_standins: int | None = None,

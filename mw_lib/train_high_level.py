@@ -231,14 +231,15 @@ def train_high_level(cfg: HighLevelConfig = HighLevelConfig(),
     return sidecar
 
 
-def table1_bank(seconds: float | None = None):
-    """Returns the Table I stand-ins (mLO1, mJS4, mJB1) as a MusicBank with their true beats."""
+def table1_bank(seconds: float | None = None, n_offsets: int = 1):
+    """Returns the Table I stand-ins (mLO1, mJS4, mJB1) as a MusicBank with their true beats; with
+    n_offsets > 1 each from that many start phases (`mw_lib.rhythm.start_phase_tracks`)."""
     from mw_lib.music.standins import STANDIN_SECONDS, standin_track
-    from mw_lib.rhythm import TABLE1_IDS
+    from mw_lib.rhythm import TABLE1_IDS, start_phase_tracks
     from mw_lib.tasks.phase_modulation import MusicBank
 
-    return MusicBank.from_tracks([(a, standin_track(a)[2], seconds or STANDIN_SECONDS)
-                                  for a in TABLE1_IDS])
+    tracks = [(a, standin_track(a)[2], seconds or STANDIN_SECONDS) for a in TABLE1_IDS]
+    return MusicBank.from_tracks(start_phase_tracks(tracks, n_offsets))
 
 
 def evaluate_table1(high, low, seconds: float = 20.0) -> list[dict]:

@@ -38,3 +38,33 @@ def test_load_scores_names_a_missing_candidate(tmp_path):
     assert set(sel.load_scores("rhythm", seeds=(1,), scores_dir=tmp_path)) == {1}
     with pytest.raises(FileNotFoundError, match="rhythm_s2"):
         sel.load_scores("rhythm", seeds=(1, 2), scores_dir=tmp_path)
+
+
+def test_start_phase_tracks_delay_the_beats_by_fractions_of_a_step_period():
+    import numpy as np
+
+    from mw_lib import rhythm
+
+    beats = np.arange(0.0, 10.0, 0.5)  # 120 BPM: fold 1, 0.5-s steps
+    tracks = rhythm.start_phase_tracks([("t", beats, 9.8)], 4)
+    assert [name for name, _, _ in tracks] == ["t_o0", "t_o1", "t_o2", "t_o3"]
+    np.testing.assert_allclose(tracks[2][1], beats + 0.25)  # half a step period: antiphase
+    assert tracks[2][1].size == beats.size and tracks[3][1].size == beats.size - 1  # 9.875 s: dropped
+    slow = rhythm.start_phase_tracks([("s", np.arange(0.0, 20.0, 1.2), 20.0)], 2)  # 50 BPM: fold 2
+    np.testing.assert_allclose(slow[1][1][:3], [0.3, 1.5, 2.7])  # half of the 0.6-s step period
+    assert rhythm.start_phase_tracks(tracks[:1], 1) == tracks[:1]
+    with pytest.raises(ValueError, match="n_offsets"):
+        rhythm.start_phase_tracks(tracks, 0)
+
+
+def test_validation_bank_spreads_every_tempo_over_the_start_phases():
+    import numpy as np
+
+    from mw_lib import rhythm
+
+    bank = rhythm.validation_bank(2)
+    assert len(bank.track_names) == 2 * len(rhythm.VALIDATION_BPM)
+    assert bank.track_names[:2] == ["val_84_o0", "val_84_o1"]
+    per_track = np.split(bank.beat_times, np.searchsorted(bank.beat_times, bank.track_starts[1:] / 100.0))
+    first = [b[0] - s / 100.0 for b, s in zip(per_track, bank.track_starts)]
+    assert first[1] - first[0] == pytest.approx(0.5 * 60.0 / 84.0, abs=1e-9)

@@ -31,8 +31,17 @@ oscillators' frequency, ω̃ = ω_m + δω, so that the RF leg's phase follows t
 **Observation (11).** The music tempo as the folded stepping frequency f_m = fold · tempo / 60 Hz
 (one RF footfall per beat, folded by powers of two into the trained 1-4 Hz), observed as
 (f_m - 2.5) / 1.5 so that 1-4 Hz reads -1..1; the music phase θ as (cos, sin), θ = 3π/2 on every
-beat; the four oscillator phases as (cos, sin) (RF, LF, RH, LH). VecNormalize standardizes them
-further during training (its statistics ship with the policy).
+beat; the four oscillator phases as (cos, sin) (RF, LF, RH, LH). All are already in [-1, 1] and go
+into the networks unscaled.
+
+**Networks.** Policy and value are separate 64-64 tanh MLPs. Their first layer
+(`mw_lib.modulator_network.RelativePhaseFeatures`, not in the paper) appends each oscillator's
+phase relative to the music's, (cos, sin)(φ_i - θ), to the 11 observations: what the rewards ask
+for depends on the phase error, and a small MLP fed the two phases separately learned that
+product poorly far from the beat. Started 2.3-2.5 rad from the beat, modulators without the layer
+followed where the gait was in its cycle rather than the error, their cycle-mean push was close to
+zero, and they lingered there for seconds. The observation is unchanged and all three rewards get
+the same layer.
 
 **Action.** a in [-1, 1], δω = 3 a rad/s. ±3 rad/s (±0.48 Hz) removes a half-cycle phase error
 in 1.05 s, a tenth of a training segment, and keeps ω̃ within about 30 % of ω_m over the 1.5-3.7 Hz
@@ -52,10 +61,14 @@ the beat. Before training, the trainer walks the frozen low level at 1-4 Hz with
 the RF phase at its kinematic beats, and the task shifts the observed music phase and the
 phase-based targets (r_Rhythm, Reward1) by φ_kin(f_m) - 3π/2 (the table is in each sidecar).
 Reward2 looks at the footfalls themselves and needs no calibration. (2) *Smoothness.* Every reward
-has 1.0 · (Δδω)² subtracted, Δδω the change of the command (rad/s) between 50-ms steps (like
-legged_gym's action-rate term). Without it a probe showed r_Rhythm teaching the modulator to
-cancel the oscillator's own speed ripple within each cycle (the GRF feedback speeds φ up after
-touchdown and slows it before lift-off), with σ(ω̃) of 0.3-0.5 rad/s, ten times the paper's.
+has 0.25 · (Δδω)² subtracted, Δδω the change of the command (rad/s) between 50-ms steps (like
+legged_gym's action-rate term). Without any such term a probe showed r_Rhythm teaching the modulator
+to cancel the oscillator's own speed ripple within each cycle (the GRF feedback speeds φ up after
+touchdown and slows it before lift-off), with σ(ω̃) of 0.3-0.5 rad/s, ten times the paper's. The
+scale was 1.0 before the filter below took over that ripple; at 1.0 the cost also flattened the
+correction where it must cross zero, so modulators that started near that crossing lingered for
+seconds; at 0.25 (with the relative-phase layer) two probe seeds pulled in from every validation
+start.
 (3) *A moving average of the command over one step period of the music* (window 1 / f_m) between
 the modulator and the oscillators. A proportional correction of the phase error ripples with it,
 because the error itself ripples within each cycle (the GRF feedback); the rate cost weighs a
@@ -68,7 +81,8 @@ the training task and the real-time controller. A discount of 0.995 per 50-ms st
 ≈ 10 s, was 0.98 ≈ 2.5 s) lets the pull-in from antiphase pay off inside the horizon. These
 settings were chosen on five *validation* tracks (steady synthetic tempos 84-176 BPM, seeded apart from the training tracks; neither Table I nor
 the real music) by `tools/probe_modulator.py`: `results/tables/modulator_probes.md` lists every
-probe (rate and effort costs, filters, discounts, noise) with its worst dt_max and σ(ω̃).
+probe (rate and effort costs, filters, discounts, noise, the relative-phase layer) with its worst
+dt_max and σ(ω̃).
 
 **Domain randomization.** Kept on while the modulator trains (the low level's friction, trunk
 mass, motor strength, action latency, sensor noise and pushes): the modulator should work on the
@@ -254,11 +268,13 @@ WARMUP_S = 4.0        # excluded from the metrics
 N_REAL = 24           # real-music excerpts (all 24)
 FIG8_START_S = 12.0   # start of the 4-s segments of Fig. 8
 SEEDS = (1, 2, 3)     # training seeds whose spread is reported
+N_STARTS = 8          # start phases per Table I track in the start-phase section
 SEED = 0              # simulation seed""", metadata={"tags": ["parameters"]}),
 code("""# Derived sizes: a smoke run walks 9 s per track on two real excerpts, two seeds per reward.
 if SMOKE:
-    SECONDS, WARMUP_S, N_REAL, FIG8_START_S, SEEDS = 9.0, 3.0, 2, 4.0, (1, 2)
-print(f"SMOKE={SMOKE}: {SECONDS} s per track, warm-up {WARMUP_S} s, {N_REAL} real excerpts")"""),
+    SECONDS, WARMUP_S, N_REAL, FIG8_START_S, SEEDS, N_STARTS = 9.0, 3.0, 2, 4.0, (1, 2), 2
+print(f"SMOKE={SMOKE}: {SECONDS} s per track, warm-up {WARMUP_S} s, {N_REAL} real excerpts, "
+      f"{N_STARTS} start phases")"""),
 code("""import json
 
 import matplotlib.pyplot as plt
@@ -378,6 +394,49 @@ for ax in axes:
     ax.legend(fontsize=8, ncol=5)
 axes[0].set_title(f"{name} stand-in: phase error and intrinsic frequency")
 plt.tight_layout(); plt.savefig(FIG_DIR / "rhythm_phase_error_mJS4.png", dpi=120); plt.show()"""),
+md("""## Beyond the paper: Table I from every start phase
+
+Table I walks each track once, from the phase error its first beat happens to give the robot, so
+one number per track also measures luck: a modulator must cross zero somewhere on the phase
+circle (push one way on one side of the lock, the other way on the other), and a robot that
+starts near that unstable point may linger there for seconds before it pulls in. Here every
+Table I track is walked again from `N_STARTS` start phases, its beats delayed by k / N_STARTS of
+a step period (`rhythm.start_phase_tracks`, the same construction as the validation tracks of
+notebook 06), and each metric is summarized over the starts: the median, the worst start, and the
+number of starts whose worst beat is more than 50 ms off."""),
+code("""bank_sp = table1_bank(n_offsets=N_STARTS)
+sp_rows, sp_traces = [], {}
+for reward in pm.REWARDS:
+    sp_traces[reward] = rhythm.walk_to_music(policies[reward], low, bank_sp, SECONDS, seed=SEED)
+    for row in rhythm.evaluate_bank(policies[reward], low, bank_sp, SECONDS, WARMUP_S,
+                                    traces=sp_traces[reward]):
+        track, start = row["track"].rsplit("_o", 1)
+        sp_rows.append({"track": track, "reward": reward, "start": int(start),
+                        **{k: row[k] for k in ("dt_max_s", "dt_mean_s", "omega_std", "beat_f_measure", "fell")}})
+starts = pd.DataFrame(sp_rows)
+start_summary = starts.groupby(["track", "reward"], sort=False).agg(
+    dt_max_median=("dt_max_s", "median"), dt_max_worst=("dt_max_s", "max"),
+    starts_over_50ms=("dt_max_s", lambda x: int((x > 0.05).sum())),
+    omega_std_median=("omega_std", "median"), omega_std_worst=("omega_std", "max"),
+    beat_f_measure_min=("beat_f_measure", "min"), falls=("fell", "sum"), starts=("start", "count"))
+start_summary.to_csv(TABLE_DIR / "table1_start_phases.csv")
+(TABLE_DIR / "table1_start_phases.md").write_text(start_summary.to_markdown(floatfmt=".3f"))
+start_summary"""),
+md("""The rhythm modulator's phase error from every start phase (uncalibrated: it settles at the
+footfall calibration's offset, not at 0). The dotted line is the end of the warm-up."""),
+code("""tr = sp_traces["rhythm"]
+fig, axes = plt.subplots(1, len(rhythm.TABLE1_IDS), figsize=(13, 3.2), sharey=True)
+t100 = (np.arange(tr["phi_rf_100hz"].shape[1]) + 1) * 0.01
+for ax, name in zip(axes, rhythm.TABLE1_IDS):
+    for k in range(N_STARTS):
+        i = bank_sp.track_names.index(f"{name}_o{k}")
+        rhythm_plots.phase_error(t100, tr["phi_rf_100hz"][i], tr["theta_100hz"][i], ax=ax,
+                                 color=plt.cm.viridis(k / max(1, N_STARTS - 1)))
+    ax.axvline(WARMUP_S, color="0.6", ls=":")
+    ax.set_title(f"{name}: r_Rhythm from {N_STARTS} start phases")
+    if ax is not axes[0]:
+        ax.set_ylabel("")
+plt.tight_layout(); plt.savefig(FIG_DIR / "rhythm_start_phases.png", dpi=120); plt.show()"""),
 md("""## Beyond the paper: real music
 
 The real-music set: public-domain dance tunes (reels, jigs, hornpipes, clogs, strathspeys) from
@@ -475,6 +534,7 @@ record_metrics("07_rhythm_sync", {
     "table1": {f"{m.split()[0]}/{r}": _row(table1, m, r) for m, r in table1.index},
     "checks": checks,
     "real_music": real_summary.reset_index().to_dict(orient="records"),
+    "start_phases": start_summary.reset_index().to_dict(orient="records"),
     "seconds": SECONDS, "warmup_s": WARMUP_S}, SMOKE)"""),
 ]
 
