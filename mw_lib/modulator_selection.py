@@ -72,6 +72,12 @@ def choose(scores: dict) -> int:
                                       scores[s]["mean_omega_std"], s))
 
 
+def _relative(path) -> str:
+    """Returns `path` relative to the repository when it is inside it."""
+    path = Path(path).resolve()
+    return str(path.relative_to(REPO_ROOT)) if path.is_relative_to(REPO_ROOT) else str(path)
+
+
 def load_scores(reward: str, seeds=SEEDS, scores_dir=SCORES_DIR) -> dict:
     """Returns {seed: scores} of `reward` from <scores_dir> (FileNotFoundError names a missing one)."""
     out = {}
@@ -105,7 +111,9 @@ def ship_selection(run_pattern: str, rewards=None, seeds=SEEDS, scores_dir=SCORE
         sidecar = json.loads((main / "policy.json").read_text())
         sidecar["selection"] = {"rule": RULE, "chosen_seed": chosen,
                                 "candidates": {str(s): v for s, v in summary.items()},
-                                "command": f"python tools/select_modulator.py --ship '{run_pattern}'"}
+                                "command": f"python tools/select_modulator.py --ship '{run_pattern}'"
+                                           + ("" if Path(scores_dir) == SCORES_DIR else
+                                              f" --scores-dir {_relative(scores_dir)}")}
         (main / "policy.json").write_text(json.dumps(sidecar, indent=1, default=float))
         rows += [{"reward": reward, "seed": s, "chosen": s == chosen,
                   **{k: v for k, v in summary[s].items() if k not in ("reward", "seed")}} for s in seeds]
