@@ -10,8 +10,13 @@ its cycle (a +-0.3 ripple) more than the error, its cycle mean was close to zero
 there for seconds. `RelativePhaseFeatures` appends (cos, sin) of phi_i - theta for the four legs, so
 the error is an input, and the rotation the task is nearly invariant to (music and gait shifted
 together) costs the network nothing to learn. It is an inductive bias of the architecture, the same
-for every reward: Reward1 and Reward2 see exactly the features r_Rhythm's modulator sees. Probes
-with and without it are in results/tables/modulator_probes.md (column relative_phases).
+for every reward: Reward1 and Reward2 see exactly the features r_Rhythm's modulator sees.
+
+Validation starts (5 tempos x 8 start phases) with a worst beat over 50 ms, seeds 1 / 2
+(results/tables/modulator_probes.md, column relative_phases; runs/selection scores for the plain
+rate-1.0 seeds): plain MLP, rate cost 1.0: 0 / 3; plain, 0.25: 2 / 0 (norel_rate025_s*); layer, 1.0:
+0 / 1 (rel_cyc1_b3_s*); layer, 0.25: 0 / 0 (rel_rate025_s*), and 0 for seed 3 as well. Neither
+change alone was consistent over seeds; together (the defaults) they were, on three seeds.
 
 The layer reads raw observations (every element is already in [-1, 1]), so modulators built with it
 are trained without VecNormalize's observation scaling (`HighLevelConfig.relative_phase_features`).

@@ -438,6 +438,10 @@ def section_table1(inp: Inputs) -> Section:
     verdicts.append(Verdict(rank_level, f"ranking: the rhythm reward has the lowest σ(ω̃) on {sum(lowest_sigma)} of {n} "
                                         f"tracks and the best Δt_max (within {RANK_DT_TOL_S} s) on {sum(best_dt)} of {n} "
                                         "(paper: best on both, every track)"))
+    floor = ", ".join(f"{get[(t, 'none')]['omega_std']:.3f}" for t in PAPER["table1_bpm"])
+    body += ["", f"σ(ω̃) includes the music's own tempo changes: with δω = 0 (`none`) the oscillators run at "
+                 f"the music's local tempo, and σ(ω̃) is {floor} rad/s on {' / '.join(PAPER['table1_bpm'])} "
+                 "(the stand-ins' slow tempo drift), a floor for any modulator that stays on the beats."]
     body += ["", "Also measured: mean |Δt| and beat F-measure (70 ms) per track and reward:", ""]
     body += md_table(["track", "reward", "dt_mean (s)", "beat F", "fell"],
                      [(r["track"], r["reward"], fmt(r["dt_mean_s"]), fmt(r["beat_f_measure"]), fmt(_bool(r["fell"])))

@@ -121,8 +121,12 @@ def test_07_smoke_records_table1(smoke_notebook):
         for track in rhythm.TABLE1_IDS:
             row = m["table1"][f"{track}/rhythm"]
             assert not row["fell"] and row["beat_f_measure"] >= 0.5, (track, row)
-        # mJS4 starts near the shipped rhythm modulator's antiphase point, and it is still pulling
-        # in after the smoke run's 3-s warm-up (README, Table I): the 0.1-s guard holds on the others.
-        for track in ("mLO1", "mJB1"):
-            row = m["table1"][f"{track}/rhythm"]
             assert row["dt_max_s"] < 0.1, (track, row)
+    # Table I from every start phase (two in a smoke run): one row per track and reward.
+    starts = {(r["track"], r["reward"]): r for r in m["start_phases"]}
+    assert set(starts) == {(t, r) for t in rhythm.TABLE1_IDS for r in ("rhythm", "reward1", "reward2")}
+    assert all(r["starts"] == 2 for r in starts.values())
+    if SHIPPED.exists():
+        for track in rhythm.TABLE1_IDS:  # the shipped rhythm modulator pulls in from either start
+            row = starts[(track, "rhythm")]
+            assert row["falls"] == 0 and row["dt_max_worst"] < 0.1, (track, row)

@@ -519,7 +519,7 @@ for reward in pm.REWARDS:
                               **{k: row[k] for k in ("dt_max_s", "dt_mean_s", "beat_f_measure", "omega_std")}})
 seeds = pd.DataFrame(seed_rows)
 if len(seeds) and seeds.seed.nunique() > 1:
-    seed_summary = seeds.groupby(["track", "reward"]).agg(["mean", "std", "count"])
+    seed_summary = seeds.drop(columns="seed").groupby(["track", "reward"]).agg(["mean", "std", "count"])
     seed_summary.to_csv(TABLE_DIR / "rhythm_seeds.csv")
     (TABLE_DIR / "rhythm_seeds.md").write_text(seed_summary.to_markdown(floatfmt=".3f"))
 else:

@@ -80,9 +80,10 @@ DELTA_OMEGA_MAX = 3.0
 # flattens the command wherever the phase error ripples, which is worst at the unstable zero of the
 # correction (a steep crossing there means a large command ripple): with 1.0, modulators that start
 # near it lingered for seconds (0-5 of 40 validation starts per seed over 0.05 s). At 0.25, with the
-# relative-phase network (`mw_lib.modulator_network`), probes rel_rate025_s1/s2 pulled in from every
-# validation start (worst dt_max 0.026 / 0.013 s, results/tables/modulator_probes.md), for a mean
-# omega_std of 0.014 rad/s instead of 0.009-0.023.
+# relative-phase network (`mw_lib.modulator_network`), seeds 1-3 pulled in from every validation
+# start (worst dt_max 0.013-0.028 s, results/tables/modulator_probes.md rel_rate025_s*, and
+# modulator_selection.md), for a mean omega_std of 0.013-0.014 rad/s instead of 0.010-0.051; either
+# change alone was not consistent over seeds (the ablation is in `mw_lib.modulator_network`).
 DELTA_OMEGA_RATE_COST = 0.25
 # Time constant (s) of a first-order low-pass between the modulator's command and the oscillators
 # (0: none). A proportional correction of the phase error ripples with it (the error itself ripples
