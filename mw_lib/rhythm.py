@@ -107,14 +107,15 @@ def start_phase_tracks(tracks, n_offsets: int, step_bpm=None) -> list:
     <name>_o<k>: the robot then starts at evenly spread phase errors, antiphase included, instead
     of the one the track's first beat happens to give. The step period is that of the folded tempo
     (`mw_lib.music.tempo_to_step_freq`) of the median beat interval, the one the RF foot steps at,
-    unless the step rates `step_bpm` (steps per minute, one per track) are given. n_offsets = 1
-    returns the tracks unchanged."""
+    unless the step rates `step_bpm` (steps per minute, one per track) are given. With
+    n_offsets = 1 the tracks keep their names and beats (those before `seconds`)."""
     from mw_lib.music import tempo_to_step_freq
 
     if n_offsets < 1:
         raise ValueError(f"n_offsets must be at least 1, got {n_offsets}")
     if n_offsets == 1:
-        return list(tracks)
+        return [(name, np.asarray(beats, dtype=float)[np.asarray(beats) < seconds], seconds)
+                for name, beats, seconds in tracks]
     out = []
     for i, (name, beats, seconds) in enumerate(tracks):
         beats = np.asarray(beats, dtype=float)
@@ -136,8 +137,6 @@ def validation_bank(n_offsets: int = 1) -> pm.MusicBank:
     for i, bpm in enumerate(VALIDATION_BPM):
         beats = synthetic_beats(bpm, VALIDATION_SECONDS, seed=_VALIDATION_SEED + i)
         tracks.append((f"val_{bpm:.0f}", beats, VALIDATION_SECONDS))
-    if n_offsets == 1:
-        tracks = [(name, beats[beats < VALIDATION_SECONDS], sec) for name, beats, sec in tracks]
     # Shifted by fractions of the nominal beat period (every validation tempo steps at fold 1).
     return pm.MusicBank.from_tracks(start_phase_tracks(tracks, n_offsets, VALIDATION_BPM))
 

@@ -52,7 +52,8 @@ def test_start_phase_tracks_delay_the_beats_by_fractions_of_a_step_period():
     assert tracks[2][1].size == beats.size and tracks[3][1].size == beats.size - 1  # 9.875 s: dropped
     slow = rhythm.start_phase_tracks([("s", np.arange(0.0, 20.0, 1.2), 20.0)], 2)  # 50 BPM: fold 2
     np.testing.assert_allclose(slow[1][1][:3], [0.3, 1.5, 2.7])  # half of the 0.6-s step period
-    assert rhythm.start_phase_tracks(tracks[:1], 1) == tracks[:1]
+    same = rhythm.start_phase_tracks([("t", beats, 9.6)], 1)
+    assert same[0][0] == "t" and np.array_equal(same[0][1], beats[beats < 9.6])
     with pytest.raises(ValueError, match="n_offsets"):
         rhythm.start_phase_tracks(tracks, 0)
 

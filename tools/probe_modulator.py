@@ -16,8 +16,8 @@ import json
 from pathlib import Path
 
 from mw_lib.modulator_selection import per_track
-from mw_lib.tasks.phase_modulation import DELTA_OMEGA_RATE_COST
 from mw_lib.modulator_selection import summarize as summarize_tracks
+from mw_lib.tasks.phase_modulation import DELTA_OMEGA_RATE_COST
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBES = ROOT / "runs" / "probes"
