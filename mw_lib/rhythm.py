@@ -32,6 +32,9 @@ HIGH_LEVEL_DIRS = {r: CHECKPOINTS_DIR / f"high_level_{r}" for r in pm.REWARDS}
 # Seconds excluded from the metrics at the start of a run: the gait starts from a stand and the
 # modulator pulls the phase in (a half-cycle error takes 1.05 s at the bound).
 WARMUP_S = 4.0
+# Start (s) of the window in which footfalls are scored against a recording's true beats (the
+# real-music goal: 5-20 s into each excerpt).
+TRUTH_WARMUP_S = 5.0
 # Physics samples per 10-ms control step.
 N_PER_CONTROL = int(round(c.CONTROL_TIMESTEP / c.PHYSICS_TIMESTEP))
 # Every shipped training seed of a modulator: high_level_{reward}_s{seed}; HIGH_LEVEL_DIRS hold a
@@ -423,10 +426,20 @@ class DanceResult:
     traces: dict
     seconds: float
     reward: str
+    tracker: str = "ours"
+    confidence: float | None = None
+    tempo_candidates: list | None = None
+    low_confidence: bool = False
+    truth_metrics: dict | None = None
 
     def as_dict(self) -> dict:
         m = self.metrics
-        return {"tempo_bpm": self.tempo_bpm, "freq_hz": self.freq_hz, "fold": self.fold,
+        truth = None
+        if self.truth_metrics is not None:
+            truth = {k: v for k, v in self.truth_metrics.items() if k != "kinematic_beats"}
+        return {"tracker": self.tracker, "confidence": self.confidence,
+                "low_confidence": self.low_confidence, "tempo_candidates": self.tempo_candidates,
+                "against_truth": truth, "tempo_bpm": self.tempo_bpm, "freq_hz": self.freq_hz, "fold": self.fold,
                 "dt_max_s": m["dt_max_s"], "dt_mean_s": m["dt_mean_s"],
                 "beat_f_measure": m["beat_f_measure"], "omega_std": m["omega_std"],
                 "fell": bool(self.traces["fell"][0]), "music_beats": np.round(self.music_beats, 4),
@@ -435,11 +448,40 @@ class DanceResult:
                 "window_s": m["window_s"], "seconds": self.seconds, "reward": self.reward}
 
 
+def score_against_truth(grf_rf, dt, truth_beats, omega_tilde, seconds: float,
+                        warmup_s: float = TRUTH_WARMUP_S) -> dict:
+    """The run's metrics against the music's true beats (not the tracker's): each true beat
+    (folded by the true tempo into the stepping range) in [warmup_s, seconds] to its nearest
+    RF kinematic beat. For a fold below 1 (every other beat) the better of the two phases."""
+    from mw_lib.music import tempo_to_step_freq
+
+    truth = np.asarray(truth_beats, dtype=float)
+    if truth.size < 2:
+        raise TempoError("ground truth needs at least two beats")
+    _, fold = tempo_to_step_freq(60.0 / float(np.median(np.diff(truth))))
+    if fold >= 1:
+        options = [pm.fold_beats(truth, fold)]
+    else:
+        k = int(round(1 / fold))
+        options = [truth[i::k] for i in range(k)]
+    best = None
+    for steps in options:
+        m = rhythm_metrics(grf_rf, dt, steps[steps < seconds], omega_tilde, seconds, warmup_s)
+        if best is None or m["dt_max_s"] < best["dt_max_s"]:
+            best = m
+    return {**best, "fold": float(fold)}
+
+
 def dance(audio_or_path, sr=None, seconds: float = 20.0, reward: str = "rhythm",
           high_policy=None, low_policy=None, warmup_s: float = WARMUP_S, seed: int = 0,
-          record_qpos: bool = False) -> DanceResult:
+          record_qpos: bool = False, tracker: str = "ours", truth_beats=None,
+          truth_warmup_s: float | None = None) -> DanceResult:
     """Analyses the music, folds its tempo into [1, 4] Hz, walks the robot to it for `seconds`
     (at most the audio's length) and scores the footfalls against the (folded) beats.
+
+    tracker: 'ours' (the neural offline tracker) or 'classic' (the envelope tracker).
+    truth_beats: the music's true beat times (s), when known: the footfalls are then also scored
+    against them (`truth_metrics`, window truth_warmup_s (default TRUTH_WARMUP_S) to `seconds`).
 
     Raises AudioError (bad audio), TempoError (no tempo, or one that cannot be folded), MwError
     (too short to score after the warm-up), CheckpointError (no modulator shipped).
@@ -453,7 +495,9 @@ def dance(audio_or_path, sr=None, seconds: float = 20.0, reward: str = "rhythm",
     if seconds < warmup_s + 2.0:
         raise MwError(f"{seconds:.1f} s of music leave under 2 s to score after the {warmup_s}-s "
                       "warm-up; pass a longer --seconds or a longer track")
-    feats = analyze(audio, sr)
+    if tracker not in ("ours", "classic"):
+        raise MwError(f"tracker must be 'ours' or 'classic', got {tracker!r}")
+    feats = analyze(audio, sr, tracker="neural" if tracker == "ours" else "classic")
     freq_hz, fold = tempo_to_step_freq(feats.tempo_bpm)
     if feats.beat_times.size < 2:
         raise TempoError("the analysis found fewer than two beats")
@@ -464,7 +508,16 @@ def dance(audio_or_path, sr=None, seconds: float = 20.0, reward: str = "rhythm",
     steps = traces["step_beats"][0]
     metrics = rhythm_metrics(traces["grf"][0, :, pm.RF], traces["dt"], steps,
                              traces["omega_tilde"][0], seconds, warmup_s)
+    truth = None
+    if truth_beats is not None:
+        truth = score_against_truth(traces["grf"][0, :, pm.RF], traces["dt"], truth_beats,
+                                    traces["omega_tilde"][0], seconds,
+                                    TRUTH_WARMUP_S if truth_warmup_s is None else truth_warmup_s)
     music = feats.beat_times[feats.beat_times < seconds]
     return DanceResult(tempo_bpm=float(feats.tempo_bpm), freq_hz=float(freq_hz), fold=float(fold),
                        metrics=metrics, music_beats=music, step_beats=steps, traces=traces,
-                       seconds=seconds, reward=reward)
+                       seconds=seconds, reward=reward, tracker=tracker,
+                       confidence=feats.meta.get("confidence"),
+                       tempo_candidates=feats.meta.get("tempo_candidates"),
+                       low_confidence=bool(feats.meta.get("low_confidence", False)),
+                       truth_metrics=truth)

@@ -31,6 +31,11 @@ def add_arguments(parser):
     parser.add_argument("--checkpoint", default=None, help="modulator folder (default: the shipped one)")
     parser.add_argument("--video", default=None, metavar="OUT.mp4",
                         help="render the walk (MuJoCo offscreen) with the music as its sound track")
+    parser.add_argument("--tracker", choices=("ours", "classic"), default="ours",
+                        help="beat tracker: ours (neural TCN + HMM, default) or classic (envelope)")
+    parser.add_argument("--truth", default=None, metavar="BEATS",
+                        help="file of the music's true beat times (s; whitespace, comma or JSON "
+                             "list): the footfalls are also scored against them (`against_truth`)")
     parser.add_argument("--realtime", action="store_true",
                         help="run against the wall clock with the audio streamed in 20-ms blocks "
                              "(mw_lib.realtime); adds `timing`")
@@ -47,6 +52,7 @@ def run(args) -> dict:
             raise MwError(f"--video must name an .mp4 file, got {video}")
         if shutil.which("ffmpeg") is None:
             raise MwError("--video needs ffmpeg on the PATH (apt-get install ffmpeg)")
+    truth = read_beats_file(args.truth) if args.truth is not None else None
     high = None
     if args.checkpoint is not None:
         high = rhythm.HighLevelPolicy.load(args.checkpoint)
@@ -57,13 +63,46 @@ def run(args) -> dict:
         from mw_lib.realtime import run_realtime
 
         return run_realtime(args.audio, seconds=args.seconds, reward=args.reward, clock="wall",
-                            high_policy=high, warmup_s=warmup, seed=args.seed)
+                            high_policy=high, warmup_s=warmup, seed=args.seed,
+                            tracker=args.tracker, reference_beats=truth)
     result = rhythm.dance(args.audio, seconds=args.seconds, reward=args.reward, high_policy=high,
-                          warmup_s=warmup, seed=args.seed, record_qpos=args.video is not None)
+                          warmup_s=warmup, seed=args.seed, record_qpos=args.video is not None,
+                          tracker=args.tracker, truth_beats=truth)
     out = result.as_dict()
+    if result.low_confidence:
+        from mw_lib.commands.beats import warn
+
+        cands = ", ".join(f"{c['bpm']:.1f} BPM ({c['weight']:.2f})" for c in result.tempo_candidates or [])
+        msg = (f"low beat confidence {result.confidence:.2f}: the robot may be stepping on the "
+               f"wrong beats; tempo candidates: {cands}")
+        warn(msg)
+        out["warnings"] = [msg]
     if args.video is not None:
         out["video"] = str(render_video(result, args.audio, Path(args.video)))
     return out
+
+
+def read_beats_file(path) -> list[float]:
+    """Beat times (s) from a text file: numbers separated by whitespace or commas, or a JSON list
+    (or a JSON object with a 'beats' list, as `beats --json` writes)."""
+    import json
+
+    p = Path(path)
+    if not p.exists():
+        raise MwError(f"beat file not found: {p}")
+    text = p.read_text().strip()
+    try:
+        data = json.loads(text)
+        values = data["beats"] if isinstance(data, dict) else data
+    except (json.JSONDecodeError, KeyError, TypeError):
+        values = text.replace(",", " ").split()
+    try:
+        beats = [float(v) for v in values]
+    except (TypeError, ValueError) as err:
+        raise MwError(f"beat file {p} holds something that is not a number: {err}") from err
+    if len(beats) < 2 or not np.all(np.diff(beats) > 0) or not np.all(np.isfinite(beats)):
+        raise MwError(f"beat file {p} needs at least two finite, strictly increasing times (s)")
+    return beats
 
 
 def render_video(result, audio_path, out_path: Path, fps: int = VIDEO_FPS, size=VIDEO_SIZE) -> Path:

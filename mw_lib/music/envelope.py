@@ -42,11 +42,15 @@ class EnvelopeExtractor:
         """Index of the sample at the centre of frame k (k may be an array)."""
         return np.round(np.asarray(k) * self.sr / FPS).astype(np.int64)
 
-    def mel_db(self, frames: np.ndarray) -> np.ndarray:
-        """Mel power in dB of windowed frames, shape (n_frames, n_win) -> (n_frames, N_MELS)."""
+    def mel_power(self, frames: np.ndarray) -> np.ndarray:
+        """Mel power of windowed frames, shape (n_frames, n_win) -> (n_frames, N_MELS)."""
         spec = np.fft.rfft(frames * self.window, n=self.n_fft, axis=1)
         power = (spec.real ** 2 + spec.imag ** 2).astype(np.float32)
-        return 10.0 * np.log10(power @ self.mel.T + POWER_FLOOR * self.n_win ** 2)
+        return power @ self.mel.T
+
+    def mel_db(self, frames: np.ndarray) -> np.ndarray:
+        """Mel power in dB of windowed frames, shape (n_frames, n_win) -> (n_frames, N_MELS)."""
+        return power_to_db(self.mel_power(frames), self.n_win)
 
     def n_frames(self, n_samples: int) -> int:
         """Number of frames whose centre lies inside n_samples of audio."""
@@ -64,6 +68,11 @@ class EnvelopeExtractor:
             idx = self.centre_sample(ks)[:, None] + offsets[None, :]
             mel[ks] = self.mel_db(padded[idx])
         return flux(mel)
+
+
+def power_to_db(mel_power: np.ndarray, n_win: int) -> np.ndarray:
+    """The envelope's dB of mel power (floored at POWER_FLOOR per sample squared)."""
+    return 10.0 * np.log10(mel_power + POWER_FLOOR * n_win ** 2)
 
 
 def flux(mel_db: np.ndarray) -> np.ndarray:

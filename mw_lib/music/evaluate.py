@@ -1,5 +1,6 @@
-"""Beat-tracking evaluation: ours offline, ours online and librosa's default `beat_track`
-against ground truth, with mir_eval's F-measure, CMLt and AMLt (DESIGN.md section 5)."""
+"""Beat-tracking evaluation: ours (neural) offline and online, the classic envelope trackers,
+librosa's default `beat_track` and, where installed, madmom, against ground truth, with
+mir_eval's F-measure, CMLt and AMLt (docs: metric definitions)."""
 
 from __future__ import annotations
 
@@ -11,24 +12,86 @@ import numpy as np
 from mw_lib.errors import MwError
 
 # Tracker names as they appear in the table.
-OURS_OFFLINE = "ours offline"
-OURS_ONLINE = "ours online"
+OURS_OFFLINE = "ours offline"      # neural: centred TCN + Viterbi (mw_lib.music.neural)
+OURS_ONLINE = "ours online"        # neural: causal TCN + forward filter, fed 20-ms blocks
+CLASSIC_OFFLINE = "classic offline"  # the earlier envelope + comb + DP tracker (tracker.py)
+CLASSIC_ONLINE = "classic online"    # the earlier causal envelope tracker (online.py)
 LIBROSA = "librosa default"
-# Ablations of the offline tracker: each switches one improvement off.
-ABLATIONS = {"ours, no grid fit": {"grid": False},
-             "ours, no level choice": {"octave": False},
-             "ours, no prior": {"prior": False}}
+MADMOM_OFFLINE = "madmom offline"  # RNNBeatProcessor + DBNBeatTrackingProcessor (optional)
+MADMOM_ONLINE = "madmom online"    # the same with online=True (optional)
+# Ablations of the classic offline tracker: each switches one improvement off.
+ABLATIONS = {"classic, no grid fit": {"grid": False},
+             "classic, no level choice": {"octave": False},
+             "classic, no prior": {"prior": False}}
+
+
+def madmom_available() -> str | None:
+    """Why madmom cannot be compared here, or None. madmom (BSD code; its models CC BY-NC-SA
+    4.0) is an optional comparison, never a dependency: set MW_MADMOM_PYTHON to a Python that
+    has it (it needs numpy < 2), e.g. a separate virtual environment."""
+    import os
+    import shutil
+
+    py = os.environ.get("MW_MADMOM_PYTHON")
+    if not py:
+        return "MW_MADMOM_PYTHON is not set (a Python with madmom installed)"
+    if shutil.which(py) is None and not os.path.exists(py):
+        return f"MW_MADMOM_PYTHON={py} does not exist"
+    return None
+
+
+_MADMOM_SCRIPT = """
+import sys, json, numpy as np
+from madmom.features.beats import RNNBeatProcessor, DBNBeatTrackingProcessor
+path, online = sys.argv[1], sys.argv[2] == '1'
+act = RNNBeatProcessor(online=online)(path)
+beats = DBNBeatTrackingProcessor(fps=100, online=online)(act)
+print(json.dumps([float(b) for b in beats]))
+"""
+
+
+def run_madmom(audio, sr, online: bool) -> np.ndarray:
+    """Beat times of madmom's RNN + DBN tracker, run in the Python named by MW_MADMOM_PYTHON."""
+    import json
+    import os
+    import subprocess
+    import tempfile
+
+    import soundfile as sf
+
+    reason = madmom_available()
+    if reason:
+        raise MwError(f"madmom is not available: {reason}")
+    with tempfile.TemporaryDirectory() as tmp:
+        wav = os.path.join(tmp, "x.wav")
+        sf.write(wav, np.asarray(audio, np.float32), int(sr), subtype="PCM_16")
+        proc = subprocess.run([os.environ["MW_MADMOM_PYTHON"], "-c", _MADMOM_SCRIPT, wav,
+                               "1" if online else "0"], capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise MwError(f"madmom failed: {proc.stderr.strip()[-300:]}")
+    return np.asarray(json.loads(proc.stdout.strip().splitlines()[-1]), float)
 
 
 def run_tracker(name: str, audio: np.ndarray, sr: int) -> tuple[float, np.ndarray]:
     """(tempo_bpm, beat_times) of one tracker on one signal."""
     from mw_lib.music import analyze
-    from mw_lib.music.online import track_online
 
     if name == OURS_OFFLINE:
-        f = analyze(audio, sr)
-        return f.tempo_bpm, f.beat_times
+        from mw_lib.music.neural import track_offline
+
+        r = track_offline(audio, sr)
+        return r.tempo_bpm, r.beat_times
     if name == OURS_ONLINE:
+        from mw_lib.music.neural import track_online_neural
+
+        tr = track_online_neural(audio, sr)
+        return (tr.tempo_bpm or np.nan), np.asarray(tr.announced_beats)
+    if name == CLASSIC_OFFLINE:
+        f = analyze(audio, sr, tracker="classic")
+        return f.tempo_bpm, f.beat_times
+    if name == CLASSIC_ONLINE:
+        from mw_lib.music.online import track_online
+
         tr = track_online(audio, sr)
         return (tr.tempo_bpm or np.nan), np.asarray(tr.announced_beats)
     if name == LIBROSA:
@@ -37,8 +100,12 @@ def run_tracker(name: str, audio: np.ndarray, sr: int) -> tuple[float, np.ndarra
         y = librosa.resample(audio, orig_sr=sr, target_sr=22050) if sr != 22050 else audio
         tempo, beats = librosa.beat.beat_track(y=y, sr=22050, units="time")
         return float(np.atleast_1d(tempo)[0]), np.asarray(beats)
+    if name in (MADMOM_OFFLINE, MADMOM_ONLINE):
+        beats = run_madmom(audio, sr, online=name == MADMOM_ONLINE)
+        tempo = 60.0 / float(np.median(np.diff(beats))) if beats.size > 1 else np.nan
+        return tempo, beats
     if name in ABLATIONS:
-        f = analyze(audio, sr, **ABLATIONS[name])
+        f = analyze(audio, sr, tracker="classic", **ABLATIONS[name])
         return f.tempo_bpm, f.beat_times
     raise ValueError(f"unknown tracker {name!r}")
 

@@ -121,16 +121,42 @@ class MusicFeatures:
         return ax
 
 
+# Offline trackers `analyze` can use: the neural one (default) and the earlier envelope tracker.
+TRACKERS = ("neural", "classic")
+# Largest beat activation below which the neural tracker reports no beat at all (white noise
+# and silence stay far below it; music with a beat peaks near 1).
+MIN_PEAK_ACTIVATION = 0.25
+# Inter-beat-interval spread (std / mean) under which a tracked beat counts as steady.
+STEADY_IBI_CV = 0.03
+
+
 def analyze(audio_or_path, sr=None, prior: bool = True, octave: bool = True,
-            grid: bool = True) -> MusicFeatures:
+            grid: bool = True, tracker: str = "neural") -> MusicFeatures:
     """Offline analysis of a whole file or array (any sample rate, mono or multi-channel).
 
-    prior / octave / grid switch off the tracker's improvements (for the ablation table).
+    tracker: 'neural' (the TCN + HMM of mw_lib.music.neural; `meta` holds its confidence and
+    tempo candidates) or 'classic' (the envelope tracker of tracker.py, whose improvements
+    prior / octave / grid can be switched off for the ablation table).
     """
+    if tracker not in TRACKERS:
+        raise TempoError(f"unknown tracker {tracker!r}; one of {TRACKERS}")
     audio, sr = get_audio(audio_or_path, sr)
     env = onset_envelope(audio, sr)
-    result = track_beats(env, audio.size / sr, prior=prior, octave=octave, grid=grid)
-    feats = MusicFeatures.from_beats(env, result["beat_times"], steady=result["steady"],
-                                     sr=sr, octave_moves=result["octave_moves"])
-    feats.tempo_bpm = result["tempo_bpm"]
-    return feats
+    if tracker == "classic":
+        result = track_beats(env, audio.size / sr, prior=prior, octave=octave, grid=grid)
+        feats = MusicFeatures.from_beats(env, result["beat_times"], steady=result["steady"],
+                                         sr=sr, octave_moves=result["octave_moves"], tracker=tracker)
+        feats.tempo_bpm = result["tempo_bpm"]
+        return feats
+    from mw_lib.music.neural import track_offline
+
+    result = track_offline(audio, sr)
+    if result.activation.max() < MIN_PEAK_ACTIVATION:
+        raise TempoError(f"no beat found in the audio (the beat network's activation peaks at "
+                         f"{result.activation.max():.2f}, below {MIN_PEAK_ACTIVATION})")
+    ibi = np.diff(result.beat_times)
+    steady = bool(np.std(ibi) / np.mean(ibi) < STEADY_IBI_CV)
+    return MusicFeatures.from_beats(env, result.beat_times, steady=steady, sr=sr, tracker=tracker,
+                                    confidence=result.confidence,
+                                    low_confidence=result.low_confidence,
+                                    tempo_candidates=result.tempo_candidates)

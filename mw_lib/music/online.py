@@ -17,7 +17,7 @@ import numpy as np
 
 from mw_lib.errors import AudioError, TempoError
 from mw_lib.music.audio import as_mono
-from mw_lib.music.envelope import FLUX_LAG, FPS, EnvelopeExtractor, tracking_envelope
+from mw_lib.music.envelope import FLUX_LAG, FPS, EnvelopeExtractor, power_to_db, tracking_envelope
 from mw_lib.music.features import BEAT_PHASE
 from mw_lib.music.tempo import estimate_tempo
 
@@ -127,17 +127,21 @@ class OnlineBeatTracker:
         local = idx - self._buf_start
         ok = local >= 0  # before sample 0 is zero padding
         frames[ok] = self._samples[local[ok]]
-        mel = np.concatenate([self._mel_tail, ex.mel_db(frames)])
-        diff = mel[FLUX_LAG:] - mel[:-FLUX_LAG]
-        env = np.where(np.isnan(diff), 0.0, np.maximum(diff, 0.0)).mean(axis=1)
-        self._env.extend(env.tolist())
-        self._mel_tail = mel[-FLUX_LAG:]
+        self._on_mel_power(ex.mel_power(frames))
         self._next_frame = last + 1
         # Drop samples no later frame will need.
         keep_from = int(ex.centre_sample(self._next_frame)) - ex.half
         if keep_from > self._buf_start:
             self._samples = self._samples[keep_from - self._buf_start:]
             self._buf_start = keep_from
+
+    def _on_mel_power(self, mel_power: np.ndarray) -> None:
+        """Consumes the mel power of newly heard frames (n, N_MELS): here, the onset envelope."""
+        mel = np.concatenate([self._mel_tail, power_to_db(mel_power, self._ex.n_win)])
+        diff = mel[FLUX_LAG:] - mel[:-FLUX_LAG]
+        env = np.where(np.isnan(diff), 0.0, np.maximum(diff, 0.0)).mean(axis=1)
+        self._env.extend(env.tolist())
+        self._mel_tail = mel[-FLUX_LAG:]
 
     # -- estimation ------------------------------------------------------------------------
     def _update(self):

@@ -71,7 +71,9 @@ class RealtimeConfig:
     median_of: int = 5
     """length of the tracker's median filter over tempo estimates (1: no filter)"""
     tracker_window_s: float = WINDOW_S
-    """trailing window (s) over which the tracker estimates tempo and phase"""
+    """trailing window (s) over which the classic tracker estimates tempo and phase"""
+    tracker: str = "ours"
+    """online beat tracker: 'ours' (causal TCN + HMM forward filter) or 'classic' (envelope)"""
     underrun_s: float = UNDERRUN_S
     """no block for this long (s) is an underrun"""
     silence_s: float = SILENCE_S
@@ -98,6 +100,8 @@ class RealtimeConfig:
             raise MwError(f"grf must be 'sim' or 'predicted', got {self.grf!r}")
         if self.median_of < 1:
             raise MwError(f"median_of must be >= 1, got {self.median_of}")
+        if self.tracker not in ("ours", "classic"):
+            raise MwError(f"tracker must be 'ours' or 'classic', got {self.tracker!r}")
 
 
 class RealtimeController:
@@ -142,7 +146,7 @@ class RealtimeController:
             sr, latency_s=config.latency_s, compensate=config.compensate, median_of=config.median_of,
             underrun_s=config.underrun_s, silence_s=config.silence_s,
             silence_rms=config.silence_rms, hold_s=config.hold_s, block_s=config.block_s,
-            window_s=config.tracker_window_s)
+            tracker=config.tracker, window_s=config.tracker_window_s)
         self.timers = {
             "oscillator": RateTimer("oscillator", OSCILLATOR_HZ),
             "low_level": RateTimer("low_level", LOW_LEVEL_HZ),
@@ -489,7 +493,7 @@ def run_realtime(audio_path_or_array, sr=None, seconds: float = 20.0, latency_s:
         "timing": run["timing"], "audio": controller.follower.summary(),
         "walk_start_s": run["walk_start_s"], "latency_s": config.latency_s,
         "compensate": config.compensate, "median_of": config.median_of,
-        "tracker_window_s": config.tracker_window_s,
+        "tracker_window_s": config.tracker_window_s, "tracker": config.tracker,
         "clock": "sim" if getattr(clock_obj, "simulated", False) else "wall",
         "stream": type(stream).__name__, "reward": reward, "seconds": run["seconds"],
     }

@@ -1,9 +1,11 @@
 """The music side of the real-time controller: the online beat tracker behind a stream watchdog,
 with latency compensation and the tempo fold.
 
-`MusicFollower` feeds the timestamped blocks to `mw_lib.music.OnlineBeatTracker` (tempo
-re-estimated every 0.25 s and median-filtered over the last `median_of` = 5 estimates, the
-paper's frequency queue) and answers, just before each high-level inference, the music phase for
+`MusicFollower` feeds the timestamped blocks to the online tracker: by default
+`mw_lib.music.neural.OnlineNeuralTracker` (causal TCN + HMM forward filter, an estimate every
+0.1 s), or the classic `mw_lib.music.OnlineBeatTracker` (tempo re-estimated every 0.25 s); either
+way the tempo is median-filtered over the last `median_of` = 5 estimates (the paper's frequency
+queue) and answers, just before each high-level inference, the music phase for
 the current time: `query(now)` asks for `now + latency_s` when `compensate` is on (the tracker's
 time axis runs `latency_s` behind the music, see `mw_lib.realtime.audio`), else for `now`.
 
@@ -91,8 +93,17 @@ class MusicFollower:
     def __init__(self, sr: int, latency_s: float = 0.0, compensate: bool = True,
                  median_of: int = MEDIAN_OF, underrun_s: float = UNDERRUN_S,
                  silence_s: float = SILENCE_S, silence_rms: float = SILENCE_RMS,
-                 hold_s: float = HOLD_S, block_s: float = 0.02, **tracker_kwargs):
-        self.tracker = OnlineBeatTracker(sr, median_of=median_of, **tracker_kwargs)
+                 hold_s: float = HOLD_S, block_s: float = 0.02, tracker: str = "ours",
+                 **tracker_kwargs):
+        if tracker == "ours":
+            from mw_lib.music.neural import OnlineNeuralTracker
+
+            tracker_kwargs.pop("window_s", None)  # the neural tracker has no trailing window
+            self.tracker = OnlineNeuralTracker(sr, median_of=median_of, **tracker_kwargs)
+        elif tracker == "classic":
+            self.tracker = OnlineBeatTracker(sr, median_of=median_of, **tracker_kwargs)
+        else:
+            raise TempoError(f"unknown online tracker {tracker!r}: 'ours' or 'classic'")
         self.latency_s = float(latency_s)
         self.compensate = bool(compensate)
         self.underrun_s, self.silence_s, self.silence_rms = underrun_s, silence_s, silence_rms

@@ -1,0 +1,247 @@
+"""The neural beat activation: log-mel frames at 100 fps into a temporal convolutional network
+(TCN) that outputs, per frame, the probability of a beat and of a downbeat.
+
+Design (chosen on the validation split, `results/tables/beat_model_selection.md`):
+
+- Input: the 64 mel bands of `mw_lib.music.envelope` (64-ms Hann window, 30 Hz - 8 kHz) at
+  100 frames/s, the same frames the online tracker computes causally, as power per sample
+  squared (so the scale does not depend on the sample rate) in dB with a -100 dB floor, mapped
+  by (dB + 60) / 20.
+- A front convolution (kernel 3) to `channels`, then residual blocks of a dilated convolution
+  (kernel 3, dilations 1, 2, 4, ... 512), ELU, dropout and a 1x1 convolution; a 1x1 head to two
+  logits (beat, downbeat). Receptive field: 2 + 2 * 1023 frames = 20.5 s.
+- Offline the convolutions are centred (a frame sees +-10 s); the online variant is strictly
+  causal (left padding only: a frame sees the last 20.5 s and nothing later), and runs frame by
+  frame in numpy (`StreamingTCN`) with a ring buffer per layer, bit-for-bit the same function as
+  the torch model on whole sequences.
+
+A TCN rather than a recurrent network because it trains in parallel over time on two CPU
+cores (a GRU over 2000-frame sequences is sequential) and its causal form streams at a fixed,
+small cost per frame.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+
+from mw_lib.errors import CheckpointError
+from mw_lib.music.envelope import FPS, N_MELS, EnvelopeExtractor
+
+# Floor of the mel power per sample squared (-100 dB: below any audible music, well under the
+# envelope's floor, which would hide quiet music), and the affine map of dB to the network's
+# input: -80 dB -> 0, one unit per 20 dB (the floor reads -1, loud music bands about 1).
+POWER_FLOOR = 1e-10
+DB_OFFSET, DB_SCALE = 80.0, 20.0
+OUTPUTS = ("beat", "downbeat")
+# Version of the features: part of the training cache's key.
+FEATURE_VERSION = 2
+
+
+def frames_to_features(mel_power: np.ndarray, n_win: int) -> np.ndarray:
+    """The extractor's mel power (per frame and band) to network input units."""
+    db = 10.0 * np.log10(mel_power / float(n_win) ** 2 + POWER_FLOOR)
+    return ((db + DB_OFFSET) / DB_SCALE).astype(np.float32)
+
+
+def spectral_frames(audio: np.ndarray, sr: int, chunk: int = 2000) -> np.ndarray:
+    """Network input of a whole signal, (n_frames, N_MELS) float32; frame k centred at k / FPS."""
+    ex = EnvelopeExtractor(sr)
+    audio = np.asarray(audio, np.float32)
+    n = ex.n_frames(audio.size)
+    padded = np.concatenate([np.zeros(ex.half, np.float32), audio, np.zeros(ex.n_win, np.float32)])
+    out = np.empty((n, N_MELS), np.float32)
+    offsets = np.arange(ex.n_win)
+    for start in range(0, n, chunk):
+        ks = np.arange(start, min(start + chunk, n))
+        idx = ex.centre_sample(ks)[:, None] + offsets[None, :]
+        out[ks] = ex.mel_power(padded[idx])
+    return frames_to_features(out, ex.n_win)
+
+
+@dataclasses.dataclass(frozen=True)
+class TCNConfig:
+    """Architecture of the beat TCN."""
+
+    channels: int = 24
+    """feature maps of every layer"""
+    kernel: int = 3
+    """kernel of the front and dilated convolutions"""
+    n_blocks: int = 10
+    """residual blocks; block i has dilation 2 ** i"""
+    dropout: float = 0.1
+    """dropout after each dilated convolution (training only)"""
+    causal: bool = False
+    """left padding only (online) instead of centred (offline)"""
+    n_in: int = N_MELS
+    """input features per frame"""
+
+    @property
+    def dilations(self) -> list[int]:
+        return [2 ** i for i in range(self.n_blocks)]
+
+    @property
+    def receptive_field(self) -> int:
+        """Frames that influence one output."""
+        return 1 + (self.kernel - 1) * (1 + sum(self.dilations))
+
+
+def build_torch_model(cfg: TCNConfig):
+    """The torch module (imported lazily: inference needs only numpy)."""
+    import torch
+    from torch import nn
+
+    class Block(nn.Module):
+        def __init__(self, dilation):
+            super().__init__()
+            self.pad = (cfg.kernel - 1) * dilation
+            self.conv = nn.Conv1d(cfg.channels, cfg.channels, cfg.kernel, dilation=dilation)
+            self.drop = nn.Dropout(cfg.dropout)
+            self.mix = nn.Conv1d(cfg.channels, cfg.channels, 1)
+
+        def forward(self, x):
+            if cfg.causal:
+                h = nn.functional.pad(x, (self.pad, 0))
+            else:
+                h = nn.functional.pad(x, (self.pad // 2, self.pad - self.pad // 2))
+            return x + self.mix(self.drop(nn.functional.elu(self.conv(h))))
+
+    class BeatTCN(nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.front = nn.Conv1d(cfg.n_in, cfg.channels, cfg.kernel)
+            self.blocks = nn.ModuleList([Block(d) for d in cfg.dilations])
+            self.head = nn.Conv1d(cfg.channels, len(OUTPUTS), 1)
+
+        def forward(self, x):  # x: (batch, n_in, time) -> logits (batch, 2, time)
+            pad = cfg.kernel - 1
+            x = nn.functional.pad(x, (pad, 0) if cfg.causal else (pad // 2, pad - pad // 2))
+            h = nn.functional.elu(self.front(x))
+            for b in self.blocks:
+                h = b(h)
+            return self.head(h)
+
+    torch.manual_seed(0)
+    return BeatTCN()
+
+
+def _sigmoid(x):
+    return 1.0 / (1.0 + np.exp(-x))
+
+
+class ActivationModel:
+    """A trained TCN's weights in numpy: whole-sequence inference (offline or causal) and a
+    frame-by-frame streaming state (`stream()`), with its sidecar."""
+
+    def __init__(self, cfg: TCNConfig, weights: dict, sidecar: dict | None = None):
+        self.cfg = cfg
+        self.w = {k: np.asarray(v, np.float32) for k, v in weights.items()}
+        self.sidecar = sidecar or {}
+
+    # -- persistence -------------------------------------------------------------------------
+    @classmethod
+    def from_torch(cls, cfg: TCNConfig, module, sidecar=None) -> "ActivationModel":
+        return cls(cfg, {k: v.detach().cpu().numpy() for k, v in module.state_dict().items()}, sidecar)
+
+    def save(self, folder) -> Path:
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        np.savez_compressed(folder / "weights.npz", **self.w)
+        (folder / "config.json").write_text(json.dumps(dataclasses.asdict(self.cfg), indent=1))
+        if self.sidecar:
+            (folder / "sidecar.json").write_text(json.dumps(self.sidecar, indent=1))
+        return folder
+
+    @classmethod
+    def load(cls, folder) -> "ActivationModel":
+        folder = Path(folder)
+        if not (folder / "weights.npz").exists() or not (folder / "config.json").exists():
+            raise CheckpointError(f"no beat activation model in {folder} (needs weights.npz and "
+                                  "config.json; train one with mw_lib.music.train_beats)")
+        cfg = TCNConfig(**json.loads((folder / "config.json").read_text()))
+        with np.load(folder / "weights.npz") as z:
+            weights = {k: z[k] for k in z.files}
+        side = folder / "sidecar.json"
+        return cls(cfg, weights, json.loads(side.read_text()) if side.exists() else None)
+
+    # -- whole sequences ---------------------------------------------------------------------
+    def _conv(self, x, name, dilation, causal):
+        """Conv1d of (C_in, T) with weights (C_out, C_in, k), padded to keep T."""
+        w, b = self.w[f"{name}.weight"], self.w[f"{name}.bias"]
+        k = w.shape[2]
+        pad = (k - 1) * dilation
+        left = pad if causal else pad // 2
+        xp = np.pad(x, ((0, 0), (left, pad - left)))
+        t = x.shape[1]
+        out = np.repeat(b[:, None], t, axis=1).astype(np.float32)
+        for j in range(k):
+            out += w[:, :, j] @ xp[:, j * dilation: j * dilation + t]
+        return out
+
+    def logits(self, features: np.ndarray) -> np.ndarray:
+        """Logits (T, 2) of features (T, n_in), offline or causal as configured."""
+        c = self.cfg
+        x = np.asarray(features, np.float32).T
+        h = np.asarray(self._elu(self._conv(x, "front", 1, c.causal)), np.float32)
+        for i, d in enumerate(c.dilations):
+            g = self._elu(self._conv(h, f"blocks.{i}.conv", d, c.causal))
+            h = h + self._conv(g, f"blocks.{i}.mix", 1, c.causal)
+        return self._conv(h, "head", 1, c.causal).T
+
+    def activations(self, features: np.ndarray) -> np.ndarray:
+        """Beat and downbeat probabilities (T, 2)."""
+        return _sigmoid(self.logits(features))
+
+    def of_audio(self, audio, sr) -> np.ndarray:
+        """Beat and downbeat probabilities (T, 2) of a whole signal at FPS frames/s."""
+        return self.activations(spectral_frames(audio, sr))
+
+    @staticmethod
+    def _elu(x):
+        return np.where(x > 0, x, np.expm1(np.minimum(x, 0))).astype(np.float32)
+
+    def stream(self) -> "StreamingTCN":
+        if not self.cfg.causal:
+            raise CheckpointError("frame-by-frame inference needs the causal model (config causal=True)")
+        return StreamingTCN(self)
+
+
+class StreamingTCN:
+    """The causal TCN one frame at a time: each layer keeps the inputs its kernel still needs."""
+
+    def __init__(self, model: ActivationModel):
+        self.m = model
+        c = model.cfg
+        self._layers = [("front", 1)] + [(f"blocks.{i}.conv", d) for i, d in enumerate(c.dilations)]
+        # History of each dilated layer's input: the last (k - 1) * d + 1 frames (zeros = padding).
+        self._hist = [np.zeros(((c.kernel - 1) * d + 1, c.n_in if i == 0 else c.channels), np.float32)
+                      for i, (_, d) in enumerate(self._layers)]
+        self._pos = [0] * len(self._layers)
+
+    def _dilated(self, i, x):
+        name, d = self._layers[i]
+        w, b = self.m.w[f"{name}.weight"], self.m.w[f"{name}.bias"]
+        hist = self._hist[i]
+        n = hist.shape[0]
+        p = self._pos[i]
+        hist[p] = x
+        self._pos[i] = (p + 1) % n
+        k = w.shape[2]
+        out = b.copy()
+        for j in range(k):  # tap j reads the input (k - 1 - j) * d frames ago
+            out += w[:, :, j] @ hist[(p - (k - 1 - j) * d) % n]
+        return out
+
+    def step(self, features: np.ndarray) -> np.ndarray:
+        """Beat and downbeat probabilities (2,) of the next frame's features (n_in,)."""
+        elu = ActivationModel._elu
+        h = elu(self._dilated(0, np.asarray(features, np.float32)))
+        for i in range(len(self._layers) - 1):
+            g = elu(self._dilated(i + 1, h))
+            mix_w = self.m.w[f"blocks.{i}.mix.weight"][:, :, 0]
+            h = h + mix_w @ g + self.m.w[f"blocks.{i}.mix.bias"]
+        out = self.m.w["head.weight"][:, :, 0] @ h + self.m.w["head.bias"]
+        return _sigmoid(out)

@@ -1,0 +1,482 @@
+"""Training and validation music with exact beat labels for the neural beat tracker.
+
+Each example is an accompaniment from MMA (Musical MIDI Accompaniment: drums, bass, chords in one
+of its groove styles) at a random tempo, optionally a tempo step at a bar line, with a folk melody
+from the music21 corpus over it, mixed at random stem levels (drums, accompaniment, melody; any
+may be silent, so melody-only and drums-only examples occur), rendered by FluidSynth through a
+General MIDI soundfont and augmented (gain, EQ tilt, reverb, noise, lossy mp3 encoding).
+Beat and downbeat times follow exactly from the MIDI tempo map.
+
+Splits are by source, never by excerpt (`SPLITS`): MMA style files, melody collections and
+soundfonts are each assigned to one split. The real-music set (`mw_lib.music.realmusic`, music21's
+Ryan's Mammoth rendered with FluidR3_GM) is test data: that collection is never used here.
+The music of the Debian packages openttd-openmsx, extremetuxracer-data, frozen-bubble-data,
+hedgewars-data and supertux-data and the TimGM6mb soundfont are kept for independent evaluation
+and refused here (`FORBIDDEN`).
+
+What is kept is the generator and a manifest (`build_split` writes one JSON per split with
+every example's recipe); the features (log-mel frames and labels) are cached under
+`data/generated/beat_training/` and rebuilt from the manifest when missing.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import re
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from mw_lib import DATA_DIR
+from mw_lib.errors import AudioError, MwError
+
+CACHE_DIR = DATA_DIR / "generated" / "beat_training"
+MANIFEST_DIR = DATA_DIR / "beat_training"
+MMA_STDLIB = Path("/usr/share/mma/lib/stdlib")
+SR = 22050
+EXAMPLE_S = 20.0
+TEMPO_RANGE_BPM = (60.0, 200.0)
+# MIDI channel 10 (index 9) is General MIDI's percussion channel.
+DRUM_CHANNEL = 9
+MELODY_CHANNEL = 0
+# Names (case-insensitive substrings of a path) that must never enter training or validation.
+FORBIDDEN = ("timgm6mb", "openttd", "openmsx", "extremetuxracer", "frozen-bubble", "hedgewars",
+             "supertux")
+# Soundfonts per split (Debian packages fluid-soundfont-gm, opl3-soundfont,
+# fluidr3mono-gm-soundfont, musescore-general-soundfont-lossless). FluidR3_GM renders the test set,
+# so training never hears it; validation does, to choose for an unheard timbre.
+SOUNDFONTS = {
+    "train": ["/usr/share/sounds/sf2/MuseScore_General_Full.sf2",
+              "/usr/share/sounds/sf2/OPL-3_FM_128M.sf2",
+              "/usr/share/sounds/sf3/FluidR3Mono_GM.sf3"],
+    "validation": ["/usr/share/sounds/sf2/FluidR3_GM.sf2",
+                   "/usr/share/sounds/sf2/MuseScore_General_Full.sf2"],
+}
+# Melody collections of the music21 corpus per split (Ryan's Mammoth is the test set).
+MELODY_FILES = {
+    "train": ["essenFolksong/altdeu10.abc", "essenFolksong/ballad10.abc",
+              "essenFolksong/ballad20.abc", "essenFolksong/kinder0.abc", "essenFolksong/erk10.abc",
+              "airdsAirs/book1.abc", "airdsAirs/book3.abc"],
+    "validation": ["oneills1850/0001-0050.abc", "oneills1850/0101-0200.abc"],
+}
+TEST_COLLECTION = "ryansMammoth"
+# Every VALIDATION_EVERY-th MMA style file (sorted by name, offset 2) is a validation style.
+VALIDATION_EVERY = 4
+# Example counts per split of the shipped tracker.
+N_EXAMPLES = {"train": 900, "validation": 120}
+SEEDS = {"train": 1, "validation": 2}
+# Chord progressions (scale degrees in C major / A minor), one chord a bar.
+PROGRESSIONS = [["C", "G", "Am", "F"], ["C", "F", "G", "C"], ["Am", "F", "C", "G"],
+                ["C", "Am", "Dm", "G"], ["Am", "Dm", "E", "Am"], ["C", "C", "F", "G"],
+                ["F", "G", "C", "Am"], ["Dm", "G", "C", "C"]]
+# GM programs for melodies (piano, accordion, violin, flute, clarinet, sax, trumpet, guitar...).
+MELODY_PROGRAMS = [0, 4, 21, 22, 24, 25, 40, 41, 56, 65, 68, 71, 73, 80, 105, 110]
+
+
+def check_allowed(*names) -> None:
+    """Raises MwError when a path or name belongs to the data kept for independent evaluation."""
+    for name in names:
+        low = str(name).lower()
+        for bad in FORBIDDEN:
+            if bad in low:
+                raise MwError(f"{name} is kept for independent evaluation ({bad}): it may not be "
+                              "used for training, validation or any choice")
+
+
+def tools_missing() -> str | None:
+    """Why examples cannot be rendered here, or None."""
+    for tool, pkg in (("mma", "mma"), ("fluidsynth", "fluidsynth")):
+        if shutil.which(tool) is None:
+            return f"{tool} is not installed (apt-get install {pkg})"
+    if not MMA_STDLIB.exists():
+        return f"MMA's groove library is missing ({MMA_STDLIB})"
+    for split, fonts in SOUNDFONTS.items():
+        if not any(Path(f).exists() for f in fonts):
+            return f"no soundfont for the {split} split (environment/apt.txt lists them)"
+    return None
+
+
+# -- MMA grooves ----------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class Groove:
+    style_file: str
+    name: str
+    beats_per_bar: int
+
+
+def grooves(split: str) -> list[Groove]:
+    """MMA grooves of one split: simple meters (2, 3 or 4 beats a bar), no intros or endings."""
+    files = sorted(MMA_STDLIB.glob("*.mma"))
+    out = []
+    for i, path in enumerate(files):
+        in_val = (i % VALIDATION_EVERY) == 2
+        if (split == "validation") != in_val:
+            continue
+        time_sig, names = None, []
+        for line in path.read_text(errors="replace").splitlines():
+            m = re.match(r"^\s*Time\s+(\d+)", line, re.I)
+            if m and time_sig is None:
+                time_sig = int(m.group(1))
+            m = re.match(r"^\s*DefGroove\s+(\S+)", line, re.I)
+            if m:
+                names.append(m.group(1))
+        if time_sig not in (2, 3, 4):
+            continue
+        for n in names:
+            if re.search(r"intro|end|fill|break", n, re.I):
+                continue
+            out.append(Groove(path.stem, n, time_sig))
+    return out
+
+
+def ensure_groove_database() -> None:
+    """MMA needs its groove database (`mma -G`) once per installation."""
+    if not (MMA_STDLIB / ".mmaDB").exists():
+        proc = subprocess.run(["mma", "-G"], capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise MwError(f"mma -G failed (it writes {MMA_STDLIB}/.mmaDB; run it once as root): "
+                          f"{proc.stderr.strip()[:300]}")
+
+
+# -- melodies -------------------------------------------------------------------------------
+def extract_melodies(split: str) -> list[dict]:
+    """Melodies of a split's collections in simple meters, transposed to C major / A minor, in
+    beats from the first full bar: [{'id', 'beats_per_bar', 'notes': [[onset, dur, midi]], 'beats'}].
+    Cached as JSON (parsing the corpus takes about a minute)."""
+    CACHE_DIR.mkdir(parents=True, exist_ok=True)
+    cache = CACHE_DIR / f"melodies_{split}.json"
+    if cache.exists():
+        return json.loads(cache.read_text())
+    from music21 import corpus, interval, pitch
+
+    out = []
+    for name in MELODY_FILES[split]:
+        check_allowed(name)
+        if name.startswith(TEST_COLLECTION):
+            raise MwError(f"{name} is in the test collection {TEST_COLLECTION}")
+        parsed = corpus.parse(name)
+        scores = list(parsed.scores) if hasattr(parsed, "scores") else [parsed]
+        for k, score in enumerate(scores):
+            try:
+                mel = _melody_of(score, interval, pitch)
+            except Exception:  # unparseable or unusual tunes are skipped
+                mel = None
+            if mel is not None:
+                out.append({"id": f"{name}#{k}", **mel})
+    cache.write_text(json.dumps(out))
+    return out
+
+
+def _melody_of(score, interval, pitch):
+    sigs = score.recurse().getElementsByClass("TimeSignature")
+    if not sigs:
+        return None
+    ts = sigs[0]
+    num, den = ts.numerator, ts.denominator
+    if num not in (2, 3, 4) or den not in (2, 4, 8):  # simple meters only
+        return None
+    beat_ql = 4.0 / den
+    try:
+        score = score.expandRepeats()
+    except Exception:
+        pass
+    key = score.analyze("key")
+    tonic = "C" if key.mode == "major" else "A"
+    shift = interval.Interval(key.tonic, pitch.Pitch(tonic)).semitones
+    shift = ((shift + 6) % 12) - 6
+    part = score.parts[0] if score.parts else score
+    bar_ql = float(ts.barDuration.quarterLength)
+    downbeat = 0.0
+    for m in part.getElementsByClass("Measure"):
+        if abs(float(m.duration.quarterLength) - bar_ql) < 1e-6:
+            downbeat = float(m.offset)
+            break
+    notes = []
+    for n in score.flatten().notes:
+        off = (float(n.offset) - downbeat) / beat_ql
+        if off < 0:
+            continue
+        midi = max(p.midi for p in n.pitches) + shift
+        notes.append([round(off, 4), round(float(n.quarterLength) / beat_ql, 4), int(midi)])
+    if len(notes) < 16:
+        return None
+    total = float(score.highestTime - downbeat) / beat_ql
+    return {"beats_per_bar": num, "notes": notes, "beats": round(total, 3)}
+
+
+# -- recipes --------------------------------------------------------------------------------
+def make_recipe(split: str, index: int, groove_list, melody_list, rng) -> dict:
+    """The random recipe of one example (everything needed to render it again)."""
+    g = groove_list[int(rng.integers(len(groove_list)))]
+    mels = [m for m in melody_list if (m["beats_per_bar"] == 3) == (g.beats_per_bar == 3)]
+    lo, hi = TEMPO_RANGE_BPM
+    tempo = float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
+    change = None
+    if rng.random() < 0.25:  # a tempo step at a bar line
+        factor = float(np.exp(rng.uniform(np.log(0.8), np.log(1.25))))
+        change = {"bar": int(rng.integers(3, 8)), "tempo_bpm": float(np.clip(tempo * factor, lo, hi))}
+    # Stem levels (linear gain): each stem is silent with some probability; at least one sounds.
+    while True:
+        levels = {s: (0.0 if rng.random() < p else float(10 ** rng.uniform(-0.6, 0.0)))
+                  for s, p in (("drums", 0.3), ("accompaniment", 0.2), ("melody", 0.3))}
+        if any(levels.values()):
+            break
+    fonts = [f for f in SOUNDFONTS[split] if Path(f).exists()] or SOUNDFONTS[split]
+    return {
+        "id": f"{split}{index:04d}", "split": split,
+        "groove": g.name, "style_file": g.style_file, "beats_per_bar": g.beats_per_bar,
+        "tempo_bpm": round(tempo, 3), "tempo_change": change,
+        "progression": PROGRESSIONS[int(rng.integers(len(PROGRESSIONS)))],
+        "melody": mels[int(rng.integers(len(mels)))]["id"] if mels else None,
+        "melody_start_bar": int(rng.integers(0, 4)),
+        "melody_transpose": int(rng.integers(-5, 7)),
+        "melody_program": int(MELODY_PROGRAMS[int(rng.integers(len(MELODY_PROGRAMS)))]),
+        "levels": levels,
+        "soundfont": fonts[int(rng.integers(len(fonts)))],
+        "seconds": EXAMPLE_S,
+        "augment": {
+            "gain_db": float(rng.uniform(-20, 0)),
+            "tilt_db_per_oct": float(rng.uniform(-3, 3)),
+            "reverb_mix": float(rng.uniform(0, 0.4)) if rng.random() < 0.5 else 0.0,
+            "reverb_t60_s": float(rng.uniform(0.3, 2.0)),
+            "noise_snr_db": float(rng.uniform(10, 40)) if rng.random() < 0.4 else None,
+            "mp3_kbps": int(rng.choice([48, 64, 96, 128])) if rng.random() < 0.3 else None,
+            "seed": int(rng.integers(2 ** 31)),
+        },
+    }
+
+
+def beat_times(recipe: dict) -> tuple[np.ndarray, np.ndarray]:
+    """(beats, downbeats) in seconds of a recipe's first `seconds` (exact, from its tempo map)."""
+    bpb = recipe["beats_per_bar"]
+    t1 = recipe["tempo_bpm"]
+    change = recipe["tempo_change"]
+    n = int(recipe["seconds"] * TEMPO_RANGE_BPM[1] / 60.0) + 2 * bpb
+    k = np.arange(n, dtype=float)
+    if change is None:
+        t = k * 60.0 / t1
+    else:
+        kc = change["bar"] * bpb
+        t = np.where(k <= kc, k * 60.0 / t1, kc * 60.0 / t1 + (k - kc) * 60.0 / change["tempo_bpm"])
+    keep = t < recipe["seconds"]
+    beats = t[keep]
+    return beats, beats[(np.arange(beats.size) % bpb) == 0]
+
+
+def _mma_source(recipe: dict) -> str:
+    bpb = recipe["beats_per_bar"]
+    bars = int(np.ceil(recipe["seconds"] * TEMPO_RANGE_BPM[1] / 60.0 / bpb)) + 2
+    lines = [f"Tempo {recipe['tempo_bpm']:.3f}", f"Groove {recipe['groove']}"]
+    prog = recipe["progression"]
+    change = recipe["tempo_change"]
+    for b in range(bars):
+        if change is not None and b == change["bar"]:
+            lines.append(f"Tempo {change['tempo_bpm']:.3f}")
+        lines.append(f"{b + 1} {prog[b % len(prog)]}")
+    return "\n".join(lines) + "\n"
+
+
+def _midi(recipe: dict, melodies: dict, tmp: Path) -> Path:
+    """The example's MIDI file: MMA's accompaniment with the melody added, stems scaled."""
+    import mido
+
+    ensure_groove_database()
+    src = tmp / "song.mma"
+    src.write_text(_mma_source(recipe))
+    out = tmp / "song.mid"
+    proc = subprocess.run(["mma", "-w", str(src), "-f", str(out)], capture_output=True, text=True)
+    if proc.returncode != 0 or not out.exists():
+        raise MwError(f"mma failed on groove {recipe['groove']}: {proc.stdout[-300:]} {proc.stderr[-300:]}")
+    mid = mido.MidiFile(str(out))
+    lv = recipe["levels"]
+    for track in mid.tracks:
+        for msg in track:
+            if msg.type == "note_on" and msg.velocity > 0:
+                gain = lv["drums"] if msg.channel == DRUM_CHANNEL else lv["accompaniment"]
+                msg.velocity = int(np.clip(round(msg.velocity * gain), 0, 127))
+    mel = melodies.get(recipe["melody"]) if recipe["melody"] else None
+    if mel is not None and lv["melody"] > 0:
+        tpb = mid.ticks_per_beat
+        start = recipe["melody_start_bar"] * recipe["beats_per_bar"]
+        events = []
+        length = mel["beats"] if mel["beats"] > 0 else max(n[0] + n[1] for n in mel["notes"])
+        need = recipe["seconds"] * TEMPO_RANGE_BPM[1] / 60.0 + 8
+        shift = start
+        while shift < need:
+            for onset, dur, pitch in mel["notes"]:
+                on = shift + onset
+                p = int(np.clip(pitch + recipe["melody_transpose"] + 12 * (pitch < 55), 0, 127))
+                vel = int(np.clip(round(100 * lv["melody"]), 1, 127))
+                events.append((int(round(on * tpb)), 1, p, vel))
+                events.append((int(round((on + max(min(dur, 4.0), 0.1) * 0.95) * tpb)), 0, p, 0))
+            shift += np.ceil(length / recipe["beats_per_bar"]) * recipe["beats_per_bar"]
+        events.sort(key=lambda e: (e[0], e[1]))
+        track = mido.MidiTrack()
+        track.append(mido.Message("program_change", channel=MELODY_CHANNEL,
+                                  program=recipe["melody_program"], time=0))
+        now = 0
+        for tick, on, p, vel in events:
+            track.append(mido.Message("note_on" if on else "note_off", channel=MELODY_CHANNEL,
+                                      note=p, velocity=vel, time=tick - now))
+            now = tick
+        mid.tracks.append(track)
+    path = tmp / "mixed.mid"
+    mid.save(str(path))
+    return path
+
+
+def render(recipe: dict, melodies: dict) -> np.ndarray:
+    """The example's audio: mono float32 at SR, `seconds` long, augmented."""
+    check_allowed(recipe["soundfont"], recipe.get("melody") or "", recipe["groove"])
+    with tempfile.TemporaryDirectory() as tmpdir:
+        tmp = Path(tmpdir)
+        mid = _midi(recipe, melodies, tmp)
+        wav = tmp / "out.wav"
+        cmd = ["fluidsynth", "-ni", "-q", "-o", "synth.dynamic-sample-loading=1", "-g", "0.5", "-r", str(SR), "-F", str(wav),
+               recipe["soundfont"], str(mid)]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0 or not wav.exists():
+            raise AudioError(f"fluidsynth failed on {recipe['id']}: {proc.stderr.strip()[:300]}")
+        import soundfile as sf
+
+        audio, sr = sf.read(str(wav), dtype="float32", always_2d=True)
+        audio = audio.mean(axis=1)
+        n = int(recipe["seconds"] * SR)
+        audio = np.pad(audio[:n], (0, max(0, n - audio.size)))
+        return augment(audio, recipe["augment"], tmp)
+
+
+def augment(audio: np.ndarray, aug: dict, tmp: Path) -> np.ndarray:
+    """Gain, spectral tilt, reverb, noise and lossy encoding of one example (seeded)."""
+    rng = np.random.default_rng(aug["seed"])
+    x = audio.astype(np.float64)
+    peak = np.max(np.abs(x))
+    if peak < 1e-6:
+        return x.astype(np.float32)
+    x = x / peak
+    # Spectral tilt: a gain linear in log-frequency, applied in the frequency domain.
+    spec = np.fft.rfft(x)
+    f = np.fft.rfftfreq(x.size, 1.0 / SR)
+    octaves = np.log2(np.maximum(f, 20.0) / 1000.0)
+    spec *= 10 ** (aug["tilt_db_per_oct"] * octaves / 20.0)
+    x = np.fft.irfft(spec, x.size)
+    if aug["reverb_mix"] > 0:  # exponentially decaying noise impulse response
+        n_ir = int(aug["reverb_t60_s"] * SR)
+        ir = rng.standard_normal(n_ir) * np.exp(-6.9 * np.arange(n_ir) / n_ir)
+        ir /= np.sqrt((ir ** 2).sum())
+        wet = np.fft.irfft(np.fft.rfft(x, x.size + n_ir) * np.fft.rfft(ir, x.size + n_ir))[: x.size]
+        x = (1 - aug["reverb_mix"]) * x + aug["reverb_mix"] * wet
+    if aug["noise_snr_db"] is not None:
+        noise = np.cumsum(rng.standard_normal(x.size)) * 0.02 + rng.standard_normal(x.size)
+        noise -= np.convolve(noise, np.ones(256) / 256, mode="same")  # drop the random walk's drift
+        p_sig = np.mean(x ** 2)
+        noise *= np.sqrt(p_sig / max(np.mean(noise ** 2), 1e-12) / 10 ** (aug["noise_snr_db"] / 10))
+        x = x + noise
+    x = 0.9 * x / max(np.max(np.abs(x)), 1e-9) * 10 ** (aug["gain_db"] / 20.0)
+    if aug["mp3_kbps"] is not None and shutil.which("ffmpeg"):
+        import soundfile as sf
+
+        src, enc, dec = tmp / "aug.wav", tmp / "aug.mp3", tmp / "aug_dec.wav"
+        sf.write(src, x.astype(np.float32), SR, subtype="FLOAT")
+        ok = subprocess.run(["ffmpeg", "-y", "-loglevel", "error", "-i", str(src), "-b:a",
+                             f"{aug['mp3_kbps']}k", str(enc)], capture_output=True).returncode == 0
+        ok = ok and subprocess.run(["ffmpeg", "-y", "-loglevel", "error", "-i", str(enc), "-ar",
+                                    str(SR), "-ac", "1", str(dec)], capture_output=True).returncode == 0
+        if ok:
+            y, _ = sf.read(str(dec), dtype="float64")
+            # mp3 encoders delay the signal; undo it by cross-correlation so the labels stay exact.
+            lag = _delay(x, y)
+            y = y[lag:] if lag >= 0 else np.pad(y, (-lag, 0))
+            x = np.pad(y[: x.size], (0, max(0, x.size - y.size)))
+    return x.astype(np.float32)
+
+
+def _delay(ref: np.ndarray, y: np.ndarray, max_lag: int = 4000) -> int:
+    n = min(ref.size, y.size, SR * 5)
+    a, b = ref[:n], y[:n]
+    spec = np.fft.rfft(b, 2 * n) * np.conj(np.fft.rfft(a, 2 * n))
+    cc = np.fft.irfft(spec, 2 * n)
+    cand = np.concatenate([cc[:max_lag], cc[-max_lag:]])
+    lags = np.concatenate([np.arange(max_lag), np.arange(-max_lag, 0)])
+    return int(lags[int(np.argmax(cand))])
+
+
+# -- splits ---------------------------------------------------------------------------------
+def recipes(split: str, n: int | None = None, seed: int | None = None) -> list[dict]:
+    """The split's recipes: read from its committed manifest, or drawn anew (and written) when
+    n or seed differ from it."""
+    n = N_EXAMPLES[split] if n is None else n
+    seed = SEEDS[split] if seed is None else seed
+    path = MANIFEST_DIR / f"{split}.json"
+    if path.exists():
+        man = json.loads(path.read_text())
+        if man["seed"] == seed and len(man["examples"]) >= n:
+            return man["examples"][:n]
+    rng = np.random.default_rng(seed)
+    gl = grooves(split)
+    mels = extract_melodies(split)
+    out = [make_recipe(split, i, gl, mels, rng) for i in range(n)]
+    return out
+
+
+def write_manifest(split: str, examples: list[dict], seed: int, path: Path | None = None) -> Path:
+    path = path or MANIFEST_DIR / f"{split}.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    digest = hashlib.sha256(json.dumps(examples, sort_keys=True).encode()).hexdigest()[:16]
+    path.write_text(json.dumps({"split": split, "seed": seed, "sr": SR, "sha256_16": digest,
+                                "soundfonts": SOUNDFONTS[split], "melody_files": MELODY_FILES[split],
+                                "styles": sorted({e["style_file"] for e in examples}),
+                                "examples": examples}, indent=0))
+    return path
+
+
+def example_features(recipe: dict, melodies: dict, cache_dir: Path = CACHE_DIR) -> dict:
+    """Features and labels of one example, from the cache or rendered now:
+    {'mel': (T, N_MELS) float16, 'beats': s, 'downbeats': s}."""
+    from mw_lib.music.activation import FEATURE_VERSION, spectral_frames
+
+    cache_dir.mkdir(parents=True, exist_ok=True)
+    key = hashlib.sha256(json.dumps({**recipe, "features": FEATURE_VERSION},
+                                    sort_keys=True).encode()).hexdigest()[:16]
+    path = cache_dir / f"{recipe['id']}_{key}.npz"
+    if path.exists():
+        z = np.load(path)
+        return {"mel": z["mel"], "beats": z["beats"], "downbeats": z["downbeats"]}
+    audio = render(recipe, melodies)
+    mel = spectral_frames(audio, SR).astype(np.float16)
+    beats, downbeats = beat_times(recipe)
+    np.savez(path, mel=mel, beats=beats, downbeats=downbeats)
+    return {"mel": mel, "beats": beats, "downbeats": downbeats}
+
+
+def build_split(split: str, n: int | None = None, seed: int | None = None, workers: int = 2,
+                cache_dir: Path = CACHE_DIR, manifest_path: Path | None = None,
+                progress: bool = True) -> list[dict]:
+    """Renders (or reads from the cache) every example of a split; writes its manifest.
+    Returns [{'id', 'mel', 'beats', 'downbeats', 'recipe'}]."""
+    reason = tools_missing()
+    if reason:
+        raise MwError(f"cannot build beat-training data: {reason}")
+    seed = SEEDS[split] if seed is None else seed
+    recs = recipes(split, n, seed)
+    write_manifest(split, recs, seed, manifest_path)
+    melodies = {m["id"]: m for m in extract_melodies(split)}
+    from concurrent.futures import ProcessPoolExecutor
+
+    from tqdm.auto import tqdm
+
+    out = []
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        # Each task gets only its own melody (the whole dict is megabytes to pickle per task).
+        futures = [pool.submit(example_features, r,
+                               {r["melody"]: melodies[r["melody"]]} if r["melody"] in melodies else {},
+                               cache_dir) for r in recs]
+        for r, fut in tqdm(zip(recs, futures), total=len(recs), desc=f"{split} examples",
+                           disable=not progress):
+            out.append({"id": r["id"], "recipe": r, **fut.result()})
+    return out

@@ -1,0 +1,284 @@
+"""The neural beat tracker: the HMM against hand-built activations, the TCN's numpy, causal and
+streaming forms against torch, the training data's labels and splits, and the shipped models
+on synthesized music (never on the test or held-out music)."""
+
+import json
+import subprocess
+import sys
+
+import mir_eval
+import numpy as np
+import pytest
+
+from mw_lib.errors import CheckpointError, MwError, TempoError
+from mw_lib.music import beatdata
+from mw_lib.music.activation import ActivationModel, TCNConfig, build_torch_model, spectral_frames
+from mw_lib.music.beat_hmm import BeatStateSpace, ForwardFilter, HMMConfig, tempo_candidates, viterbi
+from mw_lib.music.neural import (CHECKPOINT_DIR, OnlineNeuralTracker, confidence_of, filter_track,
+                                 tempo_of_beats, track_offline)
+from mw_lib.music.train_beats import targets
+
+
+def pulse_activation(period, n=3000, first=13, noise=0.02, seed=0, jump_at=None, jump=0):
+    """An activation with a peak every `period` frames (0.9 at the beat, 0.4 beside it)."""
+    rng = np.random.default_rng(seed)
+    act = np.full(n, 0.01) + noise * rng.random(n)
+    beats = np.arange(first, n, period, dtype=float)
+    if jump_at is not None:
+        beats = np.where(beats >= jump_at, beats + jump, beats)
+    for b in beats.astype(int):
+        if 0 <= b < n:
+            act[b] = 0.9
+            for d in (-1, 1):
+                if 0 <= b + d < n:
+                    act[b + d] = max(act[b + d], 0.4)
+    return np.clip(act, 0, 1), beats[beats < n]
+
+
+# -- the HMM -------------------------------------------------------------------------------
+def test_state_space_counts_and_transition_rows():
+    sp = BeatStateSpace(HMMConfig(min_bpm=60, max_bpm=200))
+    assert sp.intervals[0] == 30 and sp.intervals[-1] == 100  # 6000 / 200, 6000 / 60 frames
+    assert sp.n_states == sum(range(30, 101))
+    assert np.allclose(sp.trans.sum(axis=1), 1.0)
+    assert np.all(sp.state_position[sp.first] == 0)
+    # The beat region is centred on the beat: p = 0 is in it, the middle of the period is not.
+    assert sp.beat_region[sp.first].all()
+    assert not sp.beat_region[sp.first + sp.intervals // 2].any()
+
+
+@pytest.mark.parametrize("period", [30, 47, 50, 83, 100])
+def test_viterbi_puts_beats_on_the_peaks(period):
+    act, beats = pulse_activation(period)
+    frames, _ = viterbi(act, BeatStateSpace(HMMConfig()))
+    assert np.array_equal(frames, beats.astype(int))
+
+
+def test_forward_filter_finds_tempo_and_phase_and_stays_normalized():
+    act, beats = pulse_activation(50)
+    sp = BeatStateSpace(HMMConfig())
+    f = ForwardFilter(sp)
+    for a in act:
+        alpha = f.step(a)
+    assert alpha.sum() == pytest.approx(1.0)
+    s = f.map_state()
+    assert sp.state_interval[s] == 50
+    assert sp.state_position[s] == (act.size - 1 - 13) % 50
+    cands = tempo_candidates(f.tempo_posterior(), sp)
+    assert cands[0]["bpm"] == pytest.approx(120.0) and cands[0]["weight"] > 0.5
+
+
+def test_online_filter_relocks_after_a_phase_jump():
+    # Half a period jump at frame 1500 (15 s): the reset probability lets the filter follow.
+    act, beats = pulse_activation(50, n=3000, jump_at=1500, jump=25)
+    out = filter_track(act, HMMConfig(reset=1e-4))
+    late = beats[beats > 1500 + 300] / 100  # 3 s after the jump
+    est = out["beats"]
+    err = [np.min(np.abs(est - b)) for b in late]
+    assert max(err) <= 0.02
+
+
+def test_tempo_of_beats_averages_quantized_intervals():
+    beats = np.round(np.arange(40) * (60 / 89.6) * 100) / 100  # 89.6 BPM on the 10-ms grid
+    assert tempo_of_beats(beats) == pytest.approx(89.6, rel=0.002)
+
+
+def test_confidence_is_the_activation_at_the_placed_beats():
+    act = np.zeros(100)
+    act[[10, 50]] = [0.8, 0.4]
+    assert confidence_of(act, np.array([0.10, 0.51])) == pytest.approx(0.6)
+    assert confidence_of(act, np.array([])) == 0.0
+
+
+# -- the network ---------------------------------------------------------------------------
+@pytest.mark.parametrize("causal", [False, True])
+def test_numpy_inference_matches_torch(causal):
+    import torch
+
+    cfg = TCNConfig(causal=causal, dropout=0.0, channels=8, n_blocks=5)
+    net = build_torch_model(cfg).eval()
+    x = np.random.default_rng(1).standard_normal((200, cfg.n_in)).astype(np.float32)
+    with torch.no_grad():
+        ref = net(torch.from_numpy(x.T[None]))[0].numpy().T
+    assert np.allclose(ActivationModel.from_torch(cfg, net).logits(x), ref, atol=1e-4)
+
+
+def test_causal_model_ignores_the_future_and_streams_exactly():
+    cfg = TCNConfig(causal=True, dropout=0.0, channels=8, n_blocks=5)
+    m = ActivationModel.from_torch(cfg, build_torch_model(cfg))
+    x = np.random.default_rng(2).standard_normal((150, cfg.n_in)).astype(np.float32)
+    y = x.copy()
+    y[100:] = 5.0  # change only the future of frame 99
+    assert np.allclose(m.logits(x)[:100], m.logits(y)[:100])
+    stream = m.stream()
+    streamed = np.array([stream.step(f) for f in x])
+    assert np.allclose(streamed, m.activations(x), atol=1e-5)
+    offline = ActivationModel.from_torch(TCNConfig(dropout=0.0, channels=8, n_blocks=5),
+                                         build_torch_model(TCNConfig(channels=8, n_blocks=5)))
+    with pytest.raises(CheckpointError, match="causal"):
+        offline.stream()
+
+
+def test_model_save_load_roundtrip_and_missing_folder(tmp_path):
+    cfg = TCNConfig(causal=True, channels=8, n_blocks=3)
+    m = ActivationModel.from_torch(cfg, build_torch_model(cfg), {"seed": 1})
+    m.save(tmp_path / "m")
+    back = ActivationModel.load(tmp_path / "m")
+    assert back.cfg == cfg and back.sidecar == {"seed": 1}
+    x = np.random.default_rng(3).standard_normal((50, cfg.n_in)).astype(np.float32)
+    assert np.allclose(back.logits(x), m.logits(x))
+    with pytest.raises(CheckpointError, match="no beat activation model"):
+        ActivationModel.load(tmp_path / "nothing")
+
+
+def test_features_do_not_depend_on_the_sample_rate():
+    t = np.arange(int(4 * 44100)) / 44100
+    tone = (0.3 * np.sin(2 * np.pi * 440 * t) * (np.mod(t, 0.5) < 0.1)).astype(np.float32)
+    a = spectral_frames(tone, 44100)
+    b = spectral_frames(tone[::2], 22050)
+    assert a.shape == b.shape
+    loud = a > 0.5  # bands with signal (the floor sits at -1)
+    assert np.median(np.abs(a[loud] - b[loud])) < 0.05  # under 1 dB
+
+
+# -- the training data ---------------------------------------------------------------------
+def test_widened_targets():
+    y = targets(np.array([0.10, 0.505]), 100)
+    assert y[10] == 1.0 and y[9] == 0.5 and y[11] == 0.5
+    assert y[50] == 1.0 or y[51] == 1.0
+    assert y.sum() == pytest.approx(4.0)
+
+
+def test_beat_labels_follow_the_tempo_map():
+    rec = {"beats_per_bar": 4, "tempo_bpm": 120.0, "seconds": 10.0,
+           "tempo_change": {"bar": 2, "tempo_bpm": 150.0}}
+    beats, downbeats = beatdata.beat_times(rec)
+    # 8 beats at 0.5 s (bars 0 and 1), then 0.4 s from 4.0 s on.
+    assert np.allclose(beats[:9], np.arange(9) * 0.5)
+    assert np.allclose(beats[9:12], [4.4, 4.8, 5.2])
+    assert np.allclose(downbeats[:4], [0.0, 2.0, 4.0, 5.6])
+    assert beats[-1] < 10.0
+
+
+def test_held_out_music_and_soundfonts_are_refused():
+    for name in ("/usr/share/sounds/sf2/TimGM6mb.sf2", "supertux-data/music/x.ogg",
+                 "/usr/share/games/openttd/baseset/openmsx/01.mid", "hedgewars-data"):
+        with pytest.raises(MwError, match="independent evaluation"):
+            beatdata.check_allowed(name)
+    beatdata.check_allowed("/usr/share/sounds/sf2/FluidR3_GM.sf2")
+    all_fonts = [f for fonts in beatdata.SOUNDFONTS.values() for f in fonts]
+    assert not any("timgm" in f.lower() for f in all_fonts)
+    # Training never hears the test set's soundfont or its tune collection.
+    assert "/usr/share/sounds/sf2/FluidR3_GM.sf2" not in beatdata.SOUNDFONTS["train"]
+    assert not any(f.startswith(beatdata.TEST_COLLECTION) for fs in beatdata.MELODY_FILES.values()
+                   for f in fs)
+
+
+@pytest.mark.skipif(not beatdata.MMA_STDLIB.exists(), reason="MMA is not installed")
+def test_groove_styles_are_split_by_file():
+    train = {g.style_file for g in beatdata.grooves("train")}
+    val = {g.style_file for g in beatdata.grooves("validation")}
+    assert train and val and not (train & val)
+    assert all(g.beats_per_bar in (2, 3, 4) for g in beatdata.grooves("train"))
+
+
+def test_shipped_manifests_are_split_by_source():
+    man = {s: json.loads((beatdata.MANIFEST_DIR / f"{s}.json").read_text())
+           for s in ("train", "validation")}
+    assert not set(man["train"]["styles"]) & set(man["validation"]["styles"])
+    melodies = {s: {e["melody"].split("#")[0] for e in m["examples"] if e["melody"]}
+                for s, m in man.items()}
+    assert not melodies["train"] & melodies["validation"]
+    fonts = {s: {e["soundfont"] for e in m["examples"]} for s, m in man.items()}
+    assert "/usr/share/sounds/sf2/FluidR3_GM.sf2" not in fonts["train"]
+
+
+@pytest.mark.skipif(beatdata.tools_missing() is not None, reason="mma / fluidsynth / soundfonts missing")
+def test_a_rendered_example_has_onsets_on_its_labels(tmp_path):
+    from mw_lib.music.envelope import onset_envelope
+
+    rng = np.random.default_rng(5)
+    rec = beatdata.make_recipe("validation", 0, [g for g in beatdata.grooves("validation")
+                                                 if g.name == "68March"],
+                               [], rng)
+    rec.update(seconds=8.0, tempo_change=None, melody=None,
+               levels={"drums": 1.0, "accompaniment": 0.5, "melody": 0.0},
+               augment={**rec["augment"], "mp3_kbps": None, "noise_snr_db": None, "reverb_mix": 0.0})
+    audio = beatdata.render(rec, {})
+    beats, _ = beatdata.beat_times(rec)
+    env = onset_envelope(audio, beatdata.SR)
+    lags = np.arange(-10, 11)
+    score = [env[np.clip(np.round(beats * 100).astype(int) + k, 0, env.size - 1)].mean() for k in lags]
+    # The envelope (a 20-ms spectral difference) peaks 0-30 ms after each labelled beat.
+    assert 0 <= lags[int(np.argmax(score))] <= 3
+
+
+# -- the shipped models on synthesized music -----------------------------------------------
+shipped = pytest.mark.skipif(not (CHECKPOINT_DIR / "offline" / "weights.npz").exists(),
+                             reason="no shipped beat model")
+
+
+def f_measure(ref, est):
+    return mir_eval.beat.f_measure(mir_eval.beat.trim_beats(np.asarray(ref)),
+                                   mir_eval.beat.trim_beats(np.asarray(est)))
+
+
+@shipped
+def test_shipped_sidecars_and_decoders():
+    for variant in ("offline", "online"):
+        side = json.loads((CHECKPOINT_DIR / variant / "sidecar.json").read_text())
+        assert side["variant"] == variant and side["tcn"]["causal"] == (variant == "online")
+        for key in ("config", "seed", "git_commit", "frames_seen", "wall_clock_s", "validation_f",
+                    "chosen_by", "train_manifest"):
+            assert key in side
+        hmm = json.loads((CHECKPOINT_DIR / variant / "hmm.json").read_text())
+        assert "validation" in hmm["chosen_by"] and 0 < hmm["low_confidence"] < 1
+
+
+@shipped
+@pytest.mark.parametrize("bpm,style", [(72.0, "house"), (128.0, "hiphop"), (175.0, "breakbeat")])
+def test_shipped_offline_and_online_on_standins(bpm, style):
+    from mw_lib.music.synth import synthesize_track
+
+    audio, sr, truth = synthesize_track(bpm, 20.0, seed=3, style=style)
+    off = track_offline(audio, sr)
+    assert off.tempo_bpm == pytest.approx(bpm, rel=0.02)
+    assert f_measure(truth, off.beat_times) > 0.9
+    on = OnlineNeuralTracker(sr)
+    n = int(0.02 * sr)
+    for s in range(0, audio.size, n):
+        on.push(audio[s:s + n], s / sr)
+    assert f_measure(truth, on.announced_beats) > 0.85
+    assert on.tempo_at(19.0) == pytest.approx(bpm, rel=0.03)
+
+
+@shipped
+def test_shipped_tracker_finds_no_beat_in_noise():
+    from mw_lib.music import analyze
+
+    noise = np.random.default_rng(0).standard_normal(22050 * 8).astype(np.float32) * 0.1
+    with pytest.raises(TempoError, match="no beat"):
+        analyze(noise, 22050)
+
+
+@shipped
+def test_beats_command_reports_confidence_and_candidates(tmp_path):
+    import soundfile as sf
+
+    from mw_lib.music.synth import synthesize_track
+
+    audio, sr, truth = synthesize_track(110.0, 12.0, seed=4, style="house")
+    path = tmp_path / "x.wav"
+    sf.write(path, audio, sr)
+    for extra in ([], ["--online"], ["--tracker", "classic"]):
+        out = subprocess.run([sys.executable, "-m", "mw_lib", "beats", str(path), "--json", *extra],
+                             capture_output=True, text=True)
+        assert out.returncode == 0, out.stderr
+        res = json.loads(out.stdout)
+        assert res["tempo_bpm"] == pytest.approx(110.0, rel=0.03)
+        if extra != ["--tracker", "classic"]:
+            assert 0 < res["confidence"] <= 1
+            assert res["tempo_candidates"][0]["bpm"] == pytest.approx(110.0, rel=0.05)
+    bad = subprocess.run([sys.executable, "-m", "mw_lib", "beats", str(path), "--online",
+                          "--tracker", "librosa", "--json"], capture_output=True, text=True)
+    assert bad.returncode == 2 and "no online tracker" in bad.stderr
