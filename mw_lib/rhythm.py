@@ -521,3 +521,49 @@ def dance(audio_or_path, sr=None, seconds: float = 20.0, reward: str = "rhythm",
                        tempo_candidates=feats.meta.get("tempo_candidates"),
                        low_confidence=bool(feats.meta.get("low_confidence", False)),
                        truth_metrics=truth)
+
+
+def dance_against_truth(tracks, seconds: float = 20.0, reward: str = "rhythm", tracker: str = "ours",
+                        high_policy=None, low_policy=None, warmup_s: float = WARMUP_S,
+                        truth_warmup_s: float = TRUTH_WARMUP_S, seed: int = 0, progress: bool = True):
+    """The whole loop on recordings with known beats: each track's beats are tracked from its
+    audio (offline, `tracker` 'ours' or 'classic'), the robots walk to the tracked beats (all at
+    once, one robot a track) and their footfalls are scored against the true beats from
+    `truth_warmup_s` to `seconds`.
+
+    tracks: iterable of (track_id, audio, sr, true_beat_times). Returns a DataFrame, one row per
+    track: true and tracked tempo, fold, confidence, the metrics against the truth (dt_max_s,
+    dt_mean_s, beat_f_measure) and against the tracker's own beats (own_dt_max_s), and `fell`.
+    """
+    import pandas as pd
+    from tqdm.auto import tqdm
+
+    from mw_lib.music import analyze
+
+    tracks = list(tracks)
+    analysed = []
+    for track_id, audio, sr, truth in tqdm(tracks, desc=f"tracking beats ({tracker})",
+                                           disable=not progress):
+        feats = analyze(audio, sr, tracker="neural" if tracker == "ours" else "classic")
+        analysed.append((track_id, feats, audio.size / sr, np.asarray(truth, float)))
+    high_policy = high_policy if high_policy is not None else load_high_level(reward)
+    low_policy = low_policy if low_policy is not None else low_level_for(high_policy)
+    bank = pm.MusicBank.from_tracks([(tid, f.beat_times, min(d, seconds + 1.0))
+                                     for tid, f, d, _ in analysed])
+    traces = walk_to_music(high_policy, low_policy, bank, seconds, seed=seed)
+    rows = []
+    for i, (tid, feats, _, truth) in enumerate(analysed):
+        grf = traces["grf"][i, :, pm.RF]
+        own = rhythm_metrics(grf, traces["dt"], traces["step_beats"][i], traces["omega_tilde"][i],
+                             seconds, warmup_s)
+        vs = score_against_truth(grf, traces["dt"], truth, traces["omega_tilde"][i], seconds,
+                                 truth_warmup_s)
+        true_tempo = 60.0 / float(np.median(np.diff(truth)))
+        rows.append({"track": tid, "tracker": tracker, "reward": reward,
+                     "true_tempo_bpm": true_tempo, "tempo_bpm": float(feats.tempo_bpm),
+                     "tempo_ratio": float(feats.tempo_bpm) / true_tempo,
+                     "fold": float(bank.folds[i]), "confidence": feats.meta.get("confidence"),
+                     "dt_max_s": vs["dt_max_s"], "dt_mean_s": vs["dt_mean_s"],
+                     "beat_f_measure": vs["beat_f_measure"], "own_dt_max_s": own["dt_max_s"],
+                     "fell": bool(traces["fell"][i])})
+    return pd.DataFrame(rows)

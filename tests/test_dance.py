@@ -130,3 +130,47 @@ def test_07_smoke_records_table1(smoke_notebook):
         for track in rhythm.TABLE1_IDS:  # the shipped rhythm modulator pulls in from either start
             row = starts[(track, "rhythm")]
             assert row["falls"] == 0 and row["dt_max_worst"] < 0.1, (track, row)
+
+
+def _grf_with_peaks(peaks_s, seconds, dt=0.002):
+    """A G_RF trace with one 0.15-s stance (a triangle peaking at each time in peaks_s)."""
+    t = np.arange(int(seconds / dt)) * dt
+    g = np.zeros_like(t)
+    for p in peaks_s:
+        g = np.maximum(g, np.clip(1 - np.abs(t - p) / 0.075, 0, None))
+    return g
+
+
+def test_scoring_against_the_true_beats_hand_computed():
+    dt = 0.002
+    truth = np.arange(0.25, 20.0, 0.5)  # 120 BPM
+    # Footfalls 30 ms late on every beat: dt_max 0.03 s against the truth.
+    g = _grf_with_peaks(truth + 0.03, 20.0, dt)
+    m = rhythm.score_against_truth(g, dt, truth, np.zeros(400), 20.0)
+    assert m["dt_max_s"] == pytest.approx(0.03, abs=dt)
+    assert m["fold"] == 1.0 and m["window_s"][0] == rhythm.TRUTH_WARMUP_S
+    # Footfalls on the off-beat (the right tempo, the wrong beat): a quarter period off.
+    off = rhythm.score_against_truth(_grf_with_peaks(truth + 0.25, 20.0, dt), dt, truth,
+                                     np.zeros(400), 20.0)
+    assert off["dt_max_s"] == pytest.approx(0.25, abs=dt)
+    # A 3:2 tempo error (footfalls at 180 BPM on 120-BPM music) is far off on some beats.
+    fast = rhythm.score_against_truth(_grf_with_peaks(np.arange(0.25, 20, 1 / 3), 20.0, dt), dt,
+                                      truth, np.zeros(400), 20.0)
+    assert fast["dt_max_s"] > 0.15
+
+
+def test_read_beats_file_formats_and_errors(tmp_path):
+    from mw_lib.commands.dance import read_beats_file
+
+    (tmp_path / "a.txt").write_text("0.5 1.0\n1.5, 2.0")
+    (tmp_path / "b.json").write_text(json.dumps({"beats": [0.5, 1.0, 1.5]}))
+    assert read_beats_file(tmp_path / "a.txt") == [0.5, 1.0, 1.5, 2.0]
+    assert read_beats_file(tmp_path / "b.json") == [0.5, 1.0, 1.5]
+    (tmp_path / "c.txt").write_text("1.0 0.5")
+    with pytest.raises(MwError, match="strictly increasing"):
+        read_beats_file(tmp_path / "c.txt")
+    (tmp_path / "d.txt").write_text("1.0 x")
+    with pytest.raises(MwError, match="not a number"):
+        read_beats_file(tmp_path / "d.txt")
+    with pytest.raises(MwError, match="not found"):
+        read_beats_file(tmp_path / "nope.txt")

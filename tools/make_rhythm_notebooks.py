@@ -469,6 +469,46 @@ for reward in real_summary.index:
 ax.set_xlabel("step frequency f_m (Hz)"); ax.set_ylabel("dt_mean (s)"); ax.set_yscale("log")
 ax.set_title("real-music set: mean |Δt| per excerpt"); ax.legend(fontsize=8)
 plt.tight_layout(); plt.savefig(FIG_DIR / "rhythm_real_music.png", dpi=120); plt.show()"""),
+md("""## Beyond the paper: the whole loop on real music, scored against the music's beats
+
+Above, the controller was handed the score's beats. Here the beat tracker is in the loop, as it
+is for a user's file: each excerpt's beats are tracked from its audio (offline: ours, the neural
+TCN + HMM, and the earlier envelope tracker for comparison), the robot walks to the *tracked*
+beats with the shipped r_Rhythm modulator, and its RF kinematic beats are scored against the
+music's *true* beats from 5 s to 20 s (each true beat to its nearest footfall; a robot that steps
+on a wrong beat, a 3:2 tempo or the off-beat, scores its full error here). The real-music set is
+test data: nothing was chosen on it. Goal: dt_max <= 0.06 s on at least 95 % of excerpts."""),
+code("""truth_seconds = SECONDS if not SMOKE else 9.0
+truth_warm = rhythm.TRUTH_WARMUP_S if not SMOKE else 3.0
+loop_rows = pd.concat([rhythm.dance_against_truth([(rid, a, sr, b) for rid, a, sr, b in real],
+                                                  seconds=truth_seconds, tracker=t, high_policy=policies["rhythm"],
+                                                  low_policy=low, truth_warmup_s=truth_warm, seed=SEED)
+                       for t in ("ours", "classic")], ignore_index=True)
+loop_rows.to_csv(TABLE_DIR / "rhythm_real_music_vs_truth_per_track.csv", index=False)
+loop_summary = loop_rows.groupby("tracker").agg(
+    excerpts=("track", "size"), dt_max_s_median=("dt_max_s", "median"),
+    share_dt_max_le_0_06=("dt_max_s", lambda x: float(np.mean(x <= 0.06))),
+    beat_f_measure_mean=("beat_f_measure", "mean"),
+    tempo_within_4pct=("tempo_ratio", lambda r: float(np.mean(np.abs(r - 1) < 0.04))),
+    own_dt_max_s_median=("own_dt_max_s", "median"), falls=("fell", "sum"))
+loop_summary.to_csv(TABLE_DIR / "rhythm_real_music_vs_truth.csv")
+(TABLE_DIR / "rhythm_real_music_vs_truth.md").write_text(
+    f"Real-music test set, tracked beats in the loop, scored against the true beats "
+    f"({truth_warm:g}-{truth_seconds:g} s), r_Rhythm modulator.\n\n" + loop_summary.to_markdown(floatfmt=".3f"))
+loop_summary"""),
+code("""fig, ax = plt.subplots(figsize=(10, 3.4))
+order = loop_rows[loop_rows.tracker == "ours"].sort_values("dt_max_s").track.tolist()
+x = {t: i for i, t in enumerate(order)}
+for tracker, marker, color in (("ours", "o", "tab:blue"), ("classic", "x", "tab:red")):
+    sub = loop_rows[loop_rows.tracker == tracker]
+    ax.scatter([x[t] for t in sub.track], sub.dt_max_s, marker=marker, color=color, s=28,
+               label=f"{tracker} tracker in the loop")
+ax.axhline(0.06, color="0.3", ls="--", lw=1, label="goal 0.06 s")
+ax.set_yscale("log"); ax.set_xticks(range(len(order)), [t.split("_")[0] for t in order], rotation=90, fontsize=7)
+ax.set_xlabel("test excerpt (sorted by ours)"); ax.set_ylabel(r"$\Delta t_{max}$ against the true beats (s)")
+ax.set_title("real music, tracker in the loop: worst footfall error per excerpt")
+ax.legend(loc="upper left", fontsize=8)
+plt.tight_layout(); plt.savefig(FIG_DIR / "rhythm_real_music_vs_truth.png", dpi=120); plt.show()"""),
 md("""## Beyond the paper: tempo changes
 
 Synthetic tracks whose tempo steps at 10 s (±10-20 %) or drifts by ±3 %. The modulator observes
@@ -534,6 +574,7 @@ record_metrics("07_rhythm_sync", {
     "table1": {f"{m.split()[0]}/{r}": _row(table1, m, r) for m, r in table1.index},
     "checks": checks,
     "real_music": real_summary.reset_index().to_dict(orient="records"),
+    "real_music_vs_truth": loop_summary.reset_index().to_dict(orient="records"),
     "start_phases": start_summary.reset_index().to_dict(orient="records"),
     "seconds": SECONDS, "warmup_s": WARMUP_S}, SMOKE)"""),
 ]

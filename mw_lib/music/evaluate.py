@@ -179,3 +179,75 @@ def write_table(table, stem) -> tuple:
     table.to_csv(csv, index=False, float_format="%.4f")
     md.write_text(to_markdown(table))
     return csv, md
+
+
+# -- recovery of the online trackers ---------------------------------------------------------
+# A beat counts as hit when an announced beat lies within this distance (mir_eval's window).
+RELOCK_TOLERANCE_S = 0.07
+# Locked again: this many consecutive true beats hit.
+RELOCK_BEATS = 4
+
+
+def relock_time(true_beats, announced, change_s: float, tolerance_s: float = RELOCK_TOLERANCE_S,
+                n_consecutive: int = RELOCK_BEATS) -> float:
+    """Seconds from `change_s` to the first true beat that starts a run of n_consecutive true
+    beats each hit by an announced beat within tolerance_s (inf if it never locks)."""
+    truth = np.asarray(true_beats, float)
+    est = np.asarray(announced, float)
+    after = truth[truth >= change_s]
+    if est.size == 0 or after.size < n_consecutive:
+        return float("inf")
+    hit = np.array([np.min(np.abs(est - b)) <= tolerance_s for b in after])
+    for i in range(after.size - n_consecutive + 1):
+        if hit[i:i + n_consecutive].all():
+            return float(after[i] - change_s)
+    return float("inf")
+
+
+def perturbed_tracks(bpm: float = 120.0, seconds: float = 30.0, change_s: float = 15.0,
+                     step_bpm: float = 140.0, style: str = "house", seed: int = 11) -> dict:
+    """Synthesized tracks with one perturbation at change_s: {'phase jump': half a beat cut out
+    of the music, 'tempo step': bpm -> step_bpm}; each (audio, sr, true_beats, change_s)."""
+    from mw_lib.music.synth import synthesize_track
+
+    audio, sr, beats = synthesize_track(bpm, seconds + 1.0, seed=seed, style=style)
+    period = 60.0 / bpm
+    cut = int(round(change_s * sr))
+    skip = int(round(0.5 * period * sr))
+    jumped = np.concatenate([audio[:cut], audio[cut + skip:]])[: int(seconds * sr)]
+    shift = skip / sr
+    jb = np.concatenate([beats[beats < change_s], beats[beats >= change_s + shift] - shift])
+    step, sr2, sb = synthesize_track(bpm, seconds, seed=seed, style=style,
+                                     tempo_changes=[(change_s, step_bpm)])
+    return {"phase jump": (jumped, sr, jb[jb < seconds], change_s),
+            "tempo step": (step, sr2, sb, change_s)}
+
+
+def recovery_table(trackers=("ours online", "classic online"), **kwargs):
+    """Re-lock time (s) of each online tracker after each perturbation of `perturbed_tracks`."""
+    import pandas as pd
+
+    rows = []
+    for kind, (audio, sr, truth, change) in perturbed_tracks(**kwargs).items():
+        for name in trackers:
+            _, announced = run_tracker(name, audio, sr)
+            before = truth[(truth > 6.0) & (truth < change)]
+            locked_before = bool(np.all([np.min(np.abs(announced - b)) <= RELOCK_TOLERANCE_S
+                                         for b in before])) if announced.size else False
+            rows.append({"perturbation": kind, "tracker": name, "change_s": change,
+                         "locked_before": locked_before,
+                         "relock_s": relock_time(truth, announced, change)})
+    return pd.DataFrame(rows)
+
+
+def block_costs(audio, sr, block_s: float = 0.02, tracker: str = "ours") -> dict:
+    """Per-block processing cost of an online tracker fed audio in blocks: median, p99 and max
+    (ms) against the block's own duration (the real-time budget)."""
+    from mw_lib.music.neural import track_online_neural
+    from mw_lib.music.online import track_online
+
+    tr = (track_online_neural if tracker == "ours" else track_online)(audio, sr, block_s=block_s)
+    c = 1e3 * np.asarray(tr.block_costs_s)
+    return {"tracker": tracker, "block_ms": 1e3 * block_s, "median_ms": float(np.median(c)),
+            "p99_ms": float(np.percentile(c, 99)), "max_ms": float(c.max()),
+            "median_budget_fraction": float(np.median(c) / (1e3 * block_s))}
