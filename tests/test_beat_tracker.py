@@ -91,11 +91,11 @@ def test_confidence_is_the_activation_at_the_placed_beats():
 
 
 # -- the network ---------------------------------------------------------------------------
-@pytest.mark.parametrize("causal", [False, True])
-def test_numpy_inference_matches_torch(causal):
+@pytest.mark.parametrize("causal,diff_input", [(False, False), (True, False), (False, True), (True, True)])
+def test_numpy_inference_matches_torch(causal, diff_input):
     import torch
 
-    cfg = TCNConfig(causal=causal, dropout=0.0, channels=8, n_blocks=5)
+    cfg = TCNConfig(causal=causal, dropout=0.0, channels=8, n_blocks=5, diff_input=diff_input)
     net = build_torch_model(cfg).eval()
     x = np.random.default_rng(1).standard_normal((200, cfg.n_in)).astype(np.float32)
     with torch.no_grad():
@@ -103,8 +103,9 @@ def test_numpy_inference_matches_torch(causal):
     assert np.allclose(ActivationModel.from_torch(cfg, net).logits(x), ref, atol=1e-4)
 
 
-def test_causal_model_ignores_the_future_and_streams_exactly():
-    cfg = TCNConfig(causal=True, dropout=0.0, channels=8, n_blocks=5)
+@pytest.mark.parametrize("diff_input", [False, True])
+def test_causal_model_ignores_the_future_and_streams_exactly(diff_input):
+    cfg = TCNConfig(causal=True, dropout=0.0, channels=8, n_blocks=5, diff_input=diff_input)
     m = ActivationModel.from_torch(cfg, build_torch_model(cfg))
     x = np.random.default_rng(2).standard_normal((150, cfg.n_in)).astype(np.float32)
     y = x.copy()

@@ -78,6 +78,9 @@ class TCNConfig:
     """left padding only (online) instead of centred (offline)"""
     n_in: int = N_MELS
     """input features per frame"""
+    diff_input: bool = False
+    """append the half-wave rectified frame-to-frame difference of the input (the spectral flux
+    that onset detectors use) to the input: 2 * n_in channels into the front convolution"""
 
     @property
     def dilations(self) -> list[int]:
@@ -112,11 +115,14 @@ def build_torch_model(cfg: TCNConfig):
     class BeatTCN(nn.Module):
         def __init__(self):
             super().__init__()
-            self.front = nn.Conv1d(cfg.n_in, cfg.channels, cfg.kernel)
+            self.front = nn.Conv1d(cfg.n_in * (2 if cfg.diff_input else 1), cfg.channels, cfg.kernel)
             self.blocks = nn.ModuleList([Block(d) for d in cfg.dilations])
             self.head = nn.Conv1d(cfg.channels, len(OUTPUTS), 1)
 
         def forward(self, x):  # x: (batch, n_in, time) -> logits (batch, 2, time)
+            if cfg.diff_input:
+                d = torch.relu(x[:, :, 1:] - x[:, :, :-1])
+                x = torch.cat([x, nn.functional.pad(d, (1, 0))], dim=1)
             pad = cfg.kernel - 1
             x = nn.functional.pad(x, (pad, 0) if cfg.causal else (pad // 2, pad - pad // 2))
             h = nn.functional.elu(self.front(x))
@@ -185,6 +191,9 @@ class ActivationModel:
         """Logits (T, 2) of features (T, n_in), offline or causal as configured."""
         c = self.cfg
         x = np.asarray(features, np.float32).T
+        if c.diff_input:
+            d = np.maximum(x[:, 1:] - x[:, :-1], 0.0)
+            x = np.concatenate([x, np.pad(d, ((0, 0), (1, 0)))], axis=0)
         h = np.asarray(self._elu(self._conv(x, "front", 1, c.causal)), np.float32)
         for i, d in enumerate(c.dilations):
             g = self._elu(self._conv(h, f"blocks.{i}.conv", d, c.causal))
@@ -217,9 +226,11 @@ class StreamingTCN:
         c = model.cfg
         self._layers = [("front", 1)] + [(f"blocks.{i}.conv", d) for i, d in enumerate(c.dilations)]
         # History of each dilated layer's input: the last (k - 1) * d + 1 frames (zeros = padding).
-        self._hist = [np.zeros(((c.kernel - 1) * d + 1, c.n_in if i == 0 else c.channels), np.float32)
+        n_front = c.n_in * (2 if c.diff_input else 1)
+        self._hist = [np.zeros(((c.kernel - 1) * d + 1, n_front if i == 0 else c.channels), np.float32)
                       for i, (_, d) in enumerate(self._layers)]
         self._pos = [0] * len(self._layers)
+        self._prev = None  # the previous frame's input (diff_input); none before the first
 
     def _dilated(self, i, x):
         name, d = self._layers[i]
@@ -238,7 +249,12 @@ class StreamingTCN:
     def step(self, features: np.ndarray) -> np.ndarray:
         """Beat and downbeat probabilities (2,) of the next frame's features (n_in,)."""
         elu = ActivationModel._elu
-        h = elu(self._dilated(0, np.asarray(features, np.float32)))
+        x = np.asarray(features, np.float32)
+        if self.m.cfg.diff_input:
+            d = np.zeros_like(x) if self._prev is None else np.maximum(x - self._prev, 0.0)
+            self._prev = x
+            x = np.concatenate([x, d])
+        h = elu(self._dilated(0, x))
         for i in range(len(self._layers) - 1):
             g = elu(self._dilated(i + 1, h))
             mix_w = self.m.w[f"blocks.{i}.mix.weight"][:, :, 0]

@@ -41,6 +41,8 @@ class BeatTrainConfig:
     """residual blocks (dilations 1 ... 2 ** (n_blocks - 1))"""
     kernel: int = 3
     """convolution kernel"""
+    diff_input: bool = False
+    """append the rectified frame difference (spectral flux) to the input"""
     dropout: float = 0.1
     """dropout after each dilated convolution"""
     epochs: int = 30
@@ -113,6 +115,7 @@ def train(cfg: BeatTrainConfig, out_dir, train_examples=None, val_examples=None,
     from mw_lib.music.neural import decoder_for
 
     tic = time.time()
+    commit, clean = _git_commit()  # the code this run starts from
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
@@ -121,7 +124,7 @@ def train(cfg: BeatTrainConfig, out_dir, train_examples=None, val_examples=None,
     if val_examples is None:
         val_examples = beatdata.build_split("validation", cfg.n_validation, progress=progress)
     tcn = TCNConfig(channels=cfg.channels, kernel=cfg.kernel, n_blocks=cfg.n_blocks,
-                    dropout=cfg.dropout, causal=cfg.variant == "online")
+                    dropout=cfg.dropout, causal=cfg.variant == "online", diff_input=cfg.diff_input)
     net = build_torch_model(tcn)
     torch.manual_seed(cfg.seed)
     for p in net.parameters():  # re-draw the initial weights from this run's seed
@@ -188,7 +191,6 @@ def train(cfg: BeatTrainConfig, out_dir, train_examples=None, val_examples=None,
     bar.close()
     if writer:
         writer.close()
-    commit, clean = _git_commit()
     elapsed = time.time() - tic
     sidecar = {
         "kind": "beat activation TCN", "variant": cfg.variant,
@@ -290,8 +292,13 @@ def main(argv=None) -> int:
     for f in dataclasses.fields(BeatTrainConfig):
         if f.name == "variant":
             continue
-        parser.add_argument(f"--{f.name.replace('_', '-')}", type=type(f.default), default=f.default,
-                            help=f"{f.metadata.get('help', '')} (default {f.default})")
+        kind = type(f.default)
+        if kind is bool:
+            parser.add_argument(f"--{f.name.replace('_', '-')}", type=lambda v: v.lower() in ("1", "true", "yes"),
+                                default=f.default, help=f"true/false (default {f.default})")
+        else:
+            parser.add_argument(f"--{f.name.replace('_', '-')}", type=kind, default=f.default,
+                                help=f"(default {f.default})")
     parser.add_argument("--log-dir", default=None, help="TensorBoard folder (default runs/beat_tracker/<variant>)")
     parser.add_argument("--select-only", action="store_true",
                         help="skip training: choose the HMM and threshold for the model in --out")
