@@ -151,8 +151,10 @@ def test_widened_targets():
 
 
 def test_beat_labels_follow_the_tempo_map():
-    rec = {"beats_per_bar": 4, "tempo_bpm": 120.0, "seconds": 10.0,
-           "tempo_change": {"bar": 2, "tempo_bpm": 150.0}}
+    # MMA truncates tempos to whole BPM (120.7 plays at 120): the labels follow what it writes.
+    rec = {"beats_per_bar": 4, "tempo_bpm": 120.7, "seconds": 10.0,
+           "tempo_change": {"bar": 2, "tempo_bpm": 150.9}}
+    assert beatdata.midi_tempo(65.864) == pytest.approx(65.000065, rel=1e-7)
     beats, downbeats = beatdata.beat_times(rec)
     # 8 beats at 0.5 s (bars 0 and 1), then 0.4 s from 4.0 s on.
     assert np.allclose(beats[:9], np.arange(9) * 0.5)

@@ -251,11 +251,20 @@ def make_recipe(split: str, index: int, groove_list, melody_list, rng) -> dict:
     }
 
 
+def midi_tempo(bpm: float) -> float:
+    """The tempo MMA actually writes for `Tempo bpm`: it truncates the tempo to a whole BPM, and
+    MIDI stores whole microseconds per quarter (65.864 -> 65.000065 BPM)."""
+    return 60e6 / int(60e6 / int(bpm))
+
+
 def beat_times(recipe: dict) -> tuple[np.ndarray, np.ndarray]:
-    """(beats, downbeats) in seconds of a recipe's first `seconds` (exact, from its tempo map)."""
+    """(beats, downbeats) in seconds of a recipe's first `seconds` (exact, from the tempo map
+    MMA writes: `midi_tempo` of the recipe's tempos)."""
     bpb = recipe["beats_per_bar"]
-    t1 = recipe["tempo_bpm"]
+    t1 = midi_tempo(recipe["tempo_bpm"])
     change = recipe["tempo_change"]
+    if change is not None:
+        change = {**change, "tempo_bpm": midi_tempo(change["tempo_bpm"])}
     n = int(recipe["seconds"] * TEMPO_RANGE_BPM[1] / 60.0) + 2 * bpb
     k = np.arange(n, dtype=float)
     if change is None:
@@ -293,6 +302,11 @@ def _midi(recipe: dict, melodies: dict, tmp: Path) -> Path:
     if proc.returncode != 0 or not out.exists():
         raise MwError(f"mma failed on groove {recipe['groove']}: {proc.stdout[-300:]} {proc.stderr[-300:]}")
     mid = mido.MidiFile(str(out))
+    tempos = [60e6 / m.tempo for t in mid.tracks for m in t if m.type == "set_tempo"]
+    expected = [midi_tempo(recipe["tempo_bpm"])] + (
+        [midi_tempo(recipe["tempo_change"]["tempo_bpm"])] if recipe["tempo_change"] else [])
+    if not tempos or not np.allclose(sorted(set(np.round(tempos, 6))), sorted(set(np.round(expected, 6)))):
+        raise MwError(f"MMA wrote tempos {tempos} for {recipe['id']}, the labels assume {expected}")
     lv = recipe["levels"]
     for track in mid.tracks:
         for msg in track:
@@ -444,13 +458,15 @@ def example_features(recipe: dict, melodies: dict, cache_dir: Path = CACHE_DIR) 
     key = hashlib.sha256(json.dumps({**recipe, "features": FEATURE_VERSION},
                                     sort_keys=True).encode()).hexdigest()[:16]
     path = cache_dir / f"{recipe['id']}_{key}.npz"
+    # Labels are recomputed from the recipe on every read (they are exact and cheap; the cache
+    # holds only what costs a rendering).
+    beats, downbeats = beat_times(recipe)
     if path.exists():
-        z = np.load(path)
-        return {"mel": z["mel"], "beats": z["beats"], "downbeats": z["downbeats"]}
+        with np.load(path) as z:
+            return {"mel": z["mel"], "beats": beats, "downbeats": downbeats}
     audio = render(recipe, melodies)
     mel = spectral_frames(audio, SR).astype(np.float16)
-    beats, downbeats = beat_times(recipe)
-    np.savez(path, mel=mel, beats=beats, downbeats=downbeats)
+    np.savez(path, mel=mel)
     return {"mel": mel, "beats": beats, "downbeats": downbeats}
 
 
