@@ -224,7 +224,7 @@ def _bool(v) -> bool:
 def section_fig2(inp: Inputs) -> Section:
     bt = inp.csv("beat_tracking.csv")
     fig = inp.figure("fig2_music_features.png")
-    rows = bt[bt["tracker"].isin(["ours offline", "ours online", "librosa default"])]
+    rows = bt  # every tracker the notebook compared (ours, classic, librosa, madmom when installed)
     body = md_table(["set", "tracker", "tracks", "F-measure", "CMLt", "AMLt", "median tempo error (%)"],
                     [(r.set, r.tracker, fmt(r.tracks), fmt(r.f_measure), fmt(r.cmlt), fmt(r.amlt),
                       fmt(r.tempo_error_median_pct, 2)) for r in rows.itertuples()])
@@ -650,8 +650,9 @@ def section_beyond(inp: Inputs) -> Section:
     body += md_table(list(rob.columns), [[fmt(v) for v in r] for r in rob.itertuples(index=False)])
     body += ["", f"Audio underrun (the stream stalls, then returns): events {', '.join(m8['underrun_events']) or 'none'}."]
     bt = inp.csv("beat_tracking.csv")
-    real_bt = bt[bt["set"] == "real music"]
-    body += ["", "**Beat tracking on real music** (24 rendered excerpts with score beats):", ""]
+    real_bt = bt[bt["set"].str.startswith("real music")]
+    body += ["", "**Beat tracking on real music** (the test set: 24 public-domain tunes rendered with "
+             "FluidR3_GM, beats from the score):", ""]
     body += md_table(["tracker", "F-measure", "CMLt", "AMLt", "tempo within 4 %", "octave errors"],
                      [(r.tracker, fmt(r.f_measure), fmt(r.cmlt), fmt(r.amlt), fmt(r.tempo_within_4pct, 2),
                        fmt(r.octave_errors)) for r in real_bt.itertuples()])

@@ -91,8 +91,9 @@ if TRAIN or SMOKE:
                                    seq_frames=800, n_train=8, n_validation=4, eval_every=1)
                 for v in ("offline", "online")}
         root = OUT / "beat_tracker_smoke"
-    else:
-        cfgs = {v: BeatTrainConfig(variant=v) for v in ("offline", "online")}
+    else:  # the shipped recipe, from its sidecar's full config
+        cfgs = {v: BeatTrainConfig(**json.loads((CHECKPOINT_DIR / v / "sidecar.json").read_text())["config"])
+                for v in ("offline", "online")}
         root = CHECKPOINT_DIR
     if reason and SMOKE:
         print(f"smoke training skipped: {reason}")

@@ -41,8 +41,9 @@ class BeatTrainConfig:
     """residual blocks (dilations 1 ... 2 ** (n_blocks - 1))"""
     kernel: int = 3
     """convolution kernel"""
-    diff_input: bool = False
-    """append the rectified frame difference (spectral flux) to the input"""
+    diff_input: bool = True
+    """append the rectified frame difference (spectral flux) to the input (chosen on validation:
+    results/tables/beat_model_selection.md, +0.015 F offline, +0.005 online)"""
     dropout: float = 0.1
     """dropout after each dilated convolution"""
     epochs: int = 30
@@ -63,12 +64,12 @@ class BeatTrainConfig:
     """training examples (manifest data/beat_training/train.json)"""
     n_validation: int = 120
     """validation examples (manifest data/beat_training/validation.json)"""
-    eval_every: int = 3
+    eval_every: int = 5
     """epochs between validation decodes"""
     seed: int = 1
     """torch and numpy seed"""
-    threads: int = 2
-    """torch intra-op threads (both cores)"""
+    threads: int = 1
+    """torch intra-op threads (1: the two variants train side by side, one core each)"""
 
 
 def targets(beats: np.ndarray, n_frames: int) -> np.ndarray:
@@ -80,6 +81,13 @@ def targets(beats: np.ndarray, n_frames: int) -> np.ndarray:
         j = j[(j >= 0) & (j < n_frames)]
         y[j] = np.maximum(y[j], val)
     return y
+
+
+def command_for(cfg: BeatTrainConfig, out_dir) -> str:
+    """The shell command that retrains exactly this configuration (every field spelled out)."""
+    flags = " ".join(f"--{k.replace('_', '-')} {str(v).lower() if isinstance(v, bool) else v}"
+                     for k, v in dataclasses.asdict(cfg).items())
+    return f"python -m mw_lib.music.train_beats {flags} --out {out_dir}"
 
 
 def _git_commit() -> tuple[str, bool]:
@@ -205,7 +213,7 @@ def train(cfg: BeatTrainConfig, out_dir, train_examples=None, val_examples=None,
         "chosen_by": "best mean F-measure on the validation split (HMM-decoded), every "
                      f"{cfg.eval_every} epochs",
         "history": history,
-        "command": f"python -m mw_lib.music.train_beats --variant {cfg.variant} --out {out_dir}",
+        "command": command_for(cfg, out_dir),
         "n_parameters": int(sum(p.numel() for p in net.parameters())),
     }
     model = ActivationModel(tcn, best[1], sidecar)
@@ -218,15 +226,52 @@ HMM_GRID = {"transition_lambda": (30.0, 100.0, 300.0), "obs_lambda": (8, 16, 32)
 ONLINE_RESET_GRID = (1e-6, 1e-5, 1e-4)
 
 
+# Share of the validation examples the low-confidence warning flags.
+LOW_CONFIDENCE_QUANTILE = 0.1
+
+
+def choose_threshold(conf: np.ndarray, f: np.ndarray) -> tuple[float, str, dict]:
+    """The low-confidence threshold: the LOW_CONFIDENCE_QUANTILE quantile of the validation
+    confidences (the least confident tenth is flagged), with the F-measure of the flagged and
+    the other examples as evidence that confidence tracks accuracy."""
+    threshold = float(np.quantile(conf, LOW_CONFIDENCE_QUANTILE))
+    flagged = conf < threshold
+    stats = {"mean": float(conf.mean()), "n": int(conf.size), "n_flagged": int(flagged.sum()),
+             "mean_f_flagged": float(f[flagged].mean()) if flagged.any() else None,
+             "mean_f_rest": float(f[~flagged].mean()) if (~flagged).any() else None}
+    rule = (f"the {LOW_CONFIDENCE_QUANTILE:.0%} quantile of the validation confidences (the least "
+            "confident tenth of the validation examples is flagged)")
+    return threshold, rule, stats
+
+
+def update_threshold(folder, variant: str, val_examples) -> dict:
+    """Re-chooses only the low-confidence threshold of a model folder (its HMM kept)."""
+    from mw_lib.music.evaluate import score_beats
+    from mw_lib.music.neural import confidence_of, decoder_for, hmm_config
+
+    model = ActivationModel.load(folder)
+    dec = decoder_for(variant, hmm_config(variant, folder))
+    conf, fs = [], []
+    for ex in val_examples:
+        act = model.activations(ex["mel"].astype(np.float32))[:, 0]
+        b = dec(act)
+        conf.append(confidence_of(act, b))
+        fs.append(score_beats(ex["beats"], b)["f_measure"])
+    threshold, rule, stats = choose_threshold(np.array(conf), np.array(fs))
+    path = Path(folder) / "hmm.json"
+    rec = json.loads(path.read_text())
+    rec.update(low_confidence=threshold, low_confidence_rule=rule, validation_confidence=stats)
+    path.write_text(json.dumps(rec, indent=1))
+    return rec
+
+
 def select_decoder(model: ActivationModel, val_examples, variant: str, out_dir=None,
                    progress: bool = True) -> dict:
     """Chooses the HMM parameters and the low-confidence threshold on the validation split.
 
     Grid: transition_lambda x obs_lambda (then, online, the reset probability at the best pair);
-    rule: the highest mean F-measure. Threshold: among the validation examples decoded with the
-    chosen HMM, the confidence below which an example is flagged is the one that best separates
-    F < 0.5 from F >= 0.5 (balanced accuracy); with no example under 0.5, the 5th percentile of
-    the confidences. Writes hmm.json (with the whole grid) into out_dir when given.
+    rule: the highest mean F-measure. Threshold: `choose_threshold` on the validation examples
+    decoded with the chosen HMM. Writes hmm.json (with the whole grid) into out_dir when given.
     """
     import itertools
 
@@ -259,27 +304,67 @@ def select_decoder(model: ActivationModel, val_examples, variant: str, out_dir=N
         best_f, best = max(grid, key=lambda g: g[0])
     mean_f, fs, beats = score(best)
     conf = np.array([confidence_of(a, b) for a, b in zip(acts, beats)])
-    fs = np.array(fs)
-    bad = fs < 0.5
-    if bad.any() and (~bad).any():
-        cands = np.unique(conf)
-        bal = [0.5 * (np.mean(conf[bad] < c) + np.mean(conf[~bad] >= c)) for c in cands]
-        threshold = float(cands[int(np.argmax(bal))])
-        rule = "best balanced accuracy of (confidence < threshold) for (validation F < 0.5)"
-    else:
-        threshold = float(np.percentile(conf, 5))
-        rule = "5th percentile of validation confidences (no validation example under F 0.5)"
+    threshold, rule, stats = choose_threshold(conf, np.array(fs))
     record = {"hmm": dataclasses.asdict(best), "validation_f": mean_f,
               "low_confidence": threshold, "low_confidence_rule": rule,
               "chosen_by": f"highest mean F-measure on the validation split ({len(acts)} examples, "
                            "data/beat_training/validation.json)",
               "grid": [{**dataclasses.asdict(c), "validation_f": f} for f, c in grid],
-              "validation_confidence": {"mean": float(conf.mean()), "n_flagged": int((conf < threshold).sum()),
-                                        "mean_f_flagged": float(fs[conf < threshold].mean()) if (conf < threshold).any() else None}}
+              "validation_confidence": stats}
     if out_dir is not None:
         Path(out_dir).mkdir(parents=True, exist_ok=True)
         (Path(out_dir) / "hmm.json").write_text(json.dumps(record, indent=1))
     return record
+
+
+def select_model(candidates: dict, variant: str, table_path=None, ship: bool = True) -> dict:
+    """Chooses one trained candidate folder per variant by its validation F-measure (the HMM
+    decoded with default parameters, as during training), writes the comparison table and,
+    with `ship`, copies the winner to results/checkpoints/beat_tracker/<variant>.
+
+    candidates: {name: folder}. Returns {'chosen', 'rows'}.
+    """
+    import shutil
+
+    rows = []
+    for name, folder in candidates.items():
+        side = json.loads((Path(folder) / "sidecar.json").read_text())
+        rows.append({"variant": variant, "candidate": name, "channels": side["tcn"]["channels"],
+                     "diff_input": side["tcn"].get("diff_input", False),
+                     "parameters": side["n_parameters"], "chosen_epoch": side["chosen_epoch"],
+                     "validation_f": side["validation_f"], "wall_clock_s": side["wall_clock_s"],
+                     "git_commit": side["git_commit"][:8], "folder": str(folder)})
+    best = max(rows, key=lambda r: r["validation_f"])
+    for r in rows:
+        r["chosen"] = r is best
+    if table_path is not None:
+        import pandas as pd
+
+        table_path = Path(table_path)
+        table_path.parent.mkdir(parents=True, exist_ok=True)
+        df = pd.DataFrame(rows)
+        old = pd.read_csv(table_path.with_suffix(".csv")) if table_path.with_suffix(".csv").exists() else None
+        if old is not None:
+            df = pd.concat([old[old["variant"] != variant], df], ignore_index=True)
+        df.to_csv(table_path.with_suffix(".csv"), index=False)
+        table_path.with_suffix(".md").write_text(
+            "Beat TCN candidates, chosen per variant by mean F-measure on the validation split "
+            "(data/beat_training/validation.json; HMM at its defaults during this choice).\n\n"
+            + df.drop(columns=["folder"]).to_markdown(index=False, floatfmt=".4f") + "\n")
+    if ship:
+        dest = CHECKPOINT_DIR / variant
+        if dest.exists():
+            shutil.rmtree(dest)
+        shutil.copytree(best["folder"], dest)
+        side_path = dest / "sidecar.json"
+        side = json.loads(side_path.read_text())
+        # The command that retrains it, from the full recorded config, into its shipped folder.
+        side["command"] = command_for(BeatTrainConfig(**side["config"]), dest.relative_to(REPO_ROOT))
+        side["selection"] = {"candidates": [r["candidate"] for r in rows], "chosen": best["candidate"],
+                             "rule": "highest validation F-measure",
+                             "table": "results/tables/beat_model_selection.md"}
+        side_path.write_text(json.dumps(side, indent=1))
+    return {"chosen": best["candidate"], "rows": rows}
 
 
 def main(argv=None) -> int:
@@ -302,7 +387,27 @@ def main(argv=None) -> int:
     parser.add_argument("--log-dir", default=None, help="TensorBoard folder (default runs/beat_tracker/<variant>)")
     parser.add_argument("--select-only", action="store_true",
                         help="skip training: choose the HMM and threshold for the model in --out")
+    parser.add_argument("--choose", nargs="+", default=None, metavar="FOLDER",
+                        help="skip training: choose among these trained candidate folders by "
+                             "validation F, ship the winner to results/checkpoints/beat_tracker/"
+                             "<variant>, write results/tables/beat_model_selection.{csv,md}, then "
+                             "choose its HMM and threshold")
     args = parser.parse_args(argv)
+    if args.choose:
+        from mw_lib.music import beatdata
+
+        res = select_model({Path(f).name: Path(f) for f in args.choose}, args.variant,
+                           RESULTS_DIR / "tables" / "beat_model_selection.md")
+        out = CHECKPOINT_DIR / args.variant
+        if (out / "hmm.json").exists():  # chosen for this very model when it was trained
+            rec = json.loads((out / "hmm.json").read_text())
+        else:
+            rec = select_decoder(ActivationModel.load(out),
+                                 beatdata.build_split("validation", args.n_validation, progress=False),
+                                 args.variant, out)
+        print(json.dumps({"chosen": res["chosen"], "hmm": rec["hmm"], "validation_f": rec["validation_f"],
+                          "low_confidence": rec["low_confidence"]}))
+        return 0
     kw = {f.name: getattr(args, f.name) for f in dataclasses.fields(BeatTrainConfig)}
     cfg = BeatTrainConfig(**kw)
     out = Path(args.out or CHECKPOINT_DIR / cfg.variant)

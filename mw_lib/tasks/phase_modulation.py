@@ -659,3 +659,61 @@ class PhaseModulationEnvironment(_dm_env_base()):
 
         return specs.BoundedArray((ACTION_SIZE,), float, minimum=-1.0, maximum=1.0,
                                   name="delta_omega_over_bound")
+
+
+# ---------------------------------------------------------------------------------------------
+# Defaults for `mw_lib.tasks.load("phase_modulation")` and gymnasium.
+# ---------------------------------------------------------------------------------------------
+
+def _default_low_and_bank(low_policy=None, bank=None):
+    """The shipped sim-G low level and the modulator's validation bank, unless given."""
+    if low_policy is None:
+        from mw_lib.checkpoints import load_low_level
+
+        low_policy = load_low_level("sim")
+    if bank is None:
+        from mw_lib.rhythm import validation_bank
+
+        bank = validation_bank()
+    return low_policy, bank
+
+
+def phase_modulation_default(low_policy=None, bank=None, config: ModulationConfig = ModulationConfig(),
+                             seed: int = 0):
+    """`phase_modulation` with the shipped low level and the validation bank by default."""
+    low_policy, bank = _default_low_and_bank(low_policy, bank)
+    return phase_modulation(low_policy, bank, config, seed)
+
+
+def _gym_env_base():
+    import gymnasium as gym
+
+    return gym.Env
+
+
+class PhaseModulationGymEnv(_gym_env_base()):
+    """One modulated robot as a gymnasium environment: the flat 11-element observation, the
+    action delta_omega / bound in [-1, 1], 50 ms a step (defaults: the shipped low level and the
+    modulator's validation bank)."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, low_policy=None, bank=None, config: ModulationConfig = ModulationConfig(),
+                 seed: int = 0):
+        import gymnasium as gym
+
+        self.low_policy, self.bank = _default_low_and_bank(low_policy, bank)
+        self.config = config
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (OBSERVATION_SIZE,), np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (ACTION_SIZE,), np.float32)
+        self.task = BatchedPhaseModulation(self.low_policy, self.bank, 1, config, seed=seed)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        if seed is not None:
+            self.task = BatchedPhaseModulation(self.low_policy, self.bank, 1, self.config, seed=seed)
+        return self.task.reset()[0].astype(np.float32), {}
+
+    def step(self, action):
+        obs, reward, terminated, truncated = self.task.step(np.asarray(action, float).reshape(1))
+        return obs[0].astype(np.float32), float(reward[0]), bool(terminated[0]), bool(truncated[0]), {}
