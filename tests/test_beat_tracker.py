@@ -259,9 +259,10 @@ def test_shipped_offline_and_online_on_standins(bpm, style):
 def test_shipped_tracker_finds_no_beat_in_noise():
     from mw_lib.music import analyze
 
-    noise = np.random.default_rng(0).standard_normal(22050 * 8).astype(np.float32) * 0.1
-    with pytest.raises(TempoError, match="no beat"):
-        analyze(noise, 22050)
+    for seed in range(3):
+        noise = np.random.default_rng(seed).standard_normal(22050 * 8).astype(np.float32) * 0.1
+        with pytest.raises(TempoError, match="no periodic beat"):
+            analyze(noise, 22050)
 
 
 @shipped

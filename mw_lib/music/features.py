@@ -123,9 +123,11 @@ class MusicFeatures:
 
 # Offline trackers `analyze` can use: the neural one (default) and the earlier envelope tracker.
 TRACKERS = ("neural", "classic")
-# Largest beat activation below which the neural tracker reports no beat at all (white noise
-# and silence stay far below it; music with a beat peaks near 1).
-MIN_PEAK_ACTIVATION = 0.25
+# The neural tracker reports no beat at all when the activation is both aperiodic at the decoded
+# period and weak at the decoded beats (both below): no validation example meets both (the least
+# periodic ones are confident, the least confident ones periodic), white and brown noise do.
+NO_BEAT_PERIODICITY = 0.1
+NO_BEAT_CONFIDENCE = 0.3
 # Inter-beat-interval spread (std / mean) under which a tracked beat counts as steady.
 STEADY_IBI_CV = 0.03
 
@@ -151,12 +153,14 @@ def analyze(audio_or_path, sr=None, prior: bool = True, octave: bool = True,
     from mw_lib.music.neural import track_offline
 
     result = track_offline(audio, sr)
-    if result.activation.max() < MIN_PEAK_ACTIVATION:
-        raise TempoError(f"no beat found in the audio (the beat network's activation peaks at "
-                         f"{result.activation.max():.2f}, below {MIN_PEAK_ACTIVATION})")
+    if result.periodicity < NO_BEAT_PERIODICITY and result.confidence < NO_BEAT_CONFIDENCE:
+        raise TempoError(f"no periodic beat found in the audio (the beat network's activation has "
+                         f"periodicity {result.periodicity:.2f} < {NO_BEAT_PERIODICITY} and confidence "
+                         f"{result.confidence:.2f} < {NO_BEAT_CONFIDENCE})")
     ibi = np.diff(result.beat_times)
     steady = bool(np.std(ibi) / np.mean(ibi) < STEADY_IBI_CV)
     return MusicFeatures.from_beats(env, result.beat_times, steady=steady, sr=sr, tracker=tracker,
                                     confidence=result.confidence,
                                     low_confidence=result.low_confidence,
-                                    tempo_candidates=result.tempo_candidates)
+                                    tempo_candidates=result.tempo_candidates,
+                                    periodicity=result.periodicity)

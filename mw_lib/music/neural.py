@@ -109,6 +109,18 @@ def decoder_for(variant: str, cfg: HMMConfig | None = None):
         (lambda act: online_beats(act, cfg))
 
 
+def periodicity_of(act: np.ndarray, beats_s: np.ndarray) -> float:
+    """How periodic the activation is at the decoded beat period: the mean normalized
+    autocorrelation at 1-4 periods (music with a beat: 0.2-0.9; noise: under 0.1)."""
+    from mw_lib.music.tempo import autocorrelation, comb_score
+
+    if len(beats_s) < 2:
+        return 0.0
+    period = float(np.median(np.diff(beats_s))) * FPS
+    acf = autocorrelation(np.asarray(act, float), min(int(4 * period) + 5, len(act) - 1))
+    return float(comb_score(acf, [period])[0])
+
+
 def confidence_of(act: np.ndarray, beats_s: np.ndarray, radius: int = 2) -> float:
     """Mean over placed beats of the largest activation within +-radius frames (0 if none)."""
     if len(beats_s) == 0:
@@ -128,6 +140,7 @@ class BeatResult:
     tempo_candidates: list
     activation: np.ndarray
     threshold: float = LOW_CONFIDENCE
+    periodicity: float = 1.0
 
     @property
     def low_confidence(self) -> bool:
@@ -147,7 +160,7 @@ def track_offline(audio, sr, model: ActivationModel | None = None,
     post = filter_track(act, cfg)["tempo_posterior"]
     cands = tempo_candidates(post, state_space(cfg))
     return BeatResult(tempo_of_beats(beats), beats, confidence_of(act, beats), cands, act,
-                      low_confidence("offline"))
+                      low_confidence("offline"), periodicity_of(act, beats))
 
 
 def tempo_of_beats(beats: np.ndarray) -> float:
