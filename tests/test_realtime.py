@@ -157,21 +157,27 @@ def test_without_compensation_the_phase_lags_by_the_latency(track):
     from mw_lib.music.features import beat_phase
 
     _, _, beats = track
-    for compensate, expected_lag_s in ((True, 0.0), (False, 0.1)):
+    lags = {}
+    for compensate in (True, False):
         _, queries = _follow(track, 0.1, compensate)
         now = np.array([n for n, _ in queries if n >= 4.0])
         theta = np.array([q.theta for n, q in queries if n >= 4.0])
         err = np.angle(np.exp(1j * (theta - beat_phase(beats, now))))
-        lag_s = -np.mean(err) / (2 * np.pi * 2.0)  # 120 BPM: 2 Hz
-        assert lag_s == pytest.approx(expected_lag_s, abs=0.012)
+        lags[compensate] = -np.mean(err) / (2 * np.pi * 2.0)  # 120 BPM: 2 Hz
+    # Uncompensated, the phase lags by the latency more than compensated; compensated, what is
+    # left is the tracker's own bias on this synthetic track (the neural tracker's beats land
+    # 10-15 ms early on the synthesizer's kicks; -2.5 ms on the validation music).
+    assert lags[False] - lags[True] == pytest.approx(0.1, abs=0.005)
+    assert abs(lags[True]) < 0.02
 
 
 @needs_low_level
 def test_controller_reports_the_phase_error_with_and_without_compensation(track, low_policy):
     on = _run(track, low_policy, seconds=7.0, latency_s=0.08, compensate=True, warmup_s=1.0)
     off = _run(track, low_policy, seconds=7.0, latency_s=0.08, compensate=False, warmup_s=1.0)
-    assert on["music_phase_error_signed_s"] == pytest.approx(0.0, abs=0.012)
-    assert off["music_phase_error_signed_s"] == pytest.approx(-0.08, abs=0.012)
+    # Compensated: the tracker's own bias on this track only (< 20 ms); uncompensated: 80 ms more.
+    assert abs(on["music_phase_error_signed_s"]) < 0.02
+    assert on["music_phase_error_signed_s"] - off["music_phase_error_signed_s"] == pytest.approx(0.08, abs=0.008)
     assert on["latency_s"] == 0.08 and on["compensate"] and not off["compensate"]
 
 
@@ -427,8 +433,10 @@ def test_notebook_08_smoke_metrics(smoke_notebook):
     for name in ("oscillator", "low_level", "high_level", "env_step", "tick"):
         assert m["median_s"][name] < m["budget_s"][name], name
     # The phase the high level sees: compensated ~0, uncompensated ~ -latency.
-    assert m["phase_error_signed_s_compensated"] == pytest.approx(0.0, abs=0.015)
-    assert m["phase_error_signed_s_uncompensated"] == pytest.approx(-m["max_latency_ms"] / 1e3, abs=0.015)
+    # Compensated: the tracker's own bias only; uncompensated: the latency more.
+    assert abs(m["phase_error_signed_s_compensated"]) < 0.02
+    assert (m["phase_error_signed_s_compensated"] - m["phase_error_signed_s_uncompensated"]
+            == pytest.approx(m["max_latency_ms"] / 1e3, abs=0.01))
     assert m["burst_estimates_off_median5"] <= m["burst_estimates_off_no_median"]
     assert m["underrun_events"][:3] == ["walk", "underrun", "stand"]
 

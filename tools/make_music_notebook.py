@@ -144,7 +144,7 @@ plt.show()
 grid = pd.concat([pd.DataFrame(h["grid"]).assign(variant=v) for v, h in hmms.items()])
 grid.to_csv(TABLE_DIR / "beat_hmm_selection.csv", index=False)
 (TABLE_DIR / "beat_hmm_selection.md").write_text(
-    "HMM parameters on the validation split (mean F-measure); the best row of each variant ships.\n\n"
+    "HMM parameters on the validation split (mean F-measure); the best row of each variant ships.\\n\\n"
     + grid.to_markdown(index=False, floatfmt=".4f"))
 grid.sort_values(["variant", "validation_f"], ascending=[True, False]).groupby("variant").head(3)"""),
 md("""What the network hears: the beat activation of a validation example (offline and online
@@ -163,7 +163,7 @@ for ax, v in zip(axes, ("offline", "online")):
     ax.plot(t, act, color="0.35", lw=0.9, label="beat activation")
     ax.vlines(ex["beats"], 1.02, 1.12, color="tab:green", lw=1.5, label="true beats")
     ax.vlines(beats, -0.12, -0.02, color="tab:orange", lw=1.5, label=f"{v} decoded beats")
-    ax.set_ylim(-0.15, 1.15); ax.set_ylabel(f"{v}\nprobability")
+    ax.set_ylim(-0.15, 1.15); ax.set_ylabel(f"{v}\\nprobability")
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
 axes[0].set_xlim(4, 12)
 axes[-1].set_xlabel("time (s)")
@@ -284,7 +284,7 @@ lines.append("* Re-lock after a change at 15 s: " + "; ".join(f"{p} / {t}: {v:.2
 lines.append(f"* One 20-ms block costs {costs.set_index('tracker').loc['ours', 'median_ms']:.2f} ms (median) in our online "
              f"tracker, p99 {costs.set_index('tracker').loc['ours', 'p99_ms']:.2f} ms: well inside its 20-ms budget.")
 from IPython.display import Markdown
-Markdown("\n".join(lines))"""),
+Markdown("\\n".join(lines))"""),
 ]
 nb = nbf.v4.new_notebook(cells=cells)
 nb.metadata["kernelspec"] = {"name": kname, "display_name": f"Python ({kname})", "language": "python"}

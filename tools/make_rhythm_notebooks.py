@@ -494,7 +494,7 @@ loop_summary = loop_rows.groupby("tracker").agg(
 loop_summary.to_csv(TABLE_DIR / "rhythm_real_music_vs_truth.csv")
 (TABLE_DIR / "rhythm_real_music_vs_truth.md").write_text(
     f"Real-music test set, tracked beats in the loop, scored against the true beats "
-    f"({truth_warm:g}-{truth_seconds:g} s), r_Rhythm modulator.\n\n" + loop_summary.to_markdown(floatfmt=".3f"))
+    f"({truth_warm:g}-{truth_seconds:g} s), r_Rhythm modulator.\\n\\n" + loop_summary.to_markdown(floatfmt=".3f"))
 loop_summary"""),
 code("""fig, ax = plt.subplots(figsize=(10, 3.4))
 order = loop_rows[loop_rows.tracker == "ours"].sort_values("dt_max_s").track.tolist()

@@ -215,7 +215,8 @@ class OnlineNeuralTracker(OnlineBeatTracker):
             self._last_pos = pos
 
     def _update(self):
-        if self._state is None or len(self._acts) < self.warmup_s * FPS:
+        # The first estimate after warmup_s of heard audio (as the classic tracker's).
+        if self._state is None or self.heard_s - self._origin < self.warmup_s - 1e-9:
             return
         sp = self._space
         tau = sp.state_interval[self._state]
