@@ -194,6 +194,7 @@ class OnlineNeuralTracker(OnlineBeatTracker):
         self._acts = []          # beat activation of every frame so far
         self._last_pos = None
         self._frame_beats = []   # beats (frame index) where the MAP position wrapped
+        self._n_announced = 0
         self._state = None
 
     def _on_mel_power(self, mel_power: np.ndarray) -> None:
@@ -225,6 +226,15 @@ class OnlineNeuralTracker(OnlineBeatTracker):
         tempo = float(np.median(self._tempos))
         t_end = self._origin + (len(self._acts) - 1) / FPS
         self.estimates.append(Estimate(self.heard_s, tempo, t_end - pos / FPS))
+
+    def _announce(self) -> list[float]:
+        """The beats the forward filter placed since the last call (where its most likely
+        position wrapped: the rule `filter_track` applies and the validation scored), in
+        absolute seconds, once an estimate exists."""
+        out = [self._origin + b / FPS for b in self._frame_beats[self._n_announced:]]
+        self._n_announced = len(self._frame_beats)
+        self.announced_beats.extend(out)
+        return out
 
     @property
     def activation(self) -> np.ndarray:
