@@ -534,6 +534,8 @@ def dance_against_truth(tracks, seconds: float = 20.0, reward: str = "rhythm", t
     tracks: iterable of (track_id, audio, sr, true_beat_times). Returns a DataFrame, one row per
     track: true and tracked tempo, fold, confidence, the metrics against the truth (dt_max_s,
     dt_mean_s, beat_f_measure) and against the tracker's own beats (own_dt_max_s), and `fell`.
+    A track on which the tracker finds no beat gets a row with dt_max_s NaN and its `error`
+    (it counts as a failure: the robot cannot dance to it).
     """
     import pandas as pd
     from tqdm.auto import tqdm
@@ -541,11 +543,21 @@ def dance_against_truth(tracks, seconds: float = 20.0, reward: str = "rhythm", t
     from mw_lib.music import analyze
 
     tracks = list(tracks)
-    analysed = []
+    analysed, refused = [], []
     for track_id, audio, sr, truth in tqdm(tracks, desc=f"tracking beats ({tracker})",
                                            disable=not progress):
-        feats = analyze(audio, sr, tracker="neural" if tracker == "ours" else "classic")
+        try:
+            feats = analyze(audio, sr, tracker="neural" if tracker == "ours" else "classic")
+        except TempoError as err:  # the tracker found no beat: the robot cannot dance to it
+            refused.append({"track": track_id, "tracker": tracker, "reward": reward,
+                            "true_tempo_bpm": 60.0 / float(np.median(np.diff(truth))),
+                            "dt_max_s": np.nan, "error": str(err), "fell": False})
+            continue
         analysed.append((track_id, feats, audio.size / sr, np.asarray(truth, float)))
+    if not analysed:
+        import pandas as pd
+
+        return pd.DataFrame(refused)
     high_policy = high_policy if high_policy is not None else load_high_level(reward)
     low_policy = low_policy if low_policy is not None else low_level_for(high_policy)
     bank = pm.MusicBank.from_tracks([(tid, f.beat_times, min(d, seconds + 1.0))
@@ -565,5 +577,5 @@ def dance_against_truth(tracks, seconds: float = 20.0, reward: str = "rhythm", t
                      "fold": float(bank.folds[i]), "confidence": feats.meta.get("confidence"),
                      "dt_max_s": vs["dt_max_s"], "dt_mean_s": vs["dt_mean_s"],
                      "beat_f_measure": vs["beat_f_measure"], "own_dt_max_s": own["dt_max_s"],
-                     "fell": bool(traces["fell"][i])})
-    return pd.DataFrame(rows)
+                     "fell": bool(traces["fell"][i]), "error": None})
+    return pd.DataFrame(rows + refused)

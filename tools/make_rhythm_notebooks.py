@@ -490,20 +490,25 @@ loop_summary = loop_rows.groupby("tracker").agg(
     share_dt_max_le_0_06=("dt_max_s", lambda x: float(np.mean(x <= 0.06))),
     beat_f_measure_mean=("beat_f_measure", "mean"),
     tempo_within_4pct=("tempo_ratio", lambda r: float(np.mean(np.abs(r - 1) < 0.04))),
-    own_dt_max_s_median=("own_dt_max_s", "median"), falls=("fell", "sum"))
+    own_dt_max_s_median=("own_dt_max_s", "median"), falls=("fell", "sum"),
+    no_beat_found=("error", lambda e: int(e.notna().sum())))
 loop_summary.to_csv(TABLE_DIR / "rhythm_real_music_vs_truth.csv")
 (TABLE_DIR / "rhythm_real_music_vs_truth.md").write_text(
     f"Real-music test set, tracked beats in the loop, scored against the true beats "
     f"({truth_warm:g}-{truth_seconds:g} s), r_Rhythm modulator.\\n\\n" + loop_summary.to_markdown(floatfmt=".3f"))
 loop_summary"""),
 code("""fig, ax = plt.subplots(figsize=(10, 3.4))
-order = loop_rows[loop_rows.tracker == "ours"].sort_values("dt_max_s").track.tolist()
+order = loop_rows[loop_rows.tracker == "ours"].sort_values("dt_max_s", na_position="last").track.tolist()
 x = {t: i for i, t in enumerate(order)}
 for tracker, marker, color in (("ours", "o", "tab:blue"), ("classic", "x", "tab:red")):
     sub = loop_rows[loop_rows.tracker == tracker]
     ax.scatter([x[t] for t in sub.track], sub.dt_max_s, marker=marker, color=color, s=28,
                label=f"{tracker} tracker in the loop")
 ax.axhline(0.06, color="0.3", ls="--", lw=1, label="goal 0.06 s")
+refused = loop_rows[loop_rows.dt_max_s.isna()]
+for _, r in refused.iterrows():  # no beat found: drawn at the top of the axes
+    ax.annotate("no beat", (x.get(r.track, 0), 1.0), xycoords=("data", "axes fraction"), fontsize=7,
+                ha="center", va="top", color="tab:blue" if r.tracker == "ours" else "tab:red")
 ax.set_yscale("log"); ax.set_xticks(range(len(order)), [t.split("_")[0] for t in order], rotation=90, fontsize=7)
 ax.set_xlabel("test excerpt (sorted by ours)"); ax.set_ylabel(r"$\Delta t_{max}$ against the true beats (s)")
 ax.set_title("real music, tracker in the loop: worst footfall error per excerpt")
