@@ -67,8 +67,14 @@ MELODY_FILES = {
 TEST_COLLECTION = "ryansMammoth"
 # Every VALIDATION_EVERY-th MMA style file (sorted by name, offset 2) is a validation style.
 VALIDATION_EVERY = 4
-# Example counts per split of the shipped tracker.
-N_EXAMPLES = {"train": 900, "validation": 120}
+# Example counts per split of the shipped tracker: the first N_MIXED of each split draw every
+# stem's level at random; the rest are solo melodies (no drums, no accompaniment), the texture of
+# unaccompanied folk tunes, which the mixed draw gives only 6 % of the time (added in the second
+# version of the recipe, after the first shipped model's test result: see docs/beat_tracking.md).
+N_EXAMPLES = {"train": 1200, "validation": 160}
+N_MIXED = {"train": 900, "validation": 120}
+# Seed offset of the solo examples' generator.
+SOLO_SEED_OFFSET = 100
 SEEDS = {"train": 1, "validation": 2}
 # Chord progressions (scale degrees in C major / A minor), one chord a bar.
 PROGRESSIONS = [["C", "G", "Am", "F"], ["C", "F", "G", "C"], ["Am", "F", "C", "G"],
@@ -210,8 +216,9 @@ def _melody_of(score, interval, pitch):
 
 
 # -- recipes --------------------------------------------------------------------------------
-def make_recipe(split: str, index: int, groove_list, melody_list, rng) -> dict:
-    """The random recipe of one example (everything needed to render it again)."""
+def make_recipe(split: str, index: int, groove_list, melody_list, rng, solo: bool = False) -> dict:
+    """The random recipe of one example (everything needed to render it again); `solo`: the
+    melody alone (drums and accompaniment silent)."""
     g = groove_list[int(rng.integers(len(groove_list)))]
     mels = [m for m in melody_list if (m["beats_per_bar"] == 3) == (g.beats_per_bar == 3)]
     lo, hi = TEMPO_RANGE_BPM
@@ -224,6 +231,8 @@ def make_recipe(split: str, index: int, groove_list, melody_list, rng) -> dict:
     while True:
         levels = {s: (0.0 if rng.random() < p else float(10 ** rng.uniform(-0.6, 0.0)))
                   for s, p in (("drums", 0.3), ("accompaniment", 0.2), ("melody", 0.3))}
+        if solo:
+            levels = {"drums": 0.0, "accompaniment": 0.0, "melody": float(10 ** rng.uniform(-0.6, 0.0))}
         if any(levels.values()):
             break
     fonts = [f for f in SOUNDFONTS[split] if Path(f).exists()] or SOUNDFONTS[split]
@@ -422,8 +431,9 @@ def _delay(ref: np.ndarray, y: np.ndarray, max_lag: int = 4000) -> int:
 
 # -- splits ---------------------------------------------------------------------------------
 def recipes(split: str, n: int | None = None, seed: int | None = None) -> list[dict]:
-    """The split's recipes: read from its committed manifest, or drawn anew (and written) when
-    n or seed differ from it."""
+    """The split's first n recipes (N_MIXED mixed, then solo melodies): read from its committed
+    manifest, or drawn anew when it holds fewer or another seed (drawing is deterministic, so
+    the recipes a manifest already holds come out the same)."""
     n = N_EXAMPLES[split] if n is None else n
     seed = SEEDS[split] if seed is None else seed
     path = MANIFEST_DIR / f"{split}.json"
@@ -434,7 +444,10 @@ def recipes(split: str, n: int | None = None, seed: int | None = None) -> list[d
     rng = np.random.default_rng(seed)
     gl = grooves(split)
     mels = extract_melodies(split)
-    out = [make_recipe(split, i, gl, mels, rng) for i in range(n)]
+    n_mixed = min(n, N_MIXED[split])
+    out = [make_recipe(split, i, gl, mels, rng) for i in range(n_mixed)]
+    solo_rng = np.random.default_rng(seed + SOLO_SEED_OFFSET)
+    out += [make_recipe(split, i, gl, mels, solo_rng, solo=True) for i in range(n_mixed, n)]
     return out
 
 

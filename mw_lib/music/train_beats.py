@@ -60,10 +60,10 @@ class BeatTrainConfig:
     """weight of the downbeat loss beside the beat loss"""
     gain_jitter: float = 0.25
     """training-time random offset of the input features (about +-5 dB)"""
-    n_train: int = 900
-    """training examples (manifest data/beat_training/train.json)"""
-    n_validation: int = 120
-    """validation examples (manifest data/beat_training/validation.json)"""
+    n_train: int = 1200
+    """training examples (manifest data/beat_training/train.json; 900 mixed, 300 solo melodies)"""
+    n_validation: int = 160
+    """validation examples (manifest data/beat_training/validation.json; 120 mixed, 40 solo)"""
     eval_every: int = 5
     """epochs between validation decodes"""
     seed: int = 1
