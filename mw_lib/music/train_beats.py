@@ -367,6 +367,29 @@ def select_model(candidates: dict, variant: str, table_path=None, ship: bool = T
     return {"chosen": best["candidate"], "rows": rows}
 
 
+def compare_on_validation(folders: dict, variant: str, val_examples) -> list[dict]:
+    """Mean validation F-measure of trained model folders, each decoded with its own chosen HMM
+    (hmm.json), over all examples and over the mixed and the solo-melody ones."""
+    from mw_lib.music import beatdata
+    from mw_lib.music.evaluate import score_beats
+    from mw_lib.music.neural import decoder_for, hmm_config
+
+    n_mixed = beatdata.N_MIXED["validation"]
+    rows = []
+    for name, folder in folders.items():
+        model = ActivationModel.load(folder)
+        dec = decoder_for(variant, hmm_config(variant, folder))
+        f = np.array([score_beats(ex["beats"], dec(model.activations(ex["mel"].astype(np.float32))[:, 0]))
+                      ["f_measure"] for ex in val_examples])
+        side = json.loads((Path(folder) / "sidecar.json").read_text())
+        rows.append({"variant": variant, "candidate": name, "n_train": side["n_train"],
+                     "epochs": side["config"]["epochs"], "validation_f": float(f.mean()),
+                     "validation_f_mixed": float(f[:n_mixed].mean()),
+                     "validation_f_solo": float(f[n_mixed:].mean()) if f.size > n_mixed else None,
+                     "n_validation": int(f.size), "folder": str(folder)})
+    return rows
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description="train the beat activation TCN")
     defaults = BeatTrainConfig()
