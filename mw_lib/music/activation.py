@@ -47,19 +47,10 @@ def frames_to_features(mel_power: np.ndarray, n_win: int) -> np.ndarray:
     return ((db + DB_OFFSET) / DB_SCALE).astype(np.float32)
 
 
-def spectral_frames(audio: np.ndarray, sr: int, chunk: int = 2000) -> np.ndarray:
+def spectral_frames(audio: np.ndarray, sr: int) -> np.ndarray:
     """Network input of a whole signal, (n_frames, N_MELS) float32; frame k centred at k / FPS."""
     ex = EnvelopeExtractor(sr)
-    audio = np.asarray(audio, np.float32)
-    n = ex.n_frames(audio.size)
-    padded = np.concatenate([np.zeros(ex.half, np.float32), audio, np.zeros(ex.n_win, np.float32)])
-    out = np.empty((n, N_MELS), np.float32)
-    offsets = np.arange(ex.n_win)
-    for start in range(0, n, chunk):
-        ks = np.arange(start, min(start + chunk, n))
-        idx = ex.centre_sample(ks)[:, None] + offsets[None, :]
-        out[ks] = ex.mel_power(padded[idx])
-    return frames_to_features(out, ex.n_win)
+    return frames_to_features(ex.mel_powers(np.asarray(audio, np.float32)), ex.n_win)
 
 
 @dataclasses.dataclass(frozen=True)

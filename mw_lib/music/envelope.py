@@ -56,18 +56,22 @@ class EnvelopeExtractor:
         """Number of frames whose centre lies inside n_samples of audio."""
         return int(np.floor((n_samples - 1) * FPS / self.sr)) + 1
 
-    def offline(self, audio: np.ndarray, chunk: int = 2000) -> np.ndarray:
-        """Envelope of a whole signal (zero padded at both ends): one value per frame."""
+    def mel_powers(self, audio: np.ndarray, chunk: int = 2000) -> np.ndarray:
+        """Mel power of every frame of a whole signal (zero padded at both ends), (n, N_MELS)."""
         n = self.n_frames(audio.size)
         padded = np.concatenate([np.zeros(self.half, np.float32), audio.astype(np.float32),
                                  np.zeros(self.n_win, np.float32)])
-        mel = np.empty((n, N_MELS), np.float32)
+        out = np.empty((n, N_MELS), np.float32)
         offsets = np.arange(self.n_win)
         for start in range(0, n, chunk):
             ks = np.arange(start, min(start + chunk, n))
             idx = self.centre_sample(ks)[:, None] + offsets[None, :]
-            mel[ks] = self.mel_db(padded[idx])
-        return flux(mel)
+            out[ks] = self.mel_power(padded[idx])
+        return out
+
+    def offline(self, audio: np.ndarray, chunk: int = 2000) -> np.ndarray:
+        """Envelope of a whole signal (zero padded at both ends): one value per frame."""
+        return flux(power_to_db(self.mel_powers(audio, chunk), self.n_win).astype(np.float32))
 
 
 def power_to_db(mel_power: np.ndarray, n_win: int) -> np.ndarray:

@@ -252,8 +252,6 @@ class OnlineNeuralTracker(OnlineBeatTracker):
 
 def track_online_neural(audio, sr, block_s: float = 0.02, **kwargs) -> OnlineNeuralTracker:
     """Feeds a whole signal to a new online neural tracker in blocks; returns the tracker."""
-    tracker = OnlineNeuralTracker(sr, **kwargs)
-    n = max(1, int(round(block_s * sr)))
-    for start in range(0, len(audio), n):
-        tracker.push(audio[start:start + n], start / sr)
-    return tracker
+    from mw_lib.music.online import track_online
+
+    return track_online(audio, sr, block_s=block_s, tracker_class=OnlineNeuralTracker, **kwargs)

@@ -206,9 +206,10 @@ class OnlineBeatTracker:
         return self.estimate_at(t).tempo_bpm
 
 
-def track_online(audio, sr, block_s: float = 0.02, **kwargs) -> OnlineBeatTracker:
-    """Feeds a whole signal to a new tracker in blocks of block_s seconds; returns the tracker."""
-    tracker = OnlineBeatTracker(sr, **kwargs)
+def track_online(audio, sr, block_s: float = 0.02, tracker_class=None, **kwargs) -> OnlineBeatTracker:
+    """Feeds a whole signal to a new tracker (`tracker_class`, default OnlineBeatTracker) in
+    blocks of block_s seconds; returns the tracker."""
+    tracker = (tracker_class or OnlineBeatTracker)(sr, **kwargs)
     n = max(1, int(round(block_s * sr)))
     for start in range(0, len(audio), n):
         tracker.push(audio[start:start + n], start / sr)
