@@ -56,7 +56,9 @@ def test_real_music_renders_with_beats_on_notes():
 
     (track_id, audio, sr, beats), = real_music(1)
     assert audio.size == pytest.approx(30.0 * sr, abs=sr * 0.05)
-    env = analyze(audio, sr).envelope
+    from mw_lib.music.envelope import onset_envelope
+
+    env = onset_envelope(audio, sr)  # the rendering is under test here, not a tracker
     idx = np.round(beats * FPS).astype(int)
     idx = idx[idx < env.size - 3]
     on = np.array([env[i - 2:i + 3].max() for i in idx])
