@@ -506,13 +506,13 @@ for tracker, marker, color in (("ours", "o", "tab:blue"), ("classic", "x", "tab:
                label=f"{tracker} tracker in the loop")
 ax.axhline(0.06, color="0.3", ls="--", lw=1, label="goal 0.06 s")
 refused = loop_rows[loop_rows.dt_max_s.isna()]
-for _, r in refused.iterrows():  # no beat found: drawn at the top of the axes
-    ax.annotate("no beat", (x.get(r.track, 0), 1.0), xycoords=("data", "axes fraction"), fontsize=7,
-                ha="center", va="top", color="tab:blue" if r.tracker == "ours" else "tab:red")
+for _, r in refused.iterrows():  # no beat found: written at the foot of the axes
+    ax.annotate("no beat found", (x.get(r.track, 0), 0.03), xycoords=("data", "axes fraction"), fontsize=7,
+                rotation=90, ha="center", va="bottom", color="tab:blue" if r.tracker == "ours" else "tab:red")
 ax.set_yscale("log"); ax.set_xticks(range(len(order)), [t.split("_")[0] for t in order], rotation=90, fontsize=7)
 ax.set_xlabel("test excerpt (sorted by ours)"); ax.set_ylabel(r"$\Delta t_{max}$ against the true beats (s)")
 ax.set_title("real music, tracker in the loop: worst footfall error per excerpt")
-ax.legend(loc="upper left", fontsize=8)
+ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
 plt.tight_layout(); plt.savefig(FIG_DIR / "rhythm_real_music_vs_truth.png", dpi=120); plt.show()"""),
 md("""## Beyond the paper: tempo changes
 
