@@ -91,14 +91,11 @@ def command_for(cfg: BeatTrainConfig, out_dir) -> str:
 
 
 def _git_commit() -> tuple[str, bool]:
-    try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO_ROOT, capture_output=True,
-                                text=True).stdout.strip()
-        dirty = bool(subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
-                                    cwd=REPO_ROOT, capture_output=True, text=True).stdout.strip())
-        return commit, not dirty
-    except OSError:
-        return "unknown", False
+    """(commit, clean) of the tree, from the project's one git helper (`mw_lib.train.git_commit`)."""
+    from mw_lib.train import git_commit
+
+    sha = git_commit()
+    return sha.removesuffix("-dirty"), not sha.endswith("-dirty") and sha != "unknown"
 
 
 def validation_f(model: ActivationModel, examples, decoder) -> float:
