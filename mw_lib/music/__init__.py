@@ -1,6 +1,6 @@
 """Music analysis for the music-driven walker: offline features, an online (causal) beat tracker,
 tempo folding, and the music data (synthesized stand-ins, rendered real music, AIST++ loader,
-10-s training segments). Definitions: DESIGN.md sections 1, 4 and 5."""
+10-s training segments). Definitions: docs/conventions.md and docs/metrics.md."""
 
 from mw_lib.music.audio import load_audio
 from mw_lib.music.envelope import FPS, onset_envelope

@@ -10,7 +10,7 @@ from __future__ import annotations
 import librosa
 import numpy as np
 
-# Feature frames per second (DESIGN.md section 4).
+# Feature frames per second (docs/conventions.md, music features).
 FPS = 100
 # Analysis window (seconds) of each frame.
 WINDOW_S = 0.064

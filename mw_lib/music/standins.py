@@ -1,5 +1,5 @@
 """Stand-in music named by AIST ids (synthesized, exact beats) and a loader for user-supplied
-AIST++ audio. DESIGN.md section 4."""
+AIST++ audio. docs/protocols.md, music data."""
 
 from __future__ import annotations
 
