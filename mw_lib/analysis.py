@@ -1,4 +1,4 @@
-"""Metrics of DESIGN.md section 5: stepping frequency, kinematic beats, beat alignment, omega_std.
+"""Metrics of docs/metrics.md: stepping frequency, kinematic beats, beat alignment, omega_std.
 
 All times in seconds. A G trace is the normalized GRF of the RF leg sampled at a fixed rate.
 """
@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-# G_RF threshold whose rising crossings are touchdowns (dimensionless, DESIGN.md section 5).
+# G_RF threshold whose rising crossings are touchdowns (dimensionless, docs/metrics.md).
 TOUCHDOWN_THRESHOLD = 0.05
 # A rising crossing counts as a touchdown only after the foot was unloaded (G below the threshold)
 # for at least this long (s): a foot that leaves the ground for less has not taken a step (contact

@@ -8,7 +8,7 @@ from mw_lib import RESULTS_DIR
 from mw_lib.errors import CheckpointError
 
 CHECKPOINTS_DIR = RESULTS_DIR / "checkpoints"
-# One low-level policy per G source that fed its oscillators in training (DESIGN.md section 2).
+# One low-level policy per G source that fed its oscillators in training (docs/conventions.md, oscillators).
 LOW_LEVEL_DIRS = {
     "sim": CHECKPOINTS_DIR / "low_level_sim",
     "predicted": CHECKPOINTS_DIR / "low_level_predicted",

@@ -1,4 +1,4 @@
-"""Evaluation protocols of the low-level policy (DESIGN.md sections 5 and 6).
+"""Evaluation protocols of the low-level policy (docs/metrics.md, docs/protocols.md).
 
 `evaluate_frequency_tracking(policy, freqs_hz, vx_mps=0.8, seconds, warmup_s)` runs one robot per
 commanded frequency (in one batch, no domain randomization), records G_RF, base height and

@@ -1,5 +1,5 @@
 """The modulator's feature layer: the 11-element observation plus each oscillator's phase relative to
-the music, computed inside the network (the observation itself is unchanged, DESIGN.md section 3).
+the music, computed inside the network (the observation itself is unchanged, docs/conventions.md, observations).
 
 What r_Rhythm asks of the modulator depends on the phase error phi_RF - theta, but the observation
 holds the two phases separately as points on the unit circle, and a small tanh MLP has to learn the

@@ -1,4 +1,4 @@
-"""The four decentralized phase oscillators with GRF feedback (paper eq. 5-7, DESIGN.md section 2).
+"""The four decentralized phase oscillators with GRF feedback (paper eq. 5-7, docs/conventions.md, oscillators).
 
     dphi_i/dt = omega_tilde - sigma * G_i * (cos phi_i + xi)
 
@@ -34,7 +34,7 @@ FREQ_MIN_HZ = 1.0
 FREQ_MAX_HZ = 4.0
 # Gravity (m/s^2) that turns a foot force into a fraction of the robot's weight.
 GRAVITY = 9.81
-# Where the G of the oscillators comes from (DESIGN.md section 2): the simulator's foot forces,
+# Where the G of the oscillators comes from (docs/conventions.md, oscillators): the simulator's foot forces,
 # the feedback-free constant, or the GRF estimator (mixed with the simulator's G during training).
 GRF_SOURCES = ("sim", "constant", "predicted")
 # Index of each leg's diagonal partner in the paper's order: RF <-> LH, LF <-> RH.
@@ -56,7 +56,7 @@ def is_stand(vx_cmd):
 
 
 def mode_parameters(vx_cmd, omega_cmd):
-    """Returns (omega_tilde, sigma, xi), each shaped like `vx_cmd`, from DESIGN.md section 2.
+    """Returns (omega_tilde, sigma, xi), each shaped like `vx_cmd`, from docs/conventions.md, oscillators.
 
     Args:
       vx_cmd: forward velocity command(s) in m/s.
@@ -86,7 +86,7 @@ def lower_load_pair(foot_forces):
 
 
 def initial_phases(vx_cmd, foot_forces):
-    """Returns the initial phases (..., 4) for the mode selected by `vx_cmd` (DESIGN.md section 2)."""
+    """Returns the initial phases (..., 4) for the mode selected by `vx_cmd` (docs/conventions.md, oscillators)."""
     in_m = lower_load_pair(foot_forces)
     walk = np.where(in_m, WALK_PHI0_IN_M, WALK_PHI0_OTHERS)
     stand = is_stand(vx_cmd)[..., None]
@@ -127,7 +127,7 @@ def observation(phi):
 
 
 def normalized_grf(foot_forces, total_mass, g=GRAVITY):
-    """Returns G = min(N / (g M), 1) per foot (DESIGN.md section 1), shaped like `foot_forces`.
+    """Returns G = min(N / (g M), 1) per foot (docs/conventions.md, G), shaped like `foot_forces`.
 
     Args:
       foot_forces: contact normal forces N (N), any shape, e.g. (n_envs, 4).

@@ -1,4 +1,4 @@
-"""Reward terms for the low-level phase tracker and the high-level phase modulator (DESIGN.md section 3).
+"""Reward terms for the low-level phase tracker and the high-level phase modulator (docs/conventions.md, rewards).
 
 Every function is batched over a leading environment axis (numpy): phases and per-leg forces have
 shape (n_envs, 4) in the paper's leg order (RF, LF, RH, LH), vectors (n_envs, 3) and joint arrays
@@ -68,7 +68,7 @@ def cost_swing_grf(phi, grf):
     return np.sum(np.asarray(grf, dtype=float) * np.maximum(0.0, np.sin(phi)), axis=-1)
 
 
-# G above which a foot counts as touching the ground (the touchdown threshold of DESIGN.md 5).
+# G above which a foot counts as touching the ground (the touchdown threshold of docs/metrics.md).
 SWING_CONTACT_THRESHOLD = 0.05
 
 
@@ -204,7 +204,7 @@ class KinematicBeatStream:
     """Causal, batched kinematic-beat detector: the time of the RF foot's peak G in each contact.
 
     Call `step(t, g_rf)` at the sampling rate; it returns per environment the time of the peak of
-    the contact that just ended (G fell below `threshold`), NaN otherwise. DESIGN.md section 5
+    the contact that just ended (G fell below `threshold`), NaN otherwise. docs/metrics.md
     defines the kinematic beat as the maximum of G_RF within each gait cycle; with one contact per
     cycle the two agree. The report comes at lift-off, i.e. up to one stance after the peak.
     """

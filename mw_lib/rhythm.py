@@ -6,7 +6,7 @@
 - `HighLevelPolicy`, `load_high_level(reward)`: a trained modulator as a callable obs -> action,
   and `ZeroModulator`, delta_omega = 0 (frequency matched, phase left alone) as a baseline.
 - `walk_to_music(...)`: runs the hierarchical controller (no domain randomization) on one or more
-  tracks and returns the traces; `rhythm_metrics(...)` the metrics of DESIGN.md section 5;
+  tracks and returns the traces; `rhythm_metrics(...)` the metrics of docs/metrics.md;
   `dance(audio)`: analysis, fold, rollout and metrics of one audio file (the `dance` command).
 """
 

@@ -7,7 +7,7 @@ implement it. The simulator is one implementation: `low_state_from_sim` reads a 
 the simulated sensors, and the functions below turn it into exactly what the trained networks saw
 in training (tests check them against the task's own observation and servo targets).
 
-Conventions (DESIGN.md section 1): legs in the paper's order RF, LF, RH, LH (Unitree FR, FL, RR,
+Conventions (docs/conventions.md): legs in the paper's order RF, LF, RH, LH (Unitree FR, FL, RR,
 RL), joints per leg abduction, hip, knee (`mw_lib.go1.constants.JOINT_NAMES`); base frame x
 forward, y left, z up; seconds on the controller's monotonic clock; SI units (rad, rad/s, N, N m).
 
@@ -169,7 +169,7 @@ class RobotBridge(Protocol):
 # ---------------------------------------------------------------------------------------------
 
 def policy_observation(state: LowState, vx_cmd: float, phi, last_action) -> np.ndarray:
-    """Returns the low-level policy's 53 inputs (DESIGN.md section 3) from a LowState."""
+    """Returns the low-level policy's 53 inputs (docs/conventions.md, observations) from a LowState."""
     command = np.array([vx_cmd, 0.0, 0.0])
     return np.concatenate([state.gyro, state.gravity_in_base(), command,
                            state.joint_pos - c.HOME_JOINT_POSE, state.joint_vel,

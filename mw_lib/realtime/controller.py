@@ -355,7 +355,7 @@ def _step_beats(beats: np.ndarray, fold: float, queries) -> np.ndarray:
 
 
 def score(run: dict, reference_beats, warmup_s: float = WARMUP_S) -> dict:
-    """Returns the beat-alignment metrics of a run (DESIGN.md section 5) against the music's beats.
+    """Returns the beat-alignment metrics of a run (docs/metrics.md) against the music's beats.
 
     The window starts `warmup_s` after the robot started walking. Keys: tempo_bpm, freq_hz, fold
     (of the last inference), dt_max_s, dt_mean_s, beat_f_measure, omega_std, kinematic_beats,

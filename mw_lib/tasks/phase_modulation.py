@@ -6,7 +6,7 @@ oscillators and outputs delta_omega; the oscillators then run at omega_tilde = o
 for the next five low-level steps (100 Hz policy, 500 Hz physics, 1 kHz oscillators), during which
 the frozen low-level policy (`mw_lib.policy.LowLevelPolicy`) walks at 0.8 m/s.
 
-Observation (11, DESIGN.md section 3), in this order:
+Observation (11, docs/conventions.md, observations), in this order:
   step_frequency (1): the music tempo as the folded stepping frequency f_m = fold * tempo / 60 Hz
       (one RF footfall per folded beat), scaled to (f_m - 2.5) / 1.5 so that the trained range
       [1, 4] Hz maps onto [-1, 1];
@@ -14,7 +14,7 @@ Observation (11, DESIGN.md section 3), in this order:
   oscillator_phases (8): (cos phi_i, sin phi_i) per leg, RF, LF, RH, LH (as the low level sees them).
 Action (1): a in [-1, 1]; delta_omega = DELTA_OMEGA_MAX * a (rad/s).
 
-Footfall-phase calibration: DESIGN.md puts the RF kinematic beat (peak G_RF) at phi = 3 pi / 2,
+Footfall-phase calibration: docs/conventions.md puts the RF kinematic beat (peak G_RF) at phi = 3 pi / 2,
 but a trained low level puts it where its gait does (ours: soon after touchdown, phi ~ 3.3-3.6
 rad). With a calibration table (`ModulationConfig.kinematic_phase_*`, measured on the frozen low
 level by `mw_lib.rhythm.calibrate_kinematic_phase`), the observed music phase and the phase-based
@@ -281,7 +281,7 @@ def check_observation(obs: np.ndarray) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------
 
 def fold_beats(beat_times, fold: float) -> np.ndarray:
-    """Returns the beats the RF foot steps on for a tempo fold (a power of two, DESIGN.md section 3).
+    """Returns the beats the RF foot steps on for a tempo fold (a power of two, docs/conventions.md, tempo fold).
 
     fold 1: the beats themselves; fold 2^k: 2^k - 1 evenly spaced steps inserted in every
     inter-beat interval; fold 1 / 2^k: every 2^k-th beat, starting with the first.

@@ -12,7 +12,7 @@ and on plain arrays of sensor data. Two front ends share it:
 - `PhaseTracking`, a dm_control `Task` (one environment, `phase_tracking()` returns the
   `control.Environment`), for inspection, rendering and dm_control-style tests.
 
-Observation (53, DESIGN.md section 3), in this order: base angular velocity (3, base frame,
+Observation (53, docs/conventions.md, observations), in this order: base angular velocity (3, base frame,
 rad/s), gravity in the base frame (3, unit), velocity command (3: v_x, v_y m/s, yaw rate rad/s),
 joint angles relative to the home pose (12, rad; the
 posture the robot stands in, so standing reads ~0 — the servo targets of the default pose differ
