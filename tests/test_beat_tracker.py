@@ -3,6 +3,7 @@ streaming forms against torch, the training data's labels and splits, and the sh
 on synthesized music (never on the test or held-out music)."""
 
 import json
+import re
 import subprocess
 import sys
 
@@ -214,6 +215,77 @@ def test_a_rendered_example_has_onsets_on_its_labels(tmp_path):
     score = [env[np.clip(np.round(beats * 100).astype(int) + k, 0, env.size - 1)].mean() for k in lags]
     # The envelope (a 20-ms spectral difference) peaks 0-30 ms after each labelled beat.
     assert 0 <= lags[int(np.argmax(score))] <= 3
+
+
+def test_compound_grooves_count_dotted_beats():
+    # 6/8 grooves MMA counts in eighths (Time 6) have three MMA beats per labelled beat.
+    for split in ("train", "validation"):
+        for g in beatdata.compound_grooves(split):
+            text = (beatdata.MMA_STDLIB / f"{g.style_file}.mma").read_text(errors="replace")
+            assert re.search(r"TimeSig\s+(6|9|12)\s*/?\s*8", text, re.I)
+            assert g.mma_per_beat in (1, 3) and g.beats_per_bar in (2, 3, 4)
+    train = {g.style_file for g in beatdata.compound_grooves("train")}
+    val = {g.style_file for g in beatdata.compound_grooves("validation")}
+    assert not train & val
+
+
+def test_labels_of_a_groove_counted_in_eighths():
+    # 6/8 at 100 dotted-quarter BPM: MMA is told 300 eighths a minute; a beat every 0.6 s.
+    rec = {"beats_per_bar": 2, "tempo_bpm": 100.0, "seconds": 6.0, "tempo_change": None,
+           "mma_per_beat": 3}
+    beats, downbeats = beatdata.beat_times(rec)
+    assert np.allclose(beats, np.arange(10) * 0.6)
+    assert np.allclose(downbeats, np.arange(5) * 1.2)
+    # MMA truncates 100.4 * 3 = 301.2 to 301 eighths a minute, MIDI to whole microseconds an
+    # eighth (199335): the beat is three of those.
+    beats, _ = beatdata.beat_times({**rec, "tempo_bpm": 100.4})
+    assert np.diff(beats)[0] == pytest.approx(3 * 199335e-6, rel=1e-9)
+
+
+def test_compound_melodies_take_the_dotted_note_as_the_beat():
+    music21 = pytest.importorskip("music21")
+    from music21 import interval, pitch, stream
+
+    part = music21.converter.parse("tinyNotation: 6/8 c8 d8 e8 f8 g8 a8 c'4. g4. c8 d8 e8 f8 g8 a8 "
+                                  "c'4. g4. c8 d8 e8 f8 g8 a8 c'4. g4.")
+    jig = stream.Score([part])
+    assert beatdata._melody_of(jig, interval, pitch) is None  # not a simple meter
+    mel = beatdata._melody_of(jig, interval, pitch, compound=True)
+    assert mel["beats_per_bar"] == 2
+    onsets = [n[0] for n in mel["notes"]]
+    assert np.allclose(onsets[:7], [0, 1 / 3, 2 / 3, 1, 4 / 3, 5 / 3, 2], atol=1e-3)
+    assert mel["notes"][6][1] == pytest.approx(1.0, abs=1e-3)  # the dotted quarter is one beat
+
+
+@pytest.mark.skipif(beatdata.tools_missing() is not None, reason="mma / fluidsynth / soundfonts missing")
+def test_meter_segment_recipes_and_swing(tmp_path):
+    import mido
+
+    recs = beatdata.recipes("validation")
+    n0 = beatdata.N_MIXED["validation"] + beatdata.N_SOLO["validation"]
+    meter = recs[n0:]
+    assert len(meter) == beatdata.N_METER["validation"]
+    assert {r["melody_meter"] for r in meter} == {"compound", "simple"}
+    assert all(r["melody_swing"] == 0.0 for r in meter if r["melody_meter"] == "compound")
+    assert all(beatdata.SWING_RANGE_BEATS[0] <= r["melody_swing"] <= beatdata.SWING_RANGE_BEATS[1]
+               for r in meter if r["melody_meter"] == "simple")
+    # The first two segments keep the recipes the second version trained on (no new keys).
+    assert not any("melody_meter" in r for r in recs[:n0])
+    # A swung melody: off-beat eighths land `melody_swing` beats late, on-beat notes on the beat.
+    mel = {"id": "m", "beats_per_bar": 2, "beats": 4.0,
+           "notes": [[0.0, 0.5, 60], [0.5, 0.5, 62], [1.0, 0.5, 64], [1.5, 0.5, 65],
+                     [2.0, 1.0, 67], [3.0, 1.0, 67]] * 1}
+    rec = {**meter[0], "melody": "m", "melody_start_bar": 0, "tempo_change": None, "tempo_bpm": 120.0,
+           "groove": beatdata.grooves("validation")[0].name, "beats_per_bar": 2, "melody_swing": 0.15,
+           "levels": {"drums": 0.0, "accompaniment": 0.0, "melody": 1.0}}
+    rec.pop("mma_per_beat", None)
+    mid = mido.MidiFile(str(beatdata._midi(rec, {"m": mel}, tmp_path)))
+    t, ons = 0.0, []
+    for msg in mid:
+        t += msg.time
+        if msg.type == "note_on" and msg.velocity > 0 and msg.channel == beatdata.MELODY_CHANNEL:
+            ons.append(t)
+    assert np.allclose(ons[:4], [0.0, (0.5 + 0.15) * 0.5, 0.5, (1.5 + 0.15) * 0.5], atol=2e-3)
 
 
 # -- the shipped models on synthesized music -----------------------------------------------

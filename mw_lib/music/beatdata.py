@@ -71,10 +71,25 @@ VALIDATION_EVERY = 4
 # stem's level at random; the rest are solo melodies (no drums, no accompaniment), the texture of
 # unaccompanied folk tunes, which the mixed draw gives only 6 % of the time (added in the second
 # version of the recipe, after the first shipped model's test result: see docs/beat_tracking.md).
-N_EXAMPLES = {"train": 1200, "validation": 160}
+#
+# The third version adds a third segment, N_METER examples of melodies in compound meter (6/8,
+# 9/8, 12/8, 6/4: a beat is a dotted note, three subdivisions) and of swung simple-meter
+# melodies, mostly solo. The first two versions read only simple meters, so a jig's beat (the
+# dotted quarter, music21's `beatDuration`, the convention of every split's labels and of the
+# real-music set) was never heard in training or validation. Added after the second version's
+# test result: see docs/beat_tracking.md.
+N_EXAMPLES = {"train": 1560, "validation": 220}
 N_MIXED = {"train": 900, "validation": 120}
-# Seed offset of the solo examples' generator.
+N_SOLO = {"train": 300, "validation": 40}
+N_METER = {split: N_EXAMPLES[split] - N_MIXED[split] - N_SOLO[split] for split in N_EXAMPLES}
+# Seed offsets of the solo and the meter examples' generators.
 SOLO_SEED_OFFSET = 100
+METER_SEED_OFFSET = 200
+# Meter segment: share of compound-meter melodies (the rest simple and swung), share of solo
+# examples, and the swing range (the off-beat eighth's delay, in beats; 1/6 is a triplet swing).
+METER_COMPOUND_SHARE = 0.6
+METER_SOLO_SHARE = 0.7
+SWING_RANGE_BEATS = (0.06, 0.2)
 SEEDS = {"train": 1, "validation": 2}
 # Chord progressions (scale degrees in C major / A minor), one chord a bar.
 PROGRESSIONS = [["C", "G", "Am", "F"], ["C", "F", "G", "C"], ["Am", "F", "C", "G"],
@@ -113,6 +128,8 @@ class Groove:
     style_file: str
     name: str
     beats_per_bar: int
+    mma_per_beat: int = 1
+    """MMA beats per labelled beat (3 for a 6/8 groove MMA counts in eighths)"""
 
 
 def grooves(split: str) -> list[Groove]:
@@ -140,6 +157,29 @@ def grooves(split: str) -> list[Groove]:
     return out
 
 
+def compound_grooves(split: str) -> list[Groove]:
+    """Grooves of a split in compound meter (`Timesig 6 8`, 9/8, 12/8), their beat the dotted
+    quarter: MMA counts either those beats (`Time 2` for 6/8: `mma_per_beat` 1) or the eighths
+    (`Time 6`: `mma_per_beat` 3, every third MMA beat is a label beat)."""
+    files = sorted(MMA_STDLIB.glob("*.mma"))
+    out = []
+    for i, path in enumerate(files):
+        if (split == "validation") != ((i % VALIDATION_EVERY) == 2):
+            continue
+        text = path.read_text(errors="replace")
+        sig = re.search(r"^\s*TimeSig\s+(\d+)\s*/?\s*8\b", text, re.I | re.M)
+        time = re.search(r"^\s*Time\s+(\d+)", text, re.I | re.M)
+        if not sig or not time or int(sig.group(1)) not in (6, 9, 12):
+            continue
+        eighths, mma_beats = int(sig.group(1)), int(time.group(1))
+        if mma_beats not in (eighths // 3, eighths):
+            continue
+        for n in re.findall(r"^\s*DefGroove\s+(\S+)", text, re.I | re.M):
+            if not re.search(r"intro|end|fill|break|metronome", n, re.I):
+                out.append(Groove(path.stem, n, eighths // 3, mma_beats // (eighths // 3)))
+    return out
+
+
 def ensure_groove_database() -> None:
     """MMA needs its groove database (`mma -G`) once per installation."""
     if not (MMA_STDLIB / ".mmaDB").exists():
@@ -150,12 +190,17 @@ def ensure_groove_database() -> None:
 
 
 # -- melodies -------------------------------------------------------------------------------
-def extract_melodies(split: str) -> list[dict]:
-    """Melodies of a split's collections in simple meters, transposed to C major / A minor, in
-    beats from the first full bar: [{'id', 'beats_per_bar', 'notes': [[onset, dur, midi]], 'beats'}].
+def extract_melodies(split: str, meters: str = "simple") -> list[dict]:
+    """Melodies of a split's collections in simple meters (`meters='simple'`: 2, 3 or 4 beats of
+    1/den) or compound ones (`'compound'`: 6, 9 or 12 eighths or quarters, the dotted note a beat),
+    transposed to C major / A minor, in beats from the first full bar:
+    [{'id', 'beats_per_bar', 'notes': [[onset, dur, midi]], 'beats'}].
     Cached as JSON (parsing the corpus takes about a minute)."""
+    if meters not in ("simple", "compound"):
+        raise MwError(f"meters must be 'simple' or 'compound', not {meters!r}")
     CACHE_DIR.mkdir(parents=True, exist_ok=True)
-    cache = CACHE_DIR / f"melodies_{split}.json"
+    cache = CACHE_DIR / (f"melodies_{split}.json" if meters == "simple"
+                         else f"melodies_{split}_{meters}.json")
     if cache.exists():
         return json.loads(cache.read_text())
     from music21 import corpus, interval, pitch
@@ -169,7 +214,7 @@ def extract_melodies(split: str) -> list[dict]:
         scores = list(parsed.scores) if hasattr(parsed, "scores") else [parsed]
         for k, score in enumerate(scores):
             try:
-                mel = _melody_of(score, interval, pitch)
+                mel = _melody_of(score, interval, pitch, compound=meters == "compound")
             except Exception:  # unparseable or unusual tunes are skipped
                 mel = None
             if mel is not None:
@@ -178,15 +223,25 @@ def extract_melodies(split: str) -> list[dict]:
     return out
 
 
-def _melody_of(score, interval, pitch):
+def all_melodies(split: str) -> dict:
+    """{id: melody} of a split, simple and compound meters."""
+    return {m["id"]: m for kind in ("simple", "compound") for m in extract_melodies(split, kind)}
+
+
+def _melody_of(score, interval, pitch, compound: bool = False):
     sigs = score.recurse().getElementsByClass("TimeSignature")
     if not sigs:
         return None
     ts = sigs[0]
     num, den = ts.numerator, ts.denominator
-    if num not in (2, 3, 4) or den not in (2, 4, 8):  # simple meters only
-        return None
-    beat_ql = 4.0 / den
+    if compound:
+        if num not in (6, 9, 12) or den not in (4, 8):
+            return None
+        beat_ql, num = 3 * 4.0 / den, num // 3  # the dotted note is the beat
+    else:
+        if num not in (2, 3, 4) or den not in (2, 4, 8):  # simple meters only
+            return None
+        beat_ql = 4.0 / den
     try:
         score = score.expandRepeats()
     except Exception:
@@ -236,7 +291,8 @@ def make_recipe(split: str, index: int, groove_list, melody_list, rng, solo: boo
         if any(levels.values()):
             break
     fonts = [f for f in SOUNDFONTS[split] if Path(f).exists()] or SOUNDFONTS[split]
-    return {
+    extra = {"mma_per_beat": g.mma_per_beat} if g.mma_per_beat != 1 else {}
+    return {**extra,
         "id": f"{split}{index:04d}", "split": split,
         "groove": g.name, "style_file": g.style_file, "beats_per_bar": g.beats_per_bar,
         "tempo_bpm": round(tempo, 3), "tempo_change": change,
@@ -260,6 +316,20 @@ def make_recipe(split: str, index: int, groove_list, melody_list, rng, solo: boo
     }
 
 
+def make_meter_recipe(split: str, index: int, groove_list, compound_list, melodies, compound_melodies,
+                      rng) -> dict:
+    """A recipe of the meter segment: a compound-meter melody (over a compound groove, or solo) or
+    a swung simple-meter one, mostly solo (`METER_COMPOUND_SHARE`, `METER_SOLO_SHARE`)."""
+    compound = bool(rng.random() < METER_COMPOUND_SHARE)
+    solo = bool(rng.random() < METER_SOLO_SHARE) or (compound and not compound_list)
+    grooves_here = compound_list if (compound and not solo) else groove_list
+    rec = make_recipe(split, index, grooves_here, compound_melodies if compound else melodies, rng,
+                      solo=solo)
+    rec["melody_meter"] = "compound" if compound else "simple"
+    rec["melody_swing"] = 0.0 if compound else round(float(rng.uniform(*SWING_RANGE_BEATS)), 4)
+    return rec
+
+
 def midi_tempo(bpm: float) -> float:
     """The tempo MMA actually writes for `Tempo bpm`: it truncates the tempo to a whole BPM, and
     MIDI stores whole microseconds per quarter (65.864 -> 65.000065 BPM)."""
@@ -270,10 +340,11 @@ def beat_times(recipe: dict) -> tuple[np.ndarray, np.ndarray]:
     """(beats, downbeats) in seconds of a recipe's first `seconds` (exact, from the tempo map
     MMA writes: `midi_tempo` of the recipe's tempos)."""
     bpb = recipe["beats_per_bar"]
-    t1 = midi_tempo(recipe["tempo_bpm"])
+    mpb = recipe.get("mma_per_beat", 1)
+    t1 = midi_tempo(recipe["tempo_bpm"] * mpb) / mpb
     change = recipe["tempo_change"]
     if change is not None:
-        change = {**change, "tempo_bpm": midi_tempo(change["tempo_bpm"])}
+        change = {**change, "tempo_bpm": midi_tempo(change["tempo_bpm"] * mpb) / mpb}
     n = int(recipe["seconds"] * TEMPO_RANGE_BPM[1] / 60.0) + 2 * bpb
     k = np.arange(n, dtype=float)
     if change is None:
@@ -288,13 +359,14 @@ def beat_times(recipe: dict) -> tuple[np.ndarray, np.ndarray]:
 
 def _mma_source(recipe: dict) -> str:
     bpb = recipe["beats_per_bar"]
+    mpb = recipe.get("mma_per_beat", 1)
     bars = int(np.ceil(recipe["seconds"] * TEMPO_RANGE_BPM[1] / 60.0 / bpb)) + 2
-    lines = [f"Tempo {recipe['tempo_bpm']:.3f}", f"Groove {recipe['groove']}"]
+    lines = [f"Tempo {recipe['tempo_bpm'] * mpb:.3f}", f"Groove {recipe['groove']}"]
     prog = recipe["progression"]
     change = recipe["tempo_change"]
     for b in range(bars):
         if change is not None and b == change["bar"]:
-            lines.append(f"Tempo {change['tempo_bpm']:.3f}")
+            lines.append(f"Tempo {change['tempo_bpm'] * mpb:.3f}")
         lines.append(f"{b + 1} {prog[b % len(prog)]}")
     return "\n".join(lines) + "\n"
 
@@ -312,8 +384,9 @@ def _midi(recipe: dict, melodies: dict, tmp: Path) -> Path:
         raise MwError(f"mma failed on groove {recipe['groove']}: {proc.stdout[-300:]} {proc.stderr[-300:]}")
     mid = mido.MidiFile(str(out))
     tempos = [60e6 / m.tempo for t in mid.tracks for m in t if m.type == "set_tempo"]
-    expected = [midi_tempo(recipe["tempo_bpm"])] + (
-        [midi_tempo(recipe["tempo_change"]["tempo_bpm"])] if recipe["tempo_change"] else [])
+    mpb = recipe.get("mma_per_beat", 1)
+    expected = [midi_tempo(recipe["tempo_bpm"] * mpb)] + (
+        [midi_tempo(recipe["tempo_change"]["tempo_bpm"] * mpb)] if recipe["tempo_change"] else [])
     if not tempos or not np.allclose(sorted(set(np.round(tempos, 6))), sorted(set(np.round(expected, 6)))):
         raise MwError(f"MMA wrote tempos {tempos} for {recipe['id']}, the labels assume {expected}")
     lv = recipe["levels"]
@@ -324,15 +397,19 @@ def _midi(recipe: dict, melodies: dict, tmp: Path) -> Path:
                 msg.velocity = int(np.clip(round(msg.velocity * gain), 0, 127))
     mel = melodies.get(recipe["melody"]) if recipe["melody"] else None
     if mel is not None and lv["melody"] > 0:
-        tpb = mid.ticks_per_beat
+        tpb = mid.ticks_per_beat * mpb  # MIDI ticks per labelled beat
         start = recipe["melody_start_bar"] * recipe["beats_per_bar"]
         events = []
         length = mel["beats"] if mel["beats"] > 0 else max(n[0] + n[1] for n in mel["notes"])
         need = recipe["seconds"] * TEMPO_RANGE_BPM[1] / 60.0 + 8
         shift = start
         while shift < need:
+            swing = recipe.get("melody_swing", 0.0)
             for onset, dur, pitch in mel["notes"]:
                 on = shift + onset
+                if swing and abs(onset % 1.0 - 0.5) < 1e-6:  # a swung off-beat eighth
+                    on += swing
+                    dur = max(dur - swing, 0.1)
                 p = int(np.clip(pitch + recipe["melody_transpose"] + 12 * (pitch < 55), 0, 127))
                 vel = int(np.clip(round(100 * lv["melody"]), 1, 127))
                 events.append((int(round(on * tpb)), 1, p, vel))
@@ -431,7 +508,8 @@ def _delay(ref: np.ndarray, y: np.ndarray, max_lag: int = 4000) -> int:
 
 # -- splits ---------------------------------------------------------------------------------
 def recipes(split: str, n: int | None = None, seed: int | None = None) -> list[dict]:
-    """The split's first n recipes (N_MIXED mixed, then solo melodies): read from its committed
+    """The split's first n recipes (N_MIXED mixed, N_SOLO solo melodies, then N_METER of the
+    meter segment, `make_meter_recipe`): read from its committed
     manifest, or drawn anew when it holds fewer or another seed (drawing is deterministic, so
     the recipes a manifest already holds come out the same)."""
     n = N_EXAMPLES[split] if n is None else n
@@ -445,9 +523,14 @@ def recipes(split: str, n: int | None = None, seed: int | None = None) -> list[d
     gl = grooves(split)
     mels = extract_melodies(split)
     n_mixed = min(n, N_MIXED[split])
+    n_solo = min(n, n_mixed + N_SOLO[split])
     out = [make_recipe(split, i, gl, mels, rng) for i in range(n_mixed)]
     solo_rng = np.random.default_rng(seed + SOLO_SEED_OFFSET)
-    out += [make_recipe(split, i, gl, mels, solo_rng, solo=True) for i in range(n_mixed, n)]
+    out += [make_recipe(split, i, gl, mels, solo_rng, solo=True) for i in range(n_mixed, n_solo)]
+    if n > n_solo:
+        meter_rng = np.random.default_rng(seed + METER_SEED_OFFSET)
+        cl, cmels = compound_grooves(split), extract_melodies(split, "compound")
+        out += [make_meter_recipe(split, i, gl, cl, mels, cmels, meter_rng) for i in range(n_solo, n)]
     return out
 
 
@@ -494,7 +577,8 @@ def build_split(split: str, n: int | None = None, seed: int | None = None, worke
     seed = SEEDS[split] if seed is None else seed
     recs = recipes(split, n, seed)
     write_manifest(split, recs, seed, manifest_path)
-    melodies = {m["id"]: m for m in extract_melodies(split)}
+    melodies = all_melodies(split) if len(recs) > N_MIXED[split] + N_SOLO[split] else \
+        {m["id"]: m for m in extract_melodies(split)}
     from concurrent.futures import ProcessPoolExecutor
 
     from tqdm.auto import tqdm

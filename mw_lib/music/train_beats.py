@@ -60,10 +60,12 @@ class BeatTrainConfig:
     """weight of the downbeat loss beside the beat loss"""
     gain_jitter: float = 0.25
     """training-time random offset of the input features (about +-5 dB)"""
-    n_train: int = 1200
-    """training examples (manifest data/beat_training/train.json; 900 mixed, 300 solo melodies)"""
-    n_validation: int = 160
-    """validation examples (manifest data/beat_training/validation.json; 120 mixed, 40 solo)"""
+    n_train: int = 1560
+    """training examples (manifest data/beat_training/train.json; 900 mixed, 300 solo melodies,
+    360 compound-meter or swung melodies)"""
+    n_validation: int = 220
+    """validation examples (manifest data/beat_training/validation.json; 120 mixed, 40 solo,
+    60 compound-meter or swung)"""
     eval_every: int = 5
     """epochs between validation decodes"""
     seed: int = 1
@@ -366,12 +368,14 @@ def select_model(candidates: dict, variant: str, table_path=None, ship: bool = T
 
 def compare_on_validation(folders: dict, variant: str, val_examples) -> list[dict]:
     """Mean validation F-measure of trained model folders, each decoded with its own chosen HMM
-    (hmm.json), over all examples and over the mixed and the solo-melody ones."""
+    (hmm.json), over all examples and over the mixed, the solo-melody and the meter-segment
+    (compound or swung) ones."""
     from mw_lib.music import beatdata
     from mw_lib.music.evaluate import score_beats
     from mw_lib.music.neural import decoder_for, hmm_config
 
     n_mixed = beatdata.N_MIXED["validation"]
+    n_solo = n_mixed + beatdata.N_SOLO["validation"]
     rows = []
     for name, folder in folders.items():
         model = ActivationModel.load(folder)
@@ -382,7 +386,8 @@ def compare_on_validation(folders: dict, variant: str, val_examples) -> list[dic
         rows.append({"variant": variant, "candidate": name, "n_train": side["n_train"],
                      "epochs": side["config"]["epochs"], "validation_f": float(f.mean()),
                      "validation_f_mixed": float(f[:n_mixed].mean()),
-                     "validation_f_solo": float(f[n_mixed:].mean()) if f.size > n_mixed else None,
+                     "validation_f_solo": float(f[n_mixed:n_solo].mean()) if f.size > n_mixed else None,
+                     "validation_f_meter": float(f[n_solo:].mean()) if f.size > n_solo else None,
                      "n_validation": int(f.size), "folder": str(folder)})
     return rows
 
