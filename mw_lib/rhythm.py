@@ -40,6 +40,8 @@ N_PER_CONTROL = int(round(c.CONTROL_TIMESTEP / c.PHYSICS_TIMESTEP))
 # Every shipped training seed of a modulator: high_level_{reward}_s{seed}; HIGH_LEVEL_DIRS hold a
 # copy of the seed chosen on the validation tracks (`mw_lib.modulator_selection`).
 SEED_DIR = "high_level_{reward}_s{seed}"
+# The paper arm's modulators (mw_lib.train_high_level.arm_configs('paper', ...)).
+PAPER_SEED_DIR = "high_level_paper_{reward}_s{seed}"
 # Synthetic training tracks: count, length (s) and tempo range (BPM, 1.05-3.9 Hz at fold 1).
 N_SYNTHETIC = 60
 SYNTHETIC_SECONDS = 30.0
@@ -229,9 +231,13 @@ def load_high_level(reward: str = "rhythm", folder=None) -> HighLevelPolicy:
     return HighLevelPolicy.load(folder)
 
 
-def seed_dir(reward: str, seed: int) -> Path:
-    """Returns the folder of the modulator trained with `reward` and `seed`."""
-    return CHECKPOINTS_DIR / SEED_DIR.format(reward=reward, seed=seed)
+def seed_dir(reward: str, seed: int, arm: str = "ours") -> Path:
+    """Returns the folder of the modulator of one arm ('ours' or 'paper') trained with `reward`
+    and `seed`."""
+    if arm not in ("ours", "paper"):
+        raise CheckpointError(f"unknown arm {arm!r}; 'ours' or 'paper'")
+    pattern = SEED_DIR if arm == "ours" else PAPER_SEED_DIR
+    return CHECKPOINTS_DIR / pattern.format(reward=reward, seed=seed)
 
 
 def low_level_for(high_policy):

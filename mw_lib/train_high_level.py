@@ -10,7 +10,7 @@ modulator on top of a frozen low-level policy and writes into `out_dir`:
                           (Table I tracks, no domain randomization)
     tensorboard/          TensorBoard logs (SB3's scalars and every reward term as reward/<name>)
 
-    python -m mw_lib.train_high_level --reward rhythm --out DIR [--total-steps N] [--seed S]
+    python -m mw_lib.train_high_level [--arm ours|paper] --reward rhythm --out DIR [--total-steps N] [--seed S]
                                       [--low-level FOLDER] [--max-wall-s S] [--ship]
 
 One high-level step is 50 ms of simulated time: 5 low-level policy steps, 25 physics steps.
@@ -30,10 +30,28 @@ from mw_lib import REPO_ROOT
 from mw_lib.tasks.phase_modulation import ModulationConfig
 
 
+# The two arms of the high-level experiment (issue 17). 'paper': the paper's stage 2 with nothing
+# added: the 11-element observation into a plain MLP (VecNormalize's running scaling, as any SB3
+# MLP), delta_omega applied as it comes (no moving average, no low-pass, no rate or effort cost),
+# phase targets at phi_RF = 3 pi / 2 (the paper's definition: no footfall calibration), no
+# shaping, no phase-jump augmentation. 'ours': this project's defaults (every addition on).
+ARMS = ("ours", "paper")
+# The paper gives no bound on delta_omega. The paper arm takes the largest correction that keeps
+# omega_tilde inside the low level's trained 1-4 Hz from the middle of that range, 2 pi x 1.5 Hz
+# (omega_tilde is clipped to 1-4 Hz in both arms); ours is +-3 rad/s (DELTA_OMEGA_MAX).
+PAPER_DELTA_OMEGA_MAX = 2.0 * np.pi * 1.5
+# Where the paper is silent and both arms share a choice: the PPO hyper-parameters below, the
+# 64-64 tanh networks (SB3's MlpPolicy size), the initial action std as a fraction of the bound
+# (log_std_init), the low level's domain randomization while the modulator trains, the training
+# tracks and the 800 k-step budget.
+
+
 @dataclasses.dataclass(frozen=True)
 class HighLevelConfig:
     """Hyper-parameters of the modulator's PPO run (every field documented)."""
 
+    arm: str = "ours"
+    """which arm of the experiment ('ours' or 'paper', `arm_configs`); checked by `check_arm`"""
     seed: int = 1
     """seed of the task's random generator, PPO and torch"""
     total_steps: int = 800_000
@@ -90,6 +108,62 @@ class HighLevelConfig:
     """evaluate on the Table I stand-ins at the end and store the metrics in the sidecar"""
 
 
+def arm_configs(arm: str, reward: str = "rhythm", **overrides) -> tuple[HighLevelConfig, ModulationConfig]:
+    """(HighLevelConfig, ModulationConfig) of one arm and reward; `overrides` go to the
+    HighLevelConfig (seed, total_steps, n_threads, ...). The two arms differ exactly in the pieces
+    `ARM_DIFFERENCES` names."""
+    if arm not in ARMS:
+        raise ValueError(f"arm must be one of {ARMS}, got {arm!r}")
+    if arm == "ours":
+        return HighLevelConfig(arm="ours", **overrides), ModulationConfig(reward=reward)
+    cfg = HighLevelConfig(arm="paper", relative_phase_features=False, calibrate_footfall=False,
+                          **overrides)
+    mod = ModulationConfig(reward=reward, delta_omega_max=PAPER_DELTA_OMEGA_MAX,
+                           delta_omega_rate_cost=0.0, delta_omega_cost=0.0, delta_omega_filter_s=0.0,
+                           delta_omega_filter_cycles=0.0, phase_potential_scale=0.0,
+                           phase_jump_prob=0.0, kinematic_phase_hz=(), kinematic_phase_rad=())
+    return cfg, mod
+
+
+# (config, field) pairs that differ between the arms (everything else is shared).
+ARM_DIFFERENCES = (("high", "relative_phase_features"), ("high", "calibrate_footfall"),
+                   ("modulation", "delta_omega_max"), ("modulation", "delta_omega_rate_cost"),
+                   ("modulation", "delta_omega_filter_cycles"))
+
+
+def check_arm(cfg: HighLevelConfig, mod_cfg: ModulationConfig) -> None:
+    """Raises ValueError when a paper-arm run carries one of this project's additions."""
+    if cfg.arm not in ARMS:
+        raise ValueError(f"arm must be one of {ARMS}, got {cfg.arm!r}")
+    if cfg.arm != "paper":
+        return
+    added = [name for name, on in (
+        ("the relative-phase layer", cfg.relative_phase_features),
+        ("the footfall calibration", cfg.calibrate_footfall or bool(mod_cfg.kinematic_phase_hz)),
+        ("the delta_omega rate cost", mod_cfg.delta_omega_rate_cost != 0),
+        ("the delta_omega effort cost", mod_cfg.delta_omega_cost != 0),
+        ("the cycle-mean filter", mod_cfg.delta_omega_filter_cycles != 0),
+        ("the low-pass filter", mod_cfg.delta_omega_filter_s != 0),
+        ("the phase potential", mod_cfg.phase_potential_scale != 0),
+        ("phase-jump augmentation", mod_cfg.phase_jump_prob != 0)) if on]
+    if added:
+        raise ValueError(f"a paper-arm run carries {', '.join(added)} (use arm_configs('paper', ...))")
+
+
+def policy_kwargs_for(cfg: HighLevelConfig) -> dict:
+    """SB3 policy_kwargs of a modulator: tanh MLPs of `net_arch`, with the relative-phase feature
+    layer when `relative_phase_features`."""
+    import torch
+
+    kwargs = dict(net_arch=dict(pi=list(cfg.net_arch), vf=list(cfg.net_arch)),
+                  activation_fn=torch.nn.Tanh, log_std_init=cfg.log_std_init)
+    if cfg.relative_phase_features:
+        from mw_lib.modulator_network import RelativePhaseFeatures
+
+        kwargs["features_extractor_class"] = RelativePhaseFeatures
+    return kwargs
+
+
 def _callback(vec_env, cfg: HighLevelConfig):
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -143,6 +217,7 @@ def train_high_level(cfg: HighLevelConfig = HighLevelConfig(),
     from mw_lib.tasks.phase_tracking import TaskConfig
     from mw_lib.train import config_to_dict, git_commit
 
+    check_arm(cfg, mod_cfg)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     commit = git_commit()
@@ -172,12 +247,7 @@ def train_high_level(cfg: HighLevelConfig = HighLevelConfig(),
     # are not rescaled for it; rewards are normalized either way.
     venv = VecNormalize(env, norm_obs=not cfg.relative_phase_features, norm_reward=True, clip_obs=10.0,
                         gamma=cfg.gamma)
-    policy_kwargs = dict(net_arch=dict(pi=list(cfg.net_arch), vf=list(cfg.net_arch)),
-                         activation_fn=torch.nn.Tanh, log_std_init=cfg.log_std_init)
-    if cfg.relative_phase_features:
-        from mw_lib.modulator_network import RelativePhaseFeatures
-
-        policy_kwargs["features_extractor_class"] = RelativePhaseFeatures
+    policy_kwargs = policy_kwargs_for(cfg)
     lr0, lr1 = cfg.learning_rate, cfg.learning_rate_final
     model = PPO(
         "MlpPolicy", venv, learning_rate=lambda progress: lr1 + (lr0 - lr1) * progress,
@@ -201,6 +271,7 @@ def train_high_level(cfg: HighLevelConfig = HighLevelConfig(),
     steps = int(model.num_timesteps)
     sidecar = {
         "kind": "high_level_phase_modulator",
+        "arm": cfg.arm,
         "reward": mod_cfg.reward,
         "ppo_config": config_to_dict(cfg),
         "modulation_config": config_to_dict(mod_cfg),
@@ -220,9 +291,10 @@ def train_high_level(cfg: HighLevelConfig = HighLevelConfig(),
         "env_steps_per_s": steps / wall,
         "stopped_early_by_wall_budget": bool(callback.stopped_early),
         "command": "python -m mw_lib.train_high_level " + " ".join(
-            [f"--reward {mod_cfg.reward}", f"--out {out_dir}", f"--total-steps {cfg.total_steps}",
-             f"--seed {cfg.seed}", f"--low-level {low_rel}"]
-            + ([] if cfg.relative_phase_features else ["--no-relative-phases"])
+            [f"--arm {cfg.arm}", f"--reward {mod_cfg.reward}", f"--out {out_dir}",
+             f"--total-steps {cfg.total_steps}", f"--seed {cfg.seed}", f"--low-level {low_rel}",
+             f"--n-envs {cfg.n_envs}", f"--n-threads {cfg.n_threads}"]
+            + ([] if cfg.relative_phase_features or cfg.arm == "paper" else ["--no-relative-phases"])
             + ([f"--max-wall-s {cfg.max_wall_s:g}"] if cfg.max_wall_s else [])),
     }
     if cfg.final_eval:
@@ -251,6 +323,9 @@ def evaluate_table1(high, low, seconds: float = 20.0) -> list[dict]:
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--arm", choices=ARMS, default="ours",
+                        help="'paper': the paper's setup with nothing added; 'ours': every addition "
+                             "(default ours; arm_configs)")
     parser.add_argument("--reward", choices=("rhythm", "reward1", "reward2"), default="rhythm")
     parser.add_argument("--out", required=True, type=Path)
     parser.add_argument("--total-steps", type=int, default=HighLevelConfig.total_steps)
@@ -269,17 +344,18 @@ def main(argv=None):
                              "(the main high_level_<reward>/ is chosen among the seeds by "
                              "tools/select_modulator.py)")
     args = parser.parse_args(argv)
-    cfg = HighLevelConfig(total_steps=args.total_steps, seed=args.seed, n_envs=args.n_envs,
-                          n_threads=args.n_threads, max_wall_s=args.max_wall_s, final_eval=not args.no_eval,
-                          relative_phase_features=not args.no_relative_phases)
-    sidecar = train_high_level(cfg, ModulationConfig(reward=args.reward), args.out, args.low_level,
-                               quiet=False)
+    overrides = dict(total_steps=args.total_steps, seed=args.seed, n_envs=args.n_envs,
+                     n_threads=args.n_threads, max_wall_s=args.max_wall_s, final_eval=not args.no_eval)
+    if args.arm == "ours" and args.no_relative_phases:
+        overrides["relative_phase_features"] = False
+    cfg, mod_cfg = arm_configs(args.arm, args.reward, **overrides)
+    sidecar = train_high_level(cfg, mod_cfg, args.out, args.low_level, quiet=False)
     print(json.dumps({k: sidecar[k] for k in ("env_steps", "wall_time_s", "env_steps_per_s")}))
     if args.ship:
         from mw_lib.rhythm import seed_dir
         from mw_lib.train import ship
 
-        print("shipped to", ship(args.out, seed_dir(args.reward, args.seed)))
+        print("shipped to", ship(args.out, seed_dir(args.reward, args.seed, args.arm)))
     if "final_metrics" in sidecar:
         for row in sidecar["final_metrics"]:
             print(json.dumps({k: row[k] for k in ("track", "dt_max_s", "dt_mean_s", "omega_std",
