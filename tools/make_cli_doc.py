@@ -49,7 +49,11 @@ def _metavar(action: argparse.Action) -> str:
 
 def _relative(text: str) -> str:
     """Returns `text` with this checkout's absolute paths written relative to the repository."""
-    for root in {str(REPO_ROOT), str(REPO_ROOT.resolve())}:
+    roots = {str(REPO_ROOT), str(REPO_ROOT.resolve())}
+    library = sys.modules.get("mw_lib")
+    if library is not None and hasattr(library, "REPO_ROOT"):  # the checkout mw_lib came from
+        roots.add(str(library.REPO_ROOT))
+    for root in sorted(roots, key=len, reverse=True):
         text = text.replace(root + "/", "").replace(root, ".")
     return text
 
