@@ -359,4 +359,4 @@ def test_beats_command_reports_confidence_and_candidates(tmp_path):
             assert res["tempo_candidates"][0]["bpm"] == pytest.approx(110.0, rel=0.05)
     bad = subprocess.run([sys.executable, "-m", "mw_lib", "beats", str(path), "--online",
                           "--tracker", "librosa", "--json"], capture_output=True, text=True)
-    assert bad.returncode == 2 and "no online tracker" in bad.stderr
+    assert bad.returncode == 3 and "no online tracker" in bad.stderr

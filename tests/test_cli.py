@@ -23,5 +23,5 @@ def test_model_writes_a_standalone_mjcf_that_mujoco_loads(tmp_path):
 
 def test_model_into_a_missing_folder_is_a_clear_error(tmp_path):
     out = run("model", "--xml", str(tmp_path / "nope" / "go1.xml"), "--json")
-    assert out.returncode == 2
+    assert out.returncode == 3  # bad input (MwError); 2 is a usage error
     assert "output folder does not exist" in out.stderr and out.stdout == ""

@@ -60,7 +60,7 @@ def test_dance_rejects_bad_input(tmp_path, clean_120):
     with pytest.raises(MwError, match="warm-up"):
         rhythm.dance(clean_120[0], seconds=3.0)
     code = cli.main(["dance", str(tmp_path / "missing.wav"), "--json"])
-    assert code == 2
+    assert code == 3  # bad input (MwError); 2 is a usage error
 
 
 @needs_shipped

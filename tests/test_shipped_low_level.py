@@ -67,7 +67,7 @@ def test_track_frequency_prints_every_key():
 def test_track_frequency_rejects_bad_input_with_a_message():
     out = subprocess.run([sys.executable, "-m", "mw_lib", "track-frequency", "--freq-hz", "6",
                           "--json"], capture_output=True, text=True)
-    assert out.returncode == 2 and "outside the trained range" in out.stderr
+    assert out.returncode == 3 and "outside the trained range" in out.stderr
     assert out.stdout == ""
 
 

@@ -1,0 +1,88 @@
+"""`python -m mw_lib train-grf [--source predicted|constant] [--timesteps N] [--seed S] [--out DIR]
+--json`: the low-level policy for the 'predicted' (GRF-estimator curriculum, paper section III-C)
+or 'constant' G source, fine-tuned from a sim policy (`mw_lib.train_grf.fine_tune`).
+
+The PPO flags are the fields of `mw_lib.train.PPOConfig` with the fine-tune's defaults
+(`mw_lib.train_grf.FINE_TUNE_PPO`), the estimator's those of `mw_lib.grf_estimator.EstimatorConfig`
+(`--estimator-...`); the task config is the initial policy's (its sidecar), with the G source set.
+Writes policy.zip, vecnormalize.pkl, policy.json and, for 'predicted', grf_estimator.pt +
+grf_estimator.json into --out (a scratch folder by default; results/ only with --allow-results).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from mw_lib.commands._common import RepoPath
+
+NAME = "train-grf"
+HELP = ("fine-tune the low level for the 'predicted' G source (GRF-estimator curriculum) or the "
+        "feedback-free 'constant' one (mw_lib.train_grf.fine_tune)")
+DEFAULT_OUT = RepoPath("scratch/train_grf")
+SOURCES = ("predicted", "constant")
+STEP_ALIASES = {"total_steps": ["--steps", "--timesteps"]}
+
+
+def add_arguments(parser):
+    from mw_lib.checkpoints import low_level_dir
+    from mw_lib.commands._common import (add_config_arguments, add_out_arguments, optional_type,
+                                         param_default, repo_relative)
+    from mw_lib.grf_estimator import EstimatorConfig
+    from mw_lib.train_grf import FINE_TUNE_PPO, fine_tune
+
+    parser.add_argument("--source", choices=SOURCES, default=SOURCES[0],
+                        help="G source of the new policy: 'predicted' trains the GRF estimator during "
+                             "PPO and mixes it in with rho = iteration / N; 'constant' feeds G = 0.25")
+    parser.add_argument("--init", type=Path, default=repo_relative(low_level_dir("sim")), metavar="DIR",
+                        help="folder of the policy to start from (policy.zip + vecnormalize.pkl; "
+                             "its policy.json gives the task config; the default, the shipped sim "
+                             "policy, is relative to the repository)")
+    add_out_arguments(parser, DEFAULT_OUT)
+    parser.add_argument("--rho-iterations", type=optional_type(int), metavar="N",
+                        default=param_default(fine_tune, "rho_iterations"),
+                        help="N of rho = iteration / N for 'predicted' ('none': the run's number of "
+                             "PPO iterations)")
+    parser.add_argument("--final-eval", action=argparse.BooleanOptionalAction,
+                        default=param_default(fine_tune, "final_eval"),
+                        help="evaluate frequency tracking at the end, with the policy's G source")
+    parser.add_argument("--final-eval-seconds", type=float, metavar="X",
+                        default=param_default(fine_tune, "final_eval_seconds"),
+                        help="simulated seconds per frequency of that evaluation")
+    parser.add_argument("--quiet", action=argparse.BooleanOptionalAction,
+                        default=param_default(fine_tune, "quiet"),
+                        help="leave SB3's log table out of the output (it goes to stderr)")
+    add_config_arguments(parser, FINE_TUNE_PPO, dest="ppo", aliases=STEP_ALIASES,
+                         title="PPOConfig (mw_lib.train.PPOConfig), defaults of "
+                               "mw_lib.train_grf.FINE_TUNE_PPO")
+    add_config_arguments(parser, EstimatorConfig(), dest="estimator", prefix="estimator-")
+
+
+def run(args) -> dict:
+    from mw_lib.commands._common import (check_out_dir, config_from_args, repo_path,
+                                         stdout_to_stderr, training_result)
+    from mw_lib.errors import CheckpointError, MwError
+    from mw_lib.grf_estimator import ESTIMATOR_FILE, EstimatorConfig
+    from mw_lib.train_grf import FINE_TUNE_PPO, fine_tune
+
+    ppo_cfg = config_from_args(args, FINE_TUNE_PPO, dest="ppo")
+    estimator_cfg = config_from_args(args, EstimatorConfig(), dest="estimator")
+    if args.rho_iterations is not None and args.rho_iterations < 1:
+        raise MwError(f"--rho-iterations must be at least 1, got {args.rho_iterations}")
+    init = repo_path(args.init)
+    for name in ("policy.zip", "vecnormalize.pkl"):
+        if not (init / name).is_file():
+            raise CheckpointError(f"--init {init} lacks {name}")
+    out = check_out_dir(args.out, args.allow_results, keep=(init,))
+    start = time.perf_counter()
+    with stdout_to_stderr():
+        sidecar = fine_tune(args.source, init, out, ppo_cfg, estimator_cfg,
+                            rho_iterations=args.rho_iterations, final_eval=args.final_eval,
+                            final_eval_seconds=args.final_eval_seconds, quiet=args.quiet)
+    extra = {"source": args.source, "init": str(init), "ppo_iterations": sidecar["ppo_iterations"]}
+    if args.source == "predicted":
+        extra.update(estimator=str(out / ESTIMATOR_FILE),
+                     estimator_heldout_mse=sidecar["estimator_heldout_mse"],
+                     rho_iterations=sidecar["rho_iterations"])
+    return training_result(out, sidecar, time.perf_counter() - start, **extra)

@@ -1,0 +1,290 @@
+"""The one command line: train-low, train-grf, train-high, notebooks and report beside the library's
+commands. Every flag's help shows its default; the trainers' flags are their config dataclasses'
+fields; tiny runs write a checkpoint and its sidecar into --out and nothing under results/; usage
+errors exit with 2 and bad input (MwError) with 3, the message on stderr."""
+
+import argparse
+import dataclasses
+import json
+import subprocess
+import sys
+import uuid
+from pathlib import Path
+
+import pytest
+
+from mw_lib import RESULTS_DIR, cli
+from mw_lib.commands._common import config_from_args, field_docs
+
+NEW_COMMANDS = ("train-low", "train-grf", "train-high", "notebooks", "report")
+# Tiny PPO runs: one rollout of a few robots, no evaluation; seconds each.
+TINY_PPO = ("--timesteps", "64", "--n-envs", "4", "--n-steps", "16", "--batch-size", "64",
+            "--n-epochs", "1", "--n-threads", "1", "--torch-threads", "1", "--no-final-eval")
+TINY_HIGH = ("--timesteps", "32", "--n-envs", "4", "--n-steps", "8", "--batch-size", "32",
+             "--n-epochs", "1", "--n-threads", "1", "--n-synthetic", "2", "--n-standins", "0",
+             "--segment-seconds", "2", "--no-final-eval", "--no-calibrate-footfall")
+
+
+def run(*args, timeout=300):
+    return subprocess.run([sys.executable, "-m", "mw_lib", *args], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def subparsers(parser=None) -> dict:
+    parser = parser or cli.build_parser()
+    action = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return dict(action.choices)
+
+
+def snapshot(root: Path) -> dict:
+    """{relative path: (size, mtime)} of every file under root."""
+    return {str(p.relative_to(root)): (p.stat().st_size, p.stat().st_mtime_ns)
+            for p in root.rglob("*") if p.is_file()}
+
+
+# Names of the files the commands write (trainers, report). The check looks at these only: the
+# working tree is shared, and a notebook run beside the tests may rewrite results/executed/ and
+# results/figures/ meanwhile.
+WRITTEN_NAMES = ("policy.zip", "vecnormalize.pkl", "policy.json", "grf_estimator.pt",
+                 "grf_estimator.json", "progress.csv", "REPORT.md", "events.out.tfevents")
+
+
+@pytest.fixture
+def results_untouched():
+    """Asserts that the test wrote none of the commands' files under results/ (new, changed or
+    removed)."""
+    before = snapshot(RESULTS_DIR)
+    yield
+    after = snapshot(RESULTS_DIR)
+    changed = sorted(k for k in set(before) | set(after) if before.get(k) != after.get(k)
+                     and Path(k).name.startswith(WRITTEN_NAMES))
+    assert not changed, f"files under results/ changed: {changed[:10]}"
+
+
+# ---------------------------------------------------------------------------- help and flags
+
+def test_top_level_help_lists_every_command_and_the_exit_statuses():
+    out = run("--help")
+    assert out.returncode == 0, out.stderr
+    for name in (*NEW_COMMANDS, "model", "bench", "beats", "track-frequency", "dance"):
+        assert name in out.stdout, name
+    assert "exit status" in out.stdout
+    assert "2  usage error" in out.stdout and "3  bad input" in out.stdout
+    assert "2  usage error" in cli.__doc__ and "3  bad input" in cli.__doc__
+
+
+def test_every_flag_of_every_command_shows_its_default():
+    formatter = cli.HelpFormatter("prog")
+    for name, sub in subparsers().items():
+        for action in sub._actions:
+            if not action.option_strings or isinstance(action, argparse._HelpAction):
+                continue
+            assert action.help, f"{name} {action.option_strings[0]} has no help"
+            text = formatter._get_help_string(action)
+            assert action.required or "default" in text, f"{name} {action.option_strings[0]}"
+
+
+@pytest.mark.parametrize("command", NEW_COMMANDS)
+def test_help_of_a_new_command_lists_its_flags_with_defaults(command):
+    out = run(command, "--help")
+    assert out.returncode == 0, out.stderr
+    text = " ".join(out.stdout.split())
+    assert "exit status" in text
+    for action in subparsers()[command]._actions:
+        for flag in action.option_strings:
+            assert flag in text, (command, flag)
+    assert text.count("(default: ") >= sum(1 for a in subparsers()[command]._actions
+                                           if a.option_strings and a.help) - 1
+
+
+def _config_cases():
+    from mw_lib.grf_estimator import EstimatorConfig
+    from mw_lib.tasks.phase_modulation import ModulationConfig
+    from mw_lib.tasks.phase_tracking import TaskConfig
+    from mw_lib.train import PPOConfig
+    from mw_lib.train_grf import FINE_TUNE_PPO
+    from mw_lib.train_high_level import HighLevelConfig
+
+    return [("train-low", "ppo", PPOConfig()), ("train-low", "task", TaskConfig()),
+            ("train-grf", "ppo", FINE_TUNE_PPO), ("train-grf", "estimator", EstimatorConfig()),
+            ("train-high", "ppo", HighLevelConfig()), ("train-high", "task", ModulationConfig())]
+
+
+@pytest.mark.parametrize("command,dest,default", _config_cases(),
+                         ids=lambda x: x if isinstance(x, str) else type(x).__name__)
+def test_trainer_flags_are_the_config_fields_and_default_to_the_config(command, dest, default):
+    args = cli.build_parser([command]).parse_args([command])
+    assert config_from_args(args, default, dest=dest) == default
+    # Every documented field has its flag, whose help is the field's docstring.
+    help_text = " ".join(subparsers(cli.build_parser([command]))[command].format_help().split())
+    for field in dataclasses.fields(default):
+        if dataclasses.is_dataclass(getattr(default, field.name)):
+            continue
+        flag = "--" + ("estimator-" if dest == "estimator" else "") + field.name.replace("_", "-")
+        assert flag in help_text, flag
+        doc = field_docs(type(default)).get(field.name)
+        assert doc is None or doc[:30] in help_text, field.name
+
+
+def test_flags_build_the_configs_the_trainers_get():
+    from mw_lib.tasks.phase_tracking import TaskConfig
+    from mw_lib.train import PPOConfig
+
+    argv = ["train-low", "--timesteps", "5000", "--seed", "7", "--net-arch", "8", "8",
+            "--target-kl", "none", "--no-trajectory-prior", "--action-scale", "0.2", "0.5", "0.5",
+            "--reward-swing-contact", "-1.5", "--no-randomization-enabled", "--grf-source", "constant"]
+    args = cli.build_parser(argv).parse_args(argv)
+    assert config_from_args(args, PPOConfig(), dest="ppo") == dataclasses.replace(
+        PPOConfig(), total_steps=5000, seed=7, net_arch=(8, 8), target_kl=None)
+    task = config_from_args(args, TaskConfig(), dest="task")
+    base = TaskConfig()
+    assert task == dataclasses.replace(
+        base, trajectory_prior=False, action_scale=(0.2, 0.5, 0.5), grf_source="constant",
+        reward=dataclasses.replace(base.reward, swing_contact=-1.5),
+        randomization=dataclasses.replace(base.randomization, enabled=False))
+    for alias in ("--steps", "--total-steps"):
+        args = cli.build_parser(["train-low"]).parse_args(["train-low", alias, "9"])
+        assert getattr(args, "ppo.total_steps") == 9
+
+
+# ---------------------------------------------------------------------------- tiny training runs
+
+def _check_run(out, result, tmp_path, steps):
+    assert Path(result["out"]) == out.resolve()
+    for key in ("checkpoint", "vecnormalize", "sidecar"):
+        path = Path(result[key])
+        assert path.is_file() and tmp_path in path.parents, key
+    sidecar = json.loads(Path(result["sidecar"]).read_text())
+    assert result["steps"] == sidecar["env_steps"] >= steps
+    assert result["steps_per_s"] > 0 and result["wall_time_s"] > 0
+    assert result["command_wall_s"] >= result["wall_time_s"]
+    return sidecar
+
+
+@pytest.mark.slow
+def test_train_low_tiny_run_writes_into_out_and_not_results(tmp_path, results_untouched):
+    out = tmp_path / "low"
+    # SB3's log table and progress bar are on: they go to stderr, stdout is the one JSON object.
+    proc = run("train-low", *TINY_PPO, "--seed", "3", "--out", str(out), "--json")
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(proc.stdout)
+    sidecar = _check_run(out, result, tmp_path, 64)
+    assert sidecar["seed"] == result["seed"] == 3 and sidecar["ppo_config"]["n_envs"] == 4
+    import numpy as np
+
+    from mw_lib.policy import LowLevelPolicy
+
+    policy = LowLevelPolicy.load(out)  # the checkpoint and sidecar load back as a policy
+    assert policy(np.zeros((2, 53))).shape == (2, 12)
+
+
+@pytest.mark.slow
+def test_train_grf_tiny_run_writes_the_policy_and_its_estimator(tmp_path, results_untouched):
+    out = tmp_path / "grf"
+    proc = run("train-grf", "--source", "predicted", *TINY_PPO, "--quiet", "--no-progress-bar",
+               "--out", str(out), "--json")
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(proc.stdout)
+    sidecar = _check_run(out, result, tmp_path, 64)
+    assert sidecar["grf_source"] == "predicted" and Path(result["estimator"]).is_file()
+    assert sidecar["fine_tuned_from"]["folder"].endswith("low_level_sim")
+
+
+@pytest.mark.slow
+def test_train_high_tiny_run_writes_into_out_and_not_results(tmp_path, results_untouched):
+    out = tmp_path / "high"
+    proc = run("train-high", "--reward", "reward2", *TINY_HIGH, "--out", str(out), "--json")
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(proc.stdout)
+    sidecar = _check_run(out, result, tmp_path, 32)
+    assert sidecar["reward"] == result["reward"] == "reward2"
+    assert sidecar["low_level"]["shipped"]
+
+
+def test_training_into_results_needs_the_explicit_flag(results_untouched):
+    target = RESULTS_DIR / "checkpoints" / f"cli_test_{uuid.uuid4().hex[:8]}"
+    for command in ("train-low", "train-grf", "train-high"):
+        proc = run(command, "--out", str(target), "--json")
+        assert proc.returncode == 3, (command, proc.stderr)
+        assert "--allow-results" in proc.stderr and proc.stdout == ""
+        assert not target.exists()
+
+
+# ---------------------------------------------------------------------------- notebooks and report
+
+def test_report_writes_to_out_and_leaves_the_committed_one_alone(tmp_path, results_untouched):
+    out = tmp_path / "rep" / "REPORT.md"
+    proc = run("report", "--out", str(out), "--json")
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(proc.stdout)
+    assert Path(result["path"]) == out and out.is_file() and not result["committed"]
+    assert "## Summary" in out.read_text() and result["verdicts"]
+
+
+@pytest.mark.slow
+@pytest.mark.notebook
+def test_notebooks_runs_a_smoke_notebook_into_out(tmp_path, results_untouched):
+    proc = run("notebooks", "--only", "00", "--smoke", "--out", str(tmp_path), "--json",
+               timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(proc.stdout)
+    assert [r["notebook"] for r in result["notebooks"]] == ["00_overview.ipynb"]
+    assert (tmp_path / "00_overview.ipynb").is_file() and result["smoke"]
+
+
+# ---------------------------------------------------------------------------- exit statuses
+
+@pytest.mark.parametrize("argv", [
+    ["nope"],
+    [],
+    ["train-low", "--timesteps", "abc"],
+    ["train-low", "--no-such-flag"],
+    ["train-low", "--action-scale", "0.2"],  # a tuple of floats keeps its length
+    ["train-high", "--reward", "bogus"],
+    ["train-grf", "--source", "sim"],
+    ["report", "--committed", "--out", "x.md"],
+    ["beats"],
+])
+def test_usage_errors_exit_with_2(argv, capsys):
+    with pytest.raises(SystemExit) as exc:
+        cli.main(argv)
+    assert exc.value.code == cli.EXIT_USAGE == 2
+    assert "usage:" in capsys.readouterr().err
+
+
+def test_a_usage_error_exits_with_2_from_the_shell():
+    proc = run("train-low", "--timesteps", "abc")
+    assert proc.returncode == 2 and "invalid int value" in proc.stderr and proc.stdout == ""
+
+
+def test_bad_input_exits_with_3_and_names_the_problem_on_stderr(tmp_path):
+    proc = run("beats", str(tmp_path / "missing.wav"), "--json")
+    assert proc.returncode == cli.EXIT_BAD_INPUT == 3
+    assert "error:" in proc.stderr and "missing.wav" in proc.stderr and proc.stdout == ""
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["train-high", "--phase-jump-prob", "2"], "phase_jump_prob"),
+    (["train-high", "--gamma", "0.99", "--phase-potential-scale", "1", "--out", "{tmp}/h"],
+     "discount"),  # rejected by train_high_level itself
+    (["train-grf", "--init", "{tmp}"], "lacks policy.zip"),
+    (["train-high", "--low-level", "{tmp}"], "no policy.zip"),
+    (["train-low", "--init", "{tmp}"], "lacks policy.zip"),
+    (["notebooks", "--only", "99", "--smoke", "--out", "{tmp}"], "no notebook 99"),
+    (["notebooks", "--only", "x1"], "NN prefixes"),
+    (["report", "--out", str(RESULTS_DIR / "REPORT.md")], "--committed"),
+    (["report", "--inputs", "{tmp}/none", "--out", "{tmp}/r.md"], "not a folder"),
+])
+def test_bad_input_of_the_new_commands_exits_with_3(argv, message, tmp_path, capsys):
+    argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
+    assert cli.main(argv) == 3
+    captured = capsys.readouterr()
+    assert captured.out == "" and message in captured.err and captured.err.startswith("error: ")
+
+
+def test_console_script_is_the_same_entry_point():
+    script = Path(sys.executable).parent / "mw_lib"
+    if not script.exists():
+        pytest.skip("the mw_lib console script is not installed in this environment")
+    proc = subprocess.run([str(script), "report", "--help"], capture_output=True, text=True)
+    assert proc.returncode == 0 and "--committed" in proc.stdout
