@@ -68,3 +68,23 @@ def test_paper_arm_checkpoints_have_their_own_folders():
 
     assert seed_dir("rhythm", 2).name == "high_level_rhythm_s2"
     assert seed_dir("rhythm", 2, "paper").name == "high_level_paper_rhythm_s2"
+
+
+def test_train_high_command_takes_the_paper_arm_defaults():
+    from mw_lib.commands.train_high import _apply_arm
+    from mw_lib.errors import MwError
+
+    ours_high, ours_mod = arm_configs("ours", "reward2")
+    # `--arm paper --seed 2`: every other field from the paper arm.
+    high, mod = _apply_arm(dataclasses.replace(ours_high, arm="paper", seed=2), ours_mod)
+    paper_high, paper_mod = arm_configs("paper", "reward2", seed=2)
+    assert (high, mod) == (paper_high, paper_mod)
+    check_arm(high, mod)
+    # A flag given explicitly wins, and check_arm then refuses an addition.
+    high, mod = _apply_arm(dataclasses.replace(ours_high, arm="paper"),
+                           dataclasses.replace(ours_mod, delta_omega_rate_cost=0.5))
+    with pytest.raises(ValueError, match="rate cost"):
+        check_arm(high, mod)
+    assert _apply_arm(ours_high, ours_mod) == (ours_high, ours_mod)
+    with pytest.raises(MwError, match="--arm"):
+        _apply_arm(dataclasses.replace(ours_high, arm="other"), ours_mod)

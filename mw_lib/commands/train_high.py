@@ -58,6 +58,7 @@ def run(args) -> dict:
 
     cfg = config_from_args(args, HighLevelConfig(), dest="ppo")
     mod_cfg = config_from_args(args, ModulationConfig(), dest="task")
+    cfg, mod_cfg = _apply_arm(cfg, mod_cfg)
     low_level = repo_path(args.low_level)
     if not (low_level / "policy.zip").is_file():
         raise CheckpointError(f"--low-level {low_level} holds no policy.zip")
@@ -89,3 +90,27 @@ def _raised_in(err: BaseException, filename: str) -> bool:
     while tb is not None and tb.tb_next is not None:
         tb = tb.tb_next
     return tb is not None and tb.tb_frame.f_code.co_filename == filename
+
+
+def _apply_arm(cfg, mod_cfg):
+    """The flags' defaults are the 'ours' arm's; with `--arm paper` every field left at that
+    default takes the paper arm's value instead (`arm_configs`), and a flag given explicitly
+    wins (`check_arm` then refuses an addition in a paper-arm run)."""
+    import dataclasses
+
+    from mw_lib.errors import MwError
+    from mw_lib.train_high_level import ARMS, arm_configs
+
+    if cfg.arm not in ARMS:
+        raise MwError(f"--arm must be one of {ARMS}, not {cfg.arm!r}")
+    if cfg.arm == "ours":
+        return cfg, mod_cfg
+    ours = arm_configs("ours", mod_cfg.reward)
+    base = arm_configs(cfg.arm, mod_cfg.reward)
+    out = []
+    for given, default, arm_value in zip((cfg, mod_cfg), ours, base):
+        changed = {f.name: getattr(given, f.name) for f in dataclasses.fields(given)
+                   if getattr(given, f.name) != getattr(default, f.name)}
+        out.append(dataclasses.replace(arm_value, **changed))
+    return tuple(out)
+
