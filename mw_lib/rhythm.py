@@ -419,6 +419,75 @@ def evaluate_bank(high_policy, low_policy, bank: pm.MusicBank, seconds: float,
     return rows
 
 
+# Metrics every table of the rhythm experiments keeps per walk.
+METRIC_KEYS = ("dt_max_s", "dt_mean_s", "beat_f_measure", "omega_std", "fell")
+
+
+def evaluate_policies(policies: dict, low_policy, bank: pm.MusicBank, seconds: float,
+                      warmup_s: float = WARMUP_S, seed: int = 0, key_names=("name",)):
+    """Walks every modulator of `policies` ({key: policy}; a key is a tuple named by `key_names`,
+    or a single value) through every track of `bank`; returns a DataFrame with one row per
+    (key, track): the key columns, 'track' and METRIC_KEYS."""
+    import pandas as pd
+
+    rows = []
+    for key, policy in policies.items():
+        key = key if isinstance(key, tuple) else (key,)
+        if len(key) != len(key_names):
+            raise MwError(f"policy key {key} does not match the key names {key_names}")
+        for row in evaluate_bank(policy, low_policy, bank, seconds, warmup_s, seed=seed):
+            rows.append({**dict(zip(key_names, key)), "track": row["track"],
+                         **{k: row[k] for k in METRIC_KEYS}})
+    return pd.DataFrame(rows, columns=[*key_names, "track", *METRIC_KEYS])
+
+
+def seed_policies(arms=("ours", "paper"), rewards=pm.REWARDS, seeds=(1, 2, 3)) -> tuple[dict, list]:
+    """The shipped per-seed modulators of the arms: ({(arm, reward, seed): policy}, [missing
+    folders])."""
+    found, missing = {}, []
+    for arm in arms:
+        for reward in rewards:
+            for seed in seeds:
+                folder = seed_dir(reward, seed, arm)
+                if (folder / "policy.zip").exists():
+                    found[(arm, reward, seed)] = HighLevelPolicy.load(folder)
+                else:
+                    missing.append(str(folder))
+    return found, missing
+
+
+def summarize_over_seeds(table, by=("arm", "track", "reward")):
+    """Mean, standard deviation (ddof 1) and count over seeds of METRIC_KEYS (falls: the number
+    of seeds whose robot fell), grouped by `by`."""
+    df = table.copy()
+    df["fell"] = df["fell"].astype(int)
+    metrics = [k for k in METRIC_KEYS if k != "fell"]
+    out = df.groupby(list(by), sort=False).agg(
+        **{f"{m}_mean": (m, "mean") for m in metrics}, **{f"{m}_std": (m, "std") for m in metrics},
+        falls=("fell", "sum"), seeds=("seed", "nunique"))
+    return out
+
+
+def start_phase_summary(table):
+    """Per (key..., track, reward) over start phases: median and worst dt_max, the starts whose
+    worst beat is over 50 ms off, median and worst omega_std, the lowest F-measure, falls. `table`
+    has a 'start' column (from `evaluate_policies` on `start_phase_tracks`, track names split)."""
+    keys = [k for k in table.columns if k not in (*METRIC_KEYS, "start")]
+    return table.groupby(keys, sort=False).agg(
+        dt_max_median=("dt_max_s", "median"), dt_max_worst=("dt_max_s", "max"),
+        starts_over_50ms=("dt_max_s", lambda x: int((x > 0.05).sum())),
+        omega_std_median=("omega_std", "median"), omega_std_worst=("omega_std", "max"),
+        beat_f_measure_min=("beat_f_measure", "min"), falls=("fell", "sum"), starts=("start", "count"))
+
+
+def split_start_column(table):
+    """Splits start-phase track names 'mJS4_o3' into track 'mJS4' and start 3."""
+    df = table.copy()
+    parts = df["track"].str.rsplit("_o", n=1)
+    df["track"], df["start"] = parts.str[0], parts.str[1].astype(int)
+    return df
+
+
 @dataclasses.dataclass
 class DanceResult:
     """What `dance` found and did (see `as_dict` for the `dance` command's keys)."""

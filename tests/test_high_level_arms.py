@@ -88,3 +88,44 @@ def test_train_high_command_takes_the_paper_arm_defaults():
     assert _apply_arm(ours_high, ours_mod) == (ours_high, ours_mod)
     with pytest.raises(MwError, match="--arm"):
         _apply_arm(dataclasses.replace(ours_high, arm="other"), ours_mod)
+
+
+def test_summaries_over_seeds_and_start_phases_by_hand():
+    import pandas as pd
+
+    from mw_lib.rhythm import split_start_column, start_phase_summary, summarize_over_seeds
+
+    t = pd.DataFrame({"arm": ["paper"] * 3 + ["ours"] * 3, "reward": ["rhythm"] * 6,
+                      "seed": [1, 2, 3, 1, 2, 3], "track": ["mJS4"] * 6,
+                      "dt_max_s": [0.1, 0.2, 0.6, 0.01, 0.02, 0.03], "dt_mean_s": [0.0] * 6,
+                      "beat_f_measure": [1.0] * 6, "omega_std": [1.0, 2.0, 3.0, 0.01, 0.01, 0.01],
+                      "fell": [False, True, False, False, False, False]})
+    s = summarize_over_seeds(t)
+    paper = s.loc[("paper", "mJS4", "rhythm")]
+    assert paper["dt_max_s_mean"] == pytest.approx(0.3)
+    assert paper["omega_std_std"] == pytest.approx(1.0)  # ddof 1 of (1, 2, 3)
+    assert (paper["falls"], paper["seeds"]) == (1, 3)
+    assert s.loc[("ours", "mJS4", "rhythm")]["falls"] == 0
+    sp = split_start_column(t.assign(track=[f"mJS4_o{k}" for k in (0, 1, 2, 0, 1, 2)]).drop(columns="seed"))
+    assert list(sp["start"]) == [0, 1, 2, 0, 1, 2] and set(sp["track"]) == {"mJS4"}
+    summ = start_phase_summary(sp)
+    row = summ.loc[("paper", "rhythm", "mJS4")]
+    assert (row["dt_max_worst"], row["starts_over_50ms"], row["starts"]) == (0.6, 3, 3)
+    assert summ.loc[("ours", "rhythm", "mJS4")]["starts_over_50ms"] == 0
+
+
+def test_evaluate_policies_keys_every_walk():
+    from mw_lib.rhythm import METRIC_KEYS, ZeroModulator, evaluate_policies
+    from tests.test_phase_modulation import ZeroLowLevel, steady_bank
+
+    bank = steady_bank(seconds=8.0)
+    table = evaluate_policies({("paper", "rhythm", 1): ZeroModulator(), ("ours", "rhythm", 1): ZeroModulator()},
+                              ZeroLowLevel(), bank, seconds=6.0, warmup_s=2.0, key_names=("arm", "reward", "seed"))
+    assert list(table.columns) == ["arm", "reward", "seed", "track", *METRIC_KEYS]
+    assert len(table) == 2 and set(table["arm"]) == {"paper", "ours"}
+    # Same modulator, same walk: the two rows agree.
+    a, b = table.iloc[0], table.iloc[1]
+    for k in METRIC_KEYS:
+        assert a[k] == b[k] or (np.isnan(a[k]) and np.isnan(b[k]))
+    with pytest.raises(Exception, match="key names"):
+        evaluate_policies({("paper",): ZeroModulator()}, ZeroLowLevel(), bank, 6.0, key_names=("arm", "seed"))
