@@ -6,6 +6,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from mw_lib import analysis
+from mw_lib.common_plots import legend_outside
 from mw_lib.go1 import constants as c
 
 # One colour per G source, used in every figure.
@@ -21,12 +22,12 @@ def prediction_trace(trace: dict, legs=(0, 1, 2, 3), axes=None):
                                  squeeze=False)
         axes = axes[:, 0]
     for ax, leg in zip(axes, legs):
-        ax.plot(trace["t"], trace["g_sim"][:, leg], color="k", lw=1.4, label="G_sim (simulator)")
+        ax.plot(trace["t"], trace["g_sim"][:, leg], color="k", lw=1.4, label=r"$G_{sim}$ (simulator)")
         ax.plot(trace["t"], trace["g_pred"][:, leg], color=SOURCE_COLORS["predicted"], lw=1.2,
-                ls="--", label="G_pred (estimator)")
-        ax.set_ylabel(f"G {c.LEG_NAMES[leg]}")
+                ls="--", label=r"$G_{pred}$ (estimator)")
+        ax.set_ylabel(f"$G_{{{c.LEG_NAMES[leg]}}}$ (body w.)")
         ax.set_ylim(-0.05, 1.05)
-    axes[0].legend(loc="upper right", fontsize=8, ncol=2)
+    legend_outside(axes[0])
     axes[-1].set_xlabel("time (s)")
     return axes
 
@@ -49,7 +50,7 @@ def grf_rf_by_source(traces_by_source: dict, freq_hz: float, n_samples: int = 25
         ax.plot(t, g, color=SOURCE_COLORS[source], lw=1.0)
         for td in analysis.touchdown_times(g, dt):
             ax.axvline(td, color="r", ls="--", lw=0.7)
-        ax.set_ylabel("G_RF")
+        ax.set_ylabel(r"$G_{RF}$ (body w.)")
         ax.set_title(f"{SOURCE_LABELS[source]} · f = {tr['freqs_hz'][i]:.1f} Hz", fontsize=9)
     axes[-1].set_xlabel(f"time after the {warmup_s:.0f}-s warm-up (s)")
     return axes
@@ -77,9 +78,9 @@ def deviation_by_source(rows_by_source: dict, ax=None, target_hz: float = 0.05):
     if worst > 0.5:  # a policy that loses the frequency: keep the others readable
         ax.set_yscale("symlog", linthresh=0.1)
     ax.axhline(0, color="k", lw=0.6)
-    ax.set_xlabel("commanded stepping frequency f (Hz)")
+    ax.set_xlabel("commanded stepping frequency $f$ (Hz)")
     ax.set_ylabel("frequency deviation (Hz)")
-    ax.legend(fontsize=8)
+    legend_outside(ax)
     return ax
 
 
@@ -113,7 +114,8 @@ def settling(results: list, ax_curve=None, ax_bar=None):
     ax_curve.set_xlabel("time after the walk command (s)")
     ax_curve.set_ylabel("trot error of the timing phases (rad)")
     ax_curve.set_ylim(0, np.pi)
-    ax_curve.legend(fontsize=7, ncol=2)
+    ax_curve.legend(fontsize=7, ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.16),
+                    borderaxespad=0.0)
     ax_bar.set_yticks(positions, labels, fontsize=8)
     ax_bar.set_xlabel(f"settle time (s; x: none within {results[0]['seconds']:.0f} s)")
     return ax_curve, ax_bar

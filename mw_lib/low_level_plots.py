@@ -10,17 +10,21 @@ from mw_lib import analysis
 
 def learning_curves(progress, axes=None):
     """Plots episode return, forward-velocity tracking and r_Phase against environment steps."""
+    from matplotlib.ticker import MaxNLocator
+
     if axes is None:
         _, axes = plt.subplots(1, 3, figsize=(13, 3.2))
     steps = progress["time/total_timesteps"] / 1e6
     axes[0].plot(steps, progress["rollout/ep_rew_mean"])
-    axes[0].set(title="episode return", xlabel="env steps (M)")
+    axes[0].set(title="episode return", ylabel="return (sum of step rewards)")
     axes[1].plot(steps, progress["reward/tracking_lin_vel"], label="velocity tracking")
-    axes[1].set(title="velocity tracking term (per step)", xlabel="env steps (M)")
+    axes[1].set(title="velocity tracking term", ylabel="reward per 10-ms step")
     phase = progress["reward/stance_grf"] + progress["reward/swing_grf"]
     axes[2].plot(steps, phase)
-    axes[2].set(title="r_Phase (stance + swing terms, per step)", xlabel="env steps (M)")
+    axes[2].set(title=r"$r_{Phase}$ (stance + swing terms)", ylabel=r"$r_{Phase}$ per 10-ms step")
     for ax in axes:
+        ax.set_xlabel("env steps (millions)")
+        ax.xaxis.set_major_locator(MaxNLocator(nbins=5))
         ax.grid(alpha=0.3)
     return axes
 

@@ -10,6 +10,7 @@ import numpy as np
 from matplotlib.collections import LineCollection
 
 from mw_lib import oscillator as osc
+from mw_lib.common_plots import break_wraps, legend_outside, pi_ticks
 
 # Leg names in the paper's order and one colour each.
 LEG_NAMES = ("RF", "LF", "RH", "LH")
@@ -17,13 +18,6 @@ LEG_COLORS = ("tab:red", "tab:blue", "tab:green", "tab:orange")
 # Colours of the swing and stance halves of the ring.
 SWING_COLOR = "tab:blue"
 STANCE_COLOR = "tab:brown"
-
-
-def _break_wraps(phi):
-    """Returns a copy of a wrapped phase trace with NaN where it jumps across 0 / 2 pi (no vertical lines)."""
-    out = np.array(phi, dtype=float)
-    out[1:][np.abs(np.diff(out)) > np.pi] = np.nan
-    return out
 
 
 def _ring_axes(ax):
@@ -34,8 +28,13 @@ def _ring_axes(ax):
 
 
 def _mark_angle(ax, angle, label, radius=1.22, **kw):
+    """A dot on the unit ring at `angle` and its label outside the ring (beside it left and right)."""
     ax.plot([np.cos(angle)], [np.sin(angle)], "o", color="k", ms=4)
-    ax.text(radius * np.cos(angle), radius * np.sin(angle), label, ha="center", va="center", **kw)
+    x, y = np.cos(angle), np.sin(angle)
+    if abs(x) > 0.5:  # beside the ring: aligned away from it, so a long label cannot cross it
+        ax.text(1.1 * x, 1.1 * y, label, ha="left" if x > 0 else "right", va="center", **kw)
+    else:
+        ax.text(radius * x, radius * y, label, ha="center", va="center", **kw)
 
 
 def oscillator_loop_figure(freq_hz=2.0, grf_values=(0.0, 0.25, 0.5, 1.0), ring_grf=0.5):
@@ -50,11 +49,11 @@ def oscillator_loop_figure(freq_hz=2.0, grf_values=(0.0, 0.25, 0.5, 1.0), ring_g
 
     ax = axes[0]
     _ring_axes(ax)
-    ax.plot(np.cos(a[a < np.pi]), np.sin(a[a < np.pi]), color=SWING_COLOR, lw=6, label="swing [0, pi)")
+    ax.plot(np.cos(a[a < np.pi]), np.sin(a[a < np.pi]), color=SWING_COLOR, lw=6, label=r"swing $[0, \pi)$")
     ax.plot(np.cos(a[a >= np.pi]), np.sin(a[a >= np.pi]), color=STANCE_COLOR, lw=6,
-            label="stance [pi, 2 pi)")
-    for angle, label in [(0, "0 / 2pi\nlift-off"), (0.5 * np.pi, "pi/2\nmid swing"),
-                         (np.pi, "pi\ntouchdown"), (1.5 * np.pi, "3pi/2\nkinematic beat")]:
+            label=r"stance $[\pi, 2\pi)$")
+    for angle, label in [(0, "$0$ / $2\\pi$\nlift-off"), (0.5 * np.pi, "$\\pi/2$\nmid swing"),
+                         (np.pi, "$\\pi$\ntouchdown"), (1.5 * np.pi, "$3\\pi/2$\nkinematic beat")]:
         _mark_angle(ax, angle, label, fontsize=8)
     ax.annotate("", xy=(0.25, 0.55), xytext=(0.55, 0.25),
                 arrowprops=dict(arrowstyle="->", color="k"))
@@ -71,28 +70,28 @@ def oscillator_loop_figure(freq_hz=2.0, grf_values=(0.0, 0.25, 0.5, 1.0), ring_g
     lc = LineCollection(segs, cmap="coolwarm", norm=plt.Normalize(-lim, lim), lw=7)
     lc.set_array(0.5 * (feedback[:-1] + feedback[1:]))
     ax.add_collection(lc)
-    fig.colorbar(lc, ax=ax, fraction=0.046, pad=0.02, label="-sigma G cos(phi) (rad/s)")
-    ax.text(-0.55, 0, "accelerates\n(landing)\npi/2..3pi/2", ha="center", va="center", fontsize=8,
+    fig.colorbar(lc, ax=ax, fraction=0.046, pad=0.02, label=r"$-\sigma\,G\,\cos\phi$ (rad/s)")
+    ax.text(-0.5, 0, "accelerates\n(landing)\n$\\pi/2$ .. $3\\pi/2$", ha="center", va="center", fontsize=8,
             color="tab:red")
-    ax.text(0.55, 0, "decelerates\n(lift-off)\n3pi/2..pi/2", ha="center", va="center", fontsize=8,
+    ax.text(0.5, 0, "decelerates\n(lift-off)\n$3\\pi/2$ .. $\\pi/2$", ha="center", va="center", fontsize=8,
             color="tab:blue")
-    for angle, label in [(0.5 * np.pi, "pi/2"), (1.5 * np.pi, "3pi/2")]:
+    for angle, label in [(0.5 * np.pi, r"$\pi/2$"), (1.5 * np.pi, r"$3\pi/2$")]:
         _mark_angle(ax, angle, label, fontsize=8)
-    ax.set_title(f"(b) feedback term, G = {ring_grf}")
+    ax.set_title(f"(b) feedback term, $G$ = {ring_grf}")
 
     ax = axes[2]
     for g in grf_values:
         rate = osc.phase_rate(a[None], np.full((1, a.size), g), [omega], [osc.WALK_SIGMA],
                               [osc.WALK_XI])[0]
-        ax.plot(a, rate / (2 * np.pi), label=f"G = {g}")
+        ax.plot(a, rate / (2 * np.pi), label=f"$G$ = {g}")
     ax.axvspan(0, np.pi, color=SWING_COLOR, alpha=0.08)
     ax.axvspan(np.pi, 2 * np.pi, color=STANCE_COLOR, alpha=0.08)
     ax.axhline(freq_hz, color="k", lw=0.8, ls=":")
-    ax.set_xticks(np.arange(5) * 0.5 * np.pi, ["0", "pi/2", "pi", "3pi/2", "2pi"])
-    ax.set_xlabel("phase phi (rad)")
-    ax.set_ylabel("dphi/dt / 2 pi (Hz)")
-    ax.set_title(f"(c) phase rate over the ring, f = {freq_hz} Hz (shaded: swing | stance)")
-    ax.legend(fontsize=8)
+    pi_ticks(ax, [0.0, 0.5, 1.0, 1.5, 2.0], axis="x")
+    ax.set_xlabel(r"phase $\phi$ (rad)")
+    ax.set_ylabel(r"$\dot\phi / 2\pi$ (Hz)")
+    ax.set_title(f"(c) phase rate over the ring, $f$ = {freq_hz} Hz\n(shaded: swing | stance)")
+    legend_outside(ax)
     fig.tight_layout()
     return fig
 
@@ -111,21 +110,22 @@ def free_running_figure(freqs_hz, seconds, constant_g=osc.CONSTANT_G, physics_dt
     fig, axes = plt.subplots(1, 3, figsize=(15, 4))
     colors = plt.cm.viridis(np.linspace(0, 0.9, n))
     for k in range(n):
-        axes[0].plot(t, _break_wraps(phi_free[:, k, 0]), color=colors[k], label=f"{freqs_hz[k]:g} Hz")
-        axes[1].plot(t, _break_wraps(phi_const[:, k, 0]), color=colors[k], label=f"{freqs_hz[k]:g} Hz")
+        axes[0].plot(*break_wraps(t, phi_free[:, k, 0]), color=colors[k], label=f"{freqs_hz[k]:g} Hz")
+        axes[1].plot(*break_wraps(t, phi_const[:, k, 0]), color=colors[k], label=f"{freqs_hz[k]:g} Hz")
         rate = osc.phase_rate(phi_const[:, k, :1], g[:, k, :1], omega[k], sigma[k], xi[k])[:, 0]
         axes[2].plot(phi_const[:, k, 0], rate / (2 * np.pi), ".", ms=1.5, color=colors[k],
                      label=f"{freqs_hz[k]:g} Hz")
-    axes[0].set_title("free running, G = 0: phi = omega t")
-    axes[1].set_title(f"feedback-free mode, G = {constant_g}")
+    axes[0].set_title(r"free running, $G$ = 0: $\phi = \omega t$")
+    axes[1].set_title(f"feedback-free mode, $G$ = {constant_g}")
     for ax in axes[:2]:
         ax.set_xlabel("time (s)")
-        ax.set_ylabel("phase (rad)")
-    axes[2].set_title(f"phase portrait, G = {constant_g}")
-    axes[2].set_xlabel("phase phi (rad)")
-    axes[2].set_ylabel("dphi/dt / 2 pi (Hz)")
-    axes[2].set_xticks(np.arange(5) * 0.5 * np.pi, ["0", "pi/2", "pi", "3pi/2", "2pi"])
-    axes[0].legend(fontsize=8, loc="upper right")
+        ax.set_ylabel(r"phase $\phi$ (rad)")
+        pi_ticks(ax, [0.0, 0.5, 1.0, 1.5, 2.0])
+    axes[2].set_title(f"phase portrait, $G$ = {constant_g}")
+    axes[2].set_xlabel(r"phase $\phi$ (rad)")
+    axes[2].set_ylabel(r"$\dot\phi / 2\pi$ (Hz)")
+    pi_ticks(axes[2], [0.0, 0.5, 1.0, 1.5, 2.0], axis="x")
+    legend_outside(axes[2], title="f")
     fig.tight_layout()
     return fig
 
@@ -136,23 +136,23 @@ def stand_figure(t, phi, grf_range=(0.13, 1.0)):
     fig, axes = plt.subplots(1, 2, figsize=(12, 4))
     ax = axes[0]
     for k in range(phi.shape[1]):
-        ax.plot(t, _break_wraps(phi[:, k]), lw=1)
-    ax.axhline(1.5 * np.pi, color="k", ls="--", lw=0.8, label="3 pi / 2")
-    ax.set_yticks(np.arange(5) * 0.5 * np.pi, ["0", "pi/2", "pi", "3pi/2", "2pi"])
+        ax.plot(*break_wraps(t, phi[:, k]), lw=1)
+    ax.axhline(1.5 * np.pi, color="k", ls="--", lw=0.8, label=r"$3\pi/2$")
+    pi_ticks(ax, [0.0, 0.5, 1.0, 1.5, 2.0])
     ax.set_xlabel("time (s)")
-    ax.set_ylabel("phase (rad)")
-    ax.set_title("stand mode (omega = 1, sigma = 4, xi = 1), G = 0.25 on every leg")
-    ax.legend()
+    ax.set_ylabel(r"phase $\phi$ (rad)")
+    ax.set_title(r"stand mode ($\omega$ = 1, $\sigma$ = 4, $\xi$ = 1), $G$ = 0.25 on every leg")
+    legend_outside(ax)
     ax = axes[1]
     g = np.linspace(*grf_range, 200)
     phi_star = osc.stable_phase(g)
     ax.plot(g, phi_star)
     ax.axhline(1.5 * np.pi, color="k", ls="--", lw=0.8)
     ax.axvline(0.25, color="k", ls=":", lw=0.8)
-    ax.set_yticks(np.arange(4, 9) * 0.25 * np.pi, ["pi", "5pi/4", "3pi/2", "7pi/4", "2pi"])
-    ax.set_xlabel("normalized GRF G of the leg")
-    ax.set_ylabel("stable phase (rad)")
-    ax.set_title("where a loaded leg settles (none for G < 1/8)")
+    pi_ticks(ax, [1.0, 1.25, 1.5, 1.75, 2.0])
+    ax.set_xlabel(r"normalized GRF $G$ of the leg (body weights)")
+    ax.set_ylabel(r"stable phase $\phi^*$ (rad)")
+    ax.set_title(r"where a loaded leg settles (none for $G$ < 1/8)")
     fig.tight_layout()
     return fig
 
@@ -172,21 +172,23 @@ def trot_figure(runs, cycles_shown=3.0, freq_hz=2.0):
         rel = osc.wrap(osc.relative_phases(phi) + 0.5 * np.pi) - 0.5 * np.pi
         ax = axes[row, 0]
         for leg in range(1, 4):
-            ax.plot(t, rel[:, leg], ".", ms=1, color=LEG_COLORS[leg], label=f"{LEG_NAMES[leg]} - RF")
+            ax.plot(t, rel[:, leg], ".", ms=1, color=LEG_COLORS[leg], label=f"$\\phi_{{{LEG_NAMES[leg]}}} - \\phi_{{RF}}$")
         ax.axhline(np.pi, color="k", ls=":", lw=0.8)
-        ax.set_yticks(np.arange(-1, 4) * 0.5 * np.pi, ["-pi/2", "0", "pi/2", "pi", "3pi/2"])
+        pi_ticks(ax, [-0.5, 0.0, 0.5, 1.0, 1.5])
         ax.set_ylim(-0.5 * np.pi - 0.1, 1.5 * np.pi + 0.1)
         ax.set_xlabel("time (s)")
         ax.set_ylabel("phase relative to RF (rad)")
         ax.set_title(title)
-        ax.legend(fontsize=8, markerscale=8, loc="upper right")
+        if row == 0:
+            legend_outside(ax, markerscale=8)
         ax = axes[row, 1]
         keep = t >= t[-1] - cycles_shown / freq_hz
         for leg in range(4):
             ax.plot(t[keep], g[keep, leg], color=LEG_COLORS[leg], label=LEG_NAMES[leg])
         ax.set_xlabel("time (s)")
-        ax.set_ylabel("G (toy contact model)")
+        ax.set_ylabel(r"$G$ (toy contact model, body weights)")
         ax.set_title(f"last {cycles_shown:g} cycles (diagonal partners overlap in a trot)")
-        ax.legend(fontsize=8, ncol=4)
+        if row == 0:
+            legend_outside(ax)
     fig.tight_layout()
     return fig

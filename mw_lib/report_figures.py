@@ -282,8 +282,8 @@ def fig9_beat_lamp(rollout: DanceRollout, renderer: FrameRenderer, track: str, s
     for t in times:
         ax.axvline(t, color="k", lw=0.6, alpha=0.5)
     ax.set_xlim(lo, hi), ax.set_ylim(0, 1.05)
-    ax.set_xlabel("time (s); thin lines: the key frames"), ax.set_ylabel("$G_{RF}$")
-    ax.legend(fontsize=7, loc="upper right", ncol=3)
+    ax.set_xlabel("time (s); thin lines: the key frames"), ax.set_ylabel("$G_{RF}$ (body weights)")
+    ax.legend(fontsize=7, loc="lower right", bbox_to_anchor=(1.0, 1.0), ncol=3, borderaxespad=0.2)
     fig.suptitle(f"Fig. 9 (simulation): {track} stand-in ({rollout.tempo_bpm[i]:.1f} BPM), the lamp beside the "
                  f"lit RF leg flashes on the music beats; {rollout.controller}", fontsize=9)
     fig.tight_layout()
@@ -325,7 +325,7 @@ def _ring(ax, center, radius, title):
 
     ax.add_patch(patches.Circle(center, radius, fill=False, lw=2, color="0.3"))
     ax.add_patch(patches.Wedge(center, radius, 180, 360, width=0.02, color="0.6", alpha=0.6))
-    for ang, lab in ((0, "0"), (np.pi / 2, "π/2"), (np.pi, "π"), (1.5 * np.pi, "3π/2")):
+    for ang, lab in ((0, "$0$"), (np.pi / 2, r"$\pi/2$"), (np.pi, r"$\pi$"), (1.5 * np.pi, r"$3\pi/2$")):
         x, y = center[0] + 1.22 * radius * np.cos(ang), center[1] + 1.22 * radius * np.sin(ang)
         ax.text(x, y, lab, ha="center", va="center", fontsize=7, color="0.3")
     ax.text(center[0], center[1] + 1.55 * radius, title, ha="center", va="center", fontsize=9, weight="bold")
@@ -339,13 +339,31 @@ def _dot(ax, center, radius, angle, color, label=None, size=90, label_r=1.0):
                 label, ha="center", va="center", fontsize=7, zorder=6)
 
 
+def ring_label_radii(angles, near_rad: float = 0.5, radii=(0.72, 0.48)) -> np.ndarray:
+    """Radii (in ring radii, inside the ring) for the labels of dots at `angles` (rad): a dot within
+    `near_rad` of the previous one round the ring gets the other radius, so close labels never
+    share a spot. The labels sit inside the ring, clear of its tick labels outside."""
+    angles = np.mod(np.asarray(angles, dtype=float), 2 * np.pi)
+    order = np.argsort(angles)
+    out = np.full(angles.size, radii[0])
+    level = 0
+    for k in range(1, order.size):
+        gap = angles[order[k]] - angles[order[k - 1]]
+        level = 1 - level if gap < near_rad else 0
+        out[order[k]] = radii[level]
+    if order.size > 1 and out[order[0]] == out[order[-1]] and \
+            2 * np.pi - angles[order[-1]] + angles[order[0]] < near_rad:  # neighbours across 0
+        out[order[0]] = radii[1] if out[order[-1]] == radii[0] else radii[0]
+    return out
+
+
 def _block(ax, xy, w, h, title, lines, color):
     import matplotlib.patches as patches
 
     ax.add_patch(patches.FancyBboxPatch(xy, w, h, boxstyle="round,pad=0.01", fc=color, ec="0.2", lw=1.2))
     ax.text(xy[0] + w / 2, xy[1] + h - 0.035, title, ha="center", va="top", fontsize=8.5, weight="bold")
     ax.text(xy[0] + 0.012, xy[1] + h - 0.085, "\n".join(lines), ha="left", va="top", fontsize=6.6,
-            family="monospace")
+            family="monospace", linespacing=1.25)
 
 
 def _arrow(ax, start, end, text=None, color="0.2", rad=0.0):
@@ -354,6 +372,15 @@ def _arrow(ax, start, end, text=None, color="0.2", rad=0.0):
     if text:
         ax.text((start[0] + end[0]) / 2, (start[1] + end[1]) / 2 + 0.015, text, ha="center",
                 va="bottom", fontsize=6.5, color=color)
+
+
+def _arc_point(start, end, rad: float, u: float = 0.5):
+    """The point at parameter u of matplotlib's arc3 connection from start to end (data units of an
+    axes with equal aspect): a quadratic Bezier through the control point mid + rad * (dy, -dx)."""
+    (x1, y1), (x2, y2) = start, end
+    cx, cy = (x1 + x2) / 2 + rad * (y2 - y1), (y1 + y2) / 2 - rad * (x2 - x1)
+    return ((1 - u) ** 2 * x1 + 2 * u * (1 - u) * cx + u ** 2 * x2,
+            (1 - u) ** 2 * y1 + 2 * u * (1 - u) * cy + u ** 2 * y2)
 
 
 def fig3_hierarchy(snapshot: dict, robot_image: np.ndarray | None = None):
@@ -367,46 +394,45 @@ def fig3_hierarchy(snapshot: dict, robot_image: np.ndarray | None = None):
     ax = fig.add_axes((0, 0, 1, 1))
     ax.set_xlim(0, 1.72), ax.set_ylim(0, 1)
     ax.set_aspect("equal"), ax.axis("off")
+    label_box = dict(fc="white", ec="none", pad=1.0)
     # The two rings (top left: music; top right: oscillators).
     music_c, osc_c, r = (0.2, 0.74), (1.5, 0.74), 0.12
-    _ring(ax, music_c, r, "music phase ring θ")
-    _dot(ax, music_c, r, 1.5 * np.pi, "white", "beat", size=50, label_r=0.75)
+    _ring(ax, music_c, r, r"music phase ring $\theta$")
+    _dot(ax, music_c, r, 1.5 * np.pi, "white", "beat", size=50, label_r=0.72)
     if abs(s["theta_shift"]) > 1e-6:
         _dot(ax, music_c, r, s["theta"] + s["theta_shift"], "honeydew", size=60)
     _dot(ax, music_c, r, s["theta"], MUSIC_COLOR, size=120)
-    ax.text(music_c[0], music_c[1], f"θ = {s['theta']:.2f} rad\nπ_h sees θ{s['theta_shift']:+.2f}",
-            ha="center", va="center", fontsize=7)
-    _ring(ax, osc_c, r, "oscillator phase ring φ")
-    order = np.argsort(s["phi"])
-    for rank, leg in enumerate(order):  # labels alternate inside / outside so close dots stay readable
+    ax.text(music_c[0], music_c[1] + 0.01, f"$\\theta$ = {s['theta']:.2f} rad\n"
+            f"$\\pi_h$ sees $\\theta${s['theta_shift']:+.2f}", ha="center", va="center", fontsize=7)
+    _ring(ax, osc_c, r, r"oscillator phase ring $\phi$")
+    radii = ring_label_radii(s["phi"])
+    for leg in range(len(s["phi"])):  # labels inside the ring, close neighbours at two radii
         _dot(ax, osc_c, r, s["phi"][leg], LEG_COLORS[leg], c.LEG_NAMES[leg], size=130 if leg == 0 else 80,
-             label_r=1.3 if rank % 2 == 0 else 0.7)
-    ax.text(osc_c[0] - 0.33, osc_c[1], "\n".join(f"φ_{n} = {p:.2f}" for n, p in zip(c.LEG_NAMES, s["phi"])),
-            ha="left", va="center", fontsize=7, family="monospace")
-    ax.text(osc_c[0], osc_c[1] - 1.55 * r, "grey arc: stance, φ in [π, 2π)", ha="center", fontsize=6.5,
-            color="0.3")
+             label_r=radii[leg])
+    ax.text(osc_c[0], osc_c[1] - 1.5 * r, r"grey arc: stance, $\phi \in [\pi, 2\pi)$", ha="center",
+            va="top", fontsize=6.5, color="0.3")
     # The blocks.
-    y, h, w = 0.1, 0.36, 0.36
+    y, h, w = 0.13, 0.36, 0.36
     xs = (0.02, 0.45, 0.88, 1.31)
     o = s["high_obs"]
-    _block(ax, (xs[0], y), w, h, "high level π_h  (20 Hz)", [
-        f"obs (11):",
+    _block(ax, (xs[0], y), w, h, r"high level $\pi_h$  (20 Hz)", [
+        "obs (11):",
         f" f_m obs  {o[0]:+.2f}  (f_m {s['f_m_hz']:.2f} Hz)",
         f" cos,sin(θ{s['theta_shift']:+.2f}) {o[1]:+.2f} {o[2]:+.2f}",
         f" cos,sin φ_RF  {o[3]:+.2f} {o[4]:+.2f}",
         f" cos,sin φ_LF  {o[5]:+.2f} {o[6]:+.2f}",
         f" cos,sin φ_RH  {o[7]:+.2f} {o[8]:+.2f}",
         f" cos,sin φ_LH  {o[9]:+.2f} {o[10]:+.2f}",
-        f"out: δω = {s['delta_omega']:+.3f} rad/s"], (0.85, 0.95, 0.85))
+        f"out: $\\delta\\omega$ = {s['delta_omega']:+.3f} rad/s"], (0.85, 0.95, 0.85))
     _block(ax, (xs[1], y), w, h, "oscillators  (1 kHz)", [
-        f"ω_m = 2π f_m = {s['omega_m']:.3f}",
-        f"ω̃ = ω_m + δω = {s['omega_tilde']:.3f} rad/s",
-        "φ̇_i = ω̃ - σ G_i cos φ_i",
-        "σ = 2π, ξ = 0 (walking)",
-        "G_i = min(N_i / (g M), 1):",
+        f"$\\omega_m = 2\\pi f_m$ = {s['omega_m']:.3f} rad/s",
+        f"$\\tilde\\omega = \\omega_m + \\delta\\omega$ = {s['omega_tilde']:.3f} rad/s",
+        r"$\dot\phi_i = \tilde\omega - \sigma G_i \cos\phi_i$",
+        r"$\sigma = 2\pi$, $\xi = 0$ (walking)",
+        r"$G_i = \min(N_i / (g M), 1)$:",
         *[f" G_{n} = {g:.2f}  φ_{n} = {p:.2f}" for n, g, p in zip(c.LEG_NAMES, s["grf"], s["phi"])]],
         (0.95, 0.92, 0.82))
-    _block(ax, (xs[2], y), w, h, "low level π_l  (100 Hz)", [
+    _block(ax, (xs[2], y), w, h, r"low level $\pi_l$  (100 Hz)", [
         "obs (53): ang. vel (3), gravity (3),",
         " command (3), joint pos (12),",
         " joint vel (12), cos,sin φ_i (8),",
@@ -422,17 +448,26 @@ def fig3_hierarchy(snapshot: dict, robot_image: np.ndarray | None = None):
         inset = fig.add_axes((xs[3] / 1.72 + 0.012, y + 0.015, w / 1.72 - 0.024, 0.2))
         inset.imshow(robot_image), inset.set_xticks([]), inset.set_yticks([])
     mid = y + h / 2
-    _arrow(ax, (xs[0] + w, mid), (xs[1], mid), "δω")
-    _arrow(ax, (xs[1] + w, mid), (xs[2], mid), "φ_i")
-    _arrow(ax, (xs[2] + w, mid), (xs[3], mid), "joint targets")
-    _arrow(ax, (xs[3] + w / 2, y), (xs[1] + w / 2, y), rad=-0.25, color="tab:red")
-    ax.text((xs[1] + xs[3] + w) / 2, 0.03, "G_i: ground-force feedback (sim, predicted or constant)",
-            ha="center", fontsize=7, color="tab:red", bbox=dict(fc="white", ec="none", pad=1))
+    _arrow(ax, (xs[0] + w, mid), (xs[1], mid), r"$\delta\omega$")
+    _arrow(ax, (xs[1] + w, mid), (xs[2], mid), r"$\phi_i$")
+    _arrow(ax, (xs[2] + w, mid), (xs[3], mid), "joint\ntargets")
+    # Ground-force feedback: robot -> oscillators, under the blocks, labelled below the arc.
+    fb_start, fb_end, fb_rad = (xs[3] + w / 2, y), (xs[1] + w / 2, y), -0.18
+    _arrow(ax, fb_start, fb_end, rad=fb_rad, color="tab:red")
+    fb_x, fb_y = _arc_point(fb_start, fb_end, fb_rad)
+    ax.text(fb_x, fb_y - 0.012, r"$G_i$: ground-force feedback (sim, predicted or constant)",
+            ha="center", va="top", fontsize=7, color="tab:red")
     _arrow(ax, (music_c[0], music_c[1] - 1.6 * r), (xs[0] + w / 2, y + h), color=MUSIC_COLOR)
-    ax.text(music_c[0] + 0.01, y + h + 0.03, "f_m, θ", fontsize=7, color=MUSIC_COLOR)
-    _arrow(ax, (xs[1] + w / 2, y + h), (osc_c[0] - 1.25 * r, osc_c[1] - 0.5 * r), color="0.4", rad=-0.2)
-    _arrow(ax, (osc_c[0] - 1.25 * r, osc_c[1] + 0.6 * r), (xs[0] + w * 0.8, y + h), color="0.4", rad=0.35)
-    ax.text(0.75, 0.78, "φ_i observed by π_h", fontsize=7, color="0.4")
+    ax.text(music_c[0] + 0.012, (music_c[1] - 1.6 * r + y + h) / 2, r"$f_m$, $\theta$", ha="left",
+            va="center", fontsize=7, color=MUSIC_COLOR)
+    # Oscillator phases: to their ring, and from it to the high level (labelled at its apex).
+    up_start, up_end, up_rad = (xs[1] + w / 2, y + h), (osc_c[0] - 1.25 * r, osc_c[1] - 0.5 * r), -0.2
+    _arrow(ax, up_start, up_end, color="0.4", rad=up_rad)
+    back_start, back_end, back_rad = (osc_c[0] - 1.25 * r, osc_c[1] + 0.6 * r), (xs[0] + w * 0.8, y + h), 0.35
+    _arrow(ax, back_start, back_end, color="0.4", rad=back_rad)
+    bx, by = _arc_point(back_start, back_end, back_rad)
+    ax.text(bx, by + 0.012, r"$\phi_i$ observed by $\pi_h$", ha="center", va="bottom", fontsize=7,
+            color="0.4", bbox=label_box)
     ax.text(0.86, 0.985, f"Fig. 3 from a rollout: {s['track']} stand-in at t = {s['t_s']:.2f} s "
             f"(high-level step {s['high_step']})", ha="center", va="top", fontsize=10, weight="bold")
     ax.text(0.86, 0.945, s["controller"], ha="center", va="top", fontsize=8)

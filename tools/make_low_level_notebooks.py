@@ -14,6 +14,8 @@ KERNEL = {"display_name": "Python (mw_lib)", "language": "python", "name": "mw_l
 
 
 def write(name, cells):
+    for i, cell in enumerate(cells):  # stable ids: regenerating leaves an unchanged notebook alone
+        cell["id"] = f"nb{name[:2]}-cell{i:02d}"
     nb = nbf.v4.new_notebook(cells=cells, metadata={"kernelspec": KERNEL,
                                                     "language_info": {"name": "python"}})
     nbf.write(nb, ROOT / "notebooks" / name)

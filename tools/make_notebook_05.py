@@ -132,10 +132,12 @@ if len(curriculum):
     fig, ax = plt.subplots(figsize=(8, 3.2))
     ax.semilogy(curriculum["iteration"], curriculum["mse_before"], label="MSE on the new rollout, before fitting")
     ax.semilogy(curriculum["iteration"], curriculum["mse_after"], label="after fitting", alpha=0.7)
-    ax.set_xlabel("PPO iteration"); ax.set_ylabel("MSE(G_sim, G_pred)")
-    ax2 = ax.twinx(); ax2.plot(curriculum["iteration"], curriculum["rho"], color="k", ls=":", label="rho")
-    ax2.set_ylabel("rho = iteration / N"); ax2.set_ylim(0, 1.02)
-    ax.legend(loc="upper center", fontsize=8); ax2.legend(loc="upper right", fontsize=8)
+    ax.set_xlabel("PPO iteration"); ax.set_ylabel(r"MSE($G_{sim}$, $G_{pred}$) (body weights$^2$)")
+    ax2 = ax.twinx(); ax2.plot(curriculum["iteration"], curriculum["rho"], color="k", ls=":", label=r"$\\rho$")
+    ax2.set_ylabel(r"$\\rho$ = iteration / $N$"); ax2.set_ylim(0, 1.02)
+    lines = ax.get_lines() + ax2.get_lines()  # one legend for both axes, above the data
+    ax.legend(lines, [l.get_label() for l in lines], loc="lower left", bbox_to_anchor=(0, 1.02), ncol=3,
+              fontsize=8, borderaxespad=0)
     save(fig, "05_curriculum.png")
     metrics["curriculum_iterations"] = len(curriculum)
     metrics["curriculum_mse_before_first"] = float(curriculum["mse_before"].iloc[0])
@@ -178,8 +180,8 @@ code("""trace = rollout_predictions(policies["predicted"], estimator, freq_hz=TR
 keep = trace["t"] >= min(2.0, trace["t"][-1] / 2)  # after the start-up
 trace = {k: v[keep] for k, v in trace.items()}
 axes = grf_plots.prediction_trace(trace)
-axes[0].set_title(f"predicted policy at v = 0.8 m/s, f = {TRACE_FREQ_HZ} Hz, oscillators fed G_pred: "
-                  f"G_sim vs G_pred (MSE {np.mean((trace['g_pred'] - trace['g_sim']) ** 2):.4f})", fontsize=9)
+axes[0].set_title(f"predicted policy at v = 0.8 m/s, f = {TRACE_FREQ_HZ} Hz, oscillators fed $G_{{pred}}$: "
+                  f"$G_{{sim}}$ vs $G_{{pred}}$ (MSE {np.mean((trace['g_pred'] - trace['g_sim']) ** 2):.4f})", fontsize=9)
 save(axes[0].figure, "05_grf_prediction_trace.png")"""),
 md("""## Frequency tracking with each G source (the paper's Fig. 6 protocol)
 
@@ -247,6 +249,8 @@ print(json.dumps(metrics, indent=1, default=float))
 print("metrics ->", path)"""),
 ]
 
+for i, cell in enumerate(cells):  # stable ids: regenerating leaves an unchanged notebook alone
+    cell["id"] = f"nb05-cell{i:02d}"
 nb = nbf.v4.new_notebook(cells=cells, metadata={"kernelspec": KERNEL, "language_info": {"name": "python"}})
 nbf.write(nb, ROOT / "notebooks" / "05_grf_estimator.ipynb")
 print("wrote notebooks/05_grf_estimator.ipynb")

@@ -149,16 +149,19 @@ code("""tracks = rhythm.training_tracks(N_SYNTHETIC, N_STANDINS)
 bank = pm.MusicBank.from_tracks(tracks)
 freqs = [60 / np.median(np.diff(b)) / 60 for _, b, _ in tracks]
 kind = ["synthetic" if n.startswith("synth") else "stand-in library" for n, _, _ in tracks]
-fig, ax = plt.subplots(figsize=(8, 2.8))
+fig, ax = plt.subplots(figsize=(9, 2.9), layout="constrained")
 for k, color in (("synthetic", "tab:purple"), ("stand-in library", "tab:gray")):
     ax.hist([f for f, kk in zip(freqs, kind) if kk == k], bins=np.linspace(1, 4, 31), alpha=0.7,
             label=k, color=color)
-for aist_id, bpm in {"mLO1": 89.6, "mJS4": 120.0, "mJB1": 181.8}.items():
-    ax.axvline(bpm / 60, color="k", ls="--", lw=1)
-    ax.text(bpm / 60, ax.get_ylim()[1] * 0.9, f" {aist_id} (held out)", fontsize=8)
-ax.set_xlabel("step frequency f_m (Hz)"); ax.set_ylabel("tracks"); ax.legend(fontsize=8)
+top = ax.get_ylim()[1]
+ax.set_ylim(0, 1.3 * top)  # a band above the bars for the held-out tracks' names
+for k, (aist_id, bpm) in enumerate({"mLO1": 89.6, "mJS4": 120.0, "mJB1": 181.8}.items()):
+    ax.axvline(bpm / 60, color="k", ls="--", lw=1, label="held-out Table I track" if k == 0 else None)
+    ax.text(bpm / 60, 1.15 * top, aist_id, fontsize=8, ha="center", va="center", bbox=dict(fc="white", ec="none", pad=1))
+ax.set_xlabel("step frequency $f_m$ (Hz)"); ax.set_ylabel("tracks (count)")
+rhythm_plots.legend_outside(ax)
 ax.set_title(f"{len(tracks)} training tracks, {len(bank) / 100 / 60:.1f} min of music")
-plt.tight_layout(); plt.savefig(FIG_DIR / "high_level_training_music.png", dpi=120); plt.show()
+plt.savefig(FIG_DIR / "high_level_training_music.png", dpi=120); plt.show()
 assert not any(n.endswith(tuple(rhythm.TABLE1_IDS)) for n, _, _ in tracks)"""),
 md("""## The configuration
 
@@ -222,7 +225,7 @@ Left: each policy's own reward per 50-ms step. Middle: r_Rhythm, which the task 
 reward, so the three runs can be compared on one scale of phase alignment. Right: episode length
 (200 steps = a whole 10-s segment without a fall)."""),
 code("""rhythm_plots.learning_curves(progress)
-plt.tight_layout(); plt.savefig(FIG_DIR / "high_level_learning_curves.png", dpi=120); plt.show()"""),
+plt.savefig(FIG_DIR / "high_level_learning_curves.png", dpi=120); plt.show()"""),
 md("""## First evaluation (from the sidecars)
 
 Right after training, each policy walked 20 s to each Table I stand-in (ground-truth beats, no
@@ -366,15 +369,17 @@ end_to_end.to_csv(TABLE_DIR / "rhythm_end_to_end.csv")
 end_to_end"""),
 md("""## Fig. 8: beat alignment on mLO1 and mJS4
 
-A 4-s segment with the rhythm-reward modulator: G_RF of the RF leg, its kinematic beats (the
-maximum of each cycle, blue dotted) and the music beats (green dotted)."""),
+A 4-s segment with the rhythm-reward modulator: G_RF of the RF leg (grey), the music beats
+(green: thin lines through the trace and ticks in the top row) and the kinematic beats (the
+maximum of each cycle, blue: circles on the peaks and triangles in their own row), so beats that
+coincide stay visible as a green tick above a blue triangle."""),
 code("""traces = all_traces["rhythm"]
-fig, axes = plt.subplots(2, 1, figsize=(9, 5.2))
+fig, axes = plt.subplots(2, 1, figsize=(10, 5.6), layout="constrained")
 for ax, name in zip(axes, ["mLO1", "mJS4"]):
     i = bank1.track_names.index(name)
     rhythm_plots.beat_alignment(traces["grf"][i, :, pm.RF], traces["dt"], traces["step_beats"][i],
                                 FIG8_START_S, 4.0, ax=ax, title=f"{name} stand-in ({BPM[name]} BPM), rhythm reward")
-plt.tight_layout(); plt.savefig(FIG_DIR / "fig8_beat_alignment.png", dpi=120); plt.show()"""),
+plt.savefig(FIG_DIR / "fig8_beat_alignment.png", dpi=120); plt.show()"""),
 md("""## How each modulator gets there
 
 The RF phase minus the music phase, and ω̃, over the whole walk to mJS4, for every modulator.
@@ -382,7 +387,7 @@ r_Rhythm pulls the phase error to a constant and then holds ω̃ almost still; t
 leave the controller to correct in bursts."""),
 code("""name = "mJS4"
 i = bank1.track_names.index(name)
-fig, axes = plt.subplots(2, 1, figsize=(10, 5.5), sharex=True)
+fig, axes = plt.subplots(2, 1, figsize=(10, 5.5), sharex=True, layout="constrained")
 for reward, tr in all_traces.items():
     t100 = (np.arange(tr["phi_rf_100hz"].shape[1]) + 1) * 0.01
     color = rhythm_plots.REWARD_COLORS[reward]
@@ -390,10 +395,11 @@ for reward, tr in all_traces.items():
     rhythm_plots.omega_trace(tr["high_times"], tr["omega_tilde"][i], ax=axes[1], label=reward, color=color)
 axes[1].plot(traces["high_times"], traces["omega_m"][i], "k--", lw=0.8, label=r"$\\omega_m$")
 for ax in axes:
-    ax.axvline(WARMUP_S, color="0.6", ls=":")
-    ax.legend(fontsize=8, ncol=5)
+    ax.axvline(WARMUP_S, color="0.6", ls=":", label="end of warm-up")
+    rhythm_plots.legend_outside(ax)
+axes[0].set_xlabel("")
 axes[0].set_title(f"{name} stand-in: phase error and intrinsic frequency")
-plt.tight_layout(); plt.savefig(FIG_DIR / "rhythm_phase_error_mJS4.png", dpi=120); plt.show()"""),
+plt.savefig(FIG_DIR / "rhythm_phase_error_mJS4.png", dpi=120); plt.show()"""),
 md("""## Beyond the paper: Table I from every start phase
 
 Table I walks each track once, from the phase error its first beat happens to give the robot, so
@@ -425,7 +431,7 @@ start_summary"""),
 md("""The rhythm modulator's phase error from every start phase (uncalibrated: it settles at the
 footfall calibration's offset, not at 0). The dotted line is the end of the warm-up."""),
 code("""tr = sp_traces["rhythm"]
-fig, axes = plt.subplots(1, len(rhythm.TABLE1_IDS), figsize=(13, 3.2), sharey=True)
+fig, axes = plt.subplots(1, len(rhythm.TABLE1_IDS), figsize=(13, 3.2), sharey=True, layout="constrained")
 t100 = (np.arange(tr["phi_rf_100hz"].shape[1]) + 1) * 0.01
 for ax, name in zip(axes, rhythm.TABLE1_IDS):
     for k in range(N_STARTS):
@@ -433,10 +439,12 @@ for ax, name in zip(axes, rhythm.TABLE1_IDS):
         rhythm_plots.phase_error(t100, tr["phi_rf_100hz"][i], tr["theta_100hz"][i], ax=ax,
                                  color=plt.cm.viridis(k / max(1, N_STARTS - 1)))
     ax.axvline(WARMUP_S, color="0.6", ls=":")
-    ax.set_title(f"{name}: r_Rhythm from {N_STARTS} start phases")
+    ax.set_title(f"{name}: $r_{{Rhythm}}$ from {N_STARTS} start phases")
     if ax is not axes[0]:
         ax.set_ylabel("")
-plt.tight_layout(); plt.savefig(FIG_DIR / "rhythm_start_phases.png", dpi=120); plt.show()"""),
+fig.colorbar(plt.cm.ScalarMappable(plt.Normalize(0, max(1, N_STARTS - 1)), plt.cm.viridis), ax=axes, pad=0.01,
+             label=f"start k: beats delayed k / {N_STARTS} step period")
+plt.savefig(FIG_DIR / "rhythm_start_phases.png", dpi=120); plt.show()"""),
 md("""## Beyond the paper: real music
 
 The real-music set: public-domain dance tunes (reels, jigs, hornpipes, clogs, strathspeys) from
@@ -462,13 +470,13 @@ real_summary = real_summary.reindex([r for r in ["rhythm", "reward1", "reward2",
 real_summary.to_csv(TABLE_DIR / "rhythm_real_music.csv")
 (TABLE_DIR / "rhythm_real_music.md").write_text(real_summary.to_markdown(floatfmt=".3f"))
 real_summary"""),
-code("""fig, ax = plt.subplots(figsize=(8, 3))
+code("""fig, ax = plt.subplots(figsize=(9, 3), layout="constrained")
 for reward in real_summary.index:
     sub = real_rows[real_rows.reward == reward]
     ax.scatter(sub.step_hz, sub.dt_mean_s, label=reward, color=rhythm_plots.REWARD_COLORS[reward], s=18)
-ax.set_xlabel("step frequency f_m (Hz)"); ax.set_ylabel("dt_mean (s)"); ax.set_yscale("log")
-ax.set_title("real-music set: mean |Δt| per excerpt"); ax.legend(fontsize=8)
-plt.tight_layout(); plt.savefig(FIG_DIR / "rhythm_real_music.png", dpi=120); plt.show()"""),
+ax.set_xlabel("step frequency $f_m$ (Hz)"); ax.set_ylabel(r"mean $|\Delta t|$ (s)"); ax.set_yscale("log")
+ax.set_title(r"real-music set: mean $|\Delta t|$ per excerpt"); rhythm_plots.legend_outside(ax, title="reward")
+plt.savefig(FIG_DIR / "rhythm_real_music.png", dpi=120); plt.show()"""),
 md("""## Beyond the paper: the whole loop on real music, scored against the music's beats
 
 Above, the controller was handed the score's beats. Here the beat tracker is in the loop, as it
@@ -539,13 +547,16 @@ tempo_changes.to_csv(TABLE_DIR / "rhythm_tempo_changes.csv")
 (TABLE_DIR / "rhythm_tempo_changes.md").write_text(tempo_changes.to_markdown(floatfmt=".3f"))
 tempo_changes.unstack("reward")[["dt_max_s", "omega_std"]].round(3)"""),
 code("""tr = tc_traces["rhythm"]
-fig, axes = plt.subplots(2, 1, figsize=(10, 5), sharex=True)
+fig, axes = plt.subplots(2, 1, figsize=(10, 5), sharex=True, layout="constrained")
 i = 0
 t100 = (np.arange(tr["phi_rf_100hz"].shape[1]) + 1) * 0.01
 rhythm_plots.phase_error(t100, tr["phi_rf_100hz"][i], tr["theta_100hz"][i], ax=axes[0], label="rhythm")
 rhythm_plots.omega_trace(tr["high_times"], tr["omega_tilde"][i], tr["omega_m"][i], ax=axes[1], label="rhythm")
+axes[0].set_xlabel("")
 axes[0].set_title(f"{bank_tc.track_names[i]}: the rhythm modulator through a tempo step")
-plt.tight_layout(); plt.savefig(FIG_DIR / "rhythm_tempo_step.png", dpi=120); plt.show()"""),
+for ax in axes:
+    rhythm_plots.legend_outside(ax)
+plt.savefig(FIG_DIR / "rhythm_tempo_step.png", dpi=120); plt.show()"""),
 md("""## Beyond the paper: training seeds
 
 Every reward was trained with seeds 1, 2 and 3 (same budget and settings), shipped as

@@ -35,7 +35,7 @@ def plot_timing(timing: dict, ax=None, title: str = ""):
     ax.set_xscale("log")
     ax.set_xlabel("compute time per call (ms)")
     ax.invert_yaxis()
-    ax.legend(loc="lower right", fontsize=8)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=8)
     ax.set_title(title or "compute time against budget")
     return ax
 
