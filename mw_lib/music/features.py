@@ -117,7 +117,7 @@ class MusicFeatures:
         ax.set_ylabel("normalized value")
         ax.set_xlim(t[0], t[-1])
         ax.set_title(f"music features at {FPS} Hz, {self.tempo_bpm:.1f} BPM")
-        ax.legend(loc="upper right", fontsize=8, ncol=3)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=8)  # off the peaks
         return ax
 
 
