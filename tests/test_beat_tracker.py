@@ -16,8 +16,8 @@ from mw_lib.music import beatdata
 from mw_lib.music.activation import ActivationModel, TCNConfig, build_torch_model, spectral_frames
 from mw_lib.music.beat_hmm import BeatStateSpace, ForwardFilter, HMMConfig, tempo_candidates, viterbi
 from mw_lib.music.neural import (CHECKPOINT_DIR, OnlineNeuralTracker, confidence_of, filter_track,
-                                 tempo_of_beats, track_offline)
-from mw_lib.music.train_beats import targets
+                                 tempo_of_beats, track_offline, viterbi_beats)
+from mw_lib.music.train_beats import targets, timing_error
 
 
 def pulse_activation(period, n=3000, first=13, noise=0.02, seed=0, jump_at=None, jump=0):
@@ -53,6 +53,20 @@ def test_viterbi_puts_beats_on_the_peaks(period):
     act, beats = pulse_activation(period)
     frames, _ = viterbi(act, BeatStateSpace(HMMConfig()))
     assert np.array_equal(frames, beats.astype(int))
+
+
+def test_timing_error_and_beat_offset():
+    truth = [np.arange(0, 20, 0.5)]
+    # Beats 12 ms early after 5 s (and wildly off before, which is skipped), one far miss.
+    est = [np.concatenate([np.arange(0, 5, 0.5) + 0.2, np.arange(5, 20, 0.5) - 0.012, [7.25]])]
+    assert timing_error(truth, est) == pytest.approx(-0.012)
+    act = np.full(2000, 0.02)
+    act[::50] = 1.0
+    plain = viterbi_beats(act, HMMConfig())
+    shifted = viterbi_beats(act, HMMConfig(beat_offset_s=0.012))
+    assert np.allclose(shifted - plain, 0.012)
+    assert np.allclose(filter_track(act, HMMConfig(beat_offset_s=-0.01))["beats"]
+                       - filter_track(act, HMMConfig())["beats"], -0.01)
 
 
 def test_forward_filter_finds_tempo_and_phase_and_stays_normalized():

@@ -557,31 +557,86 @@ axes[0].set_title(f"{bank_tc.track_names[i]}: the rhythm modulator through a tem
 for ax in axes:
     rhythm_plots.legend_outside(ax)
 plt.savefig(FIG_DIR / "rhythm_tempo_step.png", dpi=120); plt.show()"""),
-md("""## Beyond the paper: training seeds
+md("""## The paper's ablation as the paper ran it: two arms, three rewards, seeds 1-3
 
-Every reward was trained with seeds 1, 2 and 3 (same budget and settings), shipped as
-`results/checkpoints/high_level_<reward>_s<seed>/`; the policies above are the seeds chosen on the
-validation tracks (notebook 06). This cell reports the mean and spread of the Table I metrics
-over all three seeds, the chosen one included: what a seed drawn at random would give."""),
-code("""seed_rows = []
-for reward in pm.REWARDS:
-    for seed in SEEDS:
-        folder = rhythm.seed_dir(reward, seed)
-        if not (folder / "policy.zip").exists():
-            continue
-        pol = rhythm.HighLevelPolicy.load(folder)
-        for row in rhythm.evaluate_bank(pol, low, bank1, SECONDS, WARMUP_S, seed=SEED):
-            seed_rows.append({"reward": reward, "seed": seed, "track": row["track"],
-                              **{k: row[k] for k in ("dt_max_s", "dt_mean_s", "beat_f_measure", "omega_std")}})
-seeds = pd.DataFrame(seed_rows)
-if len(seeds) and seeds.seed.nunique() > 1:
-    seed_summary = seeds.drop(columns="seed").groupby(["track", "reward"]).agg(["mean", "std", "count"])
+The modulators above carry this project's additions (the δω rate cost, the one-cycle moving
+average of δω, the ±3 rad/s bound, the relative-phase layer, the footfall-phase calibration):
+the `ours` arm. With them Reward1 and Reward2 are smooth too, so Table I above cannot test the
+paper's claim that r_Rhythm gives a far steadier ω̃ (σ(ω̃) 0.7-3.8 rad/s for Reward1/Reward2
+against about 0.04). The `paper` arm trains every reward with the paper's stage 2 and nothing
+added (`mw_lib.train_high_level.arm_configs('paper', ...)`: the 11-element observation into a
+plain 64-64 MLP, δω applied as it comes, bound 2π × 1.5 Hz where the paper gives none, targets at
+φ_RF = 3π/2), seeds 1-3, the same 800 k steps and PPO settings. Both arms walk the Table I
+stand-ins (test data, never used for a choice in the paper arm: it has none to make). The paper's
+ranking claim is judged on the `paper` arm; the `ours` arm is our improvement."""),
+code("""ARMS = ("ours", "paper")
+arm_policies, arm_missing = rhythm.seed_policies(ARMS, pm.REWARDS, SEEDS[:1] if SMOKE else SEEDS)
+print(f"{len(arm_policies)} modulators found; missing: {arm_missing or 'none'}")
+arm_table = rhythm.evaluate_policies(arm_policies, low, bank1, SECONDS, WARMUP_S, seed=SEED,
+                                     key_names=("arm", "reward", "seed"))
+arm_summary = rhythm.summarize_over_seeds(arm_table) if len(arm_table) else pd.DataFrame()
+arm_table.to_csv(TABLE_DIR / "table1_arms.csv", index=False)
+(TABLE_DIR / "table1_arms.md").write_text(
+    "Table I stand-ins, both arms, mean and std over seeds (notebook 07):\n\n"
+    + arm_summary.to_markdown(floatfmt=".3f") + "\n")
+# The per-seed spread of the ours arm in its earlier layout (results/tables/rhythm_seeds.*).
+ours_seeds = arm_table[arm_table["arm"] == "ours"].drop(columns=["arm", "fell"])
+if len(ours_seeds) and ours_seeds.seed.nunique() > 1:
+    seed_summary = ours_seeds.drop(columns="seed").groupby(["track", "reward"]).agg(["mean", "std", "count"])
     seed_summary.to_csv(TABLE_DIR / "rhythm_seeds.csv")
     (TABLE_DIR / "rhythm_seeds.md").write_text(seed_summary.to_markdown(floatfmt=".3f"))
+view = arm_summary[["dt_max_s_mean", "dt_max_s_std", "omega_std_mean", "omega_std_std", "falls", "seeds"]] \
+    if len(arm_summary) else arm_summary
+view.round(3)"""),
+md("""The paper's layout per arm: σ(ω̃) (rad/s) and Δt_max (s), mean over seeds, with the
+spread over seeds as error bars."""),
+code("""fig, axes = plt.subplots(1, 2, figsize=(11, 3.6), layout="constrained")
+if len(arm_summary):
+    tracks = list(rhythm.TABLE1_IDS)
+    width = 0.13
+    for k, (arm, reward) in enumerate([(a, r) for a in ARMS for r in pm.REWARDS]):
+        if (arm, tracks[0], reward) not in arm_summary.index:
+            continue
+        rows = arm_summary.loc[[(arm, t, reward) for t in tracks]]
+        x = np.arange(len(tracks)) + (k - 2.5) * width
+        style = dict(color=rhythm_plots.REWARD_COLORS[reward], alpha=1.0 if arm == "paper" else 0.45,
+                     hatch=None if arm == "paper" else "//", edgecolor="k", linewidth=0.5)
+        for ax, m in zip(axes, ("omega_std", "dt_max_s")):
+            ax.bar(x, rows[f"{m}_mean"], width, yerr=rows[f"{m}_std"].fillna(0), capsize=2,
+                   label=f"{arm}: {reward}", **style)
+    for ax, label in zip(axes, (r"$\sigma(\tilde\omega)$ (rad/s)", r"$\Delta t_{max}$ (s)")):
+        ax.set_xticks(np.arange(len(tracks)), [f"{t} ({BPM[t]} BPM)" for t in tracks])
+        ax.set_ylabel(label)
+        ax.set_yscale("log")
+    axes[0].set_title("steadiness of the intrinsic frequency")
+    axes[1].set_title("worst beat alignment")
+    axes[1].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
+plt.savefig(FIG_DIR / "table1_arms.png", dpi=120); plt.show()"""),
+md("""Fig. 8 with the paper arm: the rhythm-reward modulator of seed 1 trained as the paper did,
+on the same segments as Fig. 8 above."""),
+code("""key = ("paper", "rhythm", 1)
+if key in arm_policies:
+    paper_traces = rhythm.walk_to_music(arm_policies[key], low, bank1, SECONDS, seed=SEED)
+    fig, axes = plt.subplots(2, 1, figsize=(10, 5.6), layout="constrained")
+    for ax, name in zip(axes, ["mLO1", "mJS4"]):
+        i = bank1.track_names.index(name)
+        rhythm_plots.beat_alignment(paper_traces["grf"][i, :, pm.RF], paper_traces["dt"],
+                                    paper_traces["step_beats"][i], FIG8_START_S, 4.0, ax=ax,
+                                    title=f"{name} stand-in ({BPM[name]} BPM), rhythm reward, paper arm, seed 1")
+    plt.savefig(FIG_DIR / "fig8_beat_alignment_paper_arm.png", dpi=120); plt.show()
 else:
-    seed_summary = pd.DataFrame()
-    print("fewer than two seeds shipped: no spread over seeds to report")
-seed_summary"""),
+    print("no paper-arm rhythm modulator of seed 1 shipped")"""),
+md("""Both arms from every start phase: the start-phase table of the section above, for every
+seed of both arms, summarized per arm over seeds and starts."""),
+code("""sp_arm = rhythm.evaluate_policies(arm_policies, low, bank_sp, SECONDS, WARMUP_S, seed=SEED,
+                                  key_names=("arm", "reward", "seed"))
+sp_arm = rhythm.split_start_column(sp_arm) if len(sp_arm) else sp_arm
+start_arms = rhythm.start_phase_summary(sp_arm.drop(columns="seed")) if len(sp_arm) else pd.DataFrame()
+start_arms.to_csv(TABLE_DIR / "table1_start_phases_arms.csv")
+(TABLE_DIR / "table1_start_phases_arms.md").write_text(
+    f"Table I stand-ins from {N_STARTS} start phases, every seed of both arms (notebook 07):\n\n"
+    + start_arms.to_markdown(floatfmt=".3f") + "\n")
+start_arms"""),
 code("""def _row(df, music, reward):
     r = df.loc[(music, reward)]
     return {k: float(r[k]) for k in ("dt_max_s", "omega_std", "dt_mean_s", "beat_f_measure")} | {"fell": bool(r["fell"])}
@@ -592,7 +647,28 @@ record_metrics("07_rhythm_sync", {
     "real_music": real_summary.reset_index().to_dict(orient="records"),
     "real_music_vs_truth": loop_summary.reset_index().to_dict(orient="records"),
     "start_phases": start_summary.reset_index().to_dict(orient="records"),
+    "arms": arm_summary.reset_index().to_dict(orient="records") if len(arm_summary) else [],
+    "arms_missing": arm_missing,
     "seconds": SECONDS, "warmup_s": WARMUP_S}, SMOKE)"""),
+md("""## What this shows"""),
+code("""def _mean(arm, reward, metric):
+    sel = arm_table[(arm_table["arm"] == arm) & (arm_table["reward"] == reward)]
+    return float(sel[metric].mean()) if len(sel) else float("nan")
+
+lines = [f"- Table I, shipped ours modulators: r_Rhythm Δt_max {table1.xs('rhythm', level='reward')['dt_max_s'].max():.3f} s "
+         f"at worst over the three stand-ins, σ(ω̃) at most {table1.xs('rhythm', level='reward')['omega_std'].max():.3f} rad/s; "
+         f"falls: {int(table1['fell'].sum())}."]
+for arm in ARMS:
+    if (arm_table["arm"] == arm).any():
+        lines.append(f"- {arm} arm, mean over seeds and tracks: σ(ω̃) " + ", ".join(
+            f"{r} {_mean(arm, r, 'omega_std'):.3f}" for r in pm.REWARDS) + " rad/s; Δt_max " + ", ".join(
+            f"{r} {_mean(arm, r, 'dt_max_s'):.3f}" for r in pm.REWARDS) + " s; falls "
+            f"{int(arm_table[arm_table['arm'] == arm]['fell'].sum())}.")
+    else:
+        lines.append(f"- {arm} arm: no modulators shipped ({len(arm_missing)} folders missing).")
+lines.append(f"- Real music with the tracker in the loop, against the true beats: see the table above "
+             f"({len(loop_summary)} rows).")
+print("\n".join(lines))"""),
 ]
 
 write("06_train_high_level.ipynb", nb06)

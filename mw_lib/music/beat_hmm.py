@@ -47,6 +47,10 @@ class HMMConfig:
     """> 0: initial log-normal tempo prior around prior_bpm (octaves); 0: uniform"""
     prior_bpm: float = 120.0
     """centre of the initial tempo prior"""
+    beat_offset_s: float = 0.0
+    """added to every decoded beat time (s): minus the median timing error of the decoded beats
+    on the validation split (a frame's 64-ms window hears an onset up to 32 ms before the frame's
+    centre, so activations can lead the beat); chosen by `train_beats.select_decoder`"""
 
 
 class BeatStateSpace:

@@ -159,8 +159,12 @@ def analyze(audio_or_path, sr=None, prior: bool = True, octave: bool = True,
                          f"{result.confidence:.2f} < {NO_BEAT_CONFIDENCE})")
     ibi = np.diff(result.beat_times)
     steady = bool(np.std(ibi) / np.mean(ibi) < STEADY_IBI_CV)
-    return MusicFeatures.from_beats(env, result.beat_times, steady=steady, sr=sr, tracker=tracker,
-                                    confidence=result.confidence,
-                                    low_confidence=result.low_confidence,
-                                    tempo_candidates=result.tempo_candidates,
-                                    periodicity=result.periodicity)
+    feats = MusicFeatures.from_beats(env, result.beat_times, steady=steady, sr=sr, tracker=tracker,
+                                     confidence=result.confidence,
+                                     low_confidence=result.low_confidence,
+                                     tempo_candidates=result.tempo_candidates,
+                                     periodicity=result.periodicity)
+    # The neural tracker's tempo (docs/beat_tracking.md): the mean inter-beat interval within 5 %
+    # of the median, not the median alone (frame-quantized intervals average out).
+    feats.tempo_bpm = result.tempo_bpm
+    return feats

@@ -70,7 +70,7 @@ def state_space(cfg: HMMConfig) -> BeatStateSpace:
 def viterbi_beats(act: np.ndarray, cfg: HMMConfig = HMMConfig()) -> np.ndarray:
     """Beat times (s) of an activation by Viterbi decoding."""
     frames, _ = viterbi(act, state_space(cfg))
-    return frames / FPS
+    return frames / FPS + cfg.beat_offset_s
 
 
 def online_beats(act: np.ndarray, cfg: HMMConfig = HMMConfig()) -> np.ndarray:
@@ -98,7 +98,7 @@ def filter_track(act: np.ndarray, cfg: HMMConfig = HMMConfig()) -> dict:
             last_beat = t - pos[t]
             beats.append(last_beat)
         last_pos = pos[t]
-    return {"beats": np.asarray(beats, float) / FPS, "interval": tau, "position": pos,
+    return {"beats": np.asarray(beats, float) / FPS + cfg.beat_offset_s, "interval": tau, "position": pos,
             "tempo_posterior": mean_post / max(mean_post.sum(), 1e-12)}
 
 
@@ -225,13 +225,14 @@ class OnlineNeuralTracker(OnlineBeatTracker):
         self._tempos.append(60.0 * FPS / tau)
         tempo = float(np.median(self._tempos))
         t_end = self._origin + (len(self._acts) - 1) / FPS
-        self.estimates.append(Estimate(self.heard_s, tempo, t_end - pos / FPS))
+        self.estimates.append(Estimate(self.heard_s, tempo, t_end - pos / FPS + self.hmm.beat_offset_s))
 
     def _announce(self) -> list[float]:
         """The beats the forward filter placed since the last call (where its most likely
         position wrapped: the rule `filter_track` applies and the validation scored), in
         absolute seconds, once an estimate exists."""
-        out = [self._origin + b / FPS for b in self._frame_beats[self._n_announced:]]
+        out = [self._origin + b / FPS + self.hmm.beat_offset_s
+               for b in self._frame_beats[self._n_announced:]]
         self._n_announced = len(self._frame_beats)
         self.announced_beats.extend(out)
         return out

@@ -264,13 +264,31 @@ def update_threshold(folder, variant: str, val_examples) -> dict:
     return rec
 
 
+def timing_error(truth, estimates, window_s: float = 0.07, skip_s: float = 5.0) -> float:
+    """Median signed error (s, estimate - truth, rounded to 1 ms) of the estimated beats within
+    window_s of their nearest true beat, over all examples, skipping the first skip_s seconds."""
+    errors = []
+    for ref, est in zip(truth, estimates):
+        ref, est = np.asarray(ref, float), np.asarray(est, float)
+        est = est[est >= skip_s]
+        if ref.size == 0 or est.size == 0:
+            continue
+        near = ref[np.abs(est[:, None] - ref[None, :]).argmin(axis=1)]
+        d = est - near
+        errors.append(d[np.abs(d) <= window_s])
+    errors = np.concatenate(errors) if errors else np.zeros(1)
+    return round(float(np.median(errors)), 3) + 0.0
+
+
 def select_decoder(model: ActivationModel, val_examples, variant: str, out_dir=None,
                    progress: bool = True) -> dict:
     """Chooses the HMM parameters and the low-confidence threshold on the validation split.
 
     Grid: transition_lambda x obs_lambda (then, online, the reset probability at the best pair);
-    rule: the highest mean F-measure. Threshold: `choose_threshold` on the validation examples
-    decoded with the chosen HMM. Writes hmm.json (with the whole grid) into out_dir when given.
+    rule: the highest mean F-measure. Then the beat timing offset (`HMMConfig.beat_offset_s`:
+    minus the median timing error of the chosen decoder, `timing_error`). Threshold:
+    `choose_threshold` on the validation examples decoded with the chosen HMM and offset.
+    Writes hmm.json (with the whole grid) into out_dir when given.
     """
     import itertools
 
@@ -301,6 +319,11 @@ def select_decoder(model: ActivationModel, val_examples, variant: str, out_dir=N
             if cfg != best:
                 grid.append((score(cfg)[0], cfg))
         best_f, best = max(grid, key=lambda g: g[0])
+    # The timing offset: minus the median error of the beats within 70 ms of a true beat
+    # (after the first 5 s, mir_eval's trim), rounded to 1 ms.
+    _, _, beats = score(best)
+    offset = -timing_error(truth, beats)
+    best = dataclasses.replace(best, beat_offset_s=offset)
     mean_f, fs, beats = score(best)
     conf = np.array([confidence_of(a, b) for a, b in zip(acts, beats)])
     threshold, rule, stats = choose_threshold(conf, np.array(fs))
@@ -308,6 +331,9 @@ def select_decoder(model: ActivationModel, val_examples, variant: str, out_dir=N
               "low_confidence": threshold, "low_confidence_rule": rule,
               "chosen_by": f"highest mean F-measure on the validation split ({len(acts)} examples, "
                            "data/beat_training/validation.json)",
+              "beat_offset_rule": "minus the median timing error (s, rounded to 1 ms) of the decoded "
+                                  "beats within 70 ms of a true beat after 5 s, on the validation split",
+              "median_timing_error_after_offset_s": timing_error(truth, beats),
               "grid": [{**dataclasses.asdict(c), "validation_f": f} for f, c in grid],
               "validation_confidence": stats}
     if out_dir is not None:
