@@ -1,5 +1,6 @@
 """The reproduction report: regenerated from the shipped inputs, loud on a missing one, verdicts by rule."""
 
+import difflib
 import re
 import shutil
 
@@ -12,9 +13,12 @@ SHIPPED_REPORT = RESULTS_DIR / "REPORT.md"
 
 
 def _copy_inputs(dst):
-    """A copy of the shipped inputs (tables, metrics, figures) to mutate."""
+    """A copy of the shipped inputs (tables, metrics, figures, the checkpoints' sidecars) to mutate."""
     for sub in ("tables", "metrics", "figures"):
         shutil.copytree(RESULTS_DIR / sub, dst / sub)
+    for sidecar in (RESULTS_DIR / "checkpoints").glob("*/policy.json"):
+        (dst / "checkpoints" / sidecar.parent.name).mkdir(parents=True, exist_ok=True)
+        shutil.copy(sidecar, dst / "checkpoints" / sidecar.parent.name / "policy.json")
     return dst
 
 
@@ -25,9 +29,14 @@ def test_report_regenerates_from_the_shipped_inputs(tmp_path):
     text = out.read_text()
     assert result["missing"] == []
     assert "not available" not in text
-    for key in ("fig1", "fig2", "fig3", "fig4", "fig5", "fig6", "fig7", "grf", "table1", "fig8",
-                "realtime", "fig9"):
+    for key in ("fig1", "fig2", "fig3", "fig4", "fig5", "fig6", "fig7", "grf", "table1", "table1_ours",
+                "fig8", "realtime", "fig9"):
         assert result["verdicts"][key] in rp.VERDICTS, key
+    # Every verdict names its deciding setup, with its data, beside it on the page.
+    for key, claims in result["claims"].items():
+        for claim in claims:
+            assert claim["setup"]["data"].strip(), (key, claim)
+    assert text.count("· *setup:* ") == sum(len(c) for c in result["claims"].values())
     assert "## Summary" in text and "## Beyond the paper" in text
     # Figure links are relative to the report and point at files that exist.
     links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text)
@@ -37,9 +46,33 @@ def test_report_regenerates_from_the_shipped_inputs(tmp_path):
     assert before == after
 
 
+# The one line of the page that carries the generation time and the git commit.
+GENERATED = re.compile(re.escape(rp.GENERATED_PREFIX) + r"\d{4}-\d\d-\d\d \d\d:\d\d UTC, git `([0-9a-f]+|unknown)`\.")
+
+
+def test_the_committed_report_is_what_build_report_makes_of_the_committed_results(tmp_path):
+    """results/REPORT.md is build_report's page on the committed results, called as notebook 09 and
+    `python -m mw_lib report --committed` call it (inputs and notebook 09's own outputs both
+    results/, links relative to results/), line by line, apart from the line with the generation
+    time and the git commit. Regenerate with: .venv/bin/python -m mw_lib report --committed"""
+    out = tmp_path / "REPORT.md"
+    rp.build_report(RESULTS_DIR, RESULTS_DIR, out, links_from=RESULTS_DIR)
+    committed, rebuilt = SHIPPED_REPORT.read_text().splitlines(), out.read_text().splitlines()
+    for lines in (committed, rebuilt):
+        stamped = [line for line in lines if line.startswith(rp.GENERATED_PREFIX)]
+        assert len(stamped) == 1 and GENERATED.fullmatch(stamped[0]), stamped  # not a smoke page either
+    keep = [line for line in committed if not GENERATED.fullmatch(line)]
+    new = [line for line in rebuilt if not GENERATED.fullmatch(line)]
+    diff = list(difflib.unified_diff(keep, new, "results/REPORT.md (committed)", "build_report (now)",
+                                     lineterm="", n=0))
+    assert not diff, ("results/REPORT.md is stale: regenerate it with `.venv/bin/python -m mw_lib report "
+                      "--committed`\n" + "\n".join(diff[:60]))
+
+
 @pytest.mark.parametrize("rel", ["tables/frequency_tracking.csv", "metrics/02_oscillator.json",
                                  "tables/table1_rhythm_sync.csv", "metrics/08_realtime.json",
-                                 "figures/fig7_base_height.png", "metrics/09_report.json"])
+                                 "figures/fig7_base_height.png", "metrics/09_report.json",
+                                 "checkpoints/high_level_rhythm/policy.json"])
 def test_a_missing_input_raises_naming_the_file(tmp_path, rel):
     root = _copy_inputs(tmp_path / "results")
     (root / rel).unlink()
@@ -75,21 +108,74 @@ def _rows(devs, var=0.0001, fell=False):
     return [{"deviation_mean_hz": d, "deviation_var": var, "fell": fell} for d in devs]
 
 
+FREQ_SETUP = {"model": "low level sim-G", "data": "the paper's six frequencies (test)", "seeds": "seed 1"}
+
+
 def test_frequency_verdict_thresholds():
-    assert rp.freq_verdict(_rows([0.01, -0.04, 0.049]), "x").level == "reproduced"
-    assert rp.freq_verdict(_rows([0.01, 0.06, 0.02]), "x").level == "close"  # one miss
-    assert rp.freq_verdict(_rows([0.07, 0.08, 0.09]), "x").level == "close"  # all under 2x
-    assert rp.freq_verdict(_rows([0.2, 0.3, 0.02]), "x").level == "not reproduced"
-    assert rp.freq_verdict(_rows([0.01, 0.01], fell=True), "x").level == "not reproduced"
-    assert rp.freq_verdict(_rows([0.01, 0.01], var=0.02), "x").level == "close"
+    assert rp.freq_verdict(_rows([0.01, -0.04, 0.049]), "x", FREQ_SETUP).level == "reproduced"
+    assert rp.freq_verdict(_rows([0.01, 0.06, 0.02]), "x", FREQ_SETUP).level == "close"  # one miss
+    assert rp.freq_verdict(_rows([0.07, 0.08, 0.09]), "x", FREQ_SETUP).level == "close"  # all under 2x
+    assert rp.freq_verdict(_rows([0.2, 0.3, 0.02]), "x", FREQ_SETUP).level == "not reproduced"
+    assert rp.freq_verdict(_rows([0.01, 0.01], fell=True), "x", FREQ_SETUP).level == "not reproduced"
+    assert rp.freq_verdict(_rows([0.01, 0.01], var=0.02), "x", FREQ_SETUP).level == "close"
+
+
+SETUP = rp.Setup(model="arm ours", data="Table I stand-ins (test)", seeds="seeds 1-3")
+
+
+def _v(level):
+    return rp.Verdict(level, level, SETUP)
 
 
 def test_verdict_levels_and_worst():
-    v = [rp.Verdict("reproduced", "a"), rp.Verdict("close", "b")]
+    v = [_v("reproduced"), _v("close")]
     assert rp.worst(v) == "close"
-    assert rp.worst(v + [rp.Verdict("not reproduced", "c")]) == "not reproduced"
+    assert rp.worst(v + [_v("not reproduced")]) == "not reproduced"
+    assert rp.worst(v + [_v("not tested")]) == "not tested"
+    assert rp.worst([_v("not tested"), _v("not reproduced")]) == "not reproduced"
     with pytest.raises(ValueError):
-        rp.Verdict("fine", "d")
+        rp.Verdict("fine", "d", SETUP)
+
+
+def test_illustrations_neither_decide_nor_mask():
+    # A section of illustrations only is an illustration ...
+    assert rp.worst([_v("illustration"), _v("illustration")]) == "illustration"
+    # ... and beside claims an illustration counts for nothing: it masks no failure, lifts no success.
+    assert rp.worst([_v("illustration"), _v("not reproduced")]) == "not reproduced"
+    assert rp.worst([_v("not reproduced"), _v("illustration")]) == "not reproduced"
+    assert rp.worst([_v("illustration"), _v("reproduced")]) == "reproduced"
+    assert rp.worst([_v("illustration"), _v("close")]) == "close"
+    section = rp.Section("x", "Fig. X: a diagram", "", [], [], [_v("illustration")])
+    assert section.level == "illustration"
+    assert "illustration" in _v("illustration").markdown()
+
+
+@pytest.mark.parametrize("setup", [
+    None, "", "Table I stand-ins", {"arm": "ours", "seeds": "1-3"},
+    {"arm": "ours", "data": ""}, {"model": "x", "data": "  "}, {"data": "none"}, {"data": "unknown"},
+    {"data": "x", "colour": "red"}])
+def test_a_verdict_naming_no_data_is_refused(setup):
+    with pytest.raises(ValueError):
+        rp.Verdict("reproduced", "a claim", setup)
+
+
+def test_a_setup_naming_no_data_is_refused():
+    for data in ("", " ", "-", "None", "n/a"):
+        with pytest.raises(ValueError):
+            rp.Setup(data=data, model="arm ours", seeds="seed 1")
+    with pytest.raises(TypeError):  # data is required
+        rp.Setup(model="arm ours")
+    with pytest.raises(TypeError):  # so is the setup of a verdict
+        rp.Verdict("reproduced", "a claim")
+
+
+def test_a_setup_as_a_dict_and_its_text():
+    v = rp.Verdict("close", "a claim", {"arm": "arm paper", "data": "Table I stand-ins (test)", "seeds": "seeds 1-3"})
+    assert v.setup == rp.Setup(model="arm paper", data="Table I stand-ins (test)", seeds="seeds 1-3")
+    assert v.setup.text() == "arm paper; Table I stand-ins (test); seeds 1-3"
+    assert v.markdown().endswith("· *setup:* arm paper; Table I stand-ins (test); seeds 1-3")
+    assert rp.seeds_text([3, 1, 2]) == "seeds 1-3" and rp.seeds_text([2]) == "seed 2"
+    assert rp.seeds_text([1, 3]) == "seeds 1, 3"
 
 
 def test_markdown_tables_escape_pipes():

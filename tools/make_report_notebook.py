@@ -17,8 +17,14 @@ md("""# 09 · The reproduction report
 
 Does it reproduce? This notebook answers with one generated page, `results/REPORT.md`: for each of
 the paper's figures and tables, the paper's claim beside our numbers, the figure we regenerated,
-and a one-line verdict (**reproduced** / **close** / **not reproduced**) decided by code from the
-numbers and the thresholds stated in `mw_lib/report.py` — plus what we measured beyond the paper.
+and a one-line verdict decided by code from the numbers and the thresholds stated in
+`mw_lib/report.py` — plus what we measured beyond the paper. The verdicts: **reproduced** /
+**close** / **not reproduced** where a claim of the paper (a number it gives or a behaviour it
+states) was tested, **not tested** where it was not tested under the setup it is about (Table I
+without the paper arm's results), **illustration** for a diagram or figure with no claim to test
+(Fig. 2, 3, 4). Every verdict names its deciding setup (model or arm, data, seeds). Table I has
+two arms: `paper` (the paper's setup, nothing added), which decides the paper's claims, and `ours`,
+reported beside it as our improvement (`results/tables/table1_arms.csv`, notebook 07).
 
 It first makes the three figures no other notebook makes, the simulation counterparts of the
 paper's hardware figures (`mw_lib/report_figures.py`), from one recorded walk to the stand-ins:
@@ -40,7 +46,10 @@ docstring of `mw_lib/report.py`). `ALLOW_MISSING = True` turns a missing input i
 "not available: <file> missing" section instead (for drafts; off by default).
 
 A smoke run renders a few small frames and writes its figures and the report to a scratch folder
-(`output_dir(SMOKE)`), reading the shipped `results/` files; it never overwrites `results/REPORT.md`."""),
+(`output_dir(SMOKE)`), reading the shipped `results/` files; it never overwrites `results/REPORT.md`.
+The committed page is exactly `build_report(RESULTS_DIR, RESULTS_DIR, RESULTS_DIR / "REPORT.md")`
+(this notebook's last cells, or `python -m mw_lib report --committed` without re-rendering the
+figures); `tests/test_report.py` checks that it matches the committed results."""),
 code("""SMOKE = False
 SECONDS = 12.0               # simulated seconds of the recorded walk
 START_S = 6.0                # figures and the lamp statistic start here (after the gait has settled)
