@@ -12,7 +12,7 @@ from pathlib import Path
 
 import torch
 
-from mw_lib.policy import LowLevelPolicy
+from mw_lib.policies.low_level import LowLevelPolicy
 
 
 class _DeployedPolicy(torch.nn.Module):

@@ -19,7 +19,7 @@ from mw_lib.tasks.phase_tracking import (ACTION_SIZE, OBSERVATION_SIZE, TaskConf
 
 def task_config_from_dict(d: dict) -> TaskConfig:
     """Rebuilds a TaskConfig from its sidecar dict (nested reward and randomization configs)."""
-    from mw_lib.rewards import RewardConfig
+    from mw_lib.tasks.rewards import RewardConfig
     from mw_lib.tasks.phase_tracking import DomainRandomization
 
     d = dict(d)

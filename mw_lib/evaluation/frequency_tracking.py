@@ -11,7 +11,7 @@ import dataclasses
 
 import numpy as np
 
-from mw_lib import analysis
+from mw_lib.evaluation import metrics as analysis
 from mw_lib.errors import CheckpointError
 from mw_lib.go1 import constants as c
 from mw_lib.tasks.phase_tracking import NO_RANDOMIZATION, BatchedPhaseTracking
@@ -41,7 +41,7 @@ def rollout_low_level(policy, freqs_hz, vx_mps=PAPER_VX_MPS, seconds=8.0, seed=0
         estimator = getattr(policy, "grf_estimator", None)
         if estimator is None:
             raise CheckpointError("grf_source 'predicted' needs the policy's GRF estimator "
-                                  "(policy.grf_estimator; mw_lib.checkpoints.load_low_level attaches it)")
+                                  "(policy.grf_estimator; mw_lib.policies.registry.load_low_level attaches it)")
         env.core.set_grf_estimator(estimator, rho=1.0)
     env.reset()
     env.set_commands(vx_mps, freqs)
@@ -118,7 +118,7 @@ def film_strip_frames(policy, freq_hz, vx_mps=PAPER_VX_MPS, start_s=4.0, n_frame
                       every_n_frames=10, video_fps=60.0, seed=0, height=240, width=320):
     """Returns the frames of the paper's Fig. 5 protocol: `n_frames` images, every `every_n_frames`
     frames of a `video_fps` video, from `start_s` seconds into a walk at `freq_hz`."""
-    from mw_lib.render import StateRenderer
+    from mw_lib.plots.render import StateRenderer
 
     times = start_s + np.arange(n_frames) * every_n_frames / video_fps
     traces = rollout_low_level(policy, [freq_hz], vx_mps, seconds=times[-1] + 0.05, seed=seed,

@@ -20,8 +20,9 @@ import dataclasses
 
 import numpy as np
 
-from mw_lib import analysis, rhythm
+from mw_lib import rhythm
 from mw_lib.errors import CheckpointError
+from mw_lib.evaluation import metrics as analysis
 from mw_lib.go1 import constants as c
 from mw_lib.tasks import phase_modulation as pm
 
@@ -137,7 +138,7 @@ class FrameRenderer:
     """Renders recorded qpos of the Go1 (RF leg lit) with an optional beat lamp beside the RF leg."""
 
     def __init__(self, height: int = 240, width: int = 320, camera: str = c.TRACKING_CAMERA):
-        from mw_lib.render import StateRenderer
+        from mw_lib.plots.render import StateRenderer
 
         self._state_renderer = StateRenderer(height=height, width=width, camera=camera)
         self.model, self.data = self._state_renderer.model, self._state_renderer.data

@@ -97,7 +97,7 @@ def ship_selection(run_pattern: str, rewards=None, seeds=SEEDS, scores_dir=SCORE
 
     from mw_lib.rhythm import HIGH_LEVEL_DIRS, seed_dir
     from mw_lib.tasks.phase_modulation import REWARDS
-    from mw_lib.train import ship
+    from mw_lib.training.low_level import ship
 
     rows = []
     for reward in rewards or REWARDS:

@@ -11,7 +11,7 @@ writes into `out_dir`:
     tensorboard/          TensorBoard logs (SB3's scalars, every reward term as reward/<name>,
                           periodic frequency-tracking evaluations as eval/<metric>)
 
-`python -m mw_lib.train --out DIR [--total-steps N] [--seed S] [--plain]` runs it from a shell.
+`python -m mw_lib.training.low_level --out DIR [--total-steps N] [--seed S] [--plain]` runs it from a shell.
 """
 
 from __future__ import annotations
@@ -145,8 +145,8 @@ def _make_callbacks(ppo_cfg: PPOConfig, task_cfg: TaskConfig, out_dir: Path, vec
             self._term_sums, self._term_count = {}, 0
 
         def _evaluate(self):
-            from mw_lib.evaluation import evaluate_frequency_tracking
-            from mw_lib.policy import LowLevelPolicy
+            from mw_lib.evaluation.frequency_tracking import evaluate_frequency_tracking
+            from mw_lib.policies.low_level import LowLevelPolicy
 
             policy = LowLevelPolicy.from_model(self.model, self.model.get_vec_normalize_env(), task_cfg)
             result = evaluate_frequency_tracking(policy, _TRAIN_EVAL_FREQS, seconds=8.0, warmup_s=3.0)
@@ -225,7 +225,7 @@ def train_low_level(ppo_cfg: PPOConfig = PPOConfig(), task_cfg: TaskConfig = Tas
         "collect_env_steps_per_s": model.num_timesteps / max(callback.collect_seconds, 1e-9),
         "training_evaluations": callback.evaluations,
         "init_from": str(init_from) if init_from is not None else None,
-        "command": "python -m mw_lib.train " + " ".join(
+        "command": "python -m mw_lib.training.low_level " + " ".join(
             [f"--out {out_dir}", f"--total-steps {ppo_cfg.total_steps}", f"--seed {ppo_cfg.seed}",
              f"--n-envs {ppo_cfg.n_envs}", f"--n-steps {ppo_cfg.n_steps}"]
             + (["--plain"] if not task_cfg.trajectory_prior else [])
@@ -233,8 +233,8 @@ def train_low_level(ppo_cfg: PPOConfig = PPOConfig(), task_cfg: TaskConfig = Tas
                 f"--lr {ppo_cfg.learning_rate}"] if init_from is not None else [])),
     }
     if final_eval:
-        from mw_lib.evaluation import evaluate_frequency_tracking
-        from mw_lib.policy import LowLevelPolicy
+        from mw_lib.evaluation.frequency_tracking import evaluate_frequency_tracking
+        from mw_lib.policies.low_level import LowLevelPolicy
 
         policy = LowLevelPolicy.from_model(model, venv, task_cfg)
         sidecar["final_metrics"] = evaluate_frequency_tracking(policy, seconds=20.0, warmup_s=3.0,
@@ -276,7 +276,7 @@ def validation_score(policy, seconds: float = 12.0) -> dict:
 
     `score` = max |mean deviation| (Hz) + 1 per fall + |speed - 0.8| summed (lower is better).
     """
-    from mw_lib.evaluation import evaluate_frequency_tracking
+    from mw_lib.evaluation.frequency_tracking import evaluate_frequency_tracking
 
     rows = evaluate_frequency_tracking(policy, VALIDATION_FREQS_HZ, seconds=seconds, warmup_s=3.0,
                                        with_traces=False)["per_freq"]
@@ -292,7 +292,7 @@ def select_checkpoint(run_dir, task_cfg: TaskConfig = TaskConfig()) -> list:
 
     Returns rows sorted best first: {'folder', 'env_steps', 'score', ...}.
     """
-    from mw_lib.policy import LowLevelPolicy
+    from mw_lib.policies.low_level import LowLevelPolicy
 
     run_dir = Path(run_dir)
     folders = sorted((run_dir / "checkpoints").glob("step_*"))
@@ -334,7 +334,7 @@ def ship_checkpoint(run_dir, checkpoint_folder, dest, selection: list) -> Path:
     sidecar.update({
         "env_steps": steps, "wall_time_s": wall, "env_steps_per_s": steps / wall,
         "selected_checkpoint": checkpoint_folder.name,
-        "selection": {"criterion": "validation_score at VALIDATION_FREQS_HZ (mw_lib.train)",
+        "selection": {"criterion": "validation_score at VALIDATION_FREQS_HZ (mw_lib.training.low_level)",
                       "validation_freqs_hz": list(VALIDATION_FREQS_HZ),
                       "candidates": [{k: r[k] for k in ("folder", "env_steps", "score",
                                                          "max_abs_deviation_hz", "falls",
@@ -382,15 +382,15 @@ def train_recipe(recipe: LowLevelRecipe, runs_dir, dest, progress_bar: bool = Tr
 def finish_shipping(run_dir, chosen, dest, selection, recipe: LowLevelRecipe,
                     run_commit: str | None = None) -> dict:
     """Ships the chosen checkpoint and adds the recipe and its final metrics to the sidecar."""
-    from mw_lib.evaluation import evaluate_frequency_tracking
-    from mw_lib.policy import LowLevelPolicy
+    from mw_lib.evaluation.frequency_tracking import evaluate_frequency_tracking
+    from mw_lib.policies.low_level import LowLevelPolicy
 
     dest = ship_checkpoint(run_dir, chosen, dest, selection)
     sidecar = json.loads((dest / "policy.json").read_text())
     if run_commit is not None:
         sidecar["git_commit"] = run_commit
     sidecar["recipe"] = config_to_dict(recipe)
-    sidecar["command"] += "  (mw_lib.train.train_recipe, notebook 03 with TRAIN=True)"
+    sidecar["command"] += "  (mw_lib.training.low_level.train_recipe, notebook 03 with TRAIN=True)"
     policy = LowLevelPolicy.load(dest, task_config=task_config_from_sidecar(sidecar))
     sidecar["final_metrics"] = evaluate_frequency_tracking(policy, seconds=20.0, warmup_s=3.0,
                                                            with_traces=False)
@@ -400,7 +400,7 @@ def finish_shipping(run_dir, chosen, dest, selection, recipe: LowLevelRecipe,
 
 def task_config_from_sidecar(sidecar: dict) -> TaskConfig:
     """Returns the TaskConfig a sidecar records."""
-    from mw_lib.policy import task_config_from_dict
+    from mw_lib.policies.low_level import task_config_from_dict
 
     return task_config_from_dict(sidecar["task_config"])
 

@@ -10,7 +10,7 @@ modulator on top of a frozen low-level policy and writes into `out_dir`:
                           (Table I tracks, no domain randomization)
     tensorboard/          TensorBoard logs (SB3's scalars and every reward term as reward/<name>)
 
-    python -m mw_lib.train_high_level [--arm ours|paper] --reward rhythm --out DIR [--total-steps N] [--seed S]
+    python -m mw_lib.training.high_level [--arm ours|paper] --reward rhythm --out DIR [--total-steps N] [--seed S]
                                       [--low-level FOLDER] [--max-wall-s S] [--ship]
 
 One high-level step is 50 ms of simulated time: 5 low-level policy steps, 25 physics steps.
@@ -90,7 +90,7 @@ class HighLevelConfig:
     """hidden layers of the policy and value networks (separate, tanh)"""
     relative_phase_features: bool = True
     """give the networks each oscillator's phase relative to the music's beside the observation
-    (`mw_lib.modulator_network.RelativePhaseFeatures`; observations then go in unscaled). Without
+    (`mw_lib.policies.modulator_network.RelativePhaseFeatures`; observations then go in unscaled). Without
     it a 64-64 modulator lingered for seconds at some large phase errors"""
     log_std_init: float = -1.5
     """initial log std of the Gaussian action (0.22 of the bound: 0.45 rad/s of delta_omega; more
@@ -158,7 +158,7 @@ def policy_kwargs_for(cfg: HighLevelConfig) -> dict:
     kwargs = dict(net_arch=dict(pi=list(cfg.net_arch), vf=list(cfg.net_arch)),
                   activation_fn=torch.nn.Tanh, log_std_init=cfg.log_std_init)
     if cfg.relative_phase_features:
-        from mw_lib.modulator_network import RelativePhaseFeatures
+        from mw_lib.policies.modulator_network import RelativePhaseFeatures
 
         kwargs["features_extractor_class"] = RelativePhaseFeatures
     return kwargs
@@ -210,12 +210,12 @@ def train_high_level(cfg: HighLevelConfig = HighLevelConfig(),
     from stable_baselines3.common.logger import configure
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from mw_lib.checkpoints import low_level_dir
-    from mw_lib.policy import LowLevelPolicy
+    from mw_lib.policies.low_level import LowLevelPolicy
+    from mw_lib.policies.registry import low_level_dir
     from mw_lib.rhythm import TABLE1_IDS, HighLevelPolicy, training_tracks
     from mw_lib.tasks.phase_modulation import MusicBank, PhaseModulationVecEnv
     from mw_lib.tasks.phase_tracking import TaskConfig
-    from mw_lib.train import config_to_dict, git_commit
+    from mw_lib.training.low_level import config_to_dict, git_commit
 
     check_arm(cfg, mod_cfg)
     out_dir = Path(out_dir)
@@ -290,7 +290,7 @@ def train_high_level(cfg: HighLevelConfig = HighLevelConfig(),
         "wall_time_s": wall,
         "env_steps_per_s": steps / wall,
         "stopped_early_by_wall_budget": bool(callback.stopped_early),
-        "command": "python -m mw_lib.train_high_level " + " ".join(
+        "command": "python -m mw_lib.training.high_level " + " ".join(
             [f"--arm {cfg.arm}", f"--reward {mod_cfg.reward}", f"--out {out_dir}",
              f"--total-steps {cfg.total_steps}", f"--seed {cfg.seed}", f"--low-level {low_rel}",
              f"--n-envs {cfg.n_envs}", f"--n-threads {cfg.n_threads}"]
@@ -353,7 +353,7 @@ def main(argv=None):
     print(json.dumps({k: sidecar[k] for k in ("env_steps", "wall_time_s", "env_steps_per_s")}))
     if args.ship:
         from mw_lib.rhythm import seed_dir
-        from mw_lib.train import ship
+        from mw_lib.training.low_level import ship
 
         print("shipped to", ship(args.out, seed_dir(args.reward, args.seed, args.arm)))
     if "final_metrics" in sidecar:

@@ -29,7 +29,7 @@ def low_level_dir(grf: str = "sim") -> Path:
 
 def load_low_level(grf: str = "sim", folder: Path | None = None):
     """Returns the shipped (or given) low-level policy as a `LowLevelPolicy`."""
-    from mw_lib.policy import LowLevelPolicy
+    from mw_lib.policies.low_level import LowLevelPolicy
 
     folder = Path(folder) if folder is not None else low_level_dir(grf)
     if not (folder / "policy.zip").exists():
@@ -44,7 +44,7 @@ def load_low_level(grf: str = "sim", folder: Path | None = None):
 
 def attach_grf_estimator(policy, folder: Path, required: bool = False):
     """Sets `policy.grf_estimator` from the folder's grf_estimator.pt (None where it has none)."""
-    from mw_lib.grf_estimator import ESTIMATOR_FILE, GrfEstimator
+    from mw_lib.policies.grf_estimator import ESTIMATOR_FILE, GrfEstimator
 
     folder = Path(folder)
     if (folder / ESTIMATOR_FILE).exists():

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from mw_lib import analysis
-from mw_lib.common_plots import break_wraps, legend_outside, pi_ticks
+from mw_lib.evaluation import metrics as analysis
+from mw_lib.plots.common import break_wraps, legend_outside, pi_ticks
 
 # Colours: music beats green and kinematic beats blue, as in the paper's Fig. 8.
 MUSIC_COLOR = "tab:green"

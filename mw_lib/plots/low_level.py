@@ -5,7 +5,7 @@ from __future__ import annotations
 import matplotlib.pyplot as plt
 import numpy as np
 
-from mw_lib import analysis
+from mw_lib.evaluation import metrics as analysis
 
 
 def learning_curves(progress, axes=None):

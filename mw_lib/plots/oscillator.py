@@ -10,7 +10,7 @@ import numpy as np
 from matplotlib.collections import LineCollection
 
 from mw_lib import oscillator as osc
-from mw_lib.common_plots import break_wraps, legend_outside, pi_ticks
+from mw_lib.plots.common import break_wraps, legend_outside, pi_ticks
 
 # Leg names in the paper's order and one colour each.
 LEG_NAMES = ("RF", "LF", "RH", "LH")

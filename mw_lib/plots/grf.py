@@ -5,8 +5,8 @@ from __future__ import annotations
 import matplotlib.pyplot as plt
 import numpy as np
 
-from mw_lib import analysis
-from mw_lib.common_plots import legend_outside
+from mw_lib.evaluation import metrics as analysis
+from mw_lib.plots.common import legend_outside
 from mw_lib.go1 import constants as c
 
 # One colour per G source, used in every figure.

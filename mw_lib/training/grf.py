@@ -10,13 +10,13 @@ plain PPO with `grf_source='constant'`.
 On this repository's CPU budget both are fine-tuned from the shipped sim policy instead of being
 trained from scratch (the sidecar says so and names the initial policy):
 
-    python -m mw_lib.train_grf --source predicted --init results/checkpoints/low_level_sim \\
+    python -m mw_lib.training.grf --source predicted --init results/checkpoints/low_level_sim \\
         --out results/checkpoints/low_level_predicted --total-steps 2000000
 
 writes into --out: policy.zip, vecnormalize.pkl, policy.json (configs, seed, git commit at the
 start, env steps, wall time, steps/s, the curriculum's per-iteration rho and estimator MSE, final
 metrics of `evaluate_frequency_tracking` with the policy's G source), and for 'predicted'
-grf_estimator.pt + grf_estimator.json; tensorboard/ and checkpoints/ as `mw_lib.train` does.
+grf_estimator.pt + grf_estimator.json; tensorboard/ and checkpoints/ as `mw_lib.training.low_level` does.
 """
 
 from __future__ import annotations
@@ -32,9 +32,9 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
 from mw_lib import oscillator as osc
-from mw_lib.grf_estimator import EstimatorConfig, GrfEstimator, collect_dataset
+from mw_lib.policies.grf_estimator import EstimatorConfig, GrfEstimator, collect_dataset
 from mw_lib.tasks.phase_tracking import TaskConfig
-from mw_lib.train import PPOConfig, config_to_dict, git_commit
+from mw_lib.training.low_level import PPOConfig, config_to_dict, git_commit
 
 # The fine-tune's PPO settings: the low-level trainer's, with a smaller learning rate (the policy
 # starts trained) and no periodic evaluation (a final one is in the sidecar); 32 robots x 256 steps
@@ -115,7 +115,7 @@ def _lr_schedule(lr0: float, lr1: float):
 
 def _init_task_config(init: Path) -> tuple[TaskConfig, dict]:
     """Returns the initial policy's task config (TaskConfig() for a periodic checkpoint) and sidecar."""
-    from mw_lib.policy import task_config_from_dict
+    from mw_lib.policies.low_level import task_config_from_dict
 
     sidecar_path = init / "policy.json"
     if sidecar_path.exists():
@@ -140,7 +140,7 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
 
     from mw_lib.errors import CheckpointError
     from mw_lib.tasks.vec_env import PhaseTrackingVecEnv
-    from mw_lib.train import _make_callbacks
+    from mw_lib.training.low_level import _make_callbacks
 
     if source not in ("predicted", "constant", "sim"):
         raise ValueError(f"source must be 'predicted', 'constant' or 'sim', got {source!r}")
@@ -192,11 +192,11 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
         "wall_time_s": wall,
         "env_steps_per_s": model.num_timesteps / wall,
         "ppo_iterations": n_iterations,
-        "command": f"python -m mw_lib.train_grf --source {source} --init {init} --out {out_dir} "
+        "command": f"python -m mw_lib.training.grf --source {source} --init {init} --out {out_dir} "
                    f"--total-steps {ppo_cfg.total_steps} --seed {ppo_cfg.seed}"
                    + (f" --rho-iterations {rho_iterations}" if rho_iterations else ""),
     }
-    from mw_lib.policy import LowLevelPolicy
+    from mw_lib.policies.low_level import LowLevelPolicy
 
     policy = LowLevelPolicy.from_model(model, venv, task_cfg)
     if curriculum is not None:
@@ -215,7 +215,7 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
         estimator.save(out_dir, extra={"trained_with_policy": str(out_dir),
                                        "heldout_mse": sidecar["estimator_heldout_mse"]})
     if final_eval:
-        from mw_lib.evaluation import evaluate_frequency_tracking
+        from mw_lib.evaluation.frequency_tracking import evaluate_frequency_tracking
 
         sidecar["final_metrics"] = evaluate_frequency_tracking(
             policy, seconds=final_eval_seconds, warmup_s=3.0, grf_source=source, with_traces=False)
