@@ -6,8 +6,8 @@ of an old name with the new module object itself, so that
 
     import mw_lib.train
     assert mw_lib.train is mw_lib.training.low_level
-    from mw_lib.train import git_commit            # the same function object
     from mw_lib import checkpoints                 # mw_lib.policies.registry
+    from mw_lib.train import git_commit            # the same function object
 
 and pickles that name an old path (SB3's policy.zip stores `policy_kwargs` with cloudpickle, e.g.
 `mw_lib.modulator_network.RelativePhaseFeatures` in every shipped high-level checkpoint) load:

@@ -11,8 +11,8 @@ import dataclasses
 
 import numpy as np
 
-from mw_lib.evaluation import metrics as analysis
 from mw_lib.errors import CheckpointError
+from mw_lib.evaluation import metrics as analysis
 from mw_lib.go1 import constants as c
 from mw_lib.tasks.phase_tracking import NO_RANDOMIZATION, BatchedPhaseTracking
 

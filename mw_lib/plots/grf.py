@@ -6,8 +6,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from mw_lib.evaluation import metrics as analysis
-from mw_lib.plots.common import legend_outside
 from mw_lib.go1 import constants as c
+from mw_lib.plots.common import legend_outside
 
 # One colour per G source, used in every figure.
 SOURCE_COLORS = {"sim": "tab:blue", "predicted": "tab:orange", "constant": "tab:green"}

@@ -19,8 +19,8 @@ from mw_lib.tasks.phase_tracking import (ACTION_SIZE, OBSERVATION_SIZE, TaskConf
 
 def task_config_from_dict(d: dict) -> TaskConfig:
     """Rebuilds a TaskConfig from its sidecar dict (nested reward and randomization configs)."""
-    from mw_lib.tasks.rewards import RewardConfig
     from mw_lib.tasks.phase_tracking import DomainRandomization
+    from mw_lib.tasks.rewards import RewardConfig
 
     d = dict(d)
     d["reward"] = RewardConfig(**d["reward"])
