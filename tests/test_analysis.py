@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from mw_lib import analysis
+from mw_lib.evaluation import metrics as analysis
 
 DT = 0.002
 

@@ -98,12 +98,12 @@ def test_help_of_a_new_command_lists_its_flags_with_defaults(command):
 
 
 def _config_cases():
-    from mw_lib.grf_estimator import EstimatorConfig
+    from mw_lib.policies.grf_estimator import EstimatorConfig
     from mw_lib.tasks.phase_modulation import ModulationConfig
     from mw_lib.tasks.phase_tracking import TaskConfig
-    from mw_lib.train import PPOConfig
-    from mw_lib.train_grf import FINE_TUNE_PPO
-    from mw_lib.train_high_level import HighLevelConfig
+    from mw_lib.training.grf import FINE_TUNE_PPO
+    from mw_lib.training.high_level import HighLevelConfig
+    from mw_lib.training.low_level import PPOConfig
 
     return [("train-low", "ppo", PPOConfig()), ("train-low", "task", TaskConfig()),
             ("train-grf", "ppo", FINE_TUNE_PPO), ("train-grf", "estimator", EstimatorConfig()),
@@ -128,7 +128,7 @@ def test_trainer_flags_are_the_config_fields_and_default_to_the_config(command, 
 
 def test_flags_build_the_configs_the_trainers_get():
     from mw_lib.tasks.phase_tracking import TaskConfig
-    from mw_lib.train import PPOConfig
+    from mw_lib.training.low_level import PPOConfig
 
     argv = ["train-low", "--timesteps", "5000", "--seed", "7", "--net-arch", "8", "8",
             "--target-kl", "none", "--no-trajectory-prior", "--action-scale", "0.2", "0.5", "0.5",
@@ -172,7 +172,7 @@ def test_train_low_tiny_run_writes_into_out_and_not_results(tmp_path, results_un
     assert sidecar["seed"] == result["seed"] == 3 and sidecar["ppo_config"]["n_envs"] == 4
     import numpy as np
 
-    from mw_lib.policy import LowLevelPolicy
+    from mw_lib.policies.low_level import LowLevelPolicy
 
     policy = LowLevelPolicy.load(out)  # the checkpoint and sidecar load back as a policy
     assert policy(np.zeros((2, 53))).shape == (2, 12)

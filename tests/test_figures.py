@@ -9,7 +9,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from mw_lib import common_plots, oscillator_plots, report_figures, rhythm_plots  # noqa: E402
+from mw_lib.plots import common as common_plots  # noqa: E402
+from mw_lib.plots import oscillator as oscillator_plots  # noqa: E402
+from mw_lib.plots import report_figures  # noqa: E402
+from mw_lib.plots import rhythm as rhythm_plots  # noqa: E402
 
 
 @pytest.fixture(autouse=True)
@@ -74,7 +77,7 @@ def _grf_trace(dt=0.002, seconds=6.0, freq=1.5):
 def test_fig8_music_and_kinematic_beats_each_have_their_own_row():
     dt = 0.002
     grf, _ = _grf_trace(dt)
-    from mw_lib import analysis
+    from mw_lib.evaluation import metrics as analysis
 
     kin = analysis.kinematic_beats(grf, dt)
     ax = rhythm_plots.beat_alignment(grf, dt, kin.copy(), 1.0, 4.0)  # every beat coincident
@@ -119,7 +122,7 @@ def test_high_level_learning_curves_ticks_apart_legend_outside_axes_labelled():
 
 
 def test_low_level_learning_curves_ticks_apart_and_labelled():
-    from mw_lib import low_level_plots
+    from mw_lib.plots import low_level as low_level_plots
 
     p = _progress(total=4_000_000)
     p["rollout/ep_rew_mean"] = p["reward/rhythm"]
@@ -163,7 +166,7 @@ def test_fig2_legend_off_the_peaks():
 # ------------------------------------------------------------------------------ other figures
 
 def test_grf_and_realtime_legends_outside():
-    from mw_lib import grf_plots
+    from mw_lib.plots import grf as grf_plots
     from mw_lib.realtime import plots as rt_plots
 
     t = np.arange(0, 2, 0.01)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from mw_lib import gait_prior as gp
+from mw_lib.go1 import gait_prior as gp
 from mw_lib.go1 import constants as c
 
 

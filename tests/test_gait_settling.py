@@ -1,8 +1,8 @@
-"""The trot error and the settle time of mw_lib/gait_settling.py, on hand-made phases."""
+"""The trot error and the settle time of mw_lib/evaluation/settling.py, on hand-made phases."""
 
 import numpy as np
 
-from mw_lib import gait_settling as gs
+from mw_lib.evaluation import settling as gs
 
 PI = np.pi
 

@@ -8,7 +8,7 @@ import pytest
 from mw_lib import oscillator as osc
 from mw_lib.errors import CheckpointError, ObservationError
 from mw_lib.go1 import constants as c
-from mw_lib.grf_estimator import (FRAME_SIZE, EstimatorConfig, GrfEstimator, InputHistory,
+from mw_lib.policies.grf_estimator import (FRAME_SIZE, EstimatorConfig, GrfEstimator, InputHistory,
                                   collect_dataset, input_frame)
 from mw_lib.tasks.phase_tracking import (NO_RANDOMIZATION, BatchedPhaseTracking, PhaseTrackingCore,
                                          TaskConfig)
@@ -177,7 +177,7 @@ def test_curriculum_sends_weights_to_the_core_that_steps_the_physics():
     from stable_baselines3 import PPO
 
     from mw_lib.tasks.vec_env import PhaseTrackingVecEnv
-    from mw_lib.train_grf import GrfCurriculumCallback
+    from mw_lib.training.grf import GrfCurriculumCallback
 
     vec_env = PhaseTrackingVecEnv(2, dataclasses.replace(QUIET, grf_source="predicted"), seed=0,
                                   n_threads=1)
@@ -199,8 +199,8 @@ def test_curriculum_sends_weights_to_the_core_that_steps_the_physics():
 
 
 def test_evaluation_runs_the_predicted_source_with_the_policys_estimator(tmp_path):
-    from mw_lib.checkpoints import attach_grf_estimator
-    from mw_lib.evaluation import rollout_low_level
+    from mw_lib.evaluation.frequency_tracking import rollout_low_level
+    from mw_lib.policies.registry import attach_grf_estimator
 
     policy = ZeroPolicy()
     with pytest.raises(CheckpointError, match="lacks its GRF estimator"):

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from mw_lib.tasks import phase_modulation as pm
-from mw_lib.train_high_level import (ARM_DIFFERENCES, ARMS, PAPER_DELTA_OMEGA_MAX, HighLevelConfig,
+from mw_lib.training.high_level import (ARM_DIFFERENCES, ARMS, PAPER_DELTA_OMEGA_MAX, HighLevelConfig,
                                      arm_configs, check_arm, policy_kwargs_for)
 
 

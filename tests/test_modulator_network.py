@@ -1,10 +1,10 @@
-"""Tests of the modulator's relative-phase feature layer (mw_lib.modulator_network)."""
+"""Tests of the modulator's relative-phase feature layer (mw_lib.policies.modulator_network)."""
 
 import numpy as np
 import pytest
 import torch
 
-from mw_lib import modulator_network as mn
+from mw_lib.policies import modulator_network as mn
 from mw_lib.tasks import phase_modulation as pm
 
 
@@ -46,7 +46,7 @@ def test_extractor_keeps_the_observation_and_appends_eight_features():
 
 def test_a_modulator_trained_with_the_layer_loads_and_acts_on_raw_observations(tmp_path):
     from mw_lib import rhythm
-    from mw_lib.train_high_level import HighLevelConfig, train_high_level
+    from mw_lib.training.high_level import HighLevelConfig, train_high_level
 
     cfg = HighLevelConfig(total_steps=256, n_envs=4, n_steps=64, batch_size=64, n_epochs=1,
                           n_synthetic=2, n_standins=0, final_eval=False, calibrate_footfall=False,

@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from mw_lib import modulator_selection as sel
+from mw_lib.training import modulator_selection as sel
 
 
 def rows(dt_max, omega, fell=False):

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from mw_lib import rhythm
-from mw_lib.checkpoints import low_level_dir
 from mw_lib.errors import MwError, ObservationError
+from mw_lib.policies.registry import low_level_dir
 from mw_lib.realtime import RealtimeConfig, RealtimeController, SimClock, WallClock, run_realtime
 from mw_lib.realtime import bridge
 from mw_lib.realtime.audio import FileStream, ThreadedFileStream
@@ -30,7 +30,7 @@ RESULT_KEYS = ("tempo_bpm", "freq_hz", "fold", "dt_max_s", "dt_mean_s", "beat_f_
 def low_policy():
     if not LOW_LEVEL.exists():
         pytest.skip(f"no shipped low-level policy ({LOW_LEVEL} missing)")
-    from mw_lib.checkpoints import load_low_level
+    from mw_lib.policies.registry import load_low_level
 
     return load_low_level("sim")
 
@@ -282,7 +282,7 @@ def test_silence_after_music_and_a_silent_stream(track, low_policy):
 
 @needs_low_level
 def test_torchscript_networks_match_their_references(low_policy):
-    from mw_lib.grf_estimator import GrfEstimator
+    from mw_lib.policies.grf_estimator import GrfEstimator
     from mw_lib.realtime.deploy import grf_estimator_torchscript, low_level_torchscript
 
     act = low_level_torchscript(low_policy)
@@ -395,7 +395,7 @@ def test_grf_estimator_runs_at_100_hz(track, low_policy, grf):
     import json
 
     from mw_lib import cli
-    from mw_lib.grf_estimator import GrfEstimator
+    from mw_lib.policies.grf_estimator import GrfEstimator
 
     low_policy.grf_estimator, saved = GrfEstimator(), low_policy.grf_estimator
     try:

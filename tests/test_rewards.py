@@ -1,11 +1,11 @@
-"""Hand-computed checks of the reward terms (mw_lib/rewards.py, DESIGN.md section 3)."""
+"""Hand-computed checks of the reward terms (mw_lib/tasks/rewards.py, DESIGN.md section 3)."""
 
 import dataclasses
 
 import numpy as np
 import pytest
 
-from mw_lib import rewards
+from mw_lib.tasks import rewards
 
 PI = np.pi
 

@@ -7,10 +7,10 @@ import sys
 import numpy as np
 import pytest
 
-from mw_lib.checkpoints import low_level_dir, load_low_level
 from mw_lib.errors import CheckpointError
-from mw_lib.evaluation import evaluate_frequency_tracking
-from mw_lib.export import load_torchscript
+from mw_lib.evaluation.frequency_tracking import evaluate_frequency_tracking
+from mw_lib.policies.export import load_torchscript
+from mw_lib.policies.registry import low_level_dir, load_low_level
 
 TRACK_FREQUENCY_KEYS = {"freq_hz_cmd", "freq_hz_measured", "deviation_mean_hz", "deviation_var",
                         "speed_mps", "base_height_mean_m", "base_height_range_m", "fell"}
@@ -30,7 +30,7 @@ def test_sidecar_records_how_the_policy_was_made(policy):
 
 
 def test_fast_path_run_keeps_the_rollout_size_of_the_shipped_run(policy):
-    from mw_lib.checkpoints import LOW_LEVEL_FAST_PATH_DIR
+    from mw_lib.policies.registry import LOW_LEVEL_FAST_PATH_DIR
 
     fast = json.loads((LOW_LEVEL_FAST_PATH_DIR / "policy.json").read_text())
     cfg, shipped = fast["ppo_config"], policy.sidecar["ppo_config"]

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 import mw_lib.tasks as tasks
-from mw_lib.checkpoints import low_level_dir
 from mw_lib.errors import MwError
+from mw_lib.policies.registry import low_level_dir
 
 
 def test_load_phase_tracking_steps_as_dm_env():

@@ -6,10 +6,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from mw_lib.export import export_torchscript, load_torchscript
-from mw_lib.policy import LowLevelPolicy
+from mw_lib.policies.export import export_torchscript, load_torchscript
+from mw_lib.policies.low_level import LowLevelPolicy
 from mw_lib.tasks.phase_tracking import NO_RANDOMIZATION, TaskConfig
-from mw_lib.train import PPOConfig, train_low_level
+from mw_lib.training.low_level import PPOConfig, train_low_level
 
 # Plain joint targets, walking commands only, 2-s episodes: standing on four feet is penalized by
 # the swing half of r_Phase, and lifting the swing legs is the first thing PPO learns.

@@ -36,12 +36,12 @@ pushes.
 **A departure, and why.** Within the budget this repository sets itself (a 2-core CPU, at most two
 hours of training), plain joint-target PPO learned 2.5-4 Hz but not the slow end reliably in a
 feasibility probe. So the shipped policy acts as a *residual* on a phase-driven foot-trajectory
-prior (`mw_lib.gait_prior`, in the spirit of policies modulating trajectory generators): the
+prior (`mw_lib.go1.gait_prior`, in the spirit of policies modulating trajectory generators): the
 oscillator phase sets where each foot goes (swing arc / stance stroke), the policy learns balance
 and how to load the feet. The plain variant (actions = offsets from the default pose) is the
 ablation (`PLAIN = True`).
 
-**How the shipped policy is made** (`mw_lib.train.LowLevelRecipe`, run by `train_recipe`): 8 M
+**How the shipped policy is made** (`mw_lib.training.low_level.LowLevelRecipe`, run by `train_recipe`): 8 M
 steps from scratch (seed 1), checkpoints every 2 M; each checkpoint is scored on *validation*
 frequencies between the test ones (1.25, 1.75, ..., 3.75 Hz: worst mean deviation + falls + speed
 error) and the best is shipped. Late in training the policy learned to put the RF foot down again
@@ -71,13 +71,14 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from mw_lib import REPO_ROOT, low_level_plots
-from mw_lib.checkpoints import LOW_LEVEL_DIRS, LOW_LEVEL_FAST_PATH_DIR, LOW_LEVEL_PLAIN_DIR
-from mw_lib.export import export_torchscript, load_torchscript
-from mw_lib.policy import LowLevelPolicy
+from mw_lib import REPO_ROOT
+from mw_lib.plots import low_level as low_level_plots
+from mw_lib.policies.export import export_torchscript, load_torchscript
+from mw_lib.policies.low_level import LowLevelPolicy
+from mw_lib.policies.registry import LOW_LEVEL_DIRS, LOW_LEVEL_FAST_PATH_DIR, LOW_LEVEL_PLAIN_DIR
 from mw_lib.runner import output_dir, record_metrics
 from mw_lib.tasks.phase_tracking import TaskConfig
-from mw_lib.train import LowLevelRecipe, PPOConfig, ship, train_low_level, train_recipe
+from mw_lib.training.low_level import LowLevelRecipe, PPOConfig, ship, train_low_level, train_recipe
 
 OUT = output_dir(SMOKE)
 FIG_DIR = OUT / "figures"
@@ -242,9 +243,9 @@ code("""import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from mw_lib import low_level_plots
-from mw_lib.checkpoints import load_low_level
-from mw_lib.evaluation import film_strip_frames, frequency_tracking_metrics, rollout_low_level
+from mw_lib.evaluation.frequency_tracking import film_strip_frames, frequency_tracking_metrics, rollout_low_level
+from mw_lib.plots import low_level as low_level_plots
+from mw_lib.policies.registry import load_low_level
 from mw_lib.runner import output_dir, record_metrics
 
 OUT = output_dir(SMOKE)
@@ -313,7 +314,7 @@ md("""## Ablation: plain joint targets (no foot-trajectory prior)
 
 The same protocol on the plain variant (actions are offsets from the default pose; see notebook 03
 for its budget). Written to `results/tables/frequency_tracking_plain.{csv,md}`."""),
-code("""from mw_lib.checkpoints import LOW_LEVEL_PLAIN_DIR
+code("""from mw_lib.policies.registry import LOW_LEVEL_PLAIN_DIR
 
 if (LOW_LEVEL_PLAIN_DIR / "policy.zip").exists():
     plain = load_low_level(folder=LOW_LEVEL_PLAIN_DIR)

@@ -25,10 +25,10 @@ G_i = min(N_i / (g M), 1), which a real Go1 does not measure reliably. Two ways 
   G = min((1 - rho) G_sim + rho G_pred, 1), rho = iteration / N, so the policy meets the predicted
   feedback gradually.
 
-Our estimator (`mw_lib/grf_estimator.py`) is an MLP (84 -> 128 -> 128 -> 4, ELU, sigmoid output)
+Our estimator (`mw_lib/policies/grf_estimator.py`) is an MLP (84 -> 128 -> 128 -> 4, ELU, sigmoid output)
 whose input is the last three 10-ms frames of (joint angles - home, joint velocities, contact);
 contact means the foot's touch sensor reads more than 1 N, like a foot switch. The curriculum is
-`mw_lib.train_grf.GrfCurriculumCallback`. **A departure, and why**: on this repository's two CPU
+`mw_lib.training.grf.GrfCurriculumCallback`. **A departure, and why**: on this repository's two CPU
 cores the predicted and constant policies are *fine-tuned* from the shipped sim policy (notebook 03)
 for a few million steps rather than trained from scratch; the predicted fine-tune runs the paper's
 schedule rho = iteration / N over all of its iterations, starting with an untrained estimator.
@@ -36,13 +36,13 @@ schedule rho = iteration / N over all of its iterations, starting with an untrai
 This notebook measures: the estimator's MSE on held-out rollouts and a predicted-versus-true
 trace; the paper's Fig. 6 protocol (v = 0.8 m/s, f = 1.5 ... 4.0 Hz) for the three G sources side
 by side; and how long the gait takes to settle into a steady trot after a walk command from
-standing, with and without the M-based initial phases (`mw_lib/gait_settling.py` defines
+standing, with and without the M-based initial phases (`mw_lib/evaluation/settling.py` defines
 "steady trot" precisely).
 
 By default (`TRAIN = False`) it loads the shipped policies from
 `results/checkpoints/low_level_{sim,predicted,constant}/`; `TRAIN = True` fine-tunes the predicted
 and constant ones again (about 20 minutes each here; the shell equivalent is
-`python -m mw_lib.train_grf --source predicted --init results/checkpoints/low_level_sim --out DIR
+`python -m mw_lib.training.grf --source predicted --init results/checkpoints/low_level_sim --out DIR
 --total-steps N`). Produces `results/figures/05_*.png`, `results/tables/05_*.csv` and the metrics
 `results/metrics/05_grf_estimator.json`. A smoke run fine-tunes for a thousand steps into a scratch
 folder and never touches `results/`."""),
@@ -74,10 +74,11 @@ import numpy as np
 import pandas as pd
 from IPython.display import display
 
-from mw_lib import gait_settling, grf_plots
-from mw_lib.checkpoints import load_low_level, low_level_dir
-from mw_lib.evaluation import PAPER_FREQS_HZ, evaluate_frequency_tracking
-from mw_lib.grf_estimator import collect_dataset, rollout_predictions
+from mw_lib.evaluation import settling as gait_settling
+from mw_lib.evaluation.frequency_tracking import PAPER_FREQS_HZ, evaluate_frequency_tracking
+from mw_lib.plots import grf as grf_plots
+from mw_lib.policies.grf_estimator import collect_dataset, rollout_predictions
+from mw_lib.policies.registry import load_low_level, low_level_dir
 from mw_lib.runner import output_dir, record_metrics
 
 OUT = output_dir(SMOKE)
@@ -99,11 +100,11 @@ print("outputs ->", OUT)"""),
 md("""## The three policies
 
 The sim policy is notebook 03's. With `TRAIN`, the predicted and constant ones are fine-tuned from
-it here (`mw_lib.train_grf.fine_tune`), otherwise loaded; each folder's `policy.json` records how it
+it here (`mw_lib.training.grf.fine_tune`), otherwise loaded; each folder's `policy.json` records how it
 was made (initial policy, env steps, wall time, git commit)."""),
 code("""folders = {s: low_level_dir(s) for s in SOURCES}
 if TRAIN:
-    from mw_lib.train_grf import FINE_TUNE_PPO, fine_tune
+    from mw_lib.training.grf import FINE_TUNE_PPO, fine_tune
 
     ppo_cfg = dataclasses.replace(FINE_TUNE_PPO, total_steps=TRAIN_STEPS, progress_bar=False,
                                   **(dict(n_envs=8, n_steps=64, batch_size=256) if SMOKE else {}))
@@ -215,7 +216,7 @@ pi / 2 for the lower-load diagonal pair M and 3 pi / 2 for the other pair (eq. 7
 **No intervention**: the phases stay where standing put them (all near 3 pi / 2, a pronk), and only
 the GRF feedback can pull the pairs apart.
 
-*Steady trot* (`mw_lib/gait_settling.py`): both diagonal pairs in phase and the pairs in
+*Steady trot* (`mw_lib/evaluation/settling.py`): both diagonal pairs in phase and the pairs in
 anti-phase in *time*. Each leg's timing phase psi counts its cycles linearly in time between the
 moments its oscillator passes pi (the oscillator phase itself speeds up and slows down round the
 ring, so even a perfect trot ripples in phi); the trot error e(t) = max(|d(psi_RF - psi_LH)|,

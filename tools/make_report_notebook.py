@@ -27,7 +27,7 @@ two arms: `paper` (the paper's setup, nothing added), which decides the paper's 
 reported beside it as our improvement (`results/tables/table1_arms.csv`, notebook 07).
 
 It first makes the three figures no other notebook makes, the simulation counterparts of the
-paper's hardware figures (`mw_lib/report_figures.py`), from one recorded walk to the stand-ins:
+paper's hardware figures (`mw_lib/plots/report_figures.py`), from one recorded walk to the stand-ins:
 
 - **Fig. 1**: the robot walking to the mLO1 (89.6 BPM) and mJB1 (181.8 BPM) stand-ins, RF leg lit,
   two gaits; from the hierarchical controller when the rhythm modulator is shipped
@@ -75,7 +75,7 @@ import numpy as np
 from IPython.display import Markdown, display
 
 from mw_lib import RESULTS_DIR
-from mw_lib import report_figures as rf
+from mw_lib.plots import report_figures as rf
 from mw_lib.report import build_report
 from mw_lib.runner import output_dir, record_metrics
 

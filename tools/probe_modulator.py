@@ -15,9 +15,9 @@ import argparse
 import json
 from pathlib import Path
 
-from mw_lib.modulator_selection import per_track
-from mw_lib.modulator_selection import summarize as summarize_tracks
 from mw_lib.tasks.phase_modulation import DELTA_OMEGA_RATE_COST
+from mw_lib.training.modulator_selection import per_track
+from mw_lib.training.modulator_selection import summarize as summarize_tracks
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBES = ROOT / "runs" / "probes"
@@ -31,7 +31,7 @@ def probe(name, gamma, rate_cost, effort_cost, log_std, total_steps, filter_s=0.
           bound=None, jump_prob=0.0, n_offsets=1, potential=0.0, seed=1, relative_phases=True):
     """Trains a probe modulator into runs/probe_<name>/ and scores it (its sidecar holds the settings)."""
     from mw_lib.tasks import phase_modulation as pm
-    from mw_lib.train_high_level import HighLevelConfig, train_high_level
+    from mw_lib.training.high_level import HighLevelConfig, train_high_level
 
     cfg = HighLevelConfig(n_threads=1, log_std_init=log_std, final_eval=False, gamma=gamma,
                           total_steps=total_steps, seed=seed, relative_phase_features=relative_phases)

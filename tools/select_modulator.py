@@ -1,5 +1,5 @@
 """Scores a modulator run on the validation tracks, or ships the seed chosen per reward
-(`mw_lib.modulator_selection`: the rule, the tracks and where everything goes).
+(`mw_lib.training.modulator_selection`: the rule, the tracks and where everything goes).
 
     python tools/select_modulator.py --evaluate runs/high_level_cyc_rhythm_s2   # -> runs/selection/
     python tools/select_modulator.py --ship 'runs/high_level_cyc_{reward}_s{seed}'
@@ -9,7 +9,7 @@ import argparse
 import json
 from pathlib import Path
 
-from mw_lib import modulator_selection as sel
+from mw_lib.training import modulator_selection as sel
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
