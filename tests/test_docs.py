@@ -137,7 +137,16 @@ def _top_level_names(source_file: Path) -> dict:
 
 
 def _resolve_module_path(dotted: str) -> str | None:
-    """None when `dotted` names a module of mw_lib (and attributes it defines), else why not."""
+    """None when `dotted` names a module of mw_lib (and attributes it defines), else why not.
+
+    A module path of before the reorganization (`mw_lib.train...`, mw_lib._aliases.ALIASES) is
+    read as its new module's: it still imports (command help texts name some)."""
+    from mw_lib._aliases import ALIASES
+
+    for old in sorted(ALIASES, key=len, reverse=True):
+        if dotted == old or dotted.startswith(old + "."):
+            dotted = ALIASES[old] + dotted[len(old):]
+            break
     parts = dotted.split(".")
     for i in range(len(parts), 0, -1):
         base = REPO.joinpath(*parts[:i])
