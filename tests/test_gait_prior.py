@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from mw_lib.go1 import gait_prior as gp
 from mw_lib.go1 import constants as c
+from mw_lib.go1 import gait_prior as gp
 
 
 def forward_kinematics(hip, knee):

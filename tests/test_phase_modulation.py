@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from mw_lib import oscillator as osc
-from mw_lib.tasks import rewards
 from mw_lib.tasks import phase_modulation as pm
+from mw_lib.tasks import rewards
 from mw_lib.tasks.phase_tracking import TaskConfig
 
 PI = np.pi
