@@ -19,10 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from mw_lib import analysis
-from mw_lib.checkpoints import CHECKPOINTS_DIR
 from mw_lib.errors import CheckpointError, MwError, TempoError
+from mw_lib.evaluation import metrics as analysis
 from mw_lib.go1 import constants as c
+from mw_lib.policies.registry import CHECKPOINTS_DIR
 from mw_lib.tasks import phase_modulation as pm
 
 # The paper's three tracks (Table I, Fig. 8): their stand-ins are held out of training.
@@ -243,8 +243,8 @@ def seed_dir(reward: str, seed: int, arm: str = "ours") -> Path:
 def low_level_for(high_policy):
     """Returns the low-level policy a modulator was trained with (its sidecar's folder when that
     still exists, else the shipped one)."""
-    from mw_lib.checkpoints import load_low_level
-    from mw_lib.policy import LowLevelPolicy
+    from mw_lib.policies.low_level import LowLevelPolicy
+    from mw_lib.policies.registry import load_low_level
     from mw_lib.tasks.phase_tracking import TaskConfig
 
     folder = (getattr(high_policy, "sidecar", None) or {}).get("low_level", {}).get("folder")
@@ -254,7 +254,7 @@ def low_level_for(high_policy):
             from mw_lib import REPO_ROOT
 
             path = REPO_ROOT / path
-        from mw_lib.checkpoints import low_level_dir
+        from mw_lib.policies.registry import low_level_dir
 
         if path.resolve() == low_level_dir("sim").resolve():
             return load_low_level("sim")

@@ -126,7 +126,7 @@ def task_rates(n_envs: int, threads: int, seconds: float) -> dict:
 def ppo_rates(n_envs: int, threads: int, steps: int) -> dict:
     import tempfile
 
-    from mw_lib.train import PPOConfig, train_low_level
+    from mw_lib.training.low_level import PPOConfig, train_low_level
 
     # The default rollout size (n_envs * n_steps = 8192) at every robot count, so that only the
     # robots per SB3 step change between measurements.

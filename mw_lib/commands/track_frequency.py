@@ -21,8 +21,8 @@ def add_arguments(parser):
 
 
 def run(args) -> dict:
-    from mw_lib.checkpoints import load_low_level
-    from mw_lib.evaluation import evaluate_frequency_tracking
+    from mw_lib.evaluation.frequency_tracking import evaluate_frequency_tracking
+    from mw_lib.policies.registry import load_low_level
 
     if not osc.FREQ_MIN_HZ <= args.freq_hz <= osc.FREQ_MAX_HZ:
         raise MwError(f"--freq-hz {args.freq_hz} is outside the trained range "

@@ -26,11 +26,11 @@ STEP_ALIASES = {"total_steps": ["--steps", "--timesteps"]}
 
 
 def add_arguments(parser):
-    from mw_lib.checkpoints import low_level_dir
+    from mw_lib.policies.registry import low_level_dir
     from mw_lib.commands._common import (add_config_arguments, add_out_arguments, optional_type,
                                          param_default, repo_relative)
-    from mw_lib.grf_estimator import EstimatorConfig
-    from mw_lib.train_grf import FINE_TUNE_PPO, fine_tune
+    from mw_lib.policies.grf_estimator import EstimatorConfig
+    from mw_lib.training.grf import FINE_TUNE_PPO, fine_tune
 
     parser.add_argument("--source", choices=SOURCES, default=SOURCES[0],
                         help="G source of the new policy: 'predicted' trains the GRF estimator during "
@@ -63,8 +63,8 @@ def run(args) -> dict:
     from mw_lib.commands._common import (check_out_dir, config_from_args, repo_path,
                                          stdout_to_stderr, training_result)
     from mw_lib.errors import CheckpointError, MwError
-    from mw_lib.grf_estimator import ESTIMATOR_FILE, EstimatorConfig
-    from mw_lib.train_grf import FINE_TUNE_PPO, fine_tune
+    from mw_lib.policies.grf_estimator import ESTIMATOR_FILE, EstimatorConfig
+    from mw_lib.training.grf import FINE_TUNE_PPO, fine_tune
 
     ppo_cfg = config_from_args(args, FINE_TUNE_PPO, dest="ppo")
     estimator_cfg = config_from_args(args, EstimatorConfig(), dest="estimator")

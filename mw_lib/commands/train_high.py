@@ -28,11 +28,11 @@ FINAL_KEYS = ("track", "dt_max_s", "dt_mean_s", "omega_std", "beat_f_measure", "
 
 
 def add_arguments(parser):
-    from mw_lib.checkpoints import low_level_dir
+    from mw_lib.policies.registry import low_level_dir
     from mw_lib.commands._common import (add_config_arguments, add_out_arguments, param_default,
                                          repo_relative)
     from mw_lib.tasks.phase_modulation import REWARDS, ModulationConfig
-    from mw_lib.train_high_level import HighLevelConfig, train_high_level
+    from mw_lib.training.high_level import HighLevelConfig, train_high_level
 
     add_out_arguments(parser, DEFAULT_OUT)
     parser.add_argument("--low-level", type=Path, default=repo_relative(low_level_dir("sim")), metavar="DIR",
@@ -54,7 +54,7 @@ def run(args) -> dict:
                                          stdout_to_stderr, training_result)
     from mw_lib.errors import CheckpointError, MwError
     from mw_lib.tasks.phase_modulation import ModulationConfig
-    from mw_lib.train_high_level import HighLevelConfig, train_high_level
+    from mw_lib.training.high_level import HighLevelConfig, train_high_level
 
     cfg = config_from_args(args, HighLevelConfig(), dest="ppo")
     mod_cfg = config_from_args(args, ModulationConfig(), dest="task")
@@ -99,7 +99,7 @@ def _apply_arm(cfg, mod_cfg):
     import dataclasses
 
     from mw_lib.errors import MwError
-    from mw_lib.train_high_level import ARMS, arm_configs
+    from mw_lib.training.high_level import ARMS, arm_configs
 
     if cfg.arm not in ARMS:
         raise MwError(f"--arm must be one of {ARMS}, not {cfg.arm!r}")

@@ -26,7 +26,7 @@ def add_arguments(parser):
     from mw_lib import oscillator as osc
     from mw_lib.commands._common import add_config_arguments, add_out_arguments, param_default
     from mw_lib.tasks.phase_tracking import TaskConfig
-    from mw_lib.train import PPOConfig, train_low_level
+    from mw_lib.training.low_level import PPOConfig, train_low_level
 
     add_out_arguments(parser, DEFAULT_OUT)
     parser.add_argument("--init", type=Path, default=None, metavar="DIR",
@@ -48,7 +48,7 @@ def run(args) -> dict:
                                          training_result)
     from mw_lib.errors import CheckpointError
     from mw_lib.tasks.phase_tracking import TaskConfig
-    from mw_lib.train import PPOConfig, train_low_level
+    from mw_lib.training.low_level import PPOConfig, train_low_level
 
     ppo_cfg = config_from_args(args, PPOConfig(), dest="ppo")
     task_cfg = config_from_args(args, TaskConfig(), dest="task")

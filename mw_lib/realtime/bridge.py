@@ -43,10 +43,10 @@ from typing import Protocol
 
 import numpy as np
 
-from mw_lib import gait_prior
 from mw_lib import oscillator as osc
 from mw_lib.errors import ObservationError
 from mw_lib.go1 import constants as c
+from mw_lib.go1 import gait_prior
 from mw_lib.go1.physics import gravity_in_base
 
 

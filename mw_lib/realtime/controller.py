@@ -311,8 +311,8 @@ class RealtimeController:
 
 def _shipped_estimator():
     """The GRF estimator shipped with the 'predicted' low level, or None."""
-    from mw_lib.checkpoints import low_level_dir
-    from mw_lib.grf_estimator import ESTIMATOR_FILE, GrfEstimator
+    from mw_lib.policies.grf_estimator import ESTIMATOR_FILE, GrfEstimator
+    from mw_lib.policies.registry import low_level_dir
 
     folder = low_level_dir("predicted")
     return GrfEstimator.load(folder) if (folder / ESTIMATOR_FILE).exists() else None
@@ -363,7 +363,8 @@ def score(run: dict, reference_beats, warmup_s: float = WARMUP_S) -> dict:
     reference beats| over the window's inferences), music_phase_error_signed_s; and
     metrics_skipped (why, or None).
     """
-    from mw_lib import analysis, rhythm
+    from mw_lib import rhythm
+    from mw_lib.evaluation import metrics as analysis
     from mw_lib.music.features import beat_phase
 
     rec, seconds = run["rec"], run["seconds"]
@@ -520,7 +521,7 @@ def run_realtime(audio_path_or_array, sr=None, seconds: float = 20.0, latency_s:
 def _low_level_folder(high_policy, grf: str):
     """The folder `rhythm.low_level_for` loads the low level from (for its TorchScript export)."""
     from mw_lib import REPO_ROOT
-    from mw_lib.checkpoints import low_level_dir
+    from mw_lib.policies.registry import low_level_dir
 
     folder = (getattr(high_policy, "sidecar", None) or {}).get("low_level", {}).get("folder")
     if folder:

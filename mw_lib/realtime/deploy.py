@@ -30,7 +30,7 @@ def _probe(n_inputs: int, seed: int = 0) -> np.ndarray:
 
 def low_level_torchscript(policy, folder=None):
     """Returns the low-level policy as a TorchScript callable (n, 53) -> (n, 12); also its source."""
-    from mw_lib.export import export_torchscript, load_torchscript
+    from mw_lib.policies.export import export_torchscript, load_torchscript
 
     source = None
     if folder is not None:

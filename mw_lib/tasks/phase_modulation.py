@@ -45,10 +45,10 @@ import dataclasses
 import numpy as np
 
 from mw_lib import oscillator as osc
-from mw_lib import rewards
 from mw_lib.errors import ObservationError
 from mw_lib.go1 import constants as c
 from mw_lib.tasks import phase_tracking
+from mw_lib.tasks import rewards
 from mw_lib.tasks.phase_tracking import NO_RANDOMIZATION, N_SUBSTEPS, BatchedPhaseTracking
 from mw_lib.tasks.vec_env import BatchedTaskVecEnv
 
@@ -668,7 +668,7 @@ class PhaseModulationEnvironment(_dm_env_base()):
 def _default_low_and_bank(low_policy=None, bank=None):
     """The shipped sim-G low level and the modulator's validation bank, unless given."""
     if low_policy is None:
-        from mw_lib.checkpoints import load_low_level
+        from mw_lib.policies.registry import load_low_level
 
         low_policy = load_low_level("sim")
     if bank is None:

@@ -34,13 +34,13 @@ from dm_control.suite import base
 from dm_env import specs
 from mujoco import rollout
 
-from mw_lib import gait_prior
 from mw_lib import oscillator as osc
-from mw_lib import rewards
 from mw_lib.errors import ObservationError
 from mw_lib.go1 import constants as c
+from mw_lib.go1 import gait_prior
 from mw_lib.go1.model import build_model
 from mw_lib.go1.physics import Go1Layout, Physics, gravity_in_base
+from mw_lib.tasks import rewards
 
 OBSERVATION_LAYOUT = collections.OrderedDict([
     ("base_angular_velocity", 3),
