@@ -577,8 +577,8 @@ arm_table = rhythm.evaluate_policies(arm_policies, low, bank1, SECONDS, WARMUP_S
 arm_summary = rhythm.summarize_over_seeds(arm_table) if len(arm_table) else pd.DataFrame()
 arm_table.to_csv(TABLE_DIR / "table1_arms.csv", index=False)
 (TABLE_DIR / "table1_arms.md").write_text(
-    "Table I stand-ins, both arms, mean and std over seeds (notebook 07):\n\n"
-    + arm_summary.to_markdown(floatfmt=".3f") + "\n")
+    "Table I stand-ins, both arms, mean and std over seeds (notebook 07):\\n\\n"
+    + arm_summary.to_markdown(floatfmt=".3f") + "\\n")
 # The per-seed spread of the ours arm in its earlier layout (results/tables/rhythm_seeds.*).
 ours_seeds = arm_table[arm_table["arm"] == "ours"].drop(columns=["arm", "fell"])
 if len(ours_seeds) and ours_seeds.seed.nunique() > 1:
@@ -634,8 +634,8 @@ sp_arm = rhythm.split_start_column(sp_arm) if len(sp_arm) else sp_arm
 start_arms = rhythm.start_phase_summary(sp_arm.drop(columns="seed")) if len(sp_arm) else pd.DataFrame()
 start_arms.to_csv(TABLE_DIR / "table1_start_phases_arms.csv")
 (TABLE_DIR / "table1_start_phases_arms.md").write_text(
-    f"Table I stand-ins from {N_STARTS} start phases, every seed of both arms (notebook 07):\n\n"
-    + start_arms.to_markdown(floatfmt=".3f") + "\n")
+    f"Table I stand-ins from {N_STARTS} start phases, every seed of both arms (notebook 07):\\n\\n"
+    + start_arms.to_markdown(floatfmt=".3f") + "\\n")
 start_arms"""),
 code("""def _row(df, music, reward):
     r = df.loc[(music, reward)]
@@ -668,7 +668,7 @@ for arm in ARMS:
         lines.append(f"- {arm} arm: no modulators shipped ({len(arm_missing)} folders missing).")
 lines.append(f"- Real music with the tracker in the loop, against the true beats: see the table above "
              f"({len(loop_summary)} rows).")
-print("\n".join(lines))"""),
+print("\\n".join(lines))"""),
 ]
 
 write("06_train_high_level.ipynb", nb06)
