@@ -1,52 +1,40 @@
-"""Writes notebooks/05_grf_estimator.ipynb (unexecuted).
+# %% [markdown]
+# # 05 · The GRF estimator and the three G sources
+#
+# The paper's section III-C. The oscillators need each foot's normalized ground reaction force
+# G_i = min(N_i / (g M), 1), which a real Go1 does not measure reliably. Two ways out:
+#
+# - **constant**: G = 0.25 for every leg, which turns the oscillators into feedback-free clocks;
+# - **predicted**: a small network estimates G from proprioception (joint angles and velocities
+#   and a binary foot-contact indicator per foot, the paper's s and I) at 100 Hz. It is trained
+#   online during PPO with MSE against the simulator's G while the oscillators are fed the mixture
+#   G = min((1 - rho) G_sim + rho G_pred, 1), rho = iteration / N, so the policy meets the predicted
+#   feedback gradually.
+#
+# Our estimator (`mw_lib/policies/grf_estimator.py`) is an MLP (84 -> 128 -> 128 -> 4, ELU, sigmoid output)
+# whose input is the last three 10-ms frames of (joint angles - home, joint velocities, contact);
+# contact means the foot's touch sensor reads more than 1 N, like a foot switch. The curriculum is
+# `mw_lib.training.grf.GrfCurriculumCallback`. **A departure, and why**: on this repository's two CPU
+# cores the predicted and constant policies are *fine-tuned* from the shipped sim policy (notebook 03)
+# for a few million steps rather than trained from scratch; the predicted fine-tune runs the paper's
+# schedule rho = iteration / N over all of its iterations, starting with an untrained estimator.
+#
+# This notebook measures: the estimator's MSE on held-out rollouts and a predicted-versus-true
+# trace; the paper's Fig. 6 protocol (v = 0.8 m/s, f = 1.5 ... 4.0 Hz) for the three G sources side
+# by side; and how long the gait takes to settle into a steady trot after a walk command from
+# standing, with and without the M-based initial phases (`mw_lib/evaluation/settling.py` defines
+# "steady trot" precisely).
+#
+# By default (`TRAIN = False`) it loads the shipped policies from
+# `results/checkpoints/low_level_{sim,predicted,constant}/`; `TRAIN = True` fine-tunes the predicted
+# and constant ones again (about 20 minutes each here; the shell equivalent is
+# `python -m mw_lib.training.grf --source predicted --init results/checkpoints/low_level_sim --out DIR
+# --total-steps N`). Produces `results/figures/05_*.png`, `results/tables/05_*.csv` and the metrics
+# `results/metrics/05_grf_estimator.json`. A smoke run fine-tunes for a thousand steps into a scratch
+# folder and never touches `results/`.
 
-Run: .venv/bin/python tools/make_notebook_05.py
-"""
-
-from pathlib import Path
-
-import nbformat as nbf
-
-ROOT = Path(__file__).resolve().parent.parent
-md = nbf.v4.new_markdown_cell
-code = nbf.v4.new_code_cell
-KERNEL = {"display_name": "Python (mw_lib)", "language": "python", "name": "mw_lib"}
-
-cells = [
-md("""# 05 · The GRF estimator and the three G sources
-
-The paper's section III-C. The oscillators need each foot's normalized ground reaction force
-G_i = min(N_i / (g M), 1), which a real Go1 does not measure reliably. Two ways out:
-
-- **constant**: G = 0.25 for every leg, which turns the oscillators into feedback-free clocks;
-- **predicted**: a small network estimates G from proprioception (joint angles and velocities
-  and a binary foot-contact indicator per foot, the paper's s and I) at 100 Hz. It is trained
-  online during PPO with MSE against the simulator's G while the oscillators are fed the mixture
-  G = min((1 - rho) G_sim + rho G_pred, 1), rho = iteration / N, so the policy meets the predicted
-  feedback gradually.
-
-Our estimator (`mw_lib/policies/grf_estimator.py`) is an MLP (84 -> 128 -> 128 -> 4, ELU, sigmoid output)
-whose input is the last three 10-ms frames of (joint angles - home, joint velocities, contact);
-contact means the foot's touch sensor reads more than 1 N, like a foot switch. The curriculum is
-`mw_lib.training.grf.GrfCurriculumCallback`. **A departure, and why**: on this repository's two CPU
-cores the predicted and constant policies are *fine-tuned* from the shipped sim policy (notebook 03)
-for a few million steps rather than trained from scratch; the predicted fine-tune runs the paper's
-schedule rho = iteration / N over all of its iterations, starting with an untrained estimator.
-
-This notebook measures: the estimator's MSE on held-out rollouts and a predicted-versus-true
-trace; the paper's Fig. 6 protocol (v = 0.8 m/s, f = 1.5 ... 4.0 Hz) for the three G sources side
-by side; and how long the gait takes to settle into a steady trot after a walk command from
-standing, with and without the M-based initial phases (`mw_lib/evaluation/settling.py` defines
-"steady trot" precisely).
-
-By default (`TRAIN = False`) it loads the shipped policies from
-`results/checkpoints/low_level_{sim,predicted,constant}/`; `TRAIN = True` fine-tunes the predicted
-and constant ones again (about 20 minutes each here; the shell equivalent is
-`python -m mw_lib.training.grf --source predicted --init results/checkpoints/low_level_sim --out DIR
---total-steps N`). Produces `results/figures/05_*.png`, `results/tables/05_*.csv` and the metrics
-`results/metrics/05_grf_estimator.json`. A smoke run fine-tunes for a thousand steps into a scratch
-folder and never touches `results/`."""),
-code("""SMOKE = False
+# %% tags=["parameters"]
+SMOKE = False
 TRAIN = False                       # fine-tune the predicted and constant policies again
 TRAIN_STEPS = 2_000_000             # environment steps of each fine-tune (10 ms each)
 HELDOUT_ENVS = 16                   # robots of the held-out rollouts for the estimator's MSE
@@ -58,15 +46,19 @@ SETTLE_FREQS_HZ = [1.5, 2.0, 3.0, 4.0]  # settling: commanded frequencies (Hz) .
 SETTLE_SEEDS = 8                    # ... robots per frequency ...
 SETTLE_SECONDS = 10.0               # ... seconds after the walk command ...
 STAND_SECONDS = 1.0                 # ... after standing this long
-SEED = 0""", metadata={"tags": ["parameters"]}),
-code("""# Derived sizes. A smoke run fine-tunes briefly into scratch and shrinks every experiment.
+SEED = 0
+
+# %%
+# Derived sizes. A smoke run fine-tunes briefly into scratch and shrinks every experiment.
 if SMOKE:
     TRAIN, TRAIN_STEPS = True, 1024
     HELDOUT_ENVS, HELDOUT_SECONDS, TRACE_SECONDS, FIG6_SECONDS = 4, 2.0, 1.5, 6.0
     SETTLE_FREQS_HZ, SETTLE_SEEDS, SETTLE_SECONDS = [2.0], 2, 3.0
 print(f"SMOKE={SMOKE} TRAIN={TRAIN} TRAIN_STEPS={TRAIN_STEPS:,} HELDOUT={HELDOUT_ENVS}x{HELDOUT_SECONDS}s "
-      f"FIG6={FIG6_SECONDS}s SETTLE={SETTLE_FREQS_HZ} x{SETTLE_SEEDS} x{SETTLE_SECONDS}s")"""),
-code("""import dataclasses
+      f"FIG6={FIG6_SECONDS}s SETTLE={SETTLE_FREQS_HZ} x{SETTLE_SEEDS} x{SETTLE_SECONDS}s")
+
+# %%
+import dataclasses
 import json
 
 import matplotlib.pyplot as plt
@@ -96,13 +88,17 @@ def save(fig, name):
 def save_table(df, name):
     df.to_csv(TABLE_DIR / f"{name}.csv", index=False, float_format="%.4g")
     display(df)
-print("outputs ->", OUT)"""),
-md("""## The three policies
+print("outputs ->", OUT)
 
-The sim policy is notebook 03's. With `TRAIN`, the predicted and constant ones are fine-tuned from
-it here (`mw_lib.training.grf.fine_tune`), otherwise loaded; each folder's `policy.json` records how it
-was made (initial policy, env steps, wall time, git commit)."""),
-code("""folders = {s: low_level_dir(s) for s in SOURCES}
+# %% [markdown]
+# ## The three policies
+#
+# The sim policy is notebook 03's. With `TRAIN`, the predicted and constant ones are fine-tuned from
+# it here (`mw_lib.training.grf.fine_tune`), otherwise loaded; each folder's `policy.json` records how it
+# was made (initial policy, env steps, wall time, git commit).
+
+# %%
+folders = {s: low_level_dir(s) for s in SOURCES}
 if TRAIN:
     from mw_lib.training.grf import FINE_TUNE_PPO, fine_tune
 
@@ -121,38 +117,47 @@ for s, p in policies.items():
                  "env_steps_per_s": sc.get("env_steps_per_s"),
                  "fine_tuned_from": (sc.get("fine_tuned_from") or {}).get("folder", "-"),
                  "git_commit": sc.get("git_commit")})
-display(pd.DataFrame(rows))"""),
-md("""## The curriculum
+display(pd.DataFrame(rows))
 
-Per PPO iteration (one rollout of 32 robots x 256 steps), the estimator's MSE on the rollout just
-collected, before it is fitted on it (so on data it has not seen) and after, and rho. rho starts
-at 0 with an untrained estimator and reaches (N - 1) / N in the last iteration; the shipped policy
-then runs on G_pred alone (rho = 1)."""),
-code("""curriculum = pd.DataFrame(policies["predicted"].sidecar.get("curriculum", []))
+# %% [markdown]
+# ## The curriculum
+#
+# Per PPO iteration (one rollout of 32 robots x 256 steps), the estimator's MSE on the rollout just
+# collected, before it is fitted on it (so on data it has not seen) and after, and rho. rho starts
+# at 0 with an untrained estimator and reaches (N - 1) / N in the last iteration; the shipped policy
+# then runs on G_pred alone (rho = 1).
+
+# %%
+curriculum = pd.DataFrame(policies["predicted"].sidecar.get("curriculum", []))
 if len(curriculum):
     fig, ax = plt.subplots(figsize=(8, 3.2))
     ax.semilogy(curriculum["iteration"], curriculum["mse_before"], label="MSE on the new rollout, before fitting")
     ax.semilogy(curriculum["iteration"], curriculum["mse_after"], label="after fitting", alpha=0.7)
     ax.set_xlabel("PPO iteration"); ax.set_ylabel(r"MSE($G_{sim}$, $G_{pred}$) (body weights$^2$)")
-    ax2 = ax.twinx(); ax2.plot(curriculum["iteration"], curriculum["rho"], color="k", ls=":", label=r"$\\rho$")
-    ax2.set_ylabel(r"$\\rho$ = iteration / $N$"); ax2.set_ylim(0, 1.02)
+    ax2 = ax.twinx(); ax2.plot(curriculum["iteration"], curriculum["rho"], color="k", ls=":", label=r"$\rho$")
+    ax2.set_ylabel(r"$\rho$ = iteration / $N$"); ax2.set_ylim(0, 1.02)
     lines = ax.get_lines() + ax2.get_lines()  # one legend for both axes, above the data
     ax.legend(lines, [l.get_label() for l in lines], loc="lower left", bbox_to_anchor=(0, 1.02), ncol=3,
               fontsize=8, borderaxespad=0)
     save(fig, "05_curriculum.png")
     metrics["curriculum_iterations"] = len(curriculum)
     metrics["curriculum_mse_before_first"] = float(curriculum["mse_before"].iloc[0])
-    metrics["curriculum_mse_before_last"] = float(curriculum["mse_before"].iloc[-1])"""),
-md("""## The estimator on held-out rollouts
+    metrics["curriculum_mse_before_last"] = float(curriculum["mse_before"].iloc[-1])
 
-Fresh rollouts (a seed the training never used, the training distribution: random commands,
-domain randomization, falls reset) of two policies: the predicted policy running on its own G_pred
-(rho = 1, deployment) and the sim policy (whose oscillators follow G_sim, so the estimator sees a
-policy it was not trained with). The MSE is against the simulator's G of the same reading.
-Two baselines put the number in scale: the constant 0.25, and "contact x c", which predicts a
-single value c for every foot whose switch is closed (c fitted on the held-out data itself, so it
-is the best any contact-only rule of that form can do)."""),
-code("""def mse_rows(name, data):
+
+# %% [markdown]
+# ## The estimator on held-out rollouts
+#
+# Fresh rollouts (a seed the training never used, the training distribution: random commands,
+# domain randomization, falls reset) of two policies: the predicted policy running on its own G_pred
+# (rho = 1, deployment) and the sim policy (whose oscillators follow G_sim, so the estimator sees a
+# policy it was not trained with). The MSE is against the simulator's G of the same reading.
+# Two baselines put the number in scale: the constant 0.25, and "contact x c", which predicts a
+# single value c for every foot whose switch is closed (c fitted on the held-out data itself, so it
+# is the best any contact-only rule of that form can do).
+
+# %%
+def mse_rows(name, data):
     x, y = data["inputs"], data["targets"]
     pred = estimator(x)
     contact = x[:, 24:28]
@@ -176,21 +181,27 @@ mse_table = pd.DataFrame([mse_rows(k, v) for k, v in heldout.items()])
 save_table(mse_table, "05_estimator_mse")
 metrics["estimator_heldout_mse"] = float(mse_table["mse_estimator"].iloc[0])
 metrics["estimator_heldout_mse_sim_policy"] = float(mse_table["mse_estimator"].iloc[1])
-metrics["heldout_mse_constant_baseline"] = float(mse_table["mse_constant_0.25"].iloc[0])"""),
-code("""trace = rollout_predictions(policies["predicted"], estimator, freq_hz=TRACE_FREQ_HZ, seconds=TRACE_SECONDS + 2.0)
+metrics["heldout_mse_constant_baseline"] = float(mse_table["mse_constant_0.25"].iloc[0])
+
+# %%
+trace = rollout_predictions(policies["predicted"], estimator, freq_hz=TRACE_FREQ_HZ, seconds=TRACE_SECONDS + 2.0)
 keep = trace["t"] >= min(2.0, trace["t"][-1] / 2)  # after the start-up
 trace = {k: v[keep] for k, v in trace.items()}
 axes = grf_plots.prediction_trace(trace)
 axes[0].set_title(f"predicted policy at v = 0.8 m/s, f = {TRACE_FREQ_HZ} Hz, oscillators fed $G_{{pred}}$: "
                   f"$G_{{sim}}$ vs $G_{{pred}}$ (MSE {np.mean((trace['g_pred'] - trace['g_sim']) ** 2):.4f})", fontsize=9)
-save(axes[0].figure, "05_grf_prediction_trace.png")"""),
-md("""## Frequency tracking with each G source (the paper's Fig. 6 protocol)
+save(axes[0].figure, "05_grf_prediction_trace.png")
 
-v = 0.8 m/s, f = 1.5 ... 4.0 Hz, one robot per frequency, no randomization; touchdowns are rising
-edges of the simulated G_RF (the real foot, whatever fed the oscillators); the deviation is
-measured after a 3-s warm-up. Each policy runs with the G source it was trained with. The paper
-reports mean deviations under 0.05 Hz and variances under 0.01 for its (sim-fed) policy."""),
-code("""evals = {s: evaluate_frequency_tracking(policies[s], PAPER_FREQS_HZ, seconds=FIG6_SECONDS, warmup_s=3.0,
+# %% [markdown]
+# ## Frequency tracking with each G source (the paper's Fig. 6 protocol)
+#
+# v = 0.8 m/s, f = 1.5 ... 4.0 Hz, one robot per frequency, no randomization; touchdowns are rising
+# edges of the simulated G_RF (the real foot, whatever fed the oscillators); the deviation is
+# measured after a 3-s warm-up. Each policy runs with the G source it was trained with. The paper
+# reports mean deviations under 0.05 Hz and variances under 0.01 for its (sim-fed) policy.
+
+# %%
+evals = {s: evaluate_frequency_tracking(policies[s], PAPER_FREQS_HZ, seconds=FIG6_SECONDS, warmup_s=3.0,
                                        grf_source=s, seed=SEED) for s in SOURCES}
 axes = grf_plots.grf_rf_by_source({s: e["traces"] for s, e in evals.items()}, freq_hz=2.0,
                                   n_samples=min(2500, int((FIG6_SECONDS - 3.0) / 0.002)))
@@ -207,27 +218,31 @@ for s in SOURCES:
     sel = table[table.grf_source == s]
     metrics[f"{s}_max_abs_deviation_hz"] = float(sel["deviation_mean_hz"].abs().max())
     metrics[f"{s}_max_deviation_var"] = float(sel["deviation_var"].max())
-    metrics[f"{s}_falls"] = int(sel["fell"].sum())"""),
-md("""## Settling into a trot from standing
+    metrics[f"{s}_falls"] = int(sel["fell"].sum())
 
-Each robot stands for `STAND_SECONDS` under the stand command (the stand-mode oscillators hold
-every phase near 3 pi / 2), then receives v = 0.8 m/s at f. **M-based**: the phases restart at
-pi / 2 for the lower-load diagonal pair M and 3 pi / 2 for the other pair (eq. 7), already a trot.
-**No intervention**: the phases stay where standing put them (all near 3 pi / 2, a pronk), and only
-the GRF feedback can pull the pairs apart.
+# %% [markdown]
+# ## Settling into a trot from standing
+#
+# Each robot stands for `STAND_SECONDS` under the stand command (the stand-mode oscillators hold
+# every phase near 3 pi / 2), then receives v = 0.8 m/s at f. **M-based**: the phases restart at
+# pi / 2 for the lower-load diagonal pair M and 3 pi / 2 for the other pair (eq. 7), already a trot.
+# **No intervention**: the phases stay where standing put them (all near 3 pi / 2, a pronk), and only
+# the GRF feedback can pull the pairs apart.
+#
+# *Steady trot* (`mw_lib/evaluation/settling.py`): both diagonal pairs in phase and the pairs in
+# anti-phase in *time*. Each leg's timing phase psi counts its cycles linearly in time between the
+# moments its oscillator passes pi (the oscillator phase itself speeds up and slows down round the
+# ring, so even a perfect trot ripples in phi); the trot error e(t) = max(|d(psi_RF - psi_LH)|,
+# |d(psi_LF - psi_RH)|, |d(psi_RF - psi_LF - pi)|) (d wraps to (-pi, pi]) must stay below 45 degrees
+# (pi / 4, an eighth of a cycle) for 1 s without a break; the settle time is the start of the first
+# such second, counted from the walk command (before a leg's first crossing its timing phase is
+# extended back at its first cycle's rate).
+# The robots keep the task's physical randomization and sensor noise (no pushes), so runs differ.
+# With G = 0.25 there is no feedback, all four oscillators obey the same equation, and the relative
+# phases they start with never change: without intervention that policy can never trot.
 
-*Steady trot* (`mw_lib/evaluation/settling.py`): both diagonal pairs in phase and the pairs in
-anti-phase in *time*. Each leg's timing phase psi counts its cycles linearly in time between the
-moments its oscillator passes pi (the oscillator phase itself speeds up and slows down round the
-ring, so even a perfect trot ripples in phi); the trot error e(t) = max(|d(psi_RF - psi_LH)|,
-|d(psi_LF - psi_RH)|, |d(psi_RF - psi_LF - pi)|) (d wraps to (-pi, pi]) must stay below 45 degrees
-(pi / 4, an eighth of a cycle) for 1 s without a break; the settle time is the start of the first
-such second, counted from the walk command (before a leg's first crossing its timing phase is
-extended back at its first cycle's rate).
-The robots keep the task's physical randomization and sensor noise (no pushes), so runs differ.
-With G = 0.25 there is no feedback, all four oscillators obey the same equation, and the relative
-phases they start with never change: without intervention that policy can never trot."""),
-code("""settle_results, settle_rows = [], []
+# %%
+settle_results, settle_rows = [], []
 for s in SOURCES:
     for initial in gait_settling.INITIAL_MODES:
         res = gait_settling.settling_experiment(policies[s], SETTLE_FREQS_HZ, vx_mps=0.8, initial=initial,
@@ -244,14 +259,9 @@ for res in settle_results:
     key = f"settle_{res['grf_source']}_{res['initial']}"
     s = res["settle_s"]
     metrics[key + "_median_s"] = float(np.nanmedian(s)) if np.isfinite(s).any() else float("nan")
-    metrics[key + "_settled_share"] = float(np.isfinite(s).mean())"""),
-code("""path = record_metrics("05_grf_estimator", metrics, SMOKE)
-print(json.dumps(metrics, indent=1, default=float))
-print("metrics ->", path)"""),
-]
+    metrics[key + "_settled_share"] = float(np.isfinite(s).mean())
 
-for i, cell in enumerate(cells):  # stable ids: regenerating leaves an unchanged notebook alone
-    cell["id"] = f"nb05-cell{i:02d}"
-nb = nbf.v4.new_notebook(cells=cells, metadata={"kernelspec": KERNEL, "language_info": {"name": "python"}})
-nbf.write(nb, ROOT / "notebooks" / "05_grf_estimator.ipynb")
-print("wrote notebooks/05_grf_estimator.ipynb")
+# %%
+path = record_metrics("05_grf_estimator", metrics, SMOKE)
+print(json.dumps(metrics, indent=1, default=float))
+print("metrics ->", path)

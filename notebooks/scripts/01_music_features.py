@@ -1,48 +1,46 @@
-"""Writes notebooks/01_music_features.ipynb (unexecuted) with nbformat: .venv/bin/python tools/make_music_notebook.py"""
-import os; os.chdir(__import__("mw_lib").REPO_ROOT)
-import nbformat as nbf
-from jupyter_client.kernelspec import KernelSpecManager
-kernels = KernelSpecManager().find_kernel_specs()
-kname = "mw_lib" if "mw_lib" in kernels else "python3"
-md = nbf.v4.new_markdown_cell
-code = nbf.v4.new_code_cell
-cells = [
-md("""# 01 · Music features and beat tracking
+# %% [markdown]
+# # 01 · Music features and beat tracking
+#
+# The walker needs four things from the music, at 100 frames per second (docs: conventions): the
+# onset-strength **envelope**, the **beats**, the beats **smoothed** by a 1-D convolution (the signal
+# behind the paper's Reward1) and the **phase** theta, which is 3π/2 exactly at every beat and
+# linear in between. A robot that steps perfectly on a wrong beat is still off the music, so the
+# beats come from a trained tracker. This notebook
+#
+# 1. trains (or loads) the **neural beat tracker**: a temporal convolutional network over log-mel
+#    frames (centred offline, strictly causal online) decoded by a tempo-and-phase hidden Markov
+#    model (Viterbi offline, forward filtering online), on MMA accompaniments with folk melodies
+#    rendered through General MIDI soundfonts; HMM parameters and the low-confidence threshold are
+#    chosen on the validation split (other styles, other melodies, another soundfont);
+# 2. draws the paper's Fig. 2 for a 3-s clip at 120 BPM (the mJS4 stand-in);
+# 3. folds the paper's three tempos into stepping frequencies;
+# 4. measures every tracker (ours offline and online, the earlier envelope trackers, librosa's
+#    default and, where installed, madmom) on the **test** set, public-domain tunes of the music21
+#    corpus (Ryan's Mammoth Collection) rendered with FluidR3_GM, and on the synthesized stand-ins:
+#    `results/tables/beat_tracking.{csv,md}`;
+# 5. measures how fast the online trackers re-lock after a phase jump and a tempo step, and what a
+#    20-ms block costs.
+#
+# All the logic lives in `mw_lib.music`; the notebook only calls it.
 
-The walker needs four things from the music, at 100 frames per second (docs: conventions): the
-onset-strength **envelope**, the **beats**, the beats **smoothed** by a 1-D convolution (the signal
-behind the paper's Reward1) and the **phase** theta, which is 3π/2 exactly at every beat and
-linear in between. A robot that steps perfectly on a wrong beat is still off the music, so the
-beats come from a trained tracker. This notebook
-
-1. trains (or loads) the **neural beat tracker**: a temporal convolutional network over log-mel
-   frames (centred offline, strictly causal online) decoded by a tempo-and-phase hidden Markov
-   model (Viterbi offline, forward filtering online), on MMA accompaniments with folk melodies
-   rendered through General MIDI soundfonts; HMM parameters and the low-confidence threshold are
-   chosen on the validation split (other styles, other melodies, another soundfont);
-2. draws the paper's Fig. 2 for a 3-s clip at 120 BPM (the mJS4 stand-in);
-3. folds the paper's three tempos into stepping frequencies;
-4. measures every tracker (ours offline and online, the earlier envelope trackers, librosa's
-   default and, where installed, madmom) on the **test** set, public-domain tunes of the music21
-   corpus (Ryan's Mammoth Collection) rendered with FluidR3_GM, and on the synthesized stand-ins:
-   `results/tables/beat_tracking.{csv,md}`;
-5. measures how fast the online trackers re-lock after a phase jump and a tempo step, and what a
-   20-ms block costs.
-
-All the logic lives in `mw_lib.music`; the notebook only calls it."""),
-code("""# Parameters (papermill overrides these).
+# %% tags=["parameters"]
+# Parameters (papermill overrides these).
 SMOKE = False
 TRAIN = False        # True: retrain both beat models from scratch (about 50 min on 2 cores)
 N_REAL = 24          # test excerpts (30 s each) of the real-music set
 N_STANDINS = 12      # AIST stand-ins (30 s each) besides the paper's three
 ABLATIONS = True     # also run the ablations of the classic offline tracker
-SEED = 0             # seed of everything random here (training seeds are in the configs)""", metadata={"tags": ["parameters"]}),
-code("""# Sizes derived from the parameters (a smoke run takes a few minutes: it trains two tiny models
+SEED = 0             # seed of everything random here (training seeds are in the configs)
+
+# %%
+# Sizes derived from the parameters (a smoke run takes a few minutes: it trains two tiny models
 # on a dozen freshly rendered examples into a scratch folder, never over the shipped ones).
 if SMOKE:
     N_REAL, N_STANDINS, ABLATIONS = 3, 0, False
-print(f"SMOKE={SMOKE} TRAIN={TRAIN}: {N_REAL} real excerpts, {N_STANDINS} + 3 stand-ins, ablations={ABLATIONS}")"""),
-code("""import dataclasses
+print(f"SMOKE={SMOKE} TRAIN={TRAIN}: {N_REAL} real excerpts, {N_STANDINS} + 3 stand-ins, ablations={ABLATIONS}")
+
+# %%
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -66,24 +64,28 @@ TABLE_DIR = OUT / "tables"
 FIG_DIR.mkdir(parents=True, exist_ok=True)
 TABLE_DIR.mkdir(parents=True, exist_ok=True)
 np.random.seed(SEED)
-pd.set_option("display.precision", 3)"""),
-md("""## The neural beat tracker: training data, training, decoder choice
+pd.set_option("display.precision", 3)
 
-Training data (`mw_lib.music.beatdata`): 900 training and 120 validation examples of 20 s, each
-an MMA groove (drums, bass, chords; 81 training styles, 28 validation styles) at a log-uniform
-tempo in 60-200 BPM (a quarter with a tempo step at a bar line), a folk melody from the music21
-corpus over it (training: the Essen collection and Aird's Airs; validation: O'Neill's 1850), stem
-levels drawn at random (drums, accompaniment or melody may be silent), rendered by FluidSynth
-(training: MuseScore General, OPL-3 FM, FluidR3 Mono; validation: FluidR3_GM, which renders the
-test set, and MuseScore General) and augmented with gain, spectral tilt, reverb, noise and mp3
-encoding. Beat labels are exact: they follow from the MIDI tempo map. The test set and the music
-kept for independent evaluation are never read here. The manifests in `data/beat_training/`
-hold every example's recipe; the rendered features are a cache.
+# %% [markdown]
+# ## The neural beat tracker: training data, training, decoder choice
+#
+# Training data (`mw_lib.music.beatdata`): 900 training and 120 validation examples of 20 s, each
+# an MMA groove (drums, bass, chords; 81 training styles, 28 validation styles) at a log-uniform
+# tempo in 60-200 BPM (a quarter with a tempo step at a bar line), a folk melody from the music21
+# corpus over it (training: the Essen collection and Aird's Airs; validation: O'Neill's 1850), stem
+# levels drawn at random (drums, accompaniment or melody may be silent), rendered by FluidSynth
+# (training: MuseScore General, OPL-3 FM, FluidR3 Mono; validation: FluidR3_GM, which renders the
+# test set, and MuseScore General) and augmented with gain, spectral tilt, reverb, noise and mp3
+# encoding. Beat labels are exact: they follow from the MIDI tempo map. The test set and the music
+# kept for independent evaluation are never read here. The manifests in `data/beat_training/`
+# hold every example's recipe; the rendered features are a cache.
+#
+# With `TRAIN = False` the shipped models are loaded; `TRAIN = True` retrains both with the full
+# configuration (the command in each sidecar does the same from a shell); a smoke run trains two
+# tiny models into scratch.
 
-With `TRAIN = False` the shipped models are loaded; `TRAIN = True` retrains both with the full
-configuration (the command in each sidecar does the same from a shell); a smoke run trains two
-tiny models into scratch."""),
-code("""MODELS = {}
+# %%
+MODELS = {}
 if TRAIN or SMOKE:
     reason = beatdata.tools_missing()
     if SMOKE:
@@ -123,10 +125,14 @@ pd.DataFrame({v: {"parameters": s["n_parameters"], "receptive field (s)": (1 + 2
                   "validation F (chosen HMM)": hmms[v]["validation_f"],
                   "HMM": ", ".join(f"{k}={hmms[v]['hmm'][k]}" for k in ("transition_lambda", "obs_lambda", "reset")),
                   "low-confidence threshold": hmms[v]["low_confidence"], "git commit": s["git_commit"][:8]}
-              for v, s in sidecars.items()})"""),
-md("""Learning curves (training loss every epoch, validation F-measure of the HMM-decoded
-activations every few epochs; the kept epoch is the one with the best validation F)."""),
-code("""fig, axes = plt.subplots(1, 2, figsize=(10, 3.4))
+              for v, s in sidecars.items()})
+
+# %% [markdown]
+# Learning curves (training loss every epoch, validation F-measure of the HMM-decoded
+# activations every few epochs; the kept epoch is the one with the best validation F).
+
+# %%
+fig, axes = plt.subplots(1, 2, figsize=(10, 3.4))
 for v, s in sidecars.items():
     h = pd.DataFrame(s["history"])
     axes[0].plot(h["epoch"], h["train_loss"], label=v)
@@ -144,12 +150,16 @@ plt.show()
 grid = pd.concat([pd.DataFrame(h["grid"]).assign(variant=v) for v, h in hmms.items()])
 grid.to_csv(TABLE_DIR / "beat_hmm_selection.csv", index=False)
 (TABLE_DIR / "beat_hmm_selection.md").write_text(
-    "HMM parameters on the validation split (mean F-measure); the best row of each variant ships.\\n\\n"
+    "HMM parameters on the validation split (mean F-measure); the best row of each variant ships.\n\n"
     + grid.to_markdown(index=False, floatfmt=".4f"))
-grid.sort_values(["variant", "validation_f"], ascending=[True, False]).groupby("variant").head(3)"""),
-md("""What the network hears: the beat activation of a validation example (offline and online
-models), the beats each decoder placed, and the true beats."""),
-code("""val_examples = beatdata.build_split("validation", 4 if SMOKE else 120, progress=False,
+grid.sort_values(["variant", "validation_f"], ascending=[True, False]).groupby("variant").head(3)
+
+# %% [markdown]
+# What the network hears: the beat activation of a validation example (offline and online
+# models), the beats each decoder placed, and the true beats.
+
+# %%
+val_examples = beatdata.build_split("validation", 4 if SMOKE else 120, progress=False,
                                    **({"cache_dir": OUT / "beat_tracker_smoke" / "cache",
                                        "manifest_path": OUT / "beat_tracker_smoke" / "validation.json"} if SMOKE else {}))
 ex = val_examples[min(3, len(val_examples) - 1)]
@@ -163,7 +173,7 @@ for ax, v in zip(axes, ("offline", "online")):
     ax.plot(t, act, color="0.35", lw=0.9, label="beat activation")
     ax.vlines(ex["beats"], 1.02, 1.12, color="tab:green", lw=1.5, label="true beats")
     ax.vlines(beats, -0.12, -0.02, color="tab:orange", lw=1.5, label=f"{v} decoded beats")
-    ax.set_ylim(-0.15, 1.15); ax.set_ylabel(f"{v}\\nprobability")
+    ax.set_ylim(-0.15, 1.15); ax.set_ylabel(f"{v}\nprobability")
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
 axes[0].set_xlim(4, 12)
 axes[-1].set_xlabel("time (s)")
@@ -171,13 +181,17 @@ r = ex["recipe"]
 fig.suptitle(f"validation example {r['id']}: {r['groove']} at {r['tempo_bpm']:.0f} BPM")
 fig.tight_layout()
 fig.savefig(FIG_DIR / "beat_activation.png", dpi=130)
-plt.show()"""),
-md("""## Fig. 2: the features of a 3-s clip at 120 BPM
+plt.show()
 
-The clip is the mJS4 stand-in (street jazz, 120.0 BPM, swung). Green dash-dotted lines are the
-tracked beats (ours, offline), the green curve the smoothed beat train, the blue ramp the phase
-θ/2π: it reaches 3/4 (θ = 3π/2) on every beat and wraps through 0 between beats."""),
-code("""audio, sr, truth = standin_track("mJS4")
+# %% [markdown]
+# ## Fig. 2: the features of a 3-s clip at 120 BPM
+#
+# The clip is the mJS4 stand-in (street jazz, 120.0 BPM, swung). Green dash-dotted lines are the
+# tracked beats (ours, offline), the green curve the smoothed beat train, the blue ramp the phase
+# θ/2π: it reaches 3/4 (θ = 3π/2) on every beat and wraps through 0 between beats.
+
+# %%
+audio, sr, truth = standin_track("mJS4")
 feats = analyze(audio, sr)
 print(f"tempo {feats.tempo_bpm:.2f} BPM (truth 120.0), {feats.beat_times.size} beats, "
       f"confidence {feats.meta['confidence']:.2f}, steady: {feats.steady}")
@@ -186,31 +200,39 @@ feats.plot(ax=ax, start_s=5.0, seconds=3.0)
 fig.tight_layout()
 fig.savefig(FIG_DIR / "fig2_music_features.png", dpi=150)
 plt.show()
-feats.to_frame().iloc[500:510]"""),
-md("""## Tempo to stepping frequency
+feats.to_frame().iloc[500:510]
 
-One RF footfall per beat, folded by powers of two into the 1-4 Hz the low level was trained on.
-All three of the paper's tracks fall inside the range, so none is folded."""),
-code("""rows = []
+# %% [markdown]
+# ## Tempo to stepping frequency
+#
+# One RF footfall per beat, folded by powers of two into the 1-4 Hz the low level was trained on.
+# All three of the paper's tracks fall inside the range, so none is folded.
+
+# %%
+rows = []
 for aist_id, bpm in PAPER_TEMPOS.items():
     freq, fold = tempo_to_step_freq(bpm)
     rows.append({"track": aist_id, "tempo_bpm": bpm, "freq_hz": freq, "fold": fold})
 for bpm in (45.0, 300.0):
     freq, fold = tempo_to_step_freq(bpm)
     rows.append({"track": "example", "tempo_bpm": bpm, "freq_hz": freq, "fold": fold})
-pd.DataFrame(rows)"""),
-md("""## Beat tracking on the test set
+pd.DataFrame(rows)
 
-Trackers: **ours offline** (centred TCN + Viterbi), **ours online** (causal TCN + forward
-filter, fed 20-ms blocks as the robot hears them), **classic offline / online** (the earlier
-envelope trackers: autocorrelation comb with a dance prior, metrical-level choice, DP and grid
-fit; the causal one re-estimates every 0.25 s over an 8-s window), **librosa default**
-(`librosa.beat.beat_track`) and, when `MW_MADMOM_PYTHON` names a Python with madmom, **madmom**
-(RNNBeatProcessor + DBNBeatTrackingProcessor, offline and online; madmom's code is BSD, its
-models CC BY-NC-SA 4.0: an optional comparison, never a dependency). The real-music set is test
-data: it is evaluated here once per shipped model and chose nothing. Metrics from mir_eval after
-its standard 5-s trim; time is seconds of computation per minute of audio on this machine."""),
-code("""tracks = [(i, a, sr, b, "real music (test)") for i, a, sr, b in real_music(N_REAL)]
+# %% [markdown]
+# ## Beat tracking on the test set
+#
+# Trackers: **ours offline** (centred TCN + Viterbi), **ours online** (causal TCN + forward
+# filter, fed 20-ms blocks as the robot hears them), **classic offline / online** (the earlier
+# envelope trackers: autocorrelation comb with a dance prior, metrical-level choice, DP and grid
+# fit; the causal one re-estimates every 0.25 s over an 8-s window), **librosa default**
+# (`librosa.beat.beat_track`) and, when `MW_MADMOM_PYTHON` names a Python with madmom, **madmom**
+# (RNNBeatProcessor + DBNBeatTrackingProcessor, offline and online; madmom's code is BSD, its
+# models CC BY-NC-SA 4.0: an optional comparison, never a dependency). The real-music set is test
+# data: it is evaluated here once per shipped model and chose nothing. Metrics from mir_eval after
+# its standard 5-s trim; time is seconds of computation per minute of audio on this machine.
+
+# %%
+tracks = [(i, a, sr, b, "real music (test)") for i, a, sr, b in real_music(N_REAL)]
 standins = list(PAPER_TEMPOS) + [i for i in aist_ids() if i not in PAPER_TEMPOS][:: max(1, 60 // max(N_STANDINS, 1))][:N_STANDINS]
 for aist_id in standins:
     a, sr, b = standin_track(aist_id)
@@ -227,10 +249,14 @@ table = ev.summary_table(rows)
 csv, md_path = ev.write_table(table, TABLE_DIR / "beat_tracking")
 rows.to_csv(TABLE_DIR / "beat_tracking_per_track.csv", index=False)
 print("written:", csv, md_path)
-table"""),
-md("""Per excerpt of the test set: F-measure of each tracker (where one fails it is mostly the
-metrical level: a jig's eighth notes taken for beats, or the off-beat)."""),
-code("""per_track = rows[rows["set"] == "real music (test)"].pivot(index="track", columns="tracker", values="f_measure")
+table
+
+# %% [markdown]
+# Per excerpt of the test set: F-measure of each tracker (where one fails it is mostly the
+# metrical level: a jig's eighth notes taken for beats, or the off-beat).
+
+# %%
+per_track = rows[rows["set"] == "real music (test)"].pivot(index="track", columns="tracker", values="f_measure")
 fig, ax = plt.subplots(figsize=(10, 3.6))
 x = np.arange(len(per_track))
 w = 0.8 / len(per_track.columns)
@@ -241,39 +267,53 @@ ax.set_ylabel("F-measure (±70 ms)"); ax.set_ylim(0, 1.05); ax.set_xlabel("test 
 ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
 ax.set_title("beat tracking per test excerpt")
 fig.tight_layout(); fig.savefig(FIG_DIR / "beat_tracking_per_track.png", dpi=130); plt.show()
-per_track.round(2)"""),
-md("""## Ablation of the classic tracker
+per_track.round(2)
 
-Each row switches one part of the earlier offline envelope tracker off: the constant-tempo grid
-fit, the choice of the metrical level, or the dance prior."""),
-code("""if ABLATIONS:
+# %% [markdown]
+# ## Ablation of the classic tracker
+#
+# Each row switches one part of the earlier offline envelope tracker off: the constant-tempo grid
+# fit, the choice of the metrical level, or the dance prior.
+
+# %%
+if ABLATIONS:
     ab_rows = ev.evaluate(tracks, trackers=(ev.CLASSIC_OFFLINE, *ev.ABLATIONS))
     ab_table = ev.summary_table(ab_rows)
     ev.write_table(ab_table, TABLE_DIR / "beat_tracking_ablation")
     display(ab_table)
 else:
-    print("ablations skipped (SMOKE)")"""),
-md("""## Recovery and cost of the online trackers
+    print("ablations skipped (SMOKE)")
 
-A synthesized 120-BPM track with half a beat cut out of the audio at 15 s (a phase jump), and
-one whose tempo steps from 120 to 140 BPM at 15 s. Re-lock time: from the change to the first
-true beat that starts a run of 4 beats each hit within 70 ms. Cost: the processing time of each
-20-ms block of a 30-s track (the block's budget is its own 20 ms)."""),
-code("""recovery = ev.recovery_table()
+# %% [markdown]
+# ## Recovery and cost of the online trackers
+#
+# A synthesized 120-BPM track with half a beat cut out of the audio at 15 s (a phase jump), and
+# one whose tempo steps from 120 to 140 BPM at 15 s. Re-lock time: from the change to the first
+# true beat that starts a run of 4 beats each hit within 70 ms. Cost: the processing time of each
+# 20-ms block of a 30-s track (the block's budget is its own 20 ms).
+
+# %%
+recovery = ev.recovery_table()
 recovery.to_csv(TABLE_DIR / "beat_tracker_recovery.csv", index=False)
 display(recovery)
 a, sr, _ = standin_track("mJB1")
 costs = pd.DataFrame([ev.block_costs(a[: int((10 if SMOKE else 30) * sr)], sr, tracker=t) for t in ("ours", "classic")])
 costs.to_csv(TABLE_DIR / "beat_tracker_block_cost.csv", index=False)
-costs"""),
-code("""# Key metrics, for the smoke test and the report to read back.
+costs
+
+# %%
+# Key metrics, for the smoke test and the report to read back.
 key = {f"{r.set}/{r.tracker}/f_measure": round(float(r.f_measure), 4) for r in table.itertuples()}
 key.update({f"relock/{r.perturbation}/{r.tracker}": float(r.relock_s) for r in recovery.itertuples()})
 key.update({f"block_cost_median_ms/{r.tracker}": round(float(r.median_ms), 4) for r in costs.itertuples()})
 record_metrics("01_music_features", key, SMOKE)
-key"""),
-md("""## What this shows"""),
-code("""test = table[table["set"] == "real music (test)"].set_index("tracker")
+key
+
+# %% [markdown]
+# ## What this shows
+
+# %%
+test = table[table["set"] == "real music (test)"].set_index("tracker")
 stand = table[table["set"] == "stand-ins"].set_index("tracker")
 lines = [f"* Test set ({int(test.loc[ev.OURS_OFFLINE, 'tracks'])} excerpts of public-domain tunes rendered with FluidR3_GM): "
          + ", ".join(f"{n} F {test.loc[n, 'f_measure']:.3f}" for n in test.index) + "."]
@@ -284,10 +324,4 @@ lines.append("* Re-lock after a change at 15 s: " + "; ".join(f"{p} / {t}: {v:.2
 lines.append(f"* One 20-ms block costs {costs.set_index('tracker').loc['ours', 'median_ms']:.2f} ms (median) in our online "
              f"tracker, p99 {costs.set_index('tracker').loc['ours', 'p99_ms']:.2f} ms: well inside its 20-ms budget.")
 from IPython.display import Markdown
-Markdown("\\n".join(lines))"""),
-]
-nb = nbf.v4.new_notebook(cells=cells)
-nb.metadata["kernelspec"] = {"name": kname, "display_name": f"Python ({kname})", "language": "python"}
-nb.metadata["language_info"] = {"name": "python"}
-nbf.write(nb, "notebooks/01_music_features.ipynb")
-print("kernel", kname)
+Markdown("\n".join(lines))

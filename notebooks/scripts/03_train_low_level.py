@@ -1,0 +1,235 @@
+# %% [markdown]
+# # 03 · Training the low-level phase tracker
+#
+# Stage 1 of the paper (section III-B): a PPO policy π_l(a | s, φ) that makes the Go1's legs follow
+# four phase oscillators at any commanded velocity v and stepping frequency f. The oscillators are
+# integrated at 1 kHz inside the 500-Hz physics loop from the feet's normalized ground reaction
+# forces; the policy sees their phases (cos, sin) and acts at 100 Hz; r_Phase rewards load in stance
+# (φ in [π, 2π)) and penalizes it in swing. Velocity and frequency commands are randomized
+# independently (v_x in [0.6, 1.0] m/s, f in [1, 4] Hz, 10% "stand" commands), with domain
+# randomization of friction, trunk mass, motor strength, action latency (0-20 ms), sensor noise and
+# pushes.
+#
+# **A departure, and why.** Within the budget this repository sets itself (a 2-core CPU, at most two
+# hours of training), plain joint-target PPO learned 2.5-4 Hz but not the slow end reliably in a
+# feasibility probe. So the shipped policy acts as a *residual* on a phase-driven foot-trajectory
+# prior (`mw_lib.go1.gait_prior`, in the spirit of policies modulating trajectory generators): the
+# oscillator phase sets where each foot goes (swing arc / stance stroke), the policy learns balance
+# and how to load the feet. The plain variant (actions = offsets from the default pose) is the
+# ablation (`PLAIN = True`).
+#
+# **How the shipped policy is made** (`mw_lib.training.low_level.LowLevelRecipe`, run by `train_recipe`): 8 M
+# steps from scratch (seed 1), checkpoints every 2 M; each checkpoint is scored on *validation*
+# frequencies between the test ones (1.25, 1.75, ..., 3.75 Hz: worst mean deviation + falls + speed
+# error) and the best is shipped. Late in training the policy learned to put the RF foot down again
+# shortly after lift-off in slow gaits — an extra step that the validation catches without looking
+# at the test protocol of notebook 04. (A fine-tune with a cost on any swing contact, tried to
+# remove it, taught the feet to graze the ground instead and was dropped.)
+#
+# By default (`TRAIN = False`) the notebook loads the shipped policy from
+# `results/checkpoints/low_level_sim/` and shows how it was trained; `TRAIN = True` reruns the whole
+# recipe (about an hour here). A smoke run trains for a few thousand steps into a scratch folder and
+# never touches `results/`.
+
+# %% tags=["parameters"]
+SMOKE = False
+TRAIN = False             # retrain instead of loading the shipped policy
+PLAIN = False             # the ablation: no foot-trajectory prior
+TOTAL_STEPS = 8_000_000   # environment steps (10 ms each)
+N_ENVS = 32               # robots simulated together (mujoco.rollout on 2 threads)
+N_STEPS = 256             # steps per robot per rollout (the shipped run: 32 x 256)
+SEED = 1                  # seed of the task, PPO and torch
+
+# %%
+# Derived sizes. A smoke run trains briefly, always into scratch.
+if SMOKE:
+    TRAIN, TOTAL_STEPS, N_ENVS = True, 8192, 8
+print(f"SMOKE={SMOKE} TRAIN={TRAIN} PLAIN={PLAIN} TOTAL_STEPS={TOTAL_STEPS:,} N_ENVS={N_ENVS} SEED={SEED}")
+
+# %%
+import dataclasses
+import json
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from mw_lib import REPO_ROOT
+from mw_lib.plots import low_level as low_level_plots
+from mw_lib.policies.export import export_torchscript, load_torchscript
+from mw_lib.policies.low_level import LowLevelPolicy
+from mw_lib.policies.registry import LOW_LEVEL_DIRS, LOW_LEVEL_FAST_PATH_DIR, LOW_LEVEL_PLAIN_DIR
+from mw_lib.runner import output_dir, record_metrics
+from mw_lib.tasks.phase_tracking import TaskConfig
+from mw_lib.training.low_level import LowLevelRecipe, PPOConfig, ship, train_low_level, train_recipe
+
+OUT = output_dir(SMOKE)
+FIG_DIR = OUT / "figures"
+FIG_DIR.mkdir(parents=True, exist_ok=True)
+shipped_dir = LOW_LEVEL_PLAIN_DIR if PLAIN else LOW_LEVEL_DIRS["sim"]
+task_cfg = TaskConfig(trajectory_prior=not PLAIN,
+                      action_scale=(0.2, 0.5, 0.5) if PLAIN else TaskConfig.action_scale)
+ppo_cfg = PPOConfig(total_steps=TOTAL_STEPS, seed=SEED, n_envs=N_ENVS, n_steps=N_STEPS,
+                    progress_bar=True)
+if SMOKE:
+    ppo_cfg = dataclasses.replace(ppo_cfg, n_steps=256, batch_size=1024, eval_every=4096,
+                                  checkpoint_every=4096)
+
+# %% [markdown]
+# ## The configuration
+#
+# Every number of the run: PPO's hyper-parameters and the task's commands, reward scales, action
+# scaling and randomization. The same dataclasses are written into the policy's sidecar.
+
+# %%
+pd.DataFrame({"value": {k: str(v) for k, v in dataclasses.asdict(ppo_cfg).items()}})
+
+# %%
+cfg = dataclasses.asdict(task_cfg)
+reward_scales = {k: v for k, v in cfg.pop("reward").items()}
+pd.concat([pd.DataFrame({"task": {k: str(v) for k, v in cfg.items() if k != "randomization"}}),
+           pd.DataFrame({"randomization": {k: str(v) for k, v in cfg["randomization"].items()}}),
+           pd.DataFrame({"reward": {k: str(v) for k, v in reward_scales.items()}})], axis=1).fillna("")
+
+# %% [markdown]
+# ## Train, or load the shipped policy
+#
+# Training writes into a run folder (`runs/...`, not committed: TensorBoard logs, periodic
+# checkpoints) and then ships the final policy, its observation normalization, its sidecar and its
+# training log into `results/checkpoints/`. Throughput (environment steps per second with PPO in the
+# loop) is recorded in the sidecar.
+
+# %%
+if TRAIN and not SMOKE and not PLAIN:
+    recipe = LowLevelRecipe(total_steps=TOTAL_STEPS, seed=SEED, n_envs=N_ENVS, n_steps=N_STEPS)
+    train_recipe(recipe, REPO_ROOT / "runs", shipped_dir)
+    policy_dir = shipped_dir
+elif TRAIN:
+    run_dir = (OUT / "runs" if SMOKE else REPO_ROOT / "runs") / f"low_level_{'plain' if PLAIN else 'prior'}_s{SEED}"
+    sidecar = train_low_level(ppo_cfg, task_cfg, run_dir, final_eval=not SMOKE)
+    policy_dir = run_dir if SMOKE else ship(run_dir, shipped_dir)
+    if SMOKE:
+        (run_dir / "progress.csv").write_bytes((run_dir / "tensorboard" / "progress.csv").read_bytes())
+        (run_dir / "policy.json").write_text(json.dumps(sidecar, default=float))
+else:
+    policy_dir = shipped_dir
+sidecar = json.loads((policy_dir / "policy.json").read_text())
+policy = LowLevelPolicy.load(policy_dir)
+print(f"policy: {policy_dir}")
+print(f"env steps {sidecar['env_steps']:,}, wall time {sidecar['wall_time_s'] / 60:.1f} min, "
+      f"{sidecar['env_steps_per_s']:.0f} env steps/s, commit {sidecar['git_commit'][:12]}")
+if "selected_checkpoint" in sidecar:
+    print(f"selected checkpoint {sidecar['selected_checkpoint']} of: {sidecar['command']}")
+
+# %% [markdown]
+# ## Checkpoint selection
+#
+# The validation scores of the run's checkpoints (lower is better); the best one is shipped.
+
+# %%
+pd.DataFrame(sidecar["selection"]["candidates"]) if "selection" in sidecar else print("no selection (single-stage run)")
+
+# %% [markdown]
+# ## Learning curves
+#
+# Episode return, the velocity-tracking term and r_Phase (its stance and swing halves summed), per
+# control step, over training. Every reward term is logged separately (TensorBoard `reward/<name>`).
+
+# %%
+progress = pd.read_csv(policy_dir / "progress.csv")
+low_level_plots.learning_curves(progress)
+plt.tight_layout()
+plt.savefig(FIG_DIR / f"low_level_learning_curves{'_plain' if PLAIN else ''}.png", dpi=120)
+plt.show()
+
+# %% [markdown]
+# ## Frequency tracking during training
+#
+# Every million steps the trainer ran the policy at 1.5, 2.5 and 4.0 Hz (v = 0.8 m/s, no
+# randomization) and logged the mean stepping-frequency deviation and the forward speed.
+
+# %%
+evals = pd.DataFrame(sidecar.get("training_evaluations", []))
+evals
+
+# %% [markdown]
+# ## Final metrics (the Fig. 6 protocol, 20 s per frequency)
+#
+# Measured right after training on the shipped policy; notebook 04 re-measures them and draws the
+# figures.
+
+# %%
+final = pd.DataFrame(sidecar["final_metrics"]["per_freq"]) if "final_metrics" in sidecar else pd.DataFrame()
+final
+
+# %% [markdown]
+# ## Training throughput: the fast path (128 robots x 64 steps)
+#
+# SB3 pays a fixed cost per environment step (policy inference, the rollout buffer, the callback)
+# for all robots at once. The shipped run stepped 32 robots x 256 steps per rollout; `PPOConfig`'s
+# default is now 128 x 64 — the same 8192-step rollout — which pays that cost for four times as many
+# robots. `python -m mw_lib bench --json --n-envs N` measures, at each robot count and on the same
+# quiet machine, the physics alone (the task's own `mujoco.rollout` calls replayed), the task, and
+# SB3 collecting and learning (`results/tables/bench_*.json`). The shipped recipe rerun at 128 x 64
+# (8 M steps, seed 1, checkpoint selection on the validation frequencies,
+# `results/checkpoints/low_level_sim_128x64/`) shows what the fast path learns in the same budget of
+# steps; the shipped policy stays the 32 x 256 one, on which everything downstream was trained.
+
+# %%
+bench_rows = []
+for path in sorted((REPO_ROOT / "results" / "tables").glob("bench_*_envs.json"), key=lambda p: int(p.name.split("_")[1])):
+    b = json.loads(path.read_text())
+    bench_rows.append({"robots": b["n_envs"], "physics limit (env steps/s)": b["task_physics_limit_env_steps_per_s"],
+                       "task": b["task_env_steps_per_s"], "SB3 collect": b["ppo_collect_env_steps_per_s"],
+                       "SB3 end to end": b["ppo_env_steps_per_s"], "task / limit": b["task_to_physics_ratio"],
+                       "collect / limit": b["ppo_collect_to_physics_ratio"], "end to end / limit": b["ppo_to_physics_ratio"],
+                       "load (1 min)": b.get("load_average_1min")})
+bench_table = pd.DataFrame(bench_rows).round(2)
+bench_table
+
+# %%
+fast_dir = LOW_LEVEL_FAST_PATH_DIR
+runs = {"shipped (32 x 256)": sidecar}
+if fast_dir.exists():
+    runs["fast path (128 x 64)"] = json.loads((fast_dir / "policy.json").read_text())
+run_rows = []
+for name, sc in runs.items():
+    per_f = sc.get("final_metrics", {}).get("per_freq", [])
+    run_rows.append({"run": name, "robots x steps": f"{sc['ppo_config']['n_envs']} x {sc['ppo_config']['n_steps']}",
+                     "env steps": sc["env_steps"], "wall (min)": sc["wall_time_s"] / 60,
+                     "env steps/s (end to end)": sc["env_steps_per_s"],
+                     "env steps/s (collect)": sc.get("collect_env_steps_per_s", np.nan),
+                     "max abs deviation (Hz)": max((abs(r["deviation_mean_hz"]) for r in per_f), default=np.nan),
+                     "falls": sum(r["fell"] for r in per_f),
+                     "speed (m/s)": f"{min(r['speed_mps'] for r in per_f):.2f}-{max(r['speed_mps'] for r in per_f):.2f}" if per_f else ""})
+run_table = pd.DataFrame(run_rows).round(3)
+table_dir = OUT / "tables"
+table_dir.mkdir(parents=True, exist_ok=True)
+bench_table.to_csv(table_dir / "training_throughput_bench.csv", index=False)
+run_table.to_csv(table_dir / "training_throughput_runs.csv", index=False)
+(table_dir / "training_throughput.md").write_text(
+    bench_table.to_markdown(index=False) + "\n\n" + run_table.to_markdown(index=False) + "\n")
+run_table
+
+# %% [markdown]
+# ## Deployment: TorchScript
+#
+# The paper deploys its policies as TorchScript. The export folds the observation normalization in;
+# the exported module and the SB3 policy must give the same actions.
+
+# %%
+ts_path = export_torchscript(policy, (OUT / "policy_smoke.ts") if SMOKE else (policy_dir / "policy_torchscript.pt"))
+if not SMOKE:
+    (policy_dir / "policy_torchscript.json").write_text(json.dumps(
+        {"exported_from": "policy.zip + vecnormalize.pkl", "sidecar": "policy.json",
+         "input": "raw observation (n, 53)", "output": "action (n, 12) in [-1, 1]"}, indent=2))
+obs = np.random.default_rng(0).normal(size=(64, 53))
+max_diff = float(np.abs(load_torchscript(ts_path)(obs) - policy(obs)).max())
+print(f"TorchScript vs SB3: max |action difference| = {max_diff:.2e}")
+assert max_diff < 1e-5
+
+# %%
+record_metrics("03_train_low_level", {
+    "env_steps": sidecar["env_steps"], "wall_time_s": sidecar["wall_time_s"],
+    "env_steps_per_s": sidecar["env_steps_per_s"], "torchscript_max_diff": max_diff,
+    "final_metrics": sidecar.get("final_metrics", {}).get("per_freq", [])}, SMOKE)

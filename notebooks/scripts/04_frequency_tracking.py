@@ -1,0 +1,152 @@
+# %% [markdown]
+# # 04 · Frequency tracking with the low-level policy (paper Fig. 5, 6, 7)
+#
+# The paper's first experiment: only the low-level phase tracker and the oscillators, on flat
+# ground, commanded to walk at v = 0.8 m/s at six nominal frequencies f in {1.5, 2.0, ..., 4.0} Hz.
+# The stepping frequency is read off the RF leg's normalized GRF sampled at 500 Hz: a touchdown is a
+# rising crossing of a small threshold, a gait cycle the time between consecutive touchdowns, the
+# deviation the per-cycle frequency minus f (mean and variance over the window after a warm-up).
+# The paper reports |mean deviation| < 0.05 Hz and variance < 0.01 at every f, and a base whose
+# height varies less at higher f.
+#
+# Targets we hold ourselves to: the paper's numbers (aiming under 0.02 Hz), forward speed within
+# 0.1 m/s of 0.8, no fall in 20 s at any f, and a gait that visibly changes with f.
+
+# %% tags=["parameters"]
+SMOKE = False
+FREQS_HZ = [1.5, 2.0, 2.5, 3.0, 3.5, 4.0]  # commanded stepping frequencies
+VX_MPS = 0.8                              # forward velocity command
+SECONDS = 20.0                            # simulated time per frequency
+WARMUP_S = 3.0                            # excluded from the metrics
+WINDOW_S = 5.0                            # base-height window (2500 samples at 500 Hz), as the paper
+GRF = "sim"                               # which shipped policy / G source
+SEED = 0
+
+# %%
+# Derived sizes: a smoke run simulates 8 s per frequency.
+if SMOKE:
+    SECONDS = 8.0
+print(f"SMOKE={SMOKE}: {len(FREQS_HZ)} frequencies x {SECONDS} s at v = {VX_MPS} m/s")
+
+# %%
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from mw_lib.evaluation.frequency_tracking import film_strip_frames, frequency_tracking_metrics, rollout_low_level
+from mw_lib.plots import low_level as low_level_plots
+from mw_lib.policies.registry import load_low_level
+from mw_lib.runner import output_dir, record_metrics
+
+OUT = output_dir(SMOKE)
+FIG_DIR, TABLE_DIR = OUT / "figures", OUT / "tables"
+FIG_DIR.mkdir(parents=True, exist_ok=True)
+TABLE_DIR.mkdir(parents=True, exist_ok=True)
+policy = load_low_level(GRF)
+
+# %% [markdown]
+# ## Run the six frequencies
+#
+# One robot per frequency, simulated together, no domain randomization, oscillators fed the
+# simulated GRF.
+
+# %%
+traces = rollout_low_level(policy, FREQS_HZ, VX_MPS, seconds=SECONDS, seed=SEED)
+rows = frequency_tracking_metrics(traces, warmup_s=WARMUP_S, window_s=WINDOW_S)
+for r in rows:  # stride length and duty factor show how the gait changes with f
+    i = FREQS_HZ.index(r["freq_hz_cmd"])
+    g = traces["grf"][i, int(WARMUP_S / traces["dt"]):, 0]
+    r["duty_factor"] = float(np.mean(g > 0.05))
+    r["stride_m"] = r["speed_mps"] / r["freq_hz_measured"] if r["freq_hz_measured"] else float("nan")
+table = pd.DataFrame(rows).set_index("freq_hz_cmd")
+table
+
+# %% [markdown]
+# ## Fig. 6 (a): the RF leg's normalized GRF at 2.0 Hz, 2500 samples at 500 Hz
+#
+# Red dashed lines: touchdowns (the first upward crossing of each cycle).
+
+# %%
+i2 = FREQS_HZ.index(2.0) if 2.0 in FREQS_HZ else 0
+start = int(WARMUP_S / traces["dt"])
+low_level_plots.grf_with_touchdowns(traces["grf"][i2, start:, 0], traces["dt"], freq_hz=FREQS_HZ[i2])
+plt.tight_layout(); plt.savefig(FIG_DIR / "fig6a_grf_touchdowns.png", dpi=120); plt.show()
+
+# %% [markdown]
+# ## Fig. 6 (b): frequency deviation per commanded frequency
+#
+# Mean (dots) and standard deviation (bars) of per-cycle frequency minus command; the green band is
+# the paper's |mean| < 0.05 Hz.
+
+# %%
+low_level_plots.frequency_deviation(rows)
+plt.tight_layout(); plt.savefig(FIG_DIR / "fig6b_frequency_deviation.png", dpi=120); plt.show()
+
+# %% [markdown]
+# ## Fig. 7: base height at 2.0 Hz over 5 s, and its range against f
+
+# %%
+fig, axes = plt.subplots(1, 2, figsize=(13, 3.5), gridspec_kw={"width_ratios": [2, 1]})
+window = slice(start, start + int(WINDOW_S / traces["dt"]))
+low_level_plots.base_height_trace(traces["base_height"][i2, window], traces["dt"], ax=axes[0], freq_hz=FREQS_HZ[i2])
+low_level_plots.base_height_range(rows, ax=axes[1])
+plt.tight_layout(); plt.savefig(FIG_DIR / "fig7_base_height.png", dpi=120); plt.show()
+
+# %% [markdown]
+# ## Fig. 5: film strips at 4.0 and 1.5 Hz
+#
+# Five frames, every 10th frame of a 60-fps video (1/6 s apart), the RF leg lit. At 4.0 Hz the robot
+# takes short quick steps; at 1.5 Hz long slow strides.
+
+# %%
+fig, axes = plt.subplots(2, 5, figsize=(14, 4.4))
+for row, f in zip(axes, (4.0, 1.5)):
+    frames, times = film_strip_frames(policy, f, VX_MPS, start_s=4.0, seed=SEED)
+    low_level_plots.film_strip(frames, axes=row, title=f"{f} Hz")
+plt.tight_layout(); plt.savefig(FIG_DIR / "fig5_film_strips.png", dpi=110); plt.show()
+
+# %% [markdown]
+# ## The table, and the targets
+#
+# Written to `results/tables/frequency_tracking.{csv,md}`.
+
+# %%
+cols = ["freq_hz_measured", "deviation_mean_hz", "deviation_var", "speed_mps", "base_height_mean_m",
+        "base_height_range_m", "duty_factor", "stride_m", "n_cycles", "fell"]
+out_table = table[cols]
+out_table.to_csv(TABLE_DIR / "frequency_tracking.csv")
+(TABLE_DIR / "frequency_tracking.md").write_text(out_table.to_markdown(floatfmt=".4f"))
+checks = {
+    "|mean deviation| < 0.05 Hz at every f": bool((out_table.deviation_mean_hz.abs() < 0.05).all()),
+    "|mean deviation| < 0.02 Hz at every f": bool((out_table.deviation_mean_hz.abs() < 0.02).all()),
+    "deviation variance < 0.01 at every f": bool((out_table.deviation_var < 0.01).all()),
+    "speed within 0.1 m/s of 0.8 at every f": bool(((out_table.speed_mps - VX_MPS).abs() < 0.1).all()),
+    f"no falls in {SECONDS:.0f} s": bool(not out_table.fell.any()),
+}
+pd.Series(checks, name="met")
+
+# %% [markdown]
+# ## Ablation: plain joint targets (no foot-trajectory prior)
+#
+# The same protocol on the plain variant (actions are offsets from the default pose; see notebook 03
+# for its budget). Written to `results/tables/frequency_tracking_plain.{csv,md}`.
+
+# %%
+from mw_lib.policies.registry import LOW_LEVEL_PLAIN_DIR
+
+if (LOW_LEVEL_PLAIN_DIR / "policy.zip").exists():
+    plain = load_low_level(folder=LOW_LEVEL_PLAIN_DIR)
+    plain_rows = frequency_tracking_metrics(rollout_low_level(plain, FREQS_HZ, VX_MPS, seconds=SECONDS, seed=SEED),
+                                            warmup_s=WARMUP_S, window_s=WINDOW_S)
+    plain_table = pd.DataFrame(plain_rows).set_index("freq_hz_cmd")
+    plain_table.to_csv(TABLE_DIR / "frequency_tracking_plain.csv")
+    (TABLE_DIR / "frequency_tracking_plain.md").write_text(plain_table.to_markdown(floatfmt=".4f"))
+    print(f"plain variant: {plain.sidecar['env_steps']:,} env steps of training")
+    display(plain_table)
+else:
+    plain_rows = None
+    print(f"no plain-variant policy shipped at {LOW_LEVEL_PLAIN_DIR}")
+
+# %%
+record_metrics("04_frequency_tracking", {"per_freq": rows, "checks": checks, "seconds": SECONDS,
+                                         "plain_per_freq": plain_rows}, SMOKE)
