@@ -418,6 +418,60 @@ def compare_on_validation(folders: dict, variant: str, val_examples) -> list[dic
     return rows
 
 
+def compare_and_ship(folders: dict, variant: str, table_path, ship: bool = True,
+                     rechoose_decoders: bool = True, note: str = "") -> dict:
+    """Chooses among trained recipes (model folders) on the validation split: each folder's HMM,
+    timing offset and threshold are chosen on it first (`select_decoder`, unless
+    `rechoose_decoders` is False), then the folder with the highest mean validation F-measure
+    (`compare_on_validation`) wins. Writes the comparison (csv and md, rows of this variant
+    replaced) and, with `ship`, copies the winner to results/checkpoints/beat_tracker/<variant>
+    with a sidecar whose `selection` names the table and the rule. Returns {'chosen', 'rows'}."""
+    import shutil
+
+    import pandas as pd
+
+    from mw_lib.music import beatdata
+
+    val = beatdata.build_split("validation", progress=False)
+    if rechoose_decoders:
+        for folder in folders.values():
+            select_decoder(ActivationModel.load(folder), val, variant, folder, progress=False)
+    rows = compare_on_validation(folders, variant, val)
+    best = max(rows, key=lambda r: r["validation_f"])
+    for r in rows:
+        r["chosen"] = r is best
+    table_path = Path(table_path)
+    table_path.parent.mkdir(parents=True, exist_ok=True)
+    df = pd.DataFrame(rows).drop(columns=["folder"])
+    csv = table_path.with_suffix(".csv")
+    if csv.exists():
+        old = pd.read_csv(csv)
+        df = pd.concat([old[old["variant"] != variant], df], ignore_index=True)
+    df.to_csv(csv, index=False)
+    table_path.with_suffix(".md").write_text(
+        (note + "\n\n" if note else "") + "Beat tracker recipes compared on the validation split "
+        f"({len(val)} examples, data/beat_training/validation.json), each decoded with the HMM, offset "
+        "and threshold chosen for it on that split (train_beats.compare_and_ship).\n\n"
+        + df.to_markdown(index=False, floatfmt=".4f") + "\n")
+    if ship:
+        dest = CHECKPOINT_DIR / variant
+        src = Path(best["folder"])
+        if src.resolve() != dest.resolve():
+            if dest.exists():
+                shutil.rmtree(dest)
+            shutil.copytree(src, dest)
+        side_path = dest / "sidecar.json"
+        side = json.loads(side_path.read_text())
+        side["command"] = command_for(BeatTrainConfig(**side["config"]), dest.relative_to(REPO_ROOT))
+        side["selection"] = {"candidates": [r["candidate"] for r in rows], "chosen": best["candidate"],
+                             "rule": "highest mean validation F-measure, each candidate with its own "
+                                     "decoder chosen on validation",
+                             "table": str(table_path.with_suffix(".md").relative_to(REPO_ROOT))
+                             if table_path.is_relative_to(REPO_ROOT) else str(table_path)}
+        side_path.write_text(json.dumps(side, indent=1))
+    return {"chosen": best["candidate"], "rows": rows}
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description="train the beat activation TCN")
     defaults = BeatTrainConfig()
@@ -443,7 +497,19 @@ def main(argv=None) -> int:
                              "validation F, ship the winner to results/checkpoints/beat_tracker/"
                              "<variant>, write results/tables/beat_model_selection.{csv,md}, then "
                              "choose its HMM and threshold")
+    parser.add_argument("--compare", nargs="+", default=None, metavar="NAME=FOLDER",
+                        help="skip training: choose each candidate's decoder on validation, then "
+                             "the candidate with the highest validation F; ship it to "
+                             "results/checkpoints/beat_tracker/<variant> and write --table")
+    parser.add_argument("--table", default=str(RESULTS_DIR / "tables" / "beat_recipe_selection.md"),
+                        help="comparison table of --compare (default results/tables/beat_recipe_selection.md)")
     args = parser.parse_args(argv)
+    if args.compare:
+        folders = dict(item.split("=", 1) for item in args.compare)
+        res = compare_and_ship({k: Path(v) for k, v in folders.items()}, args.variant, args.table)
+        print(json.dumps({"chosen": res["chosen"], "rows": [{k: r[k] for k in ("candidate", "validation_f")}
+                                                           for r in res["rows"]]}))
+        return 0
     if args.choose:
         from mw_lib.music import beatdata
 
