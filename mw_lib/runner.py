@@ -185,6 +185,20 @@ def _failure_from_output(nb_name: str, output_path: Path, err: Exception) -> Not
                          output_path)
 
 
+def scrub_paths(path: Path, root: Path = REPO_ROOT, prefix: str = sys.prefix) -> int:
+    """Rewrites the absolute paths of this machine in an executed notebook (papermill's input and
+    output paths, printed file names, warnings from site-packages): the virtual environment as
+    `<venv>`, the checkout as repository-relative paths. Returns the number of replacements."""
+    text = Path(path).read_text()
+    count = 0
+    for old, new in ((str(Path(prefix).resolve()), "<venv>"), (str(Path(root).resolve()) + "/", ""),
+                     (str(Path(root).resolve()), ".")):
+        count += text.count(old)
+        text = text.replace(old, new)
+    Path(path).write_text(text)
+    return count
+
+
 def run_notebook(path: Path, out_dir: Path, parameters: dict | None = None,
                  timeout_s: float = DEFAULT_TIMEOUT_S, kernel_name: str = KERNEL_NAME,
                  scratch_dir: Path | None = None) -> NotebookResult:
@@ -224,6 +238,8 @@ def run_notebook(path: Path, out_dir: Path, parameters: dict | None = None,
                 os.environ.pop(key, None)
             else:
                 os.environ[key] = value
+        if output_path.exists():
+            scrub_paths(output_path)
     return NotebookResult(path.name, output_path, time.perf_counter() - start)
 
 

@@ -116,3 +116,24 @@ def test_kernel_of_another_environment_is_refused(monkeypatch):
     monkeypatch.setattr(sys, "executable", "/elsewhere/.venv/bin/python")
     with pytest.raises(NotebookError, match="make setup"):
         runner._check_kernel(runner.KERNEL_NAME)
+
+
+def test_scrub_paths_makes_executed_notebooks_machine_independent(tmp_path):
+    from mw_lib.runner import scrub_paths
+
+    root, venv = tmp_path / "repo", tmp_path / "repo" / ".venv"
+    nb = tmp_path / "x.ipynb"
+    nb.write_text('{"input_path": "%s/notebooks/01.ipynb", "text": "%s/lib/site.py:3 warning; '
+                  'cwd %s"}' % (root, venv, root))
+    assert scrub_paths(nb, root=root, prefix=str(venv)) == 3
+    text = nb.read_text()
+    assert str(tmp_path) not in text
+    assert '"notebooks/01.ipynb"' in text and "<venv>/lib/site.py" in text and "cwd ." in text
+
+
+def test_committed_executed_notebooks_carry_no_absolute_paths():
+    from mw_lib import REPO_ROOT
+
+    for nb in sorted((REPO_ROOT / "results" / "executed").glob("*.ipynb")):
+        text = nb.read_text()
+        assert str(REPO_ROOT) not in text, f"{nb.name} names {REPO_ROOT}: run mw_lib.runner.scrub_paths"
