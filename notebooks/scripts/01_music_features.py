@@ -69,7 +69,10 @@ pd.set_option("display.precision", 3)
 # %% [markdown]
 # ## The neural beat tracker: training data, training, decoder choice
 #
-# Training data (`mw_lib.music.beatdata`): 900 training and 120 validation examples of 20 s, each
+# Training data (`mw_lib.music.beatdata`), examples of 20 s in three segments per split: 900
+# training / 120 validation mixed examples, 300 / 40 solo melodies, and 360 / 60 of the meter
+# segment (melodies in compound meter, 6/8, 9/8 or 12/8 with the dotted quarter as the beat, and
+# swung simple-meter melodies, 70 % solo; added in recipe v3). A mixed example is
 # an MMA groove (drums, bass, chords; 81 training styles, 28 validation styles) at a log-uniform
 # tempo in 60-200 BPM (a quarter with a tempo step at a bar line), a folk melody from the music21
 # corpus over it (training: the Essen collection and Aird's Airs; validation: O'Neill's 1850), stem
@@ -82,7 +85,9 @@ pd.set_option("display.precision", 3)
 #
 # With `TRAIN = False` the shipped models are loaded; `TRAIN = True` retrains both with the full
 # configuration (the command in each sidecar does the same from a shell); a smoke run trains two
-# tiny models into scratch.
+# tiny models into scratch. The recipes were compared on the validation split
+# (`results/tables/beat_recipe_selection.md`, `python -m mw_lib.music.train_beats --compare`);
+# their history is in `docs/beat_tracking.md`.
 
 # %%
 MODELS = {}
@@ -153,6 +158,15 @@ grid.to_csv(TABLE_DIR / "beat_hmm_selection.csv", index=False)
     "HMM parameters on the validation split (mean F-measure); the best row of each variant ships.\n\n"
     + grid.to_markdown(index=False, floatfmt=".4f"))
 grid.sort_values(["variant", "validation_f"], ascending=[True, False]).groupby("variant").head(3)
+
+# %% [markdown]
+# The recipes compared on the validation split (each with the decoder chosen for it there), by
+# segment: mixed, solo melodies, and the meter segment (compound or swung).
+
+# %%
+recipe_table = REPO_ROOT / "results" / "tables" / "beat_recipe_selection.csv"
+recipes_seen = pd.read_csv(recipe_table) if recipe_table.exists() else pd.DataFrame()
+recipes_seen
 
 # %% [markdown]
 # What the network hears: the beat activation of a validation example (offline and online
