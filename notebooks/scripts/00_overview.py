@@ -168,3 +168,29 @@ print(f"MUJOCO_GL={os.environ.get('MUJOCO_GL', '(unset)')}")
 #   (its kinematic beat) belongs at phi = 3 pi / 2. Music phase theta = 3 pi / 2 exactly at each beat.
 # * Normalized GRF G_i = min(N_i / (g M), 1). Units SI; names carry non-obvious units (`freq_hz`, `tempo_bpm`).
 # * Rates: physics >= 500 Hz, oscillators 1000 Hz, low level and GRF estimator 100 Hz, high level 20 Hz.
+
+# %% [markdown]
+# ## What this shows
+#
+# Counted from the same listings as above (the notebooks folder, the `mw_lib` package, the command
+# line and `results/`); this notebook reads files only, it measures nothing about the robot.
+
+# %%
+listed_notebooks = list_notebooks(NOTEBOOKS_DIR)
+n_executed = sum((EXECUTED_DIR / p.name).exists() for p in listed_notebooks)
+listed_modules = [i.name for i in pkgutil.walk_packages(mw_lib.__path__, "mw_lib.", onerror=lambda name: None)
+                  if not (i.name.startswith("mw_lib.commands.") or i.name == "mw_lib.__main__")]
+import_errors = []
+for name in listed_modules:
+    try:
+        importlib.import_module(name)
+    except Exception:
+        import_errors.append(name)
+result_counts = {folder: sum(p.is_file() for p in (RESULTS_DIR / folder).rglob("*"))
+                 for folder in ("checkpoints", "figures", "tables")}
+print(f"- notebooks/: {len(listed_notebooks)} numbered notebooks, {n_executed} of them with an executed copy "
+      f"in results/executed/.")
+print(f"- mw_lib: {len(listed_modules)} modules listed (commands/ and __main__ left out), "
+      f"{len(import_errors)} failed to import{': ' + ', '.join(import_errors) if import_errors else ''}.")
+print(f"- command line: {len(subparsers._choices_actions)} subcommands of `python -m mw_lib`.")
+print("- results/: " + ", ".join(f"{n} file(s) in {folder}/" for folder, n in result_counts.items()) + ".")

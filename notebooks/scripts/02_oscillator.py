@@ -157,3 +157,25 @@ for k, name in enumerate(["m_based", "no_intervention"]):
 path = record_metrics("02_oscillator", metrics, SMOKE)
 print(path)
 print(json.dumps(metrics, indent=1))
+
+# %% [markdown]
+# ## What this shows
+#
+# Printed from the metrics computed above: the oscillator equations integrated on their own, with
+# a constant G, the stand-mode load and the toy contact model (no robot, no physics).
+
+# %%
+effective = {f: metrics[f"constant_g_freq_hz_at_{f:g}"] for f in FREQS_HZ}
+worst_f = max(effective, key=lambda f: abs(effective[f] - f))
+print(f"- Free running with the constant G = {osc.CONSTANT_G:g}: over f = {', '.join(f'{f:g}' for f in FREQS_HZ)} Hz "
+      f"the effective frequency (1 / integrated period) is at most {abs(effective[worst_f] - worst_f):.3f} Hz "
+      f"from the command (at {worst_f:g} Hz: {effective[worst_f]:.3f} Hz).")
+print(f"- Stand mode, {n_runs} starts spread over the ring, G = 0.25 on every leg: after {STAND_SECONDS:g} s the "
+      f"largest distance from 3 pi / 2 is {metrics['stand_final_error_rad']:.1e} rad.")
+for name, label in (("m_based", "M-based initial phases"), ("no_intervention", "all legs near 3 pi / 2")):
+    t_sep = metrics[f"trot_{name}_time_pairs_within_quarter_pi_of_antiphase_s"]
+    when = f"first within pi/4 of anti-phase at {t_sep:.2f} s" if np.isfinite(t_sep) else \
+        f"never within pi/4 of anti-phase in {TROT_SECONDS:g} s"
+    print(f"- Walk mode (toy contact model, f = {TROT_FREQ_HZ:g} Hz), {label}: after {TROT_SECONDS:g} s the diagonal "
+          f"error is {metrics[f'trot_{name}_final_diagonal_error_rad']:.3f} rad and the pair offset "
+          f"{metrics[f'trot_{name}_final_pair_offset_rad'] / np.pi:.3f} pi; the pairs were {when}.")

@@ -233,3 +233,37 @@ record_metrics("03_train_low_level", {
     "env_steps": sidecar["env_steps"], "wall_time_s": sidecar["wall_time_s"],
     "env_steps_per_s": sidecar["env_steps_per_s"], "torchscript_max_diff": max_diff,
     "final_metrics": sidecar.get("final_metrics", {}).get("per_freq", [])}, SMOKE)
+
+# %% [markdown]
+# ## What this shows
+#
+# Printed from the policy's sidecar (its training record, checkpoint selection and the final
+# metrics measured right after training) and from the TorchScript check above.
+
+# %%
+from pathlib import Path
+
+print(f"- Policy {policy_dir.name}: {sidecar['env_steps']:,} env steps, {sidecar['wall_time_s'] / 60:.1f} min of "
+      f"training, {sidecar['env_steps_per_s']:.0f} env steps/s end to end (from its sidecar).")
+if "selection" in sidecar:
+    cands = sidecar["selection"]["candidates"]
+    chosen = next((c for c in cands if Path(c["folder"]).name == sidecar.get("selected_checkpoint")),
+                  min(cands, key=lambda c: c["score"]))
+    print(f"- Checkpoint selection: {len(cands)} candidates scored on the validation frequencies "
+          f"{', '.join(f'{f:g}' for f in sidecar['selection']['validation_freqs_hz'])} Hz (lower is better); "
+          f"shipped {Path(chosen['folder']).name} with score {chosen['score']:.3f} "
+          f"(best of all: {min(c['score'] for c in cands):.3f}; worst: {max(c['score'] for c in cands):.3f}), "
+          f"max |deviation| {chosen['max_abs_deviation_hz']:.3f} Hz and {chosen['falls']} falls on validation.")
+else:
+    print("- No checkpoint selection in this sidecar (a single-stage run).")
+if len(final):
+    fm = sidecar["final_metrics"]
+    dev = final.set_index("freq_hz_cmd")["deviation_mean_hz"].abs()
+    print(f"- Final metrics ({fm.get('seconds', float('nan')):g} s per frequency at v = {fm.get('vx_mps', float('nan')):g} m/s, "
+          f"{len(final)} frequencies): worst |mean deviation| {dev.max():.3f} Hz (at {dev.idxmax():g} Hz), "
+          f"largest variance {final['deviation_var'].max():.1e}, speed {final['speed_mps'].min():.2f}-"
+          f"{final['speed_mps'].max():.2f} m/s, {int(final['fell'].sum())} falls.")
+else:
+    print("- No final metrics in this sidecar (the run skipped the final evaluation); notebook 04 measures them.")
+print(f"- TorchScript export against the SB3 policy on {len(obs)} random observations: max |action difference| "
+      f"{max_diff:.1e}.")

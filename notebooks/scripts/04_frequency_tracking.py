@@ -150,3 +150,31 @@ else:
 # %%
 record_metrics("04_frequency_tracking", {"per_freq": rows, "checks": checks, "seconds": SECONDS,
                                          "plain_per_freq": plain_rows}, SMOKE)
+
+# %% [markdown]
+# ## What this shows
+#
+# Printed from the table above: one robot per commanded frequency, the shipped low-level policy,
+# flat ground, no randomization, metrics after the warm-up. The paper's bounds are the ones the
+# checks above use.
+
+# %%
+PAPER_MEAN_HZ, PAPER_VAR = 0.05, 0.01  # the paper's |mean deviation| and variance bounds
+n_f = len(out_table)
+dev = out_table["deviation_mean_hz"].abs()
+var = out_table["deviation_var"]
+def where_max(s, unit=""):
+    return f"{s.max():.4g}{unit} (at {s.idxmax():g} Hz)" if s.notna().any() else "n/a (no cycles measured)"
+print(f"- Measured: the '{GRF}' policy at v = {VX_MPS:g} m/s, {n_f} frequencies from {out_table.index.min():g} to "
+      f"{out_table.index.max():g} Hz, {SECONDS:g} s each, metrics after a {WARMUP_S:g}-s warm-up.")
+print(f"- Worst |mean deviation| {where_max(dev, ' Hz')}; largest variance {where_max(var)}.")
+print(f"- The paper's bounds: |mean| < {PAPER_MEAN_HZ:g} Hz held at {int((dev < PAPER_MEAN_HZ).sum())} of {n_f} "
+      f"frequencies, variance < {PAPER_VAR:g} at {int((var < PAPER_VAR).sum())} of {n_f}; checks above not met: "
+      f"{'; '.join(k for k, ok in checks.items() if not ok) or 'none'}.")
+print(f"- Speed {out_table['speed_mps'].min():.2f}-{out_table['speed_mps'].max():.2f} m/s; falls: "
+      f"{int(out_table['fell'].sum())} of {n_f} runs; base-height range {out_table['base_height_range_m'].iloc[0]:.3f} m "
+      f"at {out_table.index[0]:g} Hz, {out_table['base_height_range_m'].iloc[-1]:.3f} m at {out_table.index[-1]:g} Hz.")
+if plain_rows:
+    plain_dev = plain_table["deviation_mean_hz"].abs()
+    print(f"- Plain variant (no foot-trajectory prior), same protocol: worst |mean deviation| {where_max(plain_dev, ' Hz')}, "
+          f"{int(plain_table['fell'].sum())} falls in {len(plain_table)} runs.")

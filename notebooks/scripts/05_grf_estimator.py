@@ -265,3 +265,32 @@ for res in settle_results:
 path = record_metrics("05_grf_estimator", metrics, SMOKE)
 print(json.dumps(metrics, indent=1, default=float))
 print("metrics ->", path)
+
+# %% [markdown]
+# ## What this shows
+#
+# Printed from the tables above: the estimator's MSE on the held-out rollouts, the frequency
+# tracking of each policy with the G source it was trained with (one robot per frequency, no
+# randomization), and the settling runs from standing.
+
+# %%
+PAPER_MEAN_HZ = 0.05  # the paper's bound on |mean deviation|
+m0 = mse_table.iloc[0]
+print(f"- Estimator on {int(m0['samples']):,} held-out samples ({m0['rollouts_of']}): MSE {m0['mse_estimator']:.4f} "
+      f"(R^2 {m0['r2_estimator']:.3f}), against {m0['mse_constant_0.25']:.4f} for the constant 0.25 and "
+      f"{m0['mse_contact_x_c']:.4f} for contact x c; on the sim policy's rollouts {mse_table['mse_estimator'].iloc[1]:.4f}.")
+for s in SOURCES:
+    sel = table[table.grf_source == s].set_index("freq_hz_cmd")
+    dev = sel["deviation_mean_hz"].abs()
+    worst = f"{dev.max():.3f} Hz at {dev.idxmax():g} Hz" if dev.notna().any() else "n/a"
+    print(f"- G = {s}, {FIG6_SECONDS:g} s per frequency: worst |mean deviation| {worst}, "
+          f"{int((dev < PAPER_MEAN_HZ).sum())} of {len(sel)} frequencies under {PAPER_MEAN_HZ:g} Hz, "
+          f"largest variance {sel['deviation_var'].max():.2g}, {int(sel['fell'].sum())} falls.")
+settled = settle_table.assign(n_settled=settle_table["settled_share"] * settle_table["runs"]).groupby(
+    ["initial", "grf_source"], sort=False)[["n_settled", "runs", "fell"]].sum()
+for initial, label in (("M", "M-based initial phases"), ("stand", "no intervention")):
+    if initial in settled.index.get_level_values(0):
+        parts = [f"{s} {int(round(r.n_settled))}/{int(r.runs)} (fell {int(r.fell)})"
+                 for s, r in settled.loc[initial].iterrows()]
+        print(f"- Settling from standing, {label}: steady trot within {SETTLE_SECONDS:g} s in "
+              + ", ".join(parts) + f" runs at f = {', '.join(f'{f:g}' for f in SETTLE_FREQS_HZ)} Hz.")

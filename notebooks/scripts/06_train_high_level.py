@@ -249,3 +249,32 @@ first_eval
 record_metrics("06_train_high_level", {
     r: {"env_steps": s["env_steps"], "wall_time_s": s["wall_time_s"], "env_steps_per_s": s["env_steps_per_s"],
         "final_metrics": s.get("final_metrics", [])} for r, s in sidecars.items()}, SMOKE)
+
+# %% [markdown]
+# ## What this shows
+#
+# Printed from the sidecars loaded above: each reward's training budget, which seed its selection
+# chose on the validation tracks (not the Table I stand-ins) and with what score, and the first
+# evaluation on the stand-ins.
+
+# %%
+for r, s in sidecars.items():
+    budget = f"{s['env_steps']:,} env steps ({s['simulated_seconds'] / 3600:.3g} h simulated, {s['wall_time_s'] / 60:.3g} min wall time)"
+    if "selection" in s:
+        cands = s["selection"]["candidates"]
+        c = cands[str(s["selection"]["chosen_seed"])]
+        others = ", ".join(f"seed {k}: {1e3 * v['max_dt_max_s']:.1f} ms" for k, v in cands.items()
+                           if int(k) != s["selection"]["chosen_seed"])
+        print(f"- {r}: seed {s['selection']['chosen_seed']} of {len(cands)} chosen, {budget}; on validation its worst "
+              f"dt_max is {1e3 * c['max_dt_max_s']:.1f} ms ({others or 'no other seeds'}), mean omega_std "
+              f"{c['mean_omega_std']:.3f} rad/s, {c['starts_over_0.05_s']} starts over 50 ms, {c['falls']} falls.")
+    else:
+        print(f"- {r}: seed {s['seed']} only, {budget}; no selection in this sidecar.")
+if len(first_eval):
+    fe = first_eval.reset_index()
+    per_reward = fe.groupby("reward")["dt_max_s"].max().reindex([r for r in sidecars if r in set(fe["reward"])])
+    print(f"- First evaluation on {fe['track'].nunique()} Table I stand-ins: worst dt_max per reward "
+          + ", ".join(f"{r} {1e3 * v:.1f} ms" for r, v in per_reward.items())
+          + f"; {int(fe['fell'].sum())} falls in {len(fe)} runs.")
+else:
+    print("- No first evaluation in these sidecars.")

@@ -312,3 +312,29 @@ metrics
 # still pulls off the beats for a second or two (both rows of the phase column), and with the default
 # 8-s window the tracker is robust to these bursts with or without it, at the price of reacting more
 # slowly to tempo changes.
+
+# %% [markdown]
+# ## What this shows
+#
+# Printed from the runs above: the wall-clock timing run on this machine (its load printed with
+# it), and the simulated-clock experiments (latency sweep, noise bursts, audio stall).
+
+# %%
+tick = T["tick"]
+ms = lambda x: "n/a" if x is None or not np.isfinite(x) else f"{1e3 * x:.1f} ms"  # noqa: E731
+over = [label for label, r in timing_table.iterrows() if r["p99_ms"] > r["budget_ms"]]
+print(f"- Wall clock, {TIMING_SECONDS:g} s of {TIMING_TRACK}, modulator {MODULATOR}: real-time factor "
+      f"{T['real_time_factor']:.4f}, deadline misses {T['deadline_misses']} of {T['ticks']} ticks "
+      f"(1-min load {T['machine']['load_average_1_5_15'][0]}).")
+print(f"- Whole tick: p99 {1e3 * tick['p99_s']:.2f} ms, max {1e3 * tick['max_s']:.2f} ms, budget "
+      f"{1e3 * tick['budget_s']:g} ms; components with p99 over budget: {', '.join(over) or 'none'}; "
+      f"unthrottled (simulated clock) the loop ran {sim_run['timing']['real_time_factor']:.2f} x real time.")
+print(f"- Latency {metrics['max_latency_ms']} ms, {', '.join(SWEEP_TRACKS)} (mean over tracks): dt_max "
+      f"{ms(metrics['dt_max_s_compensated'])} compensated, {ms(metrics['dt_max_s_uncompensated'])} not; signed "
+      f"error of the music phase used {ms(metrics['phase_error_signed_s_compensated'])} vs "
+      f"{ms(metrics['phase_error_signed_s_uncompensated'])}.")
+print(f"- Noise bursts ({BURST_DURATIONS_S[0]:g} s, classic tracker, {BURST_WINDOW_S:g}-s window): "
+      f"{metrics['burst_estimates_off_no_median']} tempo estimates off by more than 4 % without the median, "
+      f"{metrics['burst_estimates_off_median5']} with the median of 5; the robot's dt_max "
+      f"{ms(metrics['burst_dt_max_s'][1])} vs {ms(metrics['burst_dt_max_s'][5])}.")
+print(f"- Audio stall: events {' -> '.join(metrics['underrun_events']) or 'none'}.")

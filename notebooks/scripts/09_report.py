@@ -178,3 +178,23 @@ if report["missing"]:
 
 # %%
 display(Markdown(report["path"].read_text()))
+
+# %% [markdown]
+# ## What this shows
+#
+# Counted from the verdicts `build_report` decided above (from the files under `results/` and the
+# thresholds in `mw_lib/report.py`), and from this notebook's recorded walk.
+
+# %%
+from collections import Counter
+
+verdict_counts = Counter(report["verdicts"].values())
+print(f"- {len(report['verdicts'])} verdicts: "
+      + ", ".join(f"{n} {level}" for level, n in verdict_counts.most_common()) + ".")
+for level in verdict_counts:
+    if level != "reproduced":
+        print(f"- {level}: {', '.join(k for k, v in report['verdicts'].items() if v == level)}.")
+print(f"- Inputs not available: {len(report['missing'])}.")
+print(f"- Recorded walk ({rollout.controller}, {SECONDS:g} s): on {FIG9_TRACK}, {lamp['share_within_window']:.0%} of "
+      f"{lamp['beats']} beats after {START_S:g} s had an RF footfall within +-{1e3 * lamp['window_s']:.0f} ms; "
+      f"falls: {int(sum(bool(rollout.traces['fell'][rollout.index(t)]) for t in tracks))} of {len(tracks)} tracks.")
