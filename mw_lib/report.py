@@ -14,7 +14,7 @@ comparison into a verdict (below, each with its reason).
 - `close`: it holds by the looser criterion given beside it;
 - `not reproduced`: it was tested and holds by neither;
 - `not tested`: the claim was not tested under the setup it is about (Table I's claims when the
-  paper arm, `mw_lib.train_high_level.arm_configs('paper')`, has no results in
+  paper arm, `mw_lib.training.high_level.arm_configs('paper')`, has no results in
   `tables/table1_arms.csv`); the reason says what is missing;
 - `illustration`: a diagram or figure with no claim to test (Fig. 2, 3, 4): the reason says what
   ours shows, and nothing is claimed reproduced.
@@ -773,14 +773,14 @@ def section_table1(inp: Inputs) -> list[Section]:
     # The paper's setup.
     paper_cells = table1_cells(by_arm["paper"])
     if paper_cells:
-        body = [f"The paper arm (`mw_lib.train_high_level.arm_configs('paper')`: the paper's setup, nothing "
+        body = [f"The paper arm (`mw_lib.training.high_level.arm_configs('paper')`: the paper's setup, nothing "
                 f"added), mean ± std over seeds, from `tables/{ARMS_FILE}`:", ""]
         body += table1_seed_table(paper_cells)
         verdicts = table1_claims(paper_cells, "paper arm", _arm_setup_for("paper", paper_cells, ""))
     else:
         why = f"`tables/{ARMS_FILE}` is absent" if arms is None else f"`tables/{ARMS_FILE}` has no `paper` rows"
         body = [f"**Not tested under the paper's setup**: {why}. The paper arm "
-                "(`mw_lib.train_high_level.arm_configs('paper')`: plain MLP, δω as it comes, no rate cost, no "
+                "(`mw_lib.training.high_level.arm_configs('paper')`: plain MLP, δω as it comes, no rate cost, no "
                 "footfall calibration, no relative phases) has no results to read, so none of Table I's claims is "
                 "decided here; the ours arm (next section) is our improvement, not the paper's setup."]
         setup = Setup(model=f"arm paper: no rows ({why.strip('`').replace('`', '')})", data=TABLE1_DATA)
@@ -818,7 +818,7 @@ def section_table1(inp: Inputs) -> list[Section]:
     ours_section = Section("table1_ours", "Table I, ours arm: the same claims with this project's additions "
                                           "(our improvement, not the paper's setup)", (
         "Table I's claims (previous section), tested on the ours arm: the paper's rewards with this "
-        "project's additions (`mw_lib.train_high_level.ARM_DIFFERENCES`: the relative-phase layer, the "
+        "project's additions (`mw_lib.training.high_level.ARM_DIFFERENCES`: the relative-phase layer, the "
         "footfall calibration, a δω rate cost and bound, the cycle-mean filter). Not the paper's setup."),
         body, [("phase error and ω̃ on mJS4, every modulator", inp.figure("rhythm_phase_error_mJS4.png"))],
         verdicts)

@@ -38,9 +38,9 @@ TRUTH_WARMUP_S = 5.0
 # Physics samples per 10-ms control step.
 N_PER_CONTROL = int(round(c.CONTROL_TIMESTEP / c.PHYSICS_TIMESTEP))
 # Every shipped training seed of a modulator: high_level_{reward}_s{seed}; HIGH_LEVEL_DIRS hold a
-# copy of the seed chosen on the validation tracks (`mw_lib.modulator_selection`).
+# copy of the seed chosen on the validation tracks (`mw_lib.training.modulator_selection`).
 SEED_DIR = "high_level_{reward}_s{seed}"
-# The paper arm's modulators (mw_lib.train_high_level.arm_configs('paper', ...)).
+# The paper arm's modulators (mw_lib.training.high_level.arm_configs('paper', ...)).
 PAPER_SEED_DIR = "high_level_paper_{reward}_s{seed}"
 # Synthetic training tracks: count, length (s) and tempo range (BPM, 1.05-3.9 Hz at fold 1).
 N_SYNTHETIC = 60
@@ -227,7 +227,7 @@ def load_high_level(reward: str = "rhythm", folder=None) -> HighLevelPolicy:
     folder = Path(folder) if folder is not None else HIGH_LEVEL_DIRS[reward]
     if not (folder / "policy.zip").exists():
         raise CheckpointError(f"no {reward} modulator at {folder}; train it with notebook 06 "
-                              "(python -m mw_lib.train_high_level)")
+                              "(python -m mw_lib.training.high_level)")
     return HighLevelPolicy.load(folder)
 
 

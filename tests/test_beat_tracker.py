@@ -374,3 +374,14 @@ def test_beats_command_reports_confidence_and_candidates(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "mw_lib", "beats", str(path), "--online",
                           "--tracker", "librosa", "--json"], capture_output=True, text=True)
     assert bad.returncode == 3 and "no online tracker" in bad.stderr
+
+
+@pytest.mark.skipif(beatdata.tools_missing() is not None, reason="mma / fluidsynth / soundfonts missing")
+def test_building_a_subset_keeps_the_longer_manifest(tmp_path):
+    man = tmp_path / "validation.json"
+    full = beatdata.recipes("validation")
+    beatdata.write_manifest("validation", full, beatdata.SEEDS["validation"], man)
+    before = man.read_text()
+    # Two examples from the cache of the full split (rendered into tmp_path when not cached).
+    beatdata.build_split("validation", 2, manifest_path=man, cache_dir=tmp_path / "cache", progress=False)
+    assert man.read_text() == before

@@ -99,7 +99,7 @@ def test_the_paper_arm_decides_the_ranking_from_its_seed_means(root, tmp_path):
     assert [c[0] for c in ours if "ranking" in c[1]] == ["close"]
     assert [c[0] for c in ours if "Reward1/Reward2" in c[1]] == ["not reproduced"]
     assert result["verdicts"]["table1_ours"] == "not reproduced"
-    assert "The paper arm (`mw_lib.train_high_level.arm_configs('paper')`" in text
+    assert "The paper arm (`mw_lib.training.high_level.arm_configs('paper')`" in text
 
 
 def test_a_paper_arm_that_misses_the_ranking_is_not_reproduced(root, tmp_path):

@@ -1,9 +1,9 @@
 """`python -m mw_lib train-grf [--source predicted|constant] [--timesteps N] [--seed S] [--out DIR]
 --json`: the low-level policy for the 'predicted' (GRF-estimator curriculum, paper section III-C)
-or 'constant' G source, fine-tuned from a sim policy (`mw_lib.train_grf.fine_tune`).
+or 'constant' G source, fine-tuned from a sim policy (`mw_lib.training.grf.fine_tune`).
 
-The PPO flags are the fields of `mw_lib.train.PPOConfig` with the fine-tune's defaults
-(`mw_lib.train_grf.FINE_TUNE_PPO`), the estimator's those of `mw_lib.grf_estimator.EstimatorConfig`
+The PPO flags are the fields of `mw_lib.training.low_level.PPOConfig` with the fine-tune's defaults
+(`mw_lib.training.grf.FINE_TUNE_PPO`), the estimator's those of `mw_lib.policies.grf_estimator.EstimatorConfig`
 (`--estimator-...`); the task config is the initial policy's (its sidecar), with the G source set.
 Writes policy.zip, vecnormalize.pkl, policy.json and, for 'predicted', grf_estimator.pt +
 grf_estimator.json into --out (a scratch folder by default; results/ only with --allow-results).
@@ -19,7 +19,7 @@ from mw_lib.commands._common import RepoPath
 
 NAME = "train-grf"
 HELP = ("fine-tune the low level for the 'predicted' G source (GRF-estimator curriculum) or the "
-        "feedback-free 'constant' one (mw_lib.train_grf.fine_tune)")
+        "feedback-free 'constant' one (mw_lib.training.grf.fine_tune)")
 DEFAULT_OUT = RepoPath("scratch/train_grf")
 SOURCES = ("predicted", "constant")
 STEP_ALIASES = {"total_steps": ["--steps", "--timesteps"]}
@@ -54,8 +54,8 @@ def add_arguments(parser):
                         default=param_default(fine_tune, "quiet"),
                         help="leave SB3's log table out of the output (it goes to stderr)")
     add_config_arguments(parser, FINE_TUNE_PPO, dest="ppo", aliases=STEP_ALIASES,
-                         title="PPOConfig (mw_lib.train.PPOConfig), defaults of "
-                               "mw_lib.train_grf.FINE_TUNE_PPO")
+                         title="PPOConfig (mw_lib.training.low_level.PPOConfig), defaults of "
+                               "mw_lib.training.grf.FINE_TUNE_PPO")
     add_config_arguments(parser, EstimatorConfig(), dest="estimator", prefix="estimator-")
 
 

@@ -1,13 +1,13 @@
 """`python -m mw_lib train-high [--reward rhythm|reward1|reward2] [--timesteps N] [--seed S]
 [--out DIR] --json`: PPO training of the high-level phase modulator on a frozen low-level policy
-(`mw_lib.train_high_level.train_high_level`).
+(`mw_lib.training.high_level.train_high_level`).
 
-Every field of `mw_lib.train_high_level.HighLevelConfig` (PPO, training music, footfall
+Every field of `mw_lib.training.high_level.HighLevelConfig` (PPO, training music, footfall
 calibration, wall budget, final evaluation) and of the task's
 `mw_lib.tasks.phase_modulation.ModulationConfig` (reward, action bound, costs, filter) is a flag,
 with the dataclass's default and docstring. Writes policy.zip, vecnormalize.pkl, policy.json and
 tensorboard/ into --out, a scratch folder by default; results/ only with --allow-results. The shipped
-modulators are chosen among seeds by `mw_lib.modulator_selection` (notebook 06).
+modulators are chosen among seeds by `mw_lib.training.modulator_selection` (notebook 06).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from mw_lib.commands._common import RepoPath
 
 NAME = "train-high"
 HELP = ("train the high-level phase modulator with PPO on a frozen low level "
-        "(mw_lib.train_high_level.train_high_level)")
+        "(mw_lib.training.high_level.train_high_level)")
 DEFAULT_OUT = RepoPath("scratch/train_high")
 STEP_ALIASES = {"total_steps": ["--steps", "--timesteps"]}
 # Keys of each Table I row that the command's result keeps (the sidecar has every one).

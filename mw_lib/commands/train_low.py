@@ -1,11 +1,11 @@
 """`python -m mw_lib train-low [--timesteps N] [--seed S] [--out DIR] --json`: PPO training of the
-low-level phase tracker (`mw_lib.train.train_low_level`).
+low-level phase tracker (`mw_lib.training.low_level.train_low_level`).
 
-Every field of `mw_lib.train.PPOConfig` and of the task's `TaskConfig` (with its reward scales and
+Every field of `mw_lib.training.low_level.PPOConfig` and of the task's `TaskConfig` (with its reward scales and
 domain randomization) is a flag, with the dataclass's default and docstring. Writes policy.zip,
 vecnormalize.pkl, policy.json (the sidecar), tensorboard/ and checkpoints/ into --out, a scratch
 folder by default; results/ (the shipped checkpoints) only with --allow-results. Ship a finished
-run with `mw_lib.train.ship` or notebook 03.
+run with `mw_lib.training.low_level.ship` or notebook 03.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from pathlib import Path
 from mw_lib.commands._common import RepoPath
 
 NAME = "train-low"
-HELP = "train the low-level phase tracker with PPO (mw_lib.train.train_low_level)"
+HELP = "train the low-level phase tracker with PPO (mw_lib.training.low_level.train_low_level)"
 DEFAULT_OUT = RepoPath("scratch/train_low")
 STEP_ALIASES = {"total_steps": ["--steps", "--timesteps"]}
 

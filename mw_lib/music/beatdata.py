@@ -576,7 +576,11 @@ def build_split(split: str, n: int | None = None, seed: int | None = None, worke
         raise MwError(f"cannot build beat-training data: {reason}")
     seed = SEEDS[split] if seed is None else seed
     recs = recipes(split, n, seed)
-    write_manifest(split, recs, seed, manifest_path)
+    # A manifest that already holds these recipes (a longer one: a subset was asked for) is kept.
+    path = Path(manifest_path) if manifest_path is not None else MANIFEST_DIR / f"{split}.json"
+    held = json.loads(path.read_text()) if path.exists() else None
+    if held is None or held.get("seed") != seed or held["examples"][:len(recs)] != recs:
+        write_manifest(split, recs, seed, manifest_path)
     melodies = all_melodies(split) if len(recs) > N_MIXED[split] + N_SOLO[split] else \
         {m["id"]: m for m in extract_melodies(split)}
     from concurrent.futures import ProcessPoolExecutor

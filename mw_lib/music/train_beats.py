@@ -93,8 +93,8 @@ def command_for(cfg: BeatTrainConfig, out_dir) -> str:
 
 
 def _git_commit() -> tuple[str, bool]:
-    """(commit, clean) of the tree, from the project's one git helper (`mw_lib.train.git_commit`)."""
-    from mw_lib.train import git_commit
+    """(commit, clean) of the tree, from the project's one git helper (`mw_lib.training.low_level.git_commit`)."""
+    from mw_lib.training.low_level import git_commit
 
     sha = git_commit()
     return sha.removesuffix("-dirty"), not sha.endswith("-dirty") and sha != "unknown"

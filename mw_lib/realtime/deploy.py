@@ -3,7 +3,7 @@
 - `low_level_torchscript(policy, folder)`: the phase tracker as TorchScript (observation
   normalization inside), numpy (n, 53) -> (n, 12). It uses the folder's shipped
   `policy_torchscript.pt` when that is at least as new as `policy.zip`, else exports one
-  (`mw_lib.export`) into a temporary file; either way it is checked against the SB3 policy.
+  (`mw_lib.policies.export`) into a temporary file; either way it is checked against the SB3 policy.
 - `grf_estimator_torchscript(estimator)`: the GRF estimator's MLP (input normalization and the
   sigmoid inside) as TorchScript, with the same interface as `GrfEstimator` (`new_history`,
   numpy (n, 28 H) -> (n, 4)), so it can also be set as the 'predicted' G source of the task.
@@ -41,12 +41,12 @@ def low_level_torchscript(policy, folder=None):
     if source is None:
         with tempfile.TemporaryDirectory() as tmp:
             path = export_torchscript(policy, Path(tmp) / TORCHSCRIPT_FILE)
-            act, source = load_torchscript(path), "exported at start-up (mw_lib.export)"
+            act, source = load_torchscript(path), "exported at start-up (mw_lib.policies.export)"
     probe = _probe(53)
     diff = float(np.max(np.abs(act(probe) - policy(probe))))
     if diff > _MAX_ABS_DIFF:
         raise CheckpointError(f"the TorchScript low-level policy ({source}) differs from the SB3 "
-                              f"policy by {diff:.2e}: it is stale; re-export it (mw_lib.export)")
+                              f"policy by {diff:.2e}: it is stale; re-export it (mw_lib.policies.export)")
     act.source = source
     return act
 

@@ -4,7 +4,7 @@ oscillators' frequency so that the RF footfall lands on the music's beats.
 The paper's stage 2 (section III-D). Every 50 ms (20 Hz) the modulator observes the music and the
 oscillators and outputs delta_omega; the oscillators then run at omega_tilde = omega_m + delta_omega
 for the next five low-level steps (100 Hz policy, 500 Hz physics, 1 kHz oscillators), during which
-the frozen low-level policy (`mw_lib.policy.LowLevelPolicy`) walks at 0.8 m/s.
+the frozen low-level policy (`mw_lib.policies.low_level.LowLevelPolicy`) walks at 0.8 m/s.
 
 Observation (11, docs/conventions.md, observations), in this order:
   step_frequency (1): the music tempo as the folded stepping frequency f_m = fold * tempo / 60 Hz
@@ -80,10 +80,10 @@ DELTA_OMEGA_MAX = 3.0
 # flattens the command wherever the phase error ripples, which is worst at the unstable zero of the
 # correction (a steep crossing there means a large command ripple): with 1.0, modulators that start
 # near it lingered for seconds (0-5 of 40 validation starts per seed over 0.05 s). At 0.25, with the
-# relative-phase network (`mw_lib.modulator_network`), seeds 1-3 pulled in from every validation
+# relative-phase network (`mw_lib.policies.modulator_network`), seeds 1-3 pulled in from every validation
 # start (worst dt_max 0.013-0.028 s, results/tables/modulator_probes.md rel_rate025_s*, and
 # modulator_selection.md), for a mean omega_std of 0.013-0.014 rad/s instead of 0.010-0.051; either
-# change alone was not consistent over seeds (the ablation is in `mw_lib.modulator_network`).
+# change alone was not consistent over seeds (the ablation is in `mw_lib.policies.modulator_network`).
 DELTA_OMEGA_RATE_COST = 0.25
 # Time constant (s) of a first-order low-pass between the modulator's command and the oscillators
 # (0: none). A proportional correction of the phase error ripples with it (the error itself ripples

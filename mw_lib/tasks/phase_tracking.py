@@ -116,7 +116,7 @@ class TaskConfig:
     command_resample_s: float = 5.0
     """commands are redrawn this often within an episode (s)"""
     trajectory_prior: bool = True
-    """add the phase-driven foot-trajectory prior (mw_lib.gait_prior) under the policy's residual"""
+    """add the phase-driven foot-trajectory prior (mw_lib.go1.gait_prior) under the policy's residual"""
     action_scale: tuple = (0.15, 0.4, 0.4)
     """rad per unit action for (abduction, hip, knee); the action is clipped to [-1, 1]"""
     grf_source: str = "sim"
@@ -191,7 +191,7 @@ class PhaseTrackingCore:
         self.next_push = np.zeros(n_envs, dtype=int)
         self.episode_steps = int(round(config.episode_seconds / c.CONTROL_TIMESTEP))
         self._resample_steps = max(1, int(round(config.command_resample_s / c.CONTROL_TIMESTEP)))
-        # The 'predicted' G source (mw_lib.grf_estimator): the estimator (a numpy callable), its
+        # The 'predicted' G source (mw_lib.policies.grf_estimator): the estimator (a numpy callable), its
         # weight rho in the mixture with G_sim (1 at deployment), its input history, and the latest
         # inputs, G_sim target and prediction (held over the control step's physics sub-steps).
         self.grf_estimator = None
