@@ -32,6 +32,23 @@ CONSTANT_G = 0.25
 # Commanded stepping frequencies the low level is trained on (Hz).
 FREQ_MIN_HZ = 1.0
 FREQ_MAX_HZ = 4.0
+
+
+def clip_frequency_hz(freq_hz):
+    """The one clip of a stepping-frequency command (Hz) to the trained FREQ_MIN_HZ-FREQ_MAX_HZ:
+    the low level's command, the modulated omega_tilde, the music's folded frequency all pass
+    here (in Hz; rad/s only inside the oscillator equations)."""
+    return np.clip(freq_hz, FREQ_MIN_HZ, FREQ_MAX_HZ)
+
+
+def modulated_frequency_hz(step_freq_hz, delta_omega):
+    """omega_tilde / 2 pi (Hz) the oscillators run at: the music's step frequency f_m (Hz) plus
+    the modulator's delta_omega (rad/s), clipped once (`clip_frequency_hz`). The training task and
+    the real-time controller both take it from here."""
+    return clip_frequency_hz(np.asarray(step_freq_hz, dtype=float)
+                             + np.asarray(delta_omega, dtype=float) / TWO_PI)
+
+
 # Gravity (m/s^2) that turns a foot force into a fraction of the robot's weight.
 GRAVITY = 9.81
 # Where the G of the oscillators comes from (docs/conventions.md, oscillators): the simulator's foot forces,

@@ -200,3 +200,16 @@ def test_rollout_samples_and_relative_phases():
     assert _angle_error(phi[-1], (omega * 0.5)[:, None]) < 1e-12
     trot = np.array([0.5 * PI, 1.5 * PI, 1.5 * PI, 0.5 * PI])
     np.testing.assert_allclose(osc.relative_phases(trot), [0, PI, PI, 0])
+
+
+def test_one_owner_of_the_frequency_command():
+    # omega_tilde = 2 pi f_m + delta_omega, clipped once, in Hz: 2.0 Hz + 2 pi x 0.5 rad/s.
+    assert osc.modulated_frequency_hz(2.0, 2 * np.pi * 0.5) == pytest.approx(2.5)
+    f = osc.modulated_frequency_hz(np.array([1.2, 3.9, 2.0]), np.array([-6.0, 3.0, 0.0]))
+    assert np.allclose(f, [osc.FREQ_MIN_HZ, osc.FREQ_MAX_HZ, 2.0])
+    # The same as clipping omega in rad/s to 2 pi x the range (the former code path).
+    rng = np.random.default_rng(0)
+    fm, dw = rng.uniform(0.5, 4.5, 100), rng.uniform(-9, 9, 100)
+    old = np.clip(2 * np.pi * fm + dw, 2 * np.pi * osc.FREQ_MIN_HZ, 2 * np.pi * osc.FREQ_MAX_HZ) / (2 * np.pi)
+    assert np.allclose(osc.modulated_frequency_hz(fm, dw), old, atol=1e-12)
+    assert osc.clip_frequency_hz(7.0) == osc.FREQ_MAX_HZ

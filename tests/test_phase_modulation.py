@@ -34,6 +34,8 @@ class ScriptedLowLevel:
         self.phi0_rf = phi0_rf
         self.core = SimpleNamespace(steps=np.zeros(n, dtype=int), phi=np.zeros((n, 4)),
                                     freq_hz=np.full(n, 2.0))
+        self.core.set_frequency = lambda f, idx=slice(None): self.core.freq_hz.__setitem__(
+            idx, osc.clip_frequency_hz(f))
         self.qpos = np.zeros((n, 19))
 
     def reset(self, idx=None):

@@ -160,18 +160,10 @@ class RealtimeController:
         self._torch = torch
 
     def _wrap_oscillators(self) -> None:
-        """Times and counts the 1-kHz oscillator sub-steps inside each physics step."""
-        inner = self.core.advance_oscillators
+        """Times and counts the 1-kHz oscillator sub-steps inside each physics step (through the
+        core's `oscillator_timer` hook)."""
         timer = self.timers["oscillator"]
-
-        def advance_oscillators(sensordata, duration):
-            tic = time.perf_counter()
-            out = inner(sensordata, duration)
-            n = max(1, int(round(duration / osc.OSC_DT)))
-            timer.add((time.perf_counter() - tic) / n, count=n)
-            return out
-
-        self.core.advance_oscillators = advance_oscillators
+        self.core.oscillator_timer = lambda seconds, n: timer.add(seconds / n, count=n)
 
     # -- modes -----------------------------------------------------------------------------
     def _walk(self, freq_hz: float) -> None:
@@ -192,9 +184,9 @@ class RealtimeController:
             obs = pm.modulator_observation(query.step_freq_hz, query.theta + shift, self.core.phi)
             action = float(np.clip(np.asarray(self.high(obs)).reshape(-1)[0], -1.0, 1.0))
             delta = float(self._filter(self.delta_omega_max * action, query.step_freq_hz)[0])
-            omega = float(np.clip(2 * np.pi * query.step_freq_hz + delta,
-                                  2 * np.pi * osc.FREQ_MIN_HZ, 2 * np.pi * osc.FREQ_MAX_HZ))
-            self.core.freq_hz[:] = omega / (2 * np.pi)
+            f_tilde = float(osc.modulated_frequency_hz(query.step_freq_hz, delta))
+            omega = 2 * np.pi * f_tilde
+            self.core.set_frequency(f_tilde)
             rec["query"].append(query)
             rec["query_now"].append(now)
             rec["delta_omega"].append(delta)

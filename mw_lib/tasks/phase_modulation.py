@@ -343,7 +343,7 @@ class MusicBank:
             times = np.arange(n) / MUSIC_FPS
             theta.append(beat_phase(steps, times))
             smooth.append(smoothed_beat_train(steps, n))
-            freq.append(np.clip(tempo_curve(steps, times) / 60.0, osc.FREQ_MIN_HZ, osc.FREQ_MAX_HZ))
+            freq.append(osc.clip_frequency_hz(tempo_curve(steps, times) / 60.0))
             beats.append(steps[(steps >= 0) & (steps < n / MUSIC_FPS)] + offset / MUSIC_FPS)
             starts.append(offset)
             frames.append(n)
@@ -480,9 +480,9 @@ class BatchedPhaseModulation:
         previous = self.delta_omega_command
         self.delta_omega_command = cfg.delta_omega_max * np.clip(action, -1.0, 1.0)
         self.delta_omega = self._filter(self.delta_omega_command, freq)
-        omega_lo, omega_hi = 2 * np.pi * osc.FREQ_MIN_HZ, 2 * np.pi * osc.FREQ_MAX_HZ
-        self.omega_tilde = np.clip(2 * np.pi * freq + self.delta_omega, omega_lo, omega_hi)
-        self.low.core.freq_hz[:] = self.omega_tilde / (2 * np.pi)
+        f_tilde = osc.modulated_frequency_hz(freq, self.delta_omega)
+        self.omega_tilde = 2 * np.pi * f_tilde
+        self.low.core.set_frequency(f_tilde)
         t_before = self.time_s()
         terminated = np.zeros(self.n, dtype=bool)
         rhythm = np.zeros(self.n)

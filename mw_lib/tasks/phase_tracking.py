@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import time
 
 import mujoco
 import numpy as np
@@ -200,6 +201,9 @@ class PhaseTrackingCore:
         self.grf_inputs = None
         self.grf_target = np.zeros((n_envs, c.N_LEGS))
         self.g_pred = np.zeros((n_envs, c.N_LEGS))
+        # Optional hook called after each physics step's oscillator integration with (seconds
+        # the integration took, 1-kHz sub-steps): the real-time controller times them with it.
+        self.oscillator_timer = None
 
     # --- commands and oscillator modes ------------------------------------------------------
     @property
@@ -223,8 +227,13 @@ class PhaseTrackingCore:
     def set_commands(self, idx, vx_mps, freq_hz) -> None:
         """Fixes the commands of environments `idx` (no resampling until the episode ends)."""
         self.vx_cmd[idx] = vx_mps
-        self.freq_hz[idx] = np.clip(freq_hz, osc.FREQ_MIN_HZ, osc.FREQ_MAX_HZ)
+        self.set_frequency(freq_hz, idx)
         self.next_resample[idx] = np.iinfo(np.int64).max
+
+    def set_frequency(self, freq_hz, idx=slice(None)) -> None:
+        """Sets the oscillators' intrinsic frequency (Hz) of environments `idx`, clipped to the
+        trained range (`osc.clip_frequency_hz`); the modulator writes omega_tilde through here."""
+        self.freq_hz[idx] = osc.clip_frequency_hz(freq_hz)
 
     def begin_episode(self, idx: np.ndarray, foot_forces: np.ndarray) -> None:
         """Starts episodes of `idx`: commands, initial phases from the load (N), DR draws."""
@@ -304,7 +313,12 @@ class PhaseTrackingCore:
         else:
             self.grf = g_sim if self.config.grf_source == "sim" else np.full_like(g_sim, osc.CONSTANT_G)
         omega_tilde, sigma, xi = self.oscillator_parameters()
-        self.phi = osc.integrate(self.phi, self.grf, omega_tilde, sigma, xi, duration)
+        if self.oscillator_timer is None:
+            self.phi = osc.integrate(self.phi, self.grf, omega_tilde, sigma, xi, duration)
+        else:
+            tic = time.perf_counter()
+            self.phi = osc.integrate(self.phi, self.grf, omega_tilde, sigma, xi, duration)
+            self.oscillator_timer(time.perf_counter() - tic, max(1, int(round(duration / osc.OSC_DT))))
         return g_sim
 
     # --- observation, reward, termination ---------------------------------------------------
