@@ -424,14 +424,17 @@ METRIC_KEYS = ("dt_max_s", "dt_mean_s", "beat_f_measure", "omega_std", "fell")
 
 
 def evaluate_policies(policies: dict, low_policy, bank: pm.MusicBank, seconds: float,
-                      warmup_s: float = WARMUP_S, seed: int = 0, key_names=("name",)):
+                      warmup_s: float = WARMUP_S, seed: int = 0, key_names=("name",),
+                      progress: bool = True):
     """Walks every modulator of `policies` ({key: policy}; a key is a tuple named by `key_names`,
     or a single value) through every track of `bank`; returns a DataFrame with one row per
-    (key, track): the key columns, 'track' and METRIC_KEYS."""
+    (key, track): the key columns, 'track' and METRIC_KEYS. `progress`: a tqdm bar over the
+    modulators."""
     import pandas as pd
+    from tqdm.auto import tqdm
 
     rows = []
-    for key, policy in policies.items():
+    for key, policy in tqdm(policies.items(), desc="modulators", disable=not progress):
         key = key if isinstance(key, tuple) else (key,)
         if len(key) != len(key_names):
             raise MwError(f"policy key {key} does not match the key names {key_names}")
