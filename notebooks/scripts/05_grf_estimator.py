@@ -242,14 +242,17 @@ for s in SOURCES:
 # phases they start with never change: without intervention that policy can never trot.
 
 # %%
+from itertools import product
+
+from tqdm.auto import tqdm
+
 settle_results, settle_rows = [], []
-for s in SOURCES:
-    for initial in gait_settling.INITIAL_MODES:
-        res = gait_settling.settling_experiment(policies[s], SETTLE_FREQS_HZ, vx_mps=0.8, initial=initial,
-                                                n_seeds=SETTLE_SEEDS, stand_s=STAND_SECONDS,
-                                                seconds=SETTLE_SECONDS, grf_source=s, seed=SEED)
-        settle_results.append(res)
-        settle_rows += gait_settling.summarize(res)
+for s, initial in tqdm(list(product(SOURCES, gait_settling.INITIAL_MODES)), desc="settling runs"):
+    res = gait_settling.settling_experiment(policies[s], SETTLE_FREQS_HZ, vx_mps=0.8, initial=initial,
+                                            n_seeds=SETTLE_SEEDS, stand_s=STAND_SECONDS,
+                                            seconds=SETTLE_SECONDS, grf_source=s, seed=SEED)
+    settle_results.append(res)
+    settle_rows += gait_settling.summarize(res)
 ax_curve, ax_bar = grf_plots.settling(settle_results)
 ax_curve.set_title("median (and quartiles) of the trot error over all runs", fontsize=9)
 save(ax_curve.figure, "05_settling.png")
