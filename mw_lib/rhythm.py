@@ -3,8 +3,11 @@
 - `training_tracks()` / `training_bank()`: what the high level trains on: synthetic beat tracks
   over the whole trained frequency range (with tempo drift and tempo changes) and the stand-in
   AIST library, keeping the three Table I stand-ins (`TABLE1_IDS`) and the real-music set out.
-- `HighLevelPolicy`, `load_high_level(reward)`: a trained modulator as a callable obs -> action,
-  and `ZeroModulator`, delta_omega = 0 (frequency matched, phase left alone) as a baseline.
+- `HighLevelPolicy`, `load_high_level(reward)`, `ZeroModulator`, `seed_dir`: re-exported from
+  their home, `mw_lib.policies.high_level`; the music bank they walk on is
+  `mw_lib.music.bank.MusicBank`.
+- `evaluate_policies(...)`, `summarize_over_seeds(...)`, `start_phase_summary(...)`: the
+  experiment loops of notebook 07 (both arms, every seed) as functions returning data frames.
 - `walk_to_music(...)`: runs the hierarchical controller (no domain randomization) on one or more
   tracks and returns the traces; `rhythm_metrics(...)` the metrics of docs/metrics.md;
   `dance(audio)`: analysis, fold, rollout and metrics of one audio file (the `dance` command).
@@ -13,22 +16,20 @@
 from __future__ import annotations
 
 import dataclasses
-import json
-import pickle
 from pathlib import Path
 
 import numpy as np
 
-from mw_lib.errors import CheckpointError, MwError, TempoError
+from mw_lib.errors import MwError, TempoError
 from mw_lib.evaluation import metrics as analysis
 from mw_lib.go1 import constants as c
-from mw_lib.policies.registry import CHECKPOINTS_DIR
 from mw_lib.tasks import phase_modulation as pm
+# The modulator policies and their checkpoint folders (re-exported here for old callers).
+from mw_lib.policies.high_level import (HIGH_LEVEL_DIRS, PAPER_SEED_DIR, SEED_DIR,  # noqa: F401
+                                        HighLevelPolicy, ZeroModulator, load_high_level, seed_dir)
 
 # The paper's three tracks (Table I, Fig. 8): their stand-ins are held out of training.
 TABLE1_IDS = ("mLO1", "mJS4", "mJB1")
-# Where the shipped modulators live, one per reward.
-HIGH_LEVEL_DIRS = {r: CHECKPOINTS_DIR / f"high_level_{r}" for r in pm.REWARDS}
 # Seconds excluded from the metrics at the start of a run: the gait starts from a stand and the
 # modulator pulls the phase in (a half-cycle error takes 1.05 s at the bound).
 WARMUP_S = 4.0
@@ -37,11 +38,6 @@ WARMUP_S = 4.0
 TRUTH_WARMUP_S = 5.0
 # Physics samples per 10-ms control step.
 N_PER_CONTROL = int(round(c.CONTROL_TIMESTEP / c.PHYSICS_TIMESTEP))
-# Every shipped training seed of a modulator: high_level_{reward}_s{seed}; HIGH_LEVEL_DIRS hold a
-# copy of the seed chosen on the validation tracks (`mw_lib.training.modulator_selection`).
-SEED_DIR = "high_level_{reward}_s{seed}"
-# The paper arm's modulators (mw_lib.training.high_level.arm_configs('paper', ...)).
-PAPER_SEED_DIR = "high_level_paper_{reward}_s{seed}"
 # Synthetic training tracks: count, length (s) and tempo range (BPM, 1.05-3.9 Hz at fold 1).
 N_SYNTHETIC = 60
 SYNTHETIC_SECONDS = 30.0
@@ -155,90 +151,6 @@ def training_bank(n_synthetic: int = N_SYNTHETIC, n_standins: int | None = None,
 # ---------------------------------------------------------------------------------------------
 # Policies.
 # ---------------------------------------------------------------------------------------------
-
-class HighLevelPolicy:
-    """A trained modulator: raw observations (n, 11) -> deterministic actions (n, 1) in [-1, 1]."""
-
-    def __init__(self, sb3_policy, obs_mean, obs_var, clip_obs, epsilon, sidecar=None, norm_obs=True):
-        self.sb3_policy = sb3_policy
-        self.norm_obs = bool(norm_obs)  # False for modulators trained on raw observations
-        self.obs_mean = np.asarray(obs_mean, dtype=np.float64)
-        self.obs_var = np.asarray(obs_var, dtype=np.float64)
-        self.clip_obs = float(clip_obs)
-        self.epsilon = float(epsilon)
-        self.sidecar = sidecar or {}
-
-    @classmethod
-    def from_model(cls, model, vec_normalize, sidecar=None) -> "HighLevelPolicy":
-        if not vec_normalize.norm_obs:  # trained on raw observations (no running statistics kept)
-            zeros, ones = np.zeros(pm.OBSERVATION_SIZE), np.ones(pm.OBSERVATION_SIZE)
-            return cls(model.policy, zeros, ones, vec_normalize.clip_obs, vec_normalize.epsilon, sidecar,
-                       norm_obs=False)
-        rms = vec_normalize.obs_rms
-        return cls(model.policy, rms.mean.copy(), rms.var.copy(), vec_normalize.clip_obs,
-                   vec_normalize.epsilon, sidecar)
-
-    @classmethod
-    def load(cls, folder) -> "HighLevelPolicy":
-        """Loads policy.zip, vecnormalize.pkl and (if present) the sidecar policy.json of a folder."""
-        from stable_baselines3 import PPO
-
-        folder = Path(folder)
-        for name in ("policy.zip", "vecnormalize.pkl"):
-            if not (folder / name).exists():
-                raise CheckpointError(f"modulator folder {folder} lacks {name}")
-        model = PPO.load(folder / "policy.zip", device="cpu")
-        if model.observation_space.shape != (pm.OBSERVATION_SIZE,):
-            raise CheckpointError(f"{folder / 'policy.zip'} observes {model.observation_space.shape}, "
-                                  f"not the modulator's ({pm.OBSERVATION_SIZE},)")
-        with open(folder / "vecnormalize.pkl", "rb") as fh:
-            vec_normalize = pickle.load(fh)
-        sidecar_path = folder / "policy.json"
-        sidecar = json.loads(sidecar_path.read_text()) if sidecar_path.exists() else {}
-        return cls.from_model(model, vec_normalize, sidecar)
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        import torch
-
-        obs = pm.check_observation(obs)
-        z = obs
-        if self.norm_obs:
-            z = np.clip((obs - self.obs_mean) / np.sqrt(self.obs_var + self.epsilon),
-                        -self.clip_obs, self.clip_obs)
-        with torch.no_grad():
-            action = self.sb3_policy._predict(torch.as_tensor(z, dtype=torch.float32),
-                                              deterministic=True).numpy()
-        return np.clip(action.reshape(-1, pm.ACTION_SIZE), -1.0, 1.0)
-
-
-class ZeroModulator:
-    """The baseline modulator: delta_omega = 0 (the oscillators run at the music's frequency)."""
-
-    sidecar: dict = {}
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        return np.zeros((len(np.atleast_2d(obs)), pm.ACTION_SIZE))
-
-
-def load_high_level(reward: str = "rhythm", folder=None) -> HighLevelPolicy:
-    """Returns the shipped (or given) modulator trained with `reward`."""
-    if reward not in HIGH_LEVEL_DIRS:
-        raise CheckpointError(f"unknown reward {reward!r}; choose one of {sorted(HIGH_LEVEL_DIRS)}")
-    folder = Path(folder) if folder is not None else HIGH_LEVEL_DIRS[reward]
-    if not (folder / "policy.zip").exists():
-        raise CheckpointError(f"no {reward} modulator at {folder}; train it with notebook 06 "
-                              "(python -m mw_lib.training.high_level)")
-    return HighLevelPolicy.load(folder)
-
-
-def seed_dir(reward: str, seed: int, arm: str = "ours") -> Path:
-    """Returns the folder of the modulator of one arm ('ours' or 'paper') trained with `reward`
-    and `seed`."""
-    if arm not in ("ours", "paper"):
-        raise CheckpointError(f"unknown arm {arm!r}; 'ours' or 'paper'")
-    pattern = SEED_DIR if arm == "ours" else PAPER_SEED_DIR
-    return CHECKPOINTS_DIR / pattern.format(reward=reward, seed=seed)
-
 
 def low_level_for(high_policy):
     """Returns the low-level policy a modulator was trained with (its sidecar's folder when that

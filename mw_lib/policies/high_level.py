@@ -1,0 +1,107 @@
+"""The high-level phase modulator as a policy: `HighLevelPolicy` (a trained SB3 modulator with its
+observation scaling), `ZeroModulator` (delta_omega = 0), and where the shipped ones live
+(`HIGH_LEVEL_DIRS`, `seed_dir` for every arm and seed)."""
+
+from __future__ import annotations
+
+import json
+import pickle
+from pathlib import Path
+
+import numpy as np
+
+from mw_lib.errors import CheckpointError
+from mw_lib.policies.registry import CHECKPOINTS_DIR
+from mw_lib.tasks import phase_modulation as pm
+
+# Where the shipped modulators live, one per reward.
+HIGH_LEVEL_DIRS = {r: CHECKPOINTS_DIR / f"high_level_{r}" for r in pm.REWARDS}
+# Every shipped training seed of a modulator: high_level_{reward}_s{seed}; HIGH_LEVEL_DIRS hold a
+# copy of the seed chosen on the validation tracks (`mw_lib.training.modulator_selection`).
+SEED_DIR = "high_level_{reward}_s{seed}"
+# The paper arm's modulators (mw_lib.training.high_level.arm_configs('paper', ...)).
+PAPER_SEED_DIR = "high_level_paper_{reward}_s{seed}"
+
+
+class HighLevelPolicy:
+    """A trained modulator: raw observations (n, 11) -> deterministic actions (n, 1) in [-1, 1]."""
+
+    def __init__(self, sb3_policy, obs_mean, obs_var, clip_obs, epsilon, sidecar=None, norm_obs=True):
+        self.sb3_policy = sb3_policy
+        self.norm_obs = bool(norm_obs)  # False for modulators trained on raw observations
+        self.obs_mean = np.asarray(obs_mean, dtype=np.float64)
+        self.obs_var = np.asarray(obs_var, dtype=np.float64)
+        self.clip_obs = float(clip_obs)
+        self.epsilon = float(epsilon)
+        self.sidecar = sidecar or {}
+
+    @classmethod
+    def from_model(cls, model, vec_normalize, sidecar=None) -> "HighLevelPolicy":
+        if not vec_normalize.norm_obs:  # trained on raw observations (no running statistics kept)
+            zeros, ones = np.zeros(pm.OBSERVATION_SIZE), np.ones(pm.OBSERVATION_SIZE)
+            return cls(model.policy, zeros, ones, vec_normalize.clip_obs, vec_normalize.epsilon, sidecar,
+                       norm_obs=False)
+        rms = vec_normalize.obs_rms
+        return cls(model.policy, rms.mean.copy(), rms.var.copy(), vec_normalize.clip_obs,
+                   vec_normalize.epsilon, sidecar)
+
+    @classmethod
+    def load(cls, folder) -> "HighLevelPolicy":
+        """Loads policy.zip, vecnormalize.pkl and (if present) the sidecar policy.json of a folder."""
+        from stable_baselines3 import PPO
+
+        folder = Path(folder)
+        for name in ("policy.zip", "vecnormalize.pkl"):
+            if not (folder / name).exists():
+                raise CheckpointError(f"modulator folder {folder} lacks {name}")
+        model = PPO.load(folder / "policy.zip", device="cpu")
+        if model.observation_space.shape != (pm.OBSERVATION_SIZE,):
+            raise CheckpointError(f"{folder / 'policy.zip'} observes {model.observation_space.shape}, "
+                                  f"not the modulator's ({pm.OBSERVATION_SIZE},)")
+        with open(folder / "vecnormalize.pkl", "rb") as fh:
+            vec_normalize = pickle.load(fh)
+        sidecar_path = folder / "policy.json"
+        sidecar = json.loads(sidecar_path.read_text()) if sidecar_path.exists() else {}
+        return cls.from_model(model, vec_normalize, sidecar)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        import torch
+
+        obs = pm.check_observation(obs)
+        z = obs
+        if self.norm_obs:
+            z = np.clip((obs - self.obs_mean) / np.sqrt(self.obs_var + self.epsilon),
+                        -self.clip_obs, self.clip_obs)
+        with torch.no_grad():
+            action = self.sb3_policy._predict(torch.as_tensor(z, dtype=torch.float32),
+                                              deterministic=True).numpy()
+        return np.clip(action.reshape(-1, pm.ACTION_SIZE), -1.0, 1.0)
+
+
+class ZeroModulator:
+    """The baseline modulator: delta_omega = 0 (the oscillators run at the music's frequency)."""
+
+    sidecar: dict = {}
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return np.zeros((len(np.atleast_2d(obs)), pm.ACTION_SIZE))
+
+
+def load_high_level(reward: str = "rhythm", folder=None) -> HighLevelPolicy:
+    """Returns the shipped (or given) modulator trained with `reward`."""
+    if reward not in HIGH_LEVEL_DIRS:
+        raise CheckpointError(f"unknown reward {reward!r}; choose one of {sorted(HIGH_LEVEL_DIRS)}")
+    folder = Path(folder) if folder is not None else HIGH_LEVEL_DIRS[reward]
+    if not (folder / "policy.zip").exists():
+        raise CheckpointError(f"no {reward} modulator at {folder}; train it with notebook 06 "
+                              "(python -m mw_lib.training.high_level)")
+    return HighLevelPolicy.load(folder)
+
+
+def seed_dir(reward: str, seed: int, arm: str = "ours") -> Path:
+    """Returns the folder of the modulator of one arm ('ours' or 'paper') trained with `reward`
+    and `seed`."""
+    if arm not in ("ours", "paper"):
+        raise CheckpointError(f"unknown arm {arm!r}; 'ours' or 'paper'")
+    pattern = SEED_DIR if arm == "ours" else PAPER_SEED_DIR
+    return CHECKPOINTS_DIR / pattern.format(reward=reward, seed=seed)
