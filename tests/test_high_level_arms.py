@@ -129,3 +129,24 @@ def test_evaluate_policies_keys_every_walk():
         assert a[k] == b[k] or (np.isnan(a[k]) and np.isnan(b[k]))
     with pytest.raises(Exception, match="key names"):
         evaluate_policies({("paper",): ZeroModulator()}, ZeroLowLevel(), bank, 6.0, key_names=("arm", "seed"))
+
+
+def test_ship_seed_puts_a_run_in_its_arms_folder(tmp_path, monkeypatch):
+    import json
+
+    from mw_lib.policies import high_level as hl
+    from mw_lib.training.high_level import ship_seed
+    from mw_lib.training.low_level import SHIPPED_FILES
+
+    monkeypatch.setattr(hl, "CHECKPOINTS_DIR", tmp_path / "checkpoints")
+    run = tmp_path / "run"
+    (run / "tensorboard").mkdir(parents=True)
+    for name in SHIPPED_FILES:
+        (run / name).write_text("x")
+    (run / "tensorboard" / "progress.csv").write_text("a,b\n1,2\n")
+    (run / "policy.json").write_text(json.dumps({"arm": "paper", "reward": "reward2", "seed": 2,
+                                                 "command": f"python -m x --arm paper --out {run} --seed 2"}))
+    dest = ship_seed(run)
+    assert dest == tmp_path / "checkpoints" / "high_level_paper_reward2_s2"
+    side = json.loads((dest / "policy.json").read_text())
+    assert f"--out {dest}" in side["command"] and (dest / "progress.csv").exists()

@@ -321,6 +321,28 @@ def evaluate_table1(high, low, seconds: float = 20.0) -> list[dict]:
     return evaluate_bank(high, low, table1_bank(), seconds)
 
 
+def ship_seed(run_dir) -> Path:
+    """Copies a finished modulator run into its seed folder (`mw_lib.policies.high_level.seed_dir`
+    of its sidecar's arm, reward and seed) and points the shipped sidecar's command at that
+    folder, repository-relative (`--out` is where the command writes, so rerunning it reproduces
+    the shipped checkpoint)."""
+    from mw_lib.policies.high_level import seed_dir
+    from mw_lib.training.low_level import ship
+
+    run_dir = Path(run_dir)
+    side = json.loads((run_dir / "policy.json").read_text())
+    dest = ship(run_dir, seed_dir(side["reward"], side["seed"], side.get("arm", "ours")))
+    words = side["command"].split()
+    if "--out" in words:
+        dest_abs = dest.resolve()
+        rel = dest_abs.relative_to(REPO_ROOT) if dest_abs.is_relative_to(REPO_ROOT) else dest_abs
+        words[words.index("--out") + 1] = str(rel)
+    side["command"] = " ".join(words)
+    side["shipped_from"] = str(run_dir.name)
+    (dest / "policy.json").write_text(json.dumps(side, indent=2, default=float))
+    return dest
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--arm", choices=ARMS, default="ours",
@@ -352,10 +374,7 @@ def main(argv=None):
     sidecar = train_high_level(cfg, mod_cfg, args.out, args.low_level, quiet=False)
     print(json.dumps({k: sidecar[k] for k in ("env_steps", "wall_time_s", "env_steps_per_s")}))
     if args.ship:
-        from mw_lib.rhythm import seed_dir
-        from mw_lib.training.low_level import ship
-
-        print("shipped to", ship(args.out, seed_dir(args.reward, args.seed, args.arm)))
+        print("shipped to", ship_seed(args.out))
     if "final_metrics" in sidecar:
         for row in sidecar["final_metrics"]:
             print(json.dumps({k: row[k] for k in ("track", "dt_max_s", "dt_mean_s", "omega_std",
