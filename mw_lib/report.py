@@ -66,28 +66,8 @@ from mw_lib.errors import MwError
 # The paper's claims (the only numbers typed in), with where the paper states them.
 # ---------------------------------------------------------------------------------------------
 
-PAPER = {
-    # Section IV-A, Fig. 6(b): "average frequency deviations less than 0.05 and variance under 0.01
-    # for all tested frequencies" (v = 0.8 m/s, f = 1.5 ... 4.0 Hz).
-    "freq_dev_mean_hz": 0.05,
-    "freq_dev_var": 0.01,
-    "freqs_hz": (1.5, 2.0, 2.5, 3.0, 3.5, 4.0),
-    # Section IV-A and IV-B: every experiment walks at V_cmd = 0.8 m/s.
-    "vx_mps": 0.8,
-    # Table I: (dt_max s, sigma(omega_tilde) rad/s) per track and reward.
-    "table1": {
-        ("mLO1", "rhythm"): (0.06, 0.045), ("mLO1", "reward1"): (0.45, 1.925),
-        ("mLO1", "reward2"): (0.23, 0.707),
-        ("mJS4", "rhythm"): (0.01, 0.040), ("mJS4", "reward1"): (0.04, 3.832),
-        ("mJS4", "reward2"): (0.08, 0.782),
-        ("mJB1", "rhythm"): (0.03, 0.043), ("mJB1", "reward1"): (0.05, 2.911),
-        ("mJB1", "reward2"): (0.06, 1.172),
-    },
-    "table1_bpm": {"mLO1": 89.6, "mJS4": 120.0, "mJB1": 181.8},
-    # Section IV-C: oscillators 1000 Hz, low level and GRF estimator 100 Hz, high level 20 Hz.
-    "rates_hz": {"oscillator": 1000, "low_level": 100, "high_level": 20},
-}
-REWARDS = ("rhythm", "reward1", "reward2")
+from mw_lib.paper import PAPER  # noqa: E402 (the paper's numbers, typed in once there)
+from mw_lib.conventions import REWARDS  # noqa: E402
 VERDICTS = ("reproduced", "close", "not tested", "not reproduced", "illustration")
 # Severity order of worst(); illustrations stand outside it.
 SEVERITY = ("reproduced", "close", "not tested", "not reproduced")

@@ -14,11 +14,12 @@ import numpy as np
 from mw_lib.errors import CheckpointError
 from mw_lib.evaluation import metrics as analysis
 from mw_lib.go1 import constants as c
+from mw_lib.paper import TEST_FREQS_HZ, TEST_VX_MPS
 from mw_lib.tasks.phase_tracking import NO_RANDOMIZATION, BatchedPhaseTracking
 
 # The paper's six test frequencies (Hz) and forward-velocity command (m/s).
-PAPER_FREQS_HZ = (1.5, 2.0, 2.5, 3.0, 3.5, 4.0)
-PAPER_VX_MPS = 0.8
+PAPER_FREQS_HZ = TEST_FREQS_HZ
+PAPER_VX_MPS = TEST_VX_MPS
 
 
 def rollout_low_level(policy, freqs_hz, vx_mps=PAPER_VX_MPS, seconds=8.0, seed=0,

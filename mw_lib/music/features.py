@@ -13,7 +13,7 @@ from mw_lib.music.envelope import FPS, onset_envelope
 from mw_lib.music.tracker import track_beats
 
 # Music phase at a beat (docs/conventions.md, phase).
-BEAT_PHASE = 1.5 * np.pi
+from mw_lib.conventions import BEAT_PHASE  # noqa: E402
 # Standard deviation (s) of the Gaussian that smooths the beat train.
 BEAT_SMOOTH_SIGMA_S = 0.05
 

@@ -16,6 +16,7 @@ from mw_lib import DATA_DIR
 from mw_lib.errors import AudioError
 from mw_lib.music.audio import load_audio
 from mw_lib.music.synth import synthesize_track
+from mw_lib.paper import TABLE1_BPM
 
 # Where generated stand-ins are cached (gitignored).
 STANDIN_DIR = DATA_DIR / "generated" / "standins"
@@ -25,7 +26,7 @@ AIST_ENV = "MW_AIST_DIR"
 GENRE_STYLE = {"mBR": "breakbeat", "mPO": "pop", "mLO": "hiphop", "mMH": "hiphop", "mLH": "hiphop",
                "mHO": "house", "mWA": "pop", "mKR": "breakbeat", "mJS": "jazz", "mJB": "jazz"}
 # The paper's three tracks at the tempos it reports (tracker estimates on a 100 fps grid).
-PAPER_TEMPOS = {"mLO1": 89.6, "mJS4": 120.0, "mJB1": 181.8}
+PAPER_TEMPOS = TABLE1_BPM
 # Length (s) of a stand-in.
 STANDIN_SECONDS = 30.0
 _ID = re.compile(r"^m([A-Z]{2})(\d)$")

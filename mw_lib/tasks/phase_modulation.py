@@ -46,12 +46,14 @@ import numpy as np
 
 from mw_lib import oscillator as osc
 from mw_lib.errors import ObservationError
+from mw_lib.conventions import MUSIC_LEG, REWARDS  # noqa: F401 (REWARDS re-exported)
 from mw_lib.go1 import constants as c
 from mw_lib.music.bank import MUSIC_FPS, MusicBank, fold_beats  # noqa: F401 (re-exported)
 from mw_lib.tasks import phase_tracking
 from mw_lib.tasks import rewards
 from mw_lib.tasks.phase_tracking import NO_RANDOMIZATION, N_SUBSTEPS, BatchedPhaseTracking
 from mw_lib.tasks.vec_env import BatchedTaskVecEnv
+from mw_lib.paper import TEST_VX_MPS
 
 OBSERVATION_LAYOUT = collections.OrderedDict([
     ("step_frequency", 1),
@@ -128,13 +130,12 @@ PHASE_JUMP_WINDOW_S = (3.0, 7.0)
 PHASE_POTENTIAL_SCALE = 0.0
 PHASE_POTENTIAL_GAMMA = 0.995
 # Forward-velocity command of every rhythm experiment (m/s).
-VX_MPS = 0.8
+VX_MPS = TEST_VX_MPS
 # Centre and half-width (Hz) of the step-frequency observation's scaling.
 FREQ_OBS_CENTER_HZ = 0.5 * (osc.FREQ_MIN_HZ + osc.FREQ_MAX_HZ)
 FREQ_OBS_HALF_RANGE_HZ = 0.5 * (osc.FREQ_MAX_HZ - osc.FREQ_MIN_HZ)
 # Index of the oscillator bound to the music (RF).
-RF = 0
-REWARDS = ("rhythm", "reward1", "reward2")
+RF = MUSIC_LEG
 
 
 @dataclasses.dataclass(frozen=True)

@@ -19,9 +19,10 @@ import numpy as np
 from dm_control.utils import rewards as dm_rewards
 
 from mw_lib import oscillator
+from mw_lib.conventions import BEAT_PHASE  # noqa: F401 (re-exported)
 
-# Phase of the RF oscillator at which its kinematic beat (peak ground force) belongs (rad).
-BEAT_PHASE = 1.5 * np.pi
+# Phase of the RF oscillator at which its kinematic beat (peak ground force) belongs (rad):
+# mw_lib.conventions.BEAT_PHASE.
 # Default sharpness of r_Rhythm: exp(-sigma d^2), d^2 in [0, 4] the squared chord between the two
 # phase points; the paper gives no value. With 1.0 the reward is 1 in phase, 0.37 a quarter cycle
 # off (d^2 = 2) and 0.018 in anti-phase.

@@ -80,10 +80,8 @@ for r, p in policies.items():
 # shown beside ours.
 
 # %%
-PAPER = {("mLO1", "rhythm"): (0.06, 0.045), ("mLO1", "reward1"): (0.45, 1.925), ("mLO1", "reward2"): (0.23, 0.707),
-         ("mJS4", "rhythm"): (0.01, 0.040), ("mJS4", "reward1"): (0.04, 3.832), ("mJS4", "reward2"): (0.08, 0.782),
-         ("mJB1", "rhythm"): (0.03, 0.043), ("mJB1", "reward1"): (0.05, 2.911), ("mJB1", "reward2"): (0.06, 1.172)}
-BPM = {"mLO1": 89.6, "mJS4": 120.0, "mJB1": 181.8}
+from mw_lib.paper import TABLE1 as PAPER, TABLE1_BPM as BPM  # the paper's values, typed in once
+
 bank1 = table1_bank()
 rows, all_traces = [], {}
 for reward, policy in policies.items():
