@@ -418,7 +418,7 @@ if len(arm_summary):
         for ax, m in zip(axes, ("omega_std", "dt_max_s")):
             ax.bar(x, rows[f"{m}_mean"], width, yerr=rows[f"{m}_std"].fillna(0), capsize=2,
                    label=f"{arm}: {reward}", **style)
-    for ax, label in zip(axes, (r"$\sigma(	ilde\omega)$ (rad/s)", r"$\Delta t_{max}$ (s)")):
+    for ax, label in zip(axes, (r"$\sigma(\tilde\omega)$ (rad/s)", r"$\Delta t_{max}$ (s)")):
         ax.set_xticks(np.arange(len(tracks)), [f"{t} ({BPM[t]} BPM)" for t in tracks])
         ax.set_ylabel(label)
         ax.set_yscale("log")
