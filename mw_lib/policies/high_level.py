@@ -4,6 +4,7 @@ observation scaling), `ZeroModulator` (delta_omega = 0), and where the shipped o
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import pickle
 from pathlib import Path
@@ -105,3 +106,21 @@ def seed_dir(reward: str, seed: int, arm: str = "ours") -> Path:
         raise CheckpointError(f"unknown arm {arm!r}; 'ours' or 'paper'")
     pattern = SEED_DIR if arm == "ours" else PAPER_SEED_DIR
     return CHECKPOINTS_DIR / pattern.format(reward=reward, seed=seed)
+
+
+def modulation_config_for(high_policy, **overrides) -> pm.ModulationConfig:
+    """Returns the task config a modulator was trained with (from its sidecar: reward, bound,
+    footfall calibration), with `overrides` applied; the default config for a policy without one."""
+    d = dict((getattr(high_policy, "sidecar", None) or {}).get("modulation_config", {}))
+    for key in ("kinematic_phase_hz", "kinematic_phase_rad"):
+        if key in d:
+            d[key] = tuple(d[key])
+    known = {f.name for f in dataclasses.fields(pm.ModulationConfig)}
+    d = {k: v for k, v in d.items() if k in known}
+    if d:
+        # A sidecar written before a regularizer existed was trained without it.
+        d.setdefault("delta_omega_filter_s", 0.0)
+        d.setdefault("delta_omega_cost", 0.0)
+        d.setdefault("delta_omega_filter_cycles", 0.0)
+    d.update(overrides)
+    return pm.ModulationConfig(**d)
