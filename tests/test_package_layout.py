@@ -125,3 +125,21 @@ def test_shipped_high_level_checkpoint_loads(monkeypatch):
     modulator = HighLevelPolicy.load(CHECKPOINTS / "high_level_rhythm")
     assert type(modulator.sb3_policy.features_extractor) is RelativePhaseFeatures
     assert modulator(np.zeros((2, pm.OBSERVATION_SIZE))).shape == (2, pm.ACTION_SIZE)
+
+
+def test_provenance_table_reads_every_sidecar(tmp_path):
+    import json
+
+    from mw_lib.policies.registry import provenance_table
+
+    (tmp_path / "a").mkdir()
+    (tmp_path / "a" / "policy.json").write_text(json.dumps(
+        {"kind": "low_level_phase_tracker", "seed": 1, "env_steps": 1000, "wall_time_s": 120.0,
+         "env_steps_per_s": 8.33, "git_commit": "abcdef0123-dirty"}))
+    (tmp_path / "b" / "offline").mkdir(parents=True)
+    (tmp_path / "b" / "offline" / "sidecar.json").write_text(json.dumps(
+        {"kind": "beat_tcn", "seed": 1, "frames_seen": 50, "wall_clock_s": 60.0, "frames_per_s": 0.8,
+         "git_commit": "0123456789", "git_clean": True}))
+    t = provenance_table(tmp_path).set_index("folder")
+    assert t.loc["a", "wall_min"] == 2.0 and not t.loc["a", "clean_tree"] and t.loc["a", "commit"] == "abcdef01"
+    assert t.loc["b/offline", "steps"] == 50 and t.loc["b/offline", "clean_tree"]

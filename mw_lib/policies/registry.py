@@ -54,3 +54,31 @@ def attach_grf_estimator(policy, folder: Path, required: bool = False):
     else:
         policy.grf_estimator = None
     return policy
+
+
+def provenance_table(root: Path = CHECKPOINTS_DIR):
+    """Every shipped checkpoint's provenance from its sidecar (never typed): folder, kind, arm,
+    seed, environment steps (frames for the beat models), wall-clock time (min), steps per second,
+    the commit it was trained from and whether that tree was clean. One row per sidecar
+    (policy.json of the policies, sidecar.json of the beat models), sorted by folder."""
+    import json
+
+    import pandas as pd
+
+    rows = []
+    for path in sorted(Path(root).glob("**/policy.json")) + sorted(Path(root).glob("**/sidecar.json")):
+        side = json.loads(path.read_text())
+        if "git_commit" not in side:
+            continue
+        commit = str(side["git_commit"])
+        clean = side.get("git_clean", not commit.endswith("-dirty") and commit != "unknown")
+        steps = side.get("env_steps", side.get("frames_seen"))
+        wall = side.get("wall_time_s", side.get("wall_clock_s"))
+        rate = side.get("env_steps_per_s", side.get("frames_per_s"))
+        rows.append({"folder": str(path.parent.relative_to(root)), "kind": side.get("kind"),
+                     "arm": side.get("arm", "ours" if side.get("kind") == "high_level_phase_modulator" else ""),
+                     "seed": side.get("seed"), "steps": steps,
+                     "wall_min": None if wall is None else round(float(wall) / 60.0, 1),
+                     "steps_per_s": None if rate is None else round(float(rate)),
+                     "commit": commit.removesuffix("-dirty")[:8], "clean_tree": bool(clean)})
+    return pd.DataFrame(rows)

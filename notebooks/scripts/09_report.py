@@ -163,6 +163,24 @@ metrics = {
 print(record_metrics("09_report", metrics, SMOKE))
 
 # %% [markdown]
+# ## Provenance of every shipped checkpoint
+#
+# Read from the sidecars, never typed: steps, wall-clock time, steps per second, the commit each
+# was trained from and whether that tree was clean (`mw_lib.policies.registry.provenance_table`).
+# The README's training times point here.
+
+# %%
+from mw_lib.policies.registry import provenance_table
+
+provenance = provenance_table()
+(OUT / "tables").mkdir(parents=True, exist_ok=True)
+provenance.to_csv(OUT / "tables" / "training_provenance.csv", index=False)
+(OUT / "tables" / "training_provenance.md").write_text(
+    "Every shipped checkpoint, from its sidecar (notebook 09, mw_lib.policies.registry.provenance_table):\n\n"
+    + provenance.to_markdown(index=False) + "\n")
+provenance
+
+# %% [markdown]
 # ## The report
 #
 # `build_report` reads every input (raising on a missing one), decides each verdict and writes
