@@ -262,15 +262,19 @@ stall = run_realtime(audio, sr, seconds=min(16.0, BURST_SECONDS), clock="sim", h
                      low_policy=low, reference_beats=beats, dropouts=[(7.0, 12.0)], return_traces=True)
 events = pd.DataFrame(stall["audio"]["events"])
 vx = stall["traces"]["vx_cmd"]
-fig, ax = plt.subplots(figsize=(9, 2.4))
-ax.plot(np.arange(vx.size) * 0.01, vx, label="v_x command (m/s)")
+fig, ax = plt.subplots(figsize=(9, 2.8), layout="constrained")
+ax.plot(np.arange(vx.size) * 0.01, vx, label="$v_x$ command")
 ax.axvspan(7.0, 12.0, color="r", alpha=0.15, label="no audio blocks")
+top = 1.25 * max(float(np.max(vx)), 0.1)
 for e in stall["audio"]["events"]:
     ax.axvline(e["t_s"], color="k", lw=0.8)
-    ax.text(e["t_s"], 0.85, e["kind"], rotation=90, fontsize=7, va="top")
+    # Event names above the trace (the line reaches at most v_x = 0.8 m/s), left of their line.
+    ax.text(e["t_s"] - 0.08, top * 0.98, e["kind"], rotation=90, fontsize=7, va="top", ha="right")
+ax.set_ylim(-0.05, top)
 ax.set_xlabel("time (s)")
-ax.legend(fontsize=7, loc="lower right")
-fig.tight_layout()
+ax.set_ylabel("$v_x$ command (m/s)")
+ax.set_title("audio stall: the robot walks on at the last tempo, stands, and walks again", fontsize=9)
+ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
 fig.savefig(FIG_DIR / "realtime_underrun.png", dpi=150)
 events
 
