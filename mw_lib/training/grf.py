@@ -34,7 +34,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from mw_lib import oscillator as osc
 from mw_lib.policies.grf_estimator import EstimatorConfig, GrfEstimator, collect_dataset
 from mw_lib.tasks.phase_tracking import TaskConfig
-from mw_lib.training.low_level import PPOConfig, config_to_dict, git_commit
+from mw_lib.training.low_level import PPOConfig, config_to_dict, git_commit, run_record
 
 # The fine-tune's PPO settings: the low-level trainer's, with a smaller learning rate (the policy
 # starts trained) and no periodic evaluation (a final one is in the sidecar); 32 robots x 256 steps
@@ -180,17 +180,10 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
     model.save(out_dir / "policy.zip")
     venv.save(str(out_dir / "vecnormalize.pkl"))
     sidecar = {
-        "kind": "low_level_phase_tracker",
+        **run_record("low_level_phase_tracker", ppo_cfg, task_cfg, commit, model.num_timesteps, wall),
         "grf_source": source,
         "fine_tuned_from": {"folder": str(init), "git_commit": init_sidecar.get("git_commit"),
                             "env_steps": init_sidecar.get("env_steps")},
-        "ppo_config": config_to_dict(ppo_cfg),
-        "task_config": config_to_dict(task_cfg),
-        "seed": ppo_cfg.seed,
-        "git_commit": commit,
-        "env_steps": int(model.num_timesteps),
-        "wall_time_s": wall,
-        "env_steps_per_s": model.num_timesteps / wall,
         "ppo_iterations": n_iterations,
         "command": f"python -m mw_lib.training.grf --source {source} --init {init} --out {out_dir} "
                    f"--total-steps {ppo_cfg.total_steps} --seed {ppo_cfg.seed}"

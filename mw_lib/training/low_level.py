@@ -98,6 +98,14 @@ def git_commit() -> str:
         return "unknown"
 
 
+def run_record(kind: str, ppo_cfg, task_cfg, commit: str, env_steps: int, wall_s: float) -> dict:
+    """The part every low-level sidecar shares (the one writer of it): kind, both full configs,
+    seed, the commit trained from, environment steps, wall time (s) and steps per second."""
+    return {"kind": kind, "ppo_config": config_to_dict(ppo_cfg), "task_config": config_to_dict(task_cfg),
+            "seed": ppo_cfg.seed, "git_commit": commit, "env_steps": int(env_steps),
+            "wall_time_s": wall_s, "env_steps_per_s": env_steps / wall_s}
+
+
 def config_to_dict(config) -> dict:
     """Returns a dataclass config (nested) as plain JSON-able values."""
     return json.loads(json.dumps(dataclasses.asdict(config), default=str))
@@ -213,14 +221,7 @@ def train_low_level(ppo_cfg: PPOConfig = PPOConfig(), task_cfg: TaskConfig = Tas
     model.save(out_dir / "policy.zip")
     venv.save(str(out_dir / "vecnormalize.pkl"))
     sidecar = {
-        "kind": "low_level_phase_tracker",
-        "ppo_config": config_to_dict(ppo_cfg),
-        "task_config": config_to_dict(task_cfg),
-        "seed": ppo_cfg.seed,
-        "git_commit": commit,
-        "env_steps": int(model.num_timesteps),
-        "wall_time_s": wall,
-        "env_steps_per_s": model.num_timesteps / wall,
+        **run_record("low_level_phase_tracker", ppo_cfg, task_cfg, commit, model.num_timesteps, wall),
         "rollout_collection_s": callback.collect_seconds,
         "collect_env_steps_per_s": model.num_timesteps / max(callback.collect_seconds, 1e-9),
         "training_evaluations": callback.evaluations,
