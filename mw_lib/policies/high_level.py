@@ -5,8 +5,6 @@ observation scaling), `ZeroModulator` (delta_omega = 0), and where the shipped o
 from __future__ import annotations
 
 import dataclasses
-import json
-import pickle
 from pathlib import Path
 
 import numpy as np
@@ -49,20 +47,9 @@ class HighLevelPolicy:
     @classmethod
     def load(cls, folder) -> "HighLevelPolicy":
         """Loads policy.zip, vecnormalize.pkl and (if present) the sidecar policy.json of a folder."""
-        from stable_baselines3 import PPO
+        from mw_lib.policies.registry import read_checkpoint
 
-        folder = Path(folder)
-        for name in ("policy.zip", "vecnormalize.pkl"):
-            if not (folder / name).exists():
-                raise CheckpointError(f"modulator folder {folder} lacks {name}")
-        model = PPO.load(folder / "policy.zip", device="cpu")
-        if model.observation_space.shape != (pm.OBSERVATION_SIZE,):
-            raise CheckpointError(f"{folder / 'policy.zip'} observes {model.observation_space.shape}, "
-                                  f"not the modulator's ({pm.OBSERVATION_SIZE},)")
-        with open(folder / "vecnormalize.pkl", "rb") as fh:
-            vec_normalize = pickle.load(fh)
-        sidecar_path = folder / "policy.json"
-        sidecar = json.loads(sidecar_path.read_text()) if sidecar_path.exists() else {}
+        model, vec_normalize, sidecar = read_checkpoint(folder, "modulator", pm.OBSERVATION_SIZE)
         return cls.from_model(model, vec_normalize, sidecar)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:

@@ -6,8 +6,6 @@
 
 from __future__ import annotations
 
-import json
-import pickle
 from pathlib import Path
 
 import numpy as np
@@ -49,26 +47,15 @@ class LowLevelPolicy:
     @classmethod
     def load(cls, folder, task_config: TaskConfig | None = None) -> "LowLevelPolicy":
         """Loads a policy folder; a periodic checkpoint (no policy.json) needs `task_config`."""
-        from stable_baselines3 import PPO
+        from mw_lib.policies.registry import read_checkpoint
 
         folder = Path(folder)
-        paths = {n: folder / n for n in ("policy.zip", "vecnormalize.pkl", "policy.json")}
-        needed = ("policy.zip", "vecnormalize.pkl") + (() if task_config is not None else ("policy.json",))
-        for name in needed:
-            if not paths[name].exists():
-                raise CheckpointError(f"checkpoint folder {folder} lacks {name}")
-        sidecar = json.loads(paths["policy.json"].read_text()) if paths["policy.json"].exists() else {}
+        model, vec_normalize, sidecar = read_checkpoint(folder, "phase tracker", OBSERVATION_SIZE, ACTION_SIZE,
+                                                        need_sidecar=task_config is None)
         if sidecar:
             task_config = task_config_from_dict(sidecar["task_config"])
-        model = PPO.load(paths["policy.zip"], device="cpu")
-        if model.observation_space.shape != (OBSERVATION_SIZE,) or model.action_space.shape != (ACTION_SIZE,):
-            raise CheckpointError(
-                f"{paths['policy.zip']} has observation {model.observation_space.shape} and action "
-                f"{model.action_space.shape}; the phase tracker needs ({OBSERVATION_SIZE},) and ({ACTION_SIZE},)")
-        with open(paths["vecnormalize.pkl"], "rb") as fh:
-            vec_normalize = pickle.load(fh)
         if vec_normalize.obs_rms.mean.shape != (OBSERVATION_SIZE,):
-            raise CheckpointError(f"{paths['vecnormalize.pkl']} normalizes {vec_normalize.obs_rms.mean.shape} "
+            raise CheckpointError(f"{folder / 'vecnormalize.pkl'} normalizes {vec_normalize.obs_rms.mean.shape} "
                                   f"observations, not ({OBSERVATION_SIZE},)")
         policy = cls.from_model(model, vec_normalize, task_config)
         policy.sidecar = sidecar

@@ -82,3 +82,31 @@ def provenance_table(root: Path = CHECKPOINTS_DIR):
                      "steps_per_s": None if rate is None else round(float(rate)),
                      "commit": commit.removesuffix("-dirty")[:8], "clean_tree": bool(clean)})
     return pd.DataFrame(rows)
+
+
+def read_checkpoint(folder, what: str, observation_size: int, action_size: int | None = None,
+                    need_sidecar: bool = False):
+    """The one loader base of a shipped SB3 policy folder (low and high level alike): checks that
+    policy.zip and vecnormalize.pkl (and, with `need_sidecar`, policy.json) exist, loads the PPO
+    model on the CPU, checks its observation (and action) size, and returns
+    (model, vec_normalize, sidecar dict or {}). `what` names the policy in error messages."""
+    import json
+    import pickle
+
+    from stable_baselines3 import PPO
+
+    folder = Path(folder)
+    needed = ("policy.zip", "vecnormalize.pkl") + (("policy.json",) if need_sidecar else ())
+    for name in needed:
+        if not (folder / name).exists():
+            raise CheckpointError(f"{what} folder {folder} lacks {name}")
+    model = PPO.load(folder / "policy.zip", device="cpu")
+    if model.observation_space.shape != (observation_size,) or (
+            action_size is not None and model.action_space.shape != (action_size,)):
+        raise CheckpointError(f"{folder / 'policy.zip'} has observation {model.observation_space.shape} and "
+                              f"action {model.action_space.shape}; the {what} needs ({observation_size},)"
+                              + (f" and ({action_size},)" if action_size is not None else ""))
+    with open(folder / "vecnormalize.pkl", "rb") as fh:
+        vec_normalize = pickle.load(fh)
+    side = folder / "policy.json"
+    return model, vec_normalize, json.loads(side.read_text()) if side.exists() else {}
