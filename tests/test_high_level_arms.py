@@ -150,3 +150,22 @@ def test_ship_seed_puts_a_run_in_its_arms_folder(tmp_path, monkeypatch):
     assert dest == tmp_path / "checkpoints" / "high_level_paper_reward2_s2"
     side = json.loads((dest / "policy.json").read_text())
     assert f"--out {dest}" in side["command"] and (dest / "progress.csv").exists()
+
+
+@pytest.mark.parametrize("reward", ["rhythm", "reward1"])
+def test_a_paper_arm_task_pays_its_reward_alone_and_applies_the_command_as_it_comes(reward):
+    from tests.test_phase_modulation import ScriptedLowLevel, ZeroLowLevel, steady_bank
+
+    bank = steady_bank()
+    _, mod = arm_configs("paper", reward)
+    mod = dataclasses.replace(mod, segment_seconds=2.0, low_level_randomization=False)
+    task = pm.BatchedPhaseModulation(ZeroLowLevel(), bank, 1, mod)
+    task.low = ScriptedLowLevel(1, phi0_rf=np.array([bank.theta[0]]))
+    task.reset(starts=np.zeros(1, dtype=int))
+    for a in (0.5, -0.2, 0.1):
+        _, r, _, _ = task.step(np.array([a]))
+        # No rate or effort cost, no shaping: the reward is the reward term itself.
+        assert set(task.last_terms) <= {"rhythm", "reward1"}
+        assert r[0] == pytest.approx(task.last_terms[reward][0])
+        # No filter: omega_tilde = 2 pi f_m + bound x action, at once.
+        assert task.omega_tilde[0] == pytest.approx(2 * np.pi * 2.0 + PAPER_DELTA_OMEGA_MAX * a)
