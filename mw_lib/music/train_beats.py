@@ -342,6 +342,25 @@ def select_decoder(model: ActivationModel, val_examples, variant: str, out_dir=N
     return record
 
 
+def ship_chosen(src: Path, variant: str, candidates: list, chosen: str, rule: str, table: str) -> Path:
+    """Copies the chosen model folder to results/checkpoints/beat_tracker/<variant> (unless it is
+    that folder) and records in its sidecar the command that retrains it there (from the full
+    recorded config) and the selection (candidates, the chosen one, the rule, the table)."""
+    import shutil
+
+    dest = CHECKPOINT_DIR / variant
+    if Path(src).resolve() != dest.resolve():
+        if dest.exists():
+            shutil.rmtree(dest)
+        shutil.copytree(src, dest)
+    side_path = dest / "sidecar.json"
+    side = json.loads(side_path.read_text())
+    side["command"] = command_for(BeatTrainConfig(**side["config"]), dest.relative_to(REPO_ROOT))
+    side["selection"] = {"candidates": candidates, "chosen": chosen, "rule": rule, "table": table}
+    side_path.write_text(json.dumps(side, indent=1))
+    return dest
+
+
 def select_model(candidates: dict, variant: str, table_path=None, ship: bool = True) -> dict:
     """Chooses one trained candidate folder per variant by its validation F-measure (the HMM
     decoded with default parameters, as during training), writes the comparison table and,
@@ -349,7 +368,6 @@ def select_model(candidates: dict, variant: str, table_path=None, ship: bool = T
 
     candidates: {name: folder}. Returns {'chosen', 'rows'}.
     """
-    import shutil
 
     rows = []
     for name, folder in candidates.items():
@@ -377,18 +395,8 @@ def select_model(candidates: dict, variant: str, table_path=None, ship: bool = T
             "(data/beat_training/validation.json; HMM at its defaults during this choice).\n\n"
             + df.drop(columns=["folder"]).to_markdown(index=False, floatfmt=".4f") + "\n")
     if ship:
-        dest = CHECKPOINT_DIR / variant
-        if dest.exists():
-            shutil.rmtree(dest)
-        shutil.copytree(best["folder"], dest)
-        side_path = dest / "sidecar.json"
-        side = json.loads(side_path.read_text())
-        # The command that retrains it, from the full recorded config, into its shipped folder.
-        side["command"] = command_for(BeatTrainConfig(**side["config"]), dest.relative_to(REPO_ROOT))
-        side["selection"] = {"candidates": [r["candidate"] for r in rows], "chosen": best["candidate"],
-                             "rule": "highest validation F-measure",
-                             "table": "results/tables/beat_model_selection.md"}
-        side_path.write_text(json.dumps(side, indent=1))
+        ship_chosen(Path(best["folder"]), variant, [r["candidate"] for r in rows], best["candidate"],
+                    "highest validation F-measure", "results/tables/beat_model_selection.md")
     return {"chosen": best["candidate"], "rows": rows}
 
 
@@ -426,7 +434,6 @@ def compare_and_ship(folders: dict, variant: str, table_path, ship: bool = True,
     (`compare_on_validation`) wins. Writes the comparison (csv and md, rows of this variant
     replaced) and, with `ship`, copies the winner to results/checkpoints/beat_tracker/<variant>
     with a sidecar whose `selection` names the table and the rule. Returns {'chosen', 'rows'}."""
-    import shutil
 
     import pandas as pd
 
@@ -454,21 +461,10 @@ def compare_and_ship(folders: dict, variant: str, table_path, ship: bool = True,
         "and threshold chosen for it on that split (train_beats.compare_and_ship).\n\n"
         + df.to_markdown(index=False, floatfmt=".4f") + "\n")
     if ship:
-        dest = CHECKPOINT_DIR / variant
-        src = Path(best["folder"])
-        if src.resolve() != dest.resolve():
-            if dest.exists():
-                shutil.rmtree(dest)
-            shutil.copytree(src, dest)
-        side_path = dest / "sidecar.json"
-        side = json.loads(side_path.read_text())
-        side["command"] = command_for(BeatTrainConfig(**side["config"]), dest.relative_to(REPO_ROOT))
-        side["selection"] = {"candidates": [r["candidate"] for r in rows], "chosen": best["candidate"],
-                             "rule": "highest mean validation F-measure, each candidate with its own "
-                                     "decoder chosen on validation",
-                             "table": str(table_path.with_suffix(".md").relative_to(REPO_ROOT))
-                             if table_path.is_relative_to(REPO_ROOT) else str(table_path)}
-        side_path.write_text(json.dumps(side, indent=1))
+        md = table_path.with_suffix(".md")
+        ship_chosen(Path(best["folder"]), variant, [r["candidate"] for r in rows], best["candidate"],
+                    "highest mean validation F-measure, each candidate with its own decoder chosen on "
+                    "validation", str(md.relative_to(REPO_ROOT)) if md.is_relative_to(REPO_ROOT) else str(md))
     return {"chosen": best["candidate"], "rows": rows}
 
 
