@@ -22,6 +22,7 @@ import numpy as np
 
 from mw_lib.errors import MwError, TempoError
 from mw_lib.evaluation import metrics as analysis
+from mw_lib.music.tempo import DANCE_FMIN_HZ, tempo_to_step_freq
 from mw_lib.tasks import phase_modulation as pm
 # The modulator policies and their checkpoint folders (re-exported here for old callers).
 from mw_lib.policies.high_level import (HIGH_LEVEL_DIRS, PAPER_SEED_DIR, SEED_DIR,  # noqa: F401
@@ -243,7 +244,7 @@ def dance(audio_or_path, sr=None, seconds: float = 20.0, reward: str = "rhythm",
           high_policy=None, low_policy=None, warmup_s: float = WARMUP_S, seed: int = 0,
           record_qpos: bool = False, tracker: str = "ours", truth_beats=None,
           truth_warmup_s: float | None = None) -> DanceResult:
-    """Analyses the music, folds its tempo into [1, 4] Hz, walks the robot to it for `seconds`
+    """Analyses the music, folds its tempo into [DANCE_FMIN_HZ, 4] Hz (`mw_lib.music.tempo`), walks the robot to it for `seconds`
     (at most the audio's length) and scores the footfalls against the (folded) beats.
 
     tracker: 'ours' (the neural offline tracker) or 'classic' (the envelope tracker).
@@ -253,7 +254,7 @@ def dance(audio_or_path, sr=None, seconds: float = 20.0, reward: str = "rhythm",
     Raises AudioError (bad audio), TempoError (no tempo, or one that cannot be folded), MwError
     (too short to score after the warm-up), CheckpointError (no modulator shipped).
     """
-    from mw_lib.music import analyze, tempo_to_step_freq
+    from mw_lib.music import analyze
     from mw_lib.music.audio import get_audio
 
     audio, sr = get_audio(audio_or_path, sr)
@@ -265,7 +266,7 @@ def dance(audio_or_path, sr=None, seconds: float = 20.0, reward: str = "rhythm",
     if tracker not in ("ours", "classic"):
         raise MwError(f"tracker must be 'ours' or 'classic', got {tracker!r}")
     feats = analyze(audio, sr, tracker="neural" if tracker == "ours" else "classic")
-    freq_hz, fold = tempo_to_step_freq(feats.tempo_bpm)
+    freq_hz, fold = tempo_to_step_freq(feats.tempo_bpm, fmin=DANCE_FMIN_HZ)
     if feats.beat_times.size < 2:
         raise TempoError("the analysis found fewer than two beats")
     high_policy = high_policy if high_policy is not None else load_high_level(reward)
@@ -327,8 +328,11 @@ def dance_against_truth(tracks, seconds: float = 20.0, reward: str = "rhythm", t
         return pd.DataFrame(refused)
     high_policy = high_policy if high_policy is not None else load_high_level(reward)
     low_policy = low_policy if low_policy is not None else low_level_for(high_policy)
+    # The same tempo fold as `dance` (double time under DANCE_FMIN_HZ), from the tracked tempo.
     bank = pm.MusicBank.from_tracks([(tid, f.beat_times, min(d, seconds + 1.0))
-                                     for tid, f, d, _ in analysed])
+                                     for tid, f, d, _ in analysed],
+                                    fold=[tempo_to_step_freq(f.tempo_bpm, fmin=DANCE_FMIN_HZ)[1]
+                                          for _, f, _, _ in analysed])
     traces = walk_to_music(high_policy, low_policy, bank, seconds, seed=seed)
     rows = []
     for i, (tid, feats, _, truth) in enumerate(analysed):

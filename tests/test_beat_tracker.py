@@ -385,3 +385,46 @@ def test_building_a_subset_keeps_the_longer_manifest(tmp_path):
     # Two examples from the cache of the full split (rendered into tmp_path when not cached).
     beatdata.build_split("validation", 2, manifest_path=man, cache_dir=tmp_path / "cache", progress=False)
     assert man.read_text() == before
+
+
+# -- the dance's tempo fold (tempo.DANCE_FMIN_HZ) -------------------------------------------------
+def test_ideal_footfall_dt_max_hand_computed():
+    """Tracked beats at 60 BPM against true beats at 120 BPM: stepping once a tracked beat misses
+    every other true beat by half a tracked period (0.5 s); folded into [1.75, 4] Hz (double
+    time) every true beat has a step on it. A 30-ms lag shows as 0.03 s."""
+    from mw_lib.music.evaluate import ideal_footfall_dt_max
+
+    tracked = np.arange(0.0, 20.0, 1.0)
+    truth = np.arange(0.0, 20.0, 0.5)
+    assert ideal_footfall_dt_max(tracked, truth, fmin_hz=1.0) == pytest.approx(0.5)
+    assert ideal_footfall_dt_max(tracked, truth, fmin_hz=1.75) == pytest.approx(0.0, abs=1e-9)
+    assert ideal_footfall_dt_max(tracked + 0.03, tracked, fmin_hz=1.0) == pytest.approx(0.03)
+    assert ideal_footfall_dt_max(tracked[:2], truth, fmin_hz=1.0) == np.inf
+    assert np.isnan(ideal_footfall_dt_max(tracked, truth[truth < 4], fmin_hz=1.0))
+
+
+def test_dance_fmin_is_the_validation_choice():
+    """The constant the dance folds with is the one the validation table chose."""
+    import pandas as pd
+
+    from mw_lib import RESULTS_DIR
+    from mw_lib.music.tempo import DANCE_FMIN_HZ
+
+    table = pd.read_csv(RESULTS_DIR / "tables" / "dance_fold_selection.csv")
+    assert table["chosen"].sum() == 1
+    assert float(table.loc[table["chosen"], "fmin_hz"].iloc[0]) == DANCE_FMIN_HZ
+
+
+def test_music_bank_takes_one_fold_per_track():
+    from mw_lib.music.bank import MusicBank
+
+    tracks = [("a", np.arange(0, 10, 1.0), 10.0), ("b", np.arange(0, 10, 0.5), 10.0)]
+    bank = MusicBank.from_tracks(tracks, fold=[2.0, 1.0])
+    assert list(bank.folds) == [2.0, 1.0]
+    # Both tracks then step at 2 Hz: track a gets a step between its beats (none after its last).
+    steps_a = bank.beat_times[bank.beat_times < 10.0]
+    steps_b = bank.beat_times[bank.beat_times >= 10.0] - 10.0
+    np.testing.assert_allclose(steps_a, np.arange(0.0, 9.01, 0.5))
+    np.testing.assert_allclose(steps_b, np.arange(0.0, 9.51, 0.5))
+    with pytest.raises(ValueError, match="2 folds for 1 tracks"):
+        MusicBank.from_tracks(tracks[:1], fold=[2.0, 1.0])

@@ -32,7 +32,7 @@ def run(args) -> dict:
     import numpy as np
 
     from mw_lib.errors import MwError, TempoError
-    from mw_lib.music import tempo_to_step_freq
+    from mw_lib.music.tempo import DANCE_FMIN_HZ, tempo_to_step_freq
     from mw_lib.music.audio import get_audio
     from mw_lib.music.neural import LOW_CONFIDENCE
 
@@ -91,7 +91,9 @@ def run(args) -> dict:
                         + ", ".join(f"{c['bpm']:.1f} BPM ({c['weight']:.2f})" for c in candidates or []))
         for w in warnings:
             warn(w)
-    freq_hz, fold = tempo_to_step_freq(tempo)
+    # The fold the robot would step at: `dance`'s (double time under DANCE_FMIN_HZ) offline, the
+    # real-time controller's ([1, 4] Hz) online.
+    freq_hz, fold = tempo_to_step_freq(tempo, fmin=1.0 if args.online else DANCE_FMIN_HZ)
     return {"tempo_bpm": float(tempo), "beats": [round(float(b), 4) for b in beats],
             "online": bool(args.online), "tracker": args.tracker, "n_beats": len(beats),
             "freq_hz": freq_hz, "fold": fold, "confidence": confidence,

@@ -66,17 +66,21 @@ class MusicBank:
     @classmethod
     def from_tracks(cls, tracks, fold=None) -> "MusicBank":
         """Builds the bank from [(name, beat_times_s, seconds)]; each track folded by its median tempo
-        (or by `fold` if given)."""
+        into [1, 4] Hz, or by `fold` if given (one power of two for every track, or one per track)."""
         from mw_lib.music import tempo_to_step_freq
         from mw_lib.music.features import beat_phase, smoothed_beat_train, tempo_curve
 
         theta, smooth, freq, beats, starts, frames, folds, names = [], [], [], [], [], [], [], []
         offset = 0
-        for name, beat_times, seconds in tracks:
+        tracks = list(tracks)
+        if fold is not None and np.ndim(fold) > 0 and len(fold) != len(tracks):
+            raise ValueError(f"{len(fold)} folds for {len(tracks)} tracks")
+        for j, (name, beat_times, seconds) in enumerate(tracks):
             bt = np.asarray(beat_times, dtype=float)
             n = int(round(seconds * MUSIC_FPS))
             tempo = 60.0 / float(np.median(np.diff(bt)))
-            k = fold if fold is not None else tempo_to_step_freq(tempo)[1]
+            k = (tempo_to_step_freq(tempo)[1] if fold is None
+                 else float(fold[j]) if np.ndim(fold) > 0 else float(fold))
             steps = fold_beats(bt, k)
             times = np.arange(n) / MUSIC_FPS
             theta.append(beat_phase(steps, times))

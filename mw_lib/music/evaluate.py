@@ -119,6 +119,29 @@ def score_beats(reference, estimated) -> dict:
     return {"f_measure": f, "cmlt": cmlt, "amlt": amlt}
 
 
+def ideal_footfall_dt_max(beats, truth, fmin_hz: float, window_s=(5.0, 18.0)) -> float:
+    """dt_max (s) a robot would reach if its RF foot landed exactly on the tracked beats folded
+    by `tempo_to_step_freq(tempo, fmin=fmin_hz)`: the largest distance from a true beat in
+    `window_s` to its nearest step. It isolates what the tempo fold adds to the dance
+    (the controller itself follows its beats within about 0.01 s, notebook 07), and is cheap
+    enough to score on every validation example. inf when fewer than 3 beats were tracked;
+    NaN when no true beat falls in the window."""
+    from mw_lib.music.bank import fold_beats
+    from mw_lib.music.neural import tempo_of_beats
+    from mw_lib.music.tempo import tempo_to_step_freq
+
+    beats = np.asarray(beats, float)
+    truth = np.asarray(truth, float)
+    truth = truth[(truth >= window_s[0]) & (truth <= window_s[1])]
+    if truth.size == 0:
+        return float("nan")
+    if beats.size < 3:
+        return float("inf")
+    _, fold = tempo_to_step_freq(tempo_of_beats(beats), fmin=fmin_hz)
+    steps = fold_beats(beats, fold)
+    return float(np.max(np.min(np.abs(truth[:, None] - steps[None, :]), axis=1)))
+
+
 def evaluate(tracks, trackers=(OURS_OFFLINE, OURS_ONLINE, LIBROSA)):
     """One row per (track, tracker): metrics, tempo error (%) and seconds per minute of audio.
 

@@ -130,6 +130,15 @@ def refine_tempo(acf: np.ndarray, bpm: float) -> float:
     return 60.0 * FPS / refined
 
 
+# Lowest stepping frequency (Hz) a dance to *tracked* beats folds to (`dance`, `dance_against_truth`):
+# a tracked tempo under 105 BPM is stepped in double time. A tracker that halves the tempo (a
+# reel heard in half time) then still puts a footfall on every true beat, and a right one only
+# adds a step between beats. Chosen on the beat validation split by the ideal-footfall dt_max
+# (`mw_lib.music.train_beats.select_dance_fold`, results/tables/dance_fold_selection.md; a test
+# checks that this value is the table's choice). Known beats (Table I, training) keep fmin 1 Hz.
+DANCE_FMIN_HZ = 1.75
+
+
 def tempo_to_step_freq(tempo_bpm: float, fmin: float = 1.0, fmax: float = 4.0) -> tuple[float, float]:
     """One RF footfall per beat, folded by powers of two into [fmin, fmax] Hz.
 

@@ -342,6 +342,51 @@ def select_decoder(model: ActivationModel, val_examples, variant: str, out_dir=N
     return record
 
 
+DANCE_FOLD_GRID_HZ = (1.0, 1.25, 1.5, 1.75, 2.0)
+DANCE_FOLD_TABLE = RESULTS_DIR / "tables" / "dance_fold_selection.md"
+
+
+def select_dance_fold(val_examples, model: ActivationModel | None = None, grid=DANCE_FOLD_GRID_HZ,
+                      table_path=DANCE_FOLD_TABLE, tol_s: float = 0.06) -> dict:
+    """Chooses `tempo.DANCE_FMIN_HZ`, the lowest stepping frequency of a dance to tracked beats,
+    on the validation split: the shipped offline tracker's beats of every example, folded with
+    each candidate fmin, scored by `evaluate.ideal_footfall_dt_max` (5-18 s: the examples are
+    20 s long); rule: the largest share of examples with dt_max <= tol_s, ties to the lowest
+    fmin (the smallest change). Writes the table (csv + md) when table_path is given."""
+    import pandas as pd
+
+    from mw_lib.music.evaluate import ideal_footfall_dt_max, score_beats
+    from mw_lib.music.neural import decoder_for, hmm_config, load_model
+
+    model = model or load_model("offline")
+    dec = decoder_for("offline", hmm_config("offline"))
+    beats = [dec(model.activations(ex["mel"].astype(np.float32))[:, 0]) for ex in val_examples]
+    truth = [ex["beats"] for ex in val_examples]
+    f = float(np.mean([score_beats(t, b)["f_measure"] for t, b in zip(truth, beats)]))
+    rows = []
+    for fmin in grid:
+        dt = np.array([ideal_footfall_dt_max(b, t, fmin) for b, t in zip(beats, truth)])
+        ok = np.isfinite(dt) | np.isinf(dt)
+        rows.append({"fmin_hz": fmin, "share_dt_max_le_0_06": float(np.mean(dt[ok] <= tol_s)),
+                     "dt_max_s_median": float(np.median(dt[ok])), "n_validation": int(ok.sum()),
+                     "tracker_validation_f": f})
+    best = max(rows, key=lambda r: (round(r["share_dt_max_le_0_06"], 9), -r["fmin_hz"]))
+    for r in rows:
+        r["chosen"] = r is best
+    if table_path is not None:
+        table = pd.DataFrame(rows)
+        table_path = Path(table_path)
+        table_path.parent.mkdir(parents=True, exist_ok=True)
+        table.to_csv(table_path.with_suffix(".csv"), index=False)
+        head = ("Lowest stepping frequency of a dance to tracked beats (`tempo.DANCE_FMIN_HZ`), chosen on "
+                f"the beat validation split ({len(val_examples)} examples, data/beat_training/validation.json) "
+                "with the shipped offline tracker: share of examples whose ideal footfalls (the tracked "
+                "beats folded into [fmin, 4] Hz) are within 0.06 s of every true beat in 5-18 s; ties to "
+                "the lowest fmin (`python -m mw_lib.music.train_beats --select-dance-fold`).\n\n")
+        table_path.write_text(head + table.to_markdown(index=False, floatfmt=".4f") + "\n")
+    return {"chosen_fmin_hz": best["fmin_hz"], "rows": rows}
+
+
 def ship_chosen(src: Path, variant: str, candidates: list, chosen: str, rule: str, table: str) -> Path:
     """Copies the chosen model folder to results/checkpoints/beat_tracker/<variant> (unless it is
     that folder) and records in its sidecar the command that retrains it there (from the full
@@ -499,7 +544,17 @@ def main(argv=None) -> int:
                              "results/checkpoints/beat_tracker/<variant> and write --table")
     parser.add_argument("--table", default=str(RESULTS_DIR / "tables" / "beat_recipe_selection.md"),
                         help="comparison table of --compare (default results/tables/beat_recipe_selection.md)")
+    parser.add_argument("--select-dance-fold", action="store_true",
+                        help="skip training: choose the dance's lowest stepping frequency on "
+                             "validation with the shipped offline tracker; write "
+                             "results/tables/dance_fold_selection.{csv,md}")
     args = parser.parse_args(argv)
+    if args.select_dance_fold:
+        from mw_lib.music import beatdata
+
+        res = select_dance_fold(beatdata.build_split("validation", None, progress=False))
+        print(json.dumps(res))
+        return 0
     if args.compare:
         folders = dict(item.split("=", 1) for item in args.compare)
         res = compare_and_ship({k: Path(v) for k, v in folders.items()}, args.variant, args.table)
