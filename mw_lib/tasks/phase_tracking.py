@@ -65,6 +65,10 @@ _SETTLE_SECONDS = 0.2
 _INIT_JOINT_NOISE = 0.05
 
 
+# How the IMU reads gravity on a slope (DomainRandomization.gravity_reading).
+GRAVITY_READINGS = ("true", "level")
+
+
 @dataclasses.dataclass(frozen=True)
 class DomainRandomization:
     """Per-episode randomization of the simulated robot and its sensing (moderate defaults)."""
@@ -91,9 +95,34 @@ class DomainRandomization:
     """mean time between pushes (s); pushes add a random horizontal base velocity"""
     push_velocity_mps: float = 0.3
     """largest horizontal velocity a push adds (m/s)"""
+    slope_range_deg: tuple = (0.0, 0.0)
+    """uniform slope of the ground (deg), in a uniformly drawn direction: gravity is tilted by the
+    angle (on an infinite plane the same as tilting the floor); (0, 0): level ground, no draw"""
+    gravity_reading: str = "true"
+    """the IMU's gravity direction on a slope: 'true' (the tilted gravity, as an estimator that
+    fuses the accelerometer reads it) or 'level' (as if the ground were level: the trunk's
+    orientation against the ground's normal, off by the slope angle)"""
+
+    def __post_init__(self):
+        if self.gravity_reading not in GRAVITY_READINGS:
+            raise ValueError(f"gravity_reading must be one of {GRAVITY_READINGS}, got {self.gravity_reading!r}")
+        lo, hi = self.slope_range_deg
+        if not 0 <= lo <= hi < 90:
+            raise ValueError(f"slope_range_deg must satisfy 0 <= low <= high < 90, got {self.slope_range_deg}")
 
 
 NO_RANDOMIZATION = DomainRandomization(enabled=False)
+
+
+def world_to_base(quat: np.ndarray, vec: np.ndarray) -> np.ndarray:
+    """Returns R^T v (..., 3): world-frame vectors v in the base frame, R the base-to-world rotation
+    of the base quaternions (w, x, y, z). For v = (0, 0, -1) this is `gravity_in_base`."""
+    w, x, y, z = (quat[..., i] for i in range(4))
+    r = np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+                  np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+                  np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)],
+                 axis=-2)  # (..., 3, 3), rows of R
+    return np.einsum("...ji,...j->...i", r, vec)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -188,6 +217,8 @@ class PhaseTrackingCore:
         self.grf = np.zeros((n_envs, c.N_LEGS))
         self.steps = np.zeros(n_envs, dtype=int)
         self.latency_substeps = np.zeros(n_envs, dtype=int)
+        # Unit direction of gravity in the world frame (tilted on a slope, DomainRandomization).
+        self.gravity_world = np.tile([0.0, 0.0, -1.0], (n_envs, 1))
         self.next_resample = np.zeros(n_envs, dtype=int)
         self.next_push = np.zeros(n_envs, dtype=int)
         self.episode_steps = int(round(config.episode_seconds / c.CONTROL_TIMESTEP))
@@ -326,10 +357,13 @@ class PhaseTrackingCore:
         """Returns the 53-element observations (n, 53) from the latest sensor data (n, nsensor)."""
         L = self.layout
         gyro = L.base_angular_velocity(sensordata)
-        gravity = gravity_in_base(L.base_quaternion(sensordata))
+        dr = self.config.randomization
+        if dr.enabled and dr.gravity_reading == "true" and max(dr.slope_range_deg) > 0:
+            gravity = world_to_base(L.base_quaternion(sensordata), self.gravity_world)
+        else:
+            gravity = gravity_in_base(L.base_quaternion(sensordata))
         q = L.joint_angles(sensordata) - c.HOME_JOINT_POSE
         qd = L.joint_velocities(sensordata)
-        dr = self.config.randomization
         if noise and dr.enabled:
             r = self.random
             gyro = gyro + r.normal(0, dr.gyro_noise, gyro.shape)
@@ -407,6 +441,7 @@ class BatchedPhaseTracking:
         self._nominal_trunk_mass = model.body_mass[self.layout.trunk_body]
         self._nominal_gain = model.actuator_gainprm[:, 0].copy()
         self._nominal_bias = model.actuator_biasprm[:, :3].copy()
+        self._gravity_norm = float(np.linalg.norm(model.opt.gravity))
         self._key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, c.HOME_KEYFRAME)
         # Preallocated rollout outputs (skip_checks requires them).
         self._rollout_out = (np.zeros((n_envs, N_SUBSTEPS, self.nstate)),
@@ -444,6 +479,15 @@ class BatchedPhaseTracking:
         m.body_mass[self.layout.trunk_body] = mass
         m.actuator_gainprm[:, 0] = self._nominal_gain * strength
         m.actuator_biasprm[:, :3] = self._nominal_bias * strength
+        # A slope is drawn only when its range is open, so that runs without one keep their draws.
+        down = np.array([0.0, 0.0, -1.0])
+        if dr.enabled and max(dr.slope_range_deg) > 0:
+            angle = np.deg2rad(r.uniform(*dr.slope_range_deg))
+            azimuth = r.uniform(0.0, 2 * np.pi)
+            down = np.array([np.sin(angle) * np.cos(azimuth), np.sin(angle) * np.sin(azimuth),
+                             -np.cos(angle)])
+        m.opt.gravity[:] = self._gravity_norm * down
+        self.core.gravity_world[i] = down
 
     def _settled_state(self, i: int):
         """Returns (state, sensordata, foot forces) of env i after a settle on the stand targets."""
