@@ -143,3 +143,22 @@ def test_provenance_table_reads_every_sidecar(tmp_path):
     t = provenance_table(tmp_path).set_index("folder")
     assert t.loc["a", "wall_min"] == 2.0 and not t.loc["a", "clean_tree"] and t.loc["a", "commit"] == "abcdef01"
     assert t.loc["b/offline", "steps"] == 50 and t.loc["b/offline", "clean_tree"]
+
+
+def test_report_package_reexports_its_modules_names():
+    # mw_lib/report.py became the package mw_lib/report/ (one module per stage of the report);
+    # `from mw_lib.report import X` still works for every public name of its modules.
+    import pkgutil
+
+    import mw_lib.report as report
+
+    assert not (MW_LIB / "report.py").exists()
+    for info in pkgutil.iter_modules(report.__path__):
+        module = importlib.import_module(f"mw_lib.report.{info.name}")
+        for name, value in vars(module).items():
+            if name.startswith("_") or getattr(value, "__module__", module.__name__) != module.__name__:
+                continue
+            if isinstance(value, type(report)) or name == "annotations":
+                continue
+            assert getattr(report, name, None) is value, f"mw_lib.report.{name} (from {module.__name__})"
+            assert name in report.__all__, name
