@@ -29,6 +29,10 @@ def add_arguments(parser):
     parser.add_argument("--seed", type=int, default=0, help="seed of the frequencies and the world draws")
     parser.add_argument("--episodes-out", default=None, metavar="CSV",
                         help="also write one row per episode to this CSV file")
+    parser.add_argument("--variant-sweep", action="store_true",
+                        help="instead of randomized episodes: frequency tracking at the paper's six "
+                             "frequencies on models that each differ in one contact or actuator "
+                             "parameter (mw_lib.evaluation.model_variants.VARIANTS)")
 
 
 def run(args) -> dict:
@@ -46,6 +50,16 @@ def run(args) -> dict:
     if args.batch_size < 1:
         raise MwError(f"--batch-size must be at least 1, got {args.batch_size}")
     policy = load_low_level(args.policy, args.checkpoint)
+    if args.variant_sweep:
+        from mw_lib.evaluation.model_variants import variant_sweep
+
+        table = variant_sweep(policy, seconds=args.seconds, warmup_s=args.warmup, seed=args.seed,
+                              progress=not args.json)
+        if args.episodes_out:
+            Path(args.episodes_out).parent.mkdir(parents=True, exist_ok=True)
+            table.to_csv(args.episodes_out, index=False)
+        return {"variants": table.to_dict(orient="records"), "policy": args.policy,
+                "seconds": args.seconds, "seed": args.seed}
     dr = rb.randomization_set(args.randomization, policy)
     table = rb.robustness_episodes(policy, dr, args.episodes, seconds=args.seconds, vx_mps=args.vx,
                                    freq_range_hz=(lo, hi), seed=args.seed, batch_size=args.batch_size,

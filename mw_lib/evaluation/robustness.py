@@ -45,6 +45,10 @@ SLOPE_MAX_DEG = 6.0
 SLOPE = DomainRandomization(slope_range_deg=(0.0, SLOPE_MAX_DEG), gravity_reading="true", **_QUIET)
 SLOPE_LEVEL = DomainRandomization(slope_range_deg=(0.0, SLOPE_MAX_DEG), gravity_reading="level", **_QUIET)
 RANDOMIZATION_SETS = ("train", "wide", "slope", "slope-level")
+# Seeds of the episode draws: choices (checkpoints, training changes) are made on validation
+# draws; the test draws are run once per shipped policy (docs/protocols.md, what chose what).
+VALIDATION_SEED = 1
+TEST_SEED = 2026
 
 
 def randomization_set(name: str, policy=None) -> DomainRandomization:
