@@ -114,3 +114,14 @@ def test_robustness_command_refuses_bad_input():
     proc = subprocess.run([sys.executable, "-m", "mw_lib", "robustness", "--freq-range", "3", "9", "--json"],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 3 and "trained range" in proc.stderr
+
+
+def test_mixed_gravity_reading_draws_both_per_episode():
+    dr = dataclasses.replace(rb.SLOPE, slope_range_deg=(6.0, 6.0), gravity_reading="mixed")
+    env = BatchedPhaseTracking(16, dataclasses.replace(TaskConfig(), randomization=dr), seed=2)
+    env.reset()
+    flags = env.core.reads_true_gravity
+    assert 0 < flags.sum() < 16
+    quat = env.layout.base_quaternion(env.sensordata)
+    expected = np.where(flags[:, None], world_to_base(quat, env.core.gravity_world), gravity_in_base(quat))
+    np.testing.assert_allclose(env.observe(noise=False)[:, 3:6], expected, atol=1e-12)

@@ -66,7 +66,7 @@ _INIT_JOINT_NOISE = 0.05
 
 
 # How the IMU reads gravity on a slope (DomainRandomization.gravity_reading).
-GRAVITY_READINGS = ("true", "level")
+GRAVITY_READINGS = ("true", "level", "mixed")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -101,7 +101,8 @@ class DomainRandomization:
     gravity_reading: str = "true"
     """the IMU's gravity direction on a slope: 'true' (the tilted gravity, as an estimator that
     fuses the accelerometer reads it) or 'level' (as if the ground were level: the trunk's
-    orientation against the ground's normal, off by the slope angle)"""
+    orientation against the ground's normal, off by the slope angle); 'mixed': one of the two per
+    episode, with equal probability (training for both)"""
 
     def __post_init__(self):
         if self.gravity_reading not in GRAVITY_READINGS:
@@ -219,6 +220,8 @@ class PhaseTrackingCore:
         self.latency_substeps = np.zeros(n_envs, dtype=int)
         # Unit direction of gravity in the world frame (tilted on a slope, DomainRandomization).
         self.gravity_world = np.tile([0.0, 0.0, -1.0], (n_envs, 1))
+        # Whether each environment's IMU reads that true gravity (else the ground's normal).
+        self.reads_true_gravity = np.full(n_envs, config.randomization.gravity_reading != "level")
         self.next_resample = np.zeros(n_envs, dtype=int)
         self.next_push = np.zeros(n_envs, dtype=int)
         self.episode_steps = int(round(config.episode_seconds / c.CONTROL_TIMESTEP))
@@ -358,10 +361,11 @@ class PhaseTrackingCore:
         L = self.layout
         gyro = L.base_angular_velocity(sensordata)
         dr = self.config.randomization
-        if dr.enabled and dr.gravity_reading == "true" and max(dr.slope_range_deg) > 0:
-            gravity = world_to_base(L.base_quaternion(sensordata), self.gravity_world)
-        else:
-            gravity = gravity_in_base(L.base_quaternion(sensordata))
+        quat = L.base_quaternion(sensordata)
+        gravity = gravity_in_base(quat)
+        if dr.enabled and max(dr.slope_range_deg) > 0:
+            gravity = np.where(self.reads_true_gravity[:, None],
+                               world_to_base(quat, self.gravity_world), gravity)
         q = L.joint_angles(sensordata) - c.HOME_JOINT_POSE
         qd = L.joint_velocities(sensordata)
         if noise and dr.enabled:
@@ -486,6 +490,8 @@ class BatchedPhaseTracking:
             azimuth = r.uniform(0.0, 2 * np.pi)
             down = np.array([np.sin(angle) * np.cos(azimuth), np.sin(angle) * np.sin(azimuth),
                              -np.cos(angle)])
+            if dr.gravity_reading == "mixed":
+                self.core.reads_true_gravity[i] = r.random() < 0.5
         m.opt.gravity[:] = self._gravity_norm * down
         self.core.gravity_world[i] = down
 
