@@ -3,6 +3,8 @@
 `evaluate_frequency_tracking(policy, freqs_hz, vx_mps=0.8, seconds, warmup_s)` runs one robot per
 commanded frequency (in one batch, no domain randomization), records G_RF, base height and
 velocity at 500 Hz, and returns the per-frequency metrics of the paper's Fig. 6 and 7.
+`frequency_tracking_by_source` runs it for each G source (notebook 05) into one data frame, and
+`source_tracking_metrics` reduces that table to the worst case per source.
 """
 
 from __future__ import annotations
@@ -112,6 +114,45 @@ def evaluate_frequency_tracking(policy, freqs_hz=PAPER_FREQS_HZ, vx_mps=PAPER_VX
            "vx_mps": vx_mps, "seconds": seconds, "warmup_s": warmup_s, "seed": seed}
     if with_traces:
         out["traces"] = traces
+    return out
+
+
+# Columns of `frequency_tracking_by_source` after 'grf_source' (keys of the per-frequency metrics).
+SOURCE_TABLE_COLUMNS = ("freq_hz_cmd", "freq_hz_measured", "deviation_mean_hz", "deviation_var",
+                        "n_cycles", "speed_mps", "base_height_mean_m", "base_height_range_m", "fell")
+
+
+def frequency_tracking_by_source(policies: dict, freqs_hz=PAPER_FREQS_HZ, vx_mps=PAPER_VX_MPS,
+                                 seconds=20.0, warmup_s=3.0, seed=0, progress=True):
+    """Runs the Fig. 6 protocol (`evaluate_frequency_tracking`) for each policy of `policies`
+    ({grf_source: policy}, in order), each with the G source its key names.
+
+    Returns (table, traces): a DataFrame with one row per (source, frequency) and the columns
+    'grf_source' and SOURCE_TABLE_COLUMNS, and {grf_source: the `rollout_low_level` traces}.
+    `progress`: a tqdm bar over the sources.
+    """
+    import pandas as pd
+    from tqdm.auto import tqdm
+
+    rows, traces = [], {}
+    for source, policy in tqdm(policies.items(), desc="G sources", disable=not progress):
+        ev = evaluate_frequency_tracking(policy, freqs_hz, vx_mps=vx_mps, seconds=seconds,
+                                         warmup_s=warmup_s, grf_source=source, seed=seed)
+        traces[source] = ev["traces"]
+        rows += [{"grf_source": source, **{k: r[k] for k in SOURCE_TABLE_COLUMNS}}
+                 for r in ev["per_freq"]]
+    return pd.DataFrame(rows, columns=["grf_source", *SOURCE_TABLE_COLUMNS]), traces
+
+
+def source_tracking_metrics(table) -> dict:
+    """Returns, for each G source of a `frequency_tracking_by_source` table (in its order),
+    '{source}_max_abs_deviation_hz' (the worst |mean deviation| over the frequencies),
+    '{source}_max_deviation_var' and '{source}_falls'."""
+    out = {}
+    for source, sel in table.groupby("grf_source", sort=False):
+        out[f"{source}_max_abs_deviation_hz"] = float(sel["deviation_mean_hz"].abs().max())
+        out[f"{source}_max_deviation_var"] = float(sel["deviation_var"].max())
+        out[f"{source}_falls"] = int(sel["fell"].sum())
     return out
 
 

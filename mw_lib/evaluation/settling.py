@@ -27,11 +27,16 @@ trot error e(t) is the largest of the three errors' magnitudes. The
 gait is a steady trot from the first time e stays below `TROT_TOLERANCE_RAD` for `TROT_HOLD_S`
 seconds without a break; that time, counted from the walk command, is the settle time (NaN if no
 such stretch completes within the run).
+
+`settling_by_source` runs the experiment for each (G source, initial mode) of notebook 05 and
+returns the per-frequency summary as a data frame; `settling_metrics` reduces its runs to the
+median settle time and the share settled per (source, initial).
 """
 
 from __future__ import annotations
 
 import dataclasses
+from itertools import product
 
 import numpy as np
 
@@ -44,6 +49,9 @@ TROT_TOLERANCE_RAD = np.pi / 4
 TROT_HOLD_S = 1.0
 # Ways of starting the oscillators at the walk command.
 INITIAL_MODES = ("M", "stand")
+# Columns of the `summarize` rows (and of the `settling_by_source` table).
+SUMMARY_COLUMNS = ("grf_source", "initial", "freq_hz", "runs", "settled_share", "settle_median_s",
+                   "settle_max_s", "fell")
 
 
 def _angle(x):
@@ -185,3 +193,41 @@ def summarize(result: dict) -> list:
                      "settle_max_s": float(np.max(s[ok])) if ok.any() else float("nan"),
                      "fell": int(result["fell"][sel].sum())})
     return rows
+
+
+def settling_by_source(policies: dict, freqs_hz, vx_mps: float = 0.8, initial_modes=INITIAL_MODES,
+                       n_seeds: int = 4, stand_s: float = 1.0, seconds: float = 8.0, seed: int = 0,
+                       progress: bool = True):
+    """Runs `settling_experiment` for every (G source, initial mode), sources outermost: each
+    policy of `policies` ({grf_source: policy}) with the G source its key names, `n_seeds` robots
+    per frequency of `freqs_hz`, the same `seed` for every run.
+
+    Returns (table, results): a DataFrame of the `summarize` rows of every run (SUMMARY_COLUMNS:
+    one row per (source, initial, frequency)) and the list of `settling_experiment` results in
+    run order (for `mw_lib.plots.grf.settling` and `settling_metrics`). `progress`: a tqdm bar
+    over the runs.
+    """
+    import pandas as pd
+    from tqdm.auto import tqdm
+
+    results, rows = [], []
+    runs = list(product(policies, initial_modes))
+    for source, initial in tqdm(runs, desc="settling runs", disable=not progress):
+        res = settling_experiment(policies[source], freqs_hz, vx_mps=vx_mps, initial=initial,
+                                  n_seeds=n_seeds, stand_s=stand_s, seconds=seconds,
+                                  grf_source=source, seed=seed)
+        results.append(res)
+        rows += summarize(res)
+    return pd.DataFrame(rows, columns=list(SUMMARY_COLUMNS)), results
+
+
+def settling_metrics(results: list) -> dict:
+    """Returns 'settle_{source}_{initial}_median_s' (the median settle time of the robots that
+    settled; NaN if none did) and '..._settled_share' for each `settling_experiment` result."""
+    out = {}
+    for res in results:
+        key = f"settle_{res['grf_source']}_{res['initial']}"
+        s = res["settle_s"]
+        out[key + "_median_s"] = float(np.nanmedian(s)) if np.isfinite(s).any() else float("nan")
+        out[key + "_settled_share"] = float(np.isfinite(s).mean())
+    return out

@@ -66,10 +66,12 @@ import numpy as np
 import pandas as pd
 from IPython.display import display
 
+from mw_lib.evaluation import grf_sources
 from mw_lib.evaluation import settling as gait_settling
-from mw_lib.evaluation.frequency_tracking import PAPER_FREQS_HZ, evaluate_frequency_tracking
+from mw_lib.evaluation.frequency_tracking import (PAPER_FREQS_HZ, frequency_tracking_by_source,
+                                                  source_tracking_metrics)
 from mw_lib.plots import grf as grf_plots
-from mw_lib.policies.grf_estimator import collect_dataset, rollout_predictions
+from mw_lib.policies.grf_estimator import rollout_predictions
 from mw_lib.policies.registry import load_low_level, low_level_dir
 from mw_lib.runner import output_dir, record_metrics
 
@@ -109,15 +111,7 @@ if TRAIN:
         fine_tune(source, low_level_dir("sim"), folders[source], ppo_cfg, final_eval=not SMOKE, quiet=True)
 policies = {s: load_low_level(s, folders[s]) for s in SOURCES}
 estimator = policies["predicted"].grf_estimator
-rows = []
-for s, p in policies.items():
-    sc = p.sidecar
-    rows.append({"policy": s, "grf_source": p.task_config.grf_source, "env_steps": sc.get("env_steps"),
-                 "wall_time_min": sc.get("wall_time_s", float("nan")) / 60,
-                 "env_steps_per_s": sc.get("env_steps_per_s"),
-                 "fine_tuned_from": (sc.get("fine_tuned_from") or {}).get("folder", "-"),
-                 "git_commit": sc.get("git_commit")})
-display(pd.DataFrame(rows))
+display(grf_sources.policy_table(policies))
 
 # %% [markdown]
 # ## The curriculum
@@ -154,30 +148,11 @@ if len(curriculum):
 # policy it was not trained with). The MSE is against the simulator's G of the same reading.
 # Two baselines put the number in scale: the constant 0.25, and "contact x c", which predicts a
 # single value c for every foot whose switch is closed (c fitted on the held-out data itself, so it
-# is the best any contact-only rule of that form can do).
+# is the best any contact-only rule of that form can do). `mw_lib.evaluation.grf_sources.heldout_mse`
+# collects the rollouts and scores the estimator and the baselines.
 
 # %%
-def mse_rows(name, data):
-    x, y = data["inputs"], data["targets"]
-    pred = estimator(x)
-    contact = x[:, 24:28]
-    c_best = float((y * contact).sum() / max(contact.sum(), 1))
-    row = {"rollouts_of": name, "samples": len(y),
-           "mse_estimator": float(np.mean((pred - y) ** 2)),
-           "mse_constant_0.25": float(np.mean((0.25 - y) ** 2)),
-           "mse_contact_x_c": float(np.mean((c_best * contact - y) ** 2)),
-           "r2_estimator": float(1 - np.mean((pred - y) ** 2) / np.var(y))}
-    for leg, leg_name in enumerate(("RF", "LF", "RH", "LH")):
-        row[f"mse_{leg_name}"] = float(np.mean((pred[:, leg] - y[:, leg]) ** 2))
-    return row
-
-heldout = {
-    "predicted policy, G_pred (rho = 1)": collect_dataset(policies["predicted"], HELDOUT_ENVS, HELDOUT_SECONDS,
-                                                         seed=1000 + SEED, history_steps=estimator.history_steps),
-    "sim policy, G_sim": collect_dataset(policies["sim"], HELDOUT_ENVS, HELDOUT_SECONDS, seed=1000 + SEED,
-                                         history_steps=estimator.history_steps),
-}
-mse_table = pd.DataFrame([mse_rows(k, v) for k, v in heldout.items()])
+mse_table = grf_sources.heldout_mse(policies, estimator, HELDOUT_ENVS, HELDOUT_SECONDS, seed=1000 + SEED)
 save_table(mse_table, "05_estimator_mse")
 metrics["estimator_heldout_mse"] = float(mse_table["mse_estimator"].iloc[0])
 metrics["estimator_heldout_mse_sim_policy"] = float(mse_table["mse_estimator"].iloc[1])
@@ -199,26 +174,20 @@ save(axes[0].figure, "05_grf_prediction_trace.png")
 # edges of the simulated G_RF (the real foot, whatever fed the oscillators); the deviation is
 # measured after a 3-s warm-up. Each policy runs with the G source it was trained with. The paper
 # reports mean deviations under 0.05 Hz and variances under 0.01 for its (sim-fed) policy.
+# `mw_lib.evaluation.frequency_tracking.frequency_tracking_by_source` runs the protocol per source.
 
 # %%
-evals = {s: evaluate_frequency_tracking(policies[s], PAPER_FREQS_HZ, seconds=FIG6_SECONDS, warmup_s=3.0,
-                                       grf_source=s, seed=SEED) for s in SOURCES}
-axes = grf_plots.grf_rf_by_source({s: e["traces"] for s, e in evals.items()}, freq_hz=2.0,
+table, fig6_traces = frequency_tracking_by_source(policies, PAPER_FREQS_HZ, seconds=FIG6_SECONDS,
+                                                  warmup_s=3.0, seed=SEED)
+axes = grf_plots.grf_rf_by_source(fig6_traces, freq_hz=2.0,
                                   n_samples=min(2500, int((FIG6_SECONDS - 3.0) / 0.002)))
 save(axes[0].figure, "05_fig6a_grf_rf_by_source.png")
-ax = grf_plots.deviation_by_source({s: e["per_freq"] for s, e in evals.items()})
+rows_by_source = {s: g.to_dict("records") for s, g in table.groupby("grf_source", sort=False)}
+ax = grf_plots.deviation_by_source(rows_by_source)
 ax.set_title("frequency deviation per G source (x: fell)", fontsize=9)
 save(ax.figure, "05_fig6b_deviation_by_source.png")
-table = pd.DataFrame([{"grf_source": s, **{k: r[k] for k in ("freq_hz_cmd", "freq_hz_measured", "deviation_mean_hz",
-                                                            "deviation_var", "n_cycles", "speed_mps",
-                                                            "base_height_mean_m", "base_height_range_m", "fell")}}
-                      for s, e in evals.items() for r in e["per_freq"]])
 save_table(table, "05_frequency_tracking_by_source")
-for s in SOURCES:
-    sel = table[table.grf_source == s]
-    metrics[f"{s}_max_abs_deviation_hz"] = float(sel["deviation_mean_hz"].abs().max())
-    metrics[f"{s}_max_deviation_var"] = float(sel["deviation_var"].max())
-    metrics[f"{s}_falls"] = int(sel["fell"].sum())
+metrics.update(source_tracking_metrics(table))
 
 # %% [markdown]
 # ## Settling into a trot from standing
@@ -240,29 +209,17 @@ for s in SOURCES:
 # The robots keep the task's physical randomization and sensor noise (no pushes), so runs differ.
 # With G = 0.25 there is no feedback, all four oscillators obey the same equation, and the relative
 # phases they start with never change: without intervention that policy can never trot.
+# `mw_lib.evaluation.settling.settling_by_source` runs every (source, initial phases) pair.
 
 # %%
-from itertools import product
-
-from tqdm.auto import tqdm
-
-settle_results, settle_rows = [], []
-for s, initial in tqdm(list(product(SOURCES, gait_settling.INITIAL_MODES)), desc="settling runs"):
-    res = gait_settling.settling_experiment(policies[s], SETTLE_FREQS_HZ, vx_mps=0.8, initial=initial,
-                                            n_seeds=SETTLE_SEEDS, stand_s=STAND_SECONDS,
-                                            seconds=SETTLE_SECONDS, grf_source=s, seed=SEED)
-    settle_results.append(res)
-    settle_rows += gait_settling.summarize(res)
+settle_table, settle_results = gait_settling.settling_by_source(
+    policies, SETTLE_FREQS_HZ, vx_mps=0.8, n_seeds=SETTLE_SEEDS, stand_s=STAND_SECONDS,
+    seconds=SETTLE_SECONDS, seed=SEED)
 ax_curve, ax_bar = grf_plots.settling(settle_results)
 ax_curve.set_title("median (and quartiles) of the trot error over all runs", fontsize=9)
 save(ax_curve.figure, "05_settling.png")
-settle_table = pd.DataFrame(settle_rows)
 save_table(settle_table, "05_settling")
-for res in settle_results:
-    key = f"settle_{res['grf_source']}_{res['initial']}"
-    s = res["settle_s"]
-    metrics[key + "_median_s"] = float(np.nanmedian(s)) if np.isfinite(s).any() else float("nan")
-    metrics[key + "_settled_share"] = float(np.isfinite(s).mean())
+metrics.update(gait_settling.settling_metrics(settle_results))
 
 # %%
 path = record_metrics("05_grf_estimator", metrics, SMOKE)

@@ -58,11 +58,10 @@ import pandas as pd
 from mw_lib import rhythm
 from mw_lib.errors import CheckpointError
 from mw_lib.music import standin_track
-from mw_lib.music.features import beat_phase
-from mw_lib.realtime import run_realtime
+from mw_lib.realtime import experiments as rt_experiments
 from mw_lib.realtime import plots as rt_plots
+from mw_lib.realtime import run_realtime
 from mw_lib.realtime.audio import add_noise_bursts
-from mw_lib.realtime.music import follow
 from mw_lib.realtime.timing import machine_load
 from mw_lib.runner import output_dir, record_metrics
 
@@ -100,15 +99,7 @@ others = subprocess.run(["pgrep", "-af", "mw_lib.train"], capture_output=True, t
 timing_run = run_realtime(audio, sr, seconds=TIMING_SECONDS, clock="wall", high_policy=high,
                           low_policy=low, reference_beats=beats, warmup_s=WARMUP_S, seed=SEED)
 T = timing_run["timing"]
-rows = []
-for name, label in rt_plots.TIMING_COMPONENTS:
-    r = T[name]
-    if r["median_s"] is None:
-        continue
-    rows.append({"component": label, "calls": r["count"], "budget_ms": 1e3 * r["budget_s"],
-                 "median_ms": 1e3 * r["median_s"], "p99_ms": 1e3 * r["p99_s"], "max_ms": 1e3 * r["max_s"],
-                 "over_budget": r["over_budget"], "p99_of_budget": r["budget_fraction_p99"]})
-timing_table = pd.DataFrame(rows).set_index("component")
+timing_table = rt_experiments.timing_table(T)
 timing_table.to_csv(TABLE_DIR / "realtime_timing.csv")
 (TABLE_DIR / "realtime_timing.md").write_text(timing_table.to_markdown(floatfmt=".4g"))
 print(f"real-time factor {T['real_time_factor']:.4f}, deadline misses {T['deadline_misses']} of "
@@ -147,26 +138,11 @@ print(f"unthrottled real-time factor {sim_run['timing']['real_time_factor']:.2f}
 # the music is in then, and the metrics start `SWEEP_WARMUP_S` later, when the modulator has pulled
 # the footfalls onto the beats (a start half a cycle off can take 4-5 s). Left: the mean signed
 # error of the phase the high level used (in seconds; negative = behind the music). Right: Δt_max
-# of the footfalls.
+# of the footfalls. The runs are `mw_lib.realtime.experiments.latency_sweep`.
 
 # %%
-rows = []
-for track in SWEEP_TRACKS:
-    audio_t, sr_t, beats_t = standin_track(track)
-    for lat in SWEEP_LATENCIES_MS:
-        for comp in (True, False):
-            if lat == 0 and not comp:
-                rows.append({**rows[-1], "compensate": False})  # identical at zero latency
-                continue
-            r = run_realtime(audio_t, sr_t, seconds=SWEEP_SECONDS, latency_s=lat / 1e3, compensate=comp,
-                             clock="sim", high_policy=high, low_policy=low, reference_beats=beats_t,
-                             warmup_s=SWEEP_WARMUP_S, seed=SEED)
-            rows.append({"track": track, "latency_ms": lat, "compensate": comp, "dt_max_s": r["dt_max_s"],
-                         "dt_mean_s": r["dt_mean_s"], "beat_f_measure": r["beat_f_measure"],
-                         "music_phase_error_signed_s": r["music_phase_error_signed_s"],
-                         "music_phase_error_rad": r["music_phase_error_rad"], "fell": r["fell"],
-                         "tempo_bpm": r["tempo_bpm"]})
-sweep = pd.DataFrame(rows)
+sweep = rt_experiments.latency_sweep(high, low, SWEEP_TRACKS, SWEEP_LATENCIES_MS, seconds=SWEEP_SECONDS,
+                                     warmup_s=SWEEP_WARMUP_S, seed=SEED)
 sweep.to_csv(TABLE_DIR / "realtime_latency.csv", index=False)
 (TABLE_DIR / "realtime_latency.md").write_text(sweep.to_markdown(index=False, floatfmt=".4g"))
 sweep.pivot_table(index=["track", "latency_ms"], columns="compensate",
@@ -193,33 +169,18 @@ fig.savefig(FIG_DIR / "realtime_latency.png", dpi=150)
 # a shorter 4-s window reacts faster to tempo changes but a burst then knocks single estimates to
 # other metrical levels (about 50, 63 or 215 BPM) — which the median removes when they are isolated.
 # The tracker alone first (estimates off by more than 4 %, the share of 20-Hz inferences whose phase
-# is more than 0.5 rad off the true beats), then the robot walking to the same audio.
+# is more than 0.5 rad off the true beats: `mw_lib.realtime.experiments.median_filter_tracker`), then
+# the robot walking to the same audio (`median_filter_robot`).
 
 # %%
 from mw_lib.music import synthesize_track
 
 clean, sr_b, beats_b = synthesize_track(120.0, BURST_SECONDS, seed=7, style="house")
-follow_runs, rows = {}, []
-for burst_s in BURST_DURATIONS_S:
-    noisy_b = add_noise_bursts(clean, sr_b, BURST_TIMES_S, duration_s=burst_s, amplitude=1.0, seed=SEED)
-    for tracker, window in (("classic", 8.0), ("classic", BURST_WINDOW_S), ("ours", None)):
-        for m in (1, 5):
-            kw = {"window_s": window} if window else {}
-            fol, queries = follow(noisy_b, sr_b, BURST_SECONDS, median_of=m, tracker=tracker, **kw)
-            est = fol.tracker.estimates
-            tempo = np.array([e.tempo_bpm for e in est])
-            now = np.array([n for n, _ in queries])
-            err = np.angle(np.exp(1j * (np.array([q.theta for _, q in queries]) - beat_phase(beats_b, now))))
-            if tracker == "classic" and window == BURST_WINDOW_S and burst_s == BURST_DURATIONS_S[0]:
-                follow_runs[m] = {"heard_s": np.array([e.heard_s for e in est]), "tempo_bpm": tempo,
-                                  "query_now": now, "phase_error_rad": err}
-            rows.append({"tracker": tracker, "burst_s": burst_s, "window_s": window, "median_of": m, "estimates": len(est),
-                         "estimates_off_4pct": int(np.sum(np.abs(tempo - 120.0) > 4.8)),
-                         "tempo_min_bpm": tempo.min(), "tempo_max_bpm": tempo.max(),
-                         "phase_off_0.5rad_share": float(np.mean(np.abs(err) > 0.5)),
-                         "phase_error_mean_rad": float(np.abs(err).mean())})
+median_table, follow_runs = rt_experiments.median_filter_tracker(
+    clean, sr_b, beats_b, 120.0, BURST_TIMES_S, BURST_DURATIONS_S, short_window_s=BURST_WINDOW_S,
+    seconds=BURST_SECONDS, seed=SEED)
 noisy = add_noise_bursts(clean, sr_b, BURST_TIMES_S, duration_s=BURST_DURATIONS_S[0], amplitude=1.0, seed=SEED)
-median_table = pd.DataFrame(rows).set_index(["burst_s", "window_s", "median_of"])
+median_table = median_table.set_index(["burst_s", "window_s", "median_of"])
 median_table.round(3)
 
 # %%
@@ -230,16 +191,9 @@ fig.tight_layout()
 fig.savefig(FIG_DIR / "realtime_median_filter.png", dpi=150)
 
 # %%
-robot_rows = []
-for m in (1, 5):
-    r = run_realtime(noisy, sr_b, seconds=BURST_SECONDS, clock="sim", high_policy=high, low_policy=low,
-                     reference_beats=beats_b, warmup_s=WARMUP_S, seed=SEED, median_of=m,
-                     tracker_window_s=BURST_WINDOW_S, tracker="classic", return_traces=True)
-    f = r["traces"]["step_freq_hz"]
-    robot_rows.append({"median_of": m, "dt_max_s": r["dt_max_s"], "dt_mean_s": r["dt_mean_s"],
-                       "beat_f_measure": r["beat_f_measure"], "omega_std": r["omega_std"],
-                       "step_freq_range_hz": float(np.ptp(f)) if f.size else None, "fell": r["fell"]})
-robot_median = pd.DataFrame(robot_rows).set_index("median_of")
+robot_median = rt_experiments.median_filter_robot(noisy, sr_b, beats_b, high, low, seconds=BURST_SECONDS,
+                                                  window_s=BURST_WINDOW_S, warmup_s=WARMUP_S,
+                                                  seed=SEED).set_index("median_of")
 median_table.to_csv(TABLE_DIR / "realtime_median_filter.csv")
 (TABLE_DIR / "realtime_median_filter.md").write_text(median_table.to_markdown(floatfmt=".4g"))
 robot_median.to_csv(TABLE_DIR / "realtime_median_filter_robot.csv")
