@@ -20,6 +20,9 @@ TABLE1 = {
 }
 # Table I's tracks and their tempos (BPM, AIST++ mLO1, mJS4, mJB1).
 TABLE1_BPM = {"mLO1": 89.6, "mJS4": 120.0, "mJB1": 181.8}
+# The paper's three tracks (Table I, Fig. 8), in its order: their stand-ins are held out of the
+# modulator's training (`mw_lib.music.training_music`).
+TABLE1_IDS = ("mLO1", "mJS4", "mJB1")
 # Section IV-C: oscillators 1000 Hz, low level and GRF estimator 100 Hz, high level 20 Hz.
 RATES_HZ = {"oscillator": 1000, "low_level": 100, "high_level": 20}
 

@@ -26,3 +26,4 @@ def test_the_papers_numbers_have_one_home():
     assert ft.PAPER_FREQS_HZ is paper.TEST_FREQS_HZ and ft.PAPER_VX_MPS == paper.TEST_VX_MPS == pm.VX_MPS
     assert standins.PAPER_TEMPOS is paper.TABLE1_BPM
     assert set(paper.TABLE1) == {(t, r) for t in paper.TABLE1_BPM for r in conventions.REWARDS}
+    assert paper.TABLE1_IDS == tuple(paper.TABLE1_BPM)  # the three tracks, in the paper's order

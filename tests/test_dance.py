@@ -1,4 +1,5 @@
-"""The `dance` command and the rhythm evaluation (mw_lib/rhythm.py, DESIGN.md sections 5 and 7)."""
+"""The `dance` command and the rhythm evaluation (mw_lib/evaluation/dance.py and
+mw_lib/evaluation/rhythm.py, DESIGN.md sections 5 and 7)."""
 
 import json
 import shutil
@@ -8,13 +9,17 @@ import sys
 import numpy as np
 import pytest
 
-from mw_lib import REPO_ROOT, cli, rhythm
+from mw_lib import REPO_ROOT, cli
 from mw_lib.errors import AudioError, MwError
+from mw_lib.evaluation.dance import dance
+from mw_lib.evaluation.rhythm import TRUTH_WARMUP_S, score_against_truth
+from mw_lib.paper import TABLE1_IDS
+from mw_lib.policies.high_level import HIGH_LEVEL_DIRS, ZeroModulator
 from mw_lib.tasks.phase_tracking import TaskConfig
 
 DANCE_KEYS = ("tempo_bpm", "freq_hz", "fold", "dt_max_s", "dt_mean_s", "beat_f_measure", "omega_std",
               "fell", "music_beats", "kinematic_beats")
-SHIPPED = rhythm.HIGH_LEVEL_DIRS["rhythm"] / "policy.zip"
+SHIPPED = HIGH_LEVEL_DIRS["rhythm"] / "policy.zip"
 needs_shipped = pytest.mark.skipif(
     not SHIPPED.exists(), reason=f"the rhythm modulator is not shipped yet ({SHIPPED} missing; "
                                  "train it with notebook 06)")
@@ -42,8 +47,8 @@ def clean_120(tmp_path_factory):
 
 def test_dance_pipeline_reports_every_key(clean_120):
     path, beats = clean_120
-    result = rhythm.dance(path, seconds=7.0, high_policy=rhythm.ZeroModulator(),
-                          low_policy=ZeroLowLevel(), warmup_s=3.0)
+    result = dance(path, seconds=7.0, high_policy=ZeroModulator(),
+                   low_policy=ZeroLowLevel(), warmup_s=3.0)
     out = cli._to_jsonable(result.as_dict())
     for key in DANCE_KEYS:
         assert key in out, key
@@ -56,9 +61,9 @@ def test_dance_pipeline_reports_every_key(clean_120):
 
 def test_dance_rejects_bad_input(tmp_path, clean_120):
     with pytest.raises(AudioError, match="not found"):
-        rhythm.dance(tmp_path / "missing.wav")
+        dance(tmp_path / "missing.wav")
     with pytest.raises(MwError, match="warm-up"):
-        rhythm.dance(clean_120[0], seconds=3.0)
+        dance(clean_120[0], seconds=3.0)
     code = cli.main(["dance", str(tmp_path / "missing.wav"), "--json"])
     assert code == 3  # bad input (MwError); 2 is a usage error
 
@@ -80,7 +85,7 @@ def test_dance_command_prints_every_key():
 
 @needs_shipped
 def test_shipped_rhythm_modulator_keeps_dt_max_under_a_tenth_of_a_second(clean_120):
-    result = rhythm.dance(clean_120[0], seconds=16.0, reward="rhythm")
+    result = dance(clean_120[0], seconds=16.0, reward="rhythm")
     assert not result.traces["fell"][0]
     assert result.metrics["dt_max_s"] < 0.1, result.metrics
 
@@ -106,7 +111,7 @@ def test_06_smoke_trains_the_three_modulators(smoke_notebook):
     assert set(m) == {"rhythm", "reward1", "reward2"}
     for reward, row in m.items():
         assert row["env_steps"] >= 1024 and row["env_steps_per_s"] > 0, reward
-        assert {r["track"] for r in row["final_metrics"]} == set(rhythm.TABLE1_IDS)
+        assert {r["track"] for r in row["final_metrics"]} == set(TABLE1_IDS)
 
 
 @pytest.mark.notebook
@@ -115,19 +120,19 @@ def test_07_smoke_records_table1(smoke_notebook):
     from mw_lib.runner import load_metrics
 
     m = load_metrics("07_rhythm_sync", smoke_notebook("07_rhythm_sync.ipynb"))
-    assert {k.split("/")[0] for k in m["table1"]} == set(rhythm.TABLE1_IDS)
+    assert {k.split("/")[0] for k in m["table1"]} == set(TABLE1_IDS)
     assert {k.split("/")[1] for k in m["table1"]} == {"rhythm", "reward1", "reward2", "none"}
     if SHIPPED.exists():
-        for track in rhythm.TABLE1_IDS:
+        for track in TABLE1_IDS:
             row = m["table1"][f"{track}/rhythm"]
             assert not row["fell"] and row["beat_f_measure"] >= 0.5, (track, row)
             assert row["dt_max_s"] < 0.1, (track, row)
     # Table I from every start phase (two in a smoke run): one row per track and reward.
     starts = {(r["track"], r["reward"]): r for r in m["start_phases"]}
-    assert set(starts) == {(t, r) for t in rhythm.TABLE1_IDS for r in ("rhythm", "reward1", "reward2")}
+    assert set(starts) == {(t, r) for t in TABLE1_IDS for r in ("rhythm", "reward1", "reward2")}
     assert all(r["starts"] == 2 for r in starts.values())
     if SHIPPED.exists():
-        for track in rhythm.TABLE1_IDS:  # the shipped rhythm modulator pulls in from either start
+        for track in TABLE1_IDS:  # the shipped rhythm modulator pulls in from either start
             row = starts[(track, "rhythm")]
             assert row["falls"] == 0 and row["dt_max_worst"] < 0.1, (track, row)
 
@@ -146,16 +151,16 @@ def test_scoring_against_the_true_beats_hand_computed():
     truth = np.arange(0.25, 20.0, 0.5)  # 120 BPM
     # Footfalls 30 ms late on every beat: dt_max 0.03 s against the truth.
     g = _grf_with_peaks(truth + 0.03, 20.0, dt)
-    m = rhythm.score_against_truth(g, dt, truth, np.zeros(400), 20.0)
+    m = score_against_truth(g, dt, truth, np.zeros(400), 20.0)
     assert m["dt_max_s"] == pytest.approx(0.03, abs=dt)
-    assert m["fold"] == 1.0 and m["window_s"][0] == rhythm.TRUTH_WARMUP_S
+    assert m["fold"] == 1.0 and m["window_s"][0] == TRUTH_WARMUP_S
     # Footfalls on the off-beat (the right tempo, the wrong beat): a quarter period off.
-    off = rhythm.score_against_truth(_grf_with_peaks(truth + 0.25, 20.0, dt), dt, truth,
-                                     np.zeros(400), 20.0)
+    off = score_against_truth(_grf_with_peaks(truth + 0.25, 20.0, dt), dt, truth,
+                              np.zeros(400), 20.0)
     assert off["dt_max_s"] == pytest.approx(0.25, abs=dt)
     # A 3:2 tempo error (footfalls at 180 BPM on 120-BPM music) is far off on some beats.
-    fast = rhythm.score_against_truth(_grf_with_peaks(np.arange(0.25, 20, 1 / 3), 20.0, dt), dt,
-                                      truth, np.zeros(400), 20.0)
+    fast = score_against_truth(_grf_with_peaks(np.arange(0.25, 20, 1 / 3), 20.0, dt), dt,
+                               truth, np.zeros(400), 20.0)
     assert fast["dt_max_s"] > 0.15
 
 

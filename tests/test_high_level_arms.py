@@ -64,7 +64,7 @@ def test_check_arm_refuses_a_paper_run_with_an_addition():
 
 
 def test_paper_arm_checkpoints_have_their_own_folders():
-    from mw_lib.rhythm import seed_dir
+    from mw_lib.policies.high_level import seed_dir
 
     assert seed_dir("rhythm", 2).name == "high_level_rhythm_s2"
     assert seed_dir("rhythm", 2, "paper").name == "high_level_paper_rhythm_s2"
@@ -93,7 +93,7 @@ def test_train_high_command_takes_the_paper_arm_defaults():
 def test_summaries_over_seeds_and_start_phases_by_hand():
     import pandas as pd
 
-    from mw_lib.rhythm import split_start_column, start_phase_summary, summarize_over_seeds
+    from mw_lib.evaluation.rhythm import split_start_column, start_phase_summary, summarize_over_seeds
 
     t = pd.DataFrame({"arm": ["paper"] * 3 + ["ours"] * 3, "reward": ["rhythm"] * 6,
                       "seed": [1, 2, 3, 1, 2, 3], "track": ["mJS4"] * 6,
@@ -115,7 +115,8 @@ def test_summaries_over_seeds_and_start_phases_by_hand():
 
 
 def test_evaluate_policies_keys_every_walk():
-    from mw_lib.rhythm import METRIC_KEYS, ZeroModulator, evaluate_policies
+    from mw_lib.evaluation.rhythm import METRIC_KEYS, evaluate_policies
+    from mw_lib.policies.high_level import ZeroModulator
     from tests.test_phase_modulation import ZeroLowLevel, steady_bank
 
     bank = steady_bank(seconds=8.0)

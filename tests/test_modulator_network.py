@@ -45,14 +45,14 @@ def test_extractor_keeps_the_observation_and_appends_eight_features():
 
 
 def test_a_modulator_trained_with_the_layer_loads_and_acts_on_raw_observations(tmp_path):
-    from mw_lib import rhythm
+    from mw_lib.policies.high_level import load_high_level
     from mw_lib.training.high_level import HighLevelConfig, train_high_level
 
     cfg = HighLevelConfig(total_steps=256, n_envs=4, n_steps=64, batch_size=64, n_epochs=1,
                           n_synthetic=2, n_standins=0, final_eval=False, calibrate_footfall=False,
                           n_threads=1)
     train_high_level(cfg, pm.ModulationConfig(segment_seconds=2.0), tmp_path)
-    high = rhythm.load_high_level(folder=tmp_path)
+    high = load_high_level(folder=tmp_path)
     assert not high.norm_obs
     assert isinstance(high.sb3_policy.features_extractor, mn.RelativePhaseFeatures)
     obs = pm.modulator_observation([2.0, 3.0], [0.0, 1.0], np.zeros((2, 4)))

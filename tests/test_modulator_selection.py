@@ -43,28 +43,28 @@ def test_load_scores_names_a_missing_candidate(tmp_path):
 def test_start_phase_tracks_delay_the_beats_by_fractions_of_a_step_period():
     import numpy as np
 
-    from mw_lib import rhythm
+    from mw_lib.music.training_music import start_phase_tracks
 
     beats = np.arange(0.0, 10.0, 0.5)  # 120 BPM: fold 1, 0.5-s steps
-    tracks = rhythm.start_phase_tracks([("t", beats, 9.8)], 4)
+    tracks = start_phase_tracks([("t", beats, 9.8)], 4)
     assert [name for name, _, _ in tracks] == ["t_o0", "t_o1", "t_o2", "t_o3"]
     np.testing.assert_allclose(tracks[2][1], beats + 0.25)  # half a step period: antiphase
     assert tracks[2][1].size == beats.size and tracks[3][1].size == beats.size - 1  # 9.875 s: dropped
-    slow = rhythm.start_phase_tracks([("s", np.arange(0.0, 20.0, 1.2), 20.0)], 2)  # 50 BPM: fold 2
+    slow = start_phase_tracks([("s", np.arange(0.0, 20.0, 1.2), 20.0)], 2)  # 50 BPM: fold 2
     np.testing.assert_allclose(slow[1][1][:3], [0.3, 1.5, 2.7])  # half of the 0.6-s step period
-    same = rhythm.start_phase_tracks([("t", beats, 9.6)], 1)
+    same = start_phase_tracks([("t", beats, 9.6)], 1)
     assert same[0][0] == "t" and np.array_equal(same[0][1], beats[beats < 9.6])
     with pytest.raises(ValueError, match="n_offsets"):
-        rhythm.start_phase_tracks(tracks, 0)
+        start_phase_tracks(tracks, 0)
 
 
 def test_validation_bank_spreads_every_tempo_over_the_start_phases():
     import numpy as np
 
-    from mw_lib import rhythm
+    from mw_lib.music.training_music import VALIDATION_BPM, validation_bank
 
-    bank = rhythm.validation_bank(2)
-    assert len(bank.track_names) == 2 * len(rhythm.VALIDATION_BPM)
+    bank = validation_bank(2)
+    assert len(bank.track_names) == 2 * len(VALIDATION_BPM)
     assert bank.track_names[:2] == ["val_84_o0", "val_84_o1"]
     per_track = np.split(bank.beat_times, np.searchsorted(bank.beat_times, bank.track_starts[1:] / 100.0))
     first = [b[0] - s / 100.0 for b, s in zip(per_track, bank.track_starts)]

@@ -18,6 +18,26 @@ from mw_lib._aliases import ALIASES
 MW_LIB = REPO_ROOT / "mw_lib"
 CHECKPOINTS = RESULTS_DIR / "checkpoints"
 LOW_LEVEL_FOLDERS = sorted(p for p in CHECKPOINTS.glob("low_level_*") if (p / "policy.zip").exists())
+# mw_lib/rhythm.py is a facade (issue 16): the home of every name it re-exports.
+RHYTHM_HOMES = {
+    "mw_lib.music.training_music": (
+        "N_SYNTHETIC", "SYNTHETIC_SECONDS", "SYNTHETIC_BPM", "SYNTHETIC_DRIFT", "SYNTHETIC_TEMPO_STEP",
+        "VALIDATION_BPM", "VALIDATION_SECONDS", "synthetic_beats", "training_tracks",
+        "start_phase_tracks", "validation_bank", "training_bank"),
+    "mw_lib.paper": ("TABLE1_IDS",),
+    "mw_lib.policies.high_level": (
+        "HIGH_LEVEL_DIRS", "PAPER_SEED_DIR", "SEED_DIR", "HighLevelPolicy", "ZeroModulator",
+        "load_high_level", "modulation_config_for", "seed_dir"),
+    "mw_lib.policies.registry": ("low_level_for",),
+    "mw_lib.evaluation.rhythm": (
+        "METRIC_KEYS", "N_PER_CONTROL", "TRUTH_WARMUP_S", "WARMUP_S", "calibrate_kinematic_phase",
+        "evaluate_bank", "evaluate_policies", "rhythm_metrics", "score_against_truth",
+        "seed_policies", "split_start_column", "start_phase_summary", "summarize_over_seeds",
+        "walk_to_music"),
+    "mw_lib.evaluation.dance": ("DanceResult", "dance", "dance_against_truth"),
+}
+# Names the old mw_lib/rhythm.py imported for its own code; the facade keeps them.
+RHYTHM_INCIDENTAL = ("MwError", "TempoError", "DANCE_FMIN_HZ", "tempo_to_step_freq", "analysis", "pm")
 # The old module mw_lib/evaluation.py became the package mw_lib.evaluation; these were its names.
 OLD_EVALUATION_NAMES = ("PAPER_FREQS_HZ", "PAPER_VX_MPS", "rollout_low_level",
                         "frequency_tracking_metrics", "evaluate_frequency_tracking", "film_strip_frames")
@@ -53,6 +73,32 @@ def test_old_evaluation_names_import_from_the_package():
     from mw_lib.evaluation import evaluate_frequency_tracking  # noqa: F401
     with pytest.raises(AttributeError):
         evaluation.no_such_name  # noqa: B018
+
+
+@pytest.mark.parametrize("home", sorted(RHYTHM_HOMES))
+def test_rhythm_facade_reexports_each_name_from_its_home(home):
+    from mw_lib import rhythm
+
+    module = importlib.import_module(home)
+    for name in RHYTHM_HOMES[home]:
+        assert getattr(rhythm, name) is getattr(module, name), f"mw_lib.rhythm.{name} is not {home}.{name}"
+        value = getattr(module, name)
+        if callable(value) and hasattr(value, "__module__"):  # defined there, not re-exported
+            assert value.__module__ == home, (name, value.__module__)
+
+
+def test_rhythm_facade_defines_nothing_of_its_own():
+    from mw_lib import rhythm
+    from mw_lib.errors import MwError
+    from mw_lib.evaluation import metrics
+    from mw_lib.music import training_music
+    from mw_lib.tasks import phase_modulation
+
+    assert set(rhythm.__all__) == {n for names in RHYTHM_HOMES.values() for n in names} | set(RHYTHM_INCIDENTAL)
+    assert rhythm.MwError is MwError and rhythm.analysis is metrics and rhythm.pm is phase_modulation
+    assert rhythm._VALIDATION_SEED is training_music._VALIDATION_SEED
+    assert not [name for name, value in vars(rhythm).items()
+                if callable(value) and getattr(value, "__module__", None) == "mw_lib.rhythm"]
 
 
 def test_pickles_naming_an_old_path_resolve(monkeypatch):
@@ -119,7 +165,7 @@ def test_shipped_high_level_checkpoint_loads(monkeypatch):
     monkeypatch.delitem(sys.modules, "mw_lib.modulator_network", raising=False)
     monkeypatch.delattr(mw_lib, "modulator_network", raising=False)
     from mw_lib.policies.modulator_network import RelativePhaseFeatures
-    from mw_lib.rhythm import HighLevelPolicy
+    from mw_lib.policies.high_level import HighLevelPolicy
     from mw_lib.tasks import phase_modulation as pm
 
     modulator = HighLevelPolicy.load(CHECKPOINTS / "high_level_rhythm")

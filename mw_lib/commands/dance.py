@@ -26,7 +26,8 @@ def add_arguments(parser):
     parser.add_argument("--reward", choices=("rhythm", "reward1", "reward2"), default="rhythm",
                         help="which shipped modulator: trained with r_Rhythm, Reward1 or Reward2")
     parser.add_argument("--warmup", type=float, default=None,
-                        help="seconds excluded from the metrics (default mw_lib.rhythm.WARMUP_S)")
+                        help="seconds excluded from the metrics "
+                             "(default mw_lib.evaluation.rhythm.WARMUP_S)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--checkpoint", default=None, help="modulator folder (default: the shipped one)")
     parser.add_argument("--video", default=None, metavar="OUT.mp4",
@@ -42,7 +43,9 @@ def add_arguments(parser):
 
 
 def run(args) -> dict:
-    from mw_lib import rhythm
+    from mw_lib.evaluation.dance import dance
+    from mw_lib.evaluation.rhythm import WARMUP_S
+    from mw_lib.policies.high_level import HighLevelPolicy
 
     if args.seconds <= 0:
         raise MwError(f"--seconds must be positive, got {args.seconds}")
@@ -55,8 +58,8 @@ def run(args) -> dict:
     truth = read_beats_file(args.truth) if args.truth is not None else None
     high = None
     if args.checkpoint is not None:
-        high = rhythm.HighLevelPolicy.load(args.checkpoint)
-    warmup = rhythm.WARMUP_S if args.warmup is None else args.warmup
+        high = HighLevelPolicy.load(args.checkpoint)
+    warmup = WARMUP_S if args.warmup is None else args.warmup
     if args.realtime:
         if args.video is not None:
             raise MwError("--video is not available with --realtime (render the offline run instead)")
@@ -65,9 +68,9 @@ def run(args) -> dict:
         return run_realtime(args.audio, seconds=args.seconds, reward=args.reward, clock="wall",
                             high_policy=high, warmup_s=warmup, seed=args.seed,
                             tracker=args.tracker, reference_beats=truth)
-    result = rhythm.dance(args.audio, seconds=args.seconds, reward=args.reward, high_policy=high,
-                          warmup_s=warmup, seed=args.seed, record_qpos=args.video is not None,
-                          tracker=args.tracker, truth_beats=truth)
+    result = dance(args.audio, seconds=args.seconds, reward=args.reward, high_policy=high,
+                   warmup_s=warmup, seed=args.seed, record_qpos=args.video is not None,
+                   tracker=args.tracker, truth_beats=truth)
     out = result.as_dict()
     if result.low_confidence:
         from mw_lib.commands.beats import warn

@@ -3,7 +3,9 @@
 (`rhythm_metrics`: dt_max, dt_mean, beat F-measure, omega_std from the RF kinematic beats), the
 same against a recording's true beats (`score_against_truth`), and the experiment loops of
 notebook 07 as functions returning data frames (`evaluate_policies` over arms x rewards x seeds,
-`summarize_over_seeds`, `start_phase_summary`)."""
+`summarize_over_seeds`, `start_phase_summary`); also the footfall calibration of a low level
+(`calibrate_kinematic_phase`: where its kinematic beat falls in the RF oscillator's cycle).
+One audio file end to end (analysis, fold, walk, metrics) is `mw_lib.evaluation.dance`."""
 
 from __future__ import annotations
 
@@ -12,7 +14,7 @@ import numpy as np
 from mw_lib.errors import MwError, TempoError
 from mw_lib.evaluation import metrics as analysis
 from mw_lib.go1 import constants as c
-from mw_lib.policies.high_level import HighLevelPolicy, modulation_config_for, seed_dir
+from mw_lib.policies.high_level import HighLevelPolicy, ZeroModulator, modulation_config_for, seed_dir
 from mw_lib.tasks import phase_modulation as pm
 
 # Seconds excluded from the metrics at the start of a run: the gait starts from a stand and the
@@ -225,3 +227,31 @@ def score_against_truth(grf_rf, dt, truth_beats, omega_tilde, seconds: float,
         if best is None or m["dt_max_s"] < best["dt_max_s"]:
             best = m
     return {**best, "fold": float(fold)}
+
+
+def calibrate_kinematic_phase(low_policy, freqs_hz=(1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0),
+                              seconds: float = 10.0, warmup_s: float = WARMUP_S, seed: int = 0):
+    """Measures where the low level's kinematic beat falls in the RF oscillator's cycle (the
+    footfall calibration `mw_lib.training.high_level` runs before each modulator's training).
+
+    Walks one robot per frequency with delta_omega = 0 (no randomization) and returns
+    (freqs_hz, phases_rad): the circular mean of phi_RF at the kinematic beats after `warmup_s`,
+    for every frequency at which the robot stepped without falling (MwError if at none).
+    """
+    tracks = [(f"{f:g}Hz", np.arange(0.25, seconds + 1, 1.0 / f), seconds + 1) for f in freqs_hz]
+    bank = pm.MusicBank.from_tracks(tracks, fold=1.0)
+    tr = walk_to_music(ZeroModulator(), low_policy, bank, seconds, seed=seed)
+    hz, phases = [], []
+    for i, f in enumerate(freqs_hz):
+        kin = analysis.kinematic_beats(tr["grf"][i, :, pm.RF], tr["dt"])
+        idx = np.round(kin[kin >= warmup_s] / tr["dt"]).astype(int)
+        idx = idx[idx < tr["phi"].shape[1]]
+        if tr["fell"][i] or idx.size < 2:
+            continue
+        phi = tr["phi"][i, idx, pm.RF]
+        hz.append(float(f))
+        phases.append(float(np.mod(np.angle(np.mean(np.exp(1j * phi))), 2 * np.pi)))
+    if not hz:
+        raise MwError(f"the low level fell or made no footfall at every one of {list(freqs_hz)} Hz: "
+                      "cannot calibrate its footfall phase")
+    return tuple(hz), tuple(phases)

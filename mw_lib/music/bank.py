@@ -1,9 +1,9 @@
 """The music as the high-level task reads it: tracks folded to stepping and laid end to end as
 per-frame arrays at 100 fps (`MusicBank`), and the tempo fold of beat times (`fold_beats`).
 
-Built by `mw_lib.rhythm` (training, validation and test banks) and read by
-`mw_lib.tasks.phase_modulation` and the real-time controller. Conventions: docs/conventions.md
-(music phase, tempo fold)."""
+Built by `mw_lib.music.training_music` (training and validation banks) and the evaluations (test
+banks), and read by `mw_lib.tasks.phase_modulation` and the real-time controller. Conventions:
+docs/conventions.md (music phase, tempo fold)."""
 
 from __future__ import annotations
 

@@ -20,10 +20,12 @@ import dataclasses
 
 import numpy as np
 
-from mw_lib import rhythm
 from mw_lib.errors import CheckpointError
 from mw_lib.evaluation import metrics as analysis
+from mw_lib.evaluation.rhythm import walk_to_music
 from mw_lib.go1 import constants as c
+from mw_lib.policies.high_level import ZeroModulator, load_high_level, modulation_config_for
+from mw_lib.policies.registry import low_level_for
 from mw_lib.tasks import phase_modulation as pm
 
 # The two tracks of the paper's Fig. 1 (89.6 and 181.8 BPM: two distinct gaits).
@@ -61,7 +63,7 @@ class DanceRollout:
     controller: str
     """which controller walked (HIERARCHICAL or LOW_LEVEL_ONLY)"""
     traces: dict
-    """`mw_lib.rhythm.walk_to_music` traces (with 'qpos' at 100 Hz)"""
+    """`mw_lib.evaluation.rhythm.walk_to_music` traces (with 'qpos' at 100 Hz)"""
     bank: pm.MusicBank
     """the music bank the robots walked to"""
     modulation_config: pm.ModulationConfig
@@ -96,9 +98,9 @@ class DanceRollout:
 def load_modulator():
     """Returns (high_policy, controller label): the shipped rhythm modulator, or delta_omega = 0."""
     try:
-        return rhythm.load_high_level("rhythm"), HIERARCHICAL
+        return load_high_level("rhythm"), HIERARCHICAL
     except CheckpointError:
-        return rhythm.ZeroModulator(), LOW_LEVEL_ONLY
+        return ZeroModulator(), LOW_LEVEL_ONLY
 
 
 def dance_rollout(aist_ids=FIG1_TRACKS, seconds: float = 10.0, high_policy=None, low_policy=None,
@@ -113,21 +115,21 @@ def dance_rollout(aist_ids=FIG1_TRACKS, seconds: float = 10.0, high_policy=None,
     if high_policy is None:
         high_policy, label = load_modulator()
         controller = controller or label
-    controller = controller or (LOW_LEVEL_ONLY if isinstance(high_policy, rhythm.ZeroModulator)
+    controller = controller or (LOW_LEVEL_ONLY if isinstance(high_policy, ZeroModulator)
                                 else HIERARCHICAL)
-    low_policy = low_policy if low_policy is not None else rhythm.low_level_for(high_policy)
+    low_policy = low_policy if low_policy is not None else low_level_for(high_policy)
     tracks, tempos = [], []
     for aist_id in aist_ids:
         audio, sr, beats = standin_track(aist_id)
         tracks.append((aist_id, beats, audio.size / sr))
         tempos.append(60.0 / float(np.median(np.diff(beats))))
     bank = pm.MusicBank.from_tracks(tracks)
-    traces = rhythm.walk_to_music(high_policy, low_policy, bank, seconds, seed=seed, record_qpos=True)
+    traces = walk_to_music(high_policy, low_policy, bank, seconds, seed=seed, record_qpos=True)
     freqs = [float(np.median(bank.step_freq_hz[s:s + n]))
              for s, n in zip(bank.track_starts, bank.track_frames)]
     return DanceRollout(tracks=tuple(aist_ids), tempo_bpm=np.asarray(tempos), freq_hz=np.asarray(freqs),
                         folds=np.asarray(bank.folds), controller=controller, traces=traces, bank=bank,
-                        modulation_config=rhythm.modulation_config_for(high_policy))
+                        modulation_config=modulation_config_for(high_policy))
 
 
 # ---------------------------------------------------------------------------------------------

@@ -1,4 +1,6 @@
-"""Where the shipped policies live under results/checkpoints/, and how to load them."""
+"""Where the shipped policies live under results/checkpoints/, and how to load them: the low
+level by G source (`load_low_level`), the one a modulator was trained with (`low_level_for`), any
+SB3 policy folder (`read_checkpoint`), and every checkpoint's provenance (`provenance_table`)."""
 
 from __future__ import annotations
 
@@ -40,6 +42,27 @@ def load_low_level(grf: str = "sim", folder: Path | None = None):
     policy = LowLevelPolicy.load(folder)
     attach_grf_estimator(policy, folder, required=grf == "predicted")
     return policy
+
+
+def low_level_for(high_policy):
+    """Returns the low-level policy a modulator was trained with (its sidecar's folder when that
+    still exists, else the shipped one)."""
+    from mw_lib.policies.low_level import LowLevelPolicy
+    from mw_lib.tasks.phase_tracking import TaskConfig
+
+    folder = (getattr(high_policy, "sidecar", None) or {}).get("low_level", {}).get("folder")
+    if folder:
+        path = Path(folder)
+        if not path.is_absolute():
+            from mw_lib import REPO_ROOT
+
+            path = REPO_ROOT / path
+        if path.resolve() == low_level_dir("sim").resolve():
+            return load_low_level("sim")
+        if (path / "policy.zip").exists():
+            has_sidecar = (path / "policy.json").exists()
+            return LowLevelPolicy.load(path, task_config=None if has_sidecar else TaskConfig())
+    return load_low_level("sim")
 
 
 def attach_grf_estimator(policy, folder: Path, required: bool = False):

@@ -17,7 +17,7 @@ Action (1): a in [-1, 1]; delta_omega = DELTA_OMEGA_MAX * a (rad/s).
 Footfall-phase calibration: docs/conventions.md puts the RF kinematic beat (peak G_RF) at phi = 3 pi / 2,
 but a trained low level puts it where its gait does (ours: soon after touchdown, phi ~ 3.3-3.6
 rad). With a calibration table (`ModulationConfig.kinematic_phase_*`, measured on the frozen low
-level by `mw_lib.rhythm.calibrate_kinematic_phase`), the observed music phase and the phase-based
+level by `mw_lib.evaluation.rhythm.calibrate_kinematic_phase`), the observed music phase and the phase-based
 rewards use theta + shift(f_m), shift = phi_kinematic(f_m) - 3 pi / 2, so that aligning the phase
 rings puts the footfall, not phi_RF = 3 pi / 2, on the beat. Without a table the shift is 0.
 
@@ -585,7 +585,7 @@ def _default_low_and_bank(low_policy=None, bank=None):
 
         low_policy = load_low_level("sim")
     if bank is None:
-        from mw_lib.rhythm import validation_bank
+        from mw_lib.music.training_music import validation_bank
 
         bank = validation_bank()
     return low_policy, bank

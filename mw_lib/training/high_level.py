@@ -96,7 +96,7 @@ class HighLevelConfig:
     """initial log std of the Gaussian action (0.22 of the bound: 0.45 rad/s of delta_omega; more
     exploration noise is mostly paid for by the delta_omega rate cost)"""
     n_synthetic: int = 60
-    """synthetic training tracks (mw_lib.rhythm.training_tracks)"""
+    """synthetic training tracks (mw_lib.music.training_music.training_tracks)"""
     n_standins: int | None = None
     """stand-in AIST tracks used (None: all but the Table I three)"""
     calibrate_footfall: bool = True
@@ -212,7 +212,9 @@ def train_high_level(cfg: HighLevelConfig = HighLevelConfig(),
 
     from mw_lib.policies.low_level import LowLevelPolicy
     from mw_lib.policies.registry import low_level_dir
-    from mw_lib.rhythm import TABLE1_IDS, HighLevelPolicy, training_tracks
+    from mw_lib.music.training_music import training_tracks
+    from mw_lib.paper import TABLE1_IDS
+    from mw_lib.policies.high_level import HighLevelPolicy
     from mw_lib.tasks.phase_modulation import MusicBank, PhaseModulationVecEnv
     from mw_lib.tasks.phase_tracking import TaskConfig
     from mw_lib.training.low_level import config_to_dict, git_commit
@@ -232,7 +234,7 @@ def train_high_level(cfg: HighLevelConfig = HighLevelConfig(),
     calibration = "given" if mod_cfg.kinematic_phase_hz else "off"
     if cfg.calibrate_footfall and not mod_cfg.kinematic_phase_hz:
         from mw_lib.errors import MwError
-        from mw_lib.rhythm import calibrate_kinematic_phase
+        from mw_lib.evaluation.rhythm import calibrate_kinematic_phase
 
         try:
             hz, rad = calibrate_kinematic_phase(low)
@@ -305,9 +307,10 @@ def train_high_level(cfg: HighLevelConfig = HighLevelConfig(),
 
 def table1_bank(seconds: float | None = None, n_offsets: int = 1):
     """Returns the Table I stand-ins (mLO1, mJS4, mJB1) as a MusicBank with their true beats; with
-    n_offsets > 1 each from that many start phases (`mw_lib.rhythm.start_phase_tracks`)."""
+    n_offsets > 1 each from that many start phases (`mw_lib.music.training_music.start_phase_tracks`)."""
     from mw_lib.music.standins import STANDIN_SECONDS, standin_track
-    from mw_lib.rhythm import TABLE1_IDS, start_phase_tracks
+    from mw_lib.music.training_music import start_phase_tracks
+    from mw_lib.paper import TABLE1_IDS
     from mw_lib.tasks.phase_modulation import MusicBank
 
     tracks = [(a, standin_track(a)[2], seconds or STANDIN_SECONDS) for a in TABLE1_IDS]
@@ -316,7 +319,7 @@ def table1_bank(seconds: float | None = None, n_offsets: int = 1):
 
 def evaluate_table1(high, low, seconds: float = 20.0) -> list[dict]:
     """Quick check of a modulator: metrics on the Table I stand-ins (true beats, no DR)."""
-    from mw_lib.rhythm import evaluate_bank
+    from mw_lib.evaluation.rhythm import evaluate_bank
 
     return evaluate_bank(high, low, table1_bank(), seconds)
 

@@ -1,7 +1,7 @@
 """Choosing the shipped modulator of each reward among its training seeds, on validation tracks.
 
 Every reward is trained with `SEEDS` on the same budget. Each seed is scored on
-`mw_lib.rhythm.validation_bank(N_STARTS)`: the five validation tempos (steady synthetic beats,
+`mw_lib.music.training_music.validation_bank(N_STARTS)`: the five validation tempos (steady synthetic beats,
 84-176 BPM, seeded apart from the training music), each from N_STARTS start phases spread evenly
 over a beat period, so that starts near antiphase are scored too; neither Table I nor the real
 music is used. One rule for every reward (`choose`): the smallest worst dt_max over all starts
@@ -32,13 +32,15 @@ RULE = (f"smallest worst dt_max_s over the validation tracks (5 tempos x {N_STAR
 def score(folder, n_starts: int = N_STARTS, scores_dir=SCORES_DIR) -> dict:
     """Scores the modulator in `folder` on the validation tracks; writes
     <scores_dir>/<reward>_s<seed>.json and returns the scores."""
-    from mw_lib import rhythm
+    from mw_lib.evaluation.rhythm import evaluate_bank
+    from mw_lib.music.training_music import VALIDATION_SECONDS, validation_bank
+    from mw_lib.policies.high_level import load_high_level
+    from mw_lib.policies.registry import low_level_for
 
     folder = Path(folder)
-    high = rhythm.load_high_level(folder=folder)
+    high = load_high_level(folder=folder)
     side = high.sidecar
-    rows = rhythm.evaluate_bank(high, rhythm.low_level_for(high), rhythm.validation_bank(n_starts),
-                                rhythm.VALIDATION_SECONDS)
+    rows = evaluate_bank(high, low_level_for(high), validation_bank(n_starts), VALIDATION_SECONDS)
     result = summarize(rows)
     result.update({"reward": side["reward"], "seed": side["seed"], "folder": str(folder),
                    "per_track": per_track(rows)})
@@ -95,7 +97,7 @@ def ship_selection(run_pattern: str, rewards=None, seeds=SEEDS, scores_dir=SCORE
     seed=)); returns the selection table as a DataFrame and writes it to results/tables/."""
     import pandas as pd
 
-    from mw_lib.rhythm import HIGH_LEVEL_DIRS, seed_dir
+    from mw_lib.policies.high_level import HIGH_LEVEL_DIRS, seed_dir
     from mw_lib.tasks.phase_modulation import REWARDS
     from mw_lib.training.low_level import ship
 

@@ -1,0 +1,167 @@
+"""One piece of music end to end, the `dance` command's pipeline: analysis of the audio (offline
+beat tracking), tempo fold into [DANCE_FMIN_HZ, 4] Hz (`mw_lib.music.tempo`), the walk
+(`mw_lib.evaluation.rhythm.walk_to_music`) and its rhythm metrics.
+
+- `dance(audio)` -> `DanceResult` (`as_dict()`: the `dance` command's keys), optionally also
+  scored against the music's true beats.
+- `dance_against_truth(tracks)`: the same loop on recordings with known beats, one robot a track,
+  scored against the truth (notebook 07's real-music evaluation), as a DataFrame.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from mw_lib.errors import MwError, TempoError
+from mw_lib.evaluation.rhythm import (TRUTH_WARMUP_S, WARMUP_S, rhythm_metrics,
+                                      score_against_truth, walk_to_music)
+from mw_lib.music.tempo import DANCE_FMIN_HZ, tempo_to_step_freq
+from mw_lib.policies.high_level import load_high_level
+from mw_lib.policies.registry import low_level_for
+from mw_lib.tasks import phase_modulation as pm
+
+@dataclasses.dataclass
+class DanceResult:
+    """What `dance` found and did (see `as_dict` for the `dance` command's keys)."""
+
+    tempo_bpm: float
+    freq_hz: float
+    fold: float
+    metrics: dict
+    music_beats: np.ndarray
+    step_beats: np.ndarray
+    traces: dict
+    seconds: float
+    reward: str
+    tracker: str = "ours"
+    confidence: float | None = None
+    tempo_candidates: list | None = None
+    low_confidence: bool = False
+    truth_metrics: dict | None = None
+
+    def as_dict(self) -> dict:
+        m = self.metrics
+        truth = None
+        if self.truth_metrics is not None:
+            truth = {k: v for k, v in self.truth_metrics.items() if k != "kinematic_beats"}
+        return {"tracker": self.tracker, "confidence": self.confidence,
+                "low_confidence": self.low_confidence, "tempo_candidates": self.tempo_candidates,
+                "against_truth": truth, "tempo_bpm": self.tempo_bpm, "freq_hz": self.freq_hz, "fold": self.fold,
+                "dt_max_s": m["dt_max_s"], "dt_mean_s": m["dt_mean_s"],
+                "beat_f_measure": m["beat_f_measure"], "omega_std": m["omega_std"],
+                "fell": bool(self.traces["fell"][0]), "music_beats": np.round(self.music_beats, 4),
+                "kinematic_beats": np.round(m["kinematic_beats"], 4),
+                "step_beats": np.round(self.step_beats, 4), "n_beats_scored": m["n_beats"],
+                "window_s": m["window_s"], "seconds": self.seconds, "reward": self.reward}
+
+
+def dance(audio_or_path, sr=None, seconds: float = 20.0, reward: str = "rhythm",
+          high_policy=None, low_policy=None, warmup_s: float = WARMUP_S, seed: int = 0,
+          record_qpos: bool = False, tracker: str = "ours", truth_beats=None,
+          truth_warmup_s: float | None = None) -> DanceResult:
+    """Analyses the music, folds its tempo into [DANCE_FMIN_HZ, 4] Hz (`mw_lib.music.tempo`), walks the robot to it for `seconds`
+    (at most the audio's length) and scores the footfalls against the (folded) beats.
+
+    tracker: 'ours' (the neural offline tracker) or 'classic' (the envelope tracker).
+    truth_beats: the music's true beat times (s), when known: the footfalls are then also scored
+    against them (`truth_metrics`, window truth_warmup_s (default TRUTH_WARMUP_S) to `seconds`).
+
+    Raises AudioError (bad audio), TempoError (no tempo, or one that cannot be folded), MwError
+    (too short to score after the warm-up), CheckpointError (no modulator shipped).
+    """
+    from mw_lib.music import analyze
+    from mw_lib.music.audio import get_audio
+
+    audio, sr = get_audio(audio_or_path, sr)
+    duration = audio.size / sr
+    seconds = min(float(seconds), duration)
+    if seconds < warmup_s + 2.0:
+        raise MwError(f"{seconds:.1f} s of music leave under 2 s to score after the {warmup_s}-s "
+                      "warm-up; pass a longer --seconds or a longer track")
+    if tracker not in ("ours", "classic"):
+        raise MwError(f"tracker must be 'ours' or 'classic', got {tracker!r}")
+    feats = analyze(audio, sr, tracker="neural" if tracker == "ours" else "classic")
+    freq_hz, fold = tempo_to_step_freq(feats.tempo_bpm, fmin=DANCE_FMIN_HZ)
+    if feats.beat_times.size < 2:
+        raise TempoError("the analysis found fewer than two beats")
+    high_policy = high_policy if high_policy is not None else load_high_level(reward)
+    low_policy = low_policy if low_policy is not None else low_level_for(high_policy)
+    bank = pm.MusicBank.from_tracks([("audio", feats.beat_times, duration)], fold=fold)
+    traces = walk_to_music(high_policy, low_policy, bank, seconds, seed=seed, record_qpos=record_qpos)
+    steps = traces["step_beats"][0]
+    metrics = rhythm_metrics(traces["grf"][0, :, pm.RF], traces["dt"], steps,
+                             traces["omega_tilde"][0], seconds, warmup_s)
+    truth = None
+    if truth_beats is not None:
+        truth = score_against_truth(traces["grf"][0, :, pm.RF], traces["dt"], truth_beats,
+                                    traces["omega_tilde"][0], seconds,
+                                    TRUTH_WARMUP_S if truth_warmup_s is None else truth_warmup_s)
+    music = feats.beat_times[feats.beat_times < seconds]
+    return DanceResult(tempo_bpm=float(feats.tempo_bpm), freq_hz=float(freq_hz), fold=float(fold),
+                       metrics=metrics, music_beats=music, step_beats=steps, traces=traces,
+                       seconds=seconds, reward=reward, tracker=tracker,
+                       confidence=feats.meta.get("confidence"),
+                       tempo_candidates=feats.meta.get("tempo_candidates"),
+                       low_confidence=bool(feats.meta.get("low_confidence", False)),
+                       truth_metrics=truth)
+
+
+def dance_against_truth(tracks, seconds: float = 20.0, reward: str = "rhythm", tracker: str = "ours",
+                        high_policy=None, low_policy=None, warmup_s: float = WARMUP_S,
+                        truth_warmup_s: float = TRUTH_WARMUP_S, seed: int = 0, progress: bool = True):
+    """The whole loop on recordings with known beats: each track's beats are tracked from its
+    audio (offline, `tracker` 'ours' or 'classic'), the robots walk to the tracked beats (all at
+    once, one robot a track) and their footfalls are scored against the true beats from
+    `truth_warmup_s` to `seconds`.
+
+    tracks: iterable of (track_id, audio, sr, true_beat_times). Returns a DataFrame, one row per
+    track: true and tracked tempo, fold, confidence, the metrics against the truth (dt_max_s,
+    dt_mean_s, beat_f_measure) and against the tracker's own beats (own_dt_max_s), and `fell`.
+    A track on which the tracker finds no beat gets a row with dt_max_s NaN and its `error`
+    (it counts as a failure: the robot cannot dance to it).
+    """
+    import pandas as pd
+    from tqdm.auto import tqdm
+
+    from mw_lib.music import analyze
+
+    tracks = list(tracks)
+    analysed, refused = [], []
+    for track_id, audio, sr, truth in tqdm(tracks, desc=f"tracking beats ({tracker})",
+                                           disable=not progress):
+        try:
+            feats = analyze(audio, sr, tracker="neural" if tracker == "ours" else "classic")
+        except TempoError as err:  # the tracker found no beat: the robot cannot dance to it
+            refused.append({"track": track_id, "tracker": tracker, "reward": reward,
+                            "true_tempo_bpm": 60.0 / float(np.median(np.diff(truth))),
+                            "dt_max_s": np.nan, "error": str(err), "fell": False})
+            continue
+        analysed.append((track_id, feats, audio.size / sr, np.asarray(truth, float)))
+    if not analysed:
+        return pd.DataFrame(refused)
+    high_policy = high_policy if high_policy is not None else load_high_level(reward)
+    low_policy = low_policy if low_policy is not None else low_level_for(high_policy)
+    # The same tempo fold as `dance` (double time under DANCE_FMIN_HZ), from the tracked tempo.
+    bank = pm.MusicBank.from_tracks([(tid, f.beat_times, min(d, seconds + 1.0))
+                                     for tid, f, d, _ in analysed],
+                                    fold=[tempo_to_step_freq(f.tempo_bpm, fmin=DANCE_FMIN_HZ)[1]
+                                          for _, f, _, _ in analysed])
+    traces = walk_to_music(high_policy, low_policy, bank, seconds, seed=seed)
+    rows = []
+    for i, (tid, feats, _, truth) in enumerate(analysed):
+        grf = traces["grf"][i, :, pm.RF]
+        own = rhythm_metrics(grf, traces["dt"], traces["step_beats"][i], traces["omega_tilde"][i],
+                             seconds, warmup_s)
+        vs = score_against_truth(grf, traces["dt"], truth, traces["omega_tilde"][i], seconds,
+                                 truth_warmup_s)
+        true_tempo = 60.0 / float(np.median(np.diff(truth)))
+        rows.append({"track": tid, "tracker": tracker, "reward": reward,
+                     "true_tempo_bpm": true_tempo, "tempo_bpm": float(feats.tempo_bpm),
+                     "tempo_ratio": float(feats.tempo_bpm) / true_tempo,
+                     "fold": float(bank.folds[i]), "confidence": feats.meta.get("confidence"),
+                     "dt_max_s": vs["dt_max_s"], "dt_mean_s": vs["dt_mean_s"],
+                     "beat_f_measure": vs["beat_f_measure"], "own_dt_max_s": own["dt_max_s"],
+                     "fell": bool(traces["fell"][i]), "error": None})
+    return pd.DataFrame(rows + refused)
