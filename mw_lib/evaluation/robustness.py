@@ -178,3 +178,33 @@ def summarize(table, bins_hz=(1.5, 2.0, 2.5, 3.0, 3.5, 4.0)) -> dict:
             "deviation_abs_median_hz": float(dev.median()) if len(dev) else float("nan"),
             "deviation_abs_p90_hz": float(dev.quantile(0.9)) if len(dev) else float("nan"),
             "deviation_var_median": float(stood["deviation_var"].median()) if len(dev) else float("nan")}
+
+
+def robustness_table(policies: dict, sets=RANDOMIZATION_SETS, n_episodes: int = 100, seconds: float = 20.0,
+                     seed: int = TEST_SEED, progress: bool = True):
+    """Every policy ({label: policy}) in every randomization set: returns (summary, episodes),
+    DataFrames with one row per (policy, set) (`summarize`'s keys) and one per episode."""
+    import pandas as pd
+    from tqdm.auto import tqdm
+
+    summary, episodes = [], []
+    jobs = [(label, name) for label in policies for name in sets]
+    for label, name in tqdm(jobs, desc="robustness (policy x randomization)", disable=not progress):
+        policy = policies[label]
+        table = robustness_episodes(policy, randomization_set(name, policy), n_episodes, seconds=seconds,
+                                    seed=seed, progress=False)
+        table.insert(0, "randomization", name)
+        table.insert(0, "policy", label)
+        episodes.append(table)
+        s = summarize(table)
+        summary.append({"policy": label, "randomization": name, "seed": seed, "seconds": seconds,
+                        **{k: v for k, v in s.items() if not isinstance(v, (dict, list))},
+                        "falls_by_freq_hz": json_dumps(s["falls_by_freq_hz"]),
+                        "fall_freqs_hz": json_dumps(s["fall_freqs_hz"])})
+    return pd.DataFrame(summary), pd.concat(episodes, ignore_index=True)
+
+
+def json_dumps(value) -> str:
+    import json
+
+    return json.dumps(value)

@@ -21,11 +21,22 @@ WARMUP_S = 3.0                            # excluded from the metrics
 WINDOW_S = 5.0                            # base-height window (2500 samples at 500 Hz), as the paper
 GRF = "sim"                               # which shipped policy / G source
 SEED = 0
+# Randomized worlds (python -m mw_lib robustness): episodes per policy and set, their length,
+# the sets, the policies (G sources) and the seed of the draws (the test draws, run once).
+ROBUST_EPISODES = 100
+ROBUST_SECONDS = 20.0
+ROBUST_SETS = ["train", "wide", "slope", "slope-level"]
+ROBUST_POLICIES = ["sim", "predicted"]
+ROBUST_SEED = 2026
 
 # %%
 # Derived sizes: a smoke run simulates 8 s per frequency.
 if SMOKE:
     SECONDS = 8.0
+    ROBUST_EPISODES, ROBUST_SECONDS = 2, 5.0
+    FREQS_VARIANTS = [2.0]
+else:
+    FREQS_VARIANTS = FREQS_HZ
 print(f"SMOKE={SMOKE}: {len(FREQS_HZ)} frequencies x {SECONDS} s at v = {VX_MPS} m/s")
 
 # %%
@@ -147,9 +158,54 @@ else:
     plain_rows = None
     print(f"no plain-variant policy shipped at {LOW_LEVEL_PLAIN_DIR}")
 
+# %% [markdown]
+# ## Randomized worlds, slopes and model variants
+#
+# The paper's robot walks outdoors; the frequency-tracking protocol above is one flat, nominal world.
+# Here each shipped policy walks `ROBUST_EPISODES` episodes of `ROBUST_SECONDS` s at v = 0.8 m/s and
+# f drawn uniformly in 1.5-4 Hz, in four sets of worlds (docs/protocols.md, robustness): its own
+# training randomization, a wider one (friction x0.4-1.5, trunk mass -1 to +2.5 kg, motors
+# x0.8-1.2, latency 0-40 ms, pushes up to 0.5 m/s every ~3 s), and slopes of 0-6 degrees in any
+# direction with the IMU reading the true gravity (`slope`) or gravity against the ground's normal
+# (`slope-level`, biased by the slope angle). The goal set for it: 0 falls in 100 episodes with the
+# training randomization, at most 2 with the wide one, none on slopes, median |deviation| < 0.03 Hz.
+# These are the test draws (seed 2026); choices are made on other seeds.
+
+# %%
+from mw_lib.evaluation.model_variants import variant_sweep
+from mw_lib.evaluation.robustness import robustness_table
+
+robust_policies = {g: load_low_level(g) for g in ROBUST_POLICIES}
+robust_summary, robust_episodes = robustness_table(robust_policies, ROBUST_SETS, ROBUST_EPISODES,
+                                                   seconds=ROBUST_SECONDS, seed=ROBUST_SEED)
+robust_summary.to_csv(TABLE_DIR / "robustness.csv", index=False)
+robust_episodes.to_csv(TABLE_DIR / "robustness_episodes.csv", index=False)
+(TABLE_DIR / "robustness.md").write_text(robust_summary.to_markdown(index=False, floatfmt=".4f"))
+display(robust_summary[["policy", "randomization", "episodes", "falls", "falls_by_freq_hz",
+                        "deviation_abs_median_hz", "deviation_abs_p90_hz"]])
+
+# %%
+low_level_plots.robustness(robust_episodes)
+plt.tight_layout(); plt.savefig(FIG_DIR / "robustness.png", dpi=120, bbox_inches="tight"); plt.show()
+
+# %% [markdown]
+# The same policy on models that each differ from the training model in one contact or actuator
+# parameter (foot condim, impratio, joint damping, armature, frictionloss, PD gains), at the six
+# paper frequencies, flat and nominal otherwise: a policy that depends on one contact model shows
+# here.
+
+# %%
+variants = variant_sweep(robust_policies[GRF], freqs_hz=FREQS_VARIANTS, seconds=SECONDS, warmup_s=WARMUP_S,
+                         seed=SEED)
+variants.to_csv(TABLE_DIR / "model_variants.csv", index=False)
+(TABLE_DIR / "model_variants.md").write_text(variants.to_markdown(index=False, floatfmt=".4f"))
+display(variants)
+
 # %%
 record_metrics("04_frequency_tracking", {"per_freq": rows, "checks": checks, "seconds": SECONDS,
-                                         "plain_per_freq": plain_rows}, SMOKE)
+                                         "plain_per_freq": plain_rows,
+                                         "robustness": robust_summary.to_dict(orient="records"),
+                                         "model_variants": variants.to_dict(orient="records")}, SMOKE)
 
 # %% [markdown]
 # ## What this shows
@@ -178,3 +234,10 @@ if plain_rows:
     plain_dev = plain_table["deviation_mean_hz"].abs()
     print(f"- Plain variant (no foot-trajectory prior), same protocol: worst |mean deviation| {where_max(plain_dev, ' Hz')}, "
           f"{int(plain_table['fell'].sum())} falls in {len(plain_table)} runs.")
+for r in robust_summary.itertuples():
+    print(f"- Randomized worlds, {r.policy} policy, {r.randomization}: {r.falls} falls in {r.episodes} episodes "
+          f"(commands {r.fall_freqs_hz} Hz), median |deviation| {r.deviation_abs_median_hz:.3f} Hz.")
+worst = variants.iloc[1:].sort_values("max_abs_deviation_hz").iloc[-1]
+print(f"- Model variants ({len(variants) - 1}): {int(variants['falls'].iloc[1:].sum())} falls in all; the largest "
+      f"|mean deviation| {worst['max_abs_deviation_hz']:.3f} Hz with {worst['variant']} = {worst['value']:g} "
+      f"(training model: {variants['max_abs_deviation_hz'].iloc[0]:.3f} Hz).")
