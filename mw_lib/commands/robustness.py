@@ -16,7 +16,7 @@ def add_arguments(parser):
     parser.add_argument("--checkpoint", default=None, help="policy folder instead of the shipped one")
     parser.add_argument("--episodes", type=int, default=20, help="number of episodes")
     parser.add_argument("--randomization", choices=RANDOMIZATION_SETS, default="train",
-                        help="train: the policy's own; wide: friction x0.4-1.5, mass -1..+2.5 kg, "
+                        help="train: the standard training randomization (the shipped sim policy's, for every policy); wide: friction x0.4-1.5, mass -1..+2.5 kg, "
                              "motors x0.8-1.2, latency 0-40 ms, pushes 0.5 m/s every ~3 s; slope: "
                              "0-6 deg in any direction, IMU reads true gravity; slope-level: the "
                              "same, IMU gravity against the world vertical")

@@ -9,7 +9,8 @@ randomization actually applied (read back from each MuJoCo model, not from the r
 
 The named sets (`RANDOMIZATION_SETS`):
 
-- `train`: the policy's own training randomization (its sidecar's task config);
+- `train`: the low level's standard training randomization (`DomainRandomization()`, the shipped
+  sim policy's; the same worlds for every policy);
 - `wide`: friction x0.4-1.5, trunk mass -1 to +2.5 kg, motor strength x0.8-1.2, latency 0-40 ms,
   pushes up to 0.5 m/s every ~3 s, the training's sensor noise;
 - `slope`: a uniform slope of 0-6 degrees in any direction, nothing else randomized, the IMU
@@ -51,14 +52,15 @@ VALIDATION_SEED = 1
 TEST_SEED = 2026
 
 
+# The low level's standard training randomization (the shipped sim policy's; the defaults).
+TRAIN = DomainRandomization()
+
+
 def randomization_set(name: str, policy=None) -> DomainRandomization:
-    """The named randomization set; 'train' is the policy's own (its task config's)."""
-    if name == "train":
-        if policy is None:
-            raise MwError("the 'train' randomization is the policy's own: pass the policy")
-        dr = policy.task_config.randomization
-        return dataclasses.replace(dr, enabled=True)
-    sets = {"wide": WIDE, "slope": SLOPE, "slope-level": SLOPE_LEVEL}
+    """The named randomization set. 'train' is the standard training randomization (`TRAIN`, the
+    shipped sim policy's), the same for every policy, so that policies trained with a wider one
+    are compared on the same worlds; `policy` is accepted for symmetry and not read."""
+    sets = {"train": TRAIN, "wide": WIDE, "slope": SLOPE, "slope-level": SLOPE_LEVEL}
     if name not in sets:
         raise MwError(f"unknown randomization {name!r}; choose one of {RANDOMIZATION_SETS}")
     return sets[name]

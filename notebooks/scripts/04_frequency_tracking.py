@@ -163,8 +163,8 @@ else:
 #
 # The paper's robot walks outdoors; the frequency-tracking protocol above is one flat, nominal world.
 # Here each shipped policy walks `ROBUST_EPISODES` episodes of `ROBUST_SECONDS` s at v = 0.8 m/s and
-# f drawn uniformly in 1.5-4 Hz, in four sets of worlds (docs/protocols.md, robustness): its own
-# training randomization, a wider one (friction x0.4-1.5, trunk mass -1 to +2.5 kg, motors
+# f drawn uniformly in 1.5-4 Hz, in four sets of worlds (docs/protocols.md, robustness): the
+# standard training randomization (the shipped sim policy's), a wider one (friction x0.4-1.5, trunk mass -1 to +2.5 kg, motors
 # x0.8-1.2, latency 0-40 ms, pushes up to 0.5 m/s every ~3 s), and slopes of 0-6 degrees in any
 # direction with the IMU reading the true gravity (`slope`) or gravity against the ground's normal
 # (`slope-level`, biased by the slope angle). The goal set for it: 0 falls in 100 episodes with the
