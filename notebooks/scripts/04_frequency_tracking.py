@@ -26,7 +26,9 @@ SEED = 0
 ROBUST_EPISODES = 100
 ROBUST_SECONDS = 20.0
 ROBUST_SETS = ["train", "wide", "slope", "slope-level"]
-ROBUST_POLICIES = ["sim", "predicted"]
+# label -> (G source, folder; None: the shipped policy of that source); a missing folder is skipped
+ROBUST_POLICIES = {"sim": ("sim", None), "predicted": ("predicted", None),
+                   "sim robust": ("sim", "results/checkpoints/low_level_sim_robust")}
 ROBUST_SEED = 2026
 
 # %%
@@ -175,7 +177,12 @@ else:
 from mw_lib.evaluation.model_variants import variant_sweep
 from mw_lib.evaluation.robustness import robustness_table
 
-robust_policies = {g: load_low_level(g) for g in ROBUST_POLICIES}
+from mw_lib import REPO_ROOT
+
+robust_policies = {label: load_low_level(g, None if folder is None else REPO_ROOT / folder)
+                   for label, (g, folder) in ROBUST_POLICIES.items()
+                   if folder is None or (REPO_ROOT / folder / "policy.zip").exists()}
+print("policies:", list(robust_policies))
 robust_summary, robust_episodes = robustness_table(robust_policies, ROBUST_SETS, ROBUST_EPISODES,
                                                    seconds=ROBUST_SECONDS, seed=ROBUST_SEED)
 robust_summary.to_csv(TABLE_DIR / "robustness.csv", index=False)
