@@ -1,7 +1,10 @@
 """Command-line interface: `python -m mw_lib <command> [options] [--json]` (or the `mw_lib` script).
 
 Commands: model, bench, beats, track-frequency, dance (the library's tools); train-low, train-grf,
-train-high (the three trainers); notebooks (the headless notebook runner); report (REPORT.md).
+train-high (the three trainers), train-beats (the beat tracker's); notebooks (the headless notebook
+runner); report (REPORT.md). The old entry points (`python -m mw_lib.training.low_level`,
+`mw_lib.training.grf`, `mw_lib.training.high_level`, `mw_lib.music.train_beats`, and the module
+paths of before issue 16 that `mw_lib._aliases` maps onto them) forward to these commands.
 `python -m mw_lib <command> --help` lists a command's flags, each with its default.
 
 Every command lives in its own module under `mw_lib/commands/`, exposing
@@ -38,7 +41,7 @@ from mw_lib.errors import MwError
 # Modules under mw_lib.commands, in the order `--help` lists them. A module that is missing
 # (a feature not built yet) is skipped so that the other commands keep working.
 COMMAND_MODULES = ("model", "bench", "beats", "track_frequency", "robustness", "dance",
-                   "train_low", "train_grf", "train_high", "notebooks", "report")
+                   "train_low", "train_grf", "train_high", "train_beats", "notebooks", "report")
 
 # Exit statuses (see the module docstring).
 EXIT_OK = 0

@@ -1,7 +1,9 @@
-"""The one command line: train-low, train-grf, train-high, notebooks and report beside the library's
-commands. Every flag's help shows its default; the trainers' flags are their config dataclasses'
-fields; tiny runs write a checkpoint and its sidecar into --out and nothing under results/; usage
-errors exit with 2 and bad input (MwError) with 3, the message on stderr."""
+"""The one command line: train-low, train-grf, train-high, train-beats, notebooks and report beside
+the library's commands. Every flag's help shows its default; the trainers' flags are their config
+dataclasses' fields; tiny runs write a checkpoint and its sidecar into --out and nothing under
+results/; usage errors exit with 2 and bad input (MwError) with 3, the message on stderr. The old
+entry points (`python -m mw_lib.training.low_level`, ..., `mw_lib.music.train_beats`) forward to
+these commands, whose old flag spellings read the commands the shipped sidecars record."""
 
 import argparse
 import dataclasses
@@ -16,7 +18,7 @@ import pytest
 from mw_lib import RESULTS_DIR, cli
 from mw_lib.commands._common import config_from_args, field_docs
 
-NEW_COMMANDS = ("train-low", "train-grf", "train-high", "notebooks", "report")
+NEW_COMMANDS = ("train-low", "train-grf", "train-high", "train-beats", "notebooks", "report")
 # Tiny PPO runs: one rollout of a few robots, no evaluation; seconds each.
 TINY_PPO = ("--timesteps", "64", "--n-envs", "4", "--n-steps", "16", "--batch-size", "64",
             "--n-epochs", "1", "--n-threads", "1", "--torch-threads", "1", "--no-final-eval")
@@ -288,3 +290,178 @@ def test_console_script_is_the_same_entry_point():
         pytest.skip("the mw_lib console script is not installed in this environment")
     proc = subprocess.run([str(script), "report", "--help"], capture_output=True, text=True)
     assert proc.returncode == 0 and "--committed" in proc.stdout
+
+
+# ---------------------------------------------------------------------------- train-beats
+
+def test_train_beats_help_lists_every_flag_with_its_default():
+    proc = run("train-beats", "--help")
+    assert proc.returncode == 0, proc.stderr
+    text = " ".join(proc.stdout.split())
+    sub = subparsers(cli.build_parser(["train-beats"]))["train-beats"]
+    formatter = cli.HelpFormatter("prog")
+    for action in sub._actions:
+        if not action.option_strings or isinstance(action, argparse._HelpAction):
+            continue
+        for flag in action.option_strings:
+            assert flag in text, flag
+        assert "default" in formatter._get_help_string(action), action.option_strings[0]
+    for flag in ("--variant", "--select-only", "--choose", "--compare", "--table",
+                 "--select-dance-fold", "--log-dir", "--out", "--allow-results"):
+        assert flag in text, flag
+
+
+def test_train_beats_flags_are_the_config_fields_and_read_the_recorded_commands():
+    from mw_lib.music.train_beats import BeatTrainConfig
+
+    default = BeatTrainConfig()
+    args = cli.build_parser(["train-beats"]).parse_args(["train-beats"])
+    assert config_from_args(args, default, dest="cfg") == default
+    help_text = " ".join(subparsers(cli.build_parser(["train-beats"]))["train-beats"].format_help().split())
+    for field in dataclasses.fields(default):
+        assert "--" + field.name.replace("_", "-") in help_text, field.name
+        assert field_docs(BeatTrainConfig)[field.name][:30] in help_text, field.name
+    # The command the shipped sidecars record (true/false flags with a value), read as it was meant.
+    recorded = json.loads((RESULTS_DIR / "checkpoints" / "beat_tracker" / "online" / "sidecar.json")
+                          .read_text())
+    argv = recorded["command"].split()[3:]
+    assert argv[0] == "--variant"
+    args = cli.build_parser(["train-beats"]).parse_args(["train-beats", *argv])
+    assert config_from_args(args, default, dest="cfg") == BeatTrainConfig(**recorded["config"])
+    for flags, expected in ((["--diff-input", "false"], False), (["--no-diff-input"], False),
+                            (["--diff-input"], True), (["--diff-input", "TRUE"], True)):
+        args = cli.build_parser(["train-beats"]).parse_args(["train-beats", *flags])
+        assert getattr(args, "cfg.diff_input") is expected, flags
+
+
+@pytest.mark.parametrize("argv", [
+    ["train-beats", "--variant", "sideways"],
+    ["train-beats", "--epochs", "many"],
+    ["train-beats", "--diff-input", "maybe"],
+    ["train-beats", "--compare", "no-equals-sign"],
+    ["train-beats", "--select-only", "--select-dance-fold"],  # one mode at most
+    ["train-beats", "--no-such-flag"],
+])
+def test_train_beats_usage_errors_exit_with_2(argv, capsys):
+    with pytest.raises(SystemExit) as exc:
+        cli.main(argv)
+    assert exc.value.code == 2
+    assert "usage:" in capsys.readouterr().err
+
+
+def test_train_beats_bad_input_exits_with_3_from_the_shell(tmp_path):
+    missing = tmp_path / "nonexistent"
+    proc = run("train-beats", "--compare", f"x={missing}", "--json")
+    assert proc.returncode == 3, proc.stderr
+    assert proc.stderr.startswith("error: ") and str(missing) in proc.stderr and proc.stdout == ""
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["train-beats", "--compare", "a={tmp}"], "holds no trained beat model"),
+    (["train-beats", "--compare", "a={shipped}/offline", "a={shipped}/offline"], "twice"),
+    (["train-beats", "--variant", "offline", "--choose", "{shipped}/online"], "online model"),
+    (["train-beats", "--select-only", "--out", "{tmp}"], "lacks weights.npz"),
+    (["train-beats", "--out", "{shipped}/offline"], "--allow-results"),
+    (["train-beats", "--epochs", "0", "--out", "{tmp}/b"], "--epochs 0"),
+    (["train-beats", "--dropout", "1.5", "--out", "{tmp}/b"], "--dropout"),
+])
+def test_train_beats_bad_input_exits_with_3(argv, message, tmp_path, capsys, results_untouched):
+    shipped = RESULTS_DIR / "checkpoints" / "beat_tracker"
+    argv = [a.replace("{tmp}", str(tmp_path)).replace("{shipped}", str(shipped)) for a in argv]
+    assert cli.main(argv) == 3
+    captured = capsys.readouterr()
+    assert captured.out == "" and message in captured.err and captured.err.startswith("error: ")
+
+
+# ---------------------------------------------------------------------------- the old entry points
+
+OLD_MAINS = [("mw_lib.training.low_level", "train-low"), ("mw_lib.training.grf", "train-grf"),
+             ("mw_lib.training.high_level", "train-high"), ("mw_lib.music.train_beats", "train-beats")]
+
+
+@pytest.mark.parametrize("module,command", OLD_MAINS)
+def test_an_old_main_forwards_to_its_command(module, command, monkeypatch, capsys):
+    import importlib
+
+    main = importlib.import_module(module).main
+    # --help: the command's own parser (its usage line names it), exit status 0.
+    with pytest.raises(SystemExit) as exc:
+        main(["--help"])
+    assert exc.value.code == 0
+    assert f"python -m mw_lib {command}" in capsys.readouterr().out
+    # A usage error exits with 2 from that parser, a bad input with 3.
+    with pytest.raises(SystemExit) as exc:
+        main(["--seed", "abc"])
+    assert exc.value.code == 2
+    assert f"python -m mw_lib {command}: error: argument --seed" in capsys.readouterr().err
+    seen = []
+    real = cli.main
+    monkeypatch.setattr(cli, "main", lambda argv: seen.append(argv) or real(argv))
+    bad = {"train-low": ["--init", "/nonexistent/policy"], "train-grf": ["--init", "/nonexistent/policy"],
+           "train-high": ["--low-level", "/nonexistent/policy"],
+           "train-beats": ["--compare", "x=/nonexistent/policy"]}[command]
+    assert main(bad) == 3
+    assert seen[0][0] == command and seen[0][-len(bad):] == bad
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "/nonexistent/policy" in err
+
+
+def test_old_mains_run_from_the_shell_under_their_old_names():
+    for module in ("mw_lib.train_high_level", "mw_lib.music.train_beats"):
+        proc = subprocess.run([sys.executable, "-m", module, "--help"], capture_output=True,
+                              text=True, timeout=300)
+        assert proc.returncode == 0, (module, proc.stderr)
+        assert "python -m mw_lib train-" in proc.stdout
+    proc = subprocess.run([sys.executable, "-m", "mw_lib.train", "--total-steps", "abc"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2 and "invalid int value" in proc.stderr
+
+
+def _parsed(command, argv):
+    return cli.build_parser([command]).parse_args([command, *argv])
+
+
+def test_old_spellings_build_the_configs_the_old_mains_built():
+    from mw_lib.tasks.phase_tracking import TaskConfig
+    from mw_lib.training.grf import FINE_TUNE_PPO
+    from mw_lib.training.high_level import HighLevelConfig
+    from mw_lib.training.low_level import PPOConfig
+
+    # train-low: --plain, --swing-contact, --lr (capping the final rate), --no-progress.
+    args = _parsed("train-low", ["--plain", "--swing-contact", "-0.5", "--lr", "1e-5", "--no-progress"])
+    ppo = config_from_args(args, PPOConfig(), dest="ppo")
+    task = config_from_args(args, TaskConfig(), dest="task")
+    assert (ppo.learning_rate, ppo.learning_rate_final, ppo.progress_bar) == (1e-5, 1e-5, False)
+    assert not task.trajectory_prior and task.action_scale == (0.2, 0.5, 0.5)
+    assert task.reward.swing_contact == -0.5
+    ppo = config_from_args(_parsed("train-low", ["--lr", "1e-3"]), PPOConfig(), dest="ppo")
+    assert (ppo.learning_rate, ppo.learning_rate_final) == (1e-3, PPOConfig().learning_rate_final)
+    # A flag after the old spelling wins.
+    task = config_from_args(_parsed("train-low", ["--plain", "--action-scale", "0.1", "0.1", "0.1"]),
+                            TaskConfig(), dest="task")
+    assert task.action_scale == (0.1, 0.1, 0.1) and not task.trajectory_prior
+    # train-grf: --threads sets both thread counts; --no-final-eval is spelt as before.
+    args = _parsed("train-grf", ["--threads", "1", "--no-progress", "--no-final-eval"])
+    ppo = config_from_args(args, FINE_TUNE_PPO, dest="ppo")
+    assert (ppo.n_threads, ppo.torch_threads, ppo.progress_bar, args.final_eval) == (1, 1, False, False)
+    # train-high: --no-eval, --no-relative-phases; --ship is a flag of its own.
+    args = _parsed("train-high", ["--no-eval", "--no-relative-phases", "--ship"])
+    cfg = config_from_args(args, HighLevelConfig(), dest="ppo")
+    assert not cfg.final_eval and not cfg.relative_phase_features and args.ship
+
+
+def test_the_commands_recorded_in_the_shipped_sidecars_parse():
+    """Every `python -m mw_lib.train...` command of a shipped policy.json is read by its command."""
+    commands = {"mw_lib.train": "train-low", "mw_lib.training.low_level": "train-low",
+                "mw_lib.train_grf": "train-grf", "mw_lib.training.grf": "train-grf",
+                "mw_lib.train_high_level": "train-high", "mw_lib.training.high_level": "train-high"}
+    seen = set()
+    for sidecar in sorted((RESULTS_DIR / "checkpoints").glob("*/policy.json")):
+        words = json.loads(sidecar.read_text()).get("command", "").split("#")[0].split()
+        if words[:2] != ["python", "-m"] or words[2] not in commands:
+            continue
+        command = commands[words[2]]
+        args = _parsed(command, words[3:])
+        assert args.out is not None, sidecar
+        seen.add(command)
+    assert seen == {"train-low", "train-grf", "train-high"}

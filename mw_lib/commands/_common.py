@@ -5,6 +5,10 @@ setting): `add_config_arguments(parser, PPOConfig(), dest="ppo")` adds one flag 
 field's docstring as help and the instance's value as default, and `config_from_args(args,
 PPOConfig(), dest="ppo")` builds the config back from the parsed flags. A field holding a nested
 dataclass (TaskConfig.reward) becomes a group of flags named after it (`--reward-swing-contact`).
+
+The old entry points (`python -m mw_lib.training.low_level ...`, `python -m mw_lib.music.train_beats
+...`, recorded in the shipped sidecars) forward to these commands; their flags that the commands
+spell otherwise are kept as aliases (`add_config_arguments(aliases=...)`, `add_old_spellings`).
 """
 
 from __future__ import annotations
@@ -76,11 +80,44 @@ def _strip_optional(hint):
 _METAVARS = {int: "N", float: "X", str: "NAME"}
 
 
-def _flag_kwargs(hint, value, doc: str, choices=None) -> dict:
+def read_bool(text: str) -> bool:
+    """A flag value 'true'/'false' (also yes/no, on/off, 1/0; any case)."""
+    word = text.strip().lower()
+    if word in ("true", "yes", "on", "1"):
+        return True
+    if word in ("false", "no", "off", "0"):
+        return False
+    raise argparse.ArgumentTypeError(f"expected true or false, got {text!r}")
+
+
+read_bool.__name__ = "bool"
+
+
+class BoolValueAction(argparse.Action):
+    """A true/false flag that also takes its value: `--x`, `--x true`, `--x false`, `--no-x`
+    (`--no-x V` sets the opposite of V), as the commands recorded by older sidecars spell it
+    (`--diff-input true`)."""
+
+    def __init__(self, option_strings, dest, default=None, help=None, **kwargs):
+        names = list(option_strings)
+        names += ["--no-" + name[2:] for name in option_strings if name.startswith("--")]
+        super().__init__(names, dest, nargs="?", const=True, default=default, type=read_bool,
+                         metavar="BOOL", help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        value = bool(values)
+        setattr(namespace, self.dest, not value if option_string.startswith("--no-") else value)
+
+
+def _flag_kwargs(hint, value, doc: str, choices=None, bool_values: bool = False) -> dict:
     """argparse keyword arguments of one field (type, nargs, metavar, help)."""
     inner, nullable = _strip_optional(hint)
     help_text = doc.replace("%", "%%")
     if inner is bool and not nullable:
+        if bool_values:
+            return {"action": BoolValueAction,
+                    "help": help_text + "; the flag alone is true, with a value true or false, "
+                                        "its --no- form false"}
         # BooleanOptionalAction adds --no-<flag> and appends the default to the help itself.
         return {"action": argparse.BooleanOptionalAction, "help": help_text}
     origin = typing.get_origin(inner) or inner
@@ -111,13 +148,15 @@ def flag_name(prefix: str, field: str) -> str:
 
 def add_config_arguments(parser, default, *, dest: str, prefix: str = "", title: str | None = None,
                          aliases: dict | None = None, choices: dict | None = None,
-                         skip=()) -> None:
+                         skip=(), bool_values: bool = False) -> None:
     """Adds one flag per field of the dataclass instance `default` (its values are the defaults).
 
     dest: namespace of the parsed values (`args.<dest>.<field>` via getattr); prefix: put before
-    each flag name; aliases: {field: [extra flag names]}; choices: {field: allowed values};
-    skip: fields to leave out (the command sets them itself). A nested dataclass field becomes
-    its own group, its flags prefixed with the field's name.
+    each flag name; aliases: {field: [extra flag names]} (for a nested dataclass field: {field:
+    {its field: [...]}}); choices: {field: allowed values}; skip: fields to leave out (the command
+    sets them itself); bool_values: true/false fields take an optional value (`BoolValueAction`)
+    instead of being plain `--x/--no-x` switches. A nested dataclass field becomes its own group,
+    its flags prefixed with the field's name.
     """
     cls = type(default)
     hints = typing.get_type_hints(cls)
@@ -135,7 +174,7 @@ def add_config_arguments(parser, default, *, dest: str, prefix: str = "", title:
             continue
         names = [flag_name(prefix, field.name), *(aliases or {}).get(field.name, ())]
         kwargs = _flag_kwargs(hints[field.name], value, docs.get(field.name, field.name.replace("_", " ")),
-                              (choices or {}).get(field.name))
+                              (choices or {}).get(field.name), bool_values)
         group.add_argument(*names, dest=f"{dest}.{field.name}", default=value, **kwargs)
     for field in nested:
         sub = getattr(default, field.name)
@@ -144,7 +183,51 @@ def add_config_arguments(parser, default, *, dest: str, prefix: str = "", title:
                              prefix=f"{prefix}{field.name.replace('_', '-')}-",
                              title=f"{cls.__name__}.{field.name} "
                                    f"({type(sub).__module__}.{type(sub).__qualname__}): {doc}",
-                             choices=(choices or {}).get(field.name), skip=())
+                             choices=(choices or {}).get(field.name), skip=(),
+                             aliases=(aliases or {}).get(field.name), bool_values=bool_values)
+
+
+class OldSpelling(argparse.Action):
+    """A flag of an old entry point that stands for values of this command's flags.
+
+    sets: {dest of a flag: its value} for a switch (`--plain`), or {dest: function(value,
+    current value) -> new value} for a flag that takes a value (`--threads N`, `--lr X`). The
+    flag's own dest records that it was given (False / None otherwise). Flags are applied in
+    command-line order, so one given after it wins.
+    """
+
+    def __init__(self, option_strings, dest, sets, type=None, metavar=None, help=None, **kwargs):
+        self.sets = dict(sets)
+        takes_value = any(callable(v) for v in self.sets.values())
+        super().__init__(option_strings, dest, nargs=None if takes_value else 0,
+                         type=type if takes_value else None, default=None if takes_value else False,
+                         metavar=metavar if takes_value else None, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        setattr(namespace, self.dest, True if self.nargs == 0 else values)
+        for key, value in self.sets.items():
+            if callable(value):
+                value = value(values, getattr(namespace, key, None))
+            setattr(namespace, key, value)
+
+
+def the_value(value, current):
+    """`OldSpelling` target that takes the flag's value as it is."""
+    return value
+
+
+def add_old_spellings(parser, entry_point: str, spellings: dict) -> None:
+    """Adds the flags of an old entry point that this command spells otherwise, in their own group.
+
+    spellings: {flag: (sets, help)} or {flag: (sets, help, type, metavar)} (see `OldSpelling`).
+    """
+    group = parser.add_argument_group(
+        f"old spellings (of {entry_point}, which forwards here; recorded in older sidecars)")
+    for flag, spec in spellings.items():
+        sets, help_text, *typed = spec
+        kwargs = dict(zip(("type", "metavar"), typed))
+        group.add_argument(flag, action=OldSpelling, sets=sets, help=help_text,
+                           dest="old_spelling." + flag.lstrip("-").replace("-", "_"), **kwargs)
 
 
 def config_from_args(args, default, *, dest: str):

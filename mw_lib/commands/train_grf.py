@@ -7,6 +7,8 @@ The PPO flags are the fields of `mw_lib.training.low_level.PPOConfig` with the f
 (`--estimator-...`); the task config is the initial policy's (its sidecar), with the G source set.
 Writes policy.zip, vecnormalize.pkl, policy.json and, for 'predicted', grf_estimator.pt +
 grf_estimator.json into --out (a scratch folder by default; results/ only with --allow-results).
+The old entry point `python -m mw_lib.training.grf ...` (`mw_lib.train_grf` in older sidecars)
+runs this command; its flags that this one spells otherwise are the "old spellings" group.
 """
 
 from __future__ import annotations
@@ -23,12 +25,27 @@ HELP = ("fine-tune the low level for the 'predicted' G source (GRF-estimator cur
 DEFAULT_OUT = RepoPath("scratch/train_grf")
 SOURCES = ("predicted", "constant")
 STEP_ALIASES = {"total_steps": ["--steps", "--timesteps"]}
+# The old entry point (and `mw_lib.train_grf`, recorded in the shipped sidecars) forwards here;
+# its flags that this command spells otherwise.
+OLD_ENTRY_POINT = "python -m mw_lib.training.grf"
+
+
+def old_spellings() -> dict:
+    """{flag: OldSpelling spec} of the old entry point's flags (`_common.add_old_spellings`)."""
+    from mw_lib.commands._common import the_value
+
+    return {
+        "--threads": ({"ppo.n_threads": the_value, "ppo.torch_threads": the_value},
+                      "old spelling of --n-threads N --torch-threads N (physics and torch "
+                      "threads)", int, "N"),
+        "--no-progress": ({"ppo.progress_bar": False}, "old spelling of --no-progress-bar"),
+    }
 
 
 def add_arguments(parser):
     from mw_lib.policies.registry import low_level_dir
-    from mw_lib.commands._common import (add_config_arguments, add_out_arguments, optional_type,
-                                         param_default, repo_relative)
+    from mw_lib.commands._common import (add_config_arguments, add_old_spellings, add_out_arguments,
+                                         optional_type, param_default, repo_relative)
     from mw_lib.policies.grf_estimator import EstimatorConfig
     from mw_lib.training.grf import FINE_TUNE_PPO, fine_tune
 
@@ -57,6 +74,7 @@ def add_arguments(parser):
                          title="PPOConfig (mw_lib.training.low_level.PPOConfig), defaults of "
                                "mw_lib.training.grf.FINE_TUNE_PPO")
     add_config_arguments(parser, EstimatorConfig(), dest="estimator", prefix="estimator-")
+    add_old_spellings(parser, OLD_ENTRY_POINT, old_spellings())
 
 
 def run(args) -> dict:

@@ -7,7 +7,10 @@ calibration, wall budget, final evaluation) and of the task's
 `mw_lib.tasks.phase_modulation.ModulationConfig` (reward, action bound, costs, filter) is a flag,
 with the dataclass's default and docstring. Writes policy.zip, vecnormalize.pkl, policy.json and
 tensorboard/ into --out, a scratch folder by default; results/ only with --allow-results. The shipped
-modulators are chosen among seeds by `mw_lib.training.modulator_selection` (notebook 06).
+modulators are chosen among seeds by `mw_lib.training.modulator_selection` (notebook 06); --ship
+copies one run into its seed folder. The old entry point `python -m mw_lib.training.high_level ...`
+(`mw_lib.train_high_level` in older sidecars) runs this command; its flags that this one spells
+otherwise are the "old spellings" group.
 """
 
 from __future__ import annotations
@@ -25,12 +28,25 @@ DEFAULT_OUT = RepoPath("scratch/train_high")
 STEP_ALIASES = {"total_steps": ["--steps", "--timesteps"]}
 # Keys of each Table I row that the command's result keeps (the sidecar has every one).
 FINAL_KEYS = ("track", "dt_max_s", "dt_mean_s", "omega_std", "beat_f_measure", "fell")
+# The old entry point (and `mw_lib.train_high_level`, recorded in the shipped sidecars) forwards
+# here; its flags that this command spells otherwise.
+OLD_ENTRY_POINT = "python -m mw_lib.training.high_level"
+
+
+def old_spellings() -> dict:
+    """{flag: OldSpelling spec} of the old entry point's flags (`_common.add_old_spellings`)."""
+    return {
+        "--no-eval": ({"ppo.final_eval": False}, "old spelling of --no-final-eval"),
+        "--no-relative-phases": ({"ppo.relative_phase_features": False},
+                                 "old spelling of --no-relative-phase-features (a plain MLP on the "
+                                 "normalized observation)"),
+    }
 
 
 def add_arguments(parser):
     from mw_lib.policies.registry import low_level_dir
-    from mw_lib.commands._common import (add_config_arguments, add_out_arguments, param_default,
-                                         repo_relative)
+    from mw_lib.commands._common import (add_config_arguments, add_old_spellings, add_out_arguments,
+                                         param_default, repo_relative)
     from mw_lib.tasks.phase_modulation import REWARDS, ModulationConfig
     from mw_lib.training.high_level import HighLevelConfig, train_high_level
 
@@ -45,8 +61,14 @@ def add_arguments(parser):
     parser.add_argument("--progress-bar", action=argparse.BooleanOptionalAction,
                         default=param_default(train_high_level, "progress_bar"),
                         help="show SB3's progress bar (on stderr)")
+    parser.add_argument("--ship", action="store_true",
+                        help="after training, copy the policy into its seed folder "
+                             "results/checkpoints/high_level[_paper]_<reward>_s<seed>/ "
+                             "(mw_lib.training.high_level.ship_seed; the main high_level_<reward>/ "
+                             "is chosen among the seeds by tools/select_modulator.py)")
     add_config_arguments(parser, HighLevelConfig(), dest="ppo", aliases=STEP_ALIASES)
     add_config_arguments(parser, ModulationConfig(), dest="task", choices={"reward": REWARDS})
+    add_old_spellings(parser, OLD_ENTRY_POINT, old_spellings())
 
 
 def run(args) -> dict:
@@ -81,6 +103,10 @@ def run(args) -> dict:
     if "final_metrics" in sidecar:
         extra["final_metrics"] = [{k: row[k] for k in FINAL_KEYS if k in row}
                                   for row in sidecar["final_metrics"]]
+    if args.ship:
+        from mw_lib.training.high_level import ship_seed
+
+        extra["shipped"] = str(ship_seed(out))
     return training_result(out, sidecar, time.perf_counter() - start, **extra)
 
 

@@ -5,7 +5,9 @@ Every field of `mw_lib.training.low_level.PPOConfig` and of the task's `TaskConf
 domain randomization) is a flag, with the dataclass's default and docstring. Writes policy.zip,
 vecnormalize.pkl, policy.json (the sidecar), tensorboard/ and checkpoints/ into --out, a scratch
 folder by default; results/ (the shipped checkpoints) only with --allow-results. Ship a finished
-run with `mw_lib.training.low_level.ship` or notebook 03.
+run with `mw_lib.training.low_level.ship` or notebook 03. The old entry point
+`python -m mw_lib.training.low_level ...` (`mw_lib.train` in older sidecars) runs this command; its
+flags that this one spells otherwise are aliases (--swing-contact, and the "old spellings" group).
 """
 
 from __future__ import annotations
@@ -20,11 +22,33 @@ NAME = "train-low"
 HELP = "train the low-level phase tracker with PPO (mw_lib.training.low_level.train_low_level)"
 DEFAULT_OUT = RepoPath("scratch/train_low")
 STEP_ALIASES = {"total_steps": ["--steps", "--timesteps"]}
+# The old entry point `python -m mw_lib.training.low_level` (and `mw_lib.train`, recorded in the
+# shipped sidecars) forwards here; its flags that this command spells otherwise.
+OLD_ENTRY_POINT = "python -m mw_lib.training.low_level"
+TASK_ALIASES = {"reward": {"swing_contact": ["--swing-contact"]}}
+# --plain: the joint-target ablation (results/checkpoints/low_level_plain): no foot-trajectory
+# prior, actions scaled as offsets from the default pose.
+PLAIN = {"task.trajectory_prior": False, "task.action_scale": (0.2, 0.5, 0.5)}
+
+
+def old_spellings() -> dict:
+    """{flag: OldSpelling spec} of the old entry point's flags (`_common.add_old_spellings`)."""
+    from mw_lib.commands._common import the_value
+
+    return {
+        "--plain": (PLAIN, "old spelling of --no-trajectory-prior --action-scale 0.2 0.5 0.5 (no "
+                           "foot-trajectory prior, actions as offsets from the default pose)"),
+        "--lr": ({"ppo.learning_rate": the_value, "ppo.learning_rate_final": min},
+                 "old spelling of --learning-rate X that also lowers --learning-rate-final to X "
+                 "when it is above", float, "X"),
+        "--no-progress": ({"ppo.progress_bar": False}, "old spelling of --no-progress-bar"),
+    }
 
 
 def add_arguments(parser):
     from mw_lib import oscillator as osc
-    from mw_lib.commands._common import add_config_arguments, add_out_arguments, param_default
+    from mw_lib.commands._common import (add_config_arguments, add_old_spellings, add_out_arguments,
+                                         param_default)
     from mw_lib.tasks.phase_tracking import TaskConfig
     from mw_lib.training.low_level import PPOConfig, train_low_level
 
@@ -40,7 +64,9 @@ def add_arguments(parser):
                         default=param_default(train_low_level, "quiet"),
                         help="leave SB3's log table out of the output (it goes to stderr)")
     add_config_arguments(parser, PPOConfig(), dest="ppo", aliases=STEP_ALIASES)
-    add_config_arguments(parser, TaskConfig(), dest="task", choices={"grf_source": osc.GRF_SOURCES})
+    add_config_arguments(parser, TaskConfig(), dest="task", choices={"grf_source": osc.GRF_SOURCES},
+                         aliases=TASK_ALIASES)
+    add_old_spellings(parser, OLD_ENTRY_POINT, old_spellings())
 
 
 def run(args) -> dict:

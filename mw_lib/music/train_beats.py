@@ -1,7 +1,11 @@
 """Training the beat activation TCN on the generated MMA data (`mw_lib.music.beatdata`).
 
-    python -m mw_lib.music.train_beats --variant offline --out results/checkpoints/beat_tracker/offline
-    python -m mw_lib.music.train_beats --variant online  --out results/checkpoints/beat_tracker/online
+    python -m mw_lib train-beats --variant offline --out scratch/beat_tracker/offline
+    python -m mw_lib train-beats --variant online  --out scratch/beat_tracker/online
+
+(`mw_lib.commands.train_beats`, `docs/cli.md`; `--out results/checkpoints/beat_tracker/<variant>
+--allow-results` retrains a shipped folder). `python -m mw_lib.music.train_beats ...`, the command
+the shipped sidecars record (`command_for`), still works: its `main` forwards to that command.
 
 Loss: binary cross-entropy on beat and downbeat targets (1 at a beat's nearest frame, 0.5 at
 its two neighbours, as Boeck et al. widen them). Every `eval_every` epochs the model is decoded
@@ -13,10 +17,8 @@ test data (the real-music set) is never read here. Logs go to TensorBoard under
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
-import subprocess
 import time
 from pathlib import Path
 
@@ -382,7 +384,7 @@ def select_dance_fold(val_examples, model: ActivationModel | None = None, grid=D
                 f"the beat validation split ({len(val_examples)} examples, data/beat_training/validation.json) "
                 "with the shipped offline tracker: share of examples whose ideal footfalls (the tracked "
                 "beats folded into [fmin, 4] Hz) are within 0.06 s of every true beat in 5-18 s; ties to "
-                "the lowest fmin (`python -m mw_lib.music.train_beats --select-dance-fold`).\n\n")
+                "the lowest fmin (`python -m mw_lib train-beats --select-dance-fold`).\n\n")
         table_path.write_text(head + table.to_markdown(index=False, floatfmt=".4f") + "\n")
     return {"chosen_fmin_hz": best["fmin_hz"], "rows": rows}
 
@@ -514,88 +516,18 @@ def compare_and_ship(folders: dict, variant: str, table_path, ship: bool = True,
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description="train the beat activation TCN")
-    defaults = BeatTrainConfig()
-    parser.add_argument("--variant", choices=("offline", "online"), default=defaults.variant,
-                        help="offline (centred) or online (causal) model (default offline)")
-    parser.add_argument("--out", default=None,
-                        help="output folder (default results/checkpoints/beat_tracker/<variant>)")
-    for f in dataclasses.fields(BeatTrainConfig):
-        if f.name == "variant":
-            continue
-        kind = type(f.default)
-        if kind is bool:
-            parser.add_argument(f"--{f.name.replace('_', '-')}", type=lambda v: v.lower() in ("1", "true", "yes"),
-                                default=f.default, help=f"true/false (default {f.default})")
-        else:
-            parser.add_argument(f"--{f.name.replace('_', '-')}", type=kind, default=f.default,
-                                help=f"(default {f.default})")
-    parser.add_argument("--log-dir", default=None, help="TensorBoard folder (default runs/beat_tracker/<variant>)")
-    parser.add_argument("--select-only", action="store_true",
-                        help="skip training: choose the HMM and threshold for the model in --out")
-    parser.add_argument("--choose", nargs="+", default=None, metavar="FOLDER",
-                        help="skip training: choose among these trained candidate folders by "
-                             "validation F, ship the winner to results/checkpoints/beat_tracker/"
-                             "<variant>, write results/tables/beat_model_selection.{csv,md}, then "
-                             "choose its HMM and threshold")
-    parser.add_argument("--compare", nargs="+", default=None, metavar="NAME=FOLDER",
-                        help="skip training: choose each candidate's decoder on validation, then "
-                             "the candidate with the highest validation F; ship it to "
-                             "results/checkpoints/beat_tracker/<variant> and write --table")
-    parser.add_argument("--table", default=str(RESULTS_DIR / "tables" / "beat_recipe_selection.md"),
-                        help="comparison table of --compare (default results/tables/beat_recipe_selection.md)")
-    parser.add_argument("--select-dance-fold", action="store_true",
-                        help="skip training: choose the dance's lowest stepping frequency on "
-                             "validation with the shipped offline tracker; write "
-                             "results/tables/dance_fold_selection.{csv,md}")
-    args = parser.parse_args(argv)
-    if args.select_dance_fold:
-        from mw_lib.music import beatdata
+    """`python -m mw_lib.music.train_beats ...` (the command the shipped sidecars record): runs
+    `python -m mw_lib train-beats` with these flags, whose parser is the one. As this entry point
+    always did, its --out defaults to the shipped folder results/checkpoints/beat_tracker/<variant>
+    (with --allow-results), and it prints the command's result as one JSON object. Returns the
+    exit status."""
+    import sys
 
-        res = select_dance_fold(beatdata.build_split("validation", None, progress=False))
-        print(json.dumps(res))
-        return 0
-    if args.compare:
-        folders = dict(item.split("=", 1) for item in args.compare)
-        res = compare_and_ship({k: Path(v) for k, v in folders.items()}, args.variant, args.table)
-        print(json.dumps({"chosen": res["chosen"], "rows": [{k: r[k] for k in ("candidate", "validation_f")}
-                                                           for r in res["rows"]]}))
-        return 0
-    if args.choose:
-        from mw_lib.music import beatdata
+    from mw_lib import cli
 
-        res = select_model({Path(f).name: Path(f) for f in args.choose}, args.variant,
-                           RESULTS_DIR / "tables" / "beat_model_selection.md")
-        out = CHECKPOINT_DIR / args.variant
-        if (out / "hmm.json").exists():  # chosen for this very model when it was trained
-            rec = json.loads((out / "hmm.json").read_text())
-        else:
-            rec = select_decoder(ActivationModel.load(out),
-                                 beatdata.build_split("validation", args.n_validation, progress=False),
-                                 args.variant, out)
-        print(json.dumps({"chosen": res["chosen"], "hmm": rec["hmm"], "validation_f": rec["validation_f"],
-                          "low_confidence": rec["low_confidence"]}))
-        return 0
-    kw = {f.name: getattr(args, f.name) for f in dataclasses.fields(BeatTrainConfig)}
-    cfg = BeatTrainConfig(**kw)
-    out = Path(args.out or CHECKPOINT_DIR / cfg.variant)
-    log_dir = Path(args.log_dir or REPO_ROOT / "runs" / "beat_tracker" / cfg.variant)
-    if args.select_only:
-        from mw_lib.music import beatdata
-
-        model = ActivationModel.load(out)
-        rec = select_decoder(model, beatdata.build_split("validation", cfg.n_validation), cfg.variant, out)
-        print(json.dumps({k: rec[k] for k in ("hmm", "validation_f", "low_confidence")}))
-        return 0
-    model = train(cfg, out, log_dir=log_dir)
-    from mw_lib.music import beatdata
-
-    rec = select_decoder(model, beatdata.build_split("validation", cfg.n_validation, progress=False),
-                         cfg.variant, out)
-    print(json.dumps({"hmm": rec["hmm"], "hmm_validation_f": rec["validation_f"]}))
-    print(json.dumps({k: model.sidecar[k] for k in ("variant", "validation_f", "chosen_epoch",
-                                                    "wall_clock_s", "frames_per_s")}))
-    return 0
+    argv = sys.argv[1:] if argv is None else list(argv)
+    shipped = CHECKPOINT_DIR.relative_to(REPO_ROOT) / "{variant}"
+    return cli.main(["train-beats", "--allow-results", "--out", str(shipped), "--json", *argv])
 
 
 if __name__ == "__main__":

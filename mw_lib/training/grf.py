@@ -10,10 +10,11 @@ plain PPO with `grf_source='constant'`.
 On this repository's CPU budget both are fine-tuned from the shipped sim policy instead of being
 trained from scratch (the sidecar says so and names the initial policy):
 
-    python -m mw_lib.training.grf --source predicted --init results/checkpoints/low_level_sim \\
-        --out results/checkpoints/low_level_predicted --total-steps 2000000
+    python -m mw_lib train-grf --source predicted --init results/checkpoints/low_level_sim \\
+        --out scratch/low_level_predicted --total-steps 2000000
 
-writes into --out: policy.zip, vecnormalize.pkl, policy.json (configs, seed, git commit at the
+(`mw_lib.commands.train_grf`; `python -m mw_lib.training.grf ...`, the command the sidecars
+record, still works: its `main` forwards to that command) writes into --out: policy.zip, vecnormalize.pkl, policy.json (configs, seed, git commit at the
 start, env steps, wall time, steps/s, the curriculum's per-iteration rho and estimator MSE, final
 metrics of `evaluate_frequency_tracking` with the policy's G source), and for 'predicted'
 grf_estimator.pt + grf_estimator.json; tensorboard/ and checkpoints/ as `mw_lib.training.low_level` does.
@@ -21,7 +22,6 @@ grf_estimator.pt + grf_estimator.json; tensorboard/ and checkpoints/ as `mw_lib.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import math
@@ -216,29 +216,19 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
     return sidecar
 
 
-def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--source", required=True, choices=("predicted", "constant"))
-    parser.add_argument("--init", required=True, type=Path, help="folder of the sim policy to start from")
-    parser.add_argument("--out", required=True, type=Path)
-    parser.add_argument("--total-steps", type=int, default=FINE_TUNE_PPO.total_steps)
-    parser.add_argument("--seed", type=int, default=FINE_TUNE_PPO.seed)
-    parser.add_argument("--n-envs", type=int, default=FINE_TUNE_PPO.n_envs)
-    parser.add_argument("--rho-iterations", type=int, default=None,
-                        help="N of rho = iteration / N (default: the run's PPO iterations)")
-    parser.add_argument("--threads", type=int, default=FINE_TUNE_PPO.n_threads,
-                        help="physics threads and torch threads (1 when sharing the CPU)")
-    parser.add_argument("--no-progress", action="store_true")
-    parser.add_argument("--no-final-eval", action="store_true")
-    args = parser.parse_args(argv)
-    ppo_cfg = dataclasses.replace(FINE_TUNE_PPO, total_steps=args.total_steps, seed=args.seed,
-                                  n_envs=args.n_envs, n_threads=args.threads,
-                                  torch_threads=args.threads, progress_bar=not args.no_progress)
-    sidecar = fine_tune(args.source, args.init, args.out, ppo_cfg, rho_iterations=args.rho_iterations,
-                        final_eval=not args.no_final_eval)
-    keys = ("env_steps", "wall_time_s", "env_steps_per_s", "estimator_heldout_mse")
-    print(json.dumps({k: sidecar[k] for k in keys if k in sidecar}))
+def main(argv=None) -> int:
+    """`python -m mw_lib.training.grf ...` (and `python -m mw_lib.train_grf ...`, the command older
+    sidecars record): runs `python -m mw_lib train-grf` with these flags, whose parser is the one
+    (the old spellings --threads, --no-progress are aliases there). As this entry point always did,
+    it may write under results/ (--allow-results), and it prints the command's result as one JSON
+    object. Returns the exit status."""
+    import sys
+
+    from mw_lib import cli
+
+    argv = sys.argv[1:] if argv is None else list(argv)
+    return cli.main(["train-grf", "--allow-results", "--json", *argv])
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

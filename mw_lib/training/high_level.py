@@ -10,15 +10,17 @@ modulator on top of a frozen low-level policy and writes into `out_dir`:
                           (Table I tracks, no domain randomization)
     tensorboard/          TensorBoard logs (SB3's scalars and every reward term as reward/<name>)
 
-    python -m mw_lib.training.high_level [--arm ours|paper] --reward rhythm --out DIR [--total-steps N] [--seed S]
-                                      [--low-level FOLDER] [--max-wall-s S] [--ship]
+    python -m mw_lib train-high [--arm ours|paper] --reward rhythm --out DIR [--total-steps N] [--seed S]
+                                [--low-level FOLDER] [--max-wall-s S] [--ship]
+
+(`mw_lib.commands.train_high`; `python -m mw_lib.training.high_level ...`, the command the sidecars
+record, still works: its `main` forwards to that command)
 
 One high-level step is 50 ms of simulated time: 5 low-level policy steps, 25 physics steps.
 """
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import time
@@ -346,43 +348,20 @@ def ship_seed(run_dir) -> Path:
     return dest
 
 
-def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--arm", choices=ARMS, default="ours",
-                        help="'paper': the paper's setup with nothing added; 'ours': every addition "
-                             "(default ours; arm_configs)")
-    parser.add_argument("--reward", choices=("rhythm", "reward1", "reward2"), default="rhythm")
-    parser.add_argument("--out", required=True, type=Path)
-    parser.add_argument("--total-steps", type=int, default=HighLevelConfig.total_steps)
-    parser.add_argument("--seed", type=int, default=HighLevelConfig.seed)
-    parser.add_argument("--n-envs", type=int, default=HighLevelConfig.n_envs)
-    parser.add_argument("--n-threads", type=int, default=HighLevelConfig.n_threads,
-                        help="rollout threads (1: two trainings share the two cores best)")
-    parser.add_argument("--low-level", type=Path, default=None,
-                        help="low-level policy folder (default: the shipped low_level_sim)")
-    parser.add_argument("--max-wall-s", type=float, default=None)
-    parser.add_argument("--no-eval", action="store_true")
-    parser.add_argument("--no-relative-phases", action="store_true",
-                        help="plain MLP on the (normalized) observation, as the modulators before it")
-    parser.add_argument("--ship", action="store_true",
-                        help="copy the finished policy into results/checkpoints/high_level_<reward>_s<seed>/ "
-                             "(the main high_level_<reward>/ is chosen among the seeds by "
-                             "tools/select_modulator.py)")
-    args = parser.parse_args(argv)
-    overrides = dict(total_steps=args.total_steps, seed=args.seed, n_envs=args.n_envs,
-                     n_threads=args.n_threads, max_wall_s=args.max_wall_s, final_eval=not args.no_eval)
-    if args.arm == "ours" and args.no_relative_phases:
-        overrides["relative_phase_features"] = False
-    cfg, mod_cfg = arm_configs(args.arm, args.reward, **overrides)
-    sidecar = train_high_level(cfg, mod_cfg, args.out, args.low_level, quiet=False)
-    print(json.dumps({k: sidecar[k] for k in ("env_steps", "wall_time_s", "env_steps_per_s")}))
-    if args.ship:
-        print("shipped to", ship_seed(args.out))
-    if "final_metrics" in sidecar:
-        for row in sidecar["final_metrics"]:
-            print(json.dumps({k: row[k] for k in ("track", "dt_max_s", "dt_mean_s", "omega_std",
-                                                  "beat_f_measure", "fell")}))
+def main(argv=None) -> int:
+    """`python -m mw_lib.training.high_level ...` (and `python -m mw_lib.train_high_level ...`, the
+    command older sidecars record): runs `python -m mw_lib train-high` with these flags, whose
+    parser is the one (the old spellings --no-eval, --no-relative-phases are aliases there, --ship
+    a flag of its own). As this entry point always did, it may write under results/
+    (--allow-results), shows SB3's log (--no-quiet, on stderr), and prints the command's result as
+    one JSON object. Returns the exit status."""
+    import sys
+
+    from mw_lib import cli
+
+    argv = sys.argv[1:] if argv is None else list(argv)
+    return cli.main(["train-high", "--allow-results", "--no-quiet", "--json", *argv])
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

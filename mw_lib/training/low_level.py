@@ -11,12 +11,13 @@ writes into `out_dir`:
     tensorboard/          TensorBoard logs (SB3's scalars, every reward term as reward/<name>,
                           periodic frequency-tracking evaluations as eval/<metric>)
 
-`python -m mw_lib.training.low_level --out DIR [--total-steps N] [--seed S] [--plain]` runs it from a shell.
+`python -m mw_lib train-low --out DIR [--total-steps N] [--seed S] [--no-trajectory-prior]` runs it
+from a shell (`mw_lib.commands.train_low`); `python -m mw_lib.training.low_level ...`, the command
+the sidecars record, still works: its `main` forwards to that command.
 """
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import subprocess
@@ -406,32 +407,19 @@ def task_config_from_sidecar(sidecar: dict) -> TaskConfig:
     return task_config_from_dict(sidecar["task_config"])
 
 
-def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", required=True, type=Path)
-    parser.add_argument("--total-steps", type=int, default=PPOConfig.total_steps)
-    parser.add_argument("--seed", type=int, default=PPOConfig.seed)
-    parser.add_argument("--n-envs", type=int, default=PPOConfig.n_envs)
-    parser.add_argument("--n-steps", type=int, default=PPOConfig.n_steps, help="steps per robot per rollout")
-    parser.add_argument("--plain", action="store_true",
-                        help="no foot-trajectory prior: actions are offsets from the default pose")
-    parser.add_argument("--no-progress", action="store_true")
-    parser.add_argument("--init", type=Path, default=None,
-                        help="fine-tune from this policy folder (policy.zip + vecnormalize.pkl)")
-    parser.add_argument("--swing-contact", type=float, default=0.0,
-                        help="scale of the swing-contact cost (rewards.cost_swing_contact)")
-    parser.add_argument("--lr", type=float, default=PPOConfig.learning_rate, help="initial learning rate")
-    args = parser.parse_args(argv)
-    base = TaskConfig()
-    task_cfg = TaskConfig(trajectory_prior=not args.plain,
-                          action_scale=(0.2, 0.5, 0.5) if args.plain else TaskConfig.action_scale,
-                          reward=dataclasses.replace(base.reward, swing_contact=args.swing_contact))
-    ppo_cfg = PPOConfig(total_steps=args.total_steps, seed=args.seed, n_envs=args.n_envs,
-                        n_steps=args.n_steps, progress_bar=not args.no_progress, learning_rate=args.lr,
-                        learning_rate_final=min(args.lr, PPOConfig.learning_rate_final))
-    sidecar = train_low_level(ppo_cfg, task_cfg, args.out, init_from=args.init)
-    print(json.dumps({k: sidecar[k] for k in ("env_steps", "wall_time_s", "env_steps_per_s")}))
+def main(argv=None) -> int:
+    """`python -m mw_lib.training.low_level ...` (and `python -m mw_lib.train ...`, the command older
+    sidecars record): runs `python -m mw_lib train-low` with these flags, whose parser is the one
+    (the old spellings --plain, --swing-contact, --lr, --no-progress are aliases there). As this
+    entry point always did, it may write under results/ (--allow-results), and it prints the
+    command's result as one JSON object. Returns the exit status."""
+    import sys
+
+    from mw_lib import cli
+
+    argv = sys.argv[1:] if argv is None else list(argv)
+    return cli.main(["train-low", "--allow-results", "--json", *argv])
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())
