@@ -88,13 +88,12 @@ def render_markdown(sections, missing, out_path: Path, inp: Inputs, own: Inputs,
     out_dir = Path(out_path).parent
     from mw_lib import REPO_ROOT
 
-    # The page still names `mw_lib/report.py` (now this package: the claims in mw_lib/paper.py, the
-    # thresholds in thresholds.py): the text is the committed results/REPORT.md's, which changes with it.
     lines = ["# Reproduction report: \"Music-Driven Legged Robots: Synchronized Walking to Rhythmic Beats\"", "",
              f"{GENERATED_PREFIX}{datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}, git "
              f"`{_git_commit(REPO_ROOT)}`{' — SMOKE run (fewer rendered frames)' if smoke else ''}.", "",
              "Every number below is read from the files the notebooks wrote (listed at the end); the paper's "
-             "claims and the verdict thresholds are the constants of `mw_lib/report.py`; each verdict names the "
+             "claims are the constants of `mw_lib/paper.py` and the verdict thresholds those of "
+             "`mw_lib/report/thresholds.py`; each verdict names the "
              "setup (model, data, seeds) that decided it. Everything here is simulation (MuJoCo, our own Go1 "
              "model and training); the paper's Fig. 1, 5 and 9 and section IV-C are hardware. Verdicts: "
              "**reproduced** / **close** / **not reproduced** (a claim of the paper tested by a stated criterion), "

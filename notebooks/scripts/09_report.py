@@ -4,7 +4,7 @@
 # Does it reproduce? This notebook answers with one generated page, `results/REPORT.md`: for each of
 # the paper's figures and tables, the paper's claim beside our numbers, the figure we regenerated,
 # and a one-line verdict decided by code from the numbers and the thresholds stated in
-# `mw_lib/report.py` — plus what we measured beyond the paper. The verdicts: **reproduced** /
+# `mw_lib/report/` (claims in `mw_lib/paper.py`, thresholds in `mw_lib/report/thresholds.py`) — plus what we measured beyond the paper. The verdicts: **reproduced** /
 # **close** / **not reproduced** where a claim of the paper (a number it gives or a behaviour it
 # states) was tested, **not tested** where it was not tested under the setup it is about (Table I
 # without the paper arm's results), **illustration** for a diagram or figure with no claim to test
@@ -28,7 +28,7 @@
 # **Inputs.** Every number in the report is read from the files notebooks 01-08 wrote under
 # `results/` (tables, metrics, figures) and from this notebook's own metrics; a missing input raises
 # an error naming the file (never a stale number). Two inputs are optional by design (see the
-# docstring of `mw_lib/report.py`). `ALLOW_MISSING = True` turns a missing input into a visible
+# docstring of `mw_lib/report/__init__.py`). `ALLOW_MISSING = True` turns a missing input into a visible
 # "not available: <file> missing" section instead (for drafts; off by default).
 #
 # A smoke run renders a few small frames and writes its figures and the report to a scratch folder
@@ -201,7 +201,7 @@ display(Markdown(report["path"].read_text()))
 # ## What this shows
 #
 # Counted from the verdicts `build_report` decided above (from the files under `results/` and the
-# thresholds in `mw_lib/report.py`), and from this notebook's recorded walk.
+# thresholds in `mw_lib/report/thresholds.py`), and from this notebook's recorded walk.
 
 # %%
 from collections import Counter
