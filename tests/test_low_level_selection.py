@@ -1,0 +1,35 @@
+"""The rule that chooses a shipped low-level policy among candidates (validation data only)."""
+
+import json
+
+from mw_lib.training import low_level_selection as sel
+
+
+def _row(name, falls, dev, rdev):
+    return {"candidate": name, "falls_total": falls, "val_freq_max_abs_deviation_hz": dev,
+            "randomized_deviation_abs_median_hz": rdev}
+
+
+def test_choose_fewest_falls_then_deviation():
+    rows = [_row("a", 2, 0.01, 0.01), _row("b", 0, 0.04, 0.05), _row("c", 0, 0.02, 0.09)]
+    assert sel.choose(rows)["candidate"] == "c"
+    rows = [_row("a", 1, 0.001, 0.001), _row("b", 1, 0.03, 0.01), _row("c", 1, 0.03, 0.02)]
+    assert sel.choose(rows)["candidate"] == "a"
+    # Deviations equal to 0.1 mHz tie: the randomized median decides.
+    rows = [_row("a", 0, 0.03001, 0.02), _row("b", 0, 0.03002, 0.01)]
+    assert sel.choose(rows)["candidate"] == "b"
+
+
+def test_ship_candidate_records_the_selection(tmp_path):
+    src, dest = tmp_path / "run", tmp_path / "shipped"
+    src.mkdir()
+    (src / "policy.json").write_text(json.dumps({"seed": 1}))
+    (src / "policy.zip").write_bytes(b"zip")
+    dest.mkdir()
+    (dest / "stale.txt").write_text("old")
+    selection = {"chosen": "new", "rows": [{"candidate": "new", "chosen": True}]}
+    sel.ship_candidate(src, dest, selection, "results/tables/x.md")
+    assert not (dest / "stale.txt").exists() and (dest / "policy.zip").read_bytes() == b"zip"
+    record = json.loads((dest / "policy.json").read_text())["shipped_selection"]
+    assert record["chosen"] == "new" and record["table"] == "results/tables/x.md"
+    assert "validation" in record["data"] and "test" in record["data"]
