@@ -250,6 +250,37 @@ def config_from_args(args, default, *, dest: str):
         raise MwError(f"invalid {type(default).__name__}: {err}") from None
 
 
+def config_flags(config, default, *, prefix: str = "") -> list[str]:
+    """The flags (`add_config_arguments`' names) that turn `default` into `config`: one per field
+    whose value differs, nested dataclasses with their prefix; parsing them back with the same
+    parser gives `config` again (tested). This is how the trainers record the command that
+    reproduces a run, whatever its configs were."""
+    out = []
+    for field in dataclasses.fields(default):
+        value, base = getattr(config, field.name), getattr(default, field.name)
+        if dataclasses.is_dataclass(base):
+            out += config_flags(value, base, prefix=f"{prefix}{field.name.replace('_', '-')}-")
+            continue
+        if value == base or (isinstance(value, (tuple, list)) and isinstance(base, (tuple, list))
+                             and tuple(value) == tuple(base)):
+            continue
+        name = flag_name(prefix, field.name)
+        if isinstance(value, bool):
+            out.append(name if value else "--" + prefix + "no-" + field.name.replace("_", "-"))
+        elif value is None:
+            out.append(f"{name} none")
+        elif isinstance(value, (tuple, list)):
+            out.append(" ".join([name, *(repr(v) if isinstance(v, float) else str(v) for v in value)]))
+        else:
+            out.append(f"{name} {value!r}" if isinstance(value, float) else f"{name} {value}")
+    return out
+
+
+def command_path(path) -> str:
+    """A path as a recorded command should give it: relative to the repository when inside it."""
+    return str(repo_relative(Path(path)))
+
+
 def param_default(func, name: str):
     """The default of parameter `name` of `func` (so a flag shows the function's own default)."""
     return inspect.signature(func).parameters[name].default

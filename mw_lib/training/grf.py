@@ -124,6 +124,22 @@ def _init_task_config(init: Path) -> tuple[TaskConfig, dict]:
     return TaskConfig(), {}
 
 
+def fine_tune_command(source: str, init, out_dir, ppo_cfg: PPOConfig, estimator_cfg=None,
+                      rho_iterations: int | None = None) -> str:
+    """The `python -m mw_lib train-grf` command that reproduces a fine-tune: every PPO (and
+    estimator) field that differs from the command's defaults, paths relative to the repository."""
+    from mw_lib.commands._common import command_path, config_flags
+
+    parts = ["python -m mw_lib train-grf", f"--source {source}", f"--init {command_path(init)}",
+             f"--out {command_path(out_dir)}"]
+    parts += config_flags(ppo_cfg, FINE_TUNE_PPO)
+    if estimator_cfg is not None:
+        parts += config_flags(estimator_cfg, EstimatorConfig(), prefix="estimator-")
+    if rho_iterations:
+        parts.append(f"--rho-iterations {rho_iterations}")
+    return " ".join(parts)
+
+
 def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
               estimator_cfg: EstimatorConfig = EstimatorConfig(), rho_iterations: int | None = None,
               final_eval: bool = True, final_eval_seconds: float = 20.0, quiet: bool = False) -> dict:
@@ -185,9 +201,8 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
         "fine_tuned_from": {"folder": str(init), "git_commit": init_sidecar.get("git_commit"),
                             "env_steps": init_sidecar.get("env_steps")},
         "ppo_iterations": n_iterations,
-        "command": f"python -m mw_lib.training.grf --source {source} --init {init} --out {out_dir} "
-                   f"--total-steps {ppo_cfg.total_steps} --seed {ppo_cfg.seed}"
-                   + (f" --rho-iterations {rho_iterations}" if rho_iterations else ""),
+        "command": fine_tune_command(source, init, out_dir, ppo_cfg, estimator_cfg if source == "predicted"
+                                     else None, rho_iterations),
     }
     from mw_lib.policies.low_level import LowLevelPolicy
 

@@ -227,12 +227,7 @@ def train_low_level(ppo_cfg: PPOConfig = PPOConfig(), task_cfg: TaskConfig = Tas
         "collect_env_steps_per_s": model.num_timesteps / max(callback.collect_seconds, 1e-9),
         "training_evaluations": callback.evaluations,
         "init_from": str(init_from) if init_from is not None else None,
-        "command": "python -m mw_lib.training.low_level " + " ".join(
-            [f"--out {out_dir}", f"--total-steps {ppo_cfg.total_steps}", f"--seed {ppo_cfg.seed}",
-             f"--n-envs {ppo_cfg.n_envs}", f"--n-steps {ppo_cfg.n_steps}"]
-            + (["--plain"] if not task_cfg.trajectory_prior else [])
-            + ([f"--init {init_from}", f"--swing-contact {task_cfg.reward.swing_contact}",
-                f"--lr {ppo_cfg.learning_rate}"] if init_from is not None else [])),
+        "command": training_command(out_dir, ppo_cfg, task_cfg, init_from),
     }
     if final_eval:
         from mw_lib.evaluation.frequency_tracking import evaluate_frequency_tracking
@@ -271,6 +266,22 @@ def ship(run_dir, dest) -> Path:
 # Frequencies (Hz) of checkpoint selection: between the paper's test frequencies (1.5, 2.0, ...,
 # 4.0 Hz), so that the test protocol of notebook 04 is not the selection criterion.
 VALIDATION_FREQS_HZ = (1.25, 1.75, 2.25, 2.75, 3.25, 3.75)
+
+
+def training_command(out_dir, ppo_cfg: PPOConfig, task_cfg: TaskConfig, init_from=None) -> str:
+    """The `python -m mw_lib train-low` command that reproduces a run: every PPO and task field
+    that differs from the command's defaults (`commands._common.config_flags`), paths relative to
+    the repository."""
+    from mw_lib.commands._common import command_path, config_flags
+
+    parts = ["python -m mw_lib train-low", f"--out {command_path(out_dir)}"]
+    if init_from is not None:
+        parts.append(f"--init {command_path(init_from)}")
+    if ppo_cfg.total_steps != PPOConfig().total_steps:
+        parts.append(f"--total-steps {ppo_cfg.total_steps}")
+    parts += [f for f in config_flags(ppo_cfg, PPOConfig()) if not f.startswith("--total-steps ")]
+    parts += config_flags(task_cfg, TaskConfig())
+    return " ".join(parts)
 
 
 def validation_score(policy, seconds: float = 12.0) -> dict:
