@@ -90,7 +90,6 @@ def variant_sweep(policy, variants=VARIANTS, freqs_hz=None, seconds: float = 20.
     from tqdm.auto import tqdm
 
     from mw_lib.evaluation.frequency_tracking import PAPER_FREQS_HZ, frequency_tracking_metrics
-    from mw_lib.paper import TEST_VX_MPS
 
     freqs = np.asarray(PAPER_FREQS_HZ if freqs_hz is None else freqs_hz, float)
     rows = []
@@ -108,12 +107,12 @@ def variant_sweep(policy, variants=VARIANTS, freqs_hz=None, seconds: float = 20.
 
 def _run(policy, env, freqs, seconds):
     """`rollout_low_level`'s traces on a prepared environment."""
-    from mw_lib.tasks.phase_tracking import BatchedPhaseTracking  # noqa: F401 (type of env)
+    from mw_lib.paper import TEST_VX_MPS
 
     if env.config.grf_source == "predicted":
         env.core.set_grf_estimator(policy.grf_estimator, rho=1.0)
     env.reset()
-    vx = 0.8
+    vx = TEST_VX_MPS
     env.set_commands(vx, freqs)
     n_steps = int(round(seconds / c.CONTROL_TIMESTEP))
     keys = ("grf", "phi", "base_height", "base_velocity")
