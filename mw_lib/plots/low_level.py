@@ -90,32 +90,39 @@ def film_strip(frames, axes=None, title=None):
     return axes
 
 
-def robustness(episodes, target_hz=0.03, axes=None):
+def robustness(episodes, target_hz=0.03, axes=None, top=0.3):
     """Randomized worlds: |mean frequency deviation| of every episode against its commanded f, one
-    panel per randomization set, one colour per policy; falls as crosses on the top edge (at the
-    commanded f), the goal's median bound as a band."""
+    panel per randomization set, one colour per policy. Episodes that walked with a deviation
+    over `top` are triangles on the top line; falls are crosses in a strip above it (at the
+    commanded f); the goal's median bound is a band."""
     from mw_lib.plots.common import legend_outside
 
     sets = list(dict.fromkeys(episodes["randomization"]))
     policies = list(dict.fromkeys(episodes["policy"]))
     if axes is None:
-        _, axes = plt.subplots(1, len(sets), figsize=(3.6 * len(sets) + 1.5, 3.4), sharey=True, squeeze=False)
+        _, axes = plt.subplots(1, len(sets), figsize=(3.6 * len(sets) + 1.5, 3.6), sharey=True, squeeze=False)
         axes = axes[0]
-    top = 0.3
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    fall_y, line_y = 1.16 * top, 1.06 * top
     for ax, name in zip(axes, sets):
         for k, label in enumerate(policies):
             ep = episodes[(episodes["randomization"] == name) & (episodes["policy"] == label)]
             stood, fell = ep[~ep["fell"]], ep[ep["fell"]]
-            ax.scatter(stood["freq_hz_cmd"], np.minimum(stood["deviation_mean_hz"].abs(), top), s=10,
-                       color=colours[k % len(colours)], alpha=0.7, label=f"{label}: walked")
-            ax.scatter(fell["freq_hz_cmd"], np.full(len(fell), top * 0.97), marker="x", s=40,
-                       color=colours[k % len(colours)], label=f"{label}: fell")
+            dev = stood["deviation_mean_hz"].abs()
+            colour = colours[k % len(colours)]
+            ax.scatter(stood["freq_hz_cmd"][dev <= top], dev[dev <= top], s=10, color=colour, alpha=0.7,
+                       label=f"{label}: walked")
+            ax.scatter(stood["freq_hz_cmd"][dev > top], np.full(int((dev > top).sum()), top), marker="^", s=22,
+                       color=colour, alpha=0.8, label=f"{label}: walked, off scale")
+            ax.scatter(fell["freq_hz_cmd"], np.full(len(fell), fall_y), marker="x", s=40, color=colour,
+                       label=f"{label}: fell")
         ax.axhspan(0, target_hz, color="g", alpha=0.12, label=f"|deviation| < {target_hz} Hz")
+        ax.axhline(line_y, color="0.5", lw=0.8)
         falls = ", ".join(f"{label} {int(episodes[(episodes['randomization'] == name) & (episodes['policy'] == label)]['fell'].sum())}"
                           for label in policies)
-        ax.set(title=f"{name}\nfalls: {falls}", xlabel="commanded f (Hz)", ylim=(0, top), xlim=(1.4, 4.1))
+        ax.set(title=f"{name}\nfalls: {falls}", xlabel="commanded f (Hz)", ylim=(0, 1.24 * top), xlim=(1.4, 4.1))
+        ax.set_yticks([0, 0.1, 0.2, top, fall_y], ["0", "0.1", "0.2", f"{top:g}", "fell"])
         ax.grid(alpha=0.3)
-    axes[0].set_ylabel("|mean deviation| (Hz; falls on top)")
+    axes[0].set_ylabel("|mean deviation| (Hz)")
     legend_outside(axes[-1])
     return axes
