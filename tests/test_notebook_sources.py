@@ -59,3 +59,14 @@ def test_notebook_ends_with_what_it_showed(path):
     after = cells[heads[-1] + 1:]
     assert any(c["cell_type"] == "code" for c in after), \
         f"{path.name}: its 'What this shows' numbers must be computed by a code cell"
+
+
+def test_one_kernelspec_for_every_notebook():
+    """Every notebook, source and executed copy, names the same kernel."""
+    import json
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    specs = {json.dumps(json.loads(p.read_text())["metadata"].get("kernelspec"), sort_keys=True): p.name
+             for p in [*sorted((root / "notebooks").glob("*.ipynb")), *sorted((root / "results" / "executed").glob("*.ipynb"))]}
+    assert len(specs) == 1, specs
