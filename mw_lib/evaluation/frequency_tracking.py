@@ -25,8 +25,11 @@ PAPER_VX_MPS = TEST_VX_MPS
 
 
 def rollout_low_level(policy, freqs_hz, vx_mps=PAPER_VX_MPS, seconds=8.0, seed=0,
-                      grf_source=None, feet_only=None, keep_states=False):
+                      grf_source=None, feet_only=None, keep_states=False, prepare=None):
     """Runs the policy at fixed commands; returns per-physics-step traces and fall flags.
+
+    `prepare(env)`, when given, is called on the new environment before its first reset (e.g.
+    to change one model parameter, `mw_lib.evaluation.model_variants`).
 
     Returns a dict: 'dt' (s), 'grf' (n, T, 4) simulated G, 'phi' (n, T, 4), 'base_height' (n, T),
     'base_velocity' (n, T, 3), 'base_x' (n, T_control), 'fell' (n,) and 'fall_step' (n,), and with
@@ -40,6 +43,8 @@ def rollout_low_level(policy, freqs_hz, vx_mps=PAPER_VX_MPS, seconds=8.0, seed=0
     if feet_only is not None:
         cfg = dataclasses.replace(cfg, feet_only=feet_only)
     env = BatchedPhaseTracking(len(freqs), cfg, seed=seed)
+    if prepare is not None:
+        prepare(env)
     if cfg.grf_source == "predicted":  # deployment: G_pred alone (rho = 1)
         estimator = getattr(policy, "grf_estimator", None)
         if estimator is None:

@@ -3,14 +3,14 @@
 `variant_sweep(policy)` runs the frequency-tracking protocol (the paper's six frequencies,
 v_x = 0.8 m/s, no randomization) on models that each differ from the training model in exactly
 one parameter (`VARIANTS`), and returns one row per variant: falls, the largest |mean deviation|
-(Hz) and variance (Hz^2) over the frequencies. `apply_variant(env, name, value)` changes that one
-parameter in every compiled model of a `BatchedPhaseTracking` (and the nominal values its
-per-episode randomization starts from), then the caller resets.
+(Hz) and variance (Hz^2) over the frequencies, from `frequency_tracking.rollout_low_level`.
+`apply_variant(env, name, value)` changes that one parameter in every compiled model of a
+`BatchedPhaseTracking` (and the nominal values its per-episode randomization starts from), before
+its first reset.
 """
 
 from __future__ import annotations
 
-import dataclasses
 
 import numpy as np
 
@@ -68,20 +68,6 @@ def apply_variant(env, name: str, value) -> None:
             m.actuator_biasprm[:, :3] = env._nominal_bias
 
 
-def variant_env(policy, freqs_hz, name: str | None = None, value=None, seconds: float = 20.0,
-                seed: int = 0):
-    """A batched environment (one robot per frequency, no randomization) with one parameter
-    changed (`name=None`: the training model)."""
-    from mw_lib.tasks.phase_tracking import NO_RANDOMIZATION, BatchedPhaseTracking
-
-    cfg = dataclasses.replace(policy.task_config, randomization=NO_RANDOMIZATION,
-                              episode_seconds=seconds + 1.0)
-    env = BatchedPhaseTracking(len(freqs_hz), cfg, seed=seed)
-    if name is not None:
-        apply_variant(env, name, value)
-    return env
-
-
 def variant_sweep(policy, variants=VARIANTS, freqs_hz=None, seconds: float = 20.0, warmup_s: float = 3.0,
                   seed: int = 0, progress: bool = True):
     """Frequency tracking on each model variant (and the training model first); a DataFrame with
@@ -89,13 +75,14 @@ def variant_sweep(policy, variants=VARIANTS, freqs_hz=None, seconds: float = 20.
     import pandas as pd
     from tqdm.auto import tqdm
 
-    from mw_lib.evaluation.frequency_tracking import PAPER_FREQS_HZ, frequency_tracking_metrics
+    from mw_lib.evaluation.frequency_tracking import (PAPER_FREQS_HZ, frequency_tracking_metrics,
+                                                      rollout_low_level)
 
     freqs = np.asarray(PAPER_FREQS_HZ if freqs_hz is None else freqs_hz, float)
     rows = []
     for name, value in tqdm([(None, None), *variants], desc="model variants", disable=not progress):
-        env = variant_env(policy, freqs, name, value, seconds, seed)
-        traces = _run(policy, env, freqs, seconds)
+        prepare = None if name is None else (lambda env, n=name, v=value: apply_variant(env, n, v))
+        traces = rollout_low_level(policy, freqs, seconds=seconds, seed=seed, prepare=prepare)
         per = pd.DataFrame(frequency_tracking_metrics(traces, warmup_s=warmup_s))
         rows.append({"variant": name or "training model", "value": value,
                      "nominal": None if name is None else nominal_value(name),
@@ -104,31 +91,3 @@ def variant_sweep(policy, variants=VARIANTS, freqs_hz=None, seconds: float = 20.
                      "max_deviation_var": float(per["deviation_var"].max()), "n_freqs": len(freqs)})
     return pd.DataFrame(rows)
 
-
-def _run(policy, env, freqs, seconds):
-    """`rollout_low_level`'s traces on a prepared environment."""
-    from mw_lib.paper import TEST_VX_MPS
-
-    if env.config.grf_source == "predicted":
-        env.core.set_grf_estimator(policy.grf_estimator, rho=1.0)
-    env.reset()
-    vx = TEST_VX_MPS
-    env.set_commands(vx, freqs)
-    n_steps = int(round(seconds / c.CONTROL_TIMESTEP))
-    keys = ("grf", "phi", "base_height", "base_velocity")
-    traces = {k: [] for k in keys}
-    base_x = []
-    fell = np.zeros(len(freqs), bool)
-    fall_step = np.full(len(freqs), n_steps)
-    obs = env.observe(noise=False)
-    for step in range(n_steps):
-        obs, _, terminated, _, rec = env.step(policy(obs), record=True)
-        for k in keys:
-            traces[k].append(rec[k])
-        base_x.append(env.qpos[:, 0].copy())
-        fall_step[terminated & ~fell] = step
-        fell |= terminated
-    out = {k: np.concatenate(v, axis=1) for k, v in traces.items()}
-    out.update(base_x=np.stack(base_x, axis=1), dt=float(env.models[0].opt.timestep), fell=fell,
-               fall_step=fall_step, freqs_hz=freqs, vx_mps=vx)
-    return out
