@@ -204,9 +204,17 @@ def test_shipped_manifests_are_split_by_source():
     man = {s: json.loads((beatdata.MANIFEST_DIR / f"{s}.json").read_text())
            for s in ("train", "validation")}
     assert not set(man["train"]["styles"]) & set(man["validation"]["styles"])
-    melodies = {s: {e["melody"].split("#")[0] for e in m["examples"] if e["melody"]}
+    melodies = {s: {e["melody"].split("#")[0] for e in m["examples"] if e.get("melody")}
                 for s, m in man.items()}
     assert not melodies["train"] & melodies["validation"]
+    # The dance segment's collection is a training one; the test-like validation tunes and the
+    # validation melodies come from O'Neill's, the test set from Ryan's Mammoth.
+    dance = {e["file"].split("/")[0] for e in man["train"]["examples"] if e.get("kind") == "dance"}
+    validation = {m.split("/")[0] for m in melodies["validation"]}
+    validation |= {e["file"].split("/")[0] for e in json.loads(
+        (beatdata.MANIFEST_DIR / "dance_validation.json").read_text())["excerpts"]}
+    assert not (dance | {m.split("/")[0] for m in melodies["train"]}) & validation
+    assert beatdata.TEST_COLLECTION not in dance | validation
     fonts = {s: {e["soundfont"] for e in m["examples"]} for s, m in man.items()}
     assert "/usr/share/sounds/sf2/FluidR3_GM.sf2" not in fonts["train"]
 
@@ -428,3 +436,29 @@ def test_music_bank_takes_one_fold_per_track():
     np.testing.assert_allclose(steps_b, np.arange(0.0, 9.51, 0.5))
     with pytest.raises(ValueError, match="2 folds for 1 tracks"):
         MusicBank.from_tracks(tracks[:1], fold=[2.0, 1.0])
+
+
+def test_dance_segment_recipes_follow_meter_and_type_ranges():
+    from mw_lib.music.realmusic import TUNE_TYPES
+
+    recs = beatdata.recipes("train")
+    n0 = beatdata.N_MIXED["train"] + beatdata.N_SOLO["train"] + beatdata.N_METER["train"]
+    dance = recs[n0:]
+    assert len(dance) == beatdata.N_DANCE["train"] and len(recs) == beatdata.N_EXAMPLES["train"]
+    assert all(r["kind"] == "dance" and r["file"].startswith("airdsAirs/") for r in dance)
+    assert not any("kind" in r for r in recs[:n0])  # the first three segments are unchanged
+    assert {r["type"] for r in dance} == set(TUNE_TYPES)
+    for r in dance:
+        lo, hi, swing = TUNE_TYPES[r["type"]]
+        assert lo <= r["tempo_bpm"] <= hi and r["swing"] == swing
+        assert "FluidR3_GM.sf2" not in r["soundfont"]
+    # A tune's type is one its meter allows.
+    meters = {(t[0], t[1]): t[2] for t in beatdata.dance_tunes("train")}
+    assert all(r["type"] in meters[(r["file"], r["x"])] for r in dance)
+
+
+def test_set_balanced_mean_weighs_each_validation_set_equally():
+    examples = [{"set": "a"}] * 3 + [{"set": "b"}]
+    assert beatdata.set_balanced_mean([1.0, 1.0, 1.0, 0.0], examples) == pytest.approx(0.5)
+    assert beatdata.set_means([1.0, 0.5, 0.0, 0.2], examples) == pytest.approx({"a": 0.5, "b": 0.2})
+    assert beatdata.set_balanced_mean([0.2, 0.4], [{}, {}]) == pytest.approx(0.3)  # one set: its mean

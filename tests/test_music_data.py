@@ -85,3 +85,48 @@ def test_segments_are_cached_and_consistent(tmp_path, monkeypatch):
     err = np.angle(np.exp(1j * (s["theta"][idx] - 1.5 * np.pi)))
     assert np.max(np.abs(err)) < 2 * np.pi * 0.006 / 0.45
     assert sampler.batch([0, 1, 2])["theta"].shape == (3, 10 * FPS)
+
+
+def test_abc_tunes_read_x_rhythm_and_meter():
+    from mw_lib.music.realmusic import abc_tunes
+
+    tunes = abc_tunes("oneills1850/1176-1275.abc")
+    assert [t["x"] for t in tunes][:2] == [1176, 1177]
+    assert tunes[0]["rhythm"] == "reel" and tunes[0]["meter"] == "C|"
+    with pytest.raises(Exception, match="no ABC file"):
+        abc_tunes("oneills1850/none.abc")
+
+
+def test_dance_validation_is_test_like_and_never_the_test_collection():
+    from mw_lib.music.realmusic import TUNE_TYPES, validation_manifest
+
+    entries = validation_manifest()
+    assert len(entries) == 48
+    assert all(e["file"].startswith("oneills1850/") for e in entries)
+    assert {e["type"] for e in entries} == {"Jig", "Reel", "Hornpipe"}
+    for e in entries:
+        lo, hi, swing = TUNE_TYPES[e["type"]]
+        assert lo <= e["tempo_bpm"] <= hi and e["swing"] == swing
+        # Beats are the meter's beat at the entry's tempo.
+        assert 60.0 / np.median(np.diff(e["beat_times"])) == pytest.approx(e["tempo_bpm"], rel=1e-4)
+        assert e["beat_ql"] == {"6/8": 1.5, "2/2": 2.0, "2/4": 1.0, "4/4": 1.0}[e["meter"]]
+    assert "/usr/share/sounds/sf2/FluidR3_GM.sf2" in {e["soundfont"] for e in entries}
+
+
+@pytest.mark.skipif(fluidsynth_available() is not None, reason=f"{fluidsynth_available()}")
+def test_render_tune_labels_bars_and_beats_from_the_score():
+    from mw_lib.music.envelope import onset_envelope
+    from mw_lib.music.realmusic import render_tune
+
+    # A 6/8 jig at 100 dotted-quarter beats a minute: beats 0.6 s apart, a bar every 2 beats.
+    spec = {"id": "t", "file": "oneills1850/0759-0810.abc", "x": 766, "tempo_bpm": 100.0,
+            "swing": 0.0, "program": 0}
+    r = render_tune(spec, seconds=10.0)
+    assert r["meter"] == "6/8" and r["beat_ql"] == 1.5
+    assert np.allclose(np.diff(r["beats"]), 0.6)
+    assert np.allclose(np.diff(r["downbeats"]), 1.2) and set(r["downbeats"]) <= set(r["beats"])
+    assert r["audio"].size == pytest.approx(10.0 * r["sr"], abs=r["sr"] * 0.05)
+    env = onset_envelope(r["audio"], r["sr"])
+    idx = np.round(r["beats"] * FPS).astype(int)
+    idx = idx[(idx > 2) & (idx < env.size - 3)]
+    assert np.median([env[i - 2:i + 3].max() for i in idx]) > 1.2 * np.median(env)

@@ -184,7 +184,8 @@ def _choose(args, cfg) -> dict:
         rec = json.loads((out / "hmm.json").read_text())
     else:
         rec = select_decoder(ActivationModel.load(out),
-                             beatdata.build_split("validation", cfg.n_validation, progress=False),
+                             beatdata.validation_examples(cfg.n_validation, cfg.n_dance_validation,
+                                                          progress=False),
                              cfg.variant, out, progress=args.progress)
     return {"mode": "choose", "variant": cfg.variant, "chosen": res["chosen"], "rows": res["rows"],
             "table": str(table), "shipped": str(out), "hmm": rec["hmm"],
@@ -198,8 +199,8 @@ def _select_only(args, cfg, out: Path) -> dict:
 
     _check_model(out, f"--select-only --out {out}", cfg.variant, files=MODEL_FILES[:2])
     model = ActivationModel.load(out)
-    rec = select_decoder(model, beatdata.build_split("validation", cfg.n_validation,
-                                                     progress=args.progress),
+    rec = select_decoder(model, beatdata.validation_examples(cfg.n_validation, cfg.n_dance_validation,
+                                                             progress=args.progress),
                          cfg.variant, out, progress=args.progress)
     return {"mode": "select-only", "variant": cfg.variant, "out": str(out),
             "hmm_file": str(out / "hmm.json"), "hmm": rec["hmm"], "validation_f": rec["validation_f"],
@@ -211,7 +212,8 @@ def _train(args, cfg, out: Path, log_dir: Path) -> dict:
     from mw_lib.music.train_beats import select_decoder, train
 
     model = train(cfg, out, log_dir=log_dir, progress=args.progress)
-    rec = select_decoder(model, beatdata.build_split("validation", cfg.n_validation, progress=False),
+    rec = select_decoder(model, beatdata.validation_examples(cfg.n_validation, cfg.n_dance_validation,
+                                                             progress=False),
                          cfg.variant, out, progress=args.progress)
     side = model.sidecar
     return {"mode": "train", "variant": cfg.variant, "out": str(out),

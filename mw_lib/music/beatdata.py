@@ -78,13 +78,35 @@ VALIDATION_EVERY = 4
 # dotted quarter, music21's `beatDuration`, the convention of every split's labels and of the
 # real-music set) was never heard in training or validation. Added after the second version's
 # test result: see docs/beat_tracking.md.
-N_EXAMPLES = {"train": 1560, "validation": 220}
+#
+# The fourth version adds a fourth segment, N_DANCE unaccompanied dance tunes (jigs, reels,
+# hornpipes, clogs, strathspeys) of Aird's Airs rendered by the real-music generator
+# (`realmusic.render_tune`: one GM instrument, the tune looped at a constant tempo, swing for
+# hornpipes and clogs) with each tune type's tempo range (`realmusic.TUNE_TYPES`), then augmented
+# as the other segments. Aird's tunes carry no rhythm field, so the type is drawn among those its
+# meter allows (`DANCE_TYPES_BY_METER`). Added after the third version's test result, when a
+# test-like validation set (`realmusic.dance_validation`, O'Neill's dance tunes) showed the same
+# failure (F 0.51 offline, 0.48 online: jigs at 3:2, reels at 1/3 or 2/3, beats on the off-beat)
+# while the validation split scored 0.89: see docs/beat_tracking.md.
 N_MIXED = {"train": 900, "validation": 120}
 N_SOLO = {"train": 300, "validation": 40}
-N_METER = {split: N_EXAMPLES[split] - N_MIXED[split] - N_SOLO[split] for split in N_EXAMPLES}
-# Seed offsets of the solo and the meter examples' generators.
+N_METER = {"train": 360, "validation": 60}
+N_DANCE = {"train": 480, "validation": 0}
+N_EXAMPLES = {split: N_MIXED[split] + N_SOLO[split] + N_METER[split] + N_DANCE[split]
+              for split in N_MIXED}
+# Seed offsets of the solo, meter and dance examples' generators.
 SOLO_SEED_OFFSET = 100
 METER_SEED_OFFSET = 200
+DANCE_SEED_OFFSET = 300
+# Dance segment: the training split's ABC collections (the validation split's dance tunes are
+# `realmusic.dance_validation`, O'Neill's; the test set's are Ryan's Mammoth) and the tune types
+# a meter allows (`M:` field, spaces removed).
+DANCE_FILES = {"train": [f"airdsAirs/book{k}.abc" for k in range(1, 7)], "validation": []}
+DANCE_TYPES_BY_METER = {"6/8": ("Jig",), "9/8": ("Jig",), "12/8": ("Jig",),
+                        "2/2": ("Reel", "Hornpipe", "Clog"), "C|": ("Reel", "Hornpipe", "Clog"),
+                        "2/4": ("Reel", "Hornpipe", "Clog"),
+                        "4/4": ("Reel", "Hornpipe", "Strathspey"),
+                        "C": ("Reel", "Hornpipe", "Strathspey")}
 # Meter segment: share of compound-meter melodies (the rest simple and swung), share of solo
 # examples, and the swing range (the off-beat eighth's delay, in beats; 1/6 is a triplet swing).
 METER_COMPOUND_SHARE = 0.6
@@ -304,15 +326,20 @@ def make_recipe(split: str, index: int, groove_list, melody_list, rng, solo: boo
         "levels": levels,
         "soundfont": fonts[int(rng.integers(len(fonts)))],
         "seconds": EXAMPLE_S,
-        "augment": {
-            "gain_db": float(rng.uniform(-20, 0)),
-            "tilt_db_per_oct": float(rng.uniform(-3, 3)),
-            "reverb_mix": float(rng.uniform(0, 0.4)) if rng.random() < 0.5 else 0.0,
-            "reverb_t60_s": float(rng.uniform(0.3, 2.0)),
-            "noise_snr_db": float(rng.uniform(10, 40)) if rng.random() < 0.4 else None,
-            "mp3_kbps": int(rng.choice([48, 64, 96, 128])) if rng.random() < 0.3 else None,
-            "seed": int(rng.integers(2 ** 31)),
-        },
+        "augment": augment_draw(rng),
+    }
+
+
+def augment_draw(rng) -> dict:
+    """The random augmentation of one example (gain, EQ tilt, reverb, noise, mp3), see `augment`."""
+    return {
+        "gain_db": float(rng.uniform(-20, 0)),
+        "tilt_db_per_oct": float(rng.uniform(-3, 3)),
+        "reverb_mix": float(rng.uniform(0, 0.4)) if rng.random() < 0.5 else 0.0,
+        "reverb_t60_s": float(rng.uniform(0.3, 2.0)),
+        "noise_snr_db": float(rng.uniform(10, 40)) if rng.random() < 0.4 else None,
+        "mp3_kbps": int(rng.choice([48, 64, 96, 128])) if rng.random() < 0.3 else None,
+        "seed": int(rng.integers(2 ** 31)),
     }
 
 
@@ -328,6 +355,41 @@ def make_meter_recipe(split: str, index: int, groove_list, compound_list, melodi
     rec["melody_meter"] = "compound" if compound else "simple"
     rec["melody_swing"] = 0.0 if compound else round(float(rng.uniform(*SWING_RANGE_BEATS)), 4)
     return rec
+
+
+def dance_tunes(split: str) -> list[tuple[str, int, tuple]]:
+    """The dance segment's tune pool of a split: [(file, X number, allowed types)] of every tune
+    whose meter `DANCE_TYPES_BY_METER` knows (read from the raw ABC text; fast)."""
+    from mw_lib.music.realmusic import abc_tunes
+
+    pool = []
+    for name in DANCE_FILES[split]:
+        check_allowed(name)
+        if name.startswith(TEST_COLLECTION):
+            raise MwError(f"{name} is in the test collection {TEST_COLLECTION}")
+        for t in abc_tunes(name):
+            types = DANCE_TYPES_BY_METER.get(t["meter"].replace(" ", ""))
+            if types:
+                pool.append((name, t["x"], types))
+    return pool
+
+
+def make_dance_recipe(split: str, index: int, pool, rng) -> dict:
+    """A recipe of the dance segment: one tune of the pool, a type its meter allows, a
+    log-uniform tempo in that type's range, its swing, a GM instrument, a soundfont of the split,
+    the augmentation."""
+    from mw_lib.music.realmusic import TUNE_TYPES
+
+    file, x, types = pool[int(rng.integers(len(pool)))]
+    kind = types[int(rng.integers(len(types)))]
+    lo, hi, swing = TUNE_TYPES[kind]
+    tempo = float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
+    fonts = [f for f in SOUNDFONTS[split] if Path(f).exists()] or SOUNDFONTS[split]
+    return {"id": f"{split}{index:04d}", "split": split, "kind": "dance", "file": file, "x": int(x),
+            "type": kind, "tempo_bpm": round(tempo, 3), "swing": swing,
+            "program": int(MELODY_PROGRAMS[int(rng.integers(len(MELODY_PROGRAMS)))]),
+            "soundfont": fonts[int(rng.integers(len(fonts)))], "seconds": EXAMPLE_S,
+            "augment": augment_draw(rng)}
 
 
 def midi_tempo(bpm: float) -> float:
@@ -508,17 +570,20 @@ def _delay(ref: np.ndarray, y: np.ndarray, max_lag: int = 4000) -> int:
 
 # -- splits ---------------------------------------------------------------------------------
 def recipes(split: str, n: int | None = None, seed: int | None = None) -> list[dict]:
-    """The split's first n recipes (N_MIXED mixed, N_SOLO solo melodies, then N_METER of the
-    meter segment, `make_meter_recipe`): read from its committed
+    """The split's first n recipes (N_MIXED mixed, N_SOLO solo melodies, N_METER of the meter
+    segment, `make_meter_recipe`, then N_DANCE dance tunes, `make_dance_recipe`): read from its committed
     manifest, or drawn anew when it holds fewer or another seed (drawing is deterministic, so
     the recipes a manifest already holds come out the same)."""
     n = N_EXAMPLES[split] if n is None else n
     seed = SEEDS[split] if seed is None else seed
     path = MANIFEST_DIR / f"{split}.json"
+    held = []
     if path.exists():
         man = json.loads(path.read_text())
-        if man["seed"] == seed and len(man["examples"]) >= n:
-            return man["examples"][:n]
+        if man["seed"] == seed:
+            held = man["examples"][:n]
+            if len(held) >= n:
+                return held
     rng = np.random.default_rng(seed)
     gl = grooves(split)
     mels = extract_melodies(split)
@@ -527,11 +592,21 @@ def recipes(split: str, n: int | None = None, seed: int | None = None) -> list[d
     out = [make_recipe(split, i, gl, mels, rng) for i in range(n_mixed)]
     solo_rng = np.random.default_rng(seed + SOLO_SEED_OFFSET)
     out += [make_recipe(split, i, gl, mels, solo_rng, solo=True) for i in range(n_mixed, n_solo)]
-    if n > n_solo:
+    n_meter = min(n, n_solo + N_METER[split])
+    if n_meter > n_solo:
         meter_rng = np.random.default_rng(seed + METER_SEED_OFFSET)
         cl, cmels = compound_grooves(split), extract_melodies(split, "compound")
-        out += [make_meter_recipe(split, i, gl, cl, mels, cmels, meter_rng) for i in range(n_solo, n)]
-    return out
+        out += [make_meter_recipe(split, i, gl, cl, mels, cmels, meter_rng)
+                for i in range(n_solo, n_meter)]
+    if n > n_meter:
+        dance_rng = np.random.default_rng(seed + DANCE_SEED_OFFSET)
+        pool = dance_tunes(split)
+        if not pool:
+            raise MwError(f"the {split} split has no dance tunes (DANCE_FILES)")
+        out += [make_dance_recipe(split, i, pool, dance_rng) for i in range(n_meter, n)]
+    # The recipes a shorter manifest holds are kept as written (a fresh draw can differ from
+    # them in a float's last digit, which would change their cache keys).
+    return held + out[len(held):]
 
 
 def write_manifest(split: str, examples: list[dict], seed: int, path: Path | None = None) -> Path:
@@ -540,7 +615,9 @@ def write_manifest(split: str, examples: list[dict], seed: int, path: Path | Non
     digest = hashlib.sha256(json.dumps(examples, sort_keys=True).encode()).hexdigest()[:16]
     path.write_text(json.dumps({"split": split, "seed": seed, "sr": SR, "sha256_16": digest,
                                 "soundfonts": SOUNDFONTS[split], "melody_files": MELODY_FILES[split],
-                                "styles": sorted({e["style_file"] for e in examples}),
+                                "dance_files": DANCE_FILES[split],
+                                "styles": sorted({e["style_file"] for e in examples
+                                                  if "style_file" in e}),
                                 "examples": examples}, indent=0))
     return path
 
@@ -554,6 +631,8 @@ def example_features(recipe: dict, melodies: dict, cache_dir: Path = CACHE_DIR) 
     key = hashlib.sha256(json.dumps({**recipe, "features": FEATURE_VERSION},
                                     sort_keys=True).encode()).hexdigest()[:16]
     path = cache_dir / f"{recipe['id']}_{key}.npz"
+    if recipe.get("kind") == "dance":
+        return _dance_features(recipe, path)
     # Labels are recomputed from the recipe on every read (they are exact and cheap; the cache
     # holds only what costs a rendering).
     beats, downbeats = beat_times(recipe)
@@ -564,6 +643,28 @@ def example_features(recipe: dict, melodies: dict, cache_dir: Path = CACHE_DIR) 
     mel = spectral_frames(audio, SR).astype(np.float16)
     np.savez(path, mel=mel)
     return {"mel": mel, "beats": beats, "downbeats": downbeats}
+
+
+def _dance_features(recipe: dict, path: Path) -> dict:
+    """A dance-segment example: rendered by `realmusic.render_tune`, augmented; its labels come
+    from the score at rendering and are cached with the features."""
+    from mw_lib.music.activation import spectral_frames
+    from mw_lib.music.realmusic import render_tune
+
+    if path.exists():
+        with np.load(path) as z:
+            return {"mel": z["mel"], "beats": z["beats"], "downbeats": z["downbeats"]}
+    check_allowed(recipe["soundfont"], recipe["file"])
+    r = render_tune(recipe, recipe["seconds"])
+    if r["sr"] != SR:
+        raise AudioError(f"{recipe['id']}: rendered at {r['sr']} Hz, expected {SR}")
+    n = int(recipe["seconds"] * SR)
+    audio = np.pad(r["audio"][:n], (0, max(0, n - r["audio"].size)))
+    with tempfile.TemporaryDirectory() as tmpdir:
+        audio = augment(audio, recipe["augment"], Path(tmpdir))
+    mel = spectral_frames(audio, SR).astype(np.float16)
+    np.savez(path, mel=mel, beats=r["beats"], downbeats=r["downbeats"])
+    return {"mel": mel, "beats": r["beats"], "downbeats": r["downbeats"]}
 
 
 def build_split(split: str, n: int | None = None, seed: int | None = None, workers: int = 2,
@@ -591,9 +692,79 @@ def build_split(split: str, n: int | None = None, seed: int | None = None, worke
     with ProcessPoolExecutor(max_workers=workers) as pool:
         # Each task gets only its own melody (the whole dict is megabytes to pickle per task).
         futures = [pool.submit(example_features, r,
-                               {r["melody"]: melodies[r["melody"]]} if r["melody"] in melodies else {},
+                               {r["melody"]: melodies[r["melody"]]} if r.get("melody") in melodies else {},
                                cache_dir) for r in recs]
         for r, fut in tqdm(zip(recs, futures), total=len(recs), desc=f"{split} examples",
                            disable=not progress):
             out.append({"id": r["id"], "recipe": r, **fut.result()})
     return out
+
+
+# -- validation: the split and the test-like dance tunes ------------------------------------------
+VALIDATION_SPLIT_SET = "validation split"
+DANCE_VALIDATION_SET = "dance validation"
+DANCE_VALIDATION_CACHE = CACHE_DIR / "dance_validation"
+
+
+def dance_validation_examples(n: int | None = None, progress: bool = True) -> list[dict]:
+    """The test-like validation set (`realmusic.dance_validation`: O'Neill's dance tunes rendered
+    as the test set is) as examples: [{'id', 'mel', 'beats', 'downbeats' (empty: not labelled),
+    'set'}], features cached under DANCE_VALIDATION_CACHE."""
+    from tqdm.auto import tqdm
+
+    from mw_lib.music.activation import FEATURE_VERSION, spectral_frames
+    from mw_lib.music.realmusic import dance_validation, validation_manifest
+
+    entries = validation_manifest()[: n or None]
+    DANCE_VALIDATION_CACHE.mkdir(parents=True, exist_ok=True)
+    out, missing = [], []
+    for e in entries:
+        key = hashlib.sha256(json.dumps({**e, "features": FEATURE_VERSION},
+                                        sort_keys=True).encode()).hexdigest()[:16]
+        path = DANCE_VALIDATION_CACHE / f"{e['id']}_{key}.npz"
+        if path.exists():
+            with np.load(path) as z:
+                mel = z["mel"]
+        else:
+            missing.append(e["id"])
+            mel = None
+        out.append({"id": e["id"], "mel": mel, "beats": np.asarray(e["beat_times"]),
+                    "downbeats": np.zeros(0), "set": DANCE_VALIDATION_SET, "path": path})
+    if missing:
+        audio = {i: (a, sr) for i, a, sr, _ in dance_validation(len(entries))}
+        for ex in tqdm(out, desc="dance validation features", disable=not progress):
+            if ex["mel"] is None:
+                a, sr = audio[ex["id"]]
+                ex["mel"] = spectral_frames(a, sr).astype(np.float16)
+                np.savez(ex["path"], mel=ex["mel"])
+    for ex in out:
+        del ex["path"]
+    return out
+
+
+def validation_examples(n_split: int | None = None, n_dance: int | None = None,
+                        progress: bool = True) -> list[dict]:
+    """Every validation example: the split's (`build_split('validation')`) and, unless n_dance
+    is 0, the test-like dance tunes (`dance_validation_examples`); each has a `set`
+    (VALIDATION_SPLIT_SET or DANCE_VALIDATION_SET), and `set_balanced_mean` weighs the sets
+    equally."""
+    split = [{**ex, "set": VALIDATION_SPLIT_SET}
+             for ex in build_split("validation", n_split, progress=progress)]
+    if n_dance == 0:
+        return split
+    return split + dance_validation_examples(n_dance, progress=progress)
+
+
+def set_balanced_mean(values, examples) -> float:
+    """The mean over validation sets of each set's mean value (each set counts equally, whatever
+    its size): the score every choice on validation maximizes."""
+    values = np.asarray(values, float)
+    sets = np.array([ex.get("set", VALIDATION_SPLIT_SET) for ex in examples])
+    return float(np.mean([values[sets == s].mean() for s in dict.fromkeys(sets)]))
+
+
+def set_means(values, examples) -> dict:
+    """{set: mean value} of validation examples."""
+    values = np.asarray(values, float)
+    sets = np.array([ex.get("set", VALIDATION_SPLIT_SET) for ex in examples])
+    return {s: float(values[sets == s].mean()) for s in dict.fromkeys(sets)}

@@ -1,10 +1,19 @@
 """Real music with exact ground truth: public-domain dance tunes from the music21 corpus (Ryan's
 Mammoth Collection, 1883: reels, jigs, hornpipes, clogs, strathspeys) rendered with a General MIDI
-soundfont by FluidSynth; beats come from the score. Built on first use and cached under data/."""
+soundfont by FluidSynth; beats come from the score. Built on first use and cached under data/.
+
+The same generator renders a **test-like validation set** (`dance_validation`): the jigs, reels
+and hornpipes of another collection, O'Neill's Music of Ireland (1850), with the tune types' tempo
+ranges, swing and instruments of the test set, through the beat tracker's validation soundfonts.
+The validation split of `beatdata` is mostly accompanied music and O'Neill's slow airs; on it the
+tracker scored F 0.89 offline while the test set gave 0.57. Choices that the test set's texture
+decides (the metrical level of unaccompanied dance tunes) are made on this set instead.
+Ryan's Mammoth is never read for it."""
 
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import subprocess
 import tempfile
@@ -22,6 +31,18 @@ MANIFEST_PATH = DATA_DIR / "real_music_manifest.json"
 CACHE_DIR = DATA_DIR / "generated" / "real_music"
 # General MIDI soundfonts installed by the Debian package fluid-soundfont-gm.
 SOUNDFONTS = ["/usr/share/sounds/sf2/FluidR3_GM.sf2", "/usr/share/sounds/sf2/default-GM.sf2"]
+# The test-like validation set: O'Neill's 1850 files whose tunes carry an `R:` (rhythm) field,
+# grouped by the test set's tune types (slip jigs, 9/8, are left out: the test has none).
+VALIDATION_COLLECTION = "oneills1850"
+VALIDATION_FILES = {
+    "Jig": ["0759-0810.abc", "0900-0950.abc", "1031-1115.abc"],
+    "Reel": ["1176-1275.abc", "1276-1375.abc", "1476-1555.abc"],
+    "Hornpipe": ["1556-1624.abc", "1701-1780.abc"],
+}
+VALIDATION_MANIFEST_PATH = DATA_DIR / "beat_training" / "dance_validation.json"
+VALIDATION_CACHE_DIR = DATA_DIR / "generated" / "dance_validation"
+VALIDATION_N = 48
+VALIDATION_SEED = 2025
 SR = 22050
 EXCERPT_S = 30.0
 N_EXCERPTS = 24
@@ -71,11 +92,45 @@ def select_tunes(n: int = N_EXCERPTS, seed: int = SEED) -> list[dict]:
     return chosen
 
 
-def _score_events(file: str):
-    """(notes [(offset_ql, dur_ql, [midi])], beat_ql, downbeat_ql, tune_ql, meter) of a tune."""
-    from music21 import corpus
+def abc_tunes(file: str) -> list[dict]:
+    """The tunes of one ABC file of the music21 corpus: [{'x', 'rhythm', 'meter', 'text'}], read
+    from the raw text (music21 parses a 100-tune file in about 15 s; one tune in well under 1 s)."""
+    import music21
 
-    score = corpus.parse(f"ryansMammoth/{file}")
+    path = Path(music21.__file__).parent / "corpus" / file
+    if not path.exists():
+        raise AudioError(f"no ABC file {file} in the music21 corpus ({path})")
+    head, *blocks = re.split(r"(?m)^(?=X:)", path.read_text(errors="replace"))
+    out = []
+    for block in blocks:
+        fields = dict(re.findall(r"(?m)^([XRM]):\s*(.*?)\s*$", block)[::-1])
+        try:
+            x = int(fields.get("X", ""))
+        except ValueError:
+            continue
+        out.append({"x": x, "rhythm": fields.get("R", "").lower(), "meter": fields.get("M", ""),
+                    "text": block})
+    return out
+
+
+def _parse_tune(spec: dict):
+    """The music21 score of a spec: a Ryan's Mammoth file (`file`), or tune `x` of an ABC file
+    of another collection (`file` = 'collection/name.abc')."""
+    from music21 import converter, corpus
+
+    if "x" not in spec:
+        return corpus.parse(f"ryansMammoth/{spec['file']}")
+    tune = next((t for t in abc_tunes(spec["file"]) if t["x"] == spec["x"]), None)
+    if tune is None:
+        raise AudioError(f"no tune X:{spec['x']} in {spec['file']}")
+    return converter.parse(tune["text"], format="abc")
+
+
+def _score_events(spec: dict):
+    """(notes [(offset_ql, dur_ql, [midi])], beat_ql, downbeat_ql, tune_ql, meter, bar_ql) of a
+    tune."""
+    file = spec["file"]
+    score = _parse_tune(spec)
     try:
         score = score.expandRepeats()
     except Exception:  # some tunes have repeat marks music21 cannot expand
@@ -97,14 +152,17 @@ def _score_events(file: str):
         if abs(float(m.duration.quarterLength) - bar_ql) < 1e-6:
             downbeat = float(m.offset)
             break
-    return notes, beat_ql, downbeat, float(score.highestTime), ts.ratioString
+    return notes, beat_ql, downbeat, float(score.highestTime), ts.ratioString, bar_ql
 
 
-def build_excerpt(spec: dict, seconds: float = EXCERPT_S) -> dict:
-    """Renders one tune to CACHE_DIR/<id>.wav; returns its manifest entry with the beats."""
+def render_tune(spec: dict, seconds: float = EXCERPT_S) -> dict:
+    """Renders one tune (`spec`: file [and x], tempo_bpm of the meter's beat, swing in quarter
+    notes, GM program, optional soundfont) looped to `seconds`, peak-normalized to 0.9:
+    {'audio' (mono float), 'sr', 'beats' (s, from the score), 'downbeats' (s), 'meter',
+    'beat_ql'}. The soundfont is `spec['soundfont']` when given, else the test set's (FluidR3_GM)."""
     from music21 import instrument, note, chord, stream, tempo as m21tempo
 
-    notes, beat_ql, downbeat, tune_ql, meter = _score_events(spec["file"])
+    notes, beat_ql, downbeat, tune_ql, meter, bar_ql = _score_events(spec)
     quarter_bpm = spec["tempo_bpm"] * beat_ql
     ql_needed = seconds * quarter_bpm / 60.0 + 4 * beat_ql
     loop_ql = np.ceil(tune_ql / beat_ql) * beat_ql
@@ -113,7 +171,7 @@ def build_excerpt(spec: dict, seconds: float = EXCERPT_S) -> dict:
     inst.midiProgram = spec["program"]
     part.insert(0, inst)
     part.insert(0, m21tempo.MetronomeMark(number=quarter_bpm))
-    shift, events = 0.0, 0
+    shift = 0.0
     while shift < ql_needed:
         for off, dur, pitches in notes:
             o = off + shift
@@ -122,31 +180,42 @@ def build_excerpt(spec: dict, seconds: float = EXCERPT_S) -> dict:
             el = note.Note(pitches[0]) if len(pitches) == 1 else chord.Chord(pitches)
             el.quarterLength = max(min(dur, 4.0), 0.125)
             part.insert(o, el)
-            events += 1
         shift += loop_ql
     score = stream.Score([part])
-    CACHE_DIR.mkdir(parents=True, exist_ok=True)
-    out = CACHE_DIR / f"{spec['id']}.wav"
+    font = spec.get("soundfont") or _soundfont()
     with tempfile.TemporaryDirectory() as tmp:
         mid = Path(tmp) / "tune.mid"
         score.write("midi", fp=str(mid))
         wav = Path(tmp) / "tune.wav"
-        cmd = ["fluidsynth", "-ni", "-g", "0.6", "-r", str(SR), "-F", str(wav), _soundfont(), str(mid)]
+        # Dynamic sample loading: only the samples the tune plays are read (a large soundfont
+        # otherwise takes seconds to load); the audio is the same.
+        cmd = ["fluidsynth", "-ni", "-q", "-o", "synth.dynamic-sample-loading=1", "-g", "0.6", "-r",
+               str(SR), "-F", str(wav), font, str(mid)]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0 or not wav.exists():
             raise AudioError(f"fluidsynth failed on {spec['file']}: {proc.stderr.strip()[:300]}")
         audio, sr = load_audio(wav)
     audio = audio[: int(seconds * sr)]
     audio = 0.9 * audio / max(float(np.max(np.abs(audio))), 1e-9)
-    sf.write(out, audio, sr, subtype="PCM_16")
     # Beats from the score: every beat_ql from the (pickup-corrected) downbeat, looped.
     beat_s = 60.0 / spec["tempo_bpm"]
     first = downbeat * 60.0 / quarter_bpm
     k0 = int(np.ceil(-first / beat_s))
-    beats = first + beat_s * np.arange(k0, k0 + int(seconds / beat_s) + 2)
-    beats = beats[(beats >= 0) & (beats < seconds)]
-    return {**spec, "meter": meter, "beat_ql": beat_ql, "seconds": seconds, "sr": sr,
-            "beat_times": np.round(beats, 6).tolist()}
+    k = np.arange(k0, k0 + int(seconds / beat_s) + 2)
+    beats = first + beat_s * k
+    keep = (beats >= 0) & (beats < seconds)
+    per_bar = max(int(round(bar_ql / beat_ql)), 1)
+    return {"audio": audio, "sr": sr, "beats": beats[keep],
+            "downbeats": beats[keep & (k % per_bar == 0)], "meter": meter, "beat_ql": beat_ql}
+
+
+def build_excerpt(spec: dict, seconds: float = EXCERPT_S, cache_dir: Path = CACHE_DIR) -> dict:
+    """Renders one tune to cache_dir/<id>.wav; returns its manifest entry with the beats."""
+    r = render_tune(spec, seconds)
+    cache_dir.mkdir(parents=True, exist_ok=True)
+    sf.write(cache_dir / f"{spec['id']}.wav", r["audio"], r["sr"], subtype="PCM_16")
+    return {**spec, "meter": r["meter"], "beat_ql": r["beat_ql"], "seconds": seconds, "sr": r["sr"],
+            "beat_times": np.round(r["beats"], 6).tolist()}
 
 
 def build_manifest(n: int = N_EXCERPTS, seed: int = SEED) -> list[dict]:
@@ -171,18 +240,96 @@ def manifest() -> list[dict]:
     return json.loads(MANIFEST_PATH.read_text())["excerpts"]
 
 
-def real_music(n: int | None = None):
-    """The first n excerpts as [(id, audio, sr, beat_times)], rendering missing audio on first use."""
-    entries = manifest()[: n or None]
+def _load_entries(entries, cache_dir: Path):
     out = []
     for e in entries:
-        path = CACHE_DIR / f"{e['id']}.wav"
+        path = cache_dir / f"{e['id']}.wav"
         if not path.exists():
             reason = fluidsynth_available()
             if reason:
                 raise AudioError(f"cannot render real music: {reason}")
-            build_excerpt({k: e[k] for k in ("id", "file", "type", "tempo_bpm", "swing", "program")},
-                          e["seconds"])
+            keys = ("id", "file", "type", "tempo_bpm", "swing", "program", "x", "soundfont")
+            build_excerpt({k: e[k] for k in keys if k in e}, e["seconds"], cache_dir)
         audio, sr = load_audio(path)
         out.append((e["id"], audio, sr, np.asarray(e["beat_times"])))
     return out
+
+
+def real_music(n: int | None = None):
+    """The first n excerpts as [(id, audio, sr, beat_times)], rendering missing audio on first use."""
+    return _load_entries(manifest()[: n or None], CACHE_DIR)
+
+
+# -- the test-like validation set --------------------------------------------------------------
+def select_validation_tunes(n: int = VALIDATION_N, seed: int = VALIDATION_SEED) -> list[dict]:
+    """n O'Neill's tunes, the types in turn, each type's tempos spread over the test set's range
+    for it (`TUNE_TYPES`), instruments from `PROGRAMS`, soundfonts alternating between the beat
+    tracker's validation fonts. Only tunes whose `R:` field names the type and whose meter is
+    the type's (6/8 jigs; 2/2, C|, C or 2/4 reels and hornpipes) are drawn."""
+    from mw_lib.music.beatdata import SOUNDFONTS as BEAT_FONTS, check_allowed
+
+    fonts = [f for f in BEAT_FONTS["validation"] if Path(f).exists()]
+    if not fonts:
+        raise AudioError("no validation soundfont installed (environment/apt.txt lists them)")
+    meters = {"Jig": ("6/8",), "Reel": ("C|", "2/2", "C", "4/4", "2/4"),
+              "Hornpipe": ("C|", "2/2", "C", "4/4", "2/4")}
+    rng = np.random.default_rng(seed)
+    pools = {}
+    for kind, files in VALIDATION_FILES.items():
+        pool = []
+        for f in files:
+            name = f"{VALIDATION_COLLECTION}/{f}"
+            check_allowed(name)
+            pool += [(name, t["x"]) for t in abc_tunes(name)
+                     if kind.lower() in t["rhythm"] and "slip" not in t["rhythm"]
+                     and t["meter"].replace(" ", "") in meters[kind]]
+        rng.shuffle(pool)
+        pools[kind] = pool
+    chosen, kinds, i = [], list(VALIDATION_FILES), 0
+    while len(chosen) < n and any(pools.values()):
+        kind = kinds[i % len(kinds)]
+        i += 1
+        if not pools[kind]:
+            continue
+        name, x = pools[kind].pop()
+        lo, hi, swing = TUNE_TYPES[kind]
+        k = sum(1 for c in chosen if c["type"] == kind)
+        tempo = lo + (hi - lo) * ((0.5 + 0.618034 * k) % 1.0)
+        chosen.append({"id": f"dv{len(chosen):02d}_{kind.lower()}_{x}", "file": name, "x": int(x),
+                       "type": kind, "tempo_bpm": round(float(tempo), 1), "swing": swing,
+                       "program": PROGRAMS[len(chosen) % len(PROGRAMS)],
+                       "soundfont": fonts[len(chosen) % len(fonts)]})
+    return chosen
+
+
+def build_validation_manifest(n: int = VALIDATION_N, seed: int = VALIDATION_SEED) -> list[dict]:
+    """Selects and renders the test-like validation set and writes its manifest. A tune music21
+    cannot render is skipped (and said so in the manifest's `skipped`)."""
+    reason = fluidsynth_available()
+    if reason:
+        raise AudioError(f"cannot render the validation tunes: {reason}")
+    entries, skipped = [], []
+    for spec in select_validation_tunes(n, seed):
+        try:
+            entries.append(build_excerpt(spec, EXCERPT_S, VALIDATION_CACHE_DIR))
+        except Exception as err:  # noqa: BLE001 - an unparseable tune is recorded, not fatal
+            skipped.append({"id": spec["id"], "reason": str(err)[:200]})
+    VALIDATION_MANIFEST_PATH.parent.mkdir(parents=True, exist_ok=True)
+    VALIDATION_MANIFEST_PATH.write_text(json.dumps(
+        {"source": "music21 corpus oneills1850 (O'Neill's Music of Ireland, 1850; public domain): "
+                   "jigs, reels and hornpipes", "use": "validation (never test)", "seed": seed,
+         "excerpts": entries, "skipped": skipped}, indent=1))
+    return entries
+
+
+def validation_manifest() -> list[dict]:
+    """The committed test-like validation manifest's excerpts."""
+    if not VALIDATION_MANIFEST_PATH.exists():
+        raise AudioError(f"validation dance-tune manifest missing: {VALIDATION_MANIFEST_PATH} "
+                         "(run mw_lib.music.realmusic.build_validation_manifest())")
+    return json.loads(VALIDATION_MANIFEST_PATH.read_text())["excerpts"]
+
+
+def dance_validation(n: int | None = None):
+    """The test-like validation set as [(id, audio, sr, beat_times)] (rendered on first use)."""
+    return _load_entries(validation_manifest()[: n or None], VALIDATION_CACHE_DIR)

@@ -62,12 +62,16 @@ class BeatTrainConfig:
     """weight of the downbeat loss beside the beat loss"""
     gain_jitter: float = 0.25
     """training-time random offset of the input features (about +-5 dB)"""
-    n_train: int = 1560
+    n_train: int = 2040
     """training examples (manifest data/beat_training/train.json; 900 mixed, 300 solo melodies,
-    360 compound-meter or swung melodies)"""
+    360 compound-meter or swung melodies, 480 dance tunes)"""
     n_validation: int = 220
     """validation examples (manifest data/beat_training/validation.json; 120 mixed, 40 solo,
     60 compound-meter or swung)"""
+    n_dance_validation: int = 48
+    """test-like validation tunes beside the split (O'Neill's dance tunes rendered as the test
+    set is, data/beat_training/dance_validation.json; 0: the split alone, as before the fourth
+    recipe); every choice weighs the two sets equally (`beatdata.set_balanced_mean`)"""
     eval_every: int = 5
     """epochs between validation decodes"""
     seed: int = 1
@@ -102,15 +106,23 @@ def _git_commit() -> tuple[str, bool]:
     return sha.removesuffix("-dirty"), not sha.endswith("-dirty") and sha != "unknown"
 
 
-def validation_f(model: ActivationModel, examples, decoder) -> float:
-    """Mean mir_eval F-measure of a model + decoder over examples (features and true beats)."""
+def validation_scores(model: ActivationModel, examples, decoder) -> np.ndarray:
+    """mir_eval F-measure of a model + decoder on each example (features and true beats)."""
     from mw_lib.music.evaluate import score_beats
 
     scores = []
     for ex in examples:
         act = model.activations(ex["mel"].astype(np.float32))[:, 0]
         scores.append(score_beats(ex["beats"], decoder(act))["f_measure"])
-    return float(np.mean(scores))
+    return np.asarray(scores, float)
+
+
+def validation_f(model: ActivationModel, examples, decoder) -> float:
+    """The validation score of a model + decoder: the mean F-measure of each validation set,
+    averaged over the sets (`beatdata.set_balanced_mean`; one set: its mean)."""
+    from mw_lib.music.beatdata import set_balanced_mean
+
+    return set_balanced_mean(validation_scores(model, examples, decoder), examples)
 
 
 def train(cfg: BeatTrainConfig, out_dir, train_examples=None, val_examples=None,
@@ -131,7 +143,8 @@ def train(cfg: BeatTrainConfig, out_dir, train_examples=None, val_examples=None,
     if train_examples is None:
         train_examples = beatdata.build_split("train", cfg.n_train, progress=progress)
     if val_examples is None:
-        val_examples = beatdata.build_split("validation", cfg.n_validation, progress=progress)
+        val_examples = beatdata.validation_examples(cfg.n_validation, cfg.n_dance_validation,
+                                                    progress=progress)
     tcn = TCNConfig(channels=cfg.channels, kernel=cfg.kernel, n_blocks=cfg.n_blocks,
                     dropout=cfg.dropout, causal=cfg.variant == "online", diff_input=cfg.diff_input)
     net = build_torch_model(tcn)
@@ -180,7 +193,7 @@ def train(cfg: BeatTrainConfig, out_dir, train_examples=None, val_examples=None,
             sched.step()
             step += 1
             frames_seen += int(x.shape[0] * x.shape[2])
-            losses.append(float(loss))
+            losses.append(float(loss.detach()))
             bar.update(1)
         row = {"epoch": epoch, "train_loss": float(np.mean(losses)), "frames_seen": frames_seen,
                "seconds": time.time() - tic}
@@ -189,8 +202,10 @@ def train(cfg: BeatTrainConfig, out_dir, train_examples=None, val_examples=None,
         if epoch % cfg.eval_every == 0 or epoch == cfg.epochs:
             net.eval()
             model = ActivationModel.from_torch(tcn, net)
-            f = validation_f(model, val_examples, decoder)
+            fs = validation_scores(model, val_examples, decoder)
+            f = beatdata.set_balanced_mean(fs, val_examples)
             row["validation_f"] = f
+            row["validation_f_sets"] = beatdata.set_means(fs, val_examples)
             if writer:
                 writer.add_scalar("validation/f_measure", f, epoch)
             if f > best[0]:
@@ -207,12 +222,14 @@ def train(cfg: BeatTrainConfig, out_dir, train_examples=None, val_examples=None,
         "seed": cfg.seed, "git_commit": commit, "git_clean": clean,
         "train_manifest": "data/beat_training/train.json",
         "validation_manifest": "data/beat_training/validation.json",
+        "dance_validation_manifest": ("data/beat_training/dance_validation.json"
+                                      if cfg.n_dance_validation else None),
         "n_train": len(train_examples), "n_validation": len(val_examples),
         "frames_seen": frames_seen, "gradient_steps": step,
         "wall_clock_s": round(elapsed, 1), "frames_per_s": round(frames_seen / elapsed, 1),
         "chosen_epoch": best[2], "validation_f": best[0],
-        "chosen_by": "best mean F-measure on the validation split (HMM-decoded), every "
-                     f"{cfg.eval_every} epochs",
+        "chosen_by": "best validation F-measure (HMM-decoded; the mean of each validation set's "
+                     f"mean F, beatdata.set_balanced_mean), every {cfg.eval_every} epochs",
         "history": history,
         "command": command_for(cfg, out_dir),
         "n_parameters": int(sum(p.numel() for p in net.parameters())),
@@ -297,6 +314,7 @@ def select_decoder(model: ActivationModel, val_examples, variant: str, out_dir=N
     from tqdm.auto import tqdm
 
     from mw_lib.music.beat_hmm import HMMConfig
+    from mw_lib.music.beatdata import set_balanced_mean, set_means
     from mw_lib.music.evaluate import score_beats
     from mw_lib.music.neural import confidence_of, decoder_for
 
@@ -307,7 +325,7 @@ def select_decoder(model: ActivationModel, val_examples, variant: str, out_dir=N
         dec = decoder_for(variant, cfg)
         beats = [dec(a) for a in acts]
         f = [score_beats(t, b)["f_measure"] for t, b in zip(truth, beats)]
-        return float(np.mean(f)), f, beats
+        return set_balanced_mean(f, val_examples), f, beats
 
     grid = []
     configs = [HMMConfig(transition_lambda=tl, obs_lambda=ol)
@@ -329,10 +347,13 @@ def select_decoder(model: ActivationModel, val_examples, variant: str, out_dir=N
     mean_f, fs, beats = score(best)
     conf = np.array([confidence_of(a, b) for a, b in zip(acts, beats)])
     threshold, rule, stats = choose_threshold(conf, np.array(fs))
-    record = {"hmm": dataclasses.asdict(best), "validation_f": mean_f,
+    sets = set_means(fs, val_examples)
+    record = {"hmm": dataclasses.asdict(best), "validation_f": mean_f, "validation_f_sets": sets,
               "low_confidence": threshold, "low_confidence_rule": rule,
-              "chosen_by": f"highest mean F-measure on the validation split ({len(acts)} examples, "
-                           "data/beat_training/validation.json)",
+              "chosen_by": f"highest validation F-measure ({len(acts)} examples: "
+                           + ", ".join(f"{s} {int(sum(ex.get('set', s) == s for ex in val_examples))}"
+                                       for s in sets)
+                           + "; each set's mean F, averaged over the sets)",
               "beat_offset_rule": "minus the median timing error (s, rounded to 1 ms) of the decoded "
                                   "beats within 70 ms of a true beat after 5 s, on the validation split",
               "median_timing_error_after_offset_s": timing_error(truth, beats),
@@ -457,6 +478,8 @@ def compare_on_validation(folders: dict, variant: str, val_examples) -> list[dic
 
     n_mixed = beatdata.N_MIXED["validation"]
     n_solo = n_mixed + beatdata.N_SOLO["validation"]
+    sets = np.array([ex.get("set", beatdata.VALIDATION_SPLIT_SET) for ex in val_examples])
+    in_split = sets == beatdata.VALIDATION_SPLIT_SET
     rows = []
     for name, folder in folders.items():
         model = ActivationModel.load(folder)
@@ -464,11 +487,18 @@ def compare_on_validation(folders: dict, variant: str, val_examples) -> list[dic
         f = np.array([score_beats(ex["beats"], dec(model.activations(ex["mel"].astype(np.float32))[:, 0]))
                       ["f_measure"] for ex in val_examples])
         side = json.loads((Path(folder) / "sidecar.json").read_text())
+        fsplit = f[in_split]
+        dance = f[sets == beatdata.DANCE_VALIDATION_SET]
         rows.append({"variant": variant, "candidate": name, "n_train": side["n_train"],
-                     "epochs": side["config"]["epochs"], "validation_f": float(f.mean()),
-                     "validation_f_mixed": float(f[:n_mixed].mean()),
-                     "validation_f_solo": float(f[n_mixed:n_solo].mean()) if f.size > n_mixed else None,
-                     "validation_f_meter": float(f[n_solo:].mean()) if f.size > n_solo else None,
+                     "epochs": side["config"]["epochs"],
+                     "validation_f": beatdata.set_balanced_mean(f, val_examples),
+                     "validation_f_split": float(fsplit.mean()),
+                     "validation_f_dance": float(dance.mean()) if dance.size else None,
+                     "validation_f_mixed": float(fsplit[:n_mixed].mean()),
+                     "validation_f_solo": (float(fsplit[n_mixed:n_solo].mean())
+                                           if fsplit.size > n_mixed else None),
+                     "validation_f_meter": (float(fsplit[n_solo:].mean())
+                                            if fsplit.size > n_solo else None),
                      "n_validation": int(f.size), "folder": str(folder)})
     return rows
 
@@ -486,7 +516,7 @@ def compare_and_ship(folders: dict, variant: str, table_path, ship: bool = True,
 
     from mw_lib.music import beatdata
 
-    val = beatdata.build_split("validation", progress=False)
+    val = beatdata.validation_examples(progress=False)
     if rechoose_decoders:
         for folder in folders.values():
             select_decoder(ActivationModel.load(folder), val, variant, folder, progress=False)
@@ -503,9 +533,11 @@ def compare_and_ship(folders: dict, variant: str, table_path, ship: bool = True,
         df = pd.concat([old[old["variant"] != variant], df], ignore_index=True)
     df.to_csv(csv, index=False)
     table_path.with_suffix(".md").write_text(
-        (note + "\n\n" if note else "") + "Beat tracker recipes compared on the validation split "
-        f"({len(val)} examples, data/beat_training/validation.json), each decoded with the HMM, offset "
-        "and threshold chosen for it on that split (train_beats.compare_and_ship).\n\n"
+        (note + "\n\n" if note else "") + "Beat tracker recipes compared on validation "
+        f"({len(val)} examples: the split, data/beat_training/validation.json, and the test-like "
+        "dance tunes, data/beat_training/dance_validation.json; `validation_f` is the mean of the "
+        "two sets' means), each decoded with the HMM, offset and threshold chosen for it there "
+        "(train_beats.compare_and_ship).\n\n"
         + df.to_markdown(index=False, floatfmt=".4f") + "\n")
     if ship:
         md = table_path.with_suffix(".md")
