@@ -39,3 +39,17 @@ def test_train_grf_command_round_trips():
     assert config_from_args(args, FINE_TUNE_PPO, dest="ppo") == ppo
     assert config_from_args(args, EstimatorConfig(), dest="estimator") == est
     assert args.rho_iterations == 180 and args.source == "predicted"
+
+
+def test_train_beats_command_round_trips_every_field():
+    from mw_lib.music.train_beats import BeatTrainConfig, command_for
+
+    cfg = dataclasses.replace(BeatTrainConfig(), variant="online", channels=16, epochs=7, diff_input=False,
+                              n_dance_validation=0, lr=1e-3, seed=3)
+    cmd = command_for(cfg, "results/checkpoints/beat_tracker/online")
+    argv = shlex.split(cmd)
+    # The old entry point the sidecars record forwards its flags to `python -m mw_lib train-beats`.
+    assert argv[:3] == ["python", "-m", "mw_lib.music.train_beats"]
+    args = cli.build_parser(["train-beats"]).parse_args(["train-beats", *argv[3:]])
+    assert config_from_args(args, BeatTrainConfig(), dest="cfg") == cfg
+    assert str(args.out) == "results/checkpoints/beat_tracker/online"

@@ -142,7 +142,7 @@ def _select_dance_fold() -> dict:
     from mw_lib.music import beatdata
     from mw_lib.music.train_beats import DANCE_FOLD_TABLE, select_dance_fold
 
-    res = select_dance_fold(beatdata.build_split("validation", None, progress=False))
+    res = select_dance_fold(beatdata.validation_examples(progress=False))
     return {"mode": "select-dance-fold", **res, "table": str(DANCE_FOLD_TABLE)}
 
 

@@ -372,12 +372,14 @@ DANCE_FOLD_TABLE = RESULTS_DIR / "tables" / "dance_fold_selection.md"
 def select_dance_fold(val_examples, model: ActivationModel | None = None, grid=DANCE_FOLD_GRID_HZ,
                       table_path=DANCE_FOLD_TABLE, tol_s: float = 0.06) -> dict:
     """Chooses `tempo.DANCE_FMIN_HZ`, the lowest stepping frequency of a dance to tracked beats,
-    on the validation split: the shipped offline tracker's beats of every example, folded with
-    each candidate fmin, scored by `evaluate.ideal_footfall_dt_max` (5-18 s: the examples are
-    20 s long); rule: the largest share of examples with dt_max <= tol_s, ties to the lowest
-    fmin (the smallest change). Writes the table (csv + md) when table_path is given."""
+    on validation: the shipped offline tracker's beats of every example, folded with each
+    candidate fmin, scored by `evaluate.ideal_footfall_dt_max` (5-18 s: the split's examples are
+    20 s long); rule: the largest share of examples with dt_max <= tol_s (each validation set's
+    share, averaged over the sets: `beatdata.set_balanced_mean`), ties to the lowest fmin (the
+    smallest change). Writes the table (csv + md) when table_path is given."""
     import pandas as pd
 
+    from mw_lib.music.beatdata import set_balanced_mean, set_means
     from mw_lib.music.evaluate import ideal_footfall_dt_max, score_beats
     from mw_lib.music.neural import decoder_for, hmm_config, load_model
 
@@ -385,12 +387,16 @@ def select_dance_fold(val_examples, model: ActivationModel | None = None, grid=D
     dec = decoder_for("offline", hmm_config("offline"))
     beats = [dec(model.activations(ex["mel"].astype(np.float32))[:, 0]) for ex in val_examples]
     truth = [ex["beats"] for ex in val_examples]
-    f = float(np.mean([score_beats(t, b)["f_measure"] for t, b in zip(truth, beats)]))
+    f = set_balanced_mean([score_beats(t, b)["f_measure"] for t, b in zip(truth, beats)], val_examples)
     rows = []
     for fmin in grid:
         dt = np.array([ideal_footfall_dt_max(b, t, fmin) for b, t in zip(beats, truth)])
-        ok = np.isfinite(dt) | np.isinf(dt)
-        rows.append({"fmin_hz": fmin, "share_dt_max_le_0_06": float(np.mean(dt[ok] <= tol_s)),
+        ok = np.isfinite(dt) | np.isinf(dt)  # NaN: no true beat in the window
+        scored = [ex for ex, k in zip(val_examples, ok) if k]
+        within = (dt[ok] <= tol_s).astype(float)
+        rows.append({"fmin_hz": fmin, "share_dt_max_le_0_06": set_balanced_mean(within, scored),
+                     **{f"share_{name.replace(' ', '_')}": v
+                        for name, v in set_means(within, scored).items()},
                      "dt_max_s_median": float(np.median(dt[ok])), "n_validation": int(ok.sum()),
                      "tracker_validation_f": f})
     best = max(rows, key=lambda r: (round(r["share_dt_max_le_0_06"], 9), -r["fmin_hz"]))
@@ -401,11 +407,14 @@ def select_dance_fold(val_examples, model: ActivationModel | None = None, grid=D
         table_path = Path(table_path)
         table_path.parent.mkdir(parents=True, exist_ok=True)
         table.to_csv(table_path.with_suffix(".csv"), index=False)
+        sets = ", ".join(f"{k} {v}" for k, v in
+                         pd.Series([ex.get("set", "validation split") for ex in val_examples])
+                         .value_counts(sort=False).items())
         head = ("Lowest stepping frequency of a dance to tracked beats (`tempo.DANCE_FMIN_HZ`), chosen on "
-                f"the beat validation split ({len(val_examples)} examples, data/beat_training/validation.json) "
-                "with the shipped offline tracker: share of examples whose ideal footfalls (the tracked "
-                "beats folded into [fmin, 4] Hz) are within 0.06 s of every true beat in 5-18 s; ties to "
-                "the lowest fmin (`python -m mw_lib train-beats --select-dance-fold`).\n\n")
+                f"validation ({len(val_examples)} examples: {sets}) with the shipped offline tracker: "
+                "share of examples whose ideal footfalls (the tracked beats folded into [fmin, 4] Hz) "
+                "are within 0.06 s of every true beat in 5-18 s, each set's share averaged over the "
+                "sets; ties to the lowest fmin (`python -m mw_lib train-beats --select-dance-fold`).\n\n")
         table_path.write_text(head + table.to_markdown(index=False, floatfmt=".4f") + "\n")
     return {"chosen_fmin_hz": best["fmin_hz"], "rows": rows}
 

@@ -10,8 +10,9 @@
 # 1. trains (or loads) the **neural beat tracker**: a temporal convolutional network over log-mel
 #    frames (centred offline, strictly causal online) decoded by a tempo-and-phase hidden Markov
 #    model (Viterbi offline, forward filtering online), on MMA accompaniments with folk melodies
-#    rendered through General MIDI soundfonts; HMM parameters and the low-confidence threshold are
-#    chosen on the validation split (other styles, other melodies, another soundfont);
+#    rendered through General MIDI soundfonts, and on unaccompanied dance tunes; HMM parameters
+#    and the low-confidence threshold are chosen on validation data (other styles, other melodies,
+#    another soundfont, and a test-like set of dance tunes from another collection);
 # 2. draws the paper's Fig. 2 for a 3-s clip at 120 BPM (the mJS4 stand-in);
 # 3. folds the paper's three tempos into stepping frequencies;
 # 4. measures every tracker (ours offline and online, the earlier envelope trackers, librosa's
@@ -28,6 +29,7 @@
 SMOKE = False
 TRAIN = False        # True: retrain both beat models from scratch (about 50 min on 2 cores)
 N_REAL = 24          # test excerpts (30 s each) of the real-music set
+N_DANCE_VAL = 48     # test-like validation excerpts (30 s each, O'Neill's dance tunes)
 N_STANDINS = 12      # AIST stand-ins (30 s each) besides the paper's three
 ABLATIONS = True     # also run the ablations of the classic offline tracker
 SEED = 0             # seed of everything random here (training seeds are in the configs)
@@ -36,8 +38,9 @@ SEED = 0             # seed of everything random here (training seeds are in the
 # Sizes derived from the parameters (a smoke run takes a few minutes: it trains two tiny models
 # on a dozen freshly rendered examples into a scratch folder, never over the shipped ones).
 if SMOKE:
-    N_REAL, N_STANDINS, ABLATIONS = 3, 0, False
-print(f"SMOKE={SMOKE} TRAIN={TRAIN}: {N_REAL} real excerpts, {N_STANDINS} + 3 stand-ins, ablations={ABLATIONS}")
+    N_REAL, N_DANCE_VAL, N_STANDINS, ABLATIONS = 3, 3, 0, False
+print(f"SMOKE={SMOKE} TRAIN={TRAIN}: {N_REAL} real excerpts, {N_DANCE_VAL} validation dance tunes, "
+      f"{N_STANDINS} + 3 stand-ins, ablations={ABLATIONS}")
 
 # %%
 import dataclasses
@@ -54,6 +57,7 @@ from mw_lib.music import analyze, beatdata, real_music, standin_track, tempo_to_
 from mw_lib.music import evaluate as ev
 from mw_lib.music.activation import ActivationModel
 from mw_lib.music.neural import CHECKPOINT_DIR, filter_track, viterbi_beats, hmm_config
+from mw_lib.music.realmusic import dance_validation, validation_manifest
 from mw_lib.music.standins import PAPER_TEMPOS, aist_ids
 from mw_lib.music.train_beats import BeatTrainConfig, select_decoder, train
 from mw_lib.runner import output_dir, record_metrics
@@ -69,10 +73,15 @@ pd.set_option("display.precision", 3)
 # %% [markdown]
 # ## The neural beat tracker: training data, training, decoder choice
 #
-# Training data (`mw_lib.music.beatdata`), examples of 20 s in three segments per split: 900
-# training / 120 validation mixed examples, 300 / 40 solo melodies, and 360 / 60 of the meter
-# segment (melodies in compound meter, 6/8, 9/8 or 12/8 with the dotted quarter as the beat, and
-# swung simple-meter melodies, 70 % solo; added in recipe v3). A mixed example is
+# Training data (`mw_lib.music.beatdata`), examples of 20 s in four segments: 900 training / 120
+# validation mixed examples, 300 / 40 solo melodies, 360 / 60 of the meter segment (melodies in
+# compound meter, 6/8, 9/8 or 12/8 with the dotted quarter as the beat, and swung simple-meter
+# melodies, 70 % solo; added in recipe v3), and 480 training dance tunes (recipe v4: jigs, reels,
+# hornpipes, clogs and strathspeys of Aird's Airs, unaccompanied, rendered by the generator of
+# the test set with each tune type's tempo range and swing, then augmented). Beside the
+# validation split, a **test-like validation set** of 48 dance tunes from O'Neill's Music of
+# Ireland (1850), rendered exactly as the test set is (`realmusic.dance_validation`), weighs half
+# of every choice (`beatdata.set_balanced_mean`). A mixed example is
 # an MMA groove (drums, bass, chords; 81 training styles, 28 validation styles) at a log-uniform
 # tempo in 60-200 BPM (a quarter with a tempo step at a bar line), a folk melody from the music21
 # corpus over it (training: the Essen collection and Aird's Airs; validation: O'Neill's 1850), stem
@@ -117,7 +126,8 @@ if TRAIN or SMOKE:
             model = train(cfg, folder, train_examples=smoke_data.get("train"),
                           val_examples=smoke_data.get("validation"),
                           log_dir=(OUT if SMOKE else REPO_ROOT / "runs") / "beat_tracker" / variant)
-            val = smoke_data.get("validation") or beatdata.build_split("validation", cfg.n_validation)
+            val = smoke_data.get("validation") or beatdata.validation_examples(
+                cfg.n_validation, cfg.n_dance_validation)
             select_decoder(model, val, variant, folder)
             MODELS[variant] = folder
 if not SMOKE:
@@ -160,8 +170,9 @@ grid.to_csv(TABLE_DIR / "beat_hmm_selection.csv", index=False)
 grid.sort_values(["variant", "validation_f"], ascending=[True, False]).groupby("variant").head(3)
 
 # %% [markdown]
-# The recipes compared on the validation split (each with the decoder chosen for it there), by
-# segment: mixed, solo melodies, and the meter segment (compound or swung).
+# The recipes compared on validation (each with the decoder chosen for it there): the mean of
+# the two validation sets (`validation_f`), the split (`validation_f_split`, and by segment: mixed,
+# solo melodies, the meter segment) and the test-like dance tunes (`validation_f_dance`).
 
 # %%
 recipe_table = REPO_ROOT / "results" / "tables" / "beat_recipe_selection.csv"
@@ -196,6 +207,28 @@ fig.suptitle(f"validation example {r['id']}: {r['groove']} at {r['tempo_bpm']:.0
 fig.tight_layout()
 fig.savefig(FIG_DIR / "beat_activation.png", dpi=130)
 plt.show()
+
+# %% [markdown]
+# ## Beat tracking on the test-like validation set
+#
+# The 48 O'Neill's dance tunes (16 jigs, 16 reels, 16 hornpipes at the test set's tempo ranges,
+# one GM instrument each, FluidR3_GM or MuseScore General) chose the recipe and the decoder
+# together with the validation split; every tracker is measured here on them, by tune type. The
+# trackers are those of the test below.
+
+# %%
+val_tracks = [(i, a, sr, b, "dance validation") for i, a, sr, b in dance_validation(N_DANCE_VAL)]
+val_trackers = [ev.OURS_OFFLINE, ev.OURS_ONLINE, ev.LIBROSA]
+if ev.madmom_available() is None:
+    val_trackers += [ev.MADMOM_OFFLINE, ev.MADMOM_ONLINE]
+val_rows = ev.evaluate(val_tracks, trackers=val_trackers)
+types = {e["id"]: e["type"] for e in validation_manifest()}
+val_rows["tune type"] = val_rows["track"].map(types)
+val_table = ev.summary_table(val_rows)
+ev.write_table(val_table, TABLE_DIR / "beat_tracking_validation")
+val_rows.to_csv(TABLE_DIR / "beat_tracking_validation_per_track.csv", index=False)
+display(val_table)
+val_rows.pivot_table(index="tune type", columns="tracker", values="f_measure", sort=False).round(3)
 
 # %% [markdown]
 # ## Fig. 2: the features of a 3-s clip at 120 BPM
@@ -317,7 +350,8 @@ costs
 
 # %%
 # Key metrics, for the smoke test and the report to read back.
-key = {f"{r.set}/{r.tracker}/f_measure": round(float(r.f_measure), 4) for r in table.itertuples()}
+key = {f"{r.set}/{r.tracker}/f_measure": round(float(r.f_measure), 4)
+       for t in (table, val_table) for r in t.itertuples()}
 key.update({f"relock/{r.perturbation}/{r.tracker}": float(r.relock_s) for r in recovery.itertuples()})
 key.update({f"block_cost_median_ms/{r.tracker}": round(float(r.median_ms), 4) for r in costs.itertuples()})
 record_metrics("01_music_features", key, SMOKE)
@@ -331,6 +365,10 @@ test = table[table["set"] == "real music (test)"].set_index("tracker")
 stand = table[table["set"] == "stand-ins"].set_index("tracker")
 lines = [f"* Test set ({int(test.loc[ev.OURS_OFFLINE, 'tracks'])} excerpts of public-domain tunes rendered with FluidR3_GM): "
          + ", ".join(f"{n} F {test.loc[n, 'f_measure']:.3f}" for n in test.index) + "."]
+vt = val_table.set_index("tracker")
+lines.append(f"* Test-like validation ({int(vt.loc[ev.OURS_OFFLINE, 'tracks'])} O'Neill's dance tunes, which chose the "
+             "recipe and decoder with the validation split): "
+             + ", ".join(f"{n} F {vt.loc[n, 'f_measure']:.3f}" for n in vt.index) + ".")
 lines.append(f"* Stand-ins: ours offline F {stand.loc[ev.OURS_OFFLINE, 'f_measure']:.3f}, online "
              f"{stand.loc[ev.OURS_ONLINE, 'f_measure']:.3f}." if len(stand) else "* Stand-ins: not run.")
 rec = recovery.set_index(["perturbation", "tracker"])["relock_s"]
