@@ -175,9 +175,14 @@ grid.sort_values(["variant", "validation_f"], ascending=[True, False]).groupby("
 # solo melodies, the meter segment) and the test-like dance tunes (`validation_f_dance`).
 
 # %%
-recipe_table = REPO_ROOT / "results" / "tables" / "beat_recipe_selection.csv"
-recipes_seen = pd.read_csv(recipe_table) if recipe_table.exists() else pd.DataFrame()
-recipes_seen
+# v2 against v3 on the validation split alone (the choice of the third recipe), then v3 against
+# v4 on both validation sets (the choice of the shipped recipe).
+recipe_tables = {name: REPO_ROOT / "results" / "tables" / f"{name}.csv"
+                 for name in ("beat_recipe_selection", "beat_recipe_selection_v4")}
+for name, path in recipe_tables.items():
+    if path.exists():
+        print(name)
+        display(pd.read_csv(path))
 
 # %% [markdown]
 # What the network hears: the beat activation of a validation example (offline and online
