@@ -131,13 +131,13 @@ def refine_tempo(acf: np.ndarray, bpm: float) -> float:
 
 
 # Lowest stepping frequency (Hz) a dance to *tracked* beats folds to (`dance`, `dance_against_truth`):
-# a tracked tempo under 120 BPM is stepped in double time. A tracker that halves the tempo (a
+# a tracked tempo under 105 BPM is stepped in double time. A tracker that halves the tempo (a
 # reel heard in half time) then still puts a footfall on every true beat, and a right one only
-# adds a step between beats. Chosen on validation (both sets) by the ideal-footfall dt_max
+# adds a step between beats. Chosen on validation by the ideal-footfall dt_max
 # (`mw_lib.music.train_beats.select_dance_fold`, results/tables/dance_fold_selection.md; a test
-# checks that this value is the table's choice): 1.75 with the third tracker on the split alone,
-# 2.0 with the fourth on both sets. Known beats (Table I, training) keep fmin 1 Hz.
-DANCE_FMIN_HZ = 2.0
+# checks that this value is the table's choice): with the third tracker on the split alone, and
+# again with the fourth on both validation sets. Known beats (Table I, training) keep fmin 1 Hz.
+DANCE_FMIN_HZ = 1.75
 
 
 def tempo_to_step_freq(tempo_bpm: float, fmin: float = 1.0, fmax: float = 4.0) -> tuple[float, float]:

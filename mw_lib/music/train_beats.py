@@ -365,7 +365,12 @@ def select_decoder(model: ActivationModel, val_examples, variant: str, out_dir=N
     return record
 
 
-DANCE_FOLD_GRID_HZ = (1.0, 1.25, 1.5, 1.75, 2.0)
+# Candidate fmin values. 2.0 Hz is not one: folding into [2, 4] Hz puts the fold's jump (2 Hz
+# against 4 Hz) at exactly 120 BPM, the commonest tempo of dance music (and the paper's mJS4),
+# where a tracked tempo 0.1 BPM low would make the robot step at 4 Hz, the edge of its trained
+# range. (It was in the grid until the fourth tracker, whose first fold selection preferred it
+# over 1.75 Hz by one validation example of 268; `dance` on mJS4 then stepped at 4 Hz.)
+DANCE_FOLD_GRID_HZ = (1.0, 1.25, 1.5, 1.75)
 DANCE_FOLD_TABLE = RESULTS_DIR / "tables" / "dance_fold_selection.md"
 
 
