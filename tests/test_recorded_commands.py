@@ -6,6 +6,7 @@ import shlex
 from mw_lib import REPO_ROOT, cli
 from mw_lib.commands._common import config_from_args
 from mw_lib.policies.grf_estimator import EstimatorConfig
+from mw_lib.tasks.phase_modulation import ModulationConfig
 from mw_lib.tasks.phase_tracking import DomainRandomization, TaskConfig
 from mw_lib.training.grf import FINE_TUNE_PPO, fine_tune_command
 from mw_lib.training.low_level import PPOConfig, training_command
@@ -53,3 +54,53 @@ def test_train_beats_command_round_trips_every_field():
     args = cli.build_parser(["train-beats"]).parse_args(["train-beats", *argv[3:]])
     assert config_from_args(args, BeatTrainConfig(), dest="cfg") == cfg
     assert str(args.out) == "results/checkpoints/beat_tracker/online"
+
+
+def _train_high_configs(command: str):
+    from mw_lib.commands.train_high import _apply_arm
+    from mw_lib.training.high_level import HighLevelConfig
+
+    args = _parse(command)
+    assert args.command == "train-high"
+    return args, _apply_arm(config_from_args(args, HighLevelConfig(), dest="ppo"),
+                            config_from_args(args, ModulationConfig(), dest="task"))
+
+
+def test_train_high_command_round_trips_both_arms():
+    from mw_lib.training.high_level import arm_configs
+    from mw_lib.training.high_level import training_command as high_level_command
+
+    low = REPO_ROOT / "results" / "checkpoints" / "low_level_sim"
+    for arm, reward in (("ours", "reward1"), ("paper", "rhythm"), ("paper", "reward2")):
+        cfg, mod = arm_configs(arm, reward, seed=3, total_steps=123_456, n_envs=16)
+        mod = dataclasses.replace(mod, segment_seconds=12.5)
+        cmd = high_level_command(REPO_ROOT / "runs" / f"hl_{arm}", cfg, mod, low)
+        assert "--out runs/hl_" in cmd and "--low-level results/checkpoints/low_level_sim" in cmd
+        args, (cfg_back, mod_back) = _train_high_configs(cmd)
+        assert (cfg_back, mod_back) == (cfg, mod), arm
+        assert str(args.low_level) == "results/checkpoints/low_level_sim"
+
+
+def test_ship_seed_points_the_command_at_results_and_allows_writing_there(tmp_path, monkeypatch):
+    import json
+
+    from mw_lib.training import high_level, low_level
+    from mw_lib.policies import high_level as hl_policies
+
+    run = tmp_path / "run"
+    run.mkdir()
+    cmd = "python -m mw_lib train-high --out runs/hl --low-level results/checkpoints/low_level_sim --seed 2"
+    (run / "policy.json").write_text(json.dumps({"reward": "rhythm", "seed": 2, "arm": "ours", "command": cmd}))
+    dest = REPO_ROOT / "results" / "checkpoints" / "high_level_rhythm_s2"
+    monkeypatch.setattr(hl_policies, "seed_dir", lambda reward, seed, arm: dest)
+    written = {}
+    monkeypatch.setattr(low_level, "ship", lambda run_dir, d: d)
+    monkeypatch.setattr(high_level.Path, "write_text",
+                        lambda self, text: written.__setitem__(str(self), text))
+    high_level.ship_seed(run)
+    side = json.loads(written[str(dest / "policy.json")])
+    words = side["command"].split()
+    assert words[words.index("--out") + 1] == "results/checkpoints/high_level_rhythm_s2"
+    assert "--allow-results" in words
+    args = _parse(side["command"])
+    assert args.allow_results and str(args.out) == "results/checkpoints/high_level_rhythm_s2"

@@ -1,5 +1,5 @@
 """`python -m mw_lib robustness [--policy sim|predicted|constant] [--episodes N] [--randomization
-train|wide|slope|slope-level] [--seed S] --json`: the shipped low-level policy in randomized worlds
+train|wide|slope|slope-level|rough] [--seed S] --json`: the shipped low-level policy in randomized worlds
 (`mw_lib.evaluation.robustness`)."""
 
 from __future__ import annotations
@@ -19,7 +19,8 @@ def add_arguments(parser):
                         help="train: the standard training randomization (the shipped sim policy's, for every policy); wide: friction x0.4-1.5, mass -1..+2.5 kg, "
                              "motors x0.8-1.2, latency 0-40 ms, pushes 0.5 m/s every ~3 s; slope: "
                              "0-6 deg in any direction, IMU reads true gravity; slope-level: the "
-                             "same, IMU gravity against the world vertical")
+                             "same, IMU gravity against the world vertical; rough: bumps 0.2 m "
+                             "apart, 0-4 cm peak to peak (mw_lib.go1.terrain)")
     parser.add_argument("--seconds", type=float, default=20.0, help="simulated seconds per episode")
     parser.add_argument("--vx", type=float, default=0.8, help="forward velocity command (m/s)")
     parser.add_argument("--freq-range", type=float, nargs=2, default=FREQ_RANGE_HZ, metavar=("LO", "HI"),

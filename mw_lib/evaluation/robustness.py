@@ -15,7 +15,9 @@ The named sets (`RANDOMIZATION_SETS`):
   pushes up to 0.5 m/s every ~3 s, the training's sensor noise;
 - `slope`: a uniform slope of 0-6 degrees in any direction, nothing else randomized, the IMU
   reading the true (tilted) gravity; `slope-level`: the same with the IMU's gravity computed
-  against the world's vertical (biased by the slope angle).
+  against the world's vertical (biased by the slope angle);
+- `rough`: mildly rough ground, bumps 0.2 m apart of a peak-to-peak height drawn in 0-4 cm
+  (`mw_lib.go1.terrain`; the feet swing 7 cm high), nothing else randomized.
 """
 
 from __future__ import annotations
@@ -45,7 +47,9 @@ _QUIET = dict(friction_range=(1.0, 1.0), added_mass_range_kg=(0.0, 0.0), motor_s
 SLOPE_MAX_DEG = 6.0
 SLOPE = DomainRandomization(slope_range_deg=(0.0, SLOPE_MAX_DEG), gravity_reading="true", **_QUIET)
 SLOPE_LEVEL = DomainRandomization(slope_range_deg=(0.0, SLOPE_MAX_DEG), gravity_reading="level", **_QUIET)
-RANDOMIZATION_SETS = ("train", "wide", "slope", "slope-level")
+ROUGH_MAX_M = 0.04
+ROUGH = DomainRandomization(rough_height_range_m=(0.0, ROUGH_MAX_M), **_QUIET)
+RANDOMIZATION_SETS = ("train", "wide", "slope", "slope-level", "rough")
 # Seeds of the episode draws: choices (checkpoints, training changes) are made on validation
 # draws; the test draws are run once per shipped policy (docs/protocols.md, what chose what).
 VALIDATION_SEED = 1
@@ -60,7 +64,7 @@ def randomization_set(name: str, policy=None) -> DomainRandomization:
     """The named randomization set. 'train' is the standard training randomization (`TRAIN`, the
     shipped sim policy's), the same for every policy, so that policies trained with a wider one
     are compared on the same worlds; `policy` is accepted for symmetry and not read."""
-    sets = {"train": TRAIN, "wide": WIDE, "slope": SLOPE, "slope-level": SLOPE_LEVEL}
+    sets = {"train": TRAIN, "wide": WIDE, "slope": SLOPE, "slope-level": SLOPE_LEVEL, "rough": ROUGH}
     if name not in sets:
         raise MwError(f"unknown randomization {name!r}; choose one of {RANDOMIZATION_SETS}")
     return sets[name]
@@ -69,10 +73,14 @@ def randomization_set(name: str, policy=None) -> DomainRandomization:
 def applied_randomization(env: BatchedPhaseTracking) -> list[dict]:
     """What each environment's world is, read back from its MuJoCo model and the task's state:
     floor friction (x nominal), trunk mass added (kg), motor strength (x nominal Kp), action
-    latency (s), slope angle (deg) and its azimuth (deg, the downhill direction in the world)."""
+    latency (s), slope angle (deg) and its azimuth (deg, the downhill direction in the world),
+    and the rough ground's peak-to-peak height (m; 0 on the flat floor)."""
+    from mw_lib.go1 import terrain
+
     f0 = env._nominal_friction
     out = []
     for i, m in enumerate(env.models):
+        heights = terrain.heights_of(m)
         g = np.asarray(m.opt.gravity, float)
         slope = float(np.degrees(np.arccos(np.clip(-g[2] / np.linalg.norm(g), -1.0, 1.0))))
         out.append({
@@ -82,6 +90,7 @@ def applied_randomization(env: BatchedPhaseTracking) -> list[dict]:
             "latency_s": float(env.core.latency_substeps[i] * c.PHYSICS_TIMESTEP),
             "slope_deg": slope,
             "slope_azimuth_deg": float(np.degrees(np.arctan2(g[1], g[0]))) if slope > 1e-9 else 0.0,
+            "rough_height_m": 0.0 if heights is None else float(heights.max() - heights.min()),
         })
     return out
 

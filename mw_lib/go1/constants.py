@@ -20,6 +20,9 @@ MUSIC_LEG = 0
 ROOT_BODY = "trunk"
 IMU_SITE = "imu"
 FLOOR_GEOM = "floor"
+# Rough ground (mw_lib.go1.terrain): a heightfield geom on the floor, built only when asked for.
+TERRAIN_GEOM = "terrain"
+TERRAIN_HFIELD = "terrain"
 HOME_KEYFRAME = "home"
 TRACKING_CAMERA = "track"
 SIDE_CAMERA = "side"
@@ -183,3 +186,18 @@ RGBA_RF_LIT = (1.0, 0.45, 0.05, 1.0)
 RF_EMISSION = 0.6
 RGBA_FACE = (0.05, 0.05, 0.06, 1.0)
 RGBA_EYE = (0.6, 0.8, 1.0, 1.0)
+
+
+# Rough ground (mw_lib.go1.terrain). The heightfield covers the robot's path: x from -2 to 22 m
+# (20 s at 0.8 m/s is 16 m), y within +-3 m; the start is flat and level with the floor.
+TERRAIN_CENTER_X_M = 10.0
+TERRAIN_HALF_EXTENT_M = (12.0, 3.0)
+# Grid spacing of the heightfield (m): the feet (2-cm spheres) meet several cells per stride.
+TERRAIN_CELL_M = 0.05
+# Spacing of the random bump heights (m), bilinearly interpolated between (legged_gym's random
+# uniform terrain is downsampled the same way).
+TERRAIN_BUMP_SPACING_M = 0.2
+# Largest peak-to-peak height the heightfield holds (its elevation scale, m).
+TERRAIN_MAX_HEIGHT_M = 0.1
+# Within this distance of the start (m) the ground is flat, then the bumps grow over as much again.
+TERRAIN_FLAT_RADIUS_M = 0.5

@@ -99,7 +99,8 @@ def _add_leg(trunk, leg_index: int, feet_only: bool, mark_rf: bool):
 
 
 def build_model(feet_only: bool = False, kp: float = c.DEFAULT_KP, kd: float = c.DEFAULT_KD,
-                mark_rf: bool = True, timestep: float = c.PHYSICS_TIMESTEP) -> mjcf.RootElement:
+                mark_rf: bool = True, timestep: float = c.PHYSICS_TIMESTEP,
+                terrain: bool = False) -> mjcf.RootElement:
     """Returns the Go1-on-a-floor MJCF model.
 
     Args:
@@ -109,6 +110,8 @@ def build_model(feet_only: bool = False, kp: float = c.DEFAULT_KP, kd: float = c
       kd: velocity gain of the joint servos (N m s / rad).
       mark_rf: colour the RF leg (the leg bound to the music) and make it glow.
       timestep: physics step (s).
+      terrain: add the rough-ground heightfield on the floor (`mw_lib.go1.terrain`; flat until
+        its heights are drawn).
     """
     root = mjcf.RootElement(model="go1")
     root.compiler.angle = "radian"  # joint ranges are in radians (degrees is MJCF's default)
@@ -126,6 +129,10 @@ def build_model(feet_only: bool = False, kp: float = c.DEFAULT_KP, kd: float = c
         root.asset.add("material", name=name, rgba=rgba, specular=0.3, shininess=0.3)
     root.asset.add("material", name="rf_lit", rgba=c.RGBA_RF_LIT, emission=c.RF_EMISSION)
     _add_scene(root)
+    if terrain:
+        from mw_lib.go1.terrain import add_terrain
+
+        add_terrain(root)
 
     trunk = root.worldbody.add("body", name=c.ROOT_BODY, pos=(0, 0, c.HOME_TRUNK_HEIGHT))
     trunk.add("freejoint", name="root")

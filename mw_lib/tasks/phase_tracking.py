@@ -38,7 +38,7 @@ from mujoco import rollout
 from mw_lib import oscillator as osc
 from mw_lib.errors import ObservationError
 from mw_lib.go1 import constants as c
-from mw_lib.go1 import gait_prior
+from mw_lib.go1 import gait_prior, terrain
 from mw_lib.go1.model import build_model
 from mw_lib.go1.physics import Go1Layout, Physics, gravity_in_base
 from mw_lib.tasks import rewards
@@ -103,6 +103,9 @@ class DomainRandomization:
     fuses the accelerometer reads it) or 'level' (as if the ground were level: the trunk's
     orientation against the ground's normal, off by the slope angle); 'mixed': one of the two per
     episode, with equal probability (training for both)"""
+    rough_height_range_m: tuple = (0.0, 0.0)
+    """rough ground: peak-to-peak height (m) of random bumps 0.2 m apart on the robot's path
+    (`mw_lib.go1.terrain`), drawn uniformly per episode; (0, 0): flat floor, no heightfield, no draw"""
 
     def __post_init__(self):
         if self.gravity_reading not in GRAVITY_READINGS:
@@ -110,6 +113,15 @@ class DomainRandomization:
         lo, hi = self.slope_range_deg
         if not 0 <= lo <= hi < 90:
             raise ValueError(f"slope_range_deg must satisfy 0 <= low <= high < 90, got {self.slope_range_deg}")
+        lo, hi = self.rough_height_range_m
+        if not 0 <= lo <= hi <= c.TERRAIN_MAX_HEIGHT_M:
+            raise ValueError(f"rough_height_range_m must satisfy 0 <= low <= high <= "
+                             f"{c.TERRAIN_MAX_HEIGHT_M} m, got {self.rough_height_range_m}")
+
+    @property
+    def rough(self) -> bool:
+        """Whether the episodes walk on rough ground (a heightfield is built and drawn)."""
+        return self.enabled and max(self.rough_height_range_m) > 0
 
 
 NO_RANDOMIZATION = DomainRandomization(enabled=False)
@@ -430,10 +442,12 @@ class BatchedPhaseTracking:
                  n_threads: int = 1):
         self.config = config
         self.n = n_envs
-        xml = build_model(feet_only=config.feet_only, kp=config.kp, kd=config.kd).to_xml_string()
+        xml = build_model(feet_only=config.feet_only, kp=config.kp, kd=config.kd,
+                          terrain=config.randomization.rough).to_xml_string()
         self.models = [mujoco.MjModel.from_xml_string(xml) for _ in range(n_envs)]
         model = self.models[0]
         self.layout = Go1Layout.from_model(model)
+        self._terrain = terrain.terrain_ids(model)
         self._datas = [mujoco.MjData(model) for _ in range(max(1, n_threads))]
         self._scratch = mujoco.MjData(model)
         self.random = np.random.default_rng(seed)
@@ -480,6 +494,8 @@ class BatchedPhaseTracking:
         else:
             friction, mass, strength = self._nominal_friction, self._nominal_trunk_mass, 1.0
         m.geom_friction[self.layout.floor_geom, 0] = friction
+        if self._terrain is not None:
+            m.geom_friction[self._terrain[0], 0] = friction
         m.body_mass[self.layout.trunk_body] = mass
         m.actuator_gainprm[:, 0] = self._nominal_gain * strength
         m.actuator_biasprm[:, :3] = self._nominal_bias * strength
@@ -494,6 +510,9 @@ class BatchedPhaseTracking:
                 self.core.reads_true_gravity[i] = r.random() < 0.5
         m.opt.gravity[:] = self._gravity_norm * down
         self.core.gravity_world[i] = down
+        # Rough ground is drawn last, and only when asked for, so that other runs keep their draws.
+        if dr.rough:
+            terrain.set_heights(m, terrain.draw_heights(r, r.uniform(*dr.rough_height_range_m)))
 
     def _settled_state(self, i: int):
         """Returns (state, sensordata, foot forces) of env i after a settle on the stand targets."""

@@ -294,12 +294,7 @@ def train_high_level(cfg: HighLevelConfig = HighLevelConfig(),
         "wall_time_s": wall,
         "env_steps_per_s": steps / wall,
         "stopped_early_by_wall_budget": bool(callback.stopped_early),
-        "command": "python -m mw_lib.training.high_level " + " ".join(
-            [f"--arm {cfg.arm}", f"--reward {mod_cfg.reward}", f"--out {out_dir}",
-             f"--total-steps {cfg.total_steps}", f"--seed {cfg.seed}", f"--low-level {low_rel}",
-             f"--n-envs {cfg.n_envs}", f"--n-threads {cfg.n_threads}"]
-            + ([] if cfg.relative_phase_features or cfg.arm == "paper" else ["--no-relative-phases"])
-            + ([f"--max-wall-s {cfg.max_wall_s:g}"] if cfg.max_wall_s else [])),
+        "command": training_command(out_dir, cfg, mod_cfg, low_folder),
     }
     if cfg.final_eval:
         sidecar["final_metrics"] = evaluate_table1(HighLevelPolicy.from_model(model, venv, sidecar), low)
@@ -326,6 +321,19 @@ def evaluate_table1(high, low, seconds: float = 20.0) -> list[dict]:
     return evaluate_bank(high, low, table1_bank(), seconds)
 
 
+def training_command(out_dir, cfg: HighLevelConfig, mod_cfg: ModulationConfig, low_level) -> str:
+    """The `python -m mw_lib train-high` command that reproduces a run: the output and low-level
+    folders (repository-relative) and every HighLevelConfig and ModulationConfig field that differs
+    from the command's defaults, the 'ours' arm's (`commands._common.config_flags`). A paper-arm
+    run's own values are therefore spelled out, and `commands.train_high._apply_arm` keeps them;
+    parsing the command back gives the run's configs (tests/test_recorded_commands.py)."""
+    from mw_lib.commands._common import command_path, config_flags
+
+    return " ".join(["python -m mw_lib train-high", f"--out {command_path(out_dir)}",
+                     f"--low-level {command_path(low_level)}",
+                     *config_flags(cfg, HighLevelConfig()), *config_flags(mod_cfg, ModulationConfig())])
+
+
 def ship_seed(run_dir) -> Path:
     """Copies a finished modulator run into its seed folder (`mw_lib.policies.high_level.seed_dir`
     of its sidecar's arm, reward and seed) and points the shipped sidecar's command at that
@@ -342,6 +350,11 @@ def ship_seed(run_dir) -> Path:
         dest_abs = dest.resolve()
         rel = dest_abs.relative_to(REPO_ROOT) if dest_abs.is_relative_to(REPO_ROOT) else dest_abs
         words[words.index("--out") + 1] = str(rel)
+        # `python -m mw_lib train-high` writes under results/ only when told to (the old entry
+        # point `python -m mw_lib.training.high_level` always could).
+        if words[:3] == ["python", "-m", "mw_lib"] and str(rel).startswith("results/") \
+                and "--allow-results" not in words:
+            words.insert(words.index("--out"), "--allow-results")
     side["command"] = " ".join(words)
     side["shipped_from"] = str(run_dir.name)
     (dest / "policy.json").write_text(json.dumps(side, indent=2, default=float))
