@@ -758,13 +758,12 @@ def validation_examples(n_split: int | None = None, n_dance: int | None = None,
 def set_balanced_mean(values, examples) -> float:
     """The mean over validation sets of each set's mean value (each set counts equally, whatever
     its size): the score every choice on validation maximizes."""
-    values = np.asarray(values, float)
-    sets = np.array([ex.get("set", VALIDATION_SPLIT_SET) for ex in examples])
-    return float(np.mean([values[sets == s].mean() for s in dict.fromkeys(sets)]))
+    return float(np.mean(list(set_means(values, examples).values())))
 
 
 def set_means(values, examples) -> dict:
-    """{set: mean value} of validation examples."""
+    """{set: mean value} of validation examples, the sets in their first appearance's order (an
+    example without a 'set' key belongs to the validation split)."""
     values = np.asarray(values, float)
     sets = np.array([ex.get("set", VALIDATION_SPLIT_SET) for ex in examples])
     return {s: float(values[sets == s].mean()) for s in dict.fromkeys(sets)}
