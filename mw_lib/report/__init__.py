@@ -21,6 +21,9 @@ turn a comparison into a verdict (`mw_lib.report.thresholds`, each with its reas
 - `sections_table1`: Table I (paper arm, ours arm; table1_cells, table1_claims) and Fig. 8;
 - `sections_controller`: the real-time loop (section IV-C) and notebook 09's Fig. 1, 9, 3;
 - `sections_beyond`: what we measured beyond the paper (no verdicts);
+- `readme_numbers`: README.md's numbers that come from sidecars and executed notebooks, written
+  from them (README_MARKER, README_QUANTITIES, fill_readme, stale_readme_numbers; the tool
+  tools/sync_readme_numbers.py);
 - `build`: the sections in report order (collect_sections), the page (render_markdown),
   build_report.
 
@@ -75,6 +78,9 @@ from mw_lib.report.build import (EXTRA_SECTIONS, GENERATED_PREFIX, SECTIONS, bui
 from mw_lib.report.inputs import (ARMS_FILE, TABLE1_DATA, Inputs, low_level_label, modulator_arm,
                                   modulator_label, seeds_text)
 from mw_lib.report.markdown import fmt, md_table
+from mw_lib.report.readme_numbers import (EXECUTED_ROOT, README_MARKER, README_QUANTITIES, SIDECAR_ROOT,
+                                          fill_readme, notebook_minutes, readme_value_of,
+                                          stale_readme_numbers)
 from mw_lib.report.sections_beyond import section_beyond
 from mw_lib.report.sections_controller import section_own_figures, section_realtime
 from mw_lib.report.sections_low_level import (freq_verdict, paper_freqs_data, section_fig2, section_fig4,
@@ -110,6 +116,9 @@ __all__ = [
     "section_fig7", "section_grf", "T1_METRICS", "T1_TRACKS", "table1_cells", "table1_seed_table",
     "table1_claims", "section_table1", "section_fig8", "section_realtime", "section_own_figures",
     "section_beyond",
+    # README.md's numbers from sidecars and executed notebooks
+    "SIDECAR_ROOT", "EXECUTED_ROOT", "README_MARKER", "README_QUANTITIES", "notebook_minutes",
+    "readme_value_of", "fill_readme", "stale_readme_numbers",
     # the page
     "SECTIONS", "EXTRA_SECTIONS", "collect_sections", "GENERATED_PREFIX", "render_markdown", "build_report",
 ]
