@@ -74,3 +74,30 @@ def test_track_frequency_rejects_bad_input_with_a_message():
 def test_missing_checkpoint_is_named(tmp_path):
     with pytest.raises(CheckpointError, match="no low-level policy"):
         load_low_level("sim", folder=tmp_path)
+
+
+@pytest.fixture(scope="module")
+def predicted_policy():
+    return load_low_level("predicted")
+
+
+@pytest.mark.slow
+def test_shipped_predicted_policy_steps_at_3_hz_on_predicted_g_alone(predicted_policy):
+    """The deployment setting (rho = 1: the oscillators read the GRF estimator only); a smoke guard
+    like the sim policy's above."""
+    assert predicted_policy.task_config.grf_source == "predicted"
+    row = evaluate_frequency_tracking(predicted_policy, [3.0], seconds=10.0, warmup_s=3.0,
+                                      with_traces=False)["per_freq"][0]
+    assert not row["fell"], row
+    assert abs(row["deviation_mean_hz"]) < 0.1, row  # a smoke guard (10 s); the 0.05-Hz bound is notebook 05's
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="known failure (README, REPORT.md section III-C): with predicted G "
+                                       "the shipped policy steps at about 2.1 Hz when 1.5 Hz is commanded; "
+                                       "a fix makes this pass and must remove the mark")
+def test_shipped_predicted_policy_tracks_1_5_hz(predicted_policy):
+    row = evaluate_frequency_tracking(predicted_policy, [1.5], seconds=10.0, warmup_s=3.0,
+                                      with_traces=False)["per_freq"][0]
+    assert not row["fell"], row
+    assert abs(row["deviation_mean_hz"]) < 0.1, row
