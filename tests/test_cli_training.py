@@ -364,6 +364,7 @@ def test_train_beats_bad_input_exits_with_3_from_the_shell(tmp_path):
     (["train-beats", "--out", "{shipped}/offline"], "--allow-results"),
     (["train-beats", "--epochs", "0", "--out", "{tmp}/b"], "--epochs 0"),
     (["train-beats", "--dropout", "1.5", "--out", "{tmp}/b"], "--dropout"),
+    (["train-beats", "--keep-decoders"], "--compare only"),
 ])
 def test_train_beats_bad_input_exits_with_3(argv, message, tmp_path, capsys, results_untouched):
     shipped = RESULTS_DIR / "checkpoints" / "beat_tracker"
@@ -371,6 +372,22 @@ def test_train_beats_bad_input_exits_with_3(argv, message, tmp_path, capsys, res
     assert cli.main(argv) == 3
     captured = capsys.readouterr()
     assert captured.out == "" and message in captured.err and captured.err.startswith("error: ")
+
+
+def test_train_beats_keep_decoders_refuses_a_decoder_chosen_on_other_data(tmp_path, capsys, results_untouched):
+    import json
+    import shutil
+
+    shipped = RESULTS_DIR / "checkpoints" / "beat_tracker" / "offline"
+    cand = tmp_path / "cand"
+    shutil.copytree(shipped, cand)
+    hmm = json.loads((cand / "hmm.json").read_text())
+    hmm["validation_f_sets"] = {"validation split": hmm["validation_f"]}  # the old, split-only protocol
+    (cand / "hmm.json").write_text(json.dumps(hmm))
+    assert cli.main(["train-beats", "--variant", "offline", "--compare", f"a={shipped}", f"b={cand}",
+                     "--keep-decoders", "--table", str(tmp_path / "t.md")]) == 3
+    err = capsys.readouterr().err
+    assert "--keep-decoders" in err and "b's" in err and "dance validation" in err
 
 
 # ---------------------------------------------------------------------------- the old entry points

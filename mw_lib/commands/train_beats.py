@@ -77,6 +77,10 @@ def add_arguments(parser):
     only.add_argument("--select-dance-fold", action="store_true",
                       help="choose the dance's lowest stepping frequency (tempo.DANCE_FMIN_HZ) with "
                            "the shipped offline tracker; write results/tables/dance_fold_selection.{csv,md}")
+    mode.add_argument("--keep-decoders", action="store_true",
+                      help="with --compare: decode each candidate with the HMM its hmm.json holds "
+                           "instead of choosing it again, when that choice was made on the same "
+                           "validation sets (its validation_f_sets names them; refused otherwise)")
     mode.add_argument("--table", type=Path, metavar="PATH",
                       default=repo_relative(RESULTS_DIR / "tables" / "beat_recipe_selection.md"),
                       help="comparison table of --compare (.md, and .csv beside it; rows of other "
@@ -125,6 +129,8 @@ def run(args) -> dict:
         raise MwError(f"must be at least 1: {', '.join(bad)}")
     if not 0.0 <= cfg.dropout < 1.0:
         raise MwError(f"--dropout must be in [0, 1), got {cfg.dropout}")
+    if args.keep_decoders and not args.compare:
+        raise MwError("--keep-decoders goes with --compare only")
     with stdout_to_stderr():
         if args.select_dance_fold:
             return _select_dance_fold()
@@ -157,9 +163,29 @@ def _compare(args, cfg, table: Path) -> dict:
         folders[name] = _check_model(folder, f"--compare {name}={folder}", cfg.variant)
     if table.exists() and table.is_dir():
         raise MwError(f"--table {table} is a folder; give the path of the .md file")
-    res = compare_and_ship(folders, cfg.variant, table)
+    if args.keep_decoders:
+        _check_decoders_chosen_on_validation(folders)
+    res = compare_and_ship(folders, cfg.variant, table, rechoose_decoders=not args.keep_decoders)
     return {"mode": "compare", "variant": cfg.variant, "chosen": res["chosen"], "rows": res["rows"],
             "table": str(table), "shipped": str(CHECKPOINT_DIR / cfg.variant)}
+
+
+def _check_decoders_chosen_on_validation(folders: dict) -> None:
+    """--keep-decoders: every candidate's hmm.json was chosen on the validation sets that
+    `beatdata.validation_examples` returns now (their names in its validation_f_sets)."""
+    import json
+
+    from mw_lib.errors import MwError
+    from mw_lib.music.beatdata import DANCE_VALIDATION_SET, VALIDATION_SPLIT_SET
+
+    want = {VALIDATION_SPLIT_SET, DANCE_VALIDATION_SET}
+    for name, folder in folders.items():
+        path = Path(folder) / "hmm.json"
+        sets = set(json.loads(path.read_text()).get("validation_f_sets", {})) if path.is_file() else set()
+        if sets != want:
+            raise MwError(f"--keep-decoders: {name}'s {path} was not chosen on the validation sets "
+                          f"{sorted(want)} (it names {sorted(sets) or 'none'}); leave --keep-decoders "
+                          "out to choose its decoder again")
 
 
 def _choose(args, cfg) -> dict:
