@@ -104,3 +104,16 @@ def test_ship_seed_points_the_command_at_results_and_allows_writing_there(tmp_pa
     assert "--allow-results" in words
     args = _parse(side["command"])
     assert args.allow_results and str(args.out) == "results/checkpoints/high_level_rhythm_s2"
+
+
+def test_a_relative_path_typed_at_the_root_is_recorded_relative(monkeypatch):
+    """`--init results/checkpoints/low_level_sim` typed in the repository root (a relative path)
+    is recorded as typed; it once raised ValueError after a whole fine-tune had run."""
+    from mw_lib.commands._common import command_path
+
+    monkeypatch.chdir(REPO_ROOT)
+    assert command_path("results/checkpoints/low_level_sim") == "results/checkpoints/low_level_sim"
+    assert command_path(REPO_ROOT / "runs" / "x") == "runs/x"
+    cmd = fine_tune_command("constant", "results/checkpoints/low_level_sim", "runs/ft_constant",
+                            FINE_TUNE_PPO, None, 0)
+    assert "--init results/checkpoints/low_level_sim" in cmd and "--out runs/ft_constant" in cmd

@@ -298,7 +298,10 @@ def repo_relative(path) -> Path:
     from mw_lib import REPO_ROOT
 
     path = Path(path)
-    return RepoPath(path.relative_to(REPO_ROOT)) if is_under(path, REPO_ROOT) else path
+    if not is_under(path, REPO_ROOT):
+        return path
+    # resolve() both, as is_under does: a relative path typed at the root is under it too.
+    return RepoPath(path.resolve().relative_to(Path(REPO_ROOT).resolve()))
 
 
 def repo_path(path) -> Path:
