@@ -208,3 +208,14 @@ def test_report_package_reexports_its_modules_names():
                 continue
             assert getattr(report, name, None) is value, f"mw_lib.report.{name} (from {module.__name__})"
             assert name in report.__all__, name
+
+
+def test_every_shipped_checkpoint_was_trained_from_a_clean_commit():
+    """Provenance (issue 17): no shipped sidecar names an uncommitted tree, so its command run at
+    the commit it names reproduces the checkpoint."""
+    from mw_lib.policies.registry import provenance_table
+
+    table = provenance_table()
+    assert len(table) >= 20
+    dirty = table.loc[~table["clean_tree"], "folder"].tolist()
+    assert dirty == [], f"trained from an uncommitted tree: {dirty}"
