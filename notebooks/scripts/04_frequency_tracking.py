@@ -25,7 +25,7 @@ SEED = 0
 # the sets, the policies (G sources) and the seed of the draws (the test draws, run once).
 ROBUST_EPISODES = 100
 ROBUST_SECONDS = 20.0
-ROBUST_SETS = ["train", "wide", "slope", "slope-level", "rough"]
+ROBUST_SETS = ["train", "wide", "slope", "slope-level"]  # "rough": see the note below the table
 # label -> (G source, folder; None: the shipped policy of that source); a missing folder is skipped
 ROBUST_POLICIES = {"sim": ("sim", None), "predicted": ("predicted", None),
                    "sim robust": ("sim", "results/checkpoints/low_level_sim_robust")}
@@ -165,12 +165,14 @@ else:
 #
 # The paper's robot walks outdoors; the frequency-tracking protocol above is one flat, nominal world.
 # Here each shipped policy walks `ROBUST_EPISODES` episodes of `ROBUST_SECONDS` s at v = 0.8 m/s and
-# f drawn uniformly in 1.5-4 Hz, in five sets of worlds (docs/protocols.md, robustness): the
+# f drawn uniformly in 1.5-4 Hz, in four sets of worlds (docs/protocols.md, robustness): the
 # standard training randomization (the shipped sim policy's), a wider one (friction x0.4-1.5, trunk mass -1 to +2.5 kg, motors
 # x0.8-1.2, latency 0-40 ms, pushes up to 0.5 m/s every ~3 s), and slopes of 0-6 degrees in any
 # direction with the IMU reading the true gravity (`slope`) or gravity against the ground's normal
-# (`slope-level`, biased by the slope angle), and mildly rough ground (`rough`: bumps 0.2 m apart,
-# 0-4 cm peak to peak, `mw_lib.go1.terrain`; no policy was trained on it). The goal set for it: 0 falls in 100 episodes with the
+# (`slope-level`, biased by the slope angle). A fifth set, mildly rough ground (`rough`: bumps
+# 0.2 m apart, 0-4 cm peak to peak, `mw_lib.go1.terrain`; no policy was trained on it), runs from
+# `python -m mw_lib robustness --randomization rough`; it is not in this table yet, because with it the
+# cell ran past the runner's 30-min cell limit on two busy cores. The goal set for it: 0 falls in 100 episodes with the
 # training randomization, at most 2 with the wide one, none on slopes or mildly rough ground, median |deviation| < 0.03 Hz.
 # These are the test draws (seed 2026); choices are made on other seeds.
 
