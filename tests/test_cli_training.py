@@ -468,17 +468,23 @@ def test_old_spellings_build_the_configs_the_old_mains_built():
 
 
 def test_the_commands_recorded_in_the_shipped_sidecars_parse():
-    """Every `python -m mw_lib.train...` command of a shipped policy.json is read by its command."""
+    """Every `python -m mw_lib.train...` (old entry point) and `python -m mw_lib train-...` command
+    of a shipped policy.json is read by its command."""
     commands = {"mw_lib.train": "train-low", "mw_lib.training.low_level": "train-low",
                 "mw_lib.train_grf": "train-grf", "mw_lib.training.grf": "train-grf",
                 "mw_lib.train_high_level": "train-high", "mw_lib.training.high_level": "train-high"}
     seen = set()
     for sidecar in sorted((RESULTS_DIR / "checkpoints").glob("*/policy.json")):
         words = json.loads(sidecar.read_text()).get("command", "").split("#")[0].split()
-        if words[:2] != ["python", "-m"] or words[2] not in commands:
+        if words[:2] != ["python", "-m"]:
             continue
-        command = commands[words[2]]
-        args = _parsed(command, words[3:])
+        if words[2] == "mw_lib" and len(words) > 3 and words[3] in set(commands.values()):
+            command, argv = words[3], words[4:]
+        elif words[2] in commands:
+            command, argv = commands[words[2]], words[3:]
+        else:
+            continue
+        args = _parsed(command, argv)
         assert args.out is not None, sidecar
         seen.add(command)
     assert seen == {"train-low", "train-grf", "train-high"}
