@@ -74,6 +74,11 @@ def add_arguments(parser):
                       help="choose each candidate's decoder on validation, then the candidate with "
                            "the highest validation F; ship it to "
                            "results/checkpoints/beat_tracker/<variant> and write --table")
+    only.add_argument("--fit-meter", action="store_true",
+                      help="fit the metrical-level chooser (mw_lib.music.meter) of the model in --out "
+                           "on the training split and keep it only if it raises the validation F; "
+                           "writes meter.json there and its table (the shipped folder's: "
+                           "results/tables/beat_meter_selection.{csv,md}; others: beside it)")
     only.add_argument("--select-dance-fold", action="store_true",
                       help="choose the dance's lowest stepping frequency (tempo.DANCE_FMIN_HZ) with "
                            "the shipped offline tracker; write results/tables/dance_fold_selection.{csv,md}")
@@ -141,6 +146,8 @@ def run(args) -> dict:
         out = check_out_dir(_with_variant(args.out, cfg.variant), args.allow_results)
         if args.select_only:
             return _select_only(args, cfg, out)
+        if args.fit_meter:
+            return _fit_meter(args, cfg, out)
         return _train(args, cfg, out, repo_path(_with_variant(args.log_dir, cfg.variant)))
 
 
@@ -233,14 +240,35 @@ def _select_only(args, cfg, out: Path) -> dict:
             "low_confidence": rec["low_confidence"]}
 
 
+def _fit_meter(args, cfg, out: Path) -> dict:
+    from mw_lib.errors import CheckpointError
+    from mw_lib.music import beatdata
+    from mw_lib.music.train_beats import CHECKPOINT_DIR, METER_TABLE, fit_meter
+
+    _check_model(out, f"--fit-meter --out {out}", cfg.variant)
+    if not (out / "hmm.json").is_file():
+        raise CheckpointError(f"--fit-meter --out {out}: the model has no hmm.json (its decoder "
+                               "is chosen first: --select-only)")
+    # The shipped folder's table goes to results/tables/, any other folder's beside it.
+    shipped = out.resolve() == (CHECKPOINT_DIR / cfg.variant).resolve()
+    table = METER_TABLE if shipped else out / "meter_selection.md"
+    res = fit_meter(out, cfg.variant, beatdata.build_split("train", cfg.n_train, progress=False),
+                    beatdata.validation_examples(cfg.n_validation, cfg.n_dance_validation,
+                                                 progress=False),
+                    table, progress=args.progress)
+    return {"mode": "fit-meter", "variant": cfg.variant, "out": str(out), **res, "table": str(table)}
+
+
 def _train(args, cfg, out: Path, log_dir: Path) -> dict:
     from mw_lib.music import beatdata
-    from mw_lib.music.train_beats import select_decoder, train
+    from mw_lib.music.train_beats import fit_meter, select_decoder, train
 
     model = train(cfg, out, log_dir=log_dir, progress=args.progress)
-    rec = select_decoder(model, beatdata.validation_examples(cfg.n_validation, cfg.n_dance_validation,
-                                                             progress=False),
-                         cfg.variant, out, progress=args.progress)
+    val = beatdata.validation_examples(cfg.n_validation, cfg.n_dance_validation, progress=False)
+    rec = select_decoder(model, val, cfg.variant, out, progress=args.progress)
+    # The metrical-level chooser of the new model (its table beside the folder, not results/).
+    meter = fit_meter(out, cfg.variant, beatdata.build_split("train", cfg.n_train, progress=False),
+                      val, out / "meter_selection.md", progress=args.progress)
     side = model.sidecar
     return {"mode": "train", "variant": cfg.variant, "out": str(out),
             "weights": str(out / "weights.npz"), "sidecar": str(out / "sidecar.json"),
@@ -249,4 +277,5 @@ def _train(args, cfg, out: Path, log_dir: Path) -> dict:
             "wall_clock_s": side["wall_clock_s"], "frames_per_s": side["frames_per_s"],
             "n_parameters": side["n_parameters"], "seed": side["seed"],
             "git_commit": side["git_commit"], "hmm": rec["hmm"],
-            "hmm_validation_f": rec["validation_f"], "low_confidence": rec["low_confidence"]}
+            "hmm_validation_f": rec["validation_f"], "low_confidence": rec["low_confidence"],
+            "meter": meter["chosen"], "meter_file": meter["meter_file"]}

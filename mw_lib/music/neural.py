@@ -78,17 +78,107 @@ def online_beats(act: np.ndarray, cfg: HMMConfig = HMMConfig()) -> np.ndarray:
     return filter_track(act, cfg)["beats"]
 
 
-def filter_track(act: np.ndarray, cfg: HMMConfig = HMMConfig()) -> dict:
+class LevelCorrector:
+    """The online metrical-level check (`meter.py`): every `meter.CHECK_S`, once
+    `meter.WINDOW_S` of frames has been heard, the chooser weighs the levels related to the
+    filter's current tempo on a constant-tempo grid over the last WINDOW_S (causal: nothing
+    later is read). When it picks another level at two checks in a row, the filter's belief is
+    moved onto that level's grid: the intervals within a frame of its period, at the position its
+    last grid beat implies, with a 1 % floor of the initial distribution. From the first move on,
+    the level is held: every frame, tempi more than MASK_OCT octaves from the chosen level lose
+    MASK_NATS of log-probability (more than a sub-beat level gains per frame, so the filter cannot
+    drift back), and every check re-centres the level on the tempo it then picks (a tempo change
+    is followed within the band at once, beyond it from check to check)."""
+
+    FLOOR = 0.01
+    MASK_OCT = 0.25
+    MASK_NATS = 1.0
+
+    def __init__(self, chooser, space: BeatStateSpace):
+        from mw_lib.music import meter
+
+        self.chooser, self.space, self._meter = chooser, space, meter
+        self.window = int(round(meter.WINDOW_S * FPS))
+        self.every = int(round(meter.CHECK_S * FPS))
+        self._act, self._db, self._flux = [], [], []
+        self._prev_mel = None
+        self._pending = None
+        self._mask = None
+        self.moves = []  # (frame, ratio) of every move made
+
+    def _hold(self, bpm: float) -> None:
+        sp = self.space
+        off = np.abs(np.log2(sp.bpm_of(sp.first) / bpm)) > self.MASK_OCT
+        self._mask = np.repeat(np.where(off, np.exp(-self.MASK_NATS), 1.0), sp.intervals)
+
+    def step(self, filt: ForwardFilter, act: float, downbeat: float, features: np.ndarray) -> bool:
+        """Records one frame (after the filter's step); True when the filter was moved."""
+        f = np.asarray(features, np.float32)
+        prev = self._prev_mel if self._prev_mel is not None else f
+        self._flux.append(float(np.maximum(f - prev, 0.0).sum()))
+        self._prev_mel = f
+        self._act.append(act)
+        self._db.append(downbeat)
+        if self._mask is not None:
+            alpha = filt.alpha * self._mask
+            filt.alpha = alpha / alpha.sum()
+        t = len(self._act)
+        if t < self.window or (t - self.window) % self.every:
+            return False
+        lo = t - self.window
+        flux = np.asarray(self._flux[lo:])
+        tau = self.space.state_interval[filt.map_state()]
+        cands = self._meter.grid_candidates(np.asarray(self._act[lo:]), np.asarray(self._db[lo:]),
+                                            flux / max(flux.mean(), 1e-9), 60.0 * FPS / tau,
+                                            self.space.cfg)
+        if not cands:
+            return False
+        best = self.chooser.choose(cands)
+        if best["ratio"] == 1.0:
+            self._pending = None
+            if self._mask is not None:
+                self._hold(best["bpm"])
+            return False
+        if self._pending is None or abs(self._pending / best["ratio"] - 1) > 1e-6:
+            self._pending = best["ratio"]
+            return False
+        self._pending = None
+        period = float(np.median(np.diff(best["beats_f"])))
+        since = (self.window - 1) - best["beats_f"][-1]  # frames since its last grid beat
+        sp = self.space
+        alpha = np.zeros(sp.n_states)
+        for i, iv in enumerate(sp.intervals):
+            if abs(iv - period) <= 1.0:
+                alpha[sp.first[i] + int(round(since)) % iv] = 1.0
+        if alpha.sum() == 0:
+            return False
+        filt.alpha = (1 - self.FLOOR) * alpha / alpha.sum() + self.FLOOR * sp.init
+        self._hold(best["bpm"])
+        self.moves.append((t - 1, best["ratio"]))
+        return True
+
+
+def filter_track(act: np.ndarray, cfg: HMMConfig = HMMConfig(), chooser=None,
+                 downbeat: np.ndarray | None = None, features: np.ndarray | None = None) -> dict:
     """Runs the forward filter over an activation: announced beats (s), the most likely interval
-    and position at every frame, and the tempo posterior averaged over frames."""
+    and position at every frame, and the tempo posterior averaged over frames. With a metrical-
+    level chooser (`LevelCorrector`; needs the downbeat activation and the network's input
+    features), the filter is moved onto the level the chooser picks, as the streaming tracker
+    does."""
     sp = state_space(cfg)
     filt = ForwardFilter(sp)
+    level = LevelCorrector(chooser, sp) if chooser is not None else None
+    if level is not None and (downbeat is None or features is None):
+        raise ValueError("the level chooser needs the downbeat activation and the input features")
     beats, last_pos, last_beat = [], None, -np.inf
     tau = np.empty(act.size, int)
     pos = np.empty(act.size, int)
     mean_post = np.zeros(sp.intervals.size)
     for t, a in enumerate(act):
         filt.step(a)
+        if level is not None and level.step(filt, a, downbeat[t], features[t]):
+            s = filt.map_state()
+            last_pos = sp.state_position[s]  # a move is not a wrap: no beat is announced for it
         s = filt.map_state()
         tau[t], pos[t] = sp.state_interval[s], sp.state_position[s]
         if t % 10 == 0:
@@ -147,13 +237,43 @@ class BeatResult:
         return self.confidence < self.threshold
 
 
+@functools.lru_cache(maxsize=4)
+def load_meter(variant: str = "offline", folder=None):
+    """The metrical-level chooser shipped beside a model (`meter.MeterChooser`), or None."""
+    from mw_lib.music.meter import MeterChooser
+
+    return MeterChooser.load(folder or CHECKPOINT_DIR / variant)
+
+
+def offline_beats(act2: np.ndarray, features: np.ndarray, cfg: HMMConfig = HMMConfig(),
+                  chooser=None) -> np.ndarray:
+    """Beat times (s) of the offline decoder: Viterbi over the beat activation (act2[:, 0]),
+    then, when a metrical-level chooser is given (`meter.py`), the level it picks among the
+    related tempi (each decoded by the same HMM, its tempo held near that level)."""
+    from mw_lib.music.meter import candidates
+
+    act = act2[:, 0]
+    frames, loglik = viterbi(act, state_space(cfg))
+    if chooser is not None and frames.size >= 2:
+        cands = candidates(act, act2[:, 1], features, cfg, free=(frames, loglik))
+        if cands:
+            frames = chooser.choose(cands)["beats_f"]
+    return frames / FPS + cfg.beat_offset_s
+
+
 def track_offline(audio, sr, model: ActivationModel | None = None,
-                  cfg: HMMConfig | None = None) -> BeatResult:
-    """Offline neural tracking of a whole signal."""
+                  cfg: HMMConfig | None = None, chooser="shipped") -> BeatResult:
+    """Offline neural tracking of a whole signal (chooser: a `meter.MeterChooser`, None for the
+    plain Viterbi decode, or 'shipped' for the one beside the shipped offline model)."""
+    from mw_lib.music.activation import spectral_frames
+
     model = model or load_model("offline")
     cfg = cfg or hmm_config("offline")
-    act = model.of_audio(audio, sr)[:, 0]
-    beats = viterbi_beats(act, cfg)
+    chooser = load_meter("offline") if isinstance(chooser, str) else chooser
+    features = spectral_frames(audio, sr)
+    act2 = model.activations(features)
+    act = act2[:, 0]
+    beats = offline_beats(act2, features, cfg, chooser)
     if beats.size < 2:
         raise TempoError("no beats found in the audio (the neural tracker placed fewer than 2)")
     # The tempo candidates the HMM weighed: the filter's tempo posterior over the file.
@@ -184,13 +304,18 @@ class OnlineNeuralTracker(OnlineBeatTracker):
     position's last beat)."""
 
     def __init__(self, sr: int, model: ActivationModel | None = None, hmm: HMMConfig | None = None,
-                 update_every_s: float = ONLINE_UPDATE_S, median_of: int = 1, **kwargs):
+                 update_every_s: float = ONLINE_UPDATE_S, median_of: int = 1, chooser="shipped",
+                 **kwargs):
         super().__init__(sr, update_every_s=update_every_s, median_of=median_of, **kwargs)
         self.model = model or load_model("online")
         self.hmm = hmm or hmm_config("online")
         self._stream = self.model.stream()
         self._space = state_space(self.hmm)
         self._filter = ForwardFilter(self._space)
+        # The metrical-level check (None: the filter alone; 'shipped': the chooser beside the
+        # shipped online model, if it has one).
+        chooser = load_meter("online") if isinstance(chooser, str) else chooser
+        self._level = LevelCorrector(chooser, self._space) if chooser is not None else None
         self._acts = []          # beat activation of every frame so far
         self._last_pos = None
         self._frame_beats = []   # beats (frame index) where the MAP position wrapped
@@ -201,9 +326,13 @@ class OnlineNeuralTracker(OnlineBeatTracker):
         feats = frames_to_features(mel_power, self._ex.n_win)
         sp = self._space
         for f in feats:
-            act = float(self._stream.step(f)[0])
+            out = self._stream.step(f)
+            act = float(out[0])
             self._acts.append(act)
             self._filter.step(act)
+            if self._level is not None and self._level.step(self._filter, act, float(out[1]), f):
+                # A move onto another level is not a wrap: no beat is announced for it.
+                self._last_pos = sp.state_position[self._filter.map_state()]
             s = self._filter.map_state()
             self._state = s
             t = len(self._acts) - 1

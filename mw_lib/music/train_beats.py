@@ -561,6 +561,174 @@ def compare_and_ship(folders: dict, variant: str, table_path, ship: bool = True,
     return {"chosen": best["candidate"], "rows": rows}
 
 
+# -- the metrical-level chooser (meter.py) -------------------------------------------------------
+METER_L2_GRID = (1e-5, 1e-4, 1e-3, 1e-2, 1e-1, 1.0)
+METER_TABLE = RESULTS_DIR / "tables" / "beat_meter_selection.md"
+# Online: the ends (s) of the training windows in each example (every meter.WINDOW_S span of
+# the causal activation that ends here is one candidate set).
+METER_WINDOW_ENDS_S = (8, 11, 14, 17, 20, 23, 26, 29)
+
+
+def _offline_candidate_sets(job) -> list:
+    """Worker: [candidate set] of one example (the free decode's levels, each with its F)."""
+    from mw_lib.music import meter
+    from mw_lib.music.evaluate import score_beats
+    from mw_lib.music.neural import hmm_config, load_model
+
+    folder, mel, beats = job
+    model, hmm = load_model("offline", folder), hmm_config("offline", folder)
+    act = model.activations(mel.astype(np.float32))
+    cands = meter.candidates(act[:, 0], act[:, 1], mel.astype(np.float32), hmm)
+    for c in cands:
+        c["f"] = score_beats(beats, c.pop("beats_f") / FPS + hmm.beat_offset_s)["f_measure"]
+    return [cands]
+
+
+def _online_candidate_sets(job) -> list:
+    """Worker: a candidate set per window of one example: the levels around the plain filter's
+    tempo at the window's end, fitted on the causal activation of the window, each with its F
+    over the window (its first 0.5 s left out)."""
+    from mw_lib.music import meter
+    from mw_lib.music.neural import filter_track, hmm_config, load_model
+
+    folder, mel, beats = job
+    model, hmm = load_model("online", folder), hmm_config("online", folder)
+    act = model.activations(mel.astype(np.float32))
+    interval = filter_track(act[:, 0], hmm)["interval"]
+    flux = meter.onset_flux(mel.astype(np.float32))
+    w = int(round(meter.WINDOW_S * FPS))
+    out = []
+    for end_s in METER_WINDOW_ENDS_S:
+        te = int(end_s * FPS) - 1
+        if te >= act.shape[0]:
+            break
+        lo = te - w + 1
+        on = flux[lo:te + 1] / max(float(flux[lo:te + 1].mean()), 1e-9)
+        cands = meter.grid_candidates(act[lo:te + 1, 0], act[lo:te + 1, 1], on,
+                                      60.0 * FPS / interval[te], hmm)
+        for c in cands:
+            c["f"] = meter.window_f(beats, (c.pop("beats_f") + lo) / FPS + hmm.beat_offset_s,
+                                    lo / FPS + 0.5, te / FPS)
+        out.append(cands)
+    return out
+
+
+def _online_f(job) -> float:
+    """Worker: the F-measure of the online decoder (forward filter with the level chooser)."""
+    from mw_lib.music.evaluate import score_beats
+    from mw_lib.music.neural import filter_track, hmm_config, load_model
+
+    folder, mel, beats, chooser = job
+    model, hmm = load_model("online", folder), hmm_config("online", folder)
+    act = model.activations(mel.astype(np.float32))
+    est = filter_track(act[:, 0], hmm, chooser, act[:, 1], mel.astype(np.float32))["beats"]
+    return score_beats(beats, est)["f_measure"]
+
+
+def _pool_map(fn, jobs, workers: int, desc: str, progress: bool) -> list:
+    from concurrent.futures import ProcessPoolExecutor
+
+    from tqdm.auto import tqdm
+
+    if workers <= 1:
+        return [fn(j) for j in tqdm(jobs, desc=desc, disable=not progress)]
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        return list(tqdm(pool.map(fn, jobs, chunksize=4), total=len(jobs), desc=desc,
+                         disable=not progress))
+
+
+def fit_meter(folder, variant: str, train_examples, val_examples, table_path=METER_TABLE,
+              workers: int = 2, progress: bool = True, grid=METER_L2_GRID) -> dict:
+    """Fits the metrical-level chooser (`meter.py`) of the model in `folder` and decides on
+    validation whether it is used.
+
+    Candidate sets come from the training split (offline: each example's levels, decoded by the
+    model's own HMM; online: every `meter.WINDOW_S` window ending at METER_WINDOW_ENDS_S); one
+    chooser per L2 strength in `grid` is fit (`meter.fit`); each is scored on both validation sets
+    by the decoder it would ship in (offline: the chosen level's beats; online: the forward filter
+    with the level check, `neural.filter_track`), as is the decoder without a chooser. Rule: the
+    highest mean of the two sets' mean F-measures; when that is the decoder alone, no chooser is
+    written and any old meter.json is removed. Writes the table (rows of this variant replaced)
+    and folder/meter.json. Returns {'chosen', 'rows', 'meter_file' or None}."""
+    import pandas as pd
+
+    from mw_lib.music import meter
+    from mw_lib.music.beatdata import set_balanced_mean, set_means
+
+    folder = Path(folder)
+    worker = _offline_candidate_sets if variant == "offline" else _online_candidate_sets
+    t0 = time.perf_counter()
+    sets = _pool_map(worker, [(folder, ex["mel"], ex["beats"]) for ex in train_examples], workers,
+                     f"meter candidates, training ({variant})", progress)
+    xs, ys = meter.labelled([s for per_example in sets for s in per_example])
+    if variant == "offline":
+        val_sets = _pool_map(worker, [(folder, ex["mel"], ex["beats"]) for ex in val_examples],
+                             workers, f"meter candidates, validation ({variant})", progress)
+
+        def val_scores(chooser):
+            f = []
+            for (cands,) in val_sets:
+                if not cands:
+                    f.append(0.0)
+                    continue
+                pick = chooser.choose(cands) if chooser is not None else \
+                    next(c for c in cands if c["ratio"] == 1.0)
+                f.append(pick["f"])
+            return np.array(f)
+    else:
+        def val_scores(chooser):
+            return np.array(_pool_map(_online_f, [(folder, ex["mel"], ex["beats"], chooser)
+                                                  for ex in val_examples], workers,
+                                      f"online decode, validation (l2 {chooser.l2 if chooser else '-'})",
+                                      progress))
+    rows, fitted = [], {}
+    for l2 in (None, *grid):
+        chooser = None if l2 is None else meter.fit(xs, ys, l2)
+        f = val_scores(chooser)
+        fitted[l2] = chooser
+        rows.append({"variant": variant, "chooser": "none (HMM alone)" if l2 is None else f"l2 {l2:g}",
+                     "l2": l2, "validation_f": set_balanced_mean(f, val_examples),
+                     **{f"validation_f_{k.replace(' ', '_')}": v
+                        for k, v in set_means(f, val_examples).items()},
+                     "n_train_sets": len(xs), "n_validation": len(val_examples)})
+    best = max(rows, key=lambda r: r["validation_f"])
+    for r in rows:
+        r["chosen"] = r is best
+    path = folder / "meter.json"
+    chooser = fitted[best["l2"]]
+    if chooser is None:
+        path.unlink(missing_ok=True)
+    else:
+        chooser.record = {
+            "variant": variant, "validation_f": best["validation_f"],
+            "validation_f_without": rows[0]["validation_f"],
+            "chosen_by": "highest validation F (the mean of the two validation sets' means) over "
+                         "the L2 grid and the decoder without a chooser",
+            "fit_on": f"training split: {len(xs)} labelled candidate sets of {len(train_examples)} "
+                      f"examples (a set is labelled when a candidate reaches F {meter.MIN_LABEL_F})",
+            "chosen_on": "validation split and dance validation (beatdata.validation_examples)",
+            "grid": [{k: r[k] for k in ("l2", "validation_f")} for r in rows],
+            "wall_clock_s": round(time.perf_counter() - t0, 1)}
+        chooser.save(folder)
+    if table_path is not None:
+        table_path = Path(table_path)
+        table_path.parent.mkdir(parents=True, exist_ok=True)
+        df = pd.DataFrame(rows)
+        csv = table_path.with_suffix(".csv")
+        if csv.exists():
+            old = pd.read_csv(csv)
+            df = pd.concat([old[old["variant"] != variant], df], ignore_index=True)
+        df.to_csv(csv, index=False)
+        table_path.with_suffix(".md").write_text(
+            "Metrical-level chooser (`mw_lib.music.meter`) of the shipped beat trackers: fit on the "
+            "training split for each L2 strength, scored on validation (the split and the test-like "
+            "dance tunes; `validation_f` is the mean of the two sets' means) by the decoder it ships "
+            "in, beside the HMM alone (`python -m mw_lib train-beats --variant V --fit-meter --out "
+            "FOLDER`).\n\n" + df.to_markdown(index=False, floatfmt=".4f") + "\n")
+    return {"chosen": best["chooser"], "rows": rows,
+            "meter_file": str(path) if chooser is not None else None}
+
+
 def main(argv=None) -> int:
     """`python -m mw_lib.music.train_beats ...` (the command the shipped sidecars record): runs
     `python -m mw_lib train-beats` with these flags, whose parser is the one. As this entry point

@@ -1,0 +1,298 @@
+"""The metrical level: which of the tempi related to the HMM's (x1/3 ... x3) is the beat.
+
+Why this exists (measured on the test-like validation set, `scratch`-free: `python -m mw_lib
+train-beats --variant offline --fit-meter` prints it): with the tempo held within 4 % of the true
+one, the offline HMM puts the beats right (F >= 0.98) on 45 of 48 dance tunes, but left free it
+takes 19 of them at a wrong level: jigs at 3:2, hornpipes at 2x. The network fires on the
+sub-beats of an unaccompanied tune (a hornpipe's half-beat draws almost the activation of its
+beat), and the HMM, which gains from every beat-region frame whose activation exceeds
+1 / obs_lambda, then prefers the faster level. Which level a score calls the beat is a notational
+convention (a reel in 2/2 counts half notes), so it is learned from the labelled training split,
+not hand-set.
+
+How: each candidate level r x tempo (RATIOS, inside the HMM's tempo range) is decoded by the same
+HMM with its tempo held within BAND of r x tempo; a linear score over the candidate's features
+(`FEATURES`: how much more activation and onset strength its beats carry than their 1/2, 1/3 and
+1/4 subdivisions, its downbeat activation, its tempo, the HMM's log-likelihood against the free
+decode, the ratio) picks one. The weights are fit by conditional (softmax over the candidates)
+logistic regression on the training split (label: the candidate with the highest F-measure, when
+one reaches MIN_LABEL_F); the L2 strength, and whether the chooser is used at all, are chosen on
+both validation sets (`train_beats.fit_meter`). Shipped as `meter.json` beside a model's weights.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+
+from mw_lib.errors import CheckpointError
+from mw_lib.music.beat_hmm import BeatStateSpace, HMMConfig, viterbi
+from mw_lib.music.envelope import FPS
+
+# Candidate levels: multiples of the free decode's tempo.
+RATIOS = (1 / 3, 1 / 2, 2 / 3, 1.0, 3 / 2, 2.0, 3.0)
+# A candidate's decode holds the tempo within this fraction of r x tempo.
+BAND = 0.04
+# Half-width (frames) of the window an activation or onset value is read in around a position.
+RADIUS = 2
+# A training example is labelled only when one candidate reaches this F-measure.
+MIN_LABEL_F = 0.8
+EPS = 1e-3
+FEATURES = (
+    "log_act_beat",        # log mean activation at the beats
+    "act_vs_half",         # log(beat activation / activation at the half-beat)
+    "act_vs_thirds",       # ... at the 1/3 and 2/3 positions
+    "act_vs_quarters",     # ... at the 1/4, 2/4, 3/4 positions
+    "onset_vs_half",       # the same for the onset strength (spectral flux of the mel bands)
+    "onset_vs_thirds",
+    "onset_vs_quarters",
+    "log_onset_beat",      # log onset strength at the beats (over its mean)
+    "downbeat_at_beats",   # mean downbeat activation at the beats
+    "log2_bpm",            # log2(bpm / 120)
+    "log2_bpm_sq",
+    "loglik_rate",         # (candidate log-likelihood - free decode's) per second
+    "log2_ratio",          # log2(r)
+    "abs_log2_ratio",
+)
+
+
+def onset_flux(mel: np.ndarray) -> np.ndarray:
+    """Spectral flux of mel features (T, bands): the summed positive band increments per frame;
+    causal (frame t uses frames t - 1 and t only)."""
+    m = np.asarray(mel, np.float32)
+    return np.maximum(np.diff(m, axis=0, prepend=m[:1]), 0.0).sum(axis=1)
+
+
+def onset_strength(mel: np.ndarray) -> np.ndarray:
+    """`onset_flux` over its mean (1 = an average frame)."""
+    flux = onset_flux(mel)
+    return flux / max(float(flux.mean()), 1e-9)
+
+
+def _peak_at(x: np.ndarray, frames: np.ndarray) -> float:
+    """Mean over positions (frames, may be fractional) of the maximum of x within +-RADIUS."""
+    idx = np.round(np.asarray(frames, float)).astype(int)
+    idx = idx[(idx >= 0) & (idx < x.size)]
+    if idx.size == 0:
+        return 0.0
+    return float(np.mean([x[max(i - RADIUS, 0): i + RADIUS + 1].max() for i in idx]))
+
+
+def _sub_positions(beats: np.ndarray, period: float, k: int) -> np.ndarray:
+    return np.concatenate([beats + j * period / k for j in range(1, k)])
+
+
+def candidate_features(beats_f: np.ndarray, loglik: float, free_loglik: float, ratio: float,
+                       act: np.ndarray, downbeat: np.ndarray, onset: np.ndarray) -> np.ndarray:
+    """FEATURES of one candidate decode (beat frames, its log-likelihood) as an array."""
+    n = act.size
+    if beats_f.size < 2:
+        return np.full(len(FEATURES), np.nan)
+    period = float(np.median(np.diff(beats_f)))
+    inner = beats_f[beats_f + period < n]
+    a_b, o_b = _peak_at(act, beats_f), _peak_at(onset, beats_f)
+    vals = {"log_act_beat": np.log(a_b + EPS), "log_onset_beat": np.log(o_b + EPS),
+            "downbeat_at_beats": _peak_at(downbeat, beats_f)}
+    for name, k in (("half", 2), ("thirds", 3), ("quarters", 4)):
+        pos = _sub_positions(inner, period, k)
+        vals[f"act_vs_{name}"] = np.log(a_b + EPS) - np.log(_peak_at(act, pos) + EPS)
+        vals[f"onset_vs_{name}"] = np.log(o_b + EPS) - np.log(_peak_at(onset, pos) + EPS)
+    bpm = 60.0 * FPS / period
+    vals["log2_bpm"] = np.log2(bpm / 120.0)
+    vals["log2_bpm_sq"] = vals["log2_bpm"] ** 2
+    vals["loglik_rate"] = (loglik - free_loglik) / n * FPS
+    vals["log2_ratio"] = np.log2(ratio)
+    vals["abs_log2_ratio"] = abs(np.log2(ratio))
+    return np.array([vals[f] for f in FEATURES], float)
+
+
+def candidates(act: np.ndarray, downbeat: np.ndarray, mel: np.ndarray, hmm: HMMConfig,
+               free: tuple | None = None) -> list[dict]:
+    """Every candidate level of one activation: [{'ratio', 'bpm', 'beats_f' (frames, before the
+    HMM's beat offset), 'features'}], the free decode (ratio 1) first. `free`: the free Viterbi
+    result (beat frames, log-likelihood) when already computed."""
+    from mw_lib.music.neural import state_space, tempo_of_beats
+
+    act = np.asarray(act, float)
+    frames, loglik = free if free is not None else viterbi(act, state_space(hmm))
+    onset = onset_strength(mel)
+    out = []
+    if frames.size < 2:
+        return out
+    bpm0 = tempo_of_beats(frames / FPS)
+    for r in RATIOS:
+        bpm = r * bpm0
+        if r != 1.0 and not hmm.min_bpm <= bpm <= hmm.max_bpm:
+            continue
+        if r == 1.0:
+            f, ll = frames, loglik
+        else:
+            band = dataclasses.replace(hmm, min_bpm=bpm * (1 - BAND), max_bpm=bpm * (1 + BAND),
+                                       tempo_prior_sigma_oct=0.0)
+            f, ll = viterbi(act, BeatStateSpace(band))
+        feats = candidate_features(f, ll, loglik, r, act, downbeat, onset)
+        if np.all(np.isfinite(feats)):
+            out.append({"ratio": r, "bpm": bpm, "beats_f": f, "features": feats})
+    return out
+
+
+@dataclasses.dataclass
+class MeterChooser:
+    """A linear score over standardized candidate features; the highest-scoring level wins."""
+
+    weights: np.ndarray
+    mean: np.ndarray
+    std: np.ndarray
+    l2: float
+    record: dict = dataclasses.field(default_factory=dict)
+
+    def scores(self, cands: list[dict]) -> np.ndarray:
+        x = np.stack([c["features"] for c in cands])
+        return ((x - self.mean) / self.std) @ self.weights
+
+    def choose(self, cands: list[dict]) -> dict:
+        return cands[int(np.argmax(self.scores(cands)))]
+
+    def save(self, folder) -> Path:
+        path = Path(folder) / "meter.json"
+        path.write_text(json.dumps({"features": list(FEATURES), "ratios": list(RATIOS),
+                                    "band": BAND, "l2": self.l2,
+                                    "weights": self.weights.tolist(), "mean": self.mean.tolist(),
+                                    "std": self.std.tolist(), **self.record}, indent=1))
+        return path
+
+    @classmethod
+    def load(cls, folder) -> "MeterChooser | None":
+        """The chooser shipped in a model folder, or None when the folder has none."""
+        path = Path(folder) / "meter.json"
+        if not path.exists():
+            return None
+        d = json.loads(path.read_text())
+        if d.get("features") != list(FEATURES):
+            raise CheckpointError(f"{path} was fit on features {d.get('features')}, this code "
+                                  f"computes {list(FEATURES)}: refit it (train-beats --fit-meter)")
+        record = {k: v for k, v in d.items()
+                  if k not in ("features", "ratios", "band", "l2", "weights", "mean", "std")}
+        return cls(np.asarray(d["weights"]), np.asarray(d["mean"]), np.asarray(d["std"]),
+                   float(d["l2"]), record)
+
+
+def fit(groups: list[np.ndarray], labels: list[int], l2: float) -> MeterChooser:
+    """Conditional logistic regression: groups[i] (n_i, F) candidate features of example i,
+    labels[i] the index of its right candidate; minimizes the mean cross-entropy of the softmax
+    over each example's candidates plus l2 |w|^2 / 2 (features standardized on all candidates)."""
+    from scipy.optimize import minimize
+
+    if not groups:
+        raise ValueError("no labelled examples to fit the meter chooser on")
+    allx = np.concatenate(groups)
+    mean, std = allx.mean(axis=0), allx.std(axis=0) + 1e-9
+    xs = [(g - mean) / std for g in groups]
+    n = len(xs)
+
+    def loss(w):
+        total, grad = 0.5 * l2 * w @ w, l2 * w
+        for x, y in zip(xs, labels):
+            s = x @ w
+            s = s - s.max()
+            p = np.exp(s)
+            p /= p.sum()
+            total += (-s[y] + np.log(np.exp(s).sum())) / n
+            grad = grad + (p @ x - x[y]) / n
+        return total, grad
+
+    res = minimize(loss, np.zeros(allx.shape[1]), jac=True, method="L-BFGS-B")
+    return MeterChooser(res.x, mean, std, l2)
+
+
+# -- online: candidates on a window of the past, from a constant-tempo grid ----------------------
+# The online check looks at the last WINDOW_S of activation every CHECK_S and fits each level a
+# constant-tempo grid instead of running the HMM (about 5 ms, inside a 20-ms block's budget).
+WINDOW_S = 8.0
+CHECK_S = 1.0
+GRID_PERIODS = 9
+
+
+def _grid_gain(act: np.ndarray, hmm: HMMConfig) -> np.ndarray:
+    """Per frame, what the HMM's log-likelihood gains when the frame is a beat-region frame."""
+    a = np.clip(np.asarray(act, float), 1e-6, 1 - 1e-6)
+    return np.log(a) - np.log((1 - a) / (hmm.obs_lambda - 1))
+
+
+def best_grid(gain: np.ndarray, period: float, half: int = 1) -> tuple[float, float]:
+    """(score per beat, phase) of the best grid phase + k period (frames) through gain, each
+    grid point credited with the gain summed over its beat region (+-half frames), as the HMM's
+    path through that grid would be."""
+    n = gain.size
+    padded = np.pad(np.asarray(gain, float), half)
+    g = sum(padded[half + d: half + d + n] for d in range(-half, half + 1))
+    phases = np.arange(int(np.ceil(period)))
+    k = np.arange(int(np.ceil(n / period)) + 1)
+    pos = np.round(phases[:, None] + k[None, :] * period).astype(int)
+    valid = pos < n
+    vals = np.where(valid, g[np.minimum(pos, n - 1)], 0.0)
+    # Each phase's score per beat (phases late in the period fit one beat fewer).
+    score = vals.sum(axis=1) / np.maximum(valid.sum(axis=1), 1)
+    i = int(np.argmax(score))
+    return float(score[i]), float(phases[i])
+
+
+def grid_candidates(act: np.ndarray, downbeat: np.ndarray, onset: np.ndarray, bpm0: float,
+                    hmm: HMMConfig) -> list[dict]:
+    """Candidates of a window (act, downbeat, onset over the same frames) around the tracker's
+    current tempo bpm0: each level's best constant-tempo grid (period within BAND of r x the
+    period of bpm0), as `candidates` returns them ('beats_f': grid frames in the window)."""
+    gain = _grid_gain(act, hmm)
+    n = act.size
+    out, fits = [], []
+    for r in RATIOS:
+        bpm = r * bpm0
+        if r != 1.0 and not hmm.min_bpm <= bpm <= hmm.max_bpm:
+            continue
+        best = None
+        for p in 60.0 * FPS / bpm * (1 + np.linspace(-BAND, BAND, GRID_PERIODS)):
+            s, ph = best_grid(gain, p, hmm.region_half_frames)
+            if best is None or s > best[0]:
+                best = (s, ph, p)
+        s, ph, p = best
+        beats_f = np.round(ph + np.arange(int((n - 1 - ph) // p) + 1) * p)
+        # The grid's log-likelihood up to a constant: the gain summed over its beats.
+        fits.append((r, bpm, beats_f, s * beats_f.size))
+    if not fits:
+        return out
+    free = next((f[3] for f in fits if f[0] == 1.0), fits[0][3])
+    for r, bpm, beats_f, ll in fits:
+        feats = candidate_features(beats_f, ll, free, r, act, downbeat, onset)
+        if np.all(np.isfinite(feats)):
+            out.append({"ratio": r, "bpm": 60.0 * FPS / float(np.median(np.diff(beats_f))),
+                        "beats_f": beats_f, "features": feats})
+    return out
+
+
+def window_f(truth, est, lo_s: float, hi_s: float, tol_s: float = 0.07) -> float:
+    """F-measure of estimated against true beats inside [lo_s, hi_s] (s), each beat matched
+    within tol_s (mir_eval's window; no trimming: the window is the evaluation span)."""
+    t = np.asarray(truth, float)
+    e = np.asarray(est, float)
+    t, e = t[(t >= lo_s) & (t <= hi_s)], e[(e >= lo_s) & (e <= hi_s)]
+    if t.size == 0 or e.size == 0:
+        return 0.0
+    d = np.abs(e[:, None] - t[None, :])
+    p, r = float(np.mean(d.min(axis=1) <= tol_s)), float(np.mean(d.min(axis=0) <= tol_s))
+    return 0.0 if p + r == 0 else 2 * p * r / (p + r)
+
+
+def labelled(groups_f: list[list[dict]]) -> tuple[list[np.ndarray], list[int]]:
+    """(features, label) of every candidate set whose best candidate reaches MIN_LABEL_F."""
+    xs, ys = [], []
+    for cands in groups_f:
+        if not cands:
+            continue
+        f = np.array([c["f"] for c in cands])
+        if f.max() >= MIN_LABEL_F:
+            xs.append(np.stack([c["features"] for c in cands]))
+            ys.append(int(np.argmax(f)))
+    return xs, ys

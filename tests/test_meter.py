@@ -1,0 +1,169 @@
+"""The metrical-level chooser (`mw_lib.music.meter`): candidate features against hand-built
+activations, the grid fit, the conditional logistic fit, persistence and its errors, and the
+offline and online decoders moving to the level a chooser picks."""
+
+import numpy as np
+import pytest
+
+from mw_lib.errors import CheckpointError
+from mw_lib.music import meter
+from mw_lib.music.beat_hmm import HMMConfig
+from mw_lib.music.envelope import FPS
+from mw_lib.music.neural import CHECKPOINT_DIR, filter_track, offline_beats
+
+
+def hornpipe_activation(period=74, n=3000, first=10, sub=0.6):
+    """Peaks every `period` frames (0.9) with a weaker one (`sub`) half-way between: a tune whose
+    half-beat draws almost the beat's activation (the hornpipe failure)."""
+    act = np.full(n, 0.01)
+    beats = np.arange(first, n, period)
+    halves = beats + period // 2
+    for centre, peak in ((beats, 0.9), (halves[halves < n], sub)):
+        for d in (-1, 1):  # peaks three frames wide, as the network's are
+            side = centre + d
+            act[side[(side >= 0) & (side < n)]] = 0.4
+        act[centre] = peak
+    return act, beats
+
+
+def flat_features(n):
+    return np.zeros((n, 64), np.float32)
+
+
+def chooser_preferring(feature: str, sign: float = 1.0) -> meter.MeterChooser:
+    """A hand-set chooser whose score is sign x one standardized feature."""
+    w = np.zeros(len(meter.FEATURES))
+    w[meter.FEATURES.index(feature)] = sign
+    return meter.MeterChooser(w, np.zeros(len(w)), np.ones(len(w)), l2=0.0)
+
+
+def test_features_measure_the_subdivision_by_hand():
+    act, beats = hornpipe_activation(period=80, sub=0.45)
+    act[act == 0.4] = 0.01  # single-frame peaks: the +-2-frame reads see the peak values alone
+    onset = np.ones_like(act)
+    f = meter.candidate_features(beats, -100.0, -90.0, 1.0, act, np.zeros_like(act), onset)
+    named = dict(zip(meter.FEATURES, f))
+    eps = meter.EPS
+    assert named["log_act_beat"] == pytest.approx(np.log(0.9 + eps))
+    # Beat against half-beat: 0.9 against 0.45; thirds and quarters fall on the 0.01 floor
+    # (quarters: the half-beat is one of the three positions, so their mean is (0.01+0.45+0.01)/3).
+    assert named["act_vs_half"] == pytest.approx(np.log(0.9 + eps) - np.log(0.45 + eps))
+    assert named["act_vs_thirds"] == pytest.approx(np.log(0.9 + eps) - np.log(0.01 + eps))
+    assert named["act_vs_quarters"] == pytest.approx(np.log(0.9 + eps) - np.log(0.47 / 3 + eps))
+    assert named["onset_vs_half"] == pytest.approx(0.0)
+    assert named["log2_bpm"] == pytest.approx(np.log2(75.0 / 120.0))
+    assert named["loglik_rate"] == pytest.approx(-10.0 / act.size * FPS)
+    assert named["abs_log2_ratio"] == 0.0
+
+
+def test_candidates_cover_the_related_levels_inside_the_tempo_range():
+    act, beats = hornpipe_activation(period=74)
+    cands = meter.candidates(act, np.zeros_like(act), flat_features(act.size), HMMConfig())
+    # The free decode takes every peak (the half-beats too): 162 BPM, twice the true 81 BPM.
+    free = next(c for c in cands if c["ratio"] == 1.0)
+    assert free["bpm"] == pytest.approx(2 * 6000 / 74, rel=0.02)
+    ratios = [c["ratio"] for c in cands]
+    assert 0.5 in ratios and 3.0 not in ratios  # 486 BPM is outside 55-215
+    half = next(c for c in cands if c["ratio"] == 0.5)
+    # Held at half the tempo, the decode puts its beats on the strong peaks only.
+    assert np.all(np.isin(half["beats_f"], beats))
+    assert all(np.isfinite(c["features"]).all() for c in cands)
+
+
+def test_best_grid_finds_period_phase_and_grid_candidates_follow_the_tempo():
+    act, beats = hornpipe_activation(period=60, n=800, first=23, sub=0.05)
+    gain = np.log(np.clip(act, 1e-6, 1)) - np.log((1 - np.clip(act, 1e-6, 1 - 1e-6)) / 15)
+    _, phase = meter.best_grid(gain, 60.0)
+    assert phase == 23
+    cands = meter.grid_candidates(act, np.zeros_like(act), np.ones_like(act), 100.0, HMMConfig())
+    one = next(c for c in cands if c["ratio"] == 1.0)
+    assert np.array_equal(one["beats_f"], beats)
+    assert one["bpm"] == pytest.approx(100.0)
+
+
+def test_fit_learns_to_pick_the_labelled_candidate():
+    rng = np.random.default_rng(0)
+    k = len(meter.FEATURES)
+    groups, labels = [], []
+    for _ in range(200):
+        g = rng.normal(size=(5, k))
+        groups.append(g)
+        labels.append(int(np.argmax(g[:, 0] - g[:, 3])))  # the rule to learn
+    chooser = meter.fit(groups, labels, l2=1e-4)
+    test = [rng.normal(size=(5, k)) for _ in range(100)]
+    right = [int(np.argmax(chooser.scores([{"features": r} for r in g])))
+             == int(np.argmax(g[:, 0] - g[:, 3])) for g in test]
+    assert np.mean(right) > 0.9
+    with pytest.raises(ValueError, match="no labelled examples"):
+        meter.fit([], [], 1.0)
+
+
+def test_labelled_keeps_sets_that_reach_the_label_f():
+    f = np.zeros(len(meter.FEATURES))
+    sets = [[{"features": f, "f": 0.3}, {"features": f, "f": 0.9}],
+            [{"features": f, "f": 0.5}, {"features": f, "f": 0.6}], []]
+    xs, ys = meter.labelled(sets)
+    assert len(xs) == 1 and ys == [1]
+
+
+def test_window_f_by_hand():
+    truth = np.arange(0.0, 10.0, 0.5)
+    est = np.concatenate([np.arange(2.0, 8.0, 0.5) + 0.03, [4.25]])
+    # In [2, 8]: 13 true beats, 12 estimates hit (8.03 is outside), plus one miss.
+    p, r = 12 / 13, 12 / 13
+    assert meter.window_f(truth, est, 2.0, 8.0) == pytest.approx(2 * p * r / (p + r))
+    assert meter.window_f(truth, [], 2.0, 8.0) == 0.0
+
+
+def test_chooser_round_trips_and_refuses_other_features(tmp_path):
+    c = chooser_preferring("abs_log2_ratio", -1.0)
+    c.record = {"variant": "offline"}
+    c.save(tmp_path)
+    back = meter.MeterChooser.load(tmp_path)
+    assert np.array_equal(back.weights, c.weights) and back.record["variant"] == "offline"
+    assert meter.MeterChooser.load(tmp_path / "nowhere") is None
+    text = (tmp_path / "meter.json").read_text().replace('"loglik_rate"', '"old_feature"')
+    (tmp_path / "meter.json").write_text(text)
+    with pytest.raises(CheckpointError, match="refit it"):
+        meter.MeterChooser.load(tmp_path)
+
+
+def test_offline_decoder_moves_to_the_level_the_chooser_picks():
+    act, beats = hornpipe_activation(period=74)
+    act2 = np.stack([act, np.zeros_like(act)], axis=1)
+    free = offline_beats(act2, flat_features(act.size), HMMConfig())
+    slow = offline_beats(act2, flat_features(act.size), HMMConfig(),
+                         chooser_preferring("log2_ratio", -1.0))
+    assert np.median(np.diff(free)) == pytest.approx(0.37, abs=0.011)
+    assert np.allclose(slow, beats[(beats >= slow[0] * FPS - 1)][: slow.size] / FPS, atol=0.011)
+
+
+def test_online_filter_moves_to_the_chosen_level_and_stays_causal():
+    act, beats = hornpipe_activation(period=74, n=2500)
+    down, feats = np.zeros_like(act), flat_features(act.size)
+    plain = filter_track(act, HMMConfig())
+    assert 6000 / np.median(plain["interval"][-500:]) == pytest.approx(162, rel=0.03)
+    moved = filter_track(act, HMMConfig(), chooser_preferring("log2_ratio", -1.0), down, feats)
+    # Two checks agree (8 s of frames, then 1 s apart): moved at 9 s, on the strong peaks after.
+    assert np.median(moved["interval"][-500:]) == pytest.approx(74, abs=1)
+    late = moved["beats"][moved["beats"] > 12.0]
+    assert np.all(np.min(np.abs(late[:, None] - beats[None, :] / FPS), axis=1) <= 0.021)
+    # Causal: a different future changes nothing before it.
+    poisoned = act.copy()
+    poisoned[1800:] = np.random.default_rng(1).random(700)
+    early = filter_track(poisoned, HMMConfig(), chooser_preferring("log2_ratio", -1.0), down, feats)
+    assert np.array_equal(early["interval"][:1800], moved["interval"][:1800])
+    with pytest.raises(ValueError, match="downbeat activation and the input features"):
+        filter_track(act, HMMConfig(), chooser_preferring("log2_ratio", -1.0))
+
+
+@pytest.mark.parametrize("variant", ["offline", "online"])
+def test_shipped_chooser_matches_this_code(variant):
+    path = CHECKPOINT_DIR / variant / "meter.json"
+    if not path.exists():
+        pytest.skip(f"no chooser shipped for {variant} (validation kept the HMM alone)")
+    c = meter.MeterChooser.load(CHECKPOINT_DIR / variant)
+    assert c.weights.shape == (len(meter.FEATURES),)
+    assert c.record["variant"] == variant
+    assert c.record["validation_f"] > c.record["validation_f_without"]
+    assert "validation" in c.record["chosen_on"] and "training split" in c.record["fit_on"]
