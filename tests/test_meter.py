@@ -167,3 +167,6 @@ def test_shipped_chooser_matches_this_code(variant):
     assert c.record["variant"] == variant
     assert c.record["validation_f"] > c.record["validation_f_without"]
     assert "validation" in c.record["chosen_on"] and "training split" in c.record["fit_on"]
+    assert c.record["git_clean"] and len(c.record["git_commit"]) == 40
+    assert c.record["meter_constants"]["ratios"] == list(meter.RATIOS)
+    assert c.record["meter_constants"]["band"] == meter.BAND

@@ -637,6 +637,11 @@ def _pool_map(fn, jobs, workers: int, desc: str, progress: bool) -> list:
                          disable=not progress))
 
 
+def _repo_relative(path) -> str:
+    path = Path(path).resolve()
+    return str(path.relative_to(REPO_ROOT)) if path.is_relative_to(REPO_ROOT) else str(path)
+
+
 def fit_meter(folder, variant: str, train_examples, val_examples, table_path=METER_TABLE,
               workers: int = 2, progress: bool = True, grid=METER_L2_GRID) -> dict:
     """Fits the metrical-level chooser (`meter.py`) of the model in `folder` and decides on
@@ -656,6 +661,7 @@ def fit_meter(folder, variant: str, train_examples, val_examples, table_path=MET
     from mw_lib.music.beatdata import set_balanced_mean, set_means
 
     folder = Path(folder)
+    commit, clean = _git_commit()
     worker = _offline_candidate_sets if variant == "offline" else _online_candidate_sets
     t0 = time.perf_counter()
     sets = _pool_map(worker, [(folder, ex["mel"], ex["beats"]) for ex in train_examples], workers,
@@ -708,6 +714,14 @@ def fit_meter(folder, variant: str, train_examples, val_examples, table_path=MET
                       f"examples (a set is labelled when a candidate reaches F {meter.MIN_LABEL_F})",
             "chosen_on": "validation split and dance validation (beatdata.validation_examples)",
             "grid": [{k: r[k] for k in ("l2", "validation_f")} for r in rows],
+            "meter_constants": {"ratios": list(meter.RATIOS), "band": meter.BAND,
+                                "min_label_f": meter.MIN_LABEL_F, "window_s": meter.WINDOW_S,
+                                "check_s": meter.CHECK_S, "window_ends_s": list(METER_WINDOW_ENDS_S)},
+            "n_train_examples": len(train_examples), "n_validation_examples": len(val_examples),
+            "command": f"python -m mw_lib train-beats --variant {variant} --fit-meter --out "
+                       f"{_repo_relative(folder)}"
+                       + (" --allow-results" if _repo_relative(folder).startswith("results") else ""),
+            "git_commit": commit, "git_clean": clean,
             "wall_clock_s": round(time.perf_counter() - t0, 1)}
         chooser.save(folder)
     if table_path is not None:
