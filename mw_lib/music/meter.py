@@ -1,9 +1,8 @@
 """The metrical level: which of the tempi related to the HMM's (x1/3 ... x3) is the beat.
 
-Why this exists (measured on the test-like validation set, `scratch`-free: `python -m mw_lib
-train-beats --variant offline --fit-meter` prints it): with the tempo held within 4 % of the true
-one, the offline HMM puts the beats right (F >= 0.98) on 45 of 48 dance tunes, but left free it
-takes 19 of them at a wrong level: jigs at 3:2, hornpipes at 2x. The network fires on the
+Why this exists (found on the test-like validation set with beat tracker v5): held within 4 % of
+the true tempo, the offline HMM places the beats of almost every dance tune right, but left free
+it took 19 of 48 at a wrong level: jigs at 3:2, hornpipes at 2x. The network fires on the
 sub-beats of an unaccompanied tune (a hornpipe's half-beat draws almost the activation of its
 beat), and the HMM, which gains from every beat-region frame whose activation exceeds
 1 / obs_lambda, then prefers the faster level. Which level a score calls the beat is a notational
@@ -11,13 +10,16 @@ convention (a reel in 2/2 counts half notes), so it is learned from the labelled
 not hand-set.
 
 How: each candidate level r x tempo (RATIOS, inside the HMM's tempo range) is decoded by the same
-HMM with its tempo held within BAND of r x tempo; a linear score over the candidate's features
-(`FEATURES`: how much more activation and onset strength its beats carry than their 1/2, 1/3 and
-1/4 subdivisions, its downbeat activation, its tempo, the HMM's log-likelihood against the free
-decode, the ratio) picks one. The weights are fit by conditional (softmax over the candidates)
-logistic regression on the training split (label: the candidate with the highest F-measure, when
-one reaches MIN_LABEL_F); the L2 strength, and whether the chooser is used at all, are chosen on
-both validation sets (`train_beats.fit_meter`). Shipped as `meter.json` beside a model's weights.
+HMM with its tempo held within BAND of r x tempo (online: a constant-tempo grid on the last
+WINDOW_S, `grid_candidates`); a linear score over the candidate's features (`FEATURES`: how much
+more activation and onset strength its beats carry than their 1/2, 1/3 and 1/4 subdivisions, its
+downbeat activation, its tempo, its log-likelihood against the free decode's, the ratio) picks
+one. The weights are fit by conditional (softmax over the candidates) logistic regression on the
+training split (label: the candidate with the highest F-measure, when one reaches MIN_LABEL_F);
+the L2 strength, and whether the chooser is used at all, are chosen on both validation sets
+(`train_beats.fit_meter`, `python -m mw_lib train-beats --variant V --fit-meter --out FOLDER`;
+table: results/tables/beat_meter_selection.md). Shipped as `meter.json` beside a model's weights;
+`neural.offline_beats` and `neural.LevelCorrector` (online) apply it.
 """
 
 from __future__ import annotations
@@ -72,13 +74,19 @@ def onset_strength(mel: np.ndarray) -> np.ndarray:
     return flux / max(float(flux.mean()), 1e-9)
 
 
-def _peak_at(x: np.ndarray, frames: np.ndarray) -> float:
-    """Mean over positions (frames, may be fractional) of the maximum of x within +-RADIUS."""
+def _peak_at(x_max: np.ndarray, frames: np.ndarray) -> float:
+    """Mean over positions (frames, may be fractional) of x_max (`_local_max` of a signal: its
+    maximum within +-RADIUS of each frame)."""
     idx = np.round(np.asarray(frames, float)).astype(int)
-    idx = idx[(idx >= 0) & (idx < x.size)]
-    if idx.size == 0:
-        return 0.0
-    return float(np.mean([x[max(i - RADIUS, 0): i + RADIUS + 1].max() for i in idx]))
+    idx = idx[(idx >= 0) & (idx < x_max.size)]
+    return float(x_max[idx].mean()) if idx.size else 0.0
+
+
+def _local_max(x: np.ndarray) -> np.ndarray:
+    """The maximum of x within +-RADIUS frames of each frame (the window clipped at the ends)."""
+    from scipy.ndimage import maximum_filter1d
+
+    return maximum_filter1d(np.asarray(x, float), 2 * RADIUS + 1, mode="nearest")
 
 
 def _sub_positions(beats: np.ndarray, period: float, k: int) -> np.ndarray:
@@ -91,6 +99,7 @@ def candidate_features(beats_f: np.ndarray, loglik: float, free_loglik: float, r
     n = act.size
     if beats_f.size < 2:
         return np.full(len(FEATURES), np.nan)
+    act, downbeat, onset = _local_max(act), _local_max(downbeat), _local_max(onset)
     period = float(np.median(np.diff(beats_f)))
     inner = beats_f[beats_f + period < n]
     a_b, o_b = _peak_at(act, beats_f), _peak_at(onset, beats_f)
@@ -222,13 +231,19 @@ def _grid_gain(act: np.ndarray, hmm: HMMConfig) -> np.ndarray:
     return np.log(a) - np.log((1 - a) / (hmm.obs_lambda - 1))
 
 
-def best_grid(gain: np.ndarray, period: float, half: int = 1) -> tuple[float, float]:
-    """(score per beat, phase) of the best grid phase + k period (frames) through gain, each
-    grid point credited with the gain summed over its beat region (+-half frames), as the HMM's
-    path through that grid would be."""
+def _region_sum(gain: np.ndarray, half: int) -> np.ndarray:
+    """gain summed over +-half frames of each frame (zero beyond the ends)."""
     n = gain.size
     padded = np.pad(np.asarray(gain, float), half)
-    g = sum(padded[half + d: half + d + n] for d in range(-half, half + 1))
+    return sum(padded[half + d: half + d + n] for d in range(-half, half + 1))
+
+
+def best_grid(gain: np.ndarray, period: float, half: int = 1, summed: bool = False) -> tuple[float, float]:
+    """(score per beat, phase) of the best grid phase + k period (frames) through gain, each
+    grid point credited with the gain summed over its beat region (+-half frames), as the HMM's
+    path through that grid would be (`summed`: gain is that sum already)."""
+    g = gain if summed else _region_sum(gain, half)
+    n = g.size
     phases = np.arange(int(np.ceil(period)))
     k = np.arange(int(np.ceil(n / period)) + 1)
     pos = np.round(phases[:, None] + k[None, :] * period).astype(int)
@@ -240,24 +255,34 @@ def best_grid(gain: np.ndarray, period: float, half: int = 1) -> tuple[float, fl
     return float(score[i]), float(phases[i])
 
 
+def _best_of_periods(g: np.ndarray, periods: np.ndarray) -> tuple[float, float, float]:
+    """(score per beat, phase, period) of the best grid over several periods at once (region-
+    summed gain g; the first period wins a tie, as `best_grid` over each in turn would give)."""
+    n = g.size
+    phases = np.arange(int(np.ceil(periods.max())))
+    k = np.arange(int(np.ceil(n / periods.min())) + 1)
+    pos = np.round(phases[None, :, None] + k[None, None, :] * periods[:, None, None]).astype(int)
+    valid = pos < n
+    vals = np.where(valid, g[np.minimum(pos, n - 1)], 0.0)
+    score = vals.sum(axis=2) / np.maximum(valid.sum(axis=2), 1)
+    score[phases[None, :] >= np.ceil(periods)[:, None]] = -np.inf  # phase beyond its period
+    i, j = np.unravel_index(int(np.argmax(score)), score.shape)
+    return float(score[i, j]), float(phases[j]), float(periods[i])
+
+
 def grid_candidates(act: np.ndarray, downbeat: np.ndarray, onset: np.ndarray, bpm0: float,
                     hmm: HMMConfig) -> list[dict]:
     """Candidates of a window (act, downbeat, onset over the same frames) around the tracker's
     current tempo bpm0: each level's best constant-tempo grid (period within BAND of r x the
     period of bpm0), as `candidates` returns them ('beats_f': grid frames in the window)."""
-    gain = _grid_gain(act, hmm)
+    gain = _region_sum(_grid_gain(act, hmm), hmm.region_half_frames)
     n = act.size
     out, fits = [], []
     for r in RATIOS:
         bpm = r * bpm0
         if r != 1.0 and not hmm.min_bpm <= bpm <= hmm.max_bpm:
             continue
-        best = None
-        for p in 60.0 * FPS / bpm * (1 + np.linspace(-BAND, BAND, GRID_PERIODS)):
-            s, ph = best_grid(gain, p, hmm.region_half_frames)
-            if best is None or s > best[0]:
-                best = (s, ph, p)
-        s, ph, p = best
+        s, ph, p = _best_of_periods(gain, 60.0 * FPS / bpm * (1 + np.linspace(-BAND, BAND, GRID_PERIODS)))
         beats_f = np.round(ph + np.arange(int((n - 1 - ph) // p) + 1) * p)
         # The grid's log-likelihood up to a constant: the gain summed over its beats.
         fits.append((r, bpm, beats_f, s * beats_f.size))

@@ -688,7 +688,8 @@ def fit_meter(folder, variant: str, train_examples, val_examples, table_path=MET
                                       f"online decode, validation (l2 {chooser.l2 if chooser else '-'})",
                                       progress))
     rows, fitted = [], {}
-    for l2 in (None, *grid):
+    # Without a labelled candidate set (a tiny or untrained model) only the HMM alone is scored.
+    for l2 in (None, *(grid if xs else ())):
         chooser = None if l2 is None else meter.fit(xs, ys, l2)
         f = val_scores(chooser)
         fitted[l2] = chooser

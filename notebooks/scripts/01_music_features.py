@@ -59,7 +59,7 @@ from mw_lib.music.activation import ActivationModel
 from mw_lib.music.neural import CHECKPOINT_DIR, filter_track, viterbi_beats, hmm_config
 from mw_lib.music.realmusic import dance_validation, validation_manifest
 from mw_lib.music.standins import PAPER_TEMPOS, aist_ids
-from mw_lib.music.train_beats import BeatTrainConfig, select_decoder, train
+from mw_lib.music.train_beats import METER_TABLE, BeatTrainConfig, fit_meter, select_decoder, train
 from mw_lib.runner import output_dir, record_metrics
 
 OUT = output_dir(SMOKE)  # results/ normally; a scratch folder in smoke runs
@@ -129,6 +129,9 @@ if TRAIN or SMOKE:
             val = smoke_data.get("validation") or beatdata.validation_examples(
                 cfg.n_validation, cfg.n_dance_validation)
             select_decoder(model, val, variant, folder)
+            # The metrical-level chooser, fit on the training split, kept if validation says so.
+            fit_meter(folder, variant, smoke_data.get("train") or beatdata.build_split("train", cfg.n_train),
+                      val, (folder / "meter_selection.md") if SMOKE else METER_TABLE)
             MODELS[variant] = folder
 if not SMOKE:
     MODELS = {v: CHECKPOINT_DIR / v for v in ("offline", "online")}
@@ -176,13 +179,40 @@ grid.sort_values(["variant", "validation_f"], ascending=[True, False]).groupby("
 
 # %%
 # v2 against v3 on the validation split alone (the choice of the third recipe), then v3 against
-# v4 on both validation sets (the choice of the shipped recipe).
+# v4 and v4 against v5 on both validation sets (the choice of the shipped recipe).
 recipe_tables = {name: REPO_ROOT / "results" / "tables" / f"{name}.csv"
-                 for name in ("beat_recipe_selection", "beat_recipe_selection_v4")}
+                 for name in ("beat_recipe_selection", "beat_recipe_selection_v4",
+                              "beat_recipe_selection_v5")}
 for name, path in recipe_tables.items():
     if path.exists():
         print(name)
         display(pd.read_csv(path))
+
+# %% [markdown]
+# ## The metrical level
+#
+# Held within 4 % of the true tempo, the HMM places the beats of almost every test-like
+# validation tune right; left free, it took about two in five at a wrong **level**: jigs at 3:2
+# (two eighth notes taken for a beat), hornpipes at twice the tempo (the half-beat draws almost
+# the activation of the beat, and every beat-region frame with an activation above
+# 1 / obs_lambda raises the HMM's likelihood, so the faster level wins). Which level a score
+# calls the beat is a notational convention (a reel in 2/2 counts half notes), so it is learned:
+# `mw_lib.music.meter` weighs the related levels (x1/3 ... x3 of the HMM's tempo, each decoded by
+# the HMM held near it offline; online, a constant-tempo grid on the last 8 s, checked every
+# second, the filter moved and held on the level picked twice in a row) with a linear score fit
+# by conditional logistic regression on the **training split**; its L2 strength, and whether it
+# is used at all, are chosen on **both validation sets** (`python -m mw_lib train-beats --variant
+# V --fit-meter --out FOLDER`). The row `none (HMM alone)` is the decoder without it.
+
+# %%
+meter_csv = (MODELS["offline"] / "meter_selection.csv") if SMOKE else METER_TABLE.with_suffix(".csv")
+if meter_csv.exists():
+    display(pd.read_csv(meter_csv).drop(columns=["n_validation"], errors="ignore"))
+for v, f in MODELS.items():
+    rec = json.loads((f / "meter.json").read_text()) if (f / "meter.json").exists() else None
+    print(f"{v}: " + (f"chooser l2 {rec['l2']:g} ships (validation F {rec['validation_f']:.3f} against "
+                      f"{rec['validation_f_without']:.3f} without; fit at {rec['git_commit'][:8]}, "
+                      f"{rec['wall_clock_s'] / 60:.1f} min)" if rec else "no chooser (validation kept the HMM alone)"))
 
 # %% [markdown]
 # What the network hears: the beat activation of a validation example (offline and online
