@@ -332,14 +332,9 @@ def test_shipped_sidecars_and_decoders():
         assert "validation" in hmm["chosen_by"] and 0 < hmm["low_confidence"] < 1
 
 
-_V5_OFFLINE_HOUSE = pytest.mark.xfail(
-    strict=True, reason="known regression of beat tracker v5 (chosen on validation): the offline "
-                        "variant takes the 96-BPM house stand-in at double tempo (README, beat tracker)")
-
-
 @shipped
 @pytest.mark.parametrize("bpm,style,variant", [
-    pytest.param(96.0, "house", "offline", marks=_V5_OFFLINE_HOUSE), (96.0, "house", "online"),
+    (96.0, "house", "offline"), (96.0, "house", "online"),
     (128.0, "hiphop", "offline"), (128.0, "hiphop", "online"),
     (175.0, "breakbeat", "offline"), (175.0, "breakbeat", "online")])
 def test_shipped_offline_and_online_on_standins(bpm, style, variant):
@@ -389,6 +384,13 @@ def test_beats_command_reports_confidence_and_candidates(tmp_path):
         if extra != ["--tracker", "classic"]:
             assert 0 < res["confidence"] <= 1
             assert res["tempo_candidates"][0]["bpm"] == pytest.approx(110.0, rel=0.05)
+        # The metrical levels weighed (offline) or the level moves made (online), when the
+        # shipped model has a chooser; a steady 110-BPM house track needs no move.
+        if extra == [] and (CHECKPOINT_DIR / "offline" / "meter.json").exists():
+            chosen = [lv for lv in res["metrical_levels"] if lv["chosen"]]
+            assert len(chosen) == 1 and chosen[0]["bpm"] == pytest.approx(110.0, rel=0.05)
+        if extra == ["--online"]:
+            assert res["level_moves"] == [] or (CHECKPOINT_DIR / "online" / "meter.json").exists()
     bad = subprocess.run([sys.executable, "-m", "mw_lib", "beats", str(path), "--online",
                           "--tracker", "librosa", "--json"], capture_output=True, text=True)
     assert bad.returncode == 3 and "no online tracker" in bad.stderr

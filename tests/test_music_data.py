@@ -34,12 +34,7 @@ def test_official_aist_tempos():
     assert official_tempo("mHO5") == 135.0 and official_tempo("mBR0") == 80.0
 
 
-_V5_MLO1 = pytest.mark.xfail(strict=True, reason="known regression of beat tracker v5 (chosen on "
-                                                "validation): offline it takes mLO1 at double tempo "
-                                                "(README, beat tracker; notebook 07's end-to-end table)")
-
-
-@pytest.mark.parametrize("aist_id, bpm", [pytest.param("mLO1", 89.6, marks=_V5_MLO1), ("mJS4", 120.0),
+@pytest.mark.parametrize("aist_id, bpm", [("mLO1", 89.6), ("mJS4", 120.0),
                                           ("mJB1", 181.8)])
 def test_paper_standins(aist_id, bpm):
     audio, sr, beats = standin_track(aist_id, cache=False)

@@ -50,12 +50,14 @@ def run(args) -> dict:
             tempo, beats = tr.tempo_bpm, list(tr.announced_beats)
             confidence, candidates = tr.confidence, tr.tempo_candidates()
             extra["cost_per_block_ms"] = 1e3 * float(np.mean(tr.block_costs_s))
+            extra["level_moves"] = tr.level_moves
         else:
             from mw_lib.music import analyze
 
             feats = analyze(audio, sr)
             tempo, beats = feats.tempo_bpm, feats.beat_times.tolist()
             confidence, candidates = feats.meta["confidence"], feats.meta["tempo_candidates"]
+            extra["metrical_levels"] = feats.meta.get("metrical_levels", [])
             extra["steady"] = feats.steady
     elif args.tracker == "classic":
         if args.online:

@@ -163,7 +163,7 @@ def analyze(audio_or_path, sr=None, prior: bool = True, octave: bool = True,
                                      confidence=result.confidence,
                                      low_confidence=result.low_confidence,
                                      tempo_candidates=result.tempo_candidates,
-                                     periodicity=result.periodicity)
+                                     periodicity=result.periodicity, metrical_levels=result.levels)
     # The neural tracker's tempo (docs/beat_tracking.md): the mean inter-beat interval within 5 %
     # of the median, not the median alone (frame-quantized intervals average out).
     feats.tempo_bpm = result.tempo_bpm

@@ -231,6 +231,8 @@ class BeatResult:
     activation: np.ndarray
     threshold: float = LOW_CONFIDENCE
     periodicity: float = 1.0
+    levels: list = dataclasses.field(default_factory=list)
+    """the metrical levels the chooser weighed (`offline_decode`); empty without a chooser"""
 
     @property
     def low_confidence(self) -> bool:
@@ -245,20 +247,33 @@ def load_meter(variant: str = "offline", folder=None):
     return MeterChooser.load(folder or CHECKPOINT_DIR / variant)
 
 
-def offline_beats(act2: np.ndarray, features: np.ndarray, cfg: HMMConfig = HMMConfig(),
-                  chooser=None) -> np.ndarray:
-    """Beat times (s) of the offline decoder: Viterbi over the beat activation (act2[:, 0]),
-    then, when a metrical-level chooser is given (`meter.py`), the level it picks among the
-    related tempi (each decoded by the same HMM, its tempo held near that level)."""
+def offline_decode(act2: np.ndarray, features: np.ndarray, cfg: HMMConfig = HMMConfig(),
+                   chooser=None) -> tuple[np.ndarray, list]:
+    """The offline decoder: Viterbi over the beat activation (act2[:, 0]), then, when a
+    metrical-level chooser is given (`meter.py`), the level it picks among the related tempi
+    (each decoded by the same HMM, its tempo held near that level). Returns (beat times in s,
+    the levels weighed: [{'ratio', 'bpm', 'score', 'chosen'}], empty without a chooser)."""
     from mw_lib.music.meter import candidates
 
     act = act2[:, 0]
     frames, loglik = viterbi(act, state_space(cfg))
+    levels = []
     if chooser is not None and frames.size >= 2:
         cands = candidates(act, act2[:, 1], features, cfg, free=(frames, loglik))
         if cands:
-            frames = chooser.choose(cands)["beats_f"]
-    return frames / FPS + cfg.beat_offset_s
+            scores = chooser.scores(cands)
+            best = int(np.argmax(scores))
+            frames = cands[best]["beats_f"]
+            levels = [{"ratio": round(c["ratio"], 4), "bpm": round(float(c["bpm"]), 2),
+                       "score": round(float(sc), 3), "chosen": i == best}
+                      for i, (c, sc) in enumerate(zip(cands, scores))]
+    return frames / FPS + cfg.beat_offset_s, levels
+
+
+def offline_beats(act2: np.ndarray, features: np.ndarray, cfg: HMMConfig = HMMConfig(),
+                  chooser=None) -> np.ndarray:
+    """Beat times (s) of `offline_decode`."""
+    return offline_decode(act2, features, cfg, chooser)[0]
 
 
 def track_offline(audio, sr, model: ActivationModel | None = None,
@@ -273,14 +288,14 @@ def track_offline(audio, sr, model: ActivationModel | None = None,
     features = spectral_frames(audio, sr)
     act2 = model.activations(features)
     act = act2[:, 0]
-    beats = offline_beats(act2, features, cfg, chooser)
+    beats, levels = offline_decode(act2, features, cfg, chooser)
     if beats.size < 2:
         raise TempoError("no beats found in the audio (the neural tracker placed fewer than 2)")
     # The tempo candidates the HMM weighed: the filter's tempo posterior over the file.
     post = filter_track(act, cfg)["tempo_posterior"]
     cands = tempo_candidates(post, state_space(cfg))
     return BeatResult(tempo_of_beats(beats), beats, confidence_of(act, beats), cands, act,
-                      low_confidence("offline"), periodicity_of(act, beats))
+                      low_confidence("offline"), periodicity_of(act, beats), levels)
 
 
 def tempo_of_beats(beats: np.ndarray) -> float:
@@ -378,6 +393,15 @@ class OnlineNeuralTracker(OnlineBeatTracker):
 
     def tempo_candidates(self) -> list:
         return tempo_candidates(self._filter.tempo_posterior(), self._space)
+
+    @property
+    def level_moves(self) -> list:
+        """[{'t_s', 'ratio'}]: when the metrical-level check moved the filter, and by what ratio
+        of its tempo (empty without a chooser)."""
+        if self._level is None:
+            return []
+        return [{"t_s": round((self._origin or 0.0) + f / FPS, 3), "ratio": round(r, 4)}
+                for f, r in self._level.moves]
 
 
 def track_online_neural(audio, sr, block_s: float = 0.02, **kwargs) -> OnlineNeuralTracker:

@@ -386,11 +386,13 @@ def select_dance_fold(val_examples, model: ActivationModel | None = None, grid=D
 
     from mw_lib.music.beatdata import set_balanced_mean, set_means
     from mw_lib.music.evaluate import ideal_footfall_dt_max, score_beats
-    from mw_lib.music.neural import decoder_for, hmm_config, load_model
+    from mw_lib.music.neural import hmm_config, load_meter, load_model, offline_beats
 
     model = model or load_model("offline")
-    dec = decoder_for("offline", hmm_config("offline"))
-    beats = [dec(model.activations(ex["mel"].astype(np.float32))[:, 0]) for ex in val_examples]
+    # The shipped offline decoder, metrical-level chooser included (what `dance` steps to).
+    cfg, chooser = hmm_config("offline"), load_meter("offline")
+    beats = [offline_beats(model.activations(ex["mel"].astype(np.float32)), ex["mel"].astype(np.float32),
+                           cfg, chooser) for ex in val_examples]
     truth = [ex["beats"] for ex in val_examples]
     f = set_balanced_mean([score_beats(t, b)["f_measure"] for t, b in zip(truth, beats)], val_examples)
     rows = []
