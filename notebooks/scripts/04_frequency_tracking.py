@@ -25,7 +25,8 @@ SEED = 0
 # the sets, the policies (G sources) and the seed of the draws (the test draws, run once).
 ROBUST_EPISODES = 100
 ROBUST_SECONDS = 20.0
-ROBUST_SETS = ["train", "wide", "slope", "slope-level"]  # "rough": see the note below the table
+ROBUST_SETS = ["train", "wide", "slope", "slope-level", "rough"]  # one cell per set (each well
+# inside the runner's 30-min cell limit)
 # label -> (G source, folder; None: the shipped policy of that source); a missing folder is skipped
 ROBUST_POLICIES = {"sim": ("sim", None), "predicted": ("predicted", None),
                    "sim robust": ("sim", "results/checkpoints/low_level_sim_robust")}
@@ -171,10 +172,11 @@ else:
 # direction with the IMU reading the true gravity (`slope`) or gravity against the ground's normal
 # (`slope-level`, biased by the slope angle). A fifth set, mildly rough ground (`rough`: bumps
 # 0.2 m apart, 0-4 cm peak to peak, `mw_lib.go1.terrain`; no policy was trained on it), runs from
-# `python -m mw_lib robustness --randomization rough`; it is not in this table yet, because with it the
-# cell ran past the runner's 30-min cell limit on two busy cores. The goal set for it: 0 falls in 100 episodes with the
-# training randomization, at most 2 with the wide one, none on slopes or mildly rough ground, median |deviation| < 0.03 Hz.
-# These are the test draws (seed 2026); choices are made on other seeds.
+# `python -m mw_lib robustness --randomization rough` too. Each set runs in a cell of its own (all of
+# them in one cell ran past the runner's 30-min cell limit on two busy cores). The goal set for them:
+# 0 falls in 100 episodes with the training randomization, at most 2 with the wide one, none on slopes
+# or mildly rough ground, median |deviation| < 0.03 Hz. These are the test draws (seed 2026);
+# choices are made on other seeds.
 
 # %%
 from mw_lib.evaluation.model_variants import variant_sweep
@@ -186,8 +188,40 @@ robust_policies = {label: load_low_level(g, None if folder is None else REPO_ROO
                    for label, (g, folder) in ROBUST_POLICIES.items()
                    if folder is None or (REPO_ROOT / folder / "policy.zip").exists()}
 print("policies:", list(robust_policies))
-robust_summary, robust_episodes = robustness_table(robust_policies, ROBUST_SETS, ROBUST_EPISODES,
-                                                   seconds=ROBUST_SECONDS, seed=ROBUST_SEED)
+robust_parts = {}
+
+
+def run_set(name):
+    """Every policy in one randomization set (a cell each: the runner limits a cell to 30 min)."""
+    robust_parts[name] = robustness_table(robust_policies, [name], ROBUST_EPISODES,
+                                          seconds=ROBUST_SECONDS, seed=ROBUST_SEED)
+    return robust_parts[name][0][["policy", "randomization", "episodes", "falls",
+                                  "deviation_abs_median_hz"]]
+
+# %%
+run_set(ROBUST_SETS[0])
+
+# %%
+run_set(ROBUST_SETS[1])
+
+# %%
+run_set(ROBUST_SETS[2])
+
+# %%
+run_set(ROBUST_SETS[3])
+
+# %%
+run_set(ROBUST_SETS[4])
+
+# %% [markdown]
+# All sets together, the policies in the order above:
+
+# %%
+robust_summary = pd.concat([robust_parts[n][0] for n in ROBUST_SETS], ignore_index=True)
+robust_episodes = pd.concat([robust_parts[n][1] for n in ROBUST_SETS], ignore_index=True)
+order = {label: i for i, label in enumerate(robust_policies)}
+robust_summary = robust_summary.sort_values("policy", key=lambda c: c.map(order), kind="stable")
+robust_episodes = robust_episodes.sort_values("policy", key=lambda c: c.map(order), kind="stable")
 robust_summary.to_csv(TABLE_DIR / "robustness.csv", index=False)
 robust_episodes.to_csv(TABLE_DIR / "robustness_episodes.csv", index=False)
 (TABLE_DIR / "robustness.md").write_text(robust_summary.to_markdown(index=False, floatfmt=".4f"))
