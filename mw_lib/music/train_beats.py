@@ -519,6 +519,20 @@ def compare_on_validation(folders: dict, variant: str, val_examples) -> list[dic
     return rows
 
 
+def write_variant_rows(df, variant: str, table_path: Path):
+    """Writes table_path's .csv with df as this variant's rows (the other variants' rows kept);
+    returns the whole table."""
+    import pandas as pd
+
+    table_path.parent.mkdir(parents=True, exist_ok=True)
+    csv = table_path.with_suffix(".csv")
+    if csv.exists():
+        old = pd.read_csv(csv)
+        df = pd.concat([old[old["variant"] != variant], df], ignore_index=True)
+    df.to_csv(csv, index=False)
+    return df
+
+
 def compare_and_ship(folders: dict, variant: str, table_path, ship: bool = True,
                      rechoose_decoders: bool = True, note: str = "") -> dict:
     """Chooses among trained recipes (model folders) on the validation split: each folder's HMM,
@@ -541,13 +555,7 @@ def compare_and_ship(folders: dict, variant: str, table_path, ship: bool = True,
     for r in rows:
         r["chosen"] = r is best
     table_path = Path(table_path)
-    table_path.parent.mkdir(parents=True, exist_ok=True)
-    df = pd.DataFrame(rows).drop(columns=["folder"])
-    csv = table_path.with_suffix(".csv")
-    if csv.exists():
-        old = pd.read_csv(csv)
-        df = pd.concat([old[old["variant"] != variant], df], ignore_index=True)
-    df.to_csv(csv, index=False)
+    df = write_variant_rows(pd.DataFrame(rows).drop(columns=["folder"]), variant, table_path)
     table_path.with_suffix(".md").write_text(
         (note + "\n\n" if note else "") + "Beat tracker recipes compared on validation "
         f"({len(val)} examples: the split, data/beat_training/validation.json, and the test-like "
@@ -729,13 +737,7 @@ def fit_meter(folder, variant: str, train_examples, val_examples, table_path=MET
         chooser.save(folder)
     if table_path is not None:
         table_path = Path(table_path)
-        table_path.parent.mkdir(parents=True, exist_ok=True)
-        df = pd.DataFrame(rows)
-        csv = table_path.with_suffix(".csv")
-        if csv.exists():
-            old = pd.read_csv(csv)
-            df = pd.concat([old[old["variant"] != variant], df], ignore_index=True)
-        df.to_csv(csv, index=False)
+        df = write_variant_rows(pd.DataFrame(rows), variant, table_path)
         table_path.with_suffix(".md").write_text(
             "Metrical-level chooser (`mw_lib.music.meter`) of the shipped beat trackers: fit on the "
             "training split for each L2 strength, scored on validation (the split and the test-like "
