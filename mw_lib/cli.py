@@ -41,7 +41,7 @@ from mw_lib.errors import MwError
 # Modules under mw_lib.commands, in the order `--help` lists them. A module that is missing
 # (a feature not built yet) is skipped so that the other commands keep working.
 COMMAND_MODULES = ("model", "bench", "beats", "track_frequency", "robustness", "dance",
-                   "train_low", "train_grf", "train_high", "train_beats", "notebooks", "report")
+                   "train_low", "train_grf", "train_high", "train_beats", "select_low", "notebooks", "report")
 
 # Exit statuses (see the module docstring).
 EXIT_OK = 0

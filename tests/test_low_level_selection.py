@@ -33,3 +33,26 @@ def test_ship_candidate_records_the_selection(tmp_path):
     record = json.loads((dest / "policy.json").read_text())["shipped_selection"]
     assert record["chosen"] == "new" and record["table"] == "results/tables/x.md"
     assert "validation" in record["data"] and "test" in record["data"]
+
+
+def _select(tmp_path, *args):
+    from mw_lib import cli
+
+    return cli.main(["select-low", "--grf", "sim", "--table", str(tmp_path / "t"), "--json", *args])
+
+
+def test_select_low_refuses_bad_candidates_and_sets(tmp_path, capsys):
+    good = tmp_path / "good"
+    good.mkdir()
+    (good / "policy.zip").write_bytes(b"zip")
+    for args, needle in [
+        (["--candidate", "nofolder"], "expected NAME=FOLDER"),
+        (["--candidate", f"a={tmp_path / 'missing'}"], "has no policy.zip"),
+        (["--candidate", f"a={good}", "--candidate", f"a={good}"], "given twice"),
+        (["--candidate", f"a={good}", "--sets", "train", "moon"], "not randomization sets"),
+        (["--candidate", f"a={good}", "--episodes", "0"], "at least 1"),
+    ]:
+        assert _select(tmp_path, *args) == 3
+        assert needle in capsys.readouterr().err
+    # Nothing was scored, so no table was written.
+    assert not (tmp_path / "t.md").exists()

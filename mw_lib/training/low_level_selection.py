@@ -19,7 +19,9 @@ import json
 import shutil
 from pathlib import Path
 
-SETS = ("train", "wide", "slope")
+# Rough ground joined the sets when a rough-ground fine-tune became a candidate (issue 18); the
+# older tables (low_level_selection_sim.md, _predicted.md) were scored on the first three.
+SETS = ("train", "wide", "slope", "rough")
 EPISODES = 40
 SECONDS = 20.0
 RULE = ("fewest falls (validation frequencies + randomized validation draws), then the smallest "
@@ -61,15 +63,33 @@ def choose(rows: list) -> dict:
                                     r["randomized_deviation_abs_median_hz"]))
 
 
+def _score_job(job) -> dict:
+    """Worker: one candidate's row (torch on one thread, so that workers share the cores)."""
+    import torch
+
+    torch.set_num_threads(1)
+    name, folder, grf, episodes, seconds, sets = job
+    return {"candidate": name, **score_candidate(folder, grf, episodes, seconds, sets)}
+
+
 def compare_candidates(candidates: dict, grf: str, table_path=None, episodes: int = EPISODES,
-                       seconds: float = SECONDS, sets=SETS, progress: bool = True) -> dict:
-    """Scores {name: folder} and chooses; writes the table (csv + md) when table_path is given."""
+                       seconds: float = SECONDS, sets=SETS, progress: bool = True,
+                       workers: int = 1) -> dict:
+    """Scores {name: folder} (in `workers` processes) and chooses; writes the table (csv + md)
+    when table_path is given. The scores do not depend on `workers` (each episode's world and
+    command come from the validation seed)."""
     import pandas as pd
     from tqdm.auto import tqdm
 
-    rows = []
-    for name, folder in tqdm(candidates.items(), desc=f"low-level candidates ({grf})", disable=not progress):
-        rows.append({"candidate": name, **score_candidate(folder, grf, episodes, seconds, sets)})
+    jobs = [(name, str(folder), grf, episodes, seconds, tuple(sets)) for name, folder in candidates.items()]
+    desc = f"low-level candidates ({grf})"
+    if workers <= 1:
+        rows = [_score_job(j) for j in tqdm(jobs, desc=desc, disable=not progress)]
+    else:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            rows = list(tqdm(pool.map(_score_job, jobs), total=len(jobs), desc=desc, disable=not progress))
     best = choose(rows)
     for r in rows:
         r["chosen"] = r is best
