@@ -170,3 +170,35 @@ def test_shipped_chooser_matches_this_code(variant):
     assert c.record["git_clean"] and len(c.record["git_commit"]) == 40
     assert c.record["meter_constants"]["ratios"] == list(meter.RATIOS)
     assert c.record["meter_constants"]["band"] == meter.BAND
+
+
+def test_ablation_rescore_margin_and_tempo_prior():
+    """The margin keeps the free decode's level unless another beats it by more; the prior
+    takes weight x (octaves from its centre)^2 off each candidate."""
+    from mw_lib.music import meter_ablation as ab
+
+    class Fixed:
+        def scores(self, cands):
+            return np.array([c["s"] for c in cands])
+
+    cands = [{"ratio": 1.0, "bpm": 120.0, "s": 1.0}, {"ratio": 0.5, "bpm": 60.0, "s": 1.4}]
+    assert ab.rescore(Fixed(), cands) == 1
+    assert ab.rescore(Fixed(), cands, margin=0.5) == 0          # 1.5 > 1.4
+    assert ab.rescore(Fixed(), cands, margin=0.3) == 1          # 1.3 < 1.4
+    # Centre 60 BPM: the 120-BPM level is one octave off and loses the weight.
+    assert ab.rescore(Fixed(), [{**cands[0], "s": 2.0}, cands[1]], prior_weight=0.7,
+                      prior_centre_bpm=60.0) == 1               # 2.0 - 0.7 < 1.4
+    assert ab.rescore(Fixed(), [{**cands[0], "s": 2.0}, cands[1]], prior_weight=0.5,
+                      prior_centre_bpm=60.0) == 0               # 1.5 > 1.4
+
+
+def test_ablation_raw_weights_score_like_the_chooser():
+    from mw_lib.music import meter_ablation as ab
+    from mw_lib.music.meter import FEATURES, MeterChooser
+
+    rng = np.random.default_rng(0)
+    n = len(FEATURES)
+    ch = MeterChooser(rng.normal(size=n), rng.normal(size=n), rng.uniform(0.5, 2, n), 1e-3)
+    cands = [{"features": rng.normal(size=n)} for _ in range(5)]
+    diff = ch.scores(cands) - ab.linear_chooser(ab.raw_weights(ch)).scores(cands)
+    assert np.allclose(diff, diff[0])  # the same scores up to one constant

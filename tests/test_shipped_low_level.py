@@ -101,3 +101,22 @@ def test_shipped_predicted_policy_tracks_1_5_hz(predicted_policy):
                                       with_traces=False)["per_freq"][0]
     assert not row["fell"], row
     assert abs(row["deviation_mean_hz"]) < 0.1, row
+
+
+def test_rough_ground_policy_trained_on_bumps_and_chosen_on_validation():
+    """low_level_sim_rough: the robust policy fine-tuned with rough ground (training draws), its
+    selection made on the validation seed with the rough set among the scored ones."""
+    from mw_lib import RESULTS_DIR
+    from mw_lib.evaluation.robustness import ROUGH_MAX_M
+
+    side = json.loads((RESULTS_DIR / "checkpoints" / "low_level_sim_rough" / "policy.json").read_text())
+    rand = side["task_config"]["randomization"]
+    assert rand["enabled"] and rand["rough_height_range_m"][1] >= ROUGH_MAX_M
+    assert rand["slope_range_deg"] == [0.0, 8.0] and rand["gravity_reading"] == "mixed"
+    assert side["init_from"] == "results/checkpoints/low_level_sim_robust"
+    sel = side["shipped_selection"]
+    assert "validation" in sel["data"] and sel["table"].endswith("low_level_selection_sim_rough.md")
+    chosen = [r for r in sel["candidates"] if r["candidate"] == sel["chosen"]]
+    assert len(chosen) == 1 and "rough_falls" in chosen[0]
+    # The rule picked the fewest falls over every scored set.
+    assert chosen[0]["falls_total"] == min(r["falls_total"] for r in sel["candidates"])

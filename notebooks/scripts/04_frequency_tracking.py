@@ -29,7 +29,8 @@ ROBUST_SETS = ["train", "wide", "slope", "slope-level", "rough"]  # one cell per
 # inside the runner's 30-min cell limit)
 # label -> (G source, folder; None: the shipped policy of that source); a missing folder is skipped
 ROBUST_POLICIES = {"sim": ("sim", None), "predicted": ("predicted", None),
-                   "sim robust": ("sim", "results/checkpoints/low_level_sim_robust")}
+                   "sim robust": ("sim", "results/checkpoints/low_level_sim_robust"),
+                   "sim rough": ("sim", "results/checkpoints/low_level_sim_rough")}
 ROBUST_SEED = 2026
 
 # %%
@@ -171,8 +172,11 @@ else:
 # x0.8-1.2, latency 0-40 ms, pushes up to 0.5 m/s every ~3 s), and slopes of 0-6 degrees in any
 # direction with the IMU reading the true gravity (`slope`) or gravity against the ground's normal
 # (`slope-level`, biased by the slope angle). A fifth set, mildly rough ground (`rough`: bumps
-# 0.2 m apart, 0-4 cm peak to peak, `mw_lib.go1.terrain`; no policy was trained on it), runs from
-# `python -m mw_lib robustness --randomization rough` too. Each set runs in a cell of its own (all of
+# 0.2 m apart, 0-4 cm peak to peak, `mw_lib.go1.terrain`), runs from
+# `python -m mw_lib robustness --randomization rough` too. `sim robust` is the sim policy fine-tuned
+# with the wide randomization and slopes; `sim rough` is `sim robust` fine-tuned 2 M steps more with
+# bumps of 0-5 cm added (training draws), chosen on validation draws
+# (`results/tables/low_level_selection_sim_rough.md`). Each set runs in a cell of its own (all of
 # them in one cell ran past the runner's 30-min cell limit on two busy cores). The goal set for them:
 # 0 falls in 100 episodes with the training randomization, at most 2 with the wide one, none on slopes
 # or mildly rough ground, median |deviation| < 0.03 Hz. These are the test draws (seed 2026);
