@@ -29,6 +29,27 @@ def learning_curves(progress, axes=None):
     return axes
 
 
+def seed_learning_curves(curves, ax=None, label=None, color="tab:blue"):
+    """Mean episode return over seeds against environment steps, the band spanning the seeds'
+    lowest and highest (`seed_spread.learning_curves`: seed, env_steps, ep_rew_mean); each
+    seed's curve is resampled onto one step grid (its log's steps differ by a rollout)."""
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6, 3.4))
+    hi = min(g["env_steps"].max() for _, g in curves.groupby("seed"))
+    grid = np.linspace(0, hi, 200)
+    ys = np.stack([np.interp(grid, g["env_steps"], g["ep_rew_mean"])
+                   for _, g in curves.groupby("seed")])
+    n = ys.shape[0]
+    ax.fill_between(grid / 1e6, ys.min(axis=0), ys.max(axis=0), color=color, alpha=0.25, lw=0)
+    ax.plot(grid / 1e6, ys.mean(axis=0), color=color,
+            label=f"{label or 'recipe'}: mean of {n} seeds (band: min-max)")
+    ax.set(xlabel="env steps (millions)", ylabel="episode return (sum of step rewards)",
+           title="low-level training over seeds")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8)
+    return ax
+
+
 def grf_with_touchdowns(grf_rf, dt, n_samples=2500, ax=None, freq_hz=None):
     """Fig. 6(a): normalized G_RF over `n_samples` samples with touchdowns as red dashed lines."""
     if ax is None:

@@ -212,6 +212,48 @@ run_table.to_csv(table_dir / "training_throughput_runs.csv", index=False)
 run_table
 
 # %% [markdown]
+# ## The recipe or the seed? The fast path with seeds 1-3
+#
+# One seed cannot tell whether the fast path's extra steps at 1.5 Hz belong to the recipe or to
+# seed 1. The same 128 x 64 recipe (8 M steps, checkpoints every 2 M, the checkpoint chosen on the
+# validation frequencies) was trained with seeds 2 and 3 (`python -m mw_lib train-low --out
+# runs/low_level_prior_128x64_8M_sS --total-steps 8000000 --seed S --n-envs 128 --n-steps 64`,
+# then `select_checkpoint` and `ship_checkpoint`; `results/checkpoints/low_level_sim_128x64_sS/`).
+# Each shipped seed is measured once by the paper's frequency-tracking protocol (the six test
+# frequencies, 20 s each, as notebook 04; `mw_lib.evaluation.seed_spread`), and the learning
+# curves are drawn with their spread. A seed missing from `results/` is skipped.
+
+# %%
+from mw_lib.evaluation import seed_spread
+
+seed_dirs = {1: LOW_LEVEL_FAST_PATH_DIR, **{s: LOW_LEVEL_FAST_PATH_DIR.with_name(f"{LOW_LEVEL_FAST_PATH_DIR.name}_s{s}")
+                                             for s in (2, 3)}}
+seed_dirs = {s: d for s, d in seed_dirs.items() if (d / "policy.zip").exists()}
+print("seeds shipped:", sorted(seed_dirs))
+seed_table = seed_spread.seed_rows(seed_dirs, seconds=8.0 if SMOKE else 20.0, warmup_s=3.0)
+seed_sum = seed_spread.seed_summary(seed_table)
+seed_sidecars = {s: json.loads((d / "policy.json").read_text()) for s, d in seed_dirs.items()}
+seed_sum["env_steps"] = [int(seed_sidecars[s]["env_steps"]) for s in seed_sum.seed]
+seed_sum["wall_min"] = [round(seed_sidecars[s]["wall_time_s"] / 60, 1) for s in seed_sum.seed]
+seed_table.to_csv(table_dir / "low_level_seeds.csv", index=False)
+(table_dir / "low_level_seeds.md").write_text(
+    "The fast-path recipe (128 x 64, 8 M steps, checkpoint chosen on the validation frequencies) per seed, "
+    "measured at the paper's six frequencies (v = 0.8 m/s, 20 s, the first 3 s left out; notebook 03).\n\n"
+    + seed_sum.to_markdown(index=False, floatfmt=".3f") + "\n\n"
+    + seed_table.pivot(index="freq_hz_cmd", columns="seed", values="deviation_mean_hz").add_prefix("mean deviation (Hz), seed ")
+    .to_markdown(floatfmt=".3f") + "\n")
+display(seed_sum)
+display(seed_table.pivot(index="freq_hz_cmd", columns="seed", values="deviation_mean_hz").round(3))
+
+# %%
+curves = seed_spread.learning_curves(seed_dirs)
+fig, ax = plt.subplots(figsize=(7, 3.6))
+low_level_plots.seed_learning_curves(curves, ax=ax, label="fast path (128 x 64)")
+plt.tight_layout()
+plt.savefig(FIG_DIR / "low_level_seed_spread.png", dpi=120)
+plt.show()
+
+# %% [markdown]
 # ## Deployment: TorchScript
 #
 # The paper deploys its policies as TorchScript. The export folds the observation normalization in;
@@ -256,6 +298,10 @@ if "selection" in sidecar:
           f"max |deviation| {chosen['max_abs_deviation_hz']:.3f} Hz and {chosen['falls']} falls on validation.")
 else:
     print("- No checkpoint selection in this sidecar (a single-stage run).")
+for r in seed_sum.itertuples():
+    print(f"- Fast path, seed {r.seed}: worst |mean deviation| {r.max_abs_deviation_hz:.3f} Hz at {r.at_freq_hz:g} Hz, "
+          f"largest variance {r.max_deviation_var:.4f}, {r.falls} falls; the paper's bounds hold at "
+          f"{r.freqs_within_bounds} of {r.n_freqs} frequencies.")
 if len(final):
     fm = sidecar["final_metrics"]
     dev = final.set_index("freq_hz_cmd")["deviation_mean_hz"].abs()
