@@ -33,6 +33,7 @@ def main(argv=None) -> int:
     parser.add_argument("--out", default=str(REPO_ROOT / "results/tables/beat_meter_ablation.md"))
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
+    commit, clean = _git_commit()  # of the code that runs, read before anything else
     val = beatdata.validation_examples(progress=False)
     off, on = load_meter("offline"), load_meter("online")
     folder = CHECKPOINT_DIR / "offline"
@@ -52,7 +53,6 @@ def main(argv=None) -> int:
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     df.to_csv(out.with_suffix(".csv"), index=False)
-    commit, clean = _git_commit()
     cols = ["part", "change", "validation_f", "validation_f_validation_split",
             "validation_f_dance_validation"]
     out.with_suffix(".md").write_text(
