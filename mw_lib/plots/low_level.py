@@ -41,8 +41,10 @@ def seed_learning_curves(curves, ax=None, label=None, color="tab:blue"):
                    for _, g in curves.groupby("seed")])
     n = ys.shape[0]
     ax.fill_between(grid / 1e6, ys.min(axis=0), ys.max(axis=0), color=color, alpha=0.25, lw=0)
+    seeds = sorted(curves["seed"].unique())
     ax.plot(grid / 1e6, ys.mean(axis=0), color=color,
-            label=f"{label or 'recipe'}: mean of {n} seeds (band: min-max)")
+            label=f"{label or 'recipe'}: mean of {n} seeds (band: min-max)" if n > 1 else
+            f"{label or 'recipe'}: seed {seeds[0]} only (no spread to show)")
     ax.set(xlabel="env steps (millions)", ylabel="episode return (sum of step rewards)",
            title="low-level training over seeds")
     ax.grid(alpha=0.3)
