@@ -202,3 +202,47 @@ def test_ablation_raw_weights_score_like_the_chooser():
     cands = [{"features": rng.normal(size=n)} for _ in range(5)]
     diff = ch.scores(cands) - ab.linear_chooser(ab.raw_weights(ch)).scores(cands)
     assert np.allclose(diff, diff[0])  # the same scores up to one constant
+
+
+def test_candidates_try_only_the_levels_asked_for():
+    act, _ = hornpipe_activation(period=74)
+    cands = meter.candidates(act, np.zeros_like(act), flat_features(act.size), HMMConfig(),
+                             ratios=(0.5, 0.75, 1.0))
+    assert sorted(c["ratio"] for c in cands) == [0.5, 0.75, 1.0]
+    three_q = next(c for c in cands if c["ratio"] == 0.75)
+    assert three_q["bpm"] == pytest.approx(0.75 * 2 * 6000 / 74, rel=0.02)
+
+
+def test_level_rows_free_chooser_and_oracle_by_hand():
+    from mw_lib.music import meter_ablation as ab
+
+    class Highest:  # picks the candidate with the highest 's'
+        def choose(self, cands):
+            return max(cands, key=lambda c: c["s"])
+
+    sets = [
+        # The 4:3 level is right but the chooser prefers 2:1; without 4:3 the best is F 0.5.
+        [{"ratio": 1.0, "f": 0.2, "s": 0}, {"ratio": 2.0, "f": 0.5, "s": 2},
+         {"ratio": 4 / 3, "f": 0.9, "s": 1}],
+        [{"ratio": 1.0, "f": 1.0, "s": 3}, {"ratio": 3 / 4, "f": 0.1, "s": 5}],
+    ]
+    examples = [{"set": "validation split"}, {"set": "dance validation"}]
+    rows = {(r["levels"], r["pick"]): r for r in ab.level_rows(Highest(), sets, examples, "offline")}
+    shipped, ext = ab.LEVEL_SETS
+    # The mean of the two sets' means (one example each).
+    assert rows[(shipped, "free decode (ratio 1)")]["validation_f"] == pytest.approx((0.2 + 1.0) / 2)
+    assert rows[(shipped, "chooser")]["validation_f"] == pytest.approx((0.5 + 1.0) / 2)
+    assert rows[(shipped, "oracle (best candidate)")]["validation_f"] == pytest.approx((0.5 + 1.0) / 2)
+    assert rows[(ext, "chooser")]["validation_f_dance_validation"] == pytest.approx(0.1)
+    assert rows[(ext, "oracle (best candidate)")]["validation_f"] == pytest.approx((0.9 + 1.0) / 2)
+
+
+def test_best_level_shares_and_tune_types():
+    from mw_lib.music import meter_ablation as ab
+
+    assert ab.tune_type("dv00_jig_1031") == "jig" and ab.tune_type("val0007") == "split"
+    sets = [[{"ratio": 1.0, "f": 0.3}, {"ratio": 4 / 3, "f": 0.9}],
+            [{"ratio": 1.0, "f": 0.95}], [{"ratio": 1.0, "f": 0.2}]]
+    shares = {r["group"]: r for r in ab.best_level_shares(sets, ["reel", "reel", "jig"])}
+    assert shares["reel"]["sets"] == 2 and shares["reel"]["4:3"] == 0.5 and shares["reel"]["1:1"] == 0.5
+    assert shares["jig"]["none reaches F 0.8"] == 1.0

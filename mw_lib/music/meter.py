@@ -119,10 +119,11 @@ def candidate_features(beats_f: np.ndarray, loglik: float, free_loglik: float, r
 
 
 def candidates(act: np.ndarray, downbeat: np.ndarray, mel: np.ndarray, hmm: HMMConfig,
-               free: tuple | None = None) -> list[dict]:
+               free: tuple | None = None, ratios=RATIOS) -> list[dict]:
     """Every candidate level of one activation: [{'ratio', 'bpm', 'beats_f' (frames, before the
     HMM's beat offset), 'features'}], the free decode (ratio 1) first. `free`: the free Viterbi
-    result (beat frames, log-likelihood) when already computed."""
+    result (beat frames, log-likelihood) when already computed; `ratios`: the levels tried (the
+    shipped choosers were fit on RATIOS; others are for `meter_ablation`)."""
     from mw_lib.music.neural import state_space, tempo_of_beats
 
     act = np.asarray(act, float)
@@ -132,7 +133,7 @@ def candidates(act: np.ndarray, downbeat: np.ndarray, mel: np.ndarray, hmm: HMMC
     if frames.size < 2:
         return out
     bpm0 = tempo_of_beats(frames / FPS)
-    for r in RATIOS:
+    for r in ratios:
         bpm = r * bpm0
         if r != 1.0 and not hmm.min_bpm <= bpm <= hmm.max_bpm:
             continue
@@ -271,14 +272,15 @@ def _best_of_periods(g: np.ndarray, periods: np.ndarray) -> tuple[float, float, 
 
 
 def grid_candidates(act: np.ndarray, downbeat: np.ndarray, onset: np.ndarray, bpm0: float,
-                    hmm: HMMConfig) -> list[dict]:
+                    hmm: HMMConfig, ratios=RATIOS) -> list[dict]:
     """Candidates of a window (act, downbeat, onset over the same frames) around the tracker's
     current tempo bpm0: each level's best constant-tempo grid (period within BAND of r x the
-    period of bpm0), as `candidates` returns them ('beats_f': grid frames in the window)."""
+    period of bpm0), as `candidates` returns them ('beats_f': grid frames in the window);
+    `ratios` as in `candidates`."""
     gain = _region_sum(_grid_gain(act, hmm), hmm.region_half_frames)
     n = act.size
     out, fits = [], []
-    for r in RATIOS:
+    for r in ratios:
         bpm = r * bpm0
         if r != 1.0 and not hmm.min_bpm <= bpm <= hmm.max_bpm:
             continue

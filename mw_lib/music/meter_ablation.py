@@ -67,3 +67,79 @@ def linear_chooser(weights: np.ndarray):
 def raw_weights(chooser) -> np.ndarray:
     """The chooser's weights on raw features (its score up to a constant, which no choice sees)."""
     return chooser.weights / chooser.std
+
+
+# -- which levels the right beat sits at, and what each level set could give at best ------------
+# 3:4 and 4:3 are not among the shipped choosers' levels (meter.RATIOS); on the dance tunes the
+# online tracker was seen at 4:3 of a reel's beat (a dotted-quarter pulse in 2/2), which no
+# shipped level undoes. `level_rows` measures, before any refit, whether adding them raises the
+# ceiling (the best candidate's F, an oracle no chooser reaches) and what the shipped chooser,
+# whose features include the ratio, makes of them unrefit.
+EXTENDED_RATIOS = tuple(sorted((1 / 3, 1 / 2, 2 / 3, 3 / 4, 1.0, 4 / 3, 3 / 2, 2.0, 3.0)))
+LEVEL_SETS = {"shipped levels (meter.RATIOS)": None, "with 3:4 and 4:3": EXTENDED_RATIOS}
+
+
+def _within(cands: list[dict], ratios) -> list[dict]:
+    if ratios is None:
+        from mw_lib.music.meter import RATIOS
+
+        ratios = RATIOS
+    return [c for c in cands if any(abs(c["ratio"] - r) < 1e-9 for r in ratios)]
+
+
+def level_rows(chooser, candidate_sets: list, examples: list, part: str,
+               level_sets: dict = LEVEL_SETS) -> list[dict]:
+    """One row per level set: the F of the free decode (ratio 1), of the chooser's pick among
+    the set's candidates, and of the best candidate (the oracle ceiling), as validation means
+    (`candidate_sets[i]`: the candidates, each with its F 'f', of examples[i], computed with every
+    level of the largest set)."""
+    from mw_lib.music.beatdata import set_balanced_mean, set_means
+
+    rows = []
+    for name, ratios in level_sets.items():
+        picks = {"free decode (ratio 1)": [], "chooser": [], "oracle (best candidate)": []}
+        for cands in candidate_sets:
+            sub = _within(cands, ratios)
+            if not sub:
+                for v in picks.values():
+                    v.append(0.0)
+                continue
+            picks["free decode (ratio 1)"].append(next((c["f"] for c in sub if c["ratio"] == 1.0), 0.0))
+            picks["chooser"].append(chooser.choose(sub)["f"] if chooser is not None else 0.0)
+            picks["oracle (best candidate)"].append(max(c["f"] for c in sub))
+        for how, f in picks.items():
+            rows.append({"part": part, "levels": name, "pick": how,
+                         "validation_f": set_balanced_mean(f, examples),
+                         **{f"validation_f_{k.replace(' ', '_')}": v
+                            for k, v in set_means(f, examples).items()}})
+    return rows
+
+
+def tune_type(example_id: str) -> str:
+    """A dance validation example's tune type from its id ('dv00_jig_1031' -> 'jig'); the
+    validation split's examples are 'split'."""
+    parts = str(example_id).split("_")
+    return parts[1] if len(parts) > 2 and parts[0].startswith("dv") else "split"
+
+
+def best_level_shares(candidate_sets: list, groups: list[str], min_f: float = 0.8) -> list[dict]:
+    """Per group (tune type), the share of candidate sets whose best candidate (reaching min_f)
+    is at each ratio, and the share where none reaches min_f."""
+    from collections import Counter, defaultdict
+
+    counts, totals = defaultdict(Counter), Counter()
+    for cands, g in zip(candidate_sets, groups):
+        totals[g] += 1
+        best = max(cands, key=lambda c: c["f"]) if cands else None
+        key = "none reaches F %.1f" % min_f if best is None or best["f"] < min_f else \
+            _ratio_name(best["ratio"])
+        counts[g][key] += 1
+    return [{"group": g, "sets": totals[g], **{k: v / totals[g] for k, v in counts[g].items()}}
+            for g in totals]
+
+
+def _ratio_name(r: float) -> str:
+    from fractions import Fraction
+
+    fr = Fraction(r).limit_denominator(4)
+    return f"{fr.numerator}:{fr.denominator}"

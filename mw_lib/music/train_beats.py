@@ -580,15 +580,17 @@ METER_WINDOW_ENDS_S = (8, 11, 14, 17, 20, 23, 26, 29)
 
 
 def _offline_candidate_sets(job) -> list:
-    """Worker: [candidate set] of one example (the free decode's levels, each with its F)."""
+    """Worker: [candidate set] of one example (the free decode's levels, each with its F); job
+    (folder, mel, beats[, ratios]), ratios meter.RATIOS unless given."""
     from mw_lib.music import meter
     from mw_lib.music.evaluate import score_beats
     from mw_lib.music.neural import hmm_config, load_model
 
-    folder, mel, beats = job
+    folder, mel, beats, *rest = job
+    ratios = rest[0] if rest else meter.RATIOS
     model, hmm = load_model("offline", folder), hmm_config("offline", folder)
     act = model.activations(mel.astype(np.float32))
-    cands = meter.candidates(act[:, 0], act[:, 1], mel.astype(np.float32), hmm)
+    cands = meter.candidates(act[:, 0], act[:, 1], mel.astype(np.float32), hmm, ratios=ratios)
     for c in cands:
         c["f"] = score_beats(beats, c.pop("beats_f") / FPS + hmm.beat_offset_s)["f_measure"]
     return [cands]
@@ -597,11 +599,12 @@ def _offline_candidate_sets(job) -> list:
 def _online_candidate_sets(job) -> list:
     """Worker: a candidate set per window of one example: the levels around the plain filter's
     tempo at the window's end, fitted on the causal activation of the window, each with its F
-    over the window (its first 0.5 s left out)."""
+    over the window (its first 0.5 s left out); job as in `_offline_candidate_sets`."""
     from mw_lib.music import meter
     from mw_lib.music.neural import filter_track, hmm_config, load_model
 
-    folder, mel, beats = job
+    folder, mel, beats, *rest = job
+    ratios = rest[0] if rest else meter.RATIOS
     model, hmm = load_model("online", folder), hmm_config("online", folder)
     act = model.activations(mel.astype(np.float32))
     interval = filter_track(act[:, 0], hmm)["interval"]
@@ -615,7 +618,7 @@ def _online_candidate_sets(job) -> list:
         lo = te - w + 1
         on = flux[lo:te + 1] / max(float(flux[lo:te + 1].mean()), 1e-9)
         cands = meter.grid_candidates(act[lo:te + 1, 0], act[lo:te + 1, 1], on,
-                                      60.0 * FPS / interval[te], hmm)
+                                      60.0 * FPS / interval[te], hmm, ratios=ratios)
         for c in cands:
             c["f"] = meter.window_f(beats, (c.pop("beats_f") + lo) / FPS + hmm.beat_offset_s,
                                     lo / FPS + 0.5, te / FPS)
