@@ -321,11 +321,17 @@ def select_checkpoint(run_dir, task_cfg: TaskConfig = TaskConfig()) -> list:
     return sorted(rows, key=lambda r: r["score"])
 
 
+# `selected_checkpoint` of a sidecar whose run's final policy (the run folder) was chosen.
+FINAL_POLICY = "final policy"
+
+
 def ship_checkpoint(run_dir, checkpoint_folder, dest, selection: list) -> Path:
     """Ships a selected periodic checkpoint of a finished run with a sidecar of its own.
 
     The sidecar is the run's (config, seed, commit, command) with the checkpoint's env steps and
-    the wall time up to it (from the training log), and the selection table that chose it.
+    the wall time up to it (from the training log), and the selection table that chose it. When
+    the run folder itself (its final policy) is chosen, the run is shipped whole (`ship`) and
+    its sidecar gets the selection table too (`selected_checkpoint` FINAL_POLICY).
     """
     import shutil
 
@@ -333,9 +339,20 @@ def ship_checkpoint(run_dir, checkpoint_folder, dest, selection: list) -> Path:
 
     run_dir, checkpoint_folder, dest = Path(run_dir), Path(checkpoint_folder), Path(dest)
     run_sidecar = json.loads((run_dir / "policy.json").read_text())
-    progress = pd.read_csv(run_dir / "tensorboard" / "progress.csv")
+    selection_record = {
+        "criterion": "validation_score at VALIDATION_FREQS_HZ (mw_lib.training.low_level)",
+        "validation_freqs_hz": list(VALIDATION_FREQS_HZ),
+        "candidates": [{k: r[k] for k in ("folder", "env_steps", "score", "max_abs_deviation_hz",
+                                          "falls", "speed_error_sum_mps")} for r in selection]}
     if checkpoint_folder.resolve() == run_dir.resolve():
-        return ship(run_dir, dest)
+        # The run's final policy won: ship it whole, and still record what chose it.
+        ship(run_dir, dest)
+        sidecar = dict(run_sidecar)
+        sidecar.update({"selected_checkpoint": FINAL_POLICY, "selection": selection_record,
+                        "command": run_sidecar["command"] + "  # then ship the final policy"})
+        (dest / "policy.json").write_text(json.dumps(sidecar, indent=2, default=float))
+        return dest
+    progress = pd.read_csv(run_dir / "tensorboard" / "progress.csv")
     steps = int(checkpoint_folder.name.split("_")[1])
     upto = progress[progress["time/total_timesteps"] <= steps]
     dest.mkdir(parents=True, exist_ok=True)
@@ -347,11 +364,7 @@ def ship_checkpoint(run_dir, checkpoint_folder, dest, selection: list) -> Path:
     sidecar.update({
         "env_steps": steps, "wall_time_s": wall, "env_steps_per_s": steps / wall,
         "selected_checkpoint": checkpoint_folder.name,
-        "selection": {"criterion": "validation_score at VALIDATION_FREQS_HZ (mw_lib.training.low_level)",
-                      "validation_freqs_hz": list(VALIDATION_FREQS_HZ),
-                      "candidates": [{k: r[k] for k in ("folder", "env_steps", "score",
-                                                         "max_abs_deviation_hz", "falls",
-                                                         "speed_error_sum_mps")} for r in selection]},
+        "selection": selection_record,
         "run_final_metrics": run_sidecar.get("final_metrics"),
         "training_evaluations": [e for e in run_sidecar.get("training_evaluations", [])
                                  if e["env_steps"] <= steps],

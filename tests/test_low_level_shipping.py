@@ -1,0 +1,57 @@
+"""Shipping a low-level run: the chosen checkpoint (or the final policy) with a sidecar that
+records the selection that chose it."""
+
+import json
+
+import pandas as pd
+import pytest
+
+from mw_lib.training import low_level as ll
+
+
+@pytest.fixture
+def run_dir(tmp_path):
+    run = tmp_path / "run"
+    (run / "tensorboard").mkdir(parents=True)
+    (run / "checkpoints" / "step_000000200").mkdir(parents=True)
+    for folder in (run, run / "checkpoints" / "step_000000200"):
+        (folder / "policy.zip").write_bytes(b"zip of " + folder.name.encode())
+        (folder / "vecnormalize.pkl").write_bytes(b"norm")
+    pd.DataFrame({"time/total_timesteps": [100, 200, 300, 400],
+                  "time/time_elapsed": [10.0, 20.0, 30.0, 40.0]}).to_csv(
+        run / "tensorboard" / "progress.csv", index=False)
+    (run / "policy.json").write_text(json.dumps({
+        "seed": 2, "env_steps": 400, "wall_time_s": 40.0, "command": "python -m mw_lib train-low --seed 2",
+        "final_metrics": {"x": 1}, "training_evaluations": [{"env_steps": 200}, {"env_steps": 400}]}))
+    return run
+
+
+def selection(run, first):
+    rows = [{"folder": str(run), "env_steps": 400, "score": 0.5},
+            {"folder": str(run / "checkpoints" / "step_000000200"), "env_steps": 200, "score": 0.9}]
+    rows = rows if first == "final" else rows[::-1]
+    return [{**r, "max_abs_deviation_hz": r["score"], "falls": 0, "speed_error_sum_mps": 0.0} for r in rows]
+
+
+def test_a_periodic_checkpoint_ships_with_its_steps_wall_time_and_selection(run_dir, tmp_path):
+    sel = selection(run_dir, "checkpoint")
+    dest = ll.ship_checkpoint(run_dir, run_dir / "checkpoints" / "step_000000200", tmp_path / "out", sel)
+    side = json.loads((dest / "policy.json").read_text())
+    assert side["env_steps"] == 200 and side["wall_time_s"] == 20.0 and side["env_steps_per_s"] == 10.0
+    assert side["selected_checkpoint"] == "step_000000200"
+    assert [c["score"] for c in side["selection"]["candidates"]] == [0.9, 0.5]
+    assert side["training_evaluations"] == [{"env_steps": 200}]
+    assert (dest / "policy.zip").read_bytes() == b"zip of step_000000200"
+    assert len(pd.read_csv(dest / "progress.csv")) == 2
+
+
+def test_the_final_policy_ships_whole_and_still_records_its_selection(run_dir, tmp_path):
+    sel = selection(run_dir, "final")
+    dest = ll.ship_checkpoint(run_dir, run_dir, tmp_path / "out", sel)
+    side = json.loads((dest / "policy.json").read_text())
+    assert side["selected_checkpoint"] == ll.FINAL_POLICY
+    assert side["env_steps"] == 400 and side["wall_time_s"] == 40.0
+    assert [c["folder"] for c in side["selection"]["candidates"]] == [str(run_dir), sel[1]["folder"]]
+    assert side["selection"]["validation_freqs_hz"] == list(ll.VALIDATION_FREQS_HZ)
+    assert side["command"].endswith("# then ship the final policy")
+    assert (dest / "policy.zip").read_bytes() == b"zip of run"
