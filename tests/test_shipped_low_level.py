@@ -120,3 +120,26 @@ def test_rough_ground_policy_trained_on_bumps_and_chosen_on_validation():
     assert len(chosen) == 1 and "rough_falls" in chosen[0]
     # The rule picked the fewest falls over every scored set.
     assert chosen[0]["falls_total"] == min(r["falls_total"] for r in sel["candidates"])
+
+
+@pytest.mark.parametrize("seed", [2, 3])
+def test_seed_spread_runs_repeat_the_fast_path_recipe_but_the_seed(seed):
+    """low_level_sim_128x64_s{2,3}: the 128 x 64 recipe of low_level_sim_128x64 with another seed
+    (the same PPO and task configs; randomization fields added since default to off), trained
+    from a clean commit, the checkpoint chosen on the validation frequencies and recorded."""
+    from mw_lib.policies.registry import LOW_LEVEL_FAST_PATH_DIR
+    from mw_lib.training.low_level import VALIDATION_FREQS_HZ
+
+    ref = json.loads((LOW_LEVEL_FAST_PATH_DIR / "policy.json").read_text())
+    side = json.loads((LOW_LEVEL_FAST_PATH_DIR.with_name(f"{LOW_LEVEL_FAST_PATH_DIR.name}_s{seed}")
+                       / "policy.json").read_text())
+    assert side["seed"] == side["ppo_config"]["seed"] == seed
+    assert {**ref["ppo_config"], "seed": seed} == side["ppo_config"]
+    off = {"rough_height_range_m": [0.0, 0.0], "gravity_reading": "true", "slope_range_deg": [0.0, 0.0]}
+    ref_task = {**ref["task_config"], "randomization": {**off, **ref["task_config"]["randomization"]}}
+    assert ref_task == side["task_config"]
+    assert len(side["git_commit"]) == 40 and side["recipe"]["seed"] == seed
+    cands = side["selection"]["candidates"]
+    assert side["selection"]["validation_freqs_hz"] == list(VALIDATION_FREQS_HZ)
+    assert cands[0]["score"] == min(c["score"] for c in cands) and len(cands) == 5
+    assert len(side["final_metrics"]["per_freq"]) == 6
