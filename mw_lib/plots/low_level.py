@@ -123,7 +123,7 @@ def robustness(episodes, target_hz=0.03, axes=None, top=0.3):
     sets = list(dict.fromkeys(episodes["randomization"]))
     policies = list(dict.fromkeys(episodes["policy"]))
     if axes is None:
-        _, axes = plt.subplots(1, len(sets), figsize=(3.6 * len(sets) + 1.5, 3.6), sharey=True, squeeze=False)
+        _, axes = plt.subplots(1, len(sets), figsize=(3.6 * len(sets) + 1.5, 4.0), sharey=True, squeeze=False)
         axes = axes[0]
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     fall_y, line_y = 1.16 * top, 1.06 * top
@@ -141,9 +141,12 @@ def robustness(episodes, target_hz=0.03, axes=None, top=0.3):
                        label=f"{label}: fell")
         ax.axhspan(0, target_hz, color="g", alpha=0.12, label=f"|deviation| < {target_hz} Hz")
         ax.axhline(line_y, color="0.5", lw=0.8)
-        falls = ", ".join(f"{label} {int(episodes[(episodes['randomization'] == name) & (episodes['policy'] == label)]['fell'].sum())}"
-                          for label in policies)
-        ax.set(title=f"{name}\nfalls: {falls}", xlabel="commanded f (Hz)", ylim=(0, 1.24 * top), xlim=(1.4, 4.1))
+        counts = [f"{label} {int(episodes[(episodes['randomization'] == name) & (episodes['policy'] == label)]['fell'].sum())}"
+                  for label in policies]
+        # Two policies per title line, so that a panel's title stays inside its width.
+        falls = "\n".join(", ".join(counts[i:i + 2]) for i in range(0, len(counts), 2))
+        ax.set_title(f"{name}: falls in {len(ep)} episodes\n{falls}", fontsize=9)
+        ax.set(xlabel="commanded f (Hz)", ylim=(0, 1.24 * top), xlim=(1.4, 4.1))
         ax.set_yticks([0, 0.1, 0.2, top, fall_y], ["0", "0.1", "0.2", f"{top:g}", "fell"])
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("|mean deviation| (Hz)")
