@@ -52,3 +52,20 @@ def test_learning_curves_and_their_band(tmp_path):
     # At 5,000 steps the two seeds read about 5 and 15: the mean is 10.
     assert np.isclose(np.interp(5000, x, mean), 10.0, atol=0.05)
     assert "2 seeds" in ax.get_legend().get_texts()[0].get_text()
+
+
+def test_summary_per_recipe_keeps_recipes_apart():
+    a, b = _rows().assign(recipe="prior"), _rows().assign(recipe="plain")
+    b.loc[b["seed"] == 1, "deviation_mean_hz"] = 0.3  # plain seed 1 out at every f
+    s = ss.seed_summary(pd.concat([a, b], ignore_index=True))
+    assert list(zip(s["recipe"], s["seed"])) == [("prior", 1), ("prior", 2), ("plain", 1), ("plain", 2)]
+    assert list(s["freqs_within_bounds"]) == [6, 3, 0, 3]
+
+
+def test_seed_folders_finds_seed_one_and_its_siblings(tmp_path):
+    base = tmp_path / "low_level_plain"
+    for d in (base, tmp_path / "low_level_plain_s3"):
+        d.mkdir()
+        (d / "policy.zip").write_bytes(b"x")
+    (tmp_path / "low_level_plain_s2").mkdir()  # no policy: not shipped
+    assert ss.seed_folders(base) == {1: base, 3: tmp_path / "low_level_plain_s3"}

@@ -143,3 +143,23 @@ def test_seed_spread_runs_repeat_the_fast_path_recipe_but_the_seed(seed):
     assert side["selection"]["validation_freqs_hz"] == list(VALIDATION_FREQS_HZ)
     assert cands[0]["score"] == min(c["score"] for c in cands) and len(cands) == 5
     assert len(side["final_metrics"]["per_freq"]) == 6
+
+
+@pytest.mark.parametrize("seed", [2, 3])
+def test_plain_seed_runs_repeat_the_ablation_recipe_but_the_seed(seed):
+    """low_level_plain_s{2,3}: the plain ablation's recipe with another seed (threads aside, which
+    change where the arithmetic runs, not what is computed), its final policy shipped as seed 1's."""
+    from mw_lib.policies.registry import LOW_LEVEL_PLAIN_DIR
+
+    ref = json.loads((LOW_LEVEL_PLAIN_DIR / "policy.json").read_text())
+    side = json.loads((LOW_LEVEL_PLAIN_DIR.with_name(f"{LOW_LEVEL_PLAIN_DIR.name}_s{seed}")
+                       / "policy.json").read_text())
+    threads = ("seed", "n_threads", "torch_threads")
+    assert side["seed"] == side["ppo_config"]["seed"] == seed
+    assert {k: v for k, v in side["ppo_config"].items() if k not in threads} == \
+        {k: v for k, v in ref["ppo_config"].items() if k not in threads}
+    ref_task = {**ref["task_config"], "randomization": {"rough_height_range_m": [0.0, 0.0],
+                                                         **ref["task_config"]["randomization"]}}
+    assert ref_task == side["task_config"] and not side["task_config"]["trajectory_prior"]
+    assert side["env_steps"] == ref["env_steps"] and len(side["git_commit"]) == 40
+    assert "final policy" in side["shipped_selection"] and len(side["final_metrics"]["per_freq"]) == 6

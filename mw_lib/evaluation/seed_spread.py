@@ -26,8 +26,18 @@ ROW_COLUMNS = ("seed", "freq_hz_cmd", "freq_hz_measured", "deviation_mean_hz", "
                "speed_mps", "fell")
 
 
-def seed_rows(folders: dict, seconds: float = 20.0, warmup_s: float = 3.0, progress: bool = True):
-    """Frequency tracking at the paper's six frequencies for every {seed: policy folder}."""
+def seed_folders(base, seeds=(1, 2, 3)) -> dict:
+    """{seed: folder} of a recipe's shipped seeds that exist: seed 1 is `base` itself
+    (e.g. results/checkpoints/low_level_plain), seed S its sibling `base`_sS."""
+    base = Path(base)
+    folders = {s: base if s == 1 else base.with_name(f"{base.name}_s{s}") for s in seeds}
+    return {s: d for s, d in folders.items() if (d / "policy.zip").exists()}
+
+
+def seed_rows(folders: dict, seconds: float = 20.0, warmup_s: float = 3.0, progress: bool = True,
+              recipe: str | None = None):
+    """Frequency tracking at the paper's six frequencies for every {seed: policy folder};
+    `recipe` names the recipe in a first column (to compare recipes in one table)."""
     import pandas as pd
     from tqdm.auto import tqdm
 
@@ -39,20 +49,27 @@ def seed_rows(folders: dict, seconds: float = 20.0, warmup_s: float = 3.0, progr
         policy = LowLevelPolicy.load(Path(folder))
         ev = evaluate_frequency_tracking(policy, seconds=seconds, warmup_s=warmup_s, with_traces=False)
         rows += [{"seed": int(seed), **{k: r[k] for k in ROW_COLUMNS[1:]}} for r in ev["per_freq"]]
-    return pd.DataFrame(rows, columns=list(ROW_COLUMNS))
+    table = pd.DataFrame(rows, columns=list(ROW_COLUMNS))
+    if recipe is not None:
+        table.insert(0, "recipe", recipe)
+    return table
 
 
 def seed_summary(rows):
-    """Per seed: worst |mean deviation|, largest variance, falls, and whether the paper's
+    """Per seed (per recipe and seed when `rows` has a recipe column, recipes in their order of
+    appearance): worst |mean deviation|, largest variance, falls, and whether the paper's
     bounds hold at every frequency (`meets_paper_bounds`)."""
     import pandas as pd
 
+    keys = ["recipe", "seed"] if "recipe" in rows.columns else ["seed"]
     out = []
-    for seed, sel in rows.groupby("seed", sort=True):
+    for key, sel in rows.groupby(keys, sort=False):
+        key = key if isinstance(key, tuple) else (key,)
         dev = sel["deviation_mean_hz"].abs()
         worst = sel.loc[dev.idxmax()]
         falls = int(sel["fell"].sum())
-        out.append({"seed": int(seed), "max_abs_deviation_hz": float(dev.max()),
+        out.append({**({"recipe": key[0]} if len(keys) == 2 else {}),
+                    "seed": int(key[-1]), "max_abs_deviation_hz": float(dev.max()),
                     "at_freq_hz": float(worst["freq_hz_cmd"]),
                     "max_deviation_var": float(sel["deviation_var"].max()), "falls": falls,
                     "freqs_within_bounds": int(((dev < FREQ_DEV_MEAN_HZ)
