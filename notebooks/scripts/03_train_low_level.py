@@ -212,13 +212,18 @@ run_table.to_csv(table_dir / "training_throughput_runs.csv", index=False)
 run_table
 
 # %% [markdown]
-# ## The recipe or the seed? The fast path with seeds 1-3
+# ## The recipe or the seed? Seeds 1-3 of the fast path and of the plain variant
 #
 # One seed cannot tell whether the fast path's extra steps at 1.5 Hz belong to the recipe or to
 # seed 1. The same 128 x 64 recipe (8 M steps, checkpoints every 2 M, the checkpoint chosen on the
 # validation frequencies) was trained with seeds 2 and 3 (`python -m mw_lib train-low --out
 # runs/low_level_prior_128x64_8M_sS --total-steps 8000000 --seed S --n-envs 128 --n-steps 64`,
 # then `select_checkpoint` and `ship_checkpoint`; `results/checkpoints/low_level_sim_128x64_sS/`).
+# The plain joint-target variant (the paper's action space, no gait prior) was trained with seeds
+# 2 and 3 by its own fixed recipe (3 M steps at 32 x 256, the final policy shipped, as for seed 1;
+# the command is in each `results/checkpoints/low_level_plain_sS/policy.json`). The two recipes
+# differ in budget and rollout shape, so the table compares how each recipe's seeds spread, not
+# the prior against the plain variant at an equal budget.
 # Each shipped seed is measured once by the paper's frequency-tracking protocol (the six test
 # frequencies, 20 s each, as notebook 04; `mw_lib.evaluation.seed_spread`), and the learning
 # curves are drawn with their spread. A seed missing from `results/` is skipped.
@@ -226,29 +231,34 @@ run_table
 # %%
 from mw_lib.evaluation import seed_spread
 
-seed_dirs = {1: LOW_LEVEL_FAST_PATH_DIR, **{s: LOW_LEVEL_FAST_PATH_DIR.with_name(f"{LOW_LEVEL_FAST_PATH_DIR.name}_s{s}")
-                                             for s in (2, 3)}}
-seed_dirs = {s: d for s, d in seed_dirs.items() if (d / "policy.zip").exists()}
-print("seeds shipped:", sorted(seed_dirs))
-seed_table = seed_spread.seed_rows(seed_dirs, seconds=8.0 if SMOKE else 20.0, warmup_s=3.0)
+recipes = {"prior, fast path (128 x 64, 8 M)": seed_spread.seed_folders(LOW_LEVEL_FAST_PATH_DIR),
+           "plain joint targets (32 x 256, 3 M)": seed_spread.seed_folders(LOW_LEVEL_PLAIN_DIR)}
+print({name: sorted(d) for name, d in recipes.items()}, "seeds shipped")
+seed_table = pd.concat([seed_spread.seed_rows(d, seconds=8.0 if SMOKE else 20.0, warmup_s=3.0, recipe=name)
+                        for name, d in recipes.items()], ignore_index=True)
 seed_sum = seed_spread.seed_summary(seed_table)
-seed_sidecars = {s: json.loads((d / "policy.json").read_text()) for s, d in seed_dirs.items()}
-seed_sum["env_steps"] = [int(seed_sidecars[s]["env_steps"]) for s in seed_sum.seed]
-seed_sum["wall_min"] = [round(seed_sidecars[s]["wall_time_s"] / 60, 1) for s in seed_sum.seed]
+seed_sidecars = {(name, s): json.loads((d / "policy.json").read_text())
+                 for name, dirs in recipes.items() for s, d in dirs.items()}
+seed_sum["env_steps"] = [int(seed_sidecars[k]["env_steps"]) for k in zip(seed_sum.recipe, seed_sum.seed)]
+seed_sum["wall_min"] = [round(seed_sidecars[k]["wall_time_s"] / 60, 1) for k in zip(seed_sum.recipe, seed_sum.seed)]
 seed_table.to_csv(table_dir / "low_level_seeds.csv", index=False)
+by_freq = seed_table.pivot_table(index="freq_hz_cmd", columns=["recipe", "seed"], values="deviation_mean_hz",
+                                 sort=False)
+by_freq.columns = [f"{r}, seed {s}" for r, s in by_freq.columns]
 (table_dir / "low_level_seeds.md").write_text(
-    "The fast-path recipe (128 x 64, 8 M steps, checkpoint chosen on the validation frequencies) per seed, "
-    "measured at the paper's six frequencies (v = 0.8 m/s, 20 s, the first 3 s left out; notebook 03).\n\n"
-    + seed_sum.to_markdown(index=False, floatfmt=".3f") + "\n\n"
-    + seed_table.pivot(index="freq_hz_cmd", columns="seed", values="deviation_mean_hz").add_prefix("mean deviation (Hz), seed ")
-    .to_markdown(floatfmt=".3f") + "\n")
+    "Low-level recipes per seed (the fast path: 128 x 64, 8 M steps, checkpoint chosen on the validation "
+    "frequencies; the plain joint-target variant: 32 x 256, 3 M steps, final policy), measured at the paper's "
+    "six frequencies (v = 0.8 m/s, 20 s, the first 3 s left out; notebook 03).\n\n"
+    + seed_sum.to_markdown(index=False, floatfmt=".3f") + "\n\nMean deviation (Hz) per frequency:\n\n"
+    + by_freq.to_markdown(floatfmt=".3f") + "\n")
 display(seed_sum)
-display(seed_table.pivot(index="freq_hz_cmd", columns="seed", values="deviation_mean_hz").round(3))
+display(by_freq.round(3))
 
 # %%
-curves = seed_spread.learning_curves(seed_dirs)
 fig, ax = plt.subplots(figsize=(7, 3.6))
-low_level_plots.seed_learning_curves(curves, ax=ax, label="fast path (128 x 64)")
+for (name, dirs), colour in zip(recipes.items(), ("tab:blue", "tab:orange")):
+    if dirs:
+        low_level_plots.seed_learning_curves(seed_spread.learning_curves(dirs), ax=ax, label=name, color=colour)
 plt.tight_layout()
 plt.savefig(FIG_DIR / "low_level_seed_spread.png", dpi=120)
 plt.show()
@@ -299,7 +309,7 @@ if "selection" in sidecar:
 else:
     print("- No checkpoint selection in this sidecar (a single-stage run).")
 for r in seed_sum.itertuples():
-    print(f"- Fast path, seed {r.seed}: worst |mean deviation| {r.max_abs_deviation_hz:.3f} Hz at {r.at_freq_hz:g} Hz, "
+    print(f"- {r.recipe}, seed {r.seed}: worst |mean deviation| {r.max_abs_deviation_hz:.3f} Hz at {r.at_freq_hz:g} Hz, "
           f"largest variance {r.max_deviation_var:.4f}, {r.falls} falls; the paper's bounds hold at "
           f"{r.freqs_within_bounds} of {r.n_freqs} frequencies.")
 if len(final):
