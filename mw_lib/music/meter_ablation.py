@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from mw_lib.music.meter import RATIOS
+
 MARGINS = (0.0, 0.5, 1.0, 2.0)
 PRIOR_WEIGHTS = (0.0, 0.5, 1.0, 2.0)
 PRIOR_CENTRES_BPM = (100.0, 120.0)
@@ -75,15 +77,11 @@ def raw_weights(chooser) -> np.ndarray:
 # shipped level undoes. `level_rows` measures, before any refit, whether adding them raises the
 # ceiling (the best candidate's F, an oracle no chooser reaches) and what the shipped chooser,
 # whose features include the ratio, makes of them unrefit.
-EXTENDED_RATIOS = tuple(sorted((1 / 3, 1 / 2, 2 / 3, 3 / 4, 1.0, 4 / 3, 3 / 2, 2.0, 3.0)))
-LEVEL_SETS = {"shipped levels (meter.RATIOS)": None, "with 3:4 and 4:3": EXTENDED_RATIOS}
+EXTENDED_RATIOS = tuple(sorted(RATIOS + (3 / 4, 4 / 3)))
+LEVEL_SETS = {"shipped levels (meter.RATIOS)": RATIOS, "with 3:4 and 4:3": EXTENDED_RATIOS}
 
 
 def _within(cands: list[dict], ratios) -> list[dict]:
-    if ratios is None:
-        from mw_lib.music.meter import RATIOS
-
-        ratios = RATIOS
     return [c for c in cands if any(abs(c["ratio"] - r) < 1e-9 for r in ratios)]
 
 
