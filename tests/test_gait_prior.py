@@ -43,6 +43,20 @@ def test_stroke_carries_the_trunk_at_the_commanded_speed():
     assert gp.stroke_length(0.8, 1.0) == gp.MAX_STROKE
 
 
+def test_a_longer_stroke_limit_lets_the_prior_carry_the_command_at_lower_frequencies():
+    # 0.8 m/s at 1.5 Hz needs L = 0.8 / 3 = 0.267 m: the default limit (0.24 m) clips it.
+    assert gp.stroke_length(0.8, 1.5) == gp.MAX_STROKE < 0.8 / 3
+    np.testing.assert_allclose(gp.stroke_length(0.8, 1.5, max_stroke=0.32), 0.8 / 3)
+    assert gp.stroke_length(0.8, 1.0, max_stroke=0.32) == 0.32
+    phi = np.array([[0.0, np.pi, 0.0, np.pi]])  # swing start (foot back) for legs 0 and 2
+    short = gp.joint_targets(phi, np.array([0.8]), np.array([1.5]), np.array([False]))
+    long = gp.joint_targets(phi, np.array([0.8]), np.array([1.5]), np.array([False]), max_stroke=0.32)
+    same = gp.joint_targets(phi, np.array([0.8]), np.array([3.0]), np.array([False]), max_stroke=0.32)
+    assert not np.allclose(short, long)
+    # At 3 Hz (L = 0.133 m) neither limit binds: the targets are those of the default prior.
+    np.testing.assert_allclose(same, gp.joint_targets(phi, np.array([0.8]), np.array([3.0]), np.array([False])))
+
+
 def test_stand_mode_holds_the_default_pose_and_walk_stance_doubles_the_load_offsets():
     phi = np.full((1, 4), 1.5 * np.pi)
     stand = gp.joint_targets(phi, np.array([0.0]), np.array([2.0]), np.array([True]))

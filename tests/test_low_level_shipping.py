@@ -55,3 +55,25 @@ def test_the_final_policy_ships_whole_and_still_records_its_selection(run_dir, t
     assert side["selection"]["validation_freqs_hz"] == list(ll.VALIDATION_FREQS_HZ)
     assert side["command"].endswith("# then ship the final policy")
     assert (dest / "policy.zip").read_bytes() == b"zip of run"
+
+
+def test_the_sidecar_records_the_frequencies_that_chose_the_checkpoint(run_dir, tmp_path):
+    sel = selection(run_dir, "checkpoint")
+    freqs = ll.VALIDATION_FREQS_SLOW_BAND_HZ
+    dest = ll.ship_checkpoint(run_dir, run_dir / "checkpoints" / "step_000000200", tmp_path / "out",
+                              sel, validation_freqs_hz=freqs)
+    side = json.loads((dest / "policy.json").read_text())
+    assert side["selection"]["validation_freqs_hz"] == [1.25, 1.4, 1.6, 1.75, 2.25, 2.75, 3.25, 3.75]
+    # No test frequency (1.5, 2.0, ..., 4.0 Hz) is a validation frequency.
+    from mw_lib.paper import TEST_FREQS_HZ
+
+    assert not set(freqs) & set(TEST_FREQS_HZ) and set(ll.VALIDATION_FREQS_HZ) < set(freqs)
+
+
+def test_a_recipe_with_a_swing_contact_cost_changes_that_scale_alone():
+    default = ll.LowLevelRecipe().task_config()
+    assert default == ll.TaskConfig()
+    task = ll.LowLevelRecipe(swing_contact=-2.0).task_config()
+    assert task.reward.swing_contact == -2.0
+    assert ll.dataclasses.replace(task.reward, swing_contact=default.reward.swing_contact) == default.reward
+    assert ll.dataclasses.replace(task, reward=default.reward) == default

@@ -100,6 +100,18 @@ def test_commands_are_drawn_over_the_configured_ranges():
     assert np.all((f >= 1.0) & (f <= 4.0)) and f.min() < 1.2 and f.max() > 3.8
 
 
+def test_log_frequency_sampling_draws_uniformly_in_log_f():
+    cfg = dataclasses.replace(QUIET, stand_probability=0.0, freq_sampling="log")
+    env = pt.BatchedPhaseTracking(4000, cfg, seed=0)
+    env.core.sample_commands(np.arange(4000))
+    f = env.core.freq_hz
+    assert np.all((f >= 1.0) & (f <= 4.0))
+    # Uniform in log f over [1, 4]: half the draws below 2 Hz (uniform in f: a third).
+    assert abs(np.mean(f < 2.0) - 0.5) < 0.03
+    with pytest.raises(ValueError, match="freq_sampling"):
+        dataclasses.replace(QUIET, freq_sampling="loguniform")
+
+
 def test_action_latency_delays_the_new_targets_by_whole_physics_steps():
     core = pt.PhaseTrackingCore(2, QUIET, None, np.random.default_rng(0))
     core.latency_substeps[:] = [0, 3]

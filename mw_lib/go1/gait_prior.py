@@ -38,9 +38,9 @@ STANCE_LOAD_GAIN = 2.0
 SWING_LOAD_GAIN = 0.5
 
 
-def stroke_length(vx_cmd, freq_hz):
-    """Returns the fore-aft stroke L = v_x / (2 f) (m), clipped to [0, MAX_STROKE]."""
-    return np.clip(np.asarray(vx_cmd, float) / (2.0 * np.asarray(freq_hz, float)), 0.0, MAX_STROKE)
+def stroke_length(vx_cmd, freq_hz, max_stroke=MAX_STROKE):
+    """Returns the fore-aft stroke L = v_x / (2 f) (m), clipped to [0, max_stroke] (m)."""
+    return np.clip(np.asarray(vx_cmd, float) / (2.0 * np.asarray(freq_hz, float)), 0.0, max_stroke)
 
 
 def foot_targets(phi, stroke, swing_height):
@@ -74,7 +74,7 @@ def leg_inverse_kinematics(x, z):
     return gamma - 0.5 * knee, knee
 
 
-def joint_targets(phi, vx_cmd, freq_hz, stand):
+def joint_targets(phi, vx_cmd, freq_hz, stand, max_stroke=MAX_STROKE):
     """Returns the prior's 12 joint targets (..., 12) in the paper's leg order.
 
     Args:
@@ -82,9 +82,10 @@ def joint_targets(phi, vx_cmd, freq_hz, stand):
       vx_cmd: forward velocity command (...,), m/s.
       freq_hz: commanded stepping frequency (...,), Hz.
       stand: stand-mode flags (...,): the feet stay at the home pose.
+      max_stroke: longest stroke (m); below v_x / (2 max_stroke) Hz the prior walks slower than v_x.
     """
     stand = np.asarray(stand, bool)
-    stroke = np.where(stand, 0.0, stroke_length(vx_cmd, freq_hz))
+    stroke = np.where(stand, 0.0, stroke_length(vx_cmd, freq_hz, max_stroke))
     height = np.where(stand, 0.0, SWING_HEIGHT)
     x, z = foot_targets(phi, stroke, height)
     hip, knee = leg_inverse_kinematics(x, z)

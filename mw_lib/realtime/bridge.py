@@ -192,7 +192,7 @@ def joint_command(t_s: float, action, phi, vx_cmd: float, freq_hz: float, task_c
     stand = bool(osc.is_stand(vx_cmd))
     if task_config.trajectory_prior:
         base = gait_prior.joint_targets(phi[None], np.array([vx_cmd]), np.array([freq_hz]),
-                                        np.array([stand]))[0]
+                                        np.array([stand]), task_config.prior_max_stroke_m)[0]
     else:
         base = c.DEFAULT_JOINT_POSE
     scale = np.tile(np.asarray(task_config.action_scale, float), c.N_LEGS)

@@ -138,6 +138,10 @@ def world_to_base(quat: np.ndarray, vec: np.ndarray) -> np.ndarray:
     return np.einsum("...ji,...j->...i", r, vec)
 
 
+# How `TaskConfig.freq_sampling` draws the frequency command.
+FREQ_SAMPLINGS = ("uniform", "log")
+
+
 @dataclasses.dataclass(frozen=True)
 class TaskConfig:
     """Configuration of the phase-tracking task (commands, action, reward, termination, DR)."""
@@ -154,12 +158,16 @@ class TaskConfig:
     """range of the walking forward-velocity command (m/s)"""
     freq_range_hz: tuple = (osc.FREQ_MIN_HZ, osc.FREQ_MAX_HZ)
     """range of the stepping-frequency command (Hz), drawn independently of the velocity"""
+    freq_sampling: str = "uniform"
+    """how f is drawn in that range: 'uniform' in Hz, or 'log' (uniform in log f: more slow gaits)"""
     stand_probability: float = 0.1
     """probability that a command is 'stand' (v_x = 0: the oscillators' stand mode)"""
     command_resample_s: float = 5.0
     """commands are redrawn this often within an episode (s)"""
     trajectory_prior: bool = True
     """add the phase-driven foot-trajectory prior (mw_lib.go1.gait_prior) under the policy's residual"""
+    prior_max_stroke_m: float = gait_prior.MAX_STROKE
+    """longest fore-aft stroke of the prior (m): it walks at v_x down to v_x / (2 this) Hz"""
     action_scale: tuple = (0.15, 0.4, 0.4)
     """rad per unit action for (abduction, hip, knee); the action is clipped to [-1, 1]"""
     grf_source: str = "sim"
@@ -178,6 +186,8 @@ class TaskConfig:
     """domain randomization"""
 
     def __post_init__(self):
+        if self.freq_sampling not in FREQ_SAMPLINGS:
+            raise ValueError(f"freq_sampling must be one of {FREQ_SAMPLINGS}, got {self.freq_sampling!r}")
         if self.grf_source not in osc.GRF_SOURCES:
             raise ValueError(f"grf_source must be one of {osc.GRF_SOURCES}, got {self.grf_source!r}")
 
@@ -267,7 +277,10 @@ class PhaseTrackingCore:
         k = len(idx)
         stand = self.random.random(k) < cfg.stand_probability
         self.vx_cmd[idx] = np.where(stand, 0.0, self.random.uniform(*cfg.vx_range_mps, k))
-        self.freq_hz[idx] = self.random.uniform(*cfg.freq_range_hz, k)
+        if cfg.freq_sampling == "log":
+            self.freq_hz[idx] = np.exp(self.random.uniform(*np.log(cfg.freq_range_hz), k))
+        else:
+            self.freq_hz[idx] = self.random.uniform(*cfg.freq_range_hz, k)
         self.next_resample[idx] = self.steps[idx] + self._resample_steps
 
     def set_commands(self, idx, vx_mps, freq_hz) -> None:
@@ -313,7 +326,8 @@ class PhaseTrackingCore:
             raise ObservationError(f"expected actions of shape {(self.n, ACTION_SIZE)}, got {action.shape}")
         action = np.clip(action, -1.0, 1.0)
         if self.config.trajectory_prior:
-            base_targets = gait_prior.joint_targets(self.phi, self.vx_cmd, self.freq_hz, self.stand)
+            base_targets = gait_prior.joint_targets(self.phi, self.vx_cmd, self.freq_hz, self.stand,
+                                                    self.config.prior_max_stroke_m)
         else:
             base_targets = np.broadcast_to(c.DEFAULT_JOINT_POSE, (self.n, c.N_JOINTS))
         self.last_action = action

@@ -266,6 +266,10 @@ def ship(run_dir, dest) -> Path:
 # Frequencies (Hz) of checkpoint selection: between the paper's test frequencies (1.5, 2.0, ...,
 # 4.0 Hz), so that the test protocol of notebook 04 is not the selection criterion.
 VALIDATION_FREQS_HZ = (1.25, 1.75, 2.25, 2.75, 3.25, 3.75)
+# The same with 1.4 and 1.6 Hz added: seeds 2-3 of the fast path and seed 3 of the plain variant
+# put the RF foot down again early in swing (phase ~1 rad) at 1.4-1.6 Hz, an extra step that
+# 1.25 and 1.75 Hz did not show (their selections could not see it). Still not a test frequency.
+VALIDATION_FREQS_SLOW_BAND_HZ = (1.25, 1.4, 1.6, 1.75, 2.25, 2.75, 3.25, 3.75)
 
 
 def training_command(out_dir, ppo_cfg: PPOConfig, task_cfg: TaskConfig, init_from=None) -> str:
@@ -284,14 +288,15 @@ def training_command(out_dir, ppo_cfg: PPOConfig, task_cfg: TaskConfig, init_fro
     return " ".join(parts)
 
 
-def validation_score(policy, seconds: float = 12.0) -> dict:
-    """Returns the selection metrics of a policy at the validation frequencies (v = 0.8 m/s).
+def validation_score(policy, seconds: float = 12.0, freqs_hz=VALIDATION_FREQS_HZ) -> dict:
+    """Returns the selection metrics of a policy at the validation frequencies `freqs_hz` (Hz,
+    v = 0.8 m/s).
 
     `score` = max |mean deviation| (Hz) + 1 per fall + |speed - 0.8| summed (lower is better).
     """
     from mw_lib.evaluation.frequency_tracking import evaluate_frequency_tracking
 
-    rows = evaluate_frequency_tracking(policy, VALIDATION_FREQS_HZ, seconds=seconds, warmup_s=3.0,
+    rows = evaluate_frequency_tracking(policy, tuple(freqs_hz), seconds=seconds, warmup_s=3.0,
                                        with_traces=False)["per_freq"]
     worst_dev = max(abs(r["deviation_mean_hz"]) for r in rows)
     falls = sum(r["fell"] for r in rows)
@@ -300,8 +305,10 @@ def validation_score(policy, seconds: float = 12.0) -> dict:
             "falls": falls, "speed_error_sum_mps": speed_err, "per_freq": rows}
 
 
-def select_checkpoint(run_dir, task_cfg: TaskConfig = TaskConfig()) -> list:
-    """Scores the run's periodic checkpoints and its final policy on the validation frequencies.
+def select_checkpoint(run_dir, task_cfg: TaskConfig = TaskConfig(),
+                      freqs_hz=VALIDATION_FREQS_HZ) -> list:
+    """Scores the run's periodic checkpoints and its final policy on the validation frequencies
+    `freqs_hz` (Hz).
 
     Returns rows sorted best first: {'folder', 'env_steps', 'score', ...}.
     """
@@ -317,7 +324,8 @@ def select_checkpoint(run_dir, task_cfg: TaskConfig = TaskConfig()) -> list:
         policy = LowLevelPolicy.load(folder, task_config=task_cfg)
         if steps is None:
             steps = int(policy.sidecar.get("env_steps", -1)) if hasattr(policy, "sidecar") else -1
-        rows.append({"folder": str(folder), "env_steps": steps, **validation_score(policy)})
+        rows.append({"folder": str(folder), "env_steps": steps,
+                     **validation_score(policy, freqs_hz=freqs_hz)})
     return sorted(rows, key=lambda r: r["score"])
 
 
@@ -325,11 +333,13 @@ def select_checkpoint(run_dir, task_cfg: TaskConfig = TaskConfig()) -> list:
 FINAL_POLICY = "final policy"
 
 
-def ship_checkpoint(run_dir, checkpoint_folder, dest, selection: list) -> Path:
+def ship_checkpoint(run_dir, checkpoint_folder, dest, selection: list,
+                    validation_freqs_hz=VALIDATION_FREQS_HZ) -> Path:
     """Ships a selected periodic checkpoint of a finished run with a sidecar of its own.
 
     The sidecar is the run's (config, seed, commit, command) with the checkpoint's env steps and
-    the wall time up to it (from the training log), and the selection table that chose it. When
+    the wall time up to it (from the training log), and the selection table that chose it (at
+    `validation_freqs_hz`, those `select_checkpoint` was given). When
     the run folder itself (its final policy) is chosen, the run is shipped whole (`ship`) and
     its sidecar gets the selection table too (`selected_checkpoint` FINAL_POLICY).
     """
@@ -341,7 +351,7 @@ def ship_checkpoint(run_dir, checkpoint_folder, dest, selection: list) -> Path:
     run_sidecar = json.loads((run_dir / "policy.json").read_text())
     selection_record = {
         "criterion": "validation_score at VALIDATION_FREQS_HZ (mw_lib.training.low_level)",
-        "validation_freqs_hz": list(VALIDATION_FREQS_HZ),
+        "validation_freqs_hz": [float(f) for f in validation_freqs_hz],
         "candidates": [{k: r[k] for k in ("folder", "env_steps", "score", "max_abs_deviation_hz",
                                           "falls", "speed_error_sum_mps")} for r in selection]}
     if checkpoint_folder.resolve() == run_dir.resolve():
@@ -387,6 +397,18 @@ class LowLevelRecipe:
     """robots simulated in parallel"""
     n_steps: int = 256
     """steps per robot per rollout"""
+    swing_contact: float = 0.0
+    """scale of the swing-contact cost (`RewardConfig.swing_contact`; 0: the task's default reward)"""
+    validation_freqs_hz: tuple = VALIDATION_FREQS_HZ
+    """frequencies (Hz) at which `select_checkpoint` scores the checkpoints"""
+
+    def task_config(self) -> TaskConfig:
+        """Returns the task the recipe trains on: the default one, with its swing-contact cost."""
+        task = TaskConfig()
+        if self.swing_contact == task.reward.swing_contact:
+            return task
+        return dataclasses.replace(task, reward=dataclasses.replace(task.reward,
+                                                                    swing_contact=self.swing_contact))
 
 
 def train_recipe(recipe: LowLevelRecipe, runs_dir, dest, progress_bar: bool = True) -> dict:
@@ -397,11 +419,11 @@ def train_recipe(recipe: LowLevelRecipe, runs_dir, dest, progress_bar: bool = Tr
     without looking at the test protocol. Returns the shipped sidecar.
     """
     run_dir = Path(runs_dir) / f"low_level_prior_s{recipe.seed}"
-    task = TaskConfig()
+    task = recipe.task_config()
     train_low_level(PPOConfig(total_steps=recipe.total_steps, seed=recipe.seed,
                               n_envs=recipe.n_envs, n_steps=recipe.n_steps,
                               progress_bar=progress_bar), task, run_dir)
-    selection = select_checkpoint(run_dir, task)
+    selection = select_checkpoint(run_dir, task, freqs_hz=recipe.validation_freqs_hz)
     return finish_shipping(run_dir, Path(selection[0]["folder"]), dest, selection, recipe)
 
 
@@ -411,7 +433,8 @@ def finish_shipping(run_dir, chosen, dest, selection, recipe: LowLevelRecipe,
     from mw_lib.evaluation.frequency_tracking import evaluate_frequency_tracking
     from mw_lib.policies.low_level import LowLevelPolicy
 
-    dest = ship_checkpoint(run_dir, chosen, dest, selection)
+    dest = ship_checkpoint(run_dir, chosen, dest, selection,
+                           validation_freqs_hz=recipe.validation_freqs_hz)
     sidecar = json.loads((dest / "policy.json").read_text())
     if run_commit is not None:
         sidecar["git_commit"] = run_commit
