@@ -56,3 +56,16 @@ def test_select_low_refuses_bad_candidates_and_sets(tmp_path, capsys):
         assert needle in capsys.readouterr().err
     # Nothing was scored, so no table was written.
     assert not (tmp_path / "t.md").exists()
+
+
+def test_a_probe_is_named_by_the_flags_that_change_its_recipe():
+    from mw_lib.training.low_level_selection import recipe_changes
+
+    cmd = ("python -m mw_lib train-low --out runs/x --total-steps 8000000 --seed 2 --n-threads 1 "
+           "--torch-threads 1 --no-progress-bar --prior-max-stroke-m 0.32 --freq-sampling log"
+           "  # then ship checkpoints/step_000004000000")
+    assert recipe_changes({"command": cmd}) == "--prior-max-stroke-m 0.32 --freq-sampling log"
+    assert recipe_changes({"command": "python -m mw_lib train-low --out runs/y --seed 3"}) == ""
+    assert recipe_changes({"command": "python -m mw_lib train-low --out r --total-steps 3000000"}) \
+        == "--total-steps 3000000"
+    assert recipe_changes({"command": "python -m mw_lib.train --out r --n-envs 128"}) == "--n-envs 128"

@@ -129,3 +129,58 @@ def ship_candidate(folder, dest, selection: dict, table: str) -> Path:
         "candidates": [{k: v for k, v in r.items()} for r in selection["rows"]]}
     (dest / "policy.json").write_text(json.dumps(sidecar, indent=2, default=float))
     return dest
+
+
+# -- probes: recipe changes scored on validation frequencies only ---------------------------------
+# Columns of `probe_rows` before the per-frequency deviations.
+PROBE_COLUMNS = ("probe", "changes", "seed", "best_checkpoint", "env_steps", "score",
+                 "max_abs_deviation_hz", "falls", "speed_min_mps", "n_checkpoints")
+
+
+def recipe_changes(sidecar: dict) -> str:
+    """The flags of a run's recorded command that change the recipe: every one but --out, --seed,
+    the thread counts, the progress bar (those do not change what is learned) and --total-steps
+    8000000 (the recipe's budget); '' for none."""
+    import shlex
+
+    words = shlex.split(sidecar["command"].split("  #")[0])
+    # After the entry point (`python -m mw_lib train-low`, or an older module's).
+    words = words[next((i for i, w in enumerate(words) if w.startswith("--")), len(words)):]
+    if "--total-steps" in words and words[words.index("--total-steps") + 1] == "8000000":
+        del words[words.index("--total-steps"):words.index("--total-steps") + 2]
+    skip = {"--out": 1, "--seed": 1, "--n-threads": 1, "--torch-threads": 1, "--no-progress-bar": 0}
+    kept, i = [], 0
+    while i < len(words):
+        if words[i] in skip:
+            i += 1 + skip[words[i]]
+            continue
+        kept.append(words[i])
+        i += 1
+    return " ".join(kept)
+
+
+def probe_rows(runs: dict, freqs_hz=None, progress: bool = True) -> list:
+    """Scores every checkpoint (and the final policy) of each run {probe name: run folder} at the
+    validation frequencies `freqs_hz` (default `low_level.VALIDATION_FREQS_SLOW_BAND_HZ`) and
+    returns one row per run, its best checkpoint by `low_level.validation_score`'s score: the
+    PROBE_COLUMNS and 'dev_<f>' (mean deviation, Hz) per frequency. Validation data only."""
+    from tqdm.auto import tqdm
+
+    from mw_lib.policies.low_level import task_config_from_dict
+    from mw_lib.training import low_level as ll
+
+    freqs_hz = ll.VALIDATION_FREQS_SLOW_BAND_HZ if freqs_hz is None else tuple(freqs_hz)
+    out = []
+    for name, run in tqdm(runs.items(), desc="probes", disable=not progress):
+        sidecar = json.loads((Path(run) / "policy.json").read_text())
+        scored = ll.select_checkpoint(run, task_config_from_dict(sidecar["task_config"]), freqs_hz=freqs_hz)
+        best = scored[0]
+        out.append({"probe": name, "changes": recipe_changes(sidecar), "seed": int(sidecar["seed"]),
+                    "best_checkpoint": Path(best["folder"]).name if best["folder"] != str(run) else "final",
+                    "env_steps": int(best["env_steps"]), "score": float(best["score"]),
+                    "max_abs_deviation_hz": float(best["max_abs_deviation_hz"]),
+                    "falls": int(best["falls"]),
+                    "speed_min_mps": float(min(r["speed_mps"] for r in best["per_freq"])),
+                    "n_checkpoints": len(scored),
+                    **{f"dev_{r['freq_hz_cmd']:g}": float(r["deviation_mean_hz"]) for r in best["per_freq"]}})
+    return out
