@@ -70,10 +70,21 @@ def test_the_sidecar_records_the_frequencies_that_chose_the_checkpoint(run_dir, 
     assert not set(freqs) & set(TEST_FREQS_HZ) and set(ll.VALIDATION_FREQS_HZ) < set(freqs)
 
 
-def test_a_recipe_with_a_swing_contact_cost_changes_that_scale_alone():
-    default = ll.LowLevelRecipe().task_config()
-    assert default == ll.TaskConfig()
-    task = ll.LowLevelRecipe(swing_contact=-2.0).task_config()
-    assert task.reward.swing_contact == -2.0
-    assert ll.dataclasses.replace(task.reward, swing_contact=default.reward.swing_contact) == default.reward
-    assert ll.dataclasses.replace(task, reward=default.reward) == default
+def test_a_recipe_changes_the_task_in_its_frequency_draws_and_stroke_limit_alone():
+    assert ll.LowLevelRecipe().task_config() == ll.TaskConfig()
+    task = ll.LowLevelRecipe(freq_sampling="log", prior_max_stroke_m=0.32).task_config()
+    assert (task.freq_sampling, task.prior_max_stroke_m) == ("log", 0.32)
+    assert ll.dataclasses.replace(task, freq_sampling="uniform", prior_max_stroke_m=0.24) == ll.TaskConfig()
+
+
+def test_shipping_a_run_of_another_recipe_is_refused(run_dir, tmp_path):
+    side = json.loads((run_dir / "policy.json").read_text())
+    side.update({"ppo_config": {"seed": 2, "total_steps": 400, "n_envs": 2, "n_steps": 100},
+                 "task_config": ll.config_to_dict(ll.TaskConfig())})
+    (run_dir / "policy.json").write_text(json.dumps(side))
+    recipe = ll.LowLevelRecipe(total_steps=400, seed=2, n_envs=2, n_steps=100, freq_sampling="log")
+    with pytest.raises(ValueError, match="task differs"):
+        ll.ship_run(run_dir, tmp_path / "out", recipe)
+    with pytest.raises(ValueError, match=r"\(2, 400, 2, 100\)"):
+        ll.ship_run(run_dir, tmp_path / "out", ll.LowLevelRecipe(total_steps=800, seed=2, n_envs=2, n_steps=100))
+    assert not (tmp_path / "out").exists()

@@ -20,8 +20,9 @@ LOW_LEVEL_DIRS = {
 LOW_LEVEL_PLAIN_DIR = CHECKPOINTS_DIR / "low_level_plain"
 # The same recipe on the fast training path (128 robots x 64 steps per rollout; notebook 03).
 LOW_LEVEL_FAST_PATH_DIR = CHECKPOINTS_DIR / "low_level_sim_128x64"
-# The fast path with a swing-contact cost (a foot on the ground in swing costs; notebook 03).
-LOW_LEVEL_SWING_CONTACT_DIR = CHECKPOINTS_DIR / "low_level_sim_swing_contact"
+# The fast path for slow gaits: log-uniform frequency draws and a 0.32-m prior stroke, checkpoints
+# chosen at the slow-band validation frequencies (`low_level.SLOW_GAIT_RECIPE`; notebook 03).
+LOW_LEVEL_SLOW_GAIT_DIR = CHECKPOINTS_DIR / "low_level_sim_slow_gait"
 
 
 def low_level_dir(grf: str = "sim") -> Path:

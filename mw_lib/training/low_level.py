@@ -397,18 +397,26 @@ class LowLevelRecipe:
     """robots simulated in parallel"""
     n_steps: int = 256
     """steps per robot per rollout"""
-    swing_contact: float = 0.0
-    """scale of the swing-contact cost (`RewardConfig.swing_contact`; 0: the task's default reward)"""
+    freq_sampling: str = "uniform"
+    """how the frequency command is drawn (`TaskConfig.freq_sampling`: 'uniform' or 'log')"""
+    prior_max_stroke_m: float = TaskConfig.prior_max_stroke_m
+    """longest stroke of the gait prior (m, `TaskConfig.prior_max_stroke_m`)"""
     validation_freqs_hz: tuple = VALIDATION_FREQS_HZ
     """frequencies (Hz) at which `select_checkpoint` scores the checkpoints"""
 
     def task_config(self) -> TaskConfig:
-        """Returns the task the recipe trains on: the default one, with its swing-contact cost."""
-        task = TaskConfig()
-        if self.swing_contact == task.reward.swing_contact:
-            return task
-        return dataclasses.replace(task, reward=dataclasses.replace(task.reward,
-                                                                    swing_contact=self.swing_contact))
+        """Returns the task the recipe trains on: the default one with the recipe's frequency
+        draws and stroke limit."""
+        return dataclasses.replace(TaskConfig(), freq_sampling=self.freq_sampling,
+                                   prior_max_stroke_m=self.prior_max_stroke_m)
+
+
+# The fast path retrained for slow gaits (issue 18; results/tables/low_level_probes.md): f drawn
+# uniformly in log f (more slow commands) and a prior stroke long enough for 0.8 m/s down to
+# 1.25 Hz, checkpoints scored at the slow-band validation frequencies. Seeds 1-3 ship as
+# results/checkpoints/low_level_sim_slow_gait[_sS]/ (notebook 03).
+SLOW_GAIT_RECIPE = LowLevelRecipe(n_envs=128, n_steps=64, freq_sampling="log", prior_max_stroke_m=0.32,
+                                  validation_freqs_hz=VALIDATION_FREQS_SLOW_BAND_HZ)
 
 
 def train_recipe(recipe: LowLevelRecipe, runs_dir, dest, progress_bar: bool = True) -> dict:
@@ -423,6 +431,23 @@ def train_recipe(recipe: LowLevelRecipe, runs_dir, dest, progress_bar: bool = Tr
     train_low_level(PPOConfig(total_steps=recipe.total_steps, seed=recipe.seed,
                               n_envs=recipe.n_envs, n_steps=recipe.n_steps,
                               progress_bar=progress_bar), task, run_dir)
+    return ship_run(run_dir, dest, recipe)
+
+
+def ship_run(run_dir, dest, recipe: LowLevelRecipe) -> dict:
+    """Scores a finished run of `recipe` (its checkpoints and final policy) at the recipe's
+    validation frequencies and ships the best to `dest` (`finish_shipping`: the test metrics are
+    measured once, after the choice). The run's sidecar must record the recipe's task and seed.
+    Returns the shipped sidecar."""
+    run_dir = Path(run_dir)
+    run_sidecar = json.loads((run_dir / "policy.json").read_text())
+    task = recipe.task_config()
+    ppo = run_sidecar["ppo_config"]
+    ran = (ppo["seed"], ppo["total_steps"], ppo["n_envs"], ppo["n_steps"])
+    if task_config_from_sidecar(run_sidecar) != task or ran != (recipe.seed, recipe.total_steps,
+                                                                recipe.n_envs, recipe.n_steps):
+        raise ValueError(f"{run_dir} was not trained with this recipe: its (seed, total_steps, n_envs, "
+                         f"n_steps) are {ran} and its task {'matches' if task_config_from_sidecar(run_sidecar) == task else 'differs'}")
     selection = select_checkpoint(run_dir, task, freqs_hz=recipe.validation_freqs_hz)
     return finish_shipping(run_dir, Path(selection[0]["folder"]), dest, selection, recipe)
 

@@ -58,7 +58,8 @@ from mw_lib import REPO_ROOT
 from mw_lib.plots import low_level as low_level_plots
 from mw_lib.policies.export import export_torchscript, load_torchscript
 from mw_lib.policies.low_level import LowLevelPolicy
-from mw_lib.policies.registry import LOW_LEVEL_DIRS, LOW_LEVEL_FAST_PATH_DIR, LOW_LEVEL_PLAIN_DIR
+from mw_lib.policies.registry import (LOW_LEVEL_DIRS, LOW_LEVEL_FAST_PATH_DIR, LOW_LEVEL_PLAIN_DIR,
+                                     LOW_LEVEL_SLOW_GAIT_DIR)
 from mw_lib.runner import output_dir, record_metrics
 from mw_lib.tasks.phase_tracking import TaskConfig
 from mw_lib.training.low_level import LowLevelRecipe, PPOConfig, ship, train_low_level, train_recipe
@@ -224,6 +225,19 @@ run_table
 # the command is in each `results/checkpoints/low_level_plain_sS/policy.json`). The two recipes
 # differ in budget and rollout shape, so the table compares how each recipe's seeds spread, not
 # the prior against the plain variant at an equal budget.
+#
+# **The slow-gait recipe.** All of these seeds put the RF foot down again early in swing (phase
+# about 1 rad) somewhere between 1.25 and 1.75 Hz, where the prior's stroke (at most 0.24 m) cannot
+# carry 0.8 m/s (it needs v / 2f = 0.27 m at 1.5 Hz) and only a sixth of the uniform draws fall.
+# Probed on seed 2 at validation frequencies only (`results/tables/low_level_probes.md`, 1.4 and
+# 1.6 Hz added to the validation set): a swing-contact cost made the extra step worse; a 0.32-m
+# stroke alone moved it to 2.75-3.25 Hz; the stroke with frequencies drawn uniformly in log f (as
+# many draws below 2 Hz as above) removed it. That recipe (`low_level.SLOW_GAIT_RECIPE`: `python -m
+# mw_lib train-low --out runs/slow_gait_sS --total-steps 8000000 --seed S --prior-max-stroke-m 0.32
+# --freq-sampling log`, then `low_level.ship_run`, which chooses the checkpoint at the slow-band
+# validation frequencies) was trained with seeds 1-3 and ships as
+# `results/checkpoints/low_level_sim_slow_gait[_sS]/`.
+#
 # Each shipped seed is measured once by the paper's frequency-tracking protocol (the six test
 # frequencies, 20 s each, as notebook 04; `mw_lib.evaluation.seed_spread`), and the learning
 # curves are drawn with their spread. A seed missing from `results/` is skipped.
@@ -232,7 +246,9 @@ run_table
 from mw_lib.evaluation import seed_spread
 
 recipes = {"prior, fast path (128 x 64, 8 M)": seed_spread.seed_folders(LOW_LEVEL_FAST_PATH_DIR),
-           "plain joint targets (32 x 256, 3 M)": seed_spread.seed_folders(LOW_LEVEL_PLAIN_DIR)}
+           "plain joint targets (32 x 256, 3 M)": seed_spread.seed_folders(LOW_LEVEL_PLAIN_DIR),
+           "prior, slow-gait recipe (128 x 64, 8 M)": seed_spread.seed_folders(LOW_LEVEL_SLOW_GAIT_DIR)}
+recipes = {name: dirs for name, dirs in recipes.items() if dirs}
 print({name: sorted(d) for name, d in recipes.items()}, "seeds shipped")
 seed_table = pd.concat([seed_spread.seed_rows(d, seconds=8.0 if SMOKE else 20.0, warmup_s=3.0, recipe=name)
                         for name, d in recipes.items()], ignore_index=True)
@@ -247,8 +263,10 @@ by_freq = seed_table.pivot_table(index="freq_hz_cmd", columns=["recipe", "seed"]
 by_freq.columns = [f"{r}, seed {s}" for r, s in by_freq.columns]
 (table_dir / "low_level_seeds.md").write_text(
     "Low-level recipes per seed (the fast path: 128 x 64, 8 M steps, checkpoint chosen on the validation "
-    "frequencies; the plain joint-target variant: 32 x 256, 3 M steps, final policy), measured at the paper's "
-    "six frequencies (v = 0.8 m/s, 20 s, the first 3 s left out; notebook 03).\n\n"
+    "frequencies; the plain joint-target variant: 32 x 256, 3 M steps, final policy; the slow-gait recipe: the "
+    "fast path with log-uniform frequency draws and a 0.32-m prior stroke, checkpoint chosen at the slow-band "
+    "validation frequencies), measured at the paper's six frequencies (v = 0.8 m/s, 20 s, the first 3 s left "
+    "out; notebook 03).\n\n"
     + seed_sum.to_markdown(index=False, floatfmt=".3f") + "\n\nMean deviation (Hz) per frequency:\n\n"
     + by_freq.to_markdown(floatfmt=".3f") + "\n")
 display(seed_sum)
@@ -256,7 +274,7 @@ display(by_freq.round(3))
 
 # %%
 fig, ax = plt.subplots(figsize=(7, 3.6))
-for (name, dirs), colour in zip(recipes.items(), ("tab:blue", "tab:orange")):
+for (name, dirs), colour in zip(recipes.items(), ("tab:blue", "tab:orange", "tab:green")):
     if dirs:
         low_level_plots.seed_learning_curves(seed_spread.learning_curves(dirs), ax=ax, label=name, color=colour)
 plt.tight_layout()
