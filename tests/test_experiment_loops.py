@@ -121,6 +121,17 @@ def test_frequency_tracking_by_source_on_one_frequency(sim_policy):
     assert traces["sim"]["grf"].shape == (1, round(5.0 / c.PHYSICS_TIMESTEP), 4)
 
 
+def test_oscillator_frequency_of_a_hand_made_phase_trace():
+    dt = 0.002
+    t = np.arange(0, 4.0, dt)
+    # 2 Hz, wrapped to [0, 2 pi) as the task records it: the unwrapped advance is what counts.
+    assert ft.oscillator_frequency(np.mod(2 * np.pi * 2.0 * t, 2 * np.pi), dt) == pytest.approx(2.0)
+    # A phase that dwells (half speed over half of each cycle) runs slower than its omega.
+    slow = np.mod(2 * np.pi * 3.0 * t - 0.3 * np.sin(2 * np.pi * 3.0 * t) - 2 * np.pi * 0.1 * t, 2 * np.pi)
+    assert ft.oscillator_frequency(slow, dt) == pytest.approx(2.9, abs=2e-3)
+    assert np.isnan(ft.oscillator_frequency([1.0], dt))
+
+
 def test_source_tracking_metrics_by_hand():
     table = pd.DataFrame({"grf_source": ["sim", "sim", "constant"], "deviation_mean_hz": [0.01, -0.03, 0.2],
                           "deviation_var": [0.001, 0.002, 0.05], "fell": [False, True, False]})

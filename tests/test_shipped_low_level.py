@@ -163,3 +163,42 @@ def test_plain_seed_runs_repeat_the_ablation_recipe_but_the_seed(seed):
     assert ref_task == side["task_config"] and not side["task_config"]["trajectory_prior"]
     assert side["env_steps"] == ref["env_steps"] and len(side["git_commit"]) == 40
     assert "final policy" in side["shipped_selection"] and len(side["final_metrics"]["per_freq"]) == 6
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_slow_gait_seeds_are_the_recipe_with_their_seed_chosen_at_the_slow_band(seed):
+    """low_level_sim_slow_gait[_sS]: runs of low_level.SLOW_GAIT_RECIPE (log-uniform f draws, a
+    0.32-m prior stroke, 128 x 64, 8 M steps) from clean commits, each checkpoint scored at the
+    slow-band validation frequencies and the best shipped, its test metrics measured once after."""
+    import dataclasses
+
+    from mw_lib.policies.low_level import task_config_from_dict
+    from mw_lib.policies.registry import LOW_LEVEL_SLOW_GAIT_DIR
+    from mw_lib.training import low_level as ll
+
+    folder = seed_spread_folder(LOW_LEVEL_SLOW_GAIT_DIR, seed)
+    side = json.loads((folder / "policy.json").read_text())
+    recipe = dataclasses.replace(ll.SLOW_GAIT_RECIPE, seed=seed)
+    assert side["recipe"] == ll.config_to_dict(recipe)
+    assert task_config_from_dict(side["task_config"]) == recipe.task_config()
+    ppo = side["ppo_config"]
+    assert (ppo["seed"], ppo["total_steps"], ppo["n_envs"], ppo["n_steps"]) == (seed, 8_000_000, 128, 64)
+    assert len(side["git_commit"]) == 40
+    sel = side["selection"]
+    assert sel["validation_freqs_hz"] == list(ll.VALIDATION_FREQS_SLOW_BAND_HZ)
+    from mw_lib.paper import TEST_FREQS_HZ
+
+    assert not set(sel["validation_freqs_hz"]) & set(TEST_FREQS_HZ)
+    cands = sel["candidates"]
+    assert cands[0]["score"] == min(c["score"] for c in cands) and len(cands) == 5
+    chosen = side["selected_checkpoint"]
+    assert chosen == ll.FINAL_POLICY or cands[0]["env_steps"] == side["env_steps"]
+    assert len(side["final_metrics"]["per_freq"]) == 6
+
+
+def seed_spread_folder(base, seed):
+    from mw_lib.evaluation.seed_spread import seed_folders
+
+    folders = seed_folders(base, seeds=(seed,))
+    assert seed in folders, f"seed {seed} of {base.name} is not shipped"
+    return folders[seed]

@@ -81,6 +81,17 @@ def rollout_low_level(policy, freqs_hz, vx_mps=PAPER_VX_MPS, seconds=8.0, seed=0
     return out
 
 
+def oscillator_frequency(phi, dt: float) -> float:
+    """Returns the frequency (Hz) an oscillator actually ran at over a phase trace (rad, sampled
+    every `dt` s): its unwrapped phase advance / (2 pi x duration). The GRF feedback of eq. 5 makes
+    it differ from omega_tilde / 2 pi; touchdowns that follow the oscillator step at this rate, so
+    `freq_hz_measured` - this is the legs' own tracking error. NaN for fewer than two samples."""
+    phi = np.unwrap(np.asarray(phi, dtype=float))
+    if len(phi) < 2:
+        return float("nan")
+    return float((phi[-1] - phi[0]) / ((len(phi) - 1) * dt) / (2 * np.pi))
+
+
 def frequency_tracking_metrics(traces: dict, warmup_s: float = 3.0, window_s: float = 5.0) -> list:
     """Returns one metrics dict per commanded frequency from `rollout_low_level` traces.
 
@@ -104,7 +115,9 @@ def frequency_tracking_metrics(traces: dict, warmup_s: float = 3.0, window_s: fl
         # Forward speed: the trunk's velocity along its own heading (base frame x), averaged; the
         # world-x progress is lower when the heading drifts.
         speed = traces["base_velocity"][i, start:max(end, start + 1), 0].mean()
-        rows.append({"freq_hz_cmd": float(f), **dev, "speed_mps": float(speed),
+        rows.append({"freq_hz_cmd": float(f), **dev,
+                     "oscillator_freq_hz": oscillator_frequency(traces["phi"][i, start:end, 0], dt),
+                     "speed_mps": float(speed),
                      "progress_x_mps": float(progress),
                      **analysis.base_height_stats(height), "fell": bool(traces["fell"][i])})
     return rows

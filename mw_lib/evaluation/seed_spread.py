@@ -23,7 +23,7 @@ from pathlib import Path
 from mw_lib.paper import FREQ_DEV_MEAN_HZ, FREQ_DEV_VAR
 
 ROW_COLUMNS = ("seed", "freq_hz_cmd", "freq_hz_measured", "deviation_mean_hz", "deviation_var",
-               "speed_mps", "fell")
+               "oscillator_freq_hz", "speed_mps", "fell")
 
 
 def seed_folders(base, seeds=(1, 2, 3)) -> dict:

@@ -464,7 +464,9 @@ def finish_shipping(run_dir, chosen, dest, selection, recipe: LowLevelRecipe,
     if run_commit is not None:
         sidecar["git_commit"] = run_commit
     sidecar["recipe"] = config_to_dict(recipe)
-    sidecar["command"] += "  (mw_lib.training.low_level.train_recipe, notebook 03 with TRAIN=True)"
+    sidecar["command"] += ("  (mw_lib.training.low_level.train_recipe, notebook 03 with TRAIN=True)"
+                           if recipe == LowLevelRecipe(**{f: getattr(recipe, f) for f in ("total_steps", "seed", "n_envs", "n_steps")})
+                           else "  (the sidecar's recipe: mw_lib.training.low_level.train_recipe, or ship_run on this run)")
     policy = LowLevelPolicy.load(dest, task_config=task_config_from_sidecar(sidecar))
     sidecar["final_metrics"] = evaluate_frequency_tracking(policy, seconds=20.0, warmup_s=3.0,
                                                            with_traces=False)

@@ -231,12 +231,18 @@ run_table
 # carry 0.8 m/s (it needs v / 2f = 0.27 m at 1.5 Hz) and only a sixth of the uniform draws fall.
 # Probed on seed 2 at validation frequencies only (`results/tables/low_level_probes.md`, 1.4 and
 # 1.6 Hz added to the validation set): a swing-contact cost made the extra step worse; a 0.32-m
-# stroke alone moved it to 2.75-3.25 Hz; the stroke with frequencies drawn uniformly in log f (as
-# many draws below 2 Hz as above) removed it. That recipe (`low_level.SLOW_GAIT_RECIPE`: `python -m
-# mw_lib train-low --out runs/slow_gait_sS --total-steps 8000000 --seed S --prior-max-stroke-m 0.32
-# --freq-sampling log`, then `low_level.ship_run`, which chooses the checkpoint at the slow-band
-# validation frequencies) was trained with seeds 1-3 and ships as
-# `results/checkpoints/low_level_sim_slow_gait[_sS]/`.
+# stroke alone left 0.30 Hz of it at its best checkpoint; the stroke with frequencies drawn
+# uniformly in log f (as many draws below 2 Hz as above) held every validation frequency within
+# 0.034 Hz at its 6-M checkpoint (its 8-M one stepped too fast again at 1.25-1.4 Hz). That recipe
+# (`low_level.SLOW_GAIT_RECIPE`: `python -m mw_lib train-low --out runs/slow_gait_sS --total-steps
+# 8000000 --seed S --prior-max-stroke-m 0.32 --freq-sampling log`, then `low_level.ship_run`, which
+# chooses the checkpoint at the slow-band validation frequencies) was trained with seeds 1-3 (two
+# runs side by side, one core each) and ships as `results/checkpoints/low_level_sim_slow_gait[_sS]/`.
+# Seed 2 is the probe run itself; seeds 1 and 3 were trained after the recipe was fixed.
+#
+# `oscillator_freq_hz` is the rate the RF oscillator actually ran at (its unwrapped phase advance):
+# the GRF feedback of eq. 5 slows it below the command, and touchdowns that follow it step at that
+# rate, so a deviation equal to `oscillator_freq_hz - freq_hz_cmd` is the oscillator's, not the legs'.
 #
 # Each shipped seed is measured once by the paper's frequency-tracking protocol (the six test
 # frequencies, 20 s each, as notebook 04; `mw_lib.evaluation.seed_spread`), and the learning
