@@ -444,10 +444,10 @@ def ship_run(run_dir, dest, recipe: LowLevelRecipe) -> dict:
     task = recipe.task_config()
     ppo = run_sidecar["ppo_config"]
     ran = (ppo["seed"], ppo["total_steps"], ppo["n_envs"], ppo["n_steps"])
-    if task_config_from_sidecar(run_sidecar) != task or ran != (recipe.seed, recipe.total_steps,
-                                                                recipe.n_envs, recipe.n_steps):
+    same_task = task_config_from_sidecar(run_sidecar) == task
+    if not same_task or ran != (recipe.seed, recipe.total_steps, recipe.n_envs, recipe.n_steps):
         raise ValueError(f"{run_dir} was not trained with this recipe: its (seed, total_steps, n_envs, "
-                         f"n_steps) are {ran} and its task {'matches' if task_config_from_sidecar(run_sidecar) == task else 'differs'}")
+                         f"n_steps) are {ran} and its task {'matches' if same_task else 'differs'}")
     selection = select_checkpoint(run_dir, task, freqs_hz=recipe.validation_freqs_hz)
     return finish_shipping(run_dir, Path(selection[0]["folder"]), dest, selection, recipe)
 
@@ -464,9 +464,12 @@ def finish_shipping(run_dir, chosen, dest, selection, recipe: LowLevelRecipe,
     if run_commit is not None:
         sidecar["git_commit"] = run_commit
     sidecar["recipe"] = config_to_dict(recipe)
+    # Notebook 03 (TRAIN=True) trains the default task and selection; other recipes via their sidecar.
+    notebook_recipe = (recipe.task_config() == TaskConfig()
+                       and tuple(recipe.validation_freqs_hz) == VALIDATION_FREQS_HZ)
     sidecar["command"] += ("  (mw_lib.training.low_level.train_recipe, notebook 03 with TRAIN=True)"
-                           if recipe == LowLevelRecipe(**{f: getattr(recipe, f) for f in ("total_steps", "seed", "n_envs", "n_steps")})
-                           else "  (the sidecar's recipe: mw_lib.training.low_level.train_recipe, or ship_run on this run)")
+                           if notebook_recipe else
+                           "  (the sidecar's recipe: mw_lib.training.low_level.train_recipe, or ship_run on this run)")
     policy = LowLevelPolicy.load(dest, task_config=task_config_from_sidecar(sidecar))
     sidecar["final_metrics"] = evaluate_frequency_tracking(policy, seconds=20.0, warmup_s=3.0,
                                                            with_traces=False)
