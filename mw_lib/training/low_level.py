@@ -29,8 +29,10 @@ import numpy as np
 from mw_lib import REPO_ROOT
 from mw_lib.tasks.phase_tracking import TaskConfig
 
-# Frequencies (Hz) checked by the periodic evaluation during training.
-_TRAIN_EVAL_FREQS = (1.5, 2.5, 4.0)
+# Frequencies (Hz) checked by the periodic evaluation during training: validation frequencies
+# (low, middle, high; none of the six test frequencies), so that a training log read to pick a
+# checkpoint or a budget never shows test data. Runs before 2026-12-20 logged 1.5 / 2.5 / 4.0 Hz.
+_TRAIN_EVAL_FREQS = (1.4, 2.25, 3.75)
 
 
 @dataclasses.dataclass(frozen=True)

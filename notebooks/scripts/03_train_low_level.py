@@ -146,8 +146,11 @@ plt.show()
 # %% [markdown]
 # ## Frequency tracking during training
 #
-# Every million steps the trainer ran the policy at 1.5, 2.5 and 4.0 Hz (v = 0.8 m/s, no
-# randomization) and logged the mean stepping-frequency deviation and the forward speed.
+# Every `eval_every` steps the trainer ran the policy for 8 s at a few frequencies (v = 0.8 m/s, no
+# randomization) and logged the mean stepping-frequency deviation and the forward speed. Runs
+# started from 2026-12-20 on use validation frequencies (1.4, 2.25, 3.75 Hz); the shipped
+# `low_level_sim` run predates that and logged 1.5, 2.5 and 4.0 Hz, three of the test frequencies.
+# Nothing was chosen from this log.
 
 # %%
 evals = pd.DataFrame(sidecar.get("training_evaluations", []))
