@@ -158,6 +158,18 @@ class MeterChooser:
     std: np.ndarray
     l2: float
     record: dict = dataclasses.field(default_factory=dict)
+    check: "OnlineCheck | None" = None
+    """how the online decoder acts on the picks (None: `OnlineCheck()`; offline: unused)"""
+
+    @property
+    def online_check(self) -> "OnlineCheck":
+        return self.check if self.check is not None else OnlineCheck()
+
+    def probabilities(self, cands: list[dict]) -> np.ndarray:
+        """Softmax of the scores over the candidates (the fitted model's probabilities)."""
+        s = self.scores(cands)
+        p = np.exp(s - s.max())
+        return p / p.sum()
 
     def scores(self, cands: list[dict]) -> np.ndarray:
         x = np.stack([c["features"] for c in cands])
@@ -171,7 +183,10 @@ class MeterChooser:
         path.write_text(json.dumps({"features": list(FEATURES), "ratios": list(RATIOS),
                                     "band": BAND, "l2": self.l2,
                                     "weights": self.weights.tolist(), "mean": self.mean.tolist(),
-                                    "std": self.std.tolist(), **self.record}, indent=1))
+                                    "std": self.std.tolist(),
+                                    **({"online_check": dataclasses.asdict(self.check)}
+                                       if self.check is not None else {}),
+                                    **self.record}, indent=1))
         return path
 
     @classmethod
@@ -184,10 +199,15 @@ class MeterChooser:
         if d.get("features") != list(FEATURES):
             raise CheckpointError(f"{path} was fit on features {d.get('features')}, this code "
                                   f"computes {list(FEATURES)}: refit it (train-beats --fit-meter)")
-        record = {k: v for k, v in d.items()
-                  if k not in ("features", "ratios", "band", "l2", "weights", "mean", "std")}
+        record = {k: v for k, v in d.items() if k not in
+                  ("features", "ratios", "band", "l2", "weights", "mean", "std", "online_check")}
+        try:
+            check = OnlineCheck(**d["online_check"]) if "online_check" in d else None
+        except (TypeError, ValueError) as err:
+            raise CheckpointError(f"{path}: its online_check {d['online_check']} is not a valid "
+                                  f"meter.OnlineCheck ({err})") from err
         return cls(np.asarray(d["weights"]), np.asarray(d["mean"]), np.asarray(d["std"]),
-                   float(d["l2"]), record)
+                   float(d["l2"]), record, check)
 
 
 def fit(groups: list[np.ndarray], labels: list[int], l2: float) -> MeterChooser:
@@ -221,9 +241,44 @@ def fit(groups: list[np.ndarray], labels: list[int], l2: float) -> MeterChooser:
 # -- online: candidates on a window of the past, from a constant-tempo grid ----------------------
 # The online check looks at the last WINDOW_S of activation every CHECK_S and fits each level a
 # constant-tempo grid instead of running the HMM (about 5 ms, inside a 20-ms block's budget).
+# WINDOW_S is also the span of the training windows the online chooser was fit on.
 WINDOW_S = 8.0
 CHECK_S = 1.0
+# Grid periods tried per level over an 8-s window (1 % apart inside +-BAND); a longer window gets
+# proportionally more, so that the grid's drift over the window stays within about 0.1 beat.
 GRID_PERIODS = 9
+
+
+def grid_periods(window_s: float) -> int:
+    """Odd number of grid periods for a window of window_s (GRID_PERIODS at WINDOW_S)."""
+    n = int(np.ceil(GRID_PERIODS * max(window_s, WINDOW_S) / WINDOW_S))
+    return n if n % 2 else n + 1
+
+
+@dataclasses.dataclass(frozen=True)
+class OnlineCheck:
+    """How the online level check (`neural.LevelCorrector`) turns the chooser's per-check picks
+    into moves. Shipped in meter.json beside the online chooser (absent: these defaults, the
+    rule of the choosers fit before 2026-12-20)."""
+
+    window_s: float = WINDOW_S
+    """span (s) of past activation each check fits its grids on"""
+    check_s: float = CHECK_S
+    """time (s) between checks"""
+    memory_s: float = 0.0
+    """0: move when the chooser picks the same other level at two checks in a row; > 0: each
+    level's evidence is the leaky sum (time constant memory_s, s) of the chooser's log-softmax
+    probability over the checks since the last move, and the filter moves when another level's
+    evidence leads the current level's by margin_nats"""
+    margin_nats: float = 0.0
+    """lead (nats of summed log-probability) another level's evidence needs for a move
+    (memory_s > 0 only)"""
+
+    def __post_init__(self):
+        if not (self.window_s >= 2.0 and self.check_s > 0 and self.memory_s >= 0
+                and self.margin_nats >= 0):
+            raise ValueError(f"OnlineCheck needs window_s >= 2, check_s > 0, memory_s >= 0 and "
+                             f"margin_nats >= 0, got {self}")
 
 
 def _grid_gain(act: np.ndarray, hmm: HMMConfig) -> np.ndarray:
@@ -272,19 +327,21 @@ def _best_of_periods(g: np.ndarray, periods: np.ndarray) -> tuple[float, float, 
 
 
 def grid_candidates(act: np.ndarray, downbeat: np.ndarray, onset: np.ndarray, bpm0: float,
-                    hmm: HMMConfig, ratios=RATIOS) -> list[dict]:
+                    hmm: HMMConfig, ratios=RATIOS, n_periods: int | None = None) -> list[dict]:
     """Candidates of a window (act, downbeat, onset over the same frames) around the tracker's
     current tempo bpm0: each level's best constant-tempo grid (period within BAND of r x the
-    period of bpm0), as `candidates` returns them ('beats_f': grid frames in the window);
-    `ratios` as in `candidates`."""
+    period of bpm0, n_periods of them: `grid_periods` of the window's length unless given), as
+    `candidates` returns them ('beats_f': grid frames in the window); `ratios` as in
+    `candidates`."""
     gain = _region_sum(_grid_gain(act, hmm), hmm.region_half_frames)
     n = act.size
+    n_periods = n_periods or grid_periods(n / FPS)
     out, fits = [], []
     for r in ratios:
         bpm = r * bpm0
         if r != 1.0 and not hmm.min_bpm <= bpm <= hmm.max_bpm:
             continue
-        s, ph, p = _best_of_periods(gain, 60.0 * FPS / bpm * (1 + np.linspace(-BAND, BAND, GRID_PERIODS)))
+        s, ph, p = _best_of_periods(gain, 60.0 * FPS / bpm * (1 + np.linspace(-BAND, BAND, n_periods)))
         beats_f = np.round(ph + np.arange(int((n - 1 - ph) // p) + 1) * p)
         # The grid's log-likelihood up to a constant: the gain summed over its beats.
         fits.append((r, bpm, beats_f, s * beats_f.size))

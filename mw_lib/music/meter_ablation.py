@@ -141,3 +141,67 @@ def _ratio_name(r: float) -> str:
 
     fr = Fraction(r).limit_denominator(4)
     return f"{fr.numerator}:{fr.denominator}"
+
+
+# -- how the online check acts on the chooser's picks (meter.OnlineCheck) ------------------------
+# The online chooser's per-window picks reach 0.77 validation F where the best candidate of each
+# window would reach 0.89 (beat_meter_levels.md): single 8-s windows are noisy evidence of a level
+# that, in a tune, rarely changes. Two ways to use more of the past are measured with the shipped
+# chooser unrefit: a longer window (more beats per grid), and evidence summed over checks.
+CHECK_WINDOWS_S = (8.0, 12.0, 16.0, 24.0)
+CHECK_MEMORIES_S = (4.0, 10.0, 30.0)
+CHECK_MARGINS_NATS = (0.5, 2.0, 5.0)
+
+
+def online_checks(windows=CHECK_WINDOWS_S, memories=CHECK_MEMORIES_S, margins=CHECK_MARGINS_NATS,
+                  evidence_windows=(8.0, 16.0)) -> dict:
+    """{name: meter.OnlineCheck}: the two-in-a-row rule at every window, and the evidence rule at
+    each memory and margin for the windows in evidence_windows; the first is the shipped rule."""
+    from mw_lib.music.meter import OnlineCheck
+
+    out = {f"two in a row, {w:g}-s window": OnlineCheck(window_s=w) for w in windows}
+    for w in evidence_windows:
+        for m in memories:
+            for g in margins:
+                out[f"evidence, {w:g}-s window, memory {m:g} s, margin {g:g}"] = \
+                    OnlineCheck(window_s=w, memory_s=m, margin_nats=g)
+    return out
+
+
+def online_check_f(folder, examples: list, chooser, checks: dict, progress: bool = True) -> dict:
+    """{name: per-example F} of the online decoder (`neural.filter_track` with the level check)
+    for every OnlineCheck in checks, the model in `folder` run once per example."""
+    import dataclasses
+
+    from tqdm.auto import tqdm
+
+    from mw_lib.music.evaluate import score_beats
+    from mw_lib.music.neural import filter_track, hmm_config, load_model
+
+    model, hmm = load_model("online", folder), hmm_config("online", folder)
+    out = {name: [] for name in checks}
+    for ex in tqdm(examples, desc="online level checks (validation)", disable=not progress):
+        mel = ex["mel"].astype(np.float32)
+        act = model.activations(mel)
+        for name, check in checks.items():
+            ch = dataclasses.replace(chooser, check=check)
+            est = filter_track(act[:, 0], hmm, ch, act[:, 1], mel)["beats"]
+            out[name].append(score_beats(ex["beats"], est)["f_measure"])
+    return {k: np.asarray(v) for k, v in out.items()}
+
+
+def online_check_rows(per_example: dict, checks: dict, examples: list) -> list[dict]:
+    """Table rows of `online_check_f`'s result: validation F (the two sets' means and their mean)
+    and the share of examples at F >= 0.8, per check."""
+    import dataclasses
+
+    from mw_lib.music.beatdata import set_balanced_mean, set_means
+
+    rows = []
+    for name, f in per_example.items():
+        rows.append({"part": "online check", "change": name, **dataclasses.asdict(checks[name]),
+                     "validation_f": set_balanced_mean(f, examples),
+                     **{f"validation_f_{k.replace(' ', '_')}": v
+                        for k, v in set_means(f, examples).items()},
+                     "share_f_ge_0.8": float(np.mean(f >= 0.8))})
+    return rows

@@ -79,13 +79,16 @@ def online_beats(act: np.ndarray, cfg: HMMConfig = HMMConfig()) -> np.ndarray:
 
 
 class LevelCorrector:
-    """The online metrical-level check (`meter.py`): every `meter.CHECK_S`, once
-    `meter.WINDOW_S` of frames has been heard, the chooser weighs the levels related to the
-    filter's current tempo on a constant-tempo grid over the last WINDOW_S (causal: nothing
-    later is read). When it picks another level at two checks in a row, the filter's belief is
-    moved onto that level's grid: the intervals within a frame of its period, at the position its
-    last grid beat implies, with a 1 % floor of the initial distribution. From the first move on,
-    the level is held: every frame, tempi more than MASK_OCT octaves from the chosen level lose
+    """The online metrical-level check (`meter.py`): every `check_s`, once `window_s` of frames
+    has been heard, the chooser weighs the levels related to the filter's current tempo on a
+    constant-tempo grid over the last `window_s` (causal: nothing later is read); both, and the
+    rule that turns picks into moves, come from the chooser's `meter.OnlineCheck`. The rule:
+    with memory_s 0, another level picked at two checks in a row; with memory_s > 0, another
+    level whose evidence (the leaky sum of the chooser's log-probabilities over the checks since
+    the last move) leads the current level's by margin_nats. A move sets the filter's belief onto
+    that level's grid: the intervals within a frame of its period, at the position its last grid
+    beat implies, with a 1 % floor of the initial distribution. From the first move on, the
+    level is held: every frame, tempi more than MASK_OCT octaves from the chosen level lose
     MASK_NATS of log-probability (more than a sub-beat level gains per frame, so the filter cannot
     drift back), and every check re-centres the level on the tempo it then picks (a tempo change
     is followed within the band at once, beyond it from check to check)."""
@@ -93,16 +96,24 @@ class LevelCorrector:
     FLOOR = 0.01
     MASK_OCT = 0.25
     MASK_NATS = 1.0
+    # Evidence is about levels relative to the filter's tempo: it is dropped when that tempo has
+    # moved more than this (octaves) since the evidence began (the levels would mean others).
+    RESET_OCT = 0.2
 
-    def __init__(self, chooser, space: BeatStateSpace):
+    def __init__(self, chooser, space: BeatStateSpace, check=None):
         from mw_lib.music import meter
 
         self.chooser, self.space, self._meter = chooser, space, meter
-        self.window = int(round(meter.WINDOW_S * FPS))
-        self.every = int(round(meter.CHECK_S * FPS))
+        self.check = check if check is not None else chooser.online_check
+        self.window = int(round(self.check.window_s * FPS))
+        self.every = int(round(self.check.check_s * FPS))
+        self._n_periods = meter.grid_periods(self.check.window_s)
+        self._decay = float(np.exp(-self.check.check_s / self.check.memory_s)) \
+            if self.check.memory_s > 0 else 0.0
         self._act, self._db, self._flux = [], [], []
         self._prev_mel = None
         self._pending = None
+        self._evidence, self._evidence_bpm = {}, None
         self._mask = None
         self.moves = []  # (frame, ratio) of every move made
 
@@ -110,6 +121,34 @@ class LevelCorrector:
         sp = self.space
         off = np.abs(np.log2(sp.bpm_of(sp.first) / bpm)) > self.MASK_OCT
         self._mask = np.repeat(np.where(off, np.exp(-self.MASK_NATS), 1.0), sp.intervals)
+
+    def _pick(self, cands: list[dict], bpm0: float) -> tuple[dict | None, dict | None]:
+        """(the candidate to move to at this check or None, the current level's candidate to
+        re-centre a held level on or None)."""
+        same = next((c for c in cands if c["ratio"] == 1.0), None)
+        if self.check.memory_s <= 0:
+            best = self.chooser.choose(cands)
+            if best["ratio"] == 1.0:
+                self._pending = None
+                return None, best
+            if self._pending is None or abs(self._pending / best["ratio"] - 1) > 1e-6:
+                self._pending = best["ratio"]
+                return None, None
+            self._pending = None
+            return best, None
+        if self._evidence_bpm is None or abs(np.log2(bpm0 / self._evidence_bpm)) > self.RESET_OCT:
+            self._evidence, self._evidence_bpm = {}, bpm0
+        logp = np.log(np.maximum(self.chooser.probabilities(cands), 1e-12))
+        now = {round(c["ratio"], 6): float(lp) for c, lp in zip(cands, logp)}
+        floor = float(logp.min())  # a level without a grid this time counts as the least likely
+        ev = {r: self._decay * self._evidence.get(r, 0.0) + now.get(r, floor)
+              for r in set(self._evidence) | set(now)}
+        self._evidence = ev
+        lead = max(ev, key=ev.get)
+        if lead == 1.0 or lead not in now or ev[lead] - ev.get(1.0, floor) < self.check.margin_nats:
+            return None, same
+        self._evidence, self._evidence_bpm = {}, None
+        return next(c for c in cands if round(c["ratio"], 6) == lead), None
 
     def step(self, filt: ForwardFilter, act: float, downbeat: float, features: np.ndarray) -> bool:
         """Records one frame (after the filter's step); True when the filter was moved."""
@@ -130,19 +169,14 @@ class LevelCorrector:
         tau = self.space.state_interval[filt.map_state()]
         cands = self._meter.grid_candidates(np.asarray(self._act[lo:]), np.asarray(self._db[lo:]),
                                             flux / max(flux.mean(), 1e-9), 60.0 * FPS / tau,
-                                            self.space.cfg)
+                                            self.space.cfg, n_periods=self._n_periods)
         if not cands:
             return False
-        best = self.chooser.choose(cands)
-        if best["ratio"] == 1.0:
-            self._pending = None
-            if self._mask is not None:
-                self._hold(best["bpm"])
+        best, same = self._pick(cands, 60.0 * FPS / tau)
+        if best is None:
+            if self._mask is not None and same is not None:
+                self._hold(same["bpm"])
             return False
-        if self._pending is None or abs(self._pending / best["ratio"] - 1) > 1e-6:
-            self._pending = best["ratio"]
-            return False
-        self._pending = None
         period = float(np.median(np.diff(best["beats_f"])))
         since = (self.window - 1) - best["beats_f"][-1]  # frames since its last grid beat
         sp = self.space
