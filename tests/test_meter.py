@@ -157,6 +157,71 @@ def test_online_filter_moves_to_the_chosen_level_and_stays_causal():
         filter_track(act, HMMConfig(), chooser_preferring("log2_ratio", -1.0))
 
 
+def _moves(check, n=2500):
+    """Frames and ratios of the level check's moves over the hornpipe activation, the chooser
+    preferring the slower level by exactly 1 nat per halving (score -log2 r)."""
+    from mw_lib.music.neural import ForwardFilter, LevelCorrector, state_space
+
+    act, _ = hornpipe_activation(period=74, n=n)
+    feats = flat_features(act.size)
+    sp = state_space(HMMConfig())
+    filt, level = ForwardFilter(sp), LevelCorrector(chooser_preferring("log2_ratio", -1.0), sp, check)
+    for t, a in enumerate(act):
+        filt.step(a)
+        level.step(filt, a, 0.0, feats[t])
+    return level.moves
+
+
+def test_online_check_rules_move_when_the_evidence_says_so():
+    # Checks at frames 799, 899, 999, ... (the window filled, then every second). Per check the
+    # half level leads the current one by log p(1/2) - log p(1) = 1 nat (the softmax of -log2 r).
+    assert _moves(meter.OnlineCheck()) == [(899, 0.5)]                    # two picks in a row
+    assert _moves(meter.OnlineCheck(window_s=12.0)) == [(1299, 0.5)]      # 12 s of frames first
+    # Evidence summed without forgetting: leads 1, 2, 3 nats; margin 2.5 is passed at the third.
+    assert _moves(meter.OnlineCheck(memory_s=1e6, margin_nats=2.5)) == [(999, 0.5)]
+    assert _moves(meter.OnlineCheck(memory_s=1e6, margin_nats=0.5)) == [(799, 0.5)]
+    # Forgetting with memory 1 s: leads 1, 1 + e^-1 = 1.37, 1.50, ... -> 1.58; margin 1.5 is
+    # passed at the third check, margin 1.6 never.
+    assert _moves(meter.OnlineCheck(memory_s=1.0, margin_nats=1.5)) == [(999, 0.5)]
+    assert _moves(meter.OnlineCheck(memory_s=1.0, margin_nats=1.6)) == []
+
+
+def test_online_check_round_trips_in_meter_json_and_bad_values_fail_clearly(tmp_path):
+    c = chooser_preferring("abs_log2_ratio", -1.0)
+    assert c.online_check == meter.OnlineCheck()  # none stored: the old rule
+    c.save(tmp_path)
+    assert "online_check" not in (tmp_path / "meter.json").read_text()
+    assert meter.MeterChooser.load(tmp_path).check is None
+    c.check = meter.OnlineCheck(window_s=16.0, memory_s=10.0, margin_nats=2.0)
+    c.save(tmp_path)
+    back = meter.MeterChooser.load(tmp_path)
+    assert back.online_check == c.check and "online_check" not in back.record
+    text = (tmp_path / "meter.json").read_text().replace('"margin_nats": 2.0', '"margin_nats": -1')
+    (tmp_path / "meter.json").write_text(text)
+    with pytest.raises(CheckpointError, match="online_check .* is not a valid meter.OnlineCheck"):
+        meter.MeterChooser.load(tmp_path)
+    with pytest.raises(ValueError, match="window_s >= 2"):
+        meter.OnlineCheck(window_s=1.0)
+    assert [meter.grid_periods(w) for w in (4.0, 8.0, 12.0, 16.0, 24.0)] == [9, 9, 15, 19, 27]
+
+
+def test_longer_windows_fit_the_right_grid():
+    # A 24-s window of peaks every 74.3 frames, the tracker's tempo 0.3 % off: the 9 periods of
+    # an 8-s window (1 % apart) drift up to 6 frames off the peaks over 32 beats; the 27 that
+    # grid_periods gives a 24-s window land on every peak within a frame.
+    period, n = 74.3, 2400
+    beats = np.round(10 + np.arange(0, (n - 10) / period) * period).astype(int)
+    act = np.full(n, 0.01)
+    act[beats] = 0.9
+
+    def worst_miss(n_periods):
+        grid = meter.grid_candidates(act, np.zeros(n), np.ones(n), 6000 / period * 1.003,
+                                     HMMConfig(), ratios=(1.0,), n_periods=n_periods)[0]["beats_f"]
+        return np.max(np.min(np.abs(grid[:, None] - beats[None, :]), axis=1))
+
+    assert worst_miss(None) <= 1 < 4 < worst_miss(meter.GRID_PERIODS)
+
+
 @pytest.mark.parametrize("variant", ["offline", "online"])
 def test_shipped_chooser_matches_this_code(variant):
     path = CHECKPOINT_DIR / variant / "meter.json"
