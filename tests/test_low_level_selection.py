@@ -69,3 +69,29 @@ def test_a_probe_is_named_by_the_flags_that_change_its_recipe():
     assert recipe_changes({"command": "python -m mw_lib train-low --out r --total-steps 3000000"}) \
         == "--total-steps 3000000"
     assert recipe_changes({"command": "python -m mw_lib.train --out r --n-envs 128"}) == "--n-envs 128"
+
+
+def test_the_validation_frequencies_reach_the_scorer_the_table_and_the_record(tmp_path, monkeypatch):
+    from mw_lib.training.low_level import VALIDATION_FREQS_HZ, VALIDATION_FREQS_SLOW_BAND_HZ
+
+    seen = []
+
+    def fake_score(folder, grf, episodes, seconds, sets, freqs_hz=None):
+        seen.append(freqs_hz)
+        return {"folder": folder, "falls_total": 0, "val_freq_max_abs_deviation_hz": 0.01,
+                "randomized_deviation_abs_median_hz": 0.02}
+
+    monkeypatch.setattr(sel, "score_candidate", fake_score)
+    slow = sel.validation_freq_sets()["slow-band"]
+    assert slow == VALIDATION_FREQS_SLOW_BAND_HZ and 1.4 in slow and 1.5 not in slow
+    res = sel.compare_candidates({"a": "x"}, "sim", tmp_path / "t.md", freqs_hz=slow, progress=False)
+    assert seen == [slow] and res["validation_freqs_hz"] == list(slow)
+    assert "[1.25, 1.4, 1.6, 1.75" in (tmp_path / "t.md").read_text()
+    assert sel.compare_candidates({"a": "x"}, "sim", progress=False)["validation_freqs_hz"] \
+        == list(VALIDATION_FREQS_HZ)
+    src = tmp_path / "run"
+    src.mkdir()
+    (src / "policy.json").write_text(json.dumps({"seed": 1}))
+    sel.ship_candidate(src, tmp_path / "shipped", res, "t.md")
+    record = json.loads((tmp_path / "shipped" / "policy.json").read_text())["shipped_selection"]
+    assert record["validation_freqs_hz"] == list(slow)

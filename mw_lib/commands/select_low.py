@@ -25,6 +25,10 @@ def add_arguments(parser):
     parser.add_argument("--episodes", type=int, default=sel.EPISODES, help="episodes per set")
     parser.add_argument("--seconds", type=float, default=sel.SECONDS, help="seconds per episode")
     parser.add_argument("--workers", type=int, default=2, help="candidates scored in parallel")
+    parser.add_argument("--validation-freqs", choices=sorted(sel.validation_freq_sets()),
+                        default="standard",
+                        help="validation frequencies: 'standard' (low_level.VALIDATION_FREQS_HZ) or "
+                             "'slow-band' (adds 1.4 and 1.6 Hz, low_level.VALIDATION_FREQS_SLOW_BAND_HZ)")
     parser.add_argument("--ship", default=None, metavar="DEST",
                         help="copy the chosen folder here (replacing it) with the selection record")
 
@@ -55,7 +59,8 @@ def run(args) -> dict:
     table = Path(args.table).with_suffix("")
     result = sel.compare_candidates(candidates, args.grf, table.with_suffix(".md"), args.episodes,
                                     args.seconds, tuple(args.sets), progress=not args.json,
-                                    workers=args.workers)
+                                    workers=args.workers,
+                                    freqs_hz=sel.validation_freq_sets()[args.validation_freqs])
     out = {"chosen": result["chosen"], "table": str(table.with_suffix(".md")), "rows": result["rows"]}
     if args.ship:
         path = table.with_suffix(".md").resolve()

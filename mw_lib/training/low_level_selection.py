@@ -29,9 +29,18 @@ RULE = ("fewest falls (validation frequencies + randomized validation draws), th
         "in the randomized worlds")
 
 
+# Validation frequency sets a selection can score on (`--validation-freqs`): the standard six,
+# or those plus 1.4 and 1.6 Hz, where the slow-gait diagnosis found the extra RF touchdown.
+def validation_freq_sets() -> dict:
+    from mw_lib.training.low_level import VALIDATION_FREQS_HZ, VALIDATION_FREQS_SLOW_BAND_HZ
+
+    return {"standard": VALIDATION_FREQS_HZ, "slow-band": VALIDATION_FREQS_SLOW_BAND_HZ}
+
+
 def score_candidate(folder, grf: str, episodes: int = EPISODES, seconds: float = SECONDS, sets=SETS,
-                    progress: bool = False) -> dict:
-    """Validation metrics of one policy folder (G source `grf`: 'sim', 'predicted', 'constant')."""
+                    progress: bool = False, freqs_hz=None) -> dict:
+    """Validation metrics of one policy folder (G source `grf`: 'sim', 'predicted', 'constant';
+    freqs_hz: the validation frequencies, `low_level.VALIDATION_FREQS_HZ` unless given)."""
     from mw_lib.evaluation import robustness as rb
     from mw_lib.policies.low_level import LowLevelPolicy
     from mw_lib.policies.registry import attach_grf_estimator
@@ -39,7 +48,7 @@ def score_candidate(folder, grf: str, episodes: int = EPISODES, seconds: float =
 
     policy = LowLevelPolicy.load(Path(folder))
     attach_grf_estimator(policy, Path(folder), required=grf == "predicted")
-    freq = validation_score(policy)
+    freq = validation_score(policy) if freqs_hz is None else validation_score(policy, freqs_hz=tuple(freqs_hz))
     row = {"folder": str(folder), "grf": grf, "val_freq_falls": int(freq["falls"]),
            "val_freq_max_abs_deviation_hz": float(freq["max_abs_deviation_hz"]),
            "val_freq_speed_error_sum_mps": float(freq["speed_error_sum_mps"])}
@@ -68,20 +77,25 @@ def _score_job(job) -> dict:
     import torch
 
     torch.set_num_threads(1)
-    name, folder, grf, episodes, seconds, sets = job
-    return {"candidate": name, **score_candidate(folder, grf, episodes, seconds, sets)}
+    name, folder, grf, episodes, seconds, sets, freqs_hz = job
+    return {"candidate": name, **score_candidate(folder, grf, episodes, seconds, sets, freqs_hz=freqs_hz)}
 
 
 def compare_candidates(candidates: dict, grf: str, table_path=None, episodes: int = EPISODES,
                        seconds: float = SECONDS, sets=SETS, progress: bool = True,
-                       workers: int = 1) -> dict:
+                       workers: int = 1, freqs_hz=None) -> dict:
     """Scores {name: folder} (in `workers` processes) and chooses; writes the table (csv + md)
     when table_path is given. The scores do not depend on `workers` (each episode's world and
-    command come from the validation seed)."""
+    command come from the validation seed). freqs_hz: the validation frequencies
+    (`low_level.VALIDATION_FREQS_HZ` unless given)."""
     import pandas as pd
     from tqdm.auto import tqdm
 
-    jobs = [(name, str(folder), grf, episodes, seconds, tuple(sets)) for name, folder in candidates.items()]
+    from mw_lib.training.low_level import VALIDATION_FREQS_HZ
+
+    freqs = VALIDATION_FREQS_HZ if freqs_hz is None else tuple(freqs_hz)
+    jobs = [(name, str(folder), grf, episodes, seconds, tuple(sets),
+             None if freqs_hz is None else tuple(freqs_hz)) for name, folder in candidates.items()]
     desc = f"low-level candidates ({grf})"
     if workers <= 1:
         rows = [_score_job(j) for j in tqdm(jobs, desc=desc, disable=not progress)]
@@ -95,18 +109,17 @@ def compare_candidates(candidates: dict, grf: str, table_path=None, episodes: in
         r["chosen"] = r is best
     if table_path is not None:
         from mw_lib.evaluation.robustness import VALIDATION_SEED
-        from mw_lib.training.low_level import VALIDATION_FREQS_HZ
 
         table = pd.DataFrame(rows)
         table_path = Path(table_path)
         table_path.parent.mkdir(parents=True, exist_ok=True)
         table.to_csv(table_path.with_suffix(".csv"), index=False)
         head = (f"Low-level candidates ({grf} G) on validation data only: the validation frequencies "
-                f"{list(VALIDATION_FREQS_HZ)} Hz (12 s each) and {episodes} randomized {seconds:g}-s episodes per "
+                f"{list(freqs)} Hz (12 s each) and {episodes} randomized {seconds:g}-s episodes per "
                 f"set {list(sets)} drawn with the validation seed {VALIDATION_SEED} "
                 f"(`mw_lib.training.low_level_selection`). Rule: {RULE}.\n\n")
         table_path.write_text(head + table.drop(columns=["folder"]).to_markdown(index=False, floatfmt=".4f") + "\n")
-    return {"chosen": best["candidate"], "rows": rows}
+    return {"chosen": best["candidate"], "rows": rows, "validation_freqs_hz": list(freqs)}
 
 
 def ship_candidate(folder, dest, selection: dict, table: str) -> Path:
@@ -126,6 +139,7 @@ def ship_candidate(folder, dest, selection: dict, table: str) -> Path:
         "rule": RULE, "table": table, "chosen": selection["chosen"],
         "data": "validation frequencies and randomized validation draws (never the six test frequencies "
                 "or the test seed)",
+        "validation_freqs_hz": selection.get("validation_freqs_hz"),
         "candidates": [{k: v for k, v in r.items()} for r in selection["rows"]]}
     (dest / "policy.json").write_text(json.dumps(sidecar, indent=2, default=float))
     return dest
