@@ -1,0 +1,92 @@
+"""The look-back online decoder (`mw_lib.music.lookback`): beats of a known activation, beats
+committed before their time, causality against a centred (non-causal) activation, the delay, and
+its configuration errors."""
+
+import numpy as np
+import pytest
+
+from mw_lib.music.beat_hmm import HMMConfig
+from mw_lib.music.lookback import LookbackConfig, LookbackDecoder, PassCache, lookback_track
+from mw_lib.music.neural import filter_track
+
+PERIOD, FIRST = 50, 7  # 120 BPM at 100 fps
+
+
+def periodic(lo, hi):
+    """Activation (beat, downbeat) of frames lo..hi-1: peaks every PERIOD frames from FIRST."""
+    k = np.arange(lo, hi)
+    beat = np.where((k - FIRST) % PERIOD == 0, 0.9, 0.02)
+    return np.stack([beat, np.zeros_like(beat)], axis=1)
+
+
+def test_known_activation_decodes_to_its_beats_each_committed_before_its_time():
+    n = 1500
+    dec = LookbackDecoder(periodic, HMMConfig(), LookbackConfig(delay_frames=30))
+    committed_at = {}
+    for t in range(n):
+        for b in dec.push(np.zeros(64, np.float32)):
+            committed_at[b] = dec.heard
+    beats = np.array(sorted(committed_at))
+    late = beats[beats > 500]
+    # On the peaks, every one, where the causal filter on the same activation puts them (the
+    # HMM's most likely position trails a peak by a frame; the beat offset corrects it).
+    assert np.all(np.abs((late - FIRST + 1) % PERIOD - 1) <= 1)
+    assert np.array_equal(np.diff(late), np.full(late.size - 1, PERIOD))
+    causal = np.round(filter_track(periodic(0, n)[:, 0], HMMConfig())["beats"] * 100)
+    assert set(late[late < n - 50]) <= set(causal.astype(int))
+    # Predicted: a beat at frame b was committed when n <= b frames had been heard, i.e. before
+    # its own frame was heard.
+    assert all(b >= heard for b, heard in committed_at.items())
+    assert dec.fed == n - 30
+
+
+def test_a_different_future_changes_nothing_committed_before_it():
+    rng = np.random.default_rng(3)
+    feats = rng.normal(size=(1200, 64)).astype(np.float32)
+    feats[::50, 0] += 6.0  # a periodic accent the centred activation sees
+
+    class Centred:
+        """A non-causal activation: a centred moving average of feature 0 (sees +-5 frames)."""
+
+        @staticmethod
+        def activations(x):
+            a = np.convolve(x[:, 0], np.ones(11) / 11, mode="same")
+            p = 1 / (1 + np.exp(-(a - 0.5)))
+            return np.stack([p, np.zeros_like(p)], axis=1)
+
+    def commits(f):
+        dec, out = LookbackDecoder(Centred, HMMConfig(), LookbackConfig(delay_frames=20)), []
+        for row in f:
+            out += [(dec.heard, b) for b in dec.push(row)]
+        return out
+
+    poisoned = feats.copy()
+    poisoned[900:] = rng.normal(size=(300, 64))
+    a, b = commits(feats), commits(poisoned)
+    assert [c for c in a if c[0] < 900] == [c for c in b if c[0] < 900]
+    assert a != b  # the poison did reach later commits
+
+
+def test_pass_cache_and_model_paths_agree():
+    class Model:
+        calls = 0
+
+        def activations(self, x):
+            Model.calls += 1
+            lo = int(x[0, 0])  # features carry their frame index
+            return periodic(lo, lo + x.shape[0])
+
+    feats = np.repeat(np.arange(800, dtype=np.float32)[:, None], 64, axis=1)
+    direct = lookback_track(feats, Model(), HMMConfig(), LookbackConfig(delay_frames=10))
+    cache = PassCache(Model(), feats)
+    for d in (10, 10):
+        cached = lookback_track(feats, cache, HMMConfig(), LookbackConfig(delay_frames=d))
+    assert np.array_equal(direct["beats"], cached["beats"]) and direct["beats"].size > 5
+    assert Model.calls == 2 * 80  # one pass per 10 frames; the second cached run made none
+
+
+@pytest.mark.parametrize("kwargs", [{"every_frames": 0}, {"delay_frames": -1},
+                                    {"buffer_frames": 30, "delay_frames": 30}])
+def test_bad_configurations_say_what_is_wrong(kwargs):
+    with pytest.raises(ValueError, match="LookbackConfig needs"):
+        LookbackConfig(**kwargs)
