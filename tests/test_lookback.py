@@ -90,3 +90,25 @@ def test_pass_cache_and_model_paths_agree():
 def test_bad_configurations_say_what_is_wrong(kwargs):
     with pytest.raises(ValueError, match="LookbackConfig needs"):
         LookbackConfig(**kwargs)
+
+
+def test_streaming_tracker_announces_the_decoders_beats_once_heard():
+    from mw_lib.music.activation import spectral_frames
+    from mw_lib.music.neural import OnlineLookbackTracker, hmm_config, load_model
+    from mw_lib.music.online import track_online
+    from mw_lib.music.synth import synthesize_track
+
+    audio, sr, truth = synthesize_track(120.0, 12.0, seed=2)
+    model, hmm = load_model("offline"), hmm_config("offline")
+    offline = lookback_track(spectral_frames(audio, sr), model, hmm)["beats"]
+    tr = track_online(audio, sr, block_s=0.02, tracker_class=OnlineLookbackTracker)
+    ann = np.asarray(tr.announced_beats)
+    # The same beats as the whole-input decoder (the streamed frames are the same frames), up
+    # to the last one predicted but not yet heard.
+    assert ann.size >= offline.size - 1 and np.allclose(ann, offline[:ann.size])
+    assert np.all(ann <= tr.heard_s)
+    late = ann[ann > 4.0]
+    assert np.max(np.min(np.abs(late[:, None] - truth[None, :]), axis=1)) < 0.03
+    assert abs(tr.tempo_bpm - 120.0) < 2.0
+    with pytest.raises(Exception, match="centred"):
+        OnlineLookbackTracker(sr, model=load_model("online"))

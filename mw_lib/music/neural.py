@@ -443,3 +443,49 @@ def track_online_neural(audio, sr, block_s: float = 0.02, **kwargs) -> OnlineNeu
     from mw_lib.music.online import track_online
 
     return track_online(audio, sr, block_s=block_s, tracker_class=OnlineNeuralTracker, **kwargs)
+
+
+class OnlineLookbackTracker(OnlineNeuralTracker):
+    """The look-back decoder (`mw_lib.music.lookback`) behind the same streaming interface: the
+    centred model runs over the heard past every `lookback.every_frames`, the forward filter
+    `lookback.delay_frames` behind the audio, and each beat it predicts is announced when its time
+    has been heard (`push` returns it then). Estimates carry the filter's state at the last fed
+    frame; `phase_at` extrapolates it, as for the causal tracker."""
+
+    def __init__(self, sr: int, model: ActivationModel | None = None, hmm: HMMConfig | None = None,
+                 lookback=None, chooser=None, update_every_s: float = ONLINE_UPDATE_S,
+                 median_of: int = 1, **kwargs):
+        from mw_lib.music.lookback import LookbackConfig, LookbackDecoder
+
+        OnlineBeatTracker.__init__(self, sr, update_every_s=update_every_s, median_of=median_of,
+                                   **kwargs)
+        self.model = model or load_model("offline")
+        if self.model.cfg.causal:
+            raise CheckpointError("the look-back tracker runs the centred (offline) model; this "
+                                  "one is causal")
+        self.hmm = hmm or hmm_config("offline")
+        self.lookback = lookback or LookbackConfig()
+        self._dec = LookbackDecoder(self.model, self.hmm, self.lookback, chooser)
+        self._space, self._filter, self._level = self._dec.space, self._dec.filter, self._dec.level
+        self._acts = self._dec.fed_act       # activation of every fed frame (the decoder appends)
+        self._frame_beats = self._dec.beats  # committed beats (frames)
+        self._n_announced = 0
+        self._state = None
+
+    def _on_mel_power(self, mel_power: np.ndarray) -> None:
+        for f in frames_to_features(mel_power, self._ex.n_win):
+            self._dec.push(f)
+        self._state = self._dec.state
+
+    def _announce(self) -> list[float]:
+        """The committed beats whose time has been heard, in absolute seconds."""
+        heard = self.heard_s
+        out = []
+        while self._n_announced < len(self._frame_beats):
+            t = self._origin + self._frame_beats[self._n_announced] / FPS + self.hmm.beat_offset_s
+            if t > heard:
+                break
+            out.append(t)
+            self._n_announced += 1
+        self.announced_beats.extend(out)
+        return out
