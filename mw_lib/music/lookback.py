@@ -123,7 +123,8 @@ def lookback_track(features: np.ndarray, activations, hmm: HMMConfig,
     for f in np.asarray(features, np.float32):
         dec.push(f)
     return {"beats": np.asarray(dec.beats, float) / FPS + hmm.beat_offset_s,
-            "moves": list(dec.level.moves) if dec.level is not None else []}
+            "moves": list(dec.level.moves) if dec.level is not None else [],
+            "activation": np.asarray(dec.fed_act)}
 
 
 class PassCache:
@@ -193,3 +194,64 @@ def example_rows(job) -> dict:
     f["[true tempo] centred TCN on the whole excerpt, filter"] = score(
         filter_track(off.activations(mel)[:, 0], _held_at(h_off, bpm))["beats"])
     return f
+
+
+# -- the shipped online decoder (tools/ship_online_decoder.py) -----------------------------------
+# Beside the online model: which decoder the shipped online tracker runs (absent: the causal TCN
+# with its forward filter, `neural.OnlineNeuralTracker`).
+DECODER_FILE = "decoder.json"
+# The diagnosis row the shipped decoder is (chosen there: the highest validation F).
+SHIPPED_ROW = f"look-back {CHOOSER_DELAY * 10} ms, filter + level check (online chooser)"
+
+
+def shipped_row_job(job) -> dict:
+    """Worker: the shipped look-back decoder (centred model, its HMM, the online chooser, delay
+    CHOOSER_DELAY) on one validation example; job (features, online folder, offline folder).
+    Returns {'beats' (s, with the offline HMM's offset), 'activation' (fed frames)}."""
+    from mw_lib.music.meter import MeterChooser
+    from mw_lib.music.neural import hmm_config, load_model
+
+    mel, on_dir, off_dir = job
+    mel = np.asarray(mel, np.float32)
+    out = lookback_track(mel, load_model("offline", off_dir), hmm_config("offline", off_dir),
+                         LookbackConfig(delay_frames=CHOOSER_DELAY), MeterChooser.load(on_dir))
+    return {"beats": out["beats"], "activation": out["activation"]}
+
+
+def decoder_record(per: list[dict], val_examples, hmm: HMMConfig, diagnosis: dict | None = None) -> dict:
+    """The shipped decoder's record from its runs on validation (`shipped_row_job` per example):
+    the beat offset re-chosen for this decoder (as `train_beats.select_decoder` chooses the HMMs'),
+    its validation F with that offset, and the low-confidence threshold of its confidences."""
+    from mw_lib.music.beatdata import set_balanced_mean, set_means
+    from mw_lib.music.evaluate import score_beats
+    from mw_lib.music.neural import confidence_of
+    from mw_lib.music.train_beats import choose_threshold, timing_error
+
+    truth = [ex["beats"] for ex in val_examples]
+    # The committed beats carry the offline HMM's offset; this decoder's own bias is measured on
+    # top of it, and the offset replaced.
+    shift = -timing_error(truth, [p["beats"] for p in per])
+    offset = round(hmm.beat_offset_s + shift, 3) + 0.0
+    beats = [p["beats"] + shift for p in per]
+    fs = np.array([score_beats(t, b)["f_measure"] for t, b in zip(truth, beats)])
+    conf = np.array([confidence_of(p["activation"], b) for p, b in zip(per, beats)])
+    threshold, rule, stats = choose_threshold(conf, fs)
+    sets = set_means(fs, val_examples)
+    return {
+        "decoder": "lookback",
+        "model": "offline", "hmm_of": "offline", "chooser_of": "online",
+        "lookback": dataclasses.asdict(LookbackConfig(delay_frames=CHOOSER_DELAY)),
+        "beat_offset_s": offset,
+        "validation_f": set_balanced_mean(fs, val_examples), "validation_f_sets": sets,
+        "low_confidence": threshold, "low_confidence_rule": rule, "validation_confidence": stats,
+        "beat_offset_rule": "the offline HMM's offset minus the median timing error (s, rounded to "
+                            "1 ms) of this decoder's beats within 70 ms of a true beat after 5 s, "
+                            "on validation",
+        "median_timing_error_after_offset_s": timing_error(truth, beats),
+        "chosen_by": (f"highest validation F among the online decoders of "
+                      f"results/tables/beat_online_diagnosis.md (row '{SHIPPED_ROW}'; "
+                      f"{len(val_examples)} examples: "
+                      + ", ".join(f"{s} {int(sum(ex.get('set') == s for ex in val_examples))}"
+                                  for s in sets) + "; each set's mean F, averaged over the sets)"),
+        "diagnosis": diagnosis or {},
+    }
