@@ -16,7 +16,7 @@ from mw_lib.music import beatdata
 from mw_lib.music.activation import ActivationModel, TCNConfig, build_torch_model, spectral_frames
 from mw_lib.music.beat_hmm import BeatStateSpace, ForwardFilter, HMMConfig, tempo_candidates, viterbi
 from mw_lib.music.neural import (CHECKPOINT_DIR, OnlineNeuralTracker, confidence_of, filter_track,
-                                 tempo_of_beats, track_offline, viterbi_beats)
+                                 online_tracker, tempo_of_beats, track_offline, viterbi_beats)
 from mw_lib.music.train_beats import targets, timing_error
 
 
@@ -334,9 +334,10 @@ def test_shipped_sidecars_and_decoders():
 
 @shipped
 @pytest.mark.parametrize("bpm,style,variant", [
-    (96.0, "house", "offline"), (96.0, "house", "online"),
-    (128.0, "hiphop", "offline"), (128.0, "hiphop", "online"),
-    (175.0, "breakbeat", "offline"), (175.0, "breakbeat", "online")])
+    (96.0, "house", "offline"), (96.0, "house", "online"), (96.0, "house", "causal"),
+    (128.0, "hiphop", "offline"), (128.0, "hiphop", "online"), (128.0, "hiphop", "causal"),
+    (175.0, "breakbeat", "offline"), (175.0, "breakbeat", "online"),
+    (175.0, "breakbeat", "causal")])
 def test_shipped_offline_and_online_on_standins(bpm, style, variant):
     """Slow house stand-ins (60-75 BPM) are a known regression, taken at double tempo: see
     tests/test_music_analysis.py."""
@@ -348,7 +349,8 @@ def test_shipped_offline_and_online_on_standins(bpm, style, variant):
         assert off.tempo_bpm == pytest.approx(bpm, rel=0.02)
         assert f_measure(truth, off.beat_times) > 0.9
         return
-    on = OnlineNeuralTracker(sr)
+    # online: the shipped online tracker (the look-back decoder); causal: the causal TCN's.
+    on = OnlineNeuralTracker(sr) if variant == "causal" else online_tracker(sr)
     n = int(0.02 * sr)
     for s in range(0, audio.size, n):
         on.push(audio[s:s + n], s / sr)
@@ -375,7 +377,7 @@ def test_beats_command_reports_confidence_and_candidates(tmp_path):
     audio, sr, truth = synthesize_track(110.0, 12.0, seed=4, style="house")
     path = tmp_path / "x.wav"
     sf.write(path, audio, sr)
-    for extra in ([], ["--online"], ["--tracker", "classic"]):
+    for extra in ([], ["--online"], ["--online", "--tracker", "ours-causal"], ["--tracker", "classic"]):
         out = subprocess.run([sys.executable, "-m", "mw_lib", "beats", str(path), "--json", *extra],
                              capture_output=True, text=True)
         assert out.returncode == 0, out.stderr
@@ -391,6 +393,12 @@ def test_beats_command_reports_confidence_and_candidates(tmp_path):
             assert len(chosen) == 1 and chosen[0]["bpm"] == pytest.approx(110.0, rel=0.05)
         if extra == ["--online"]:
             assert res["level_moves"] == [] or (CHECKPOINT_DIR / "online" / "meter.json").exists()
+            assert res["decoder"] == "OnlineLookbackTracker"
+        if "ours-causal" in extra:
+            assert res["decoder"] == "OnlineNeuralTracker"
+    bad = subprocess.run([sys.executable, "-m", "mw_lib", "beats", str(path), "--tracker",
+                          "ours-causal", "--json"], capture_output=True, text=True)
+    assert bad.returncode == 3 and "add --online" in bad.stderr
     bad = subprocess.run([sys.executable, "-m", "mw_lib", "beats", str(path), "--online",
                           "--tracker", "librosa", "--json"], capture_output=True, text=True)
     assert bad.returncode == 3 and "no online tracker" in bad.stderr

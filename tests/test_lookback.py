@@ -112,3 +112,67 @@ def test_streaming_tracker_announces_the_decoders_beats_once_heard():
     assert abs(tr.tempo_bpm - 120.0) < 2.0
     with pytest.raises(Exception, match="centred"):
         OnlineLookbackTracker(sr, model=load_model("online"))
+
+
+def _copy_shipped(tmp_path):
+    """The shipped beat-tracker folders copied into tmp_path (to edit decoder.json there)."""
+    import shutil
+
+    from mw_lib.music.neural import CHECKPOINT_DIR
+
+    for v in ("offline", "online"):
+        shutil.copytree(CHECKPOINT_DIR / v, tmp_path / v)
+    return tmp_path / "online"
+
+
+def test_the_shipped_online_tracker_is_the_decoder_its_record_names(tmp_path):
+    import json
+
+    from mw_lib.errors import CheckpointError
+    from mw_lib.music.lookback import DECODER_FILE
+    from mw_lib.music.neural import (CHECKPOINT_DIR, OnlineLookbackTracker, OnlineNeuralTracker,
+                                     online_decoder, online_tracker)
+
+    rec = online_decoder()
+    assert rec is not None and rec["decoder"] == "lookback"
+    for key in ("validation_f", "chosen_by", "git_commit", "low_confidence", "beat_offset_s"):
+        assert key in rec
+    assert "validation" in rec["chosen_by"] and "test" not in rec["chosen_by"]
+    tr = online_tracker(22050)
+    assert isinstance(tr, OnlineLookbackTracker)
+    assert tr.hmm.beat_offset_s == rec["beat_offset_s"]
+    assert tr.lookback == LookbackConfig(**rec["lookback"])
+    assert tr._level is not None and tr.low_confidence_threshold == rec["low_confidence"]
+    assert not tr.model.cfg.causal
+    # Without a record: the causal tracker; a broken record: an error naming the file.
+    online = _copy_shipped(tmp_path)
+    (online / DECODER_FILE).unlink()
+    assert type(online_tracker(22050, folder=online)) is OnlineNeuralTracker
+    (online / DECODER_FILE).write_text(json.dumps({"decoder": "oracle"}))
+    with pytest.raises(CheckpointError, match="unknown online decoder 'oracle'"):
+        online_tracker(22050, folder=online)
+    (online / DECODER_FILE).write_text(json.dumps({"decoder": "lookback", "model": "offline"}))
+    with pytest.raises(CheckpointError, match="lacks hmm_of"):
+        online_tracker(22050, folder=online)
+    (online / DECODER_FILE).write_text("{")
+    with pytest.raises(CheckpointError, match="not valid JSON"):
+        online_tracker(22050, folder=online)
+    assert (CHECKPOINT_DIR / "online" / DECODER_FILE).exists()  # the shipped one untouched
+
+
+def test_shipped_online_tracker_ignores_the_future():
+    """Causality of the whole streaming tracker: audio after t changes nothing announced or
+    estimated up to t."""
+    from mw_lib.music.neural import track_online_neural
+    from mw_lib.music.synth import synthesize_track
+
+    audio, sr, _ = synthesize_track(110.0, 14.0, seed=5, style="house")
+    cut = int(9.0 * sr)
+    poisoned = audio.copy()
+    poisoned[cut:] = np.random.default_rng(0).normal(scale=0.5, size=audio.size - cut)
+    a, b = track_online_neural(audio, sr), track_online_neural(poisoned, sr)
+    t_cut = cut / sr
+    ea = [(e.heard_s, e.tempo_bpm, e.beat_ref_s) for e in a.estimates if e.heard_s <= t_cut]
+    eb = [(e.heard_s, e.tempo_bpm, e.beat_ref_s) for e in b.estimates if e.heard_s <= t_cut]
+    assert len(ea) > 20 and ea == eb
+    assert [t for t in a.announced_beats if t <= t_cut] == [t for t in b.announced_beats if t <= t_cut]

@@ -7,8 +7,9 @@ import sys
 
 NAME = "beats"
 HELP = "tempo (BPM) and beat times (s) of an audio file, offline or with the causal online tracker"
-# Tracker names: ours (neural, default), the earlier envelope tracker, librosa, madmom (optional).
-TRACKERS = ("ours", "classic", "librosa", "madmom")
+# Tracker names: ours (neural, default), ours with the causal TCN online (the earlier online
+# tracker), the earlier envelope tracker, librosa, madmom (optional).
+TRACKERS = ("ours", "ours-causal", "classic", "librosa", "madmom")
 
 
 def add_arguments(parser):
@@ -17,7 +18,10 @@ def add_arguments(parser):
                         help="feed the file in blocks to the causal tracker and report the beats it "
                              "announced (default: offline, the whole file at once)")
     parser.add_argument("--tracker", choices=TRACKERS, default="ours",
-                        help="ours: the neural TCN + HMM (default); classic: the earlier envelope "
+                        help="ours: the neural TCN + HMM (default; online, the look-back decoder "
+                             "of results/checkpoints/beat_tracker/online/decoder.json); "
+                             "ours-causal: online only, the causal TCN + forward filter; "
+                             "classic: the earlier envelope "
                              "tracker; librosa: librosa.beat.beat_track (offline only); madmom: "
                              "RNN + DBN, when MW_MADMOM_PYTHON names a Python that has it")
     parser.add_argument("--block-s", type=float, default=0.02,
@@ -34,22 +38,29 @@ def run(args) -> dict:
     from mw_lib.errors import MwError, TempoError
     from mw_lib.music.tempo import DANCE_FMIN_HZ, tempo_to_step_freq
     from mw_lib.music.audio import get_audio
-    from mw_lib.music.neural import LOW_CONFIDENCE
+    from mw_lib.music.neural import low_confidence
 
     if args.block_s <= 0:
         raise MwError(f"--block-s must be positive, got {args.block_s}")
+    if args.tracker == "ours-causal" and not args.online:
+        raise MwError("--tracker ours-causal is an online tracker: add --online (offline, 'ours' "
+                      "runs the centred TCN)")
     audio, sr = get_audio(args.audio)
-    extra, confidence, candidates = {}, None, None
-    if args.tracker == "ours":
+    extra, confidence, candidates, threshold = {}, None, None, low_confidence("offline")
+    if args.tracker in ("ours", "ours-causal"):
         if args.online:
             from mw_lib.music.neural import track_online_neural
 
-            tr = track_online_neural(audio, sr, block_s=args.block_s)
+            tr = track_online_neural(audio, sr, block_s=args.block_s,
+                                     causal=args.tracker == "ours-causal")
             if tr.tempo_bpm is None or not tr.announced_beats:
                 raise TempoError(f"the online tracker found no beats in {args.audio}")
             tempo, beats = tr.tempo_bpm, list(tr.announced_beats)
             confidence, candidates = tr.confidence, tr.tempo_candidates()
+            threshold = tr.low_confidence_threshold
+            extra["decoder"] = type(tr).__name__
             extra["cost_per_block_ms"] = 1e3 * float(np.mean(tr.block_costs_s))
+            extra["max_block_ms"] = 1e3 * float(np.max(tr.block_costs_s))
             extra["level_moves"] = tr.level_moves
         else:
             from mw_lib.music import analyze
@@ -87,8 +98,8 @@ def run(args) -> dict:
         if len(beats) < 2:
             raise TempoError(f"{args.tracker} found fewer than two beats in {args.audio}")
     warnings = []
-    if confidence is not None and confidence < LOW_CONFIDENCE:
-        warnings.append(f"low beat confidence {confidence:.2f} (< {LOW_CONFIDENCE}): the beats may "
+    if confidence is not None and confidence < threshold:
+        warnings.append(f"low beat confidence {confidence:.2f} (< {threshold:.2f}): the beats may "
                         f"be wrong; tempo candidates: "
                         + ", ".join(f"{c['bpm']:.1f} BPM ({c['weight']:.2f})" for c in candidates or []))
         for w in warnings:

@@ -370,6 +370,8 @@ class OnlineNeuralTracker(OnlineBeatTracker):
         self._frame_beats = []   # beats (frame index) where the MAP position wrapped
         self._n_announced = 0
         self._state = None
+        # The confidence under which a result is flagged (chosen on validation for the model).
+        self.low_confidence_threshold = low_confidence("online")
 
     def _on_mel_power(self, mel_power: np.ndarray) -> None:
         feats = frames_to_features(mel_power, self._ex.n_win)
@@ -438,11 +440,58 @@ class OnlineNeuralTracker(OnlineBeatTracker):
                 for f, r in self._level.moves]
 
 
-def track_online_neural(audio, sr, block_s: float = 0.02, **kwargs) -> OnlineNeuralTracker:
-    """Feeds a whole signal to a new online neural tracker in blocks; returns the tracker."""
-    from mw_lib.music.online import track_online
+def track_online_neural(audio, sr, block_s: float = 0.02, causal: bool = False,
+                        **kwargs) -> OnlineNeuralTracker:
+    """Feeds a whole signal in blocks to a new shipped online tracker (`online_tracker`; with
+    causal=True the causal-TCN tracker, `OnlineNeuralTracker`); returns the tracker."""
+    n = max(1, int(round(block_s * sr)))
+    tracker = OnlineNeuralTracker(sr, **kwargs) if causal else online_tracker(sr, **kwargs)
+    for start in range(0, len(audio), n):
+        tracker.push(audio[start:start + n], start / sr)
+    return tracker
 
-    return track_online(audio, sr, block_s=block_s, tracker_class=OnlineNeuralTracker, **kwargs)
+
+def online_decoder(folder=None) -> dict | None:
+    """The record of the shipped online decoder (`lookback.DECODER_FILE` beside the online
+    model, chosen on validation by tools/ship_online_decoder.py), or None when there is none
+    (the online tracker is then the causal TCN's, `OnlineNeuralTracker`)."""
+    from mw_lib.music.lookback import DECODER_FILE
+
+    path = Path(folder or CHECKPOINT_DIR / "online") / DECODER_FILE
+    if not path.exists():
+        return None
+    try:
+        rec = json.loads(path.read_text())
+    except json.JSONDecodeError as e:
+        raise CheckpointError(f"{path} is not valid JSON: {e}") from None
+    if rec.get("decoder") not in ("lookback", "causal"):
+        raise CheckpointError(f"{path}: unknown online decoder {rec.get('decoder')!r} "
+                              "(expected 'lookback' or 'causal')")
+    missing = [k for k in ("model", "hmm_of", "chooser_of", "lookback", "beat_offset_s",
+                           "low_confidence") if k not in rec] if rec["decoder"] == "lookback" else []
+    if missing:
+        raise CheckpointError(f"{path} lacks {', '.join(missing)}")
+    return rec
+
+
+def online_tracker(sr: int, folder=None, **kwargs) -> OnlineNeuralTracker:
+    """The shipped online tracker: what `online_decoder` names (the look-back decoder with its
+    model, HMM, offset, level check and timing), else the causal-TCN tracker. kwargs go to the
+    tracker (update_every_s, median_of, warmup_s ...)."""
+    rec = online_decoder(folder)
+    if rec is None or rec["decoder"] == "causal":
+        return OnlineNeuralTracker(sr, **kwargs)
+    from mw_lib.music.lookback import LookbackConfig
+
+    root = Path(folder).parent if folder is not None else CHECKPOINT_DIR
+    hmm = dataclasses.replace(hmm_config(rec["hmm_of"], root / rec["hmm_of"]),
+                              beat_offset_s=float(rec["beat_offset_s"]))
+    tr = OnlineLookbackTracker(sr, model=load_model(rec["model"], root / rec["model"]), hmm=hmm,
+                               lookback=LookbackConfig(**rec["lookback"]),
+                               chooser=load_meter(rec["chooser_of"], root / rec["chooser_of"]),
+                               **kwargs)
+    tr.low_confidence_threshold = float(rec["low_confidence"])
+    return tr
 
 
 class OnlineLookbackTracker(OnlineNeuralTracker):
@@ -471,6 +520,7 @@ class OnlineLookbackTracker(OnlineNeuralTracker):
         self._frame_beats = self._dec.beats  # committed beats (frames)
         self._n_announced = 0
         self._state = None
+        self.low_confidence_threshold = low_confidence("offline")
 
     def _on_mel_power(self, mel_power: np.ndarray) -> None:
         for f in frames_to_features(mel_power, self._ex.n_win):

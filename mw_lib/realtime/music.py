@@ -1,9 +1,11 @@
 """The music side of the real-time controller: the online beat tracker behind a stream watchdog,
 with latency compensation and the tempo fold.
 
-`MusicFollower` feeds the timestamped blocks to the online tracker: by default
-`mw_lib.music.neural.OnlineNeuralTracker` (causal TCN + HMM forward filter, an estimate every
-0.1 s), or the classic `mw_lib.music.OnlineBeatTracker` (tempo re-estimated every 0.25 s); either
+`MusicFollower` feeds the timestamped blocks to the online tracker: by default the shipped one,
+`mw_lib.music.neural.online_tracker` (the look-back decoder: the centred TCN over the heard past,
+the HMM forward filter 0.3 s behind, an estimate every 0.1 s extrapolated to now), or
+'ours-causal' (`OnlineNeuralTracker`: the causal TCN with the filter on the frame just heard),
+or the classic `mw_lib.music.OnlineBeatTracker` (tempo re-estimated every 0.25 s); either
 way the tempo is median-filtered over the last `median_of` = 5 estimates (the paper's frequency
 queue) and answers, just before each high-level inference, the music phase for
 the current time: `query(now)` asks for `now + latency_s` when `compensate` is on (the tracker's
@@ -95,15 +97,17 @@ class MusicFollower:
                  silence_s: float = SILENCE_S, silence_rms: float = SILENCE_RMS,
                  hold_s: float = HOLD_S, block_s: float = 0.02, tracker: str = "ours",
                  **tracker_kwargs):
-        if tracker == "ours":
-            from mw_lib.music.neural import OnlineNeuralTracker
+        if tracker in ("ours", "ours-causal"):
+            from mw_lib.music.neural import OnlineNeuralTracker, online_tracker
 
-            tracker_kwargs.pop("window_s", None)  # the neural tracker has no trailing window
-            self.tracker = OnlineNeuralTracker(sr, median_of=median_of, **tracker_kwargs)
+            tracker_kwargs.pop("window_s", None)  # the neural trackers have no trailing window
+            make = online_tracker if tracker == "ours" else OnlineNeuralTracker
+            self.tracker = make(sr, median_of=median_of, **tracker_kwargs)
         elif tracker == "classic":
             self.tracker = OnlineBeatTracker(sr, median_of=median_of, **tracker_kwargs)
         else:
-            raise TempoError(f"unknown online tracker {tracker!r}: 'ours' or 'classic'")
+            raise TempoError(f"unknown online tracker {tracker!r}: 'ours', 'ours-causal' or "
+                             "'classic'")
         self.latency_s = float(latency_s)
         self.compensate = bool(compensate)
         self.underrun_s, self.silence_s, self.silence_rms = underrun_s, silence_s, silence_rms

@@ -15,7 +15,8 @@
 #    another soundfont, and a test-like set of dance tunes from another collection);
 # 2. draws the paper's Fig. 2 for a 3-s clip at 120 BPM (the mJS4 stand-in);
 # 3. folds the paper's three tempos into stepping frequencies;
-# 4. measures every tracker (ours offline and online, the earlier envelope trackers, librosa's
+# 4. measures every tracker (ours offline, ours online with the look-back decoder chosen on
+#    validation and with the earlier causal-TCN decoder, the earlier envelope trackers, librosa's
 #    default and, where installed, madmom) on the **test** set, public-domain tunes of the music21
 #    corpus (Ryan's Mammoth Collection) rendered with FluidR3_GM, and on the synthesized stand-ins:
 #    `results/tables/beat_tracking.{csv,md}`;
@@ -244,6 +245,35 @@ fig.savefig(FIG_DIR / "beat_activation.png", dpi=130)
 plt.show()
 
 # %% [markdown]
+# ## The online decoder
+#
+# The causal TCN with the forward filter on the frame just heard was the first online tracker.
+# Held near the true tempo, the filter on the causal activation reaches F 0.75 on the test-like
+# dance tunes, on the centred activation 0.86: a note's onset tells a beat from a passing note
+# only once the next few hundred ms are heard. The robot needs the beat *phase*, not the
+# activation of the newest frame, so the **look-back decoder** (`mw_lib.music.lookback`) runs the
+# centred TCN over the last 10 s heard every 0.1 s, feeds the filter each frame once it has a
+# fixed delay of heard future, and predicts the beats ahead from the filter's state: everything
+# at time t comes from audio heard up to t, and each beat is committed before its time. The
+# decoders were compared on validation only (`python tools/online_lookback.py`, about 6 min);
+# the best row ships (`python tools/ship_online_decoder.py`: it re-chooses this decoder's beat
+# offset and low-confidence threshold on validation and writes `decoder.json` beside the online
+# model; `neural.online_tracker` reads it). With `TRAIN = True` both are re-run on the new models.
+
+# %%
+if TRAIN and not SMOKE:  # the comparison, then the shipped record, on the new models
+    import subprocess
+    import sys
+    for tool in ("online_lookback.py", "ship_online_decoder.py"):
+        subprocess.run([sys.executable, str(REPO_ROOT / "tools" / tool)], check=True)
+diag = pd.read_csv(RESULTS_DIR / "tables" / "beat_online_diagnosis.csv")
+display(diag.round(4))
+dec = json.loads((CHECKPOINT_DIR / "online" / "decoder.json").read_text())
+print(f"shipped online decoder: {dec['decoder']} {dec['lookback']}, validation F {dec['validation_f']:.4f} "
+      f"({', '.join(f'{k} {v:.3f}' for k, v in dec['validation_f_sets'].items())}), beat offset "
+      f"{dec['beat_offset_s']} s, low confidence < {dec['low_confidence']:.3f}; chosen by {dec['chosen_by']}")
+
+# %% [markdown]
 # ## Beat tracking on the test-like validation set
 #
 # The 48 O'Neill's dance tunes (16 jigs, 16 reels, 16 hornpipes at the test set's tempo ranges,
@@ -253,7 +283,7 @@ plt.show()
 
 # %%
 val_tracks = [(i, a, sr, b, "dance validation") for i, a, sr, b in dance_validation(N_DANCE_VAL)]
-val_trackers = [ev.OURS_OFFLINE, ev.OURS_ONLINE, ev.LIBROSA]
+val_trackers = [ev.OURS_OFFLINE, ev.OURS_ONLINE, ev.OURS_CAUSAL, ev.LIBROSA]
 if ev.madmom_available() is None:
     val_trackers += [ev.MADMOM_OFFLINE, ev.MADMOM_ONLINE]
 val_rows = ev.evaluate(val_tracks, trackers=val_trackers)
@@ -303,8 +333,12 @@ pd.DataFrame(rows)
 # %% [markdown]
 # ## Beat tracking on the test set
 #
-# Trackers: **ours offline** (centred TCN + Viterbi), **ours online** (causal TCN + forward
-# filter, fed 20-ms blocks as the robot hears them), **classic offline / online** (the earlier
+# Trackers: **ours offline** (centred TCN + Viterbi), **ours online** (the shipped online
+# tracker, fed 20-ms blocks as the robot hears them: the look-back decoder, the centred TCN over
+# the last 10 s heard every 0.1 s and the forward filter 0.3 s behind the audio, its beats
+# predicted ahead, with the online level check; chosen on validation, see the next section),
+# **ours online, causal TCN** (the earlier online tracker: the causal TCN with the filter on the
+# frame just heard), **classic offline / online** (the earlier
 # envelope trackers: autocorrelation comb with a dance prior, metrical-level choice, DP and grid
 # fit; the causal one re-estimates every 0.25 s over an 8-s window), **librosa default**
 # (`librosa.beat.beat_track`) and, when `MW_MADMOM_PYTHON` names a Python with madmom, **madmom**
@@ -319,7 +353,8 @@ standins = list(PAPER_TEMPOS) + [i for i in aist_ids() if i not in PAPER_TEMPOS]
 for aist_id in standins:
     a, sr, b = standin_track(aist_id)
     tracks.append((aist_id, a, sr, b, "stand-ins"))
-trackers = [ev.OURS_OFFLINE, ev.OURS_ONLINE, ev.CLASSIC_OFFLINE, ev.CLASSIC_ONLINE, ev.LIBROSA]
+trackers = [ev.OURS_OFFLINE, ev.OURS_ONLINE, ev.OURS_CAUSAL, ev.CLASSIC_OFFLINE, ev.CLASSIC_ONLINE,
+            ev.LIBROSA]
 if ev.madmom_available() is None:
     trackers += [ev.MADMOM_OFFLINE, ev.MADMOM_ONLINE]
 else:
@@ -379,7 +414,8 @@ recovery = ev.recovery_table()
 recovery.to_csv(TABLE_DIR / "beat_tracker_recovery.csv", index=False)
 display(recovery)
 a, sr, _ = standin_track("mJB1")
-costs = pd.DataFrame([ev.block_costs(a[: int((10 if SMOKE else 30) * sr)], sr, tracker=t) for t in ("ours", "classic")])
+costs = pd.DataFrame([ev.block_costs(a[: int((10 if SMOKE else 30) * sr)], sr, tracker=t)
+                      for t in ("ours", "ours-causal", "classic")])
 costs.to_csv(TABLE_DIR / "beat_tracker_block_cost.csv", index=False)
 costs
 
@@ -408,7 +444,10 @@ lines.append(f"* Stand-ins: ours offline F {stand.loc[ev.OURS_OFFLINE, 'f_measur
              f"{stand.loc[ev.OURS_ONLINE, 'f_measure']:.3f}." if len(stand) else "* Stand-ins: not run.")
 rec = recovery.set_index(["perturbation", "tracker"])["relock_s"]
 lines.append("* Re-lock after a change at 15 s: " + "; ".join(f"{p} / {t}: {v:.2f} s" for (p, t), v in rec.items()) + ".")
-lines.append(f"* One 20-ms block costs {costs.set_index('tracker').loc['ours', 'median_ms']:.2f} ms (median) in our online "
-             f"tracker, p99 {costs.set_index('tracker').loc['ours', 'p99_ms']:.2f} ms: well inside its 20-ms budget.")
+c = costs.set_index("tracker")
+lines.append("* One 20-ms block costs (median / p99 / max, ms): "
+             + "; ".join(f"{t} {c.loc[t, 'median_ms']:.2f} / {c.loc[t, 'p99_ms']:.2f} / {c.loc[t, 'max_ms']:.2f}"
+                         for t in c.index)
+             + " (the look-back tracker runs the TCN over 10 s every fifth block: its p99 and max).")
 from IPython.display import Markdown
 Markdown("\n".join(lines))

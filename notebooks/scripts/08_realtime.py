@@ -162,8 +162,9 @@ fig.savefig(FIG_DIR / "realtime_latency.png", dpi=150)
 # Loud white-noise bursts (std 1 of full scale, as loud as the music's peaks) are mixed into a clean
 # 120-BPM track. This experiment is about the paper's remedy for the envelope tracker it describes,
 # so it runs the **classic** envelope tracker (`tracker="classic"`), whose trailing window this is;
-# the rows `tracker = ours` show the neural tracker (no trailing window: a causal network and a
-# forward filter) under the same bursts. The classic tracker re-estimates the tempo every 0.25 s over a trailing window and keeps the
+# the rows `tracker = ours` show the shipped neural tracker (no trailing window: the look-back
+# decoder, the centred network over the heard past and a forward filter 0.3 s behind) under the
+# same bursts. The classic tracker re-estimates the tempo every 0.25 s over a trailing window and keeps the
 # median of its last 5 raw estimates (`median_of = 1`: no filter). With the default 8-s window a
 # burst rarely moves an estimate (the window outvotes it: the paper's "balancing the window size");
 # a shorter 4-s window reacts faster to tempo changes but a burst then knocks single estimates to
