@@ -176,3 +176,14 @@ def test_shipped_online_tracker_ignores_the_future():
     eb = [(e.heard_s, e.tempo_bpm, e.beat_ref_s) for e in b.estimates if e.heard_s <= t_cut]
     assert len(ea) > 20 and ea == eb
     assert [t for t in a.announced_beats if t <= t_cut] == [t for t in b.announced_beats if t <= t_cut]
+
+
+def test_shipped_online_tracker_relocks_after_a_phase_jump_and_a_tempo_step():
+    """Half a beat cut out of the music, and a 120 -> 140 BPM step, at 15 s: locked before, and
+    a run of 4 true beats each hit within 70 ms starts within 4 s (8 beats) of the change."""
+    from mw_lib.music.evaluate import OURS_ONLINE, recovery_table
+
+    rows = recovery_table(trackers=(OURS_ONLINE,)).set_index("perturbation")
+    assert rows["locked_before"].all()
+    assert rows.loc["phase jump", "relock_s"] < 4.0
+    assert rows.loc["tempo step", "relock_s"] < 4.0

@@ -77,6 +77,26 @@ def test_a_recipe_changes_the_task_in_its_frequency_draws_and_stroke_limit_alone
     assert ll.dataclasses.replace(task, freq_sampling="uniform", prior_max_stroke_m=0.24) == ll.TaskConfig()
 
 
+def test_the_plain_slow_gait_recipe_differs_from_the_prior_one_in_the_action_space_alone():
+    plain, prior = ll.PLAIN_SLOW_GAIT_RECIPE, ll.SLOW_GAIT_RECIPE
+    task = plain.task_config()
+    assert (task.trajectory_prior, task.action_scale) == (False, (0.2, 0.5, 0.5))
+    assert ll.dataclasses.replace(task, trajectory_prior=True, action_scale=(0.15, 0.4, 0.4),
+                                  prior_max_stroke_m=0.32) == prior.task_config()
+    same = ("total_steps", "seed", "n_envs", "n_steps", "freq_sampling", "validation_freqs_hz")
+    assert all(getattr(plain, f) == getattr(prior, f) for f in same)
+
+
+def test_recipe_records_round_trip_and_old_records_mean_the_defaults():
+    rec = ll.config_to_dict(ll.PLAIN_SLOW_GAIT_RECIPE)
+    assert ll.recipe_from_dict(rec) == ll.PLAIN_SLOW_GAIT_RECIPE
+    old = {k: v for k, v in ll.config_to_dict(ll.SLOW_GAIT_RECIPE).items()
+           if k not in ("trajectory_prior", "action_scale")}
+    assert ll.recipe_from_dict(old) == ll.SLOW_GAIT_RECIPE
+    with pytest.raises(ValueError, match="unknown fields"):
+        ll.recipe_from_dict({**rec, "bogus": 1})
+
+
 def test_shipping_a_run_of_another_recipe_is_refused(run_dir, tmp_path):
     side = json.loads((run_dir / "policy.json").read_text())
     side.update({"ppo_config": {"seed": 2, "total_steps": 400, "n_envs": 2, "n_steps": 100},

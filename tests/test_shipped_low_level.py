@@ -179,7 +179,7 @@ def test_slow_gait_seeds_are_the_recipe_with_their_seed_chosen_at_the_slow_band(
     folder = seed_spread_folder(LOW_LEVEL_SLOW_GAIT_DIR, seed)
     side = json.loads((folder / "policy.json").read_text())
     recipe = dataclasses.replace(ll.SLOW_GAIT_RECIPE, seed=seed)
-    assert side["recipe"] == ll.config_to_dict(recipe)
+    assert ll.recipe_from_dict(side["recipe"]) == recipe
     assert task_config_from_dict(side["task_config"]) == recipe.task_config()
     ppo = side["ppo_config"]
     assert (ppo["seed"], ppo["total_steps"], ppo["n_envs"], ppo["n_steps"]) == (seed, 8_000_000, 128, 64)

@@ -405,12 +405,28 @@ class LowLevelRecipe:
     """longest stroke of the gait prior (m, `TaskConfig.prior_max_stroke_m`)"""
     validation_freqs_hz: tuple = VALIDATION_FREQS_HZ
     """frequencies (Hz) at which `select_checkpoint` scores the checkpoints"""
+    trajectory_prior: bool = TaskConfig.trajectory_prior
+    """actions around the phase-driven foot-trajectory prior (False: the paper's joint targets)"""
+    action_scale: tuple = TaskConfig.action_scale
+    """rad per unit action for (abduction, hip, knee) (`TaskConfig.action_scale`)"""
 
     def task_config(self) -> TaskConfig:
         """Returns the task the recipe trains on: the default one with the recipe's frequency
-        draws and stroke limit."""
+        draws, stroke limit, action space and action scale."""
         return dataclasses.replace(TaskConfig(), freq_sampling=self.freq_sampling,
-                                   prior_max_stroke_m=self.prior_max_stroke_m)
+                                   prior_max_stroke_m=self.prior_max_stroke_m,
+                                   trajectory_prior=self.trajectory_prior,
+                                   action_scale=tuple(self.action_scale))
+
+
+def recipe_from_dict(d: dict) -> LowLevelRecipe:
+    """The recipe a sidecar's `recipe` record describes. Records written before a field existed
+    lack it and mean its default (trajectory_prior and action_scale were added with the plain
+    slow-gait recipe; earlier recipes all used the prior at the default scale)."""
+    unknown = set(d) - {f.name for f in dataclasses.fields(LowLevelRecipe)}
+    if unknown:
+        raise ValueError(f"not a LowLevelRecipe record: unknown fields {sorted(unknown)}")
+    return LowLevelRecipe(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
 
 
 # The fast path retrained for slow gaits (issue 18; results/tables/low_level_probes.md): f drawn
@@ -419,6 +435,11 @@ class LowLevelRecipe:
 # results/checkpoints/low_level_sim_slow_gait[_sS]/ (notebook 03).
 SLOW_GAIT_RECIPE = LowLevelRecipe(n_envs=128, n_steps=64, freq_sampling="log", prior_max_stroke_m=0.32,
                                   validation_freqs_hz=VALIDATION_FREQS_SLOW_BAND_HZ)
+# The same budget, frequency draws and selection without the gait prior (the paper's joint-target
+# action space, at the plain variant's action scale): what the prior adds (issue 18). The stroke
+# limit is the task default, unused without the prior.
+PLAIN_SLOW_GAIT_RECIPE = dataclasses.replace(SLOW_GAIT_RECIPE, prior_max_stroke_m=TaskConfig.prior_max_stroke_m,
+                                             trajectory_prior=False, action_scale=(0.2, 0.5, 0.5))
 
 
 def train_recipe(recipe: LowLevelRecipe, runs_dir, dest, progress_bar: bool = True) -> dict:
