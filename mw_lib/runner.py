@@ -171,10 +171,10 @@ def _failure_from_output(nb_name: str, output_path: Path, err: Exception) -> Not
     cell_index, first_line = None, ""
     try:
         nb = nbformat.read(output_path, as_version=4)
-        # The cell that was running is the last one papermill started (later ones are pending).
+        # The cell that was running is the last one papermill started: after a timeout it marks
+        # the cells it never reached 'completed' too, but without a start time.
         started = [i for i, cell in enumerate(nb.cells) if cell.cell_type == "code" and
-                   cell.get("metadata", {}).get("papermill", {}).get("status", "pending")
-                   != "pending"]
+                   cell.get("metadata", {}).get("papermill", {}).get("start_time") is not None]
         if started:
             cell = nb.cells[started[-1]]
             cell_index, first_line = _source_cell_index(nb, started[-1]), _first_line(cell.source)

@@ -78,7 +78,8 @@ def test_failure_names_notebook_cell_and_exception(notebooks, tmp_path):
 
 
 def test_cell_timeout_names_the_cell(notebooks, tmp_path):
-    _write_notebook(notebooks / "01_slow.ipynb", "x = 1", "import time\ntime.sleep(30)")
+    # A cell after the slow one: the error names the cell that timed out, not the last one.
+    _write_notebook(notebooks / "01_slow.ipynb", "x = 1", "import time\ntime.sleep(30)", "y = 2")
     with pytest.raises(NotebookError) as info:
         run_notebooks(out_dir=tmp_path / "out", notebooks_dir=notebooks, timeout_s=2,
                       verbose=False)

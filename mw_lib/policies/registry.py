@@ -23,6 +23,9 @@ LOW_LEVEL_FAST_PATH_DIR = CHECKPOINTS_DIR / "low_level_sim_128x64"
 # The fast path for slow gaits: log-uniform frequency draws and a 0.32-m prior stroke, checkpoints
 # chosen at the slow-band validation frequencies (`low_level.SLOW_GAIT_RECIPE`; notebook 03).
 LOW_LEVEL_SLOW_GAIT_DIR = CHECKPOINTS_DIR / "low_level_sim_slow_gait"
+# The slow-gait recipe's budget and selection without the gait prior (the paper's joint targets,
+# `low_level.PLAIN_SLOW_GAIT_RECIPE`); seed S ships as low_level_plain_slow_gait_sS (notebook 03).
+LOW_LEVEL_PLAIN_SLOW_GAIT_DIR = CHECKPOINTS_DIR / "low_level_plain_slow_gait"
 
 
 def low_level_dir(grf: str = "sim") -> Path:

@@ -59,7 +59,7 @@ from mw_lib.plots import low_level as low_level_plots
 from mw_lib.policies.export import export_torchscript, load_torchscript
 from mw_lib.policies.low_level import LowLevelPolicy
 from mw_lib.policies.registry import (LOW_LEVEL_DIRS, LOW_LEVEL_FAST_PATH_DIR, LOW_LEVEL_PLAIN_DIR,
-                                     LOW_LEVEL_SLOW_GAIT_DIR)
+                                     LOW_LEVEL_PLAIN_SLOW_GAIT_DIR, LOW_LEVEL_SLOW_GAIT_DIR)
 from mw_lib.runner import output_dir, record_metrics
 from mw_lib.tasks.phase_tracking import TaskConfig
 from mw_lib.training.low_level import LowLevelRecipe, PPOConfig, ship, train_low_level, train_recipe
@@ -243,6 +243,13 @@ run_table
 # runs side by side, one core each) and ships as `results/checkpoints/low_level_sim_slow_gait[_sS]/`.
 # Seed 2 is the probe run itself; seeds 1 and 3 were trained after the recipe was fixed.
 #
+# **Does the prior earn its place?** The plain joint-target variant with the slow-gait recipe's
+# budget, rollout shape, frequency draws and checkpoint selection (`low_level.PLAIN_SLOW_GAIT_RECIPE`:
+# `python -m mw_lib train-low --out runs/plain_equal_s2 --total-steps 8000000 --seed 2
+# --freq-sampling log --no-trajectory-prior --action-scale 0.2 0.5 0.5`, then `low_level.ship_run`;
+# `results/checkpoints/low_level_plain_slow_gait_s2/`). Seed 2 only so far (seeds 1 and 3 are
+# not trained), so this is one seed against one seed, not a spread.
+#
 # `oscillator_freq_hz` is the rate the RF oscillator actually ran at (its unwrapped phase advance):
 # the GRF feedback of eq. 5 slows it below the command, and touchdowns that follow it step at that
 # rate, so a deviation equal to `oscillator_freq_hz - freq_hz_cmd` is the oscillator's, not the legs'.
@@ -256,7 +263,9 @@ from mw_lib.evaluation import seed_spread
 
 recipes = {"prior, fast path (128 x 64, 8 M)": seed_spread.seed_folders(LOW_LEVEL_FAST_PATH_DIR),
            "plain joint targets (32 x 256, 3 M)": seed_spread.seed_folders(LOW_LEVEL_PLAIN_DIR),
-           "prior, slow-gait recipe (128 x 64, 8 M)": seed_spread.seed_folders(LOW_LEVEL_SLOW_GAIT_DIR)}
+           "prior, slow-gait recipe (128 x 64, 8 M)": seed_spread.seed_folders(LOW_LEVEL_SLOW_GAIT_DIR),
+           "plain joint targets, slow-gait recipe (128 x 64, 8 M)":
+               seed_spread.seed_folders(LOW_LEVEL_PLAIN_SLOW_GAIT_DIR)}
 recipes = {name: dirs for name, dirs in recipes.items() if dirs}
 print({name: sorted(d) for name, d in recipes.items()}, "seeds shipped")
 seed_table = pd.concat([seed_spread.seed_rows(d, seconds=8.0 if SMOKE else 20.0, warmup_s=3.0, recipe=name)
@@ -283,12 +292,45 @@ display(by_freq.round(3))
 
 # %%
 fig, ax = plt.subplots(figsize=(7, 3.6))
-for (name, dirs), colour in zip(recipes.items(), ("tab:blue", "tab:orange", "tab:green")):
+for (name, dirs), colour in zip(recipes.items(), ("tab:blue", "tab:orange", "tab:green", "tab:red")):
     if dirs:
         low_level_plots.seed_learning_curves(seed_spread.learning_curves(dirs), ax=ax, label=name, color=colour)
 plt.tight_layout()
 plt.savefig(FIG_DIR / "low_level_seed_spread.png", dpi=120)
 plt.show()
+
+# %% [markdown]
+# The prior against the plain variant at an equal budget, on the **validation** frequencies (the
+# slow-band set that chose both checkpoints; 12 s each, as the selection): the shipped seed 2 of
+# each recipe.
+
+# %%
+from mw_lib.training.low_level import VALIDATION_FREQS_SLOW_BAND_HZ, task_config_from_sidecar, validation_score
+
+equal = {"prior (slow-gait recipe)": seed_spread.seed_folders(LOW_LEVEL_SLOW_GAIT_DIR).get(2),
+         "plain joint targets (same recipe)": seed_spread.seed_folders(LOW_LEVEL_PLAIN_SLOW_GAIT_DIR).get(2)}
+equal_rows = []
+for name, folder in equal.items():
+    if folder is None:
+        continue
+    pol = LowLevelPolicy.load(folder, task_config=task_config_from_sidecar(json.loads((folder / "policy.json").read_text())))
+    vs = validation_score(pol, seconds=6.0 if SMOKE else 12.0,
+                          freqs_hz=VALIDATION_FREQS_SLOW_BAND_HZ[:2] if SMOKE else VALIDATION_FREQS_SLOW_BAND_HZ)
+    equal_rows += [{"variant": name, "seed": 2, "freq_hz_cmd": r["freq_hz_cmd"], "deviation_mean_hz": r["deviation_mean_hz"],
+                    "deviation_var": r["deviation_var"], "speed_mps": r["speed_mps"], "fell": r["fell"]} for r in vs["per_freq"]]
+if equal_rows:
+    equal_table = pd.DataFrame(equal_rows)
+    equal_wide = equal_table.pivot_table(index="freq_hz_cmd", columns="variant", values="deviation_mean_hz", sort=False)
+    equal_table.to_csv(table_dir / "low_level_gait_prior_equal_budget.csv", index=False)
+    (table_dir / "low_level_gait_prior_equal_budget.md").write_text(
+            "The gait prior against the plain joint-target variant at an equal budget (the slow-gait recipe: 128 x 64, "
+            "8 M steps, log-uniform f draws, checkpoint chosen at the slow-band validation frequencies), seed 2 of each, "
+            "at those validation frequencies (v = 0.8 m/s, 12 s, the first 3 s left out; notebook 03). Mean deviation "
+            "(Hz) per frequency:\n\n" + equal_wide.to_markdown(floatfmt=".3f") + "\n\nAll rows:\n\n"
+            + equal_table.to_markdown(index=False, floatfmt=".4f") + "\n")
+    display(equal_wide.round(3))
+else:
+    print("no equal-budget pair shipped")
 
 # %% [markdown]
 # ## Deployment: TorchScript
@@ -339,6 +381,11 @@ for r in seed_sum.itertuples():
     print(f"- {r.recipe}, seed {r.seed}: worst |mean deviation| {r.max_abs_deviation_hz:.3f} Hz at {r.at_freq_hz:g} Hz, "
           f"largest variance {r.max_deviation_var:.4f}, {r.falls} falls; the paper's bounds hold at "
           f"{r.freqs_within_bounds} of {r.n_freqs} frequencies.")
+if equal_rows:
+    worst = equal_table.assign(a=equal_table.deviation_mean_hz.abs()).groupby("variant", sort=False)["a"].agg(["max", "idxmax"])
+    print("- Equal budget, seed 2, validation frequencies: " + "; ".join(
+        f"{v} worst |mean deviation| {w['max']:.3f} Hz at {equal_table.loc[w['idxmax'], 'freq_hz_cmd']:g} Hz"
+        for v, w in worst.iterrows()) + ".")
 if len(final):
     fm = sidecar["final_metrics"]
     dev = final.set_index("freq_hz_cmd")["deviation_mean_hz"].abs()
