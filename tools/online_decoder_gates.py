@@ -1,0 +1,150 @@
+"""The issue's regression gates for the online decoder, on validation perturbations: re-lock after
+a phase jump and after a tempo step, and the cost of one 20-ms block, for the shipped look-back
+decoder and the causal-TCN tracker it replaced. The shipped online decoder is the highest
+validation F among the decoders that pass (`python tools/online_decoder_gates.py --ship`
+rewrites results/checkpoints/beat_tracker/online/decoder.json accordingly).
+
+    python tools/online_decoder_gates.py [--ship] [--smoke]
+
+The perturbed tracks are synthesized here with seeds, tempi and styles of their own (not the
+recovery check of notebook 01, seed 11 at 120 -> 140 BPM, and not the stand-ins). Gate rule,
+fixed before it was run: a decoder passes when, for each perturbation, its median re-lock time is
+at most the causal tracker's + 1 s and it re-locks on at least as many tracks, its share of true
+beats hit from 5 s after the change on is at least the causal tracker's - 0.05, and its p99 block
+cost is at most half the block (10 ms). About 3 minutes on one core.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from mw_lib import REPO_ROOT  # noqa: E402
+
+# (bpm before, bpm after the step, style, seed): validation draws of this tool only.
+PERTURBATIONS = [(96.0, 112.0, "pop", 201), (104.0, 88.0, "hiphop", 202), (112.0, 132.0, "breakbeat", 203),
+                 (126.0, 108.0, "jazz", 204), (136.0, 156.0, "house", 205), (150.0, 128.0, "pop", 206),
+                 (100.0, 125.0, "house", 207), (144.0, 120.0, "hiphop", 208)]
+DECODERS = {"look-back (shipped record)": False, "causal TCN": True}  # name -> causal flag
+RELOCK_SLACK_S = 1.0
+HELD_SLACK = 0.05
+P99_BUDGET_SHARE = 0.5
+BLOCK_S = 0.02
+
+
+def held_share(truth, announced, change_s: float, after_s: float = 5.0, tol_s: float = 0.07) -> float:
+    """Share of the true beats from change_s + after_s on that an announced beat hits within tol_s."""
+    t = np.asarray(truth, float)
+    t = t[t >= change_s + after_s]
+    est = np.asarray(announced, float)
+    if t.size == 0:
+        return float("nan")
+    if est.size == 0:
+        return 0.0
+    return float(np.mean([np.min(np.abs(est - b)) <= tol_s for b in t]))
+
+
+def main(argv=None) -> int:
+    import pandas as pd
+
+    from mw_lib.music import evaluate as ev
+    from mw_lib.music.lookback import DECODER_FILE
+    from mw_lib.music.neural import CHECKPOINT_DIR, online_decoder, track_online_neural
+    from mw_lib.music.train_beats import _git_commit
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--ship", action="store_true", help="rewrite the shipped decoder record by the gates")
+    parser.add_argument("--smoke", action="store_true", help="two perturbations, nothing written to results/")
+    args = parser.parse_args(argv)
+    t0 = time.perf_counter()
+    commit, clean = _git_commit()
+    shipped = online_decoder()
+    if shipped is None or shipped["decoder"] != "lookback":
+        raise SystemExit("the shipped online decoder record is not the look-back one: nothing to gate")
+    perts = PERTURBATIONS[:2] if args.smoke else PERTURBATIONS
+    rows = []
+    for bpm, step, style, seed in perts:
+        tracks = ev.perturbed_tracks(bpm=bpm, step_bpm=step, style=style, seed=seed)
+        for kind, (audio, sr, truth, change) in tracks.items():
+            for name, causal in DECODERS.items():
+                tr = track_online_neural(audio, sr, block_s=BLOCK_S, causal=causal)
+                ann = np.asarray(tr.announced_beats)
+                cost = 1e3 * np.asarray(tr.block_costs_s)
+                rows.append({"perturbation": kind, "bpm": bpm, "step_bpm": step if kind == "tempo step" else bpm,
+                             "style": style, "seed": seed, "decoder": name,
+                             "relock_s": ev.relock_time(truth, ann, change),
+                             "held_share": held_share(truth, ann, change),
+                             "block_p99_ms": float(np.percentile(cost, 99)),
+                             "block_median_ms": float(np.median(cost))})
+                print(rows[-1], flush=True)
+    per = pd.DataFrame(rows)
+    summ = []
+    for (kind, name), g in per.groupby(["perturbation", "decoder"], sort=False):
+        finite = np.isfinite(g.relock_s)
+        summ.append({"perturbation": kind, "decoder": name, "tracks": len(g),
+                     "relock_median_s": float(np.median(g.relock_s)), "relocked": int(finite.sum()),
+                     "held_share_mean": float(g.held_share.mean()),
+                     "block_p99_ms": float(np.percentile(np.asarray(g.block_p99_ms), 50))})
+    summ = pd.DataFrame(summ)
+    ref = summ[summ.decoder == "causal TCN"].set_index("perturbation")
+    passes = {}
+    for name in DECODERS:
+        mine = summ[summ.decoder == name].set_index("perturbation")
+        ok = all(mine.loc[k, "relock_median_s"] <= ref.loc[k, "relock_median_s"] + RELOCK_SLACK_S
+                 and mine.loc[k, "relocked"] >= ref.loc[k, "relocked"]
+                 and mine.loc[k, "held_share_mean"] >= ref.loc[k, "held_share_mean"] - HELD_SLACK
+                 and mine.loc[k, "block_p99_ms"] <= P99_BUDGET_SHARE * 1e3 * BLOCK_S for k in ref.index)
+        passes[name] = bool(ok)
+    summ["passes_gates"] = summ.decoder.map(passes)
+    load = os.getloadavg()[0]
+    print(summ.to_string(index=False))
+    print(f"gates: {passes}; load average {load:.2f}; {time.perf_counter() - t0:.0f} s")
+    if args.smoke:
+        return 0
+    tables = REPO_ROOT / "results/tables"
+    per.to_csv(tables / "beat_online_gates_per_track.csv", index=False)
+    summ.to_csv(tables / "beat_online_gates.csv", index=False)
+    (tables / "beat_online_gates.md").write_text(
+        "The issue's regression gates for the online decoder on validation perturbations (8 synthesized tracks, "
+        "seeds 201-208, each with half a beat cut out at 15 s and, separately, a tempo step at 15 s; "
+        "`python tools/online_decoder_gates.py`, commit " + commit[:7] + f", load average {load:.2f} while it ran). "
+        "`relock_median_s`: median time from the change to the first of 4 true beats in a row hit within 70 ms; "
+        "`held_share_mean`: share of true beats hit from 5 s after the change on; `block_p99_ms`: median over "
+        "tracks of each run's p99 cost of a 20-ms block. Gate: median re-lock <= the causal tracker's + 1 s, as "
+        "many tracks re-locked, held share >= the causal's - 0.05, p99 block cost <= 10 ms.\n\n"
+        + summ.to_markdown(index=False, floatfmt=".3f") + "\n")
+    if args.ship:
+        from mw_lib.music.neural import hmm_config  # noqa: F401 (the causal tracker's record is hmm.json)
+
+        diag = pd.read_csv(tables / "beat_online_diagnosis.csv").set_index("decoder")
+        cands = {"look-back (shipped record)": float(shipped["validation_f"]),
+                 "causal TCN": float(diag.loc["causal TCN, filter + level check (shipped)", "validation_f"])}
+        passing = {k: v for k, v in cands.items() if passes[k]}
+        chosen = max(passing, key=passing.get) if passing else "causal TCN"
+        path = CHECKPOINT_DIR / "online" / DECODER_FILE
+        if chosen == "look-back (shipped record)":
+            rec = dict(shipped)
+        else:
+            rec = {"decoder": "causal",
+                   "validation_f": cands["causal TCN"],
+                   "rejected_lookback": shipped}
+        rec["gates"] = {"table": "results/tables/beat_online_gates.md", "passes": passes,
+                        "validation_f": cands, "git_commit": commit, "clean_tree": clean,
+                        "rule": "the highest validation F among the decoders that pass the gates "
+                                "(tools/online_decoder_gates.py)",
+                        "wall_s": round(time.perf_counter() - t0, 1)}
+        path.write_text(json.dumps(rec, indent=1) + "\n")
+        print(f"wrote {path}: {chosen}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
