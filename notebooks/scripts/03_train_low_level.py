@@ -305,29 +305,34 @@ plt.show()
 # each recipe.
 
 # %%
+from tqdm.auto import tqdm
+
 from mw_lib.training.low_level import VALIDATION_FREQS_SLOW_BAND_HZ, task_config_from_sidecar, validation_score
 
-equal = {"prior (slow-gait recipe)": seed_spread.seed_folders(LOW_LEVEL_SLOW_GAIT_DIR).get(2),
-         "plain joint targets (same recipe)": seed_spread.seed_folders(LOW_LEVEL_PLAIN_SLOW_GAIT_DIR).get(2)}
+prior_seeds = seed_spread.seed_folders(LOW_LEVEL_SLOW_GAIT_DIR)
+plain_seeds = seed_spread.seed_folders(LOW_LEVEL_PLAIN_SLOW_GAIT_DIR)
+shared_seeds = sorted(set(prior_seeds) & set(plain_seeds))[:1 if SMOKE else None]  # seed against seed only
+equal = {(name, s): dirs[s] for s in shared_seeds
+         for name, dirs in (("prior (slow-gait recipe)", prior_seeds), ("plain joint targets (same recipe)", plain_seeds))}
 equal_rows = []
-for name, folder in equal.items():
-    if folder is None:
-        continue
+for (name, seed), folder in tqdm(equal.items(), desc="policies"):
     pol = LowLevelPolicy.load(folder, task_config=task_config_from_sidecar(json.loads((folder / "policy.json").read_text())))
     vs = validation_score(pol, seconds=6.0 if SMOKE else 12.0,
                           freqs_hz=VALIDATION_FREQS_SLOW_BAND_HZ[:2] if SMOKE else VALIDATION_FREQS_SLOW_BAND_HZ)
-    equal_rows += [{"variant": name, "seed": 2, "freq_hz_cmd": r["freq_hz_cmd"], "deviation_mean_hz": r["deviation_mean_hz"],
+    equal_rows += [{"variant": name, "seed": seed, "freq_hz_cmd": r["freq_hz_cmd"], "deviation_mean_hz": r["deviation_mean_hz"],
                     "deviation_var": r["deviation_var"], "speed_mps": r["speed_mps"], "fell": r["fell"]} for r in vs["per_freq"]]
 if equal_rows:
     equal_table = pd.DataFrame(equal_rows)
-    equal_wide = equal_table.pivot_table(index="freq_hz_cmd", columns="variant", values="deviation_mean_hz", sort=False)
+    equal_wide = equal_table.pivot_table(index="freq_hz_cmd", columns=["variant", "seed"], values="deviation_mean_hz",
+                                         sort=False)
+    equal_wide.columns = [f"{v}, seed {s}" for v, s in equal_wide.columns]
     equal_table.to_csv(table_dir / "low_level_gait_prior_equal_budget.csv", index=False)
     (table_dir / "low_level_gait_prior_equal_budget.md").write_text(
             "The gait prior against the plain joint-target variant at an equal budget (the slow-gait recipe: 128 x 64, "
-            "8 M steps, log-uniform f draws, checkpoint chosen at the slow-band validation frequencies), seed 2 of each, "
-            "at those validation frequencies (v = 0.8 m/s, 12 s, the first 3 s left out; notebook 03). Mean deviation "
-            "(Hz) per frequency:\n\n" + equal_wide.to_markdown(floatfmt=".3f") + "\n\nAll rows:\n\n"
-            + equal_table.to_markdown(index=False, floatfmt=".4f") + "\n")
+            "8 M steps, log-uniform f draws, checkpoint chosen at the slow-band validation frequencies), seeds "
+            f"{', '.join(map(str, shared_seeds))} of each, at those validation frequencies (v = 0.8 m/s, 12 s, the first "
+            "3 s left out; notebook 03). Mean deviation (Hz) per frequency:\n\n" + equal_wide.to_markdown(floatfmt=".3f")
+            + "\n\nAll rows:\n\n" + equal_table.to_markdown(index=False, floatfmt=".4f") + "\n")
     display(equal_wide.round(3))
 else:
     print("no equal-budget pair shipped")
