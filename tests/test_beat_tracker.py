@@ -349,7 +349,7 @@ def test_shipped_offline_and_online_on_standins(bpm, style, variant):
         assert off.tempo_bpm == pytest.approx(bpm, rel=0.02)
         assert f_measure(truth, off.beat_times) > 0.9
         return
-    # online: the shipped online tracker (the look-back decoder); causal: the causal TCN's.
+    # online: the shipped online tracker (what decoder.json names); causal: the causal TCN's.
     on = OnlineNeuralTracker(sr) if variant == "causal" else online_tracker(sr)
     n = int(0.02 * sr)
     for s in range(0, audio.size, n):
@@ -377,7 +377,8 @@ def test_beats_command_reports_confidence_and_candidates(tmp_path):
     audio, sr, truth = synthesize_track(110.0, 12.0, seed=4, style="house")
     path = tmp_path / "x.wav"
     sf.write(path, audio, sr)
-    for extra in ([], ["--online"], ["--online", "--tracker", "ours-causal"], ["--tracker", "classic"]):
+    for extra in ([], ["--online"], ["--online", "--tracker", "ours-causal"],
+                  ["--online", "--tracker", "ours-lookback"], ["--tracker", "classic"]):
         out = subprocess.run([sys.executable, "-m", "mw_lib", "beats", str(path), "--json", *extra],
                              capture_output=True, text=True)
         assert out.returncode == 0, out.stderr
@@ -393,12 +394,17 @@ def test_beats_command_reports_confidence_and_candidates(tmp_path):
             assert len(chosen) == 1 and chosen[0]["bpm"] == pytest.approx(110.0, rel=0.05)
         if extra == ["--online"]:
             assert res["level_moves"] == [] or (CHECKPOINT_DIR / "online" / "meter.json").exists()
-            assert res["decoder"] == "OnlineLookbackTracker"
+            shipped_decoder = json.loads((CHECKPOINT_DIR / "online" / "decoder.json").read_text())["decoder"]
+            assert res["decoder"] == {"causal": "OnlineNeuralTracker",
+                                      "lookback": "OnlineLookbackTracker"}[shipped_decoder]
         if "ours-causal" in extra:
             assert res["decoder"] == "OnlineNeuralTracker"
-    bad = subprocess.run([sys.executable, "-m", "mw_lib", "beats", str(path), "--tracker",
-                          "ours-causal", "--json"], capture_output=True, text=True)
-    assert bad.returncode == 3 and "add --online" in bad.stderr
+        if "ours-lookback" in extra:
+            assert res["decoder"] == "OnlineLookbackTracker"
+    for name in ("ours-causal", "ours-lookback"):
+        bad = subprocess.run([sys.executable, "-m", "mw_lib", "beats", str(path), "--tracker",
+                              name, "--json"], capture_output=True, text=True)
+        assert bad.returncode == 3 and "add --online" in bad.stderr
     bad = subprocess.run([sys.executable, "-m", "mw_lib", "beats", str(path), "--online",
                           "--tracker", "librosa", "--json"], capture_output=True, text=True)
     assert bad.returncode == 3 and "no online tracker" in bad.stderr

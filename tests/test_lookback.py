@@ -131,28 +131,42 @@ def test_the_shipped_online_tracker_is_the_decoder_its_record_names(tmp_path):
     from mw_lib.errors import CheckpointError
     from mw_lib.music.lookback import DECODER_FILE
     from mw_lib.music.neural import (CHECKPOINT_DIR, OnlineLookbackTracker, OnlineNeuralTracker,
-                                     online_decoder, online_tracker)
+                                     lookback_record, lookback_tracker, online_decoder, online_tracker)
 
+    # The shipped record: the causal tracker, the look-back decoder the gates rejected kept in it.
     rec = online_decoder()
-    assert rec is not None and rec["decoder"] == "lookback"
+    assert rec is not None and rec["decoder"] == "causal"
+    assert rec["gates"]["passes"] == {"look-back decoder": False, "causal TCN": True}
+    assert type(online_tracker(22050)) is OnlineNeuralTracker
+    lb = lookback_record()
+    assert lb is rec["rejected_lookback"] or lb == rec["rejected_lookback"]
     for key in ("validation_f", "chosen_by", "git_commit", "low_confidence", "beat_offset_s"):
-        assert key in rec
-    assert "validation" in rec["chosen_by"] and "test" not in rec["chosen_by"]
-    tr = online_tracker(22050)
+        assert key in lb
+    assert "validation" in lb["chosen_by"] and "test" not in lb["chosen_by"]
+    tr = lookback_tracker(22050)
     assert isinstance(tr, OnlineLookbackTracker)
-    assert tr.hmm.beat_offset_s == rec["beat_offset_s"]
-    assert tr.lookback == LookbackConfig(**rec["lookback"])
-    assert tr._level is not None and tr.low_confidence_threshold == rec["low_confidence"]
+    assert tr.hmm.beat_offset_s == lb["beat_offset_s"]
+    assert tr.lookback == LookbackConfig(**lb["lookback"])
+    assert tr._level is not None and tr.low_confidence_threshold == lb["low_confidence"]
     assert not tr.model.cfg.causal
-    # Without a record: the causal tracker; a broken record: an error naming the file.
+    # A record that names the look-back decoder makes it the online tracker.
     online = _copy_shipped(tmp_path)
+    (online / DECODER_FILE).write_text(json.dumps(lb))
+    assert type(online_tracker(22050, folder=online)) is OnlineLookbackTracker
+    # Without a record: the causal tracker, and no look-back decoder; a broken record: an error
+    # naming the file.
     (online / DECODER_FILE).unlink()
     assert type(online_tracker(22050, folder=online)) is OnlineNeuralTracker
+    with pytest.raises(CheckpointError, match="records no look-back decoder"):
+        lookback_tracker(22050, folder=online)
     (online / DECODER_FILE).write_text(json.dumps({"decoder": "oracle"}))
     with pytest.raises(CheckpointError, match="unknown online decoder 'oracle'"):
         online_tracker(22050, folder=online)
     (online / DECODER_FILE).write_text(json.dumps({"decoder": "lookback", "model": "offline"}))
     with pytest.raises(CheckpointError, match="lacks hmm_of"):
+        online_tracker(22050, folder=online)
+    (online / DECODER_FILE).write_text(json.dumps({"decoder": "causal", "rejected_lookback": {"model": "offline"}}))
+    with pytest.raises(CheckpointError, match="rejected_lookback.*lacks hmm_of"):
         online_tracker(22050, folder=online)
     (online / DECODER_FILE).write_text("{")
     with pytest.raises(CheckpointError, match="not valid JSON"):
@@ -160,9 +174,10 @@ def test_the_shipped_online_tracker_is_the_decoder_its_record_names(tmp_path):
     assert (CHECKPOINT_DIR / "online" / DECODER_FILE).exists()  # the shipped one untouched
 
 
-def test_shipped_online_tracker_ignores_the_future():
-    """Causality of the whole streaming tracker: audio after t changes nothing announced or
-    estimated up to t."""
+@pytest.mark.parametrize("flags", [{}, {"lookback": True}], ids=["shipped", "lookback"])
+def test_online_tracker_ignores_the_future(flags):
+    """Causality of the whole streaming tracker (the shipped one and the look-back decoder):
+    audio after t changes nothing announced or estimated up to t."""
     from mw_lib.music.neural import track_online_neural
     from mw_lib.music.synth import synthesize_track
 
@@ -170,7 +185,7 @@ def test_shipped_online_tracker_ignores_the_future():
     cut = int(9.0 * sr)
     poisoned = audio.copy()
     poisoned[cut:] = np.random.default_rng(0).normal(scale=0.5, size=audio.size - cut)
-    a, b = track_online_neural(audio, sr), track_online_neural(poisoned, sr)
+    a, b = track_online_neural(audio, sr, **flags), track_online_neural(poisoned, sr, **flags)
     t_cut = cut / sr
     ea = [(e.heard_s, e.tempo_bpm, e.beat_ref_s) for e in a.estimates if e.heard_s <= t_cut]
     eb = [(e.heard_s, e.tempo_bpm, e.beat_ref_s) for e in b.estimates if e.heard_s <= t_cut]
@@ -187,3 +202,21 @@ def test_shipped_online_tracker_relocks_after_a_phase_jump_and_a_tempo_step():
     assert rows["locked_before"].all()
     assert rows.loc["phase jump", "relock_s"] < 4.0
     assert rows.loc["tempo step", "relock_s"] < 4.0
+
+
+def test_held_share_counts_true_beats_hit_after_the_change():
+    """tools/online_decoder_gates.held_share by hand: beats from change + 5 s on, 70 ms."""
+    import importlib.util
+
+    from mw_lib import REPO_ROOT
+
+    spec = importlib.util.spec_from_file_location("gates", REPO_ROOT / "tools" / "online_decoder_gates.py")
+    gates = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(gates)
+    truth = np.arange(0.0, 30.0, 0.5)  # 20.0 ... 29.5 count: 20 beats after 15 + 5 s
+    est = truth.copy()
+    est[(truth >= 20.0) & (truth < 25.0)] += 0.1  # 10 of them missed by 100 ms
+    assert gates.held_share(truth, est, 15.0) == pytest.approx(0.5)
+    assert gates.held_share(truth, est[truth < 20.0], 15.0) == pytest.approx(0.0)
+    assert gates.held_share(truth, np.array([]), 15.0) == 0.0
+    assert np.isnan(gates.held_share(truth, est, 40.0))

@@ -1,8 +1,9 @@
 """The issue's regression gates for the online decoder, on validation perturbations: re-lock after
-a phase jump and after a tempo step, and the cost of one 20-ms block, for the shipped look-back
-decoder and the causal-TCN tracker it replaced. The shipped online decoder is the highest
-validation F among the decoders that pass (`python tools/online_decoder_gates.py --ship`
-rewrites results/checkpoints/beat_tracker/online/decoder.json accordingly).
+a phase jump and after a tempo step, the lock held afterwards, and the cost of one 20-ms block,
+for the look-back decoder (chosen on validation F by tools/ship_online_decoder.py) and the
+causal-TCN tracker. The shipped online decoder is the highest validation F among the decoders
+that pass (`--ship` rewrites results/checkpoints/beat_tracker/online/decoder.json accordingly;
+a rejected look-back decoder is kept in it under 'rejected_lookback').
 
     python tools/online_decoder_gates.py [--ship] [--smoke]
 
@@ -33,7 +34,8 @@ from mw_lib import REPO_ROOT  # noqa: E402
 PERTURBATIONS = [(96.0, 112.0, "pop", 201), (104.0, 88.0, "hiphop", 202), (112.0, 132.0, "breakbeat", 203),
                  (126.0, 108.0, "jazz", 204), (136.0, 156.0, "house", 205), (150.0, 128.0, "pop", 206),
                  (100.0, 125.0, "house", 207), (144.0, 120.0, "hiphop", 208)]
-DECODERS = {"look-back (shipped record)": False, "causal TCN": True}  # name -> causal flag
+LOOKBACK, CAUSAL = "look-back decoder", "causal TCN"
+DECODERS = {LOOKBACK: {"lookback": True}, CAUSAL: {"causal": True}}  # name -> track_online_neural flags
 RELOCK_SLACK_S = 1.0
 HELD_SLACK = 0.05
 P99_BUDGET_SHARE = 0.5
@@ -57,7 +59,7 @@ def main(argv=None) -> int:
 
     from mw_lib.music import evaluate as ev
     from mw_lib.music.lookback import DECODER_FILE
-    from mw_lib.music.neural import CHECKPOINT_DIR, online_decoder, track_online_neural
+    from mw_lib.music.neural import CHECKPOINT_DIR, lookback_record, track_online_neural
     from mw_lib.music.train_beats import _git_commit
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -66,16 +68,14 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
     commit, clean = _git_commit()
-    shipped = online_decoder()
-    if shipped is None or shipped["decoder"] != "lookback":
-        raise SystemExit("the shipped online decoder record is not the look-back one: nothing to gate")
+    lookback = lookback_record()  # the shipped record's look-back decoder, or the one it rejected
     perts = PERTURBATIONS[:2] if args.smoke else PERTURBATIONS
     rows = []
     for bpm, step, style, seed in perts:
         tracks = ev.perturbed_tracks(bpm=bpm, step_bpm=step, style=style, seed=seed)
         for kind, (audio, sr, truth, change) in tracks.items():
-            for name, causal in DECODERS.items():
-                tr = track_online_neural(audio, sr, block_s=BLOCK_S, causal=causal)
+            for name, flags in DECODERS.items():
+                tr = track_online_neural(audio, sr, block_s=BLOCK_S, **flags)
                 ann = np.asarray(tr.announced_beats)
                 cost = 1e3 * np.asarray(tr.block_costs_s)
                 rows.append({"perturbation": kind, "bpm": bpm, "step_bpm": step if kind == "tempo step" else bpm,
@@ -94,7 +94,7 @@ def main(argv=None) -> int:
                      "held_share_mean": float(g.held_share.mean()),
                      "block_p99_ms": float(np.percentile(np.asarray(g.block_p99_ms), 50))})
     summ = pd.DataFrame(summ)
-    ref = summ[summ.decoder == "causal TCN"].set_index("perturbation")
+    ref = summ[summ.decoder == CAUSAL].set_index("perturbation")
     passes = {}
     for name in DECODERS:
         mine = summ[summ.decoder == name].set_index("perturbation")
@@ -122,20 +122,19 @@ def main(argv=None) -> int:
         "many tracks re-locked, held share >= the causal's - 0.05, p99 block cost <= 10 ms.\n\n"
         + summ.to_markdown(index=False, floatfmt=".3f") + "\n")
     if args.ship:
-        from mw_lib.music.neural import hmm_config  # noqa: F401 (the causal tracker's record is hmm.json)
-
         diag = pd.read_csv(tables / "beat_online_diagnosis.csv").set_index("decoder")
-        cands = {"look-back (shipped record)": float(shipped["validation_f"]),
-                 "causal TCN": float(diag.loc["causal TCN, filter + level check (shipped)", "validation_f"])}
+        cands = {LOOKBACK: float(lookback["validation_f"]),
+                 CAUSAL: float(diag.loc["causal TCN, filter + level check (shipped)", "validation_f"])}
         passing = {k: v for k, v in cands.items() if passes[k]}
-        chosen = max(passing, key=passing.get) if passing else "causal TCN"
+        chosen = max(passing, key=passing.get) if passing else CAUSAL
         path = CHECKPOINT_DIR / "online" / DECODER_FILE
-        if chosen == "look-back (shipped record)":
-            rec = dict(shipped)
-        else:
-            rec = {"decoder": "causal",
-                   "validation_f": cands["causal TCN"],
-                   "rejected_lookback": shipped}
+        if chosen == LOOKBACK:
+            rec = dict(lookback)
+        else:  # the causal tracker's parameters are its own (online/hmm.json, meter.json)
+            rec = {"decoder": "causal", "validation_f": cands[CAUSAL],
+                   "validation_f_source": "results/tables/beat_online_diagnosis.md, row 'causal TCN, "
+                                          "filter + level check (shipped)'",
+                   "rejected_lookback": lookback}
         rec["gates"] = {"table": "results/tables/beat_online_gates.md", "passes": passes,
                         "validation_f": cands, "git_commit": commit, "clean_tree": clean,
                         "rule": "the highest validation F among the decoders that pass the gates "

@@ -7,9 +7,11 @@ import sys
 
 NAME = "beats"
 HELP = "tempo (BPM) and beat times (s) of an audio file, offline or with the causal online tracker"
-# Tracker names: ours (neural, default), ours with the causal TCN online (the earlier online
-# tracker), the earlier envelope tracker, librosa, madmom (optional).
-TRACKERS = ("ours", "ours-causal", "classic", "librosa", "madmom")
+# Tracker names: ours (neural, default), ours online with the causal TCN or with the look-back
+# decoder (whatever the shipped record names, "ours" runs), the earlier envelope tracker,
+# librosa, madmom (optional).
+TRACKERS = ("ours", "ours-causal", "ours-lookback", "classic", "librosa", "madmom")
+ONLINE_ONLY = ("ours-causal", "ours-lookback")
 
 
 def add_arguments(parser):
@@ -18,9 +20,11 @@ def add_arguments(parser):
                         help="feed the file in blocks to the causal tracker and report the beats it "
                              "announced (default: offline, the whole file at once)")
     parser.add_argument("--tracker", choices=TRACKERS, default="ours",
-                        help="ours: the neural TCN + HMM (default; online, the look-back decoder "
-                             "of results/checkpoints/beat_tracker/online/decoder.json); "
-                             "ours-causal: online only, the causal TCN + forward filter; "
+                        help="ours: the neural TCN + HMM (default; online, the decoder that "
+                             "results/checkpoints/beat_tracker/online/decoder.json names: the causal "
+                             "TCN + forward filter); ours-causal: online only, the causal TCN + "
+                             "forward filter; ours-lookback: online only, the look-back decoder "
+                             "(not shipped: it failed the regression gates); "
                              "classic: the earlier envelope "
                              "tracker; librosa: librosa.beat.beat_track (offline only); madmom: "
                              "RNN + DBN, when MW_MADMOM_PYTHON names a Python that has it")
@@ -42,17 +46,18 @@ def run(args) -> dict:
 
     if args.block_s <= 0:
         raise MwError(f"--block-s must be positive, got {args.block_s}")
-    if args.tracker == "ours-causal" and not args.online:
-        raise MwError("--tracker ours-causal is an online tracker: add --online (offline, 'ours' "
+    if args.tracker in ONLINE_ONLY and not args.online:
+        raise MwError(f"--tracker {args.tracker} is an online tracker: add --online (offline, 'ours' "
                       "runs the centred TCN)")
     audio, sr = get_audio(args.audio)
     extra, confidence, candidates, threshold = {}, None, None, low_confidence("offline")
-    if args.tracker in ("ours", "ours-causal"):
+    if args.tracker in ("ours",) + ONLINE_ONLY:
         if args.online:
             from mw_lib.music.neural import track_online_neural
 
             tr = track_online_neural(audio, sr, block_s=args.block_s,
-                                     causal=args.tracker == "ours-causal")
+                                     causal=args.tracker == "ours-causal",
+                                     lookback=args.tracker == "ours-lookback")
             if tr.tempo_bpm is None or not tr.announced_beats:
                 raise TempoError(f"the online tracker found no beats in {args.audio}")
             tempo, beats = tr.tempo_bpm, list(tr.announced_beats)

@@ -32,10 +32,12 @@ def add_arguments(parser):
     parser.add_argument("--checkpoint", default=None, help="modulator folder (default: the shipped one)")
     parser.add_argument("--video", default=None, metavar="OUT.mp4",
                         help="render the walk (MuJoCo offscreen) with the music as its sound track")
-    parser.add_argument("--tracker", choices=("ours", "ours-causal", "classic"), default="ours",
-                        help="beat tracker: ours (neural TCN + HMM, default), ours-causal (with "
-                             "--realtime: the causal-TCN online tracker instead of the shipped "
-                             "look-back one) or classic (envelope)")
+    parser.add_argument("--tracker", choices=("ours", "ours-causal", "ours-lookback", "classic"),
+                        default="ours",
+                        help="beat tracker: ours (neural TCN + HMM, default; with --realtime the "
+                             "shipped online tracker), ours-causal / ours-lookback (with "
+                             "--realtime: the causal-TCN tracker / the look-back decoder, which "
+                             "failed the regression gates) or classic (envelope)")
     parser.add_argument("--truth", default=None, metavar="BEATS",
                         help="file of the music's true beat times (s; whitespace, comma or JSON "
                              "list): the footfalls are also scored against them (`against_truth`)")

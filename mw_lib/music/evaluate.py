@@ -14,7 +14,8 @@ from mw_lib.errors import MwError
 # Tracker names as they appear in the table.
 OURS_OFFLINE = "ours offline"      # neural: centred TCN + Viterbi (mw_lib.music.neural)
 OURS_ONLINE = "ours online"        # neural: the shipped online tracker (neural.online_tracker), 20-ms blocks
-OURS_CAUSAL = "ours online, causal TCN"  # neural: causal TCN + forward filter (the earlier online tracker)
+OURS_CAUSAL = "ours online, causal TCN"  # neural: causal TCN + forward filter
+OURS_LOOKBACK = "ours online, look-back"  # neural: the look-back decoder (neural.lookback_tracker)
 CLASSIC_OFFLINE = "classic offline"  # the earlier envelope + comb + DP tracker (tracker.py)
 CLASSIC_ONLINE = "classic online"    # the earlier causal envelope tracker (online.py)
 LIBROSA = "librosa default"
@@ -91,6 +92,11 @@ def run_tracker(name: str, audio: np.ndarray, sr: int) -> tuple[float, np.ndarra
         from mw_lib.music.neural import track_online_neural
 
         tr = track_online_neural(audio, sr, causal=True)
+        return (tr.tempo_bpm or np.nan), np.asarray(tr.announced_beats)
+    if name == OURS_LOOKBACK:
+        from mw_lib.music.neural import track_online_neural
+
+        tr = track_online_neural(audio, sr, lookback=True)
         return (tr.tempo_bpm or np.nan), np.asarray(tr.announced_beats)
     if name == CLASSIC_OFFLINE:
         f = analyze(audio, sr, tracker="classic")
@@ -252,7 +258,7 @@ def perturbed_tracks(bpm: float = 120.0, seconds: float = 30.0, change_s: float 
             "tempo step": (step, sr2, sb, change_s)}
 
 
-def recovery_table(trackers=(OURS_ONLINE, OURS_CAUSAL, CLASSIC_ONLINE), **kwargs):
+def recovery_table(trackers=(OURS_ONLINE, OURS_LOOKBACK, CLASSIC_ONLINE), **kwargs):
     """Re-lock time (s) of each online tracker after each perturbation of `perturbed_tracks`."""
     import pandas as pd
 
@@ -271,17 +277,19 @@ def recovery_table(trackers=(OURS_ONLINE, OURS_CAUSAL, CLASSIC_ONLINE), **kwargs
 
 def block_costs(audio, sr, block_s: float = 0.02, tracker: str = "ours") -> dict:
     """Per-block processing cost of an online tracker ('ours': the shipped one, 'ours-causal',
-    'classic') fed audio in blocks: median, p99 and max (ms) against the block's own duration
+    'ours-lookback', 'classic') fed audio in blocks: median, p99 and max (ms) against the block's own duration
     (the real-time budget)."""
     from mw_lib.music.neural import track_online_neural
     from mw_lib.music.online import track_online
 
-    if tracker not in ("ours", "ours-causal", "classic"):
-        raise ValueError(f"unknown online tracker {tracker!r}: 'ours', 'ours-causal' or 'classic'")
+    if tracker not in ("ours", "ours-causal", "ours-lookback", "classic"):
+        raise ValueError(f"unknown online tracker {tracker!r}: 'ours', 'ours-causal', 'ours-lookback' "
+                         "or 'classic'")
     if tracker == "classic":
         tr = track_online(audio, sr, block_s=block_s)
     else:
-        tr = track_online_neural(audio, sr, block_s=block_s, causal=tracker == "ours-causal")
+        tr = track_online_neural(audio, sr, block_s=block_s, causal=tracker == "ours-causal",
+                                 lookback=tracker == "ours-lookback")
     c = 1e3 * np.asarray(tr.block_costs_s)
     return {"tracker": tracker, "block_ms": 1e3 * block_s, "median_ms": float(np.median(c)),
             "p99_ms": float(np.percentile(c, 99)), "max_ms": float(c.max()),

@@ -441,20 +441,33 @@ class OnlineNeuralTracker(OnlineBeatTracker):
 
 
 def track_online_neural(audio, sr, block_s: float = 0.02, causal: bool = False,
-                        **kwargs) -> OnlineNeuralTracker:
-    """Feeds a whole signal in blocks to a new shipped online tracker (`online_tracker`; with
-    causal=True the causal-TCN tracker, `OnlineNeuralTracker`); returns the tracker."""
+                        lookback: bool = False, **kwargs) -> OnlineNeuralTracker:
+    """Feeds a whole signal in blocks to a new online tracker and returns it: the shipped one
+    (`online_tracker`), or with causal=True the causal-TCN tracker (`OnlineNeuralTracker`), or
+    with lookback=True the look-back decoder of its record (`lookback_tracker`)."""
+    if causal and lookback:
+        raise ValueError("choose causal=True or lookback=True, not both")
     n = max(1, int(round(block_s * sr)))
-    tracker = OnlineNeuralTracker(sr, **kwargs) if causal else online_tracker(sr, **kwargs)
+    if causal:
+        tracker = OnlineNeuralTracker(sr, **kwargs)
+    elif lookback:
+        tracker = lookback_tracker(sr, **kwargs)
+    else:
+        tracker = online_tracker(sr, **kwargs)
     for start in range(0, len(audio), n):
         tracker.push(audio[start:start + n], start / sr)
     return tracker
 
 
+_LOOKBACK_KEYS = ("model", "hmm_of", "chooser_of", "lookback", "beat_offset_s", "low_confidence")
+
+
 def online_decoder(folder=None) -> dict | None:
     """The record of the shipped online decoder (`lookback.DECODER_FILE` beside the online
-    model, chosen on validation by tools/ship_online_decoder.py), or None when there is none
-    (the online tracker is then the causal TCN's, `OnlineNeuralTracker`)."""
+    model), or None when there is none. 'decoder' is 'lookback' (the look-back decoder, its
+    parameters in the record) or 'causal' (the causal-TCN tracker, `OnlineNeuralTracker`; a
+    look-back decoder the regression gates of tools/online_decoder_gates.py rejected is kept
+    under 'rejected_lookback')."""
     from mw_lib.music.lookback import DECODER_FILE
 
     path = Path(folder or CHECKPOINT_DIR / "online") / DECODER_FILE
@@ -464,25 +477,37 @@ def online_decoder(folder=None) -> dict | None:
         rec = json.loads(path.read_text())
     except json.JSONDecodeError as e:
         raise CheckpointError(f"{path} is not valid JSON: {e}") from None
-    if rec.get("decoder") not in ("lookback", "causal"):
-        raise CheckpointError(f"{path}: unknown online decoder {rec.get('decoder')!r} "
+    if not isinstance(rec, dict) or rec.get("decoder") not in ("lookback", "causal"):
+        raise CheckpointError(f"{path}: unknown online decoder "
+                              f"{rec.get('decoder') if isinstance(rec, dict) else rec!r} "
                               "(expected 'lookback' or 'causal')")
-    missing = [k for k in ("model", "hmm_of", "chooser_of", "lookback", "beat_offset_s",
-                           "low_confidence") if k not in rec] if rec["decoder"] == "lookback" else []
-    if missing:
-        raise CheckpointError(f"{path} lacks {', '.join(missing)}")
+    sub = rec if rec["decoder"] == "lookback" else rec.get("rejected_lookback")
+    if sub is not None:
+        missing = [k for k in _LOOKBACK_KEYS if k not in sub]
+        if missing:
+            where = "" if sub is rec else " (its rejected_lookback)"
+            raise CheckpointError(f"{path}{where} lacks {', '.join(missing)}")
     return rec
 
 
-def online_tracker(sr: int, folder=None, **kwargs) -> OnlineNeuralTracker:
-    """The shipped online tracker: what `online_decoder` names (the look-back decoder with its
-    model, HMM, offset, level check and timing), else the causal-TCN tracker. kwargs go to the
-    tracker (update_every_s, median_of, warmup_s ...)."""
+def lookback_record(folder=None) -> dict:
+    """The look-back decoder's parameters: the shipped record when it names the look-back
+    decoder, else the one it rejected (`online_decoder`)."""
     rec = online_decoder(folder)
-    if rec is None or rec["decoder"] == "causal":
-        return OnlineNeuralTracker(sr, **kwargs)
+    if rec is not None and rec["decoder"] == "lookback":
+        return rec
+    if rec is not None and rec.get("rejected_lookback") is not None:
+        return rec["rejected_lookback"]
+    where = Path(folder or CHECKPOINT_DIR / "online")
+    raise CheckpointError(f"{where} records no look-back decoder (run tools/ship_online_decoder.py)")
+
+
+def lookback_tracker(sr: int, folder=None, **kwargs) -> "OnlineLookbackTracker":
+    """The look-back decoder of `lookback_record` (its model, HMM, offset, level check, timing
+    and low-confidence threshold) behind the streaming interface; kwargs go to the tracker."""
     from mw_lib.music.lookback import LookbackConfig
 
+    rec = lookback_record(folder)
     root = Path(folder).parent if folder is not None else CHECKPOINT_DIR
     hmm = dataclasses.replace(hmm_config(rec["hmm_of"], root / rec["hmm_of"]),
                               beat_offset_s=float(rec["beat_offset_s"]))
@@ -492,6 +517,16 @@ def online_tracker(sr: int, folder=None, **kwargs) -> OnlineNeuralTracker:
                                **kwargs)
     tr.low_confidence_threshold = float(rec["low_confidence"])
     return tr
+
+
+def online_tracker(sr: int, folder=None, **kwargs) -> OnlineNeuralTracker:
+    """The shipped online tracker: what `online_decoder` names (the look-back decoder,
+    `lookback_tracker`, or the causal-TCN tracker); the causal-TCN tracker when there is no
+    record. kwargs go to the tracker (update_every_s, median_of, warmup_s ...)."""
+    rec = online_decoder(folder)
+    if rec is None or rec["decoder"] == "causal":
+        return OnlineNeuralTracker(sr, **kwargs)
+    return lookback_tracker(sr, folder, **kwargs)
 
 
 class OnlineLookbackTracker(OnlineNeuralTracker):

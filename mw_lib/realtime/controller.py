@@ -74,7 +74,8 @@ class RealtimeConfig:
     """trailing window (s) over which the classic tracker estimates tempo and phase"""
     tracker: str = "ours"
     """online beat tracker: 'ours' (the shipped one, `neural.online_tracker`), 'ours-causal'
-    (causal TCN + HMM forward filter) or 'classic' (envelope)"""
+    (causal TCN + HMM forward filter), 'ours-lookback' (the look-back decoder) or 'classic'
+    (envelope)"""
     underrun_s: float = UNDERRUN_S
     """no block for this long (s) is an underrun"""
     silence_s: float = SILENCE_S
@@ -101,8 +102,9 @@ class RealtimeConfig:
             raise MwError(f"grf must be 'sim' or 'predicted', got {self.grf!r}")
         if self.median_of < 1:
             raise MwError(f"median_of must be >= 1, got {self.median_of}")
-        if self.tracker not in ("ours", "ours-causal", "classic"):
-            raise MwError(f"tracker must be 'ours', 'ours-causal' or 'classic', got {self.tracker!r}")
+        if self.tracker not in ("ours", "ours-causal", "ours-lookback", "classic"):
+            raise MwError(f"tracker must be 'ours', 'ours-causal', 'ours-lookback' or 'classic', "
+                          f"got {self.tracker!r}")
 
 
 class RealtimeController:

@@ -2,10 +2,10 @@
 with latency compensation and the tempo fold.
 
 `MusicFollower` feeds the timestamped blocks to the online tracker: by default the shipped one,
-`mw_lib.music.neural.online_tracker` (the look-back decoder: the centred TCN over the heard past,
-the HMM forward filter 0.3 s behind, an estimate every 0.1 s extrapolated to now), or
-'ours-causal' (`OnlineNeuralTracker`: the causal TCN with the filter on the frame just heard),
-or the classic `mw_lib.music.OnlineBeatTracker` (tempo re-estimated every 0.25 s); either
+`mw_lib.music.neural.online_tracker` (what its record names: the causal TCN with the filter on the
+frame just heard, `OnlineNeuralTracker`), 'ours-causal' (that tracker, whatever the record says),
+'ours-lookback' (`neural.lookback_tracker`: the centred TCN over the heard past, the HMM forward
+filter 0.3 s behind; not shipped, it failed the regression gates), or the classic `mw_lib.music.OnlineBeatTracker` (tempo re-estimated every 0.25 s); either
 way the tempo is median-filtered over the last `median_of` = 5 estimates (the paper's frequency
 queue) and answers, just before each high-level inference, the music phase for
 the current time: `query(now)` asks for `now + latency_s` when `compensate` is on (the tracker's
@@ -97,17 +97,18 @@ class MusicFollower:
                  silence_s: float = SILENCE_S, silence_rms: float = SILENCE_RMS,
                  hold_s: float = HOLD_S, block_s: float = 0.02, tracker: str = "ours",
                  **tracker_kwargs):
-        if tracker in ("ours", "ours-causal"):
-            from mw_lib.music.neural import OnlineNeuralTracker, online_tracker
+        if tracker in ("ours", "ours-causal", "ours-lookback"):
+            from mw_lib.music.neural import OnlineNeuralTracker, lookback_tracker, online_tracker
 
             tracker_kwargs.pop("window_s", None)  # the neural trackers have no trailing window
-            make = online_tracker if tracker == "ours" else OnlineNeuralTracker
+            make = {"ours": online_tracker, "ours-causal": OnlineNeuralTracker,
+                    "ours-lookback": lookback_tracker}[tracker]
             self.tracker = make(sr, median_of=median_of, **tracker_kwargs)
         elif tracker == "classic":
             self.tracker = OnlineBeatTracker(sr, median_of=median_of, **tracker_kwargs)
         else:
-            raise TempoError(f"unknown online tracker {tracker!r}: 'ours', 'ours-causal' or "
-                             "'classic'")
+            raise TempoError(f"unknown online tracker {tracker!r}: 'ours', 'ours-causal', "
+                             "'ours-lookback' or 'classic'")
         self.latency_s = float(latency_s)
         self.compensate = bool(compensate)
         self.underrun_s, self.silence_s, self.silence_rms = underrun_s, silence_s, silence_rms

@@ -15,8 +15,9 @@
 #    another soundfont, and a test-like set of dance tunes from another collection);
 # 2. draws the paper's Fig. 2 for a 3-s clip at 120 BPM (the mJS4 stand-in);
 # 3. folds the paper's three tempos into stepping frequencies;
-# 4. measures every tracker (ours offline, ours online with the look-back decoder chosen on
-#    validation and with the earlier causal-TCN decoder, the earlier envelope trackers, librosa's
+# 4. measures every tracker (ours offline, ours online (the causal-TCN decoder, shipped) and the
+#    look-back decoder that validation F chose and the regression gates rejected, the earlier
+#    envelope trackers, librosa's
 #    default and, where installed, madmom) on the **test** set, public-domain tunes of the music21
 #    corpus (Ryan's Mammoth Collection) rendered with FluidR3_GM, and on the synthesized stand-ins:
 #    `results/tables/beat_tracking.{csv,md}`;
@@ -258,20 +259,41 @@ plt.show()
 # decoders were compared on validation only (`python tools/online_lookback.py`, about 6 min);
 # the best row ships (`python tools/ship_online_decoder.py`: it re-chooses this decoder's beat
 # offset and low-confidence threshold on validation and writes `decoder.json` beside the online
-# model; `neural.online_tracker` reads it). With `TRAIN = True` both are re-run on the new models.
+# model; `neural.online_tracker` reads it).
+#
+# **The regression gates.** The issue also asks for no regression on tempo changes and the
+# real-time budget, which validation F does not see. `python tools/online_decoder_gates.py
+# --ship` measures both decoders on validation perturbations of its own (8 synthesized tracks,
+# half a beat cut out, or a tempo step, at 15 s): median re-lock time, the share of true beats
+# hit from 5 s after the change on, and the p99 cost of a 20-ms block; a decoder passes when it
+# re-locks within 1 s of the causal tracker, holds the lock within 0.05 of it, and its p99 stays
+# under half the block. The look-back decoder re-locks about as fast but then loses the lock
+# more often (it hits 0.90 of the true beats after a phase jump and 0.91 after a tempo step,
+# the causal tracker 1.00 and 0.97), and its TCN pass over 10 s every fifth block takes its p99
+# to about 10-11 ms; it failed, so the
+# shipped online tracker is the causal TCN again, and the look-back decoder stays available as
+# `--tracker ours-lookback` and in the tables below. This gate was added after the look-back
+# decoder had been evaluated once on the test set (it scored below the causal tracker there), so
+# the switch is not blind to the test result: both test numbers are reported. With `TRAIN =
+# True` all three tools are re-run on the new models.
 
 # %%
-if TRAIN and not SMOKE:  # the comparison, then the shipped record, on the new models
+if TRAIN and not SMOKE:  # the comparison, the look-back record, then the gates, on the new models
     import subprocess
     import sys
-    for tool in ("online_lookback.py", "ship_online_decoder.py"):
-        subprocess.run([sys.executable, str(REPO_ROOT / "tools" / tool)], check=True)
+    for tool in ("online_lookback.py", "ship_online_decoder.py", "online_decoder_gates.py"):
+        subprocess.run([sys.executable, str(REPO_ROOT / "tools" / tool)] + (["--ship"] if "gates" in tool else []),
+                       check=True)
 diag = pd.read_csv(RESULTS_DIR / "tables" / "beat_online_diagnosis.csv")
 display(diag.round(4))
+display(pd.read_csv(RESULTS_DIR / "tables" / "beat_online_gates.csv").round(3))
 dec = json.loads((CHECKPOINT_DIR / "online" / "decoder.json").read_text())
-print(f"shipped online decoder: {dec['decoder']} {dec['lookback']}, validation F {dec['validation_f']:.4f} "
-      f"({', '.join(f'{k} {v:.3f}' for k, v in dec['validation_f_sets'].items())}), beat offset "
-      f"{dec['beat_offset_s']} s, low confidence < {dec['low_confidence']:.3f}; chosen by {dec['chosen_by']}")
+lb = dec if dec["decoder"] == "lookback" else dec["rejected_lookback"]
+print(f"look-back decoder {lb['lookback']}: validation F {lb['validation_f']:.4f} "
+      f"({', '.join(f'{k} {v:.3f}' for k, v in lb['validation_f_sets'].items())}), beat offset "
+      f"{lb['beat_offset_s']} s, low confidence < {lb['low_confidence']:.3f}")
+print(f"shipped online decoder: {dec['decoder']} (validation F {dec['validation_f']:.4f}); gates passed: "
+      f"{dec['gates']['passes']}; rule: {dec['gates']['rule']}")
 
 # %% [markdown]
 # ## Beat tracking on the test-like validation set
@@ -283,7 +305,7 @@ print(f"shipped online decoder: {dec['decoder']} {dec['lookback']}, validation F
 
 # %%
 val_tracks = [(i, a, sr, b, "dance validation") for i, a, sr, b in dance_validation(N_DANCE_VAL)]
-val_trackers = [ev.OURS_OFFLINE, ev.OURS_ONLINE, ev.OURS_CAUSAL, ev.LIBROSA]
+val_trackers = [ev.OURS_OFFLINE, ev.OURS_ONLINE, ev.OURS_LOOKBACK, ev.LIBROSA]
 if ev.madmom_available() is None:
     val_trackers += [ev.MADMOM_OFFLINE, ev.MADMOM_ONLINE]
 val_rows = ev.evaluate(val_tracks, trackers=val_trackers)
@@ -334,11 +356,11 @@ pd.DataFrame(rows)
 # ## Beat tracking on the test set
 #
 # Trackers: **ours offline** (centred TCN + Viterbi), **ours online** (the shipped online
-# tracker, fed 20-ms blocks as the robot hears them: the look-back decoder, the centred TCN over
+# tracker, fed 20-ms blocks as the robot hears them: the causal TCN with the forward filter on the
+# frame just heard and the online level check), **ours online, look-back** (the centred TCN over
 # the last 10 s heard every 0.1 s and the forward filter 0.3 s behind the audio, its beats
-# predicted ahead, with the online level check; chosen on validation, see the next section),
-# **ours online, causal TCN** (the earlier online tracker: the causal TCN with the filter on the
-# frame just heard), **classic offline / online** (the earlier
+# predicted ahead; the best online decoder on validation F, rejected by the regression gates
+# above), **classic offline / online** (the earlier
 # envelope trackers: autocorrelation comb with a dance prior, metrical-level choice, DP and grid
 # fit; the causal one re-estimates every 0.25 s over an 8-s window), **librosa default**
 # (`librosa.beat.beat_track`) and, when `MW_MADMOM_PYTHON` names a Python with madmom, **madmom**
@@ -353,7 +375,7 @@ standins = list(PAPER_TEMPOS) + [i for i in aist_ids() if i not in PAPER_TEMPOS]
 for aist_id in standins:
     a, sr, b = standin_track(aist_id)
     tracks.append((aist_id, a, sr, b, "stand-ins"))
-trackers = [ev.OURS_OFFLINE, ev.OURS_ONLINE, ev.OURS_CAUSAL, ev.CLASSIC_OFFLINE, ev.CLASSIC_ONLINE,
+trackers = [ev.OURS_OFFLINE, ev.OURS_ONLINE, ev.OURS_LOOKBACK, ev.CLASSIC_OFFLINE, ev.CLASSIC_ONLINE,
             ev.LIBROSA]
 if ev.madmom_available() is None:
     trackers += [ev.MADMOM_OFFLINE, ev.MADMOM_ONLINE]
@@ -415,7 +437,7 @@ recovery.to_csv(TABLE_DIR / "beat_tracker_recovery.csv", index=False)
 display(recovery)
 a, sr, _ = standin_track("mJB1")
 costs = pd.DataFrame([ev.block_costs(a[: int((10 if SMOKE else 30) * sr)], sr, tracker=t)
-                      for t in ("ours", "ours-causal", "classic")])
+                      for t in ("ours", "ours-lookback", "classic")])
 costs.to_csv(TABLE_DIR / "beat_tracker_block_cost.csv", index=False)
 costs
 
@@ -448,6 +470,6 @@ c = costs.set_index("tracker")
 lines.append("* One 20-ms block costs (median / p99 / max, ms): "
              + "; ".join(f"{t} {c.loc[t, 'median_ms']:.2f} / {c.loc[t, 'p99_ms']:.2f} / {c.loc[t, 'max_ms']:.2f}"
                          for t in c.index)
-             + " (the look-back tracker runs the TCN over 10 s every fifth block: its p99 and max).")
+             + " (the look-back decoder runs the TCN over 10 s every fifth block: its p99 and max).")
 from IPython.display import Markdown
 Markdown("\n".join(lines))
