@@ -332,6 +332,21 @@ def test_config_rejects_bad_values():
         RealtimeConfig(grf="constant")
     with pytest.raises(MwError, match="sample rate"):
         run_realtime(np.zeros(100), None, clock="sim", high_policy=rhythm.ZeroModulator())
+    with pytest.raises(MwError, match="'ours-lookback' or 'classic', got 'madmom'"):
+        RealtimeConfig(tracker="madmom")
+
+
+def test_music_follower_builds_the_tracker_it_is_named():
+    from mw_lib.errors import TempoError
+    from mw_lib.music.neural import OnlineLookbackTracker, OnlineNeuralTracker, online_tracker
+    from mw_lib.realtime.music import MusicFollower
+
+    shipped = type(online_tracker(22050))
+    assert type(MusicFollower(22050).tracker) is shipped
+    assert type(MusicFollower(22050, tracker="ours-causal").tracker) is OnlineNeuralTracker
+    assert type(MusicFollower(22050, tracker="ours-lookback").tracker) is OnlineLookbackTracker
+    with pytest.raises(TempoError, match="unknown online tracker 'oracle'"):
+        MusicFollower(22050, tracker="oracle")
 
 
 @needs_high_level
