@@ -196,24 +196,30 @@ def test_slow_gait_seeds_are_the_recipe_with_their_seed_chosen_at_the_slow_band(
     assert len(side["final_metrics"]["per_freq"]) == 6
 
 
-def test_plain_slow_gait_seed_2_is_the_plain_recipe_at_the_prior_recipes_budget():
-    """low_level_plain_slow_gait_s2: low_level.PLAIN_SLOW_GAIT_RECIPE with seed 2 (no gait prior,
-    the plain variant's action scale; otherwise the slow-gait recipe's budget, draws and
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_plain_slow_gait_seeds_are_the_plain_recipe_at_the_prior_recipes_budget(seed):
+    """low_level_plain_slow_gait[_sS]: low_level.PLAIN_SLOW_GAIT_RECIPE with seed S (no gait
+    prior, the plain variant's action scale; otherwise the slow-gait recipe's budget, draws and
     selection), from a clean commit, chosen at the slow-band validation frequencies."""
     import dataclasses
 
+    from mw_lib.evaluation.seed_spread import seed_folders
     from mw_lib.policies.low_level import task_config_from_dict
     from mw_lib.policies.registry import LOW_LEVEL_PLAIN_SLOW_GAIT_DIR
     from mw_lib.training import low_level as ll
 
-    side = json.loads((seed_spread_folder(LOW_LEVEL_PLAIN_SLOW_GAIT_DIR, 2) / "policy.json").read_text())
-    recipe = dataclasses.replace(ll.PLAIN_SLOW_GAIT_RECIPE, seed=2)
+    if seed != 2 and seed not in seed_folders(LOW_LEVEL_PLAIN_SLOW_GAIT_DIR, seeds=(seed,)):
+        pytest.skip(f"seed {seed} of the plain slow-gait recipe is not shipped")
+    side = json.loads((seed_spread_folder(LOW_LEVEL_PLAIN_SLOW_GAIT_DIR, seed) / "policy.json").read_text())
+    recipe = dataclasses.replace(ll.PLAIN_SLOW_GAIT_RECIPE, seed=seed)
     assert ll.recipe_from_dict(side["recipe"]) == recipe
     task = task_config_from_dict(side["task_config"])
     assert task == recipe.task_config() and not task.trajectory_prior
     ppo = side["ppo_config"]
-    assert (ppo["seed"], ppo["total_steps"], ppo["n_envs"], ppo["n_steps"]) == (2, 8_000_000, 128, 64)
+    assert (ppo["seed"], ppo["total_steps"], ppo["n_envs"], ppo["n_steps"]) == (seed, 8_000_000, 128, 64)
     assert side["selection"]["validation_freqs_hz"] == list(ll.VALIDATION_FREQS_SLOW_BAND_HZ)
+    best = min(side["selection"]["candidates"], key=lambda c: c["score"])
+    assert side["selection"]["candidates"][0] == best  # the best validation score was shipped
     assert len(side["git_commit"]) == 40 and len(side["final_metrics"]["per_freq"]) == 6
 
 
