@@ -245,10 +245,10 @@ run_table
 #
 # **Does the prior earn its place?** The plain joint-target variant with the slow-gait recipe's
 # budget, rollout shape, frequency draws and checkpoint selection (`low_level.PLAIN_SLOW_GAIT_RECIPE`:
-# `python -m mw_lib train-low --out runs/plain_equal_s2 --total-steps 8000000 --seed 2
+# `python -m mw_lib train-low --out runs/plain_equal_sS --total-steps 8000000 --seed S
 # --freq-sampling log --no-trajectory-prior --action-scale 0.2 0.5 0.5`, then `low_level.ship_run`;
-# `results/checkpoints/low_level_plain_slow_gait_s2/`). Seed 2 only so far (seeds 1 and 3 are
-# not trained), so this is one seed against one seed, not a spread.
+# `results/checkpoints/low_level_plain_slow_gait[_sS]/`), seeds 1-3 as for the prior: seed against
+# seed, the same budget, draws and selection, only the action space differs.
 #
 # `oscillator_freq_hz` is the rate the RF oscillator actually ran at (its unwrapped phase advance):
 # the GRF feedback of eq. 5 slows it below the command, and touchdowns that follow it step at that
@@ -301,8 +301,8 @@ plt.show()
 
 # %% [markdown]
 # The prior against the plain variant at an equal budget, on the **validation** frequencies (the
-# slow-band set that chose both checkpoints; 12 s each, as the selection): the shipped seed 2 of
-# each recipe.
+# slow-band set that chose both checkpoints; 12 s each, as the selection): every seed shipped for
+# both recipes.
 
 # %%
 from tqdm.auto import tqdm
@@ -387,10 +387,11 @@ for r in seed_sum.itertuples():
           f"largest variance {r.max_deviation_var:.4f}, {r.falls} falls; the paper's bounds hold at "
           f"{r.freqs_within_bounds} of {r.n_freqs} frequencies.")
 if equal_rows:
-    worst = equal_table.assign(a=equal_table.deviation_mean_hz.abs()).groupby("variant", sort=False)["a"].agg(["max", "idxmax"])
-    print("- Equal budget, seed 2, validation frequencies: " + "; ".join(
-        f"{v} worst |mean deviation| {w['max']:.3f} Hz at {equal_table.loc[w['idxmax'], 'freq_hz_cmd']:g} Hz"
-        for v, w in worst.iterrows()) + ".")
+    worst = (equal_table.assign(a=equal_table.deviation_mean_hz.abs())
+             .groupby(["variant", "seed"], sort=False)["a"].agg(["max", "idxmax"]))
+    print("- Equal budget, validation frequencies: " + "; ".join(
+        f"{v} seed {s}: worst |mean deviation| {w['max']:.3f} Hz at {equal_table.loc[w['idxmax'], 'freq_hz_cmd']:g} Hz"
+        for (v, s), w in worst.iterrows()) + ".")
 if len(final):
     fm = sidecar["final_metrics"]
     dev = final.set_index("freq_hz_cmd")["deviation_mean_hz"].abs()
