@@ -205,14 +205,9 @@ def test_shipped_online_tracker_relocks_after_a_phase_jump_and_a_tempo_step():
 
 
 def test_held_share_counts_true_beats_hit_after_the_change():
-    """tools/online_decoder_gates.held_share by hand: beats from change + 5 s on, 70 ms."""
-    import importlib.util
+    """evaluate.held_share (the gates' lock-held measure) by hand: beats from change + 5 s on, 70 ms."""
+    from mw_lib.music import evaluate as gates
 
-    from mw_lib import REPO_ROOT
-
-    spec = importlib.util.spec_from_file_location("gates", REPO_ROOT / "tools" / "online_decoder_gates.py")
-    gates = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(gates)
     truth = np.arange(0.0, 30.0, 0.5)  # 20.0 ... 29.5 count: 20 beats after 15 + 5 s
     est = truth.copy()
     est[(truth >= 20.0) & (truth < 25.0)] += 0.1  # 10 of them missed by 100 ms

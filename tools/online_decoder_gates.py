@@ -12,7 +12,7 @@ recovery check of notebook 01, seed 11 at 120 -> 140 BPM, and not the stand-ins)
 fixed before it was run: a decoder passes when, for each perturbation, its median re-lock time is
 at most the causal tracker's + 1 s and it re-locks on at least as many tracks, its share of true
 beats hit from 5 s after the change on is at least the causal tracker's - 0.05, and its p99 block
-cost is at most half the block (10 ms). About 3 minutes on one core.
+cost is at most half the block (10 ms). About 1 minute on the 2 cores.
 """
 
 from __future__ import annotations
@@ -42,18 +42,6 @@ P99_BUDGET_SHARE = 0.5
 BLOCK_S = 0.02
 
 
-def held_share(truth, announced, change_s: float, after_s: float = 5.0, tol_s: float = 0.07) -> float:
-    """Share of the true beats from change_s + after_s on that an announced beat hits within tol_s."""
-    t = np.asarray(truth, float)
-    t = t[t >= change_s + after_s]
-    est = np.asarray(announced, float)
-    if t.size == 0:
-        return float("nan")
-    if est.size == 0:
-        return 0.0
-    return float(np.mean([np.min(np.abs(est - b)) <= tol_s for b in t]))
-
-
 def main(argv=None) -> int:
     import pandas as pd
 
@@ -77,13 +65,12 @@ def main(argv=None) -> int:
             for name, flags in DECODERS.items():
                 tr = track_online_neural(audio, sr, block_s=BLOCK_S, **flags)
                 ann = np.asarray(tr.announced_beats)
-                cost = 1e3 * np.asarray(tr.block_costs_s)
+                cost = ev.block_cost_stats(tr.block_costs_s, BLOCK_S)
                 rows.append({"perturbation": kind, "bpm": bpm, "step_bpm": step if kind == "tempo step" else bpm,
                              "style": style, "seed": seed, "decoder": name,
                              "relock_s": ev.relock_time(truth, ann, change),
-                             "held_share": held_share(truth, ann, change),
-                             "block_p99_ms": float(np.percentile(cost, 99)),
-                             "block_median_ms": float(np.median(cost))})
+                             "held_share": ev.held_share(truth, ann, change),
+                             "block_p99_ms": cost["p99_ms"], "block_median_ms": cost["median_ms"]})
                 print(rows[-1], flush=True)
     per = pd.DataFrame(rows)
     summ = []
@@ -92,7 +79,7 @@ def main(argv=None) -> int:
         summ.append({"perturbation": kind, "decoder": name, "tracks": len(g),
                      "relock_median_s": float(np.median(g.relock_s)), "relocked": int(finite.sum()),
                      "held_share_mean": float(g.held_share.mean()),
-                     "block_p99_ms": float(np.percentile(np.asarray(g.block_p99_ms), 50))})
+                     "block_p99_ms": float(g.block_p99_ms.median())})
     summ = pd.DataFrame(summ)
     ref = summ[summ.decoder == CAUSAL].set_index("perturbation")
     passes = {}

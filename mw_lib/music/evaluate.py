@@ -223,20 +223,37 @@ RELOCK_TOLERANCE_S = 0.07
 RELOCK_BEATS = 4
 
 
+def beats_hit(true_beats, announced, tolerance_s: float = RELOCK_TOLERANCE_S) -> np.ndarray:
+    """For each true beat: whether an announced beat lies within tolerance_s of it."""
+    truth = np.asarray(true_beats, float)
+    est = np.asarray(announced, float)
+    if est.size == 0:
+        return np.zeros(truth.size, bool)
+    return np.abs(truth[:, None] - est[None, :]).min(axis=1) <= tolerance_s
+
+
 def relock_time(true_beats, announced, change_s: float, tolerance_s: float = RELOCK_TOLERANCE_S,
                 n_consecutive: int = RELOCK_BEATS) -> float:
     """Seconds from `change_s` to the first true beat that starts a run of n_consecutive true
     beats each hit by an announced beat within tolerance_s (inf if it never locks)."""
     truth = np.asarray(true_beats, float)
-    est = np.asarray(announced, float)
     after = truth[truth >= change_s]
-    if est.size == 0 or after.size < n_consecutive:
+    if np.asarray(announced).size == 0 or after.size < n_consecutive:
         return float("inf")
-    hit = np.array([np.min(np.abs(est - b)) <= tolerance_s for b in after])
+    hit = beats_hit(after, announced, tolerance_s)
     for i in range(after.size - n_consecutive + 1):
         if hit[i:i + n_consecutive].all():
             return float(after[i] - change_s)
     return float("inf")
+
+
+def held_share(true_beats, announced, change_s: float, after_s: float = 5.0,
+               tolerance_s: float = RELOCK_TOLERANCE_S) -> float:
+    """Share of the true beats from change_s + after_s on that an announced beat hits within
+    tolerance_s (whether a tracker keeps the lock it regained; NaN without such beats)."""
+    truth = np.asarray(true_beats, float)
+    later = truth[truth >= change_s + after_s]
+    return float(beats_hit(later, announced, tolerance_s).mean()) if later.size else float("nan")
 
 
 def perturbed_tracks(bpm: float = 120.0, seconds: float = 30.0, change_s: float = 15.0,
@@ -267,8 +284,7 @@ def recovery_table(trackers=(OURS_ONLINE, OURS_LOOKBACK, CLASSIC_ONLINE), **kwar
         for name in trackers:
             _, announced = run_tracker(name, audio, sr)
             before = truth[(truth > 6.0) & (truth < change)]
-            locked_before = bool(np.all([np.min(np.abs(announced - b)) <= RELOCK_TOLERANCE_S
-                                         for b in before])) if announced.size else False
+            locked_before = bool(beats_hit(before, announced).all()) if announced.size else False
             rows.append({"perturbation": kind, "tracker": name, "change_s": change,
                          "locked_before": locked_before,
                          "relock_s": relock_time(truth, announced, change)})
@@ -277,8 +293,7 @@ def recovery_table(trackers=(OURS_ONLINE, OURS_LOOKBACK, CLASSIC_ONLINE), **kwar
 
 def block_costs(audio, sr, block_s: float = 0.02, tracker: str = "ours") -> dict:
     """Per-block processing cost of an online tracker ('ours': the shipped one, 'ours-causal',
-    'ours-lookback', 'classic') fed audio in blocks: median, p99 and max (ms) against the block's own duration
-    (the real-time budget)."""
+    'ours-lookback', 'classic') fed audio in blocks: `block_cost_stats` of its blocks."""
     from mw_lib.music.neural import track_online_neural
     from mw_lib.music.online import track_online
 
@@ -290,7 +305,13 @@ def block_costs(audio, sr, block_s: float = 0.02, tracker: str = "ours") -> dict
     else:
         tr = track_online_neural(audio, sr, block_s=block_s, causal=tracker == "ours-causal",
                                  lookback=tracker == "ours-lookback")
-    c = 1e3 * np.asarray(tr.block_costs_s)
-    return {"tracker": tracker, "block_ms": 1e3 * block_s, "median_ms": float(np.median(c)),
+    return {"tracker": tracker, **block_cost_stats(tr.block_costs_s, block_s)}
+
+
+def block_cost_stats(block_costs_s, block_s: float) -> dict:
+    """Median, p99 and max cost (ms) of processing one block, against the block's own duration
+    (the real-time budget)."""
+    c = 1e3 * np.asarray(block_costs_s, float)
+    return {"block_ms": 1e3 * block_s, "median_ms": float(np.median(c)),
             "p99_ms": float(np.percentile(c, 99)), "max_ms": float(c.max()),
             "median_budget_fraction": float(np.median(c) / (1e3 * block_s))}

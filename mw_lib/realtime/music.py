@@ -5,7 +5,8 @@ with latency compensation and the tempo fold.
 `mw_lib.music.neural.online_tracker` (what its record names: the causal TCN with the filter on the
 frame just heard, `OnlineNeuralTracker`), 'ours-causal' (that tracker, whatever the record says),
 'ours-lookback' (`neural.lookback_tracker`: the centred TCN over the heard past, the HMM forward
-filter 0.3 s behind; not shipped, it failed the regression gates), or the classic `mw_lib.music.OnlineBeatTracker` (tempo re-estimated every 0.25 s); either
+filter 0.3 s behind; not shipped, it failed the regression gates), or the classic
+`mw_lib.music.OnlineBeatTracker` (tempo re-estimated every 0.25 s); either
 way the tempo is median-filtered over the last `median_of` = 5 estimates (the paper's frequency
 queue) and answers, just before each high-level inference, the music phase for
 the current time: `query(now)` asks for `now + latency_s` when `compensate` is on (the tracker's
