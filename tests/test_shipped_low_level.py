@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -229,3 +230,30 @@ def seed_spread_folder(base, seed):
     folders = seed_folders(base, seeds=(seed,))
     assert seed in folders, f"seed {seed} of {base.name} is not shipped"
     return folders[seed]
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_predicted_slow_gait_seeds_are_the_recipe_fine_tuned_from_the_same_sim_seed(seed):
+    """low_level_predicted_slow_gait[_sS]: PREDICTED_SLOW_GAIT_RECIPE with seed S, the estimator
+    curriculum run from the slow-gait sim policy of seed S, rho reaching 1, the estimator shipped."""
+    import dataclasses
+
+    from mw_lib.evaluation.seed_spread import seed_folders
+    from mw_lib.policies.registry import LOW_LEVEL_PREDICTED_SLOW_GAIT_DIR
+    from mw_lib.training.grf import PREDICTED_SLOW_GAIT_RECIPE, PredictedRecipe
+    from mw_lib.training.low_level import config_to_dict
+
+    folder = seed_folders(LOW_LEVEL_PREDICTED_SLOW_GAIT_DIR)[seed]
+    side = json.loads((folder / "policy.json").read_text())
+    recipe = PredictedRecipe(**side["recipe"])
+    assert recipe == dataclasses.replace(PREDICTED_SLOW_GAIT_RECIPE, seed=seed)
+    machine = {k: side["ppo_config"][k] for k in ("n_threads", "torch_threads", "progress_bar")}
+    assert side["ppo_config"] == config_to_dict(recipe.ppo_config(**machine))
+    assert side["seed"] == seed and side["env_steps"] >= recipe.total_steps
+    init = recipe.init_dir()
+    assert Path(side["fine_tuned_from"]["folder"]).name == init.name
+    init_side = json.loads((init / "policy.json").read_text())
+    assert side["task_config"] == {**init_side["task_config"], "grf_source": "predicted"}
+    assert side["rho_iterations"] == recipe.rho_iterations
+    assert side["curriculum"][-1]["rho"] == 1.0  # the last iterations train on G_pred alone
+    assert (folder / "grf_estimator.pt").exists() and side["git_commit"] and "dirty" not in side["git_commit"]

@@ -3,7 +3,8 @@ checkpoint measured by the paper's frequency-tracking protocol, and the learning
 
 - `seed_rows({seed: folder})`: one row per (seed, paper frequency): the Fig. 6 protocol
   (`frequency_tracking.evaluate_frequency_tracking`: v = 0.8 m/s, 20 s, the first 3 s left
-  out, no randomization), the same as notebook 04's table.
+  out, no randomization), the same as notebook 04's table; each policy runs with the G source
+  it was trained with (a predicted-G policy on its own estimator).
 - `seed_summary(rows)`: per seed, the worst |mean deviation| (Hz), the largest variance
   (Hz^2), falls, and whether the paper's bounds (|mean| < `paper.FREQ_DEV_MEAN_HZ`, variance
   < `paper.FREQ_DEV_VAR`, no fall) hold at all six frequencies.
@@ -43,10 +44,13 @@ def seed_rows(folders: dict, seconds: float = 20.0, warmup_s: float = 3.0, progr
 
     from mw_lib.evaluation.frequency_tracking import evaluate_frequency_tracking
     from mw_lib.policies.low_level import LowLevelPolicy
+    from mw_lib.policies.registry import attach_grf_estimator
 
     rows = []
     for seed, folder in tqdm(folders.items(), desc="seeds", disable=not progress):
         policy = LowLevelPolicy.load(Path(folder))
+        # A predicted-G policy runs as deployed: on its own estimator (rho = 1).
+        attach_grf_estimator(policy, Path(folder), required=policy.task_config.grf_source == "predicted")
         ev = evaluate_frequency_tracking(policy, seconds=seconds, warmup_s=warmup_s, with_traces=False)
         rows += [{"seed": int(seed), **{k: r[k] for k in ROW_COLUMNS[1:]}} for r in ev["per_freq"]]
     table = pd.DataFrame(rows, columns=list(ROW_COLUMNS))

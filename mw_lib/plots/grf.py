@@ -119,3 +119,33 @@ def settling(results: list, ax_curve=None, ax_bar=None):
     ax_bar.set_yticks(positions, labels, fontsize=8)
     ax_bar.set_xlabel(f"settle time (s; x: none within {results[0]['seconds']:.0f} s)")
     return ax_curve, ax_bar
+
+
+def deviation_by_seed(rows, sources=("sim", "predicted"), ax=None, target_hz: float = 0.05):
+    """Mean frequency deviation against f for every (G source, seed) of `rows` (columns
+    grf_source, seed, freq_hz_cmd, deviation_mean_hz, fell): one colour per source, one marker
+    per seed, falls marked x; a symmetric-log axis when a seed loses the frequency."""
+    if ax is None:
+        _, ax = plt.subplots(figsize=(7, 3.6))
+    markers = ("o", "s", "^", "D", "v")
+    seeds = sorted(rows["seed"].unique())
+    for k, source in enumerate(sources):
+        for j, seed in enumerate(seeds):
+            sel = rows[(rows.grf_source == source) & (rows.seed == seed)].sort_values("freq_hz_cmd")
+            if sel.empty:
+                continue
+            x = sel["freq_hz_cmd"].to_numpy() + (k * len(seeds) + j - (len(sources) * len(seeds) - 1) / 2) * 0.04
+            y = sel["deviation_mean_hz"].to_numpy()
+            ax.plot(x, y, marker=markers[j % len(markers)], ls=":" if source == "sim" else "-", lw=0.8,
+                    color=SOURCE_COLORS[source], label=f"{SOURCE_LABELS[source]}, seed {seed}")
+            fell = sel["fell"].astype(bool).to_numpy()
+            if fell.any():
+                ax.plot(x[fell], y[fell], "x", color="k", ms=9)
+    ax.axhspan(-target_hz, target_hz, color="0.9", zorder=0, label=f"paper: |mean| < {target_hz} Hz")
+    if rows["deviation_mean_hz"].abs().max() > 0.5:
+        ax.set_yscale("symlog", linthresh=0.1)
+    ax.axhline(0, color="k", lw=0.6)
+    ax.set_xlabel("commanded stepping frequency $f$ (Hz)")
+    ax.set_ylabel("mean frequency deviation (Hz)")
+    legend_outside(ax)
+    return ax

@@ -26,6 +26,10 @@ LOW_LEVEL_SLOW_GAIT_DIR = CHECKPOINTS_DIR / "low_level_sim_slow_gait"
 # The slow-gait recipe's budget and selection without the gait prior (the paper's joint targets,
 # `low_level.PLAIN_SLOW_GAIT_RECIPE`); seed S ships as low_level_plain_slow_gait_sS (notebook 03).
 LOW_LEVEL_PLAIN_SLOW_GAIT_DIR = CHECKPOINTS_DIR / "low_level_plain_slow_gait"
+# The predicted-G recipe (`grf.PREDICTED_SLOW_GAIT_RECIPE`): the estimator curriculum as a
+# fine-tune of the slow-gait sim policy of seed S; seed S ships as low_level_predicted_slow_gait_sS
+# (seed 1 without the suffix), the shipped predicted policy is chosen among them (notebook 05).
+LOW_LEVEL_PREDICTED_SLOW_GAIT_DIR = CHECKPOINTS_DIR / "low_level_predicted_slow_gait"
 
 
 def low_level_dir(grf: str = "sim") -> Path:

@@ -43,6 +43,57 @@ FINE_TUNE_PPO = dataclasses.replace(PPOConfig(), total_steps=2_000_000, seed=2, 
                                     n_envs=32, n_steps=256,
                                     learning_rate_final=2e-5, checkpoint_every=1_000_000,
                                     eval_every=10**12)
+
+
+@dataclasses.dataclass(frozen=True)
+class PredictedRecipe:
+    """How a predicted-G policy is made (issue 18): the estimator curriculum as a fine-tune of a
+    slow-gait sim policy of the same seed, on the fast path (128 x 64)."""
+
+    init_folder: str = "results/checkpoints/low_level_sim_slow_gait"
+    """the sim policy of seed 1 fine-tuned (relative to the repository); seed S > 1 starts from
+    the same folder name with `_sS` (the sim recipe's seed S)"""
+    total_steps: int = 4_000_000
+    """environment steps of the fine-tune (its learning-rate schedule spans them)"""
+    seed: int = 1
+    """seed of the fine-tune (also the sim policy's seed it starts from)"""
+    n_envs: int = 128
+    """robots simulated in parallel"""
+    n_steps: int = 64
+    """steps per robot per rollout (8192 steps per PPO iteration)"""
+    rho_iterations: int = 250
+    """N of rho = iteration / N: rho reaches 1 after about 2 M steps, and the policy and the
+    estimator train on G_pred alone for the rest"""
+
+    def init_dir(self) -> Path:
+        """The sim policy folder this seed starts from (absolute)."""
+        from mw_lib import REPO_ROOT
+
+        return REPO_ROOT / (self.init_folder + ("" if self.seed == 1 else f"_s{self.seed}"))
+
+    def ppo_config(self, **machine) -> PPOConfig:
+        """The fine-tune's PPO config (`machine`: thread counts, progress bar; not the recipe)."""
+        return dataclasses.replace(FINE_TUNE_PPO, total_steps=self.total_steps, seed=self.seed,
+                                   n_envs=self.n_envs, n_steps=self.n_steps, **machine)
+
+
+def recipe_of(sidecar: dict) -> PredictedRecipe:
+    """The predicted recipe a shipped sidecar records (`recipe`). The fine-tunes shipped before
+    the recipe existed (3 M steps at 32 x 256 from low_level_sim, rho over 180 iterations) are
+    described by their own configs, so that they too can be retrained."""
+    if "recipe" in sidecar:
+        return PredictedRecipe(**sidecar["recipe"])
+    ppo, init = sidecar["ppo_config"], Path(sidecar["fine_tuned_from"]["folder"])
+    return PredictedRecipe(init_folder=str(Path("results/checkpoints") / init.name), total_steps=ppo["total_steps"],
+                           seed=1, n_envs=ppo["n_envs"], n_steps=ppo["n_steps"],
+                           rho_iterations=sidecar["rho_iterations"])
+
+
+# The predicted-G recipe of issue 18: seeds 1-3 fine-tune low_level_sim_slow_gait[_sS] and ship as
+# results/checkpoints/low_level_predicted_slow_gait[_sS]/; the shipped predicted policy
+# (low_level_predicted) is chosen among them and the earlier one on validation (notebook 05).
+PREDICTED_SLOW_GAIT_RECIPE = PredictedRecipe()
+
 # Robots and seconds of the held-out rollouts on which the final estimator's MSE is measured.
 _HELDOUT_ENVS = 16
 _HELDOUT_SECONDS = 5.0
@@ -229,6 +280,51 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
             policy, seconds=final_eval_seconds, warmup_s=3.0, grf_source=source, with_traces=False)
     (out_dir / "policy.json").write_text(json.dumps(sidecar, indent=2, default=float))
     return sidecar
+
+
+def train_recipe(recipe: PredictedRecipe, out_dir, progress_bar: bool = True, **machine) -> dict:
+    """Runs the fine-tune of `recipe` into out_dir (`machine`: n_threads, torch_threads); the
+    final policy is the recipe's (the estimator is only saved at the end, so no periodic
+    checkpoint is a candidate). Ship it with `ship_run`. Returns the run's sidecar."""
+    return fine_tune("predicted", recipe.init_dir(), out_dir,
+                     recipe.ppo_config(progress_bar=progress_bar, **machine),
+                     rho_iterations=recipe.rho_iterations)
+
+
+def ship_run(run_dir, dest, recipe: PredictedRecipe) -> dict:
+    """Copies a finished run of `recipe` (policy, normalizer, estimator, sidecar, and the SB3 log
+    as progress.csv) to `dest` (replacing it) and records the recipe in the sidecar. The run must
+    be the recipe's: the same PPO config (thread counts and progress bar aside), rho schedule
+    and initial policy. Returns the shipped sidecar."""
+    import shutil
+
+    from mw_lib import REPO_ROOT
+
+    run_dir, dest = Path(run_dir), Path(dest)
+    side = json.loads((run_dir / "policy.json").read_text())
+    machine = {k: side["ppo_config"][k] for k in ("n_threads", "torch_threads", "progress_bar")}
+    want = config_to_dict(recipe.ppo_config(**machine))
+    init = Path(side["fine_tuned_from"]["folder"])
+    init = init if init.is_absolute() else REPO_ROOT / init
+    problems = [name for name, ok in (
+        ("PPO config", side["ppo_config"] == want),
+        ("rho schedule", side.get("rho_iterations") == recipe.rho_iterations),
+        ("G source", side.get("grf_source") == "predicted"),
+        ("initial policy", init.name == recipe.init_dir().name)) if not ok]
+    if problems:
+        raise ValueError(f"{run_dir} was not trained with this recipe: its {', '.join(problems)} differ")
+    if dest.exists():
+        shutil.rmtree(dest)
+    dest.mkdir(parents=True)
+    for f in run_dir.iterdir():
+        if f.is_file():
+            shutil.copy2(f, dest / f.name)
+    if (run_dir / "tensorboard" / "progress.csv").exists():
+        shutil.copy2(run_dir / "tensorboard" / "progress.csv", dest / "progress.csv")
+    side["recipe"] = config_to_dict(recipe)
+    side["command"] = side["command"].split("  (")[0] + "  (mw_lib.training.grf.PredictedRecipe: train_recipe, then ship_run)"
+    (dest / "policy.json").write_text(json.dumps(side, indent=2, default=float))
+    return side
 
 
 def main(argv=None) -> int:

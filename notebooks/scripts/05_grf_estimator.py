@@ -36,7 +36,8 @@
 # %% tags=["parameters"]
 SMOKE = False
 TRAIN = False                       # fine-tune the predicted and constant policies again
-TRAIN_STEPS = 2_000_000             # environment steps of each fine-tune (10 ms each)
+TRAIN_STEPS = 2_000_000             # environment steps of the constant fine-tune (10 ms each; the
+                                    # predicted one follows its recipe: 4 M)
 HELDOUT_ENVS = 16                   # robots of the held-out rollouts for the estimator's MSE
 HELDOUT_SECONDS = 10.0              # simulated seconds of those rollouts
 TRACE_FREQ_HZ = 2.0                 # the predicted-versus-true trace: frequency (Hz) ...
@@ -102,13 +103,20 @@ print("outputs ->", OUT)
 # %%
 folders = {s: low_level_dir(s) for s in SOURCES}
 if TRAIN:
-    from mw_lib.training.grf import FINE_TUNE_PPO, fine_tune
+    from mw_lib.training.grf import FINE_TUNE_PPO, fine_tune, recipe_of
 
-    ppo_cfg = dataclasses.replace(FINE_TUNE_PPO, total_steps=TRAIN_STEPS, progress_bar=False,
-                                  **(dict(n_envs=8, n_steps=64, batch_size=256) if SMOKE else {}))
-    for source in ("predicted", "constant"):
+    # The predicted policy: the recipe (and seed) of the shipped one; the constant one: TRAIN_STEPS
+    # from the sim policy. A smoke run shrinks both to a few rollouts of 8 robots.
+    recipe = recipe_of(json.loads((folders["predicted"] / "policy.json").read_text()))
+    small = dict(total_steps=TRAIN_STEPS, n_envs=8, n_steps=64, batch_size=256) if SMOKE else {}
+    runs = {"predicted": (recipe.init_dir(), dataclasses.replace(recipe.ppo_config(progress_bar=False), **small),
+                          None if SMOKE else recipe.rho_iterations),
+            "constant": (low_level_dir("sim"), dataclasses.replace(FINE_TUNE_PPO, total_steps=TRAIN_STEPS,
+                                                                   progress_bar=False, **small), None)}
+    for source, (init, ppo_cfg, rho_iterations) in runs.items():
         folders[source] = OUT / "checkpoints" / f"low_level_{source}"
-        fine_tune(source, low_level_dir("sim"), folders[source], ppo_cfg, final_eval=not SMOKE, quiet=True)
+        fine_tune(source, init, folders[source], ppo_cfg, rho_iterations=rho_iterations,
+                  final_eval=not SMOKE, quiet=True)
 policies = {s: load_low_level(s, folders[s]) for s in SOURCES}
 estimator = policies["predicted"].grf_estimator
 display(grf_sources.policy_table(policies))
@@ -190,6 +198,53 @@ save_table(table, "05_frequency_tracking_by_source")
 metrics.update(source_tracking_metrics(table))
 
 # %% [markdown]
+# ## The predicted recipe across seeds
+#
+# Is the predicted-G result the recipe's or one seed's (issue 18)? `grf.PREDICTED_SLOW_GAIT_RECIPE`
+# fine-tunes the slow-gait sim policy of seed S (notebook 03) with seed S: 4 M steps at 128 robots
+# x 64 steps, rho = iteration / 250 (rho reaches 1 after about 2 M steps; the rest trains the policy
+# and the estimator on G_pred alone), the final policy shipped as
+# `results/checkpoints/low_level_predicted_slow_gait[_sS]/` (the estimator is saved only at the end,
+# so no periodic checkpoint is a candidate). Each seed runs the Fig. 6 protocol above once, on its
+# own G_pred, beside the sim policy it started from (notebook 03's `low_level_seeds.csv`, the same
+# protocol). The curves are the fine-tunes' mean episode return with the seeds' spread.
+
+# %%
+from mw_lib import RESULTS_DIR
+from mw_lib.evaluation import seed_spread
+from mw_lib.plots import low_level as low_level_plots
+from mw_lib.policies.registry import LOW_LEVEL_PREDICTED_SLOW_GAIT_DIR
+
+SIM_SEEDS_RECIPE = "prior, slow-gait recipe (128 x 64, 8 M)"  # notebook 03's label of the inits
+pred_dirs = seed_spread.seed_folders(LOW_LEVEL_PREDICTED_SLOW_GAIT_DIR)
+sim_seed_rows = pd.read_csv(RESULTS_DIR / "tables" / "low_level_seeds.csv")
+sim_seed_rows = sim_seed_rows[sim_seed_rows.recipe == SIM_SEEDS_RECIPE].drop(columns="recipe")
+if sim_seed_rows.empty:
+    raise RuntimeError(f"results/tables/low_level_seeds.csv has no rows of {SIM_SEEDS_RECIPE!r} (run notebook 03)")
+pred_seed_rows = seed_spread.seed_rows(pred_dirs, seconds=FIG6_SECONDS, warmup_s=3.0)
+seed_rows_all = pd.concat([sim_seed_rows.assign(grf_source="sim"), pred_seed_rows.assign(grf_source="predicted")],
+                          ignore_index=True)
+seed_sum = pd.concat([seed_spread.seed_summary(sim_seed_rows).assign(grf_source="sim (initial policy, notebook 03)"),
+                      seed_spread.seed_summary(pred_seed_rows).assign(grf_source="predicted (this fine-tune)")],
+                     ignore_index=True)
+seed_sum = seed_sum[["grf_source"] + [c for c in seed_sum.columns if c != "grf_source"]]
+save_table(seed_sum, "05_predicted_seeds")
+seed_rows_all.to_csv(TABLE_DIR / "05_predicted_seeds_per_freq.csv", index=False, float_format="%.4g")
+fig, (ax_dev, ax_curve) = plt.subplots(1, 2, figsize=(13, 3.8), gridspec_kw=dict(width_ratios=[1.3, 1]))
+grf_plots.deviation_by_seed(seed_rows_all, ax=ax_dev)
+ax_dev.set_title("Fig. 6 protocol per seed: sim-G initial policy (dotted) and its predicted-G fine-tune", fontsize=9)
+if pred_dirs:
+    low_level_plots.seed_learning_curves(seed_spread.learning_curves(pred_dirs), ax=ax_curve,
+                                         label="predicted-G fine-tune", color=grf_plots.SOURCE_COLORS["predicted"])
+    ax_curve.set_title("predicted-G fine-tunes over seeds", fontsize=9)
+fig.tight_layout()
+save(fig, "05_predicted_seeds.png")
+pred_sum = seed_sum[seed_sum.grf_source.str.startswith("predicted")]
+metrics["predicted_seeds"] = [int(v) for v in pred_sum["seed"]]
+metrics["predicted_seeds_meeting_bounds"] = int(pred_sum["meets_paper_bounds"].sum())
+metrics["predicted_seeds_freqs_within_bounds"] = [int(v) for v in pred_sum["freqs_within_bounds"]]
+
+# %% [markdown]
 # ## Settling into a trot from standing
 #
 # Each robot stands for `STAND_SECONDS` under the stand command (the stand-mode oscillators hold
@@ -246,6 +301,10 @@ for s in SOURCES:
     print(f"- G = {s}, {FIG6_SECONDS:g} s per frequency: worst |mean deviation| {worst}, "
           f"{int((dev < PAPER_MEAN_HZ).sum())} of {len(sel)} frequencies under {PAPER_MEAN_HZ:g} Hz, "
           f"largest variance {sel['deviation_var'].max():.2g}, {int(sel['fell'].sum())} falls.")
+for label, sel in seed_sum.groupby("grf_source", sort=False):
+    print(f"- {label}, seeds {', '.join(str(v) for v in sel['seed'])}: the paper's bounds at "
+          f"{' / '.join(str(v) for v in sel['freqs_within_bounds'])} of six frequencies, worst |mean deviation| "
+          f"{' / '.join(f'{v:.3f}' for v in sel['max_abs_deviation_hz'])} Hz, {int(sel['falls'].sum())} falls.")
 settled = settle_table.assign(n_settled=settle_table["settled_share"] * settle_table["runs"]).groupby(
     ["initial", "grf_source"], sort=False)[["n_settled", "runs", "fell"]].sum()
 for initial, label in (("M", "M-based initial phases"), ("stand", "no intervention")):
