@@ -95,3 +95,27 @@ def test_the_validation_frequencies_reach_the_scorer_the_table_and_the_record(tm
     sel.ship_candidate(src, tmp_path / "shipped", res, "t.md")
     record = json.loads((tmp_path / "shipped" / "policy.json").read_text())["shipped_selection"]
     assert record["validation_freqs_hz"] == list(slow)
+
+
+def test_kept_scores_are_read_not_rescored_and_only_under_the_same_protocol(tmp_path, monkeypatch):
+    scored = []
+
+    def fake_score(folder, grf, episodes, seconds, sets, freqs_hz=None):
+        scored.append(folder)
+        falls = {"x": 3, "y": 1, "z": 0}[folder]
+        return {"folder": folder, "falls_total": falls, "val_freq_max_abs_deviation_hz": 0.01,
+                "randomized_deviation_abs_median_hz": 0.02}
+
+    monkeypatch.setattr(sel, "score_candidate", fake_score)
+    keep = tmp_path / "scores"
+    first = sel.compare_candidates({"a": "x", "b y": "y"}, "predicted", scores_dir=keep, progress=False)
+    assert scored == ["x", "y"] and first["chosen"] == "b y" and len(list(keep.glob("*.json"))) == 2
+    # Later: one more candidate; the two kept rows are read, and the choice spans all three.
+    res = sel.compare_candidates({"a": "x", "b y": "y", "c": "z"}, "predicted", tmp_path / "t.md",
+                                 scores_dir=keep, progress=False)
+    assert scored == ["x", "y", "z"] and res["chosen"] == "c"
+    assert [r["candidate"] for r in res["rows"]] == ["a", "b y", "c"]
+    # Another protocol (fewer episodes) or another folder under a kept name is scored afresh.
+    sel.compare_candidates({"a": "x"}, "predicted", episodes=5, scores_dir=keep, progress=False)
+    sel.compare_candidates({"a": "z"}, "predicted", scores_dir=keep, progress=False)
+    assert scored == ["x", "y", "z", "x", "z"]

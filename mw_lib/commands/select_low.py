@@ -29,6 +29,10 @@ def add_arguments(parser):
                         default="standard",
                         help="validation frequencies: 'standard' (low_level.VALIDATION_FREQS_HZ) or "
                              "'slow-band' (adds 1.4 and 1.6 Hz, low_level.VALIDATION_FREQS_SLOW_BAND_HZ)")
+    parser.add_argument("--scores", default=None, metavar="DIR",
+                        help="keep each candidate's row in DIR (one JSON each, with the protocol); a "
+                             "candidate already scored there by the same protocol is read, not "
+                             "scored again (candidates trained at different times, chosen together)")
     parser.add_argument("--ship", default=None, metavar="DEST",
                         help="copy the chosen folder here (replacing it) with the selection record")
 
@@ -60,7 +64,8 @@ def run(args) -> dict:
     result = sel.compare_candidates(candidates, args.grf, table.with_suffix(".md"), args.episodes,
                                     args.seconds, tuple(args.sets), progress=not args.json,
                                     workers=args.workers,
-                                    freqs_hz=sel.validation_freq_sets()[args.validation_freqs])
+                                    freqs_hz=sel.validation_freq_sets()[args.validation_freqs],
+                                    scores_dir=args.scores)
     out = {"chosen": result["chosen"], "table": str(table.with_suffix(".md")), "rows": result["rows"]}
     if args.ship:
         path = table.with_suffix(".md").resolve()

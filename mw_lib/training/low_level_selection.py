@@ -83,27 +83,63 @@ def _score_job(job) -> dict:
 
 def compare_candidates(candidates: dict, grf: str, table_path=None, episodes: int = EPISODES,
                        seconds: float = SECONDS, sets=SETS, progress: bool = True,
-                       workers: int = 1, freqs_hz=None) -> dict:
+                       workers: int = 1, freqs_hz=None, scores_dir=None) -> dict:
     """Scores {name: folder} (in `workers` processes) and chooses; writes the table (csv + md)
     when table_path is given. The scores do not depend on `workers` (each episode's world and
     command come from the validation seed). freqs_hz: the validation frequencies
-    (`low_level.VALIDATION_FREQS_HZ` unless given)."""
-    import pandas as pd
+    (`low_level.VALIDATION_FREQS_HZ` unless given). scores_dir: a folder that keeps each
+    candidate's row (one JSON per candidate, with the protocol it was scored by); a candidate
+    already scored there by the same protocol and folder is read, not scored again (candidates
+    trained at different times, chosen together)."""
     from tqdm.auto import tqdm
 
-    from mw_lib.training.low_level import VALIDATION_FREQS_HZ
-
-    freqs = VALIDATION_FREQS_HZ if freqs_hz is None else tuple(freqs_hz)
-    jobs = [(name, str(folder), grf, episodes, seconds, tuple(sets),
-             None if freqs_hz is None else tuple(freqs_hz)) for name, folder in candidates.items()]
+    freqs = None if freqs_hz is None else tuple(freqs_hz)
+    protocol = {"grf": grf, "episodes": episodes, "seconds": seconds, "sets": list(sets),
+                "validation_freqs_hz": None if freqs is None else list(freqs)}
+    kept = {}
+    if scores_dir is not None:
+        scores_dir = Path(scores_dir)
+        scores_dir.mkdir(parents=True, exist_ok=True)
+        for name, folder in candidates.items():
+            path = _score_path(scores_dir, name)
+            if path.exists():
+                rec = json.loads(path.read_text())
+                if rec["protocol"] == protocol and rec["row"]["folder"] == str(folder):
+                    kept[name] = rec["row"]
+    jobs = [(name, str(folder), grf, episodes, seconds, tuple(sets), freqs)
+            for name, folder in candidates.items() if name not in kept]
     desc = f"low-level candidates ({grf})"
     if workers <= 1:
-        rows = [_score_job(j) for j in tqdm(jobs, desc=desc, disable=not progress)]
+        new = [_score_job(j) for j in tqdm(jobs, desc=desc, disable=not progress)]
     else:
         from concurrent.futures import ProcessPoolExecutor
 
         with ProcessPoolExecutor(max_workers=workers) as pool:
-            rows = list(tqdm(pool.map(_score_job, jobs), total=len(jobs), desc=desc, disable=not progress))
+            new = list(tqdm(pool.map(_score_job, jobs), total=len(jobs), desc=desc, disable=not progress))
+    if scores_dir is not None:
+        for row in new:
+            _score_path(scores_dir, row["candidate"]).write_text(
+                json.dumps({"protocol": protocol, "row": row}, indent=1, default=float))
+    scored = {r["candidate"]: r for r in new} | kept
+    rows = [scored[name] for name in candidates]
+    return selection_from_rows(rows, grf, table_path, episodes, seconds, sets, freqs)
+
+
+def _score_path(scores_dir: Path, name: str) -> Path:
+    return scores_dir / ("".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in name) + ".json")
+
+
+def selection_from_rows(rows: list, grf: str, table_path=None, episodes: int = EPISODES,
+                        seconds: float = SECONDS, sets=SETS, freqs_hz=None) -> dict:
+    """Chooses among scored candidate rows (`score_candidate` plus 'candidate': scored in one
+    call of `compare_candidates`, or one by one with the same episodes, seconds, sets and
+    frequencies) and writes the table (csv + md) when table_path is given."""
+    import pandas as pd
+
+    from mw_lib.training.low_level import VALIDATION_FREQS_HZ
+
+    freqs = VALIDATION_FREQS_HZ if freqs_hz is None else tuple(freqs_hz)
+    rows = [dict(r) for r in rows]
     best = choose(rows)
     for r in rows:
         r["chosen"] = r is best
