@@ -225,3 +225,20 @@ def test_notebook_05_records_its_metrics(smoke_notebook):
     assert 0.0 <= m["estimator_heldout_mse"] < 0.25
     # Feedback-free oscillators that start in phase (standing) stay in phase: never a trot.
     assert m["settle_constant_stand_settled_share"] == 0.0
+
+
+@pytest.mark.slow
+def test_feedback_diagnosis_runs_one_policy_on_both_g_sources_and_scores_the_estimate():
+    """The shipped predicted policy at 2.5 Hz: one row per G source fed to the oscillators, the
+    estimator's error only in the G_pred run, and the estimate close to G_sim there."""
+    from mw_lib.evaluation.grf_sources import DIAGNOSIS_COLUMNS, feedback_diagnosis
+    from mw_lib.policies.registry import load_low_level
+
+    table = feedback_diagnosis({"p": load_low_level("predicted")}, [2.5], seconds=5.0, warmup_s=2.0)
+    assert list(table.columns) == list(DIAGNOSIS_COLUMNS)
+    assert list(table["oscillators_fed"]) == ["G_pred", "G_sim"]
+    pred, sim = table.iloc[0], table.iloc[1]
+    assert np.isnan(sim["mse_estimator"]) and pred["mse_estimator"] < 0.01
+    assert abs(pred["stance_g_pred_mean"] - pred["stance_g_sim_mean"]) < 0.05
+    assert 0.0 <= pred["swing_g_pred_mean"] < 0.1
+    assert not table["fell"].any() and (table["deviation_mean_hz"].abs() < 0.2).all()

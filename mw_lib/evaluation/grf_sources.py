@@ -9,6 +9,8 @@ the loops of notebook 05 as functions returning data frames.
   rule of that form can do).
 - `heldout_mse`: fresh rollouts of the predicted policy (on its own G_pred, rho = 1) and of the
   sim policy (the estimator meets a policy it was not trained with), and `estimator_mse` of each.
+- `feedback_diagnosis`: a predicted-G policy at given frequencies with its oscillators fed G_pred
+  and, the same policy, G_sim, beside the estimator's error: whose is a frequency error?
 
 Frequency tracking per G source is `frequency_tracking.frequency_tracking_by_source`; settling
 per G source and initial phases is `settling.settling_by_source`.
@@ -93,3 +95,45 @@ def heldout_mse(policies: dict, estimator, n_envs: int = 16, seconds: float = 10
                                history_steps=estimator.history_steps)
         rows.append(estimator_mse(estimator, data, label))
     return pd.DataFrame(rows, columns=list(MSE_COLUMNS))
+
+
+# Columns of `feedback_diagnosis` rows.
+DIAGNOSIS_COLUMNS = ("policy", "freq_hz_cmd", "oscillators_fed", "freq_hz_measured", "deviation_mean_hz",
+                     "fell", "mse_estimator", "stance_g_sim_mean", "stance_g_pred_mean", "swing_g_pred_mean")
+
+
+def feedback_diagnosis(policies: dict, freqs_hz, seconds: float = 12.0, warmup_s: float = 3.0,
+                       stance_g: float = 0.05, seed: int = 0):
+    """Is a predicted-G policy's frequency error the estimator's or the policy's? For every
+    {name: predicted-G policy} and f: the Fig. 6 protocol (v = 0.8 m/s, no randomization) with the
+    oscillators fed G_pred (deployment) and, the same policy, fed G_sim; and in the G_pred run the
+    estimator's MSE against G_sim and its mean in stance (G_sim > `stance_g`) and swing. An
+    error that stays when the oscillators read G_sim is the policy's gait, not the estimate."""
+    import pandas as pd
+
+    from mw_lib.evaluation.frequency_tracking import evaluate_frequency_tracking
+    from mw_lib.policies.grf_estimator import rollout_predictions
+
+    rows = []
+    for name, policy in policies.items():
+        if policy.grf_estimator is None:
+            raise ValueError(f"policy {name!r} has no GRF estimator")
+        for f in freqs_hz:
+            for source in ("predicted", "sim"):
+                ev = evaluate_frequency_tracking(policy, [f], seconds=seconds, warmup_s=warmup_s, seed=seed,
+                                                 grf_source=source, with_traces=False)["per_freq"][0]
+                row = {"policy": name, "freq_hz_cmd": f, "oscillators_fed": f"G_{'pred' if source == 'predicted' else 'sim'}",
+                       "freq_hz_measured": ev["freq_hz_measured"], "deviation_mean_hz": ev["deviation_mean_hz"],
+                       "fell": bool(ev["fell"])}
+                if source == "predicted":
+                    tr = rollout_predictions(policy, policy.grf_estimator, freq_hz=f, seconds=seconds,
+                                             grf_source=source, seed=seed)
+                    keep = tr["t"] >= warmup_s
+                    g_sim, g_pred = tr["g_sim"][keep], tr["g_pred"][keep]
+                    stance = g_sim > stance_g
+                    row.update(mse_estimator=float(np.mean((g_pred - g_sim) ** 2)),
+                               stance_g_sim_mean=float(g_sim[stance].mean()),
+                               stance_g_pred_mean=float(g_pred[stance].mean()),
+                               swing_g_pred_mean=float(g_pred[~stance].mean()))
+                rows.append(row)
+    return pd.DataFrame(rows, columns=list(DIAGNOSIS_COLUMNS))

@@ -15,9 +15,16 @@
 # whose input is the last three 10-ms frames of (joint angles - home, joint velocities, contact);
 # contact means the foot's touch sensor reads more than 1 N, like a foot switch. The curriculum is
 # `mw_lib.training.grf.GrfCurriculumCallback`. **A departure, and why**: on this repository's two CPU
-# cores the predicted and constant policies are *fine-tuned* from the shipped sim policy (notebook 03)
-# for a few million steps rather than trained from scratch; the predicted fine-tune runs the paper's
-# schedule rho = iteration / N over all of its iterations, starting with an untrained estimator.
+# cores the predicted and constant policies are *fine-tuned* from a sim policy (notebook 03) for a
+# few million steps rather than trained from scratch, starting with an untrained estimator. The
+# predicted policy follows `grf.PREDICTED_SLOW_GAIT_RECIPE` (issue 18): seed S fine-tunes the
+# slow-gait sim policy of seed S for 4 M steps at 128 x 64 with rho = iteration / 250 (rho reaches
+# 1 after about 2 M steps; the policy and the estimator then train on G_pred alone). Seeds 1-3 ship
+# as `low_level_predicted_slow_gait[_sS]`; the shipped `low_level_predicted` was chosen among them
+# and the earlier fine-tune (3 M steps from `low_level_sim`) on validation data only
+# (`python -m mw_lib select-low --grf predicted --validation-freqs slow-band`,
+# `results/tables/low_level_selection_predicted_slow_gait.md`). The constant policy is fine-tuned
+# from `low_level_sim`.
 #
 # This notebook measures: the estimator's MSE on held-out rollouts and a predicted-versus-true
 # trace; the paper's Fig. 6 protocol (v = 0.8 m/s, f = 1.5 ... 4.0 Hz) for the three G sources side
@@ -27,10 +34,9 @@
 #
 # By default (`TRAIN = False`) it loads the shipped policies from
 # `results/checkpoints/low_level_{sim,predicted,constant}/`; `TRAIN = True` fine-tunes the predicted
-# and constant ones again (about 20 minutes each here; the shell equivalent is
-# `python -m mw_lib.training.grf --source predicted --init results/checkpoints/low_level_sim --out DIR
-# --total-steps N`). Produces `results/figures/05_*.png`, `results/tables/05_*.csv` and the metrics
-# `results/metrics/05_grf_estimator.json`. A smoke run fine-tunes for a thousand steps into a scratch
+# one again by the shipped seed's recipe (about 25 minutes alone here; the shell equivalent is the
+# `command` in its `policy.json`) and the constant one (`TRAIN_STEPS`). Produces
+# `results/figures/05_*.png`, `results/tables/05_*.csv` and the metrics `results/metrics/05_grf_estimator.json`. A smoke run fine-tunes for a thousand steps into a scratch
 # folder and never touches `results/`.
 
 # %% tags=["parameters"]
@@ -124,10 +130,11 @@ display(grf_sources.policy_table(policies))
 # %% [markdown]
 # ## The curriculum
 #
-# Per PPO iteration (one rollout of 32 robots x 256 steps), the estimator's MSE on the rollout just
+# Per PPO iteration (one rollout of 8192 steps), the estimator's MSE on the rollout just
 # collected, before it is fitted on it (so on data it has not seen) and after, and rho. rho starts
-# at 0 with an untrained estimator and reaches (N - 1) / N in the last iteration; the shipped policy
-# then runs on G_pred alone (rho = 1).
+# at 0 with an untrained estimator and rises by 1 / N per iteration to 1 (N = 250 in the recipe,
+# about 2 M of its 4 M steps; the earlier fine-tune: N = 180 of its 367 iterations); the shipped
+# policy then runs on G_pred alone (rho = 1).
 
 # %%
 curriculum = pd.DataFrame(policies["predicted"].sidecar.get("curriculum", []))
