@@ -114,8 +114,9 @@ if TRAIN:
     # The predicted policy: the recipe (and seed) of the shipped one; the constant one: TRAIN_STEPS
     # from the sim policy. A smoke run shrinks both to a few rollouts of 8 robots.
     recipe = recipe_of(json.loads((folders["predicted"] / "policy.json").read_text()))
-    small = dict(total_steps=TRAIN_STEPS, n_envs=8, n_steps=64, batch_size=256) if SMOKE else {}
-    runs = {"predicted": (recipe.init_dir(), dataclasses.replace(recipe.ppo_config(progress_bar=False), **small),
+    small = dict(n_envs=8, n_steps=64, batch_size=256) if SMOKE else {}
+    runs = {"predicted": (recipe.init_dir(), dataclasses.replace(recipe.ppo_config(progress_bar=False), **small,
+                                                                 **(dict(total_steps=TRAIN_STEPS) if SMOKE else {})),
                           None if SMOKE else recipe.rho_iterations),
             "constant": (low_level_dir("sim"), dataclasses.replace(FINE_TUNE_PPO, total_steps=TRAIN_STEPS,
                                                                    progress_bar=False, **small), None)}
