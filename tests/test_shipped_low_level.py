@@ -94,10 +94,9 @@ def test_shipped_predicted_policy_steps_at_3_hz_on_predicted_g_alone(predicted_p
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="known failure (README, REPORT.md section III-C): with predicted G "
-                                       "the shipped policy steps at about 2.1 Hz when 1.5 Hz is commanded; "
-                                       "a fix makes this pass and must remove the mark")
 def test_shipped_predicted_policy_tracks_1_5_hz(predicted_policy):
+    """The slow gait on predicted G (the earlier fine-tune stepped at about 2.1 Hz here; the
+    predicted recipe's seed 3, shipped since, does not); a smoke guard, 10 s."""
     row = evaluate_frequency_tracking(predicted_policy, [1.5], seconds=10.0, warmup_s=3.0,
                                       with_traces=False)["per_freq"][0]
     assert not row["fell"], row
