@@ -322,7 +322,7 @@ def ship_run(run_dir, dest, recipe: PredictedRecipe) -> dict:
     if (run_dir / "tensorboard" / "progress.csv").exists():
         shutil.copy2(run_dir / "tensorboard" / "progress.csv", dest / "progress.csv")
     side["recipe"] = config_to_dict(recipe)
-    side["command"] = side["command"].split("  (")[0] + "  (mw_lib.training.grf.PredictedRecipe: train_recipe, then ship_run)"
+    side["command"] = side["command"].split("  #")[0] + "  # mw_lib.training.grf.PredictedRecipe: train_recipe, then ship_run"
     (dest / "policy.json").write_text(json.dumps(side, indent=2, default=float))
     return side
 
