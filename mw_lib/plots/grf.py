@@ -73,13 +73,20 @@ def deviation_by_source(rows_by_source: dict, ax=None, target_hz: float = 0.05):
                     label=SOURCE_LABELS[source])
         if fell.any():
             ax.plot(x[fell], mean[fell], "x", color="k", ms=9)
-    ax.axhspan(-target_hz, target_hz, color="0.9", zorder=0, label=f"paper: |mean| < {target_hz} Hz")
     worst = max(abs(r["deviation_mean_hz"]) for rows in rows_by_source.values() for r in rows)
-    if worst > 0.5:  # a policy that loses the frequency: keep the others readable
+    return _deviation_axes(ax, worst, target_hz, "frequency deviation (Hz)")
+
+
+def _deviation_axes(ax, worst_hz: float, target_hz: float, ylabel: str):
+    """The paper's band, the zero line, labels and the legend of a deviation-against-f plot; a
+    symmetric-log axis when a policy loses the frequency (worst |deviation| > 0.5 Hz), so that
+    the others stay readable."""
+    ax.axhspan(-target_hz, target_hz, color="0.9", zorder=0, label=f"paper: |mean| < {target_hz} Hz")
+    if worst_hz > 0.5:
         ax.set_yscale("symlog", linthresh=0.1)
     ax.axhline(0, color="k", lw=0.6)
     ax.set_xlabel("commanded stepping frequency $f$ (Hz)")
-    ax.set_ylabel("frequency deviation (Hz)")
+    ax.set_ylabel(ylabel)
     legend_outside(ax)
     return ax
 
@@ -141,11 +148,5 @@ def deviation_by_seed(rows, sources=("sim", "predicted"), ax=None, target_hz: fl
             fell = sel["fell"].astype(bool).to_numpy()
             if fell.any():
                 ax.plot(x[fell], y[fell], "x", color="k", ms=9)
-    ax.axhspan(-target_hz, target_hz, color="0.9", zorder=0, label=f"paper: |mean| < {target_hz} Hz")
-    if rows["deviation_mean_hz"].abs().max() > 0.5:
-        ax.set_yscale("symlog", linthresh=0.1)
-    ax.axhline(0, color="k", lw=0.6)
-    ax.set_xlabel("commanded stepping frequency $f$ (Hz)")
-    ax.set_ylabel("mean frequency deviation (Hz)")
-    legend_outside(ax)
-    return ax
+    return _deviation_axes(ax, float(rows["deviation_mean_hz"].abs().max()), target_hz,
+                           "mean frequency deviation (Hz)")

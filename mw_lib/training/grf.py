@@ -298,29 +298,26 @@ def ship_run(run_dir, dest, recipe: PredictedRecipe) -> dict:
     and initial policy. Returns the shipped sidecar."""
     import shutil
 
-    from mw_lib import REPO_ROOT
+    from mw_lib.policies.grf_estimator import ESTIMATOR_FILE, ESTIMATOR_SIDECAR
+    from mw_lib.training.low_level import ship
 
     run_dir, dest = Path(run_dir), Path(dest)
     side = json.loads((run_dir / "policy.json").read_text())
     machine = {k: side["ppo_config"][k] for k in ("n_threads", "torch_threads", "progress_bar")}
     want = config_to_dict(recipe.ppo_config(**machine))
-    init = Path(side["fine_tuned_from"]["folder"])
-    init = init if init.is_absolute() else REPO_ROOT / init
+    init_name = Path(side["fine_tuned_from"]["folder"]).name
     problems = [name for name, ok in (
         ("PPO config", side["ppo_config"] == want),
         ("rho schedule", side.get("rho_iterations") == recipe.rho_iterations),
         ("G source", side.get("grf_source") == "predicted"),
-        ("initial policy", init.name == recipe.init_dir().name)) if not ok]
+        ("initial policy", init_name == recipe.init_dir().name)) if not ok]
     if problems:
         raise ValueError(f"{run_dir} was not trained with this recipe: its {', '.join(problems)} differ")
     if dest.exists():
         shutil.rmtree(dest)
-    dest.mkdir(parents=True)
-    for f in run_dir.iterdir():
-        if f.is_file():
-            shutil.copy2(f, dest / f.name)
-    if (run_dir / "tensorboard" / "progress.csv").exists():
-        shutil.copy2(run_dir / "tensorboard" / "progress.csv", dest / "progress.csv")
+    ship(run_dir, dest)  # policy, normalizer, sidecar, progress.csv
+    for name in (ESTIMATOR_FILE, ESTIMATOR_SIDECAR):
+        shutil.copy2(run_dir / name, dest / name)
     side["recipe"] = config_to_dict(recipe)
     side["command"] = side["command"].split("  #")[0] + "  # mw_lib.training.grf.PredictedRecipe: train_recipe, then ship_run"
     (dest / "policy.json").write_text(json.dumps(side, indent=2, default=float))
