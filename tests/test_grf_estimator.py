@@ -9,7 +9,7 @@ from mw_lib import oscillator as osc
 from mw_lib.errors import CheckpointError, ObservationError
 from mw_lib.go1 import constants as c
 from mw_lib.policies.grf_estimator import (FRAME_SIZE, EstimatorConfig, GrfEstimator, InputHistory,
-                                  collect_dataset, input_frame)
+                                           collect_dataset, input_frame, lead_target)
 from mw_lib.tasks.phase_tracking import (NO_RANDOMIZATION, BatchedPhaseTracking, PhaseTrackingCore,
                                          TaskConfig)
 
@@ -242,3 +242,69 @@ def test_feedback_diagnosis_runs_one_policy_on_both_g_sources_and_scores_the_est
     assert abs(pred["stance_g_pred_mean"] - pred["stance_g_sim_mean"]) < 0.05
     assert 0.0 <= pred["swing_g_pred_mean"] < 0.1
     assert not table["fell"].any() and (table["deviation_mean_hz"].abs() < 0.2).all()
+
+
+def test_lead_target_interpolates_between_the_reading_and_the_physics_steps_after_it():
+    """Hand-computed: G rises by 0.1 per 2-ms physics step from 0 at the reading."""
+    g0 = np.zeros((1, 4))
+    subs = np.arange(1, 6, dtype=float)[None, :, None] * 0.1 * np.ones((1, 5, 4))
+    np.testing.assert_allclose(lead_target(g0, subs, 0.0), g0)
+    np.testing.assert_allclose(lead_target(g0, subs, 0.005), 0.25)  # 2.5 physics steps ahead
+    np.testing.assert_allclose(lead_target(g0, subs, 0.01), 0.5)  # the next reading
+    with pytest.raises(ValueError, match="past the 5 physics steps"):
+        lead_target(g0, subs, 0.012)
+    with pytest.raises(ValueError, match="target_lead_s"):
+        EstimatorConfig(target_lead_s=0.02)
+
+
+def test_collect_dataset_lead_targets_come_from_the_physics_steps_that_follow_the_reading():
+    now = collect_dataset(ZeroPolicy(), n_envs=2, seconds=0.1, history_steps=3)
+    np.testing.assert_array_equal(now["targets"], now["targets_now"])
+    ahead = collect_dataset(ZeroPolicy(), n_envs=2, seconds=0.1, history_steps=3, target_lead_s=0.01)
+    np.testing.assert_array_equal(ahead["targets_now"], now["targets_now"])  # same seed, same run
+    # A lead of one control step is the next reading's G (no robot resets in 0.1 s).
+    np.testing.assert_allclose(ahead["targets"][:-2], ahead["targets_now"][2:])
+    assert not np.allclose(ahead["targets"], ahead["targets_now"])
+
+
+def test_curriculum_fits_the_estimator_on_its_lead_target():
+    """With a lead of one control step, the callback's targets are the next step's G_sim."""
+    from mw_lib.training.grf import GrfCurriculumCallback
+
+    task = BatchedPhaseTracking(2, dataclasses.replace(QUIET, grf_source="predicted"), seed=0)
+    task.reset()
+    task.set_commands(0.8, 2.0)
+    callback = GrfCurriculumCallback(GrfEstimator(dataclasses.replace(SMALL, target_lead_s=0.01)), task, 3)
+    callback.send_weights()
+    targets_now = []
+    for _ in range(4):
+        task.step(np.zeros((2, c.N_JOINTS)))
+        callback._on_step()
+        targets_now.append(task.core.grf_target.copy())
+    for k in range(3):
+        np.testing.assert_allclose(callback._targets[k], targets_now[k + 1])
+
+
+def test_refit_writes_the_policy_with_a_lead_estimator_and_keeps_the_curriculum_one(tmp_path):
+    """A tiny refit of the shipped predicted policy: same policy files, new estimator, a record
+    that `recipe_of` reads back."""
+    import filecmp
+    import json
+
+    from mw_lib.policies.registry import load_low_level, low_level_dir
+    from mw_lib.training.grf import EstimatorRefit, PredictedRecipe, config_to_dict, recipe_of, refit_into
+
+    refit = EstimatorRefit(lead_s=0.005, n_envs=2, seconds=0.2, epochs=1, seed=3)
+    shipped = low_level_dir("predicted")
+    dest = tmp_path / "refit"
+    side = refit_into(shipped, dest, refit)
+    for name in ("policy.zip", "vecnormalize.pkl"):
+        assert filecmp.cmp(shipped / name, dest / name, shallow=False)
+    assert filecmp.cmp(shipped / "grf_estimator.pt",
+                       dest / "curriculum_estimator" / "grf_estimator.pt", shallow=False)
+    policy = load_low_level("predicted", folder=dest)
+    assert policy.grf_estimator.config.target_lead_s == 0.005
+    assert side["estimator_refit"]["samples"] == 2 * 20
+    assert json.loads((dest / "policy.json").read_text())["estimator_refit"]["refit"] == config_to_dict(refit)
+    recipe = PredictedRecipe(estimator_refit=refit)
+    assert recipe_of({"recipe": config_to_dict(recipe)}) == recipe

@@ -9,7 +9,11 @@ for each of the last `history_steps` control steps (10 ms apart, newest first):
     like a foot switch, else 0.0)
 
 so 28 * history_steps inputs (84 by default), and whose output is the four G in [0, 1] (sigmoid),
-legs in the paper's order RF, LF, RH, LH. The inputs are read from MuJoCo sensor data through the
+legs in the paper's order RF, LF, RH, LH. Its training target is G_sim `target_lead_s` after the
+reading (0 by default: the G of the same reading). The prediction made at a control step is held
+while the oscillators integrate the five 2-ms physics steps that follow, so a target of the same
+reading reaches them 2-10 ms late; at 4 Hz a few ms of delay put the load later in stance, where
+the feedback slows the phase (`lead_target`, docs/protocols.md). The inputs are read from MuJoCo sensor data through the
 `Go1Layout` accessors (`joint_angles`, `joint_velocities`, `foot_forces`).
 
 - `GrfEstimator`: the network (torch, for training) with a numpy forward pass (for the 100-Hz loop,
@@ -61,6 +65,14 @@ class EstimatorConfig:
     """minibatch size"""
     seed: int = 0
     """seed of the weight initialization and the minibatch shuffling"""
+    target_lead_s: float = 0.0
+    """the target is G_sim this long after the reading (s, 0 to one control step, 0.01): 0 is the
+    G of the same reading; 0.005 the middle of the control step over which the output is held"""
+
+    def __post_init__(self):
+        if not 0.0 <= self.target_lead_s <= c.CONTROL_TIMESTEP + 1e-12:
+            raise ValueError(f"target_lead_s must be in [0, {c.CONTROL_TIMESTEP}] s (one control "
+                             f"step), got {self.target_lead_s}")
 
     @property
     def input_size(self) -> int:
@@ -73,6 +85,28 @@ def config_from_dict(d: dict) -> EstimatorConfig:
     d = dict(d)
     d["hidden"] = tuple(d["hidden"])
     return EstimatorConfig(**d)
+
+
+def lead_target(g_reading: np.ndarray, g_substeps: np.ndarray, lead_s: float,
+                substep_s: float = c.PHYSICS_TIMESTEP) -> np.ndarray:
+    """Returns G_sim `lead_s` after a reading (n, 4), linearly interpolated.
+
+    Args:
+      g_reading: G_sim of the reading the estimator's inputs come from (n, 4), at time 0.
+      g_substeps: G_sim after each physics step of the control step that follows (n, K, 4), at
+        substep_s, 2 substep_s, ..., K substep_s (the task's `substep_grf_sim`).
+      lead_s: 0 to K substep_s (s).
+    """
+    g_reading = np.asarray(g_reading, dtype=float)
+    if lead_s <= 0.0:
+        return g_reading.copy()
+    g = np.concatenate([g_reading[:, None], np.asarray(g_substeps, dtype=float)], axis=1)
+    pos = lead_s / substep_s
+    if pos > g.shape[1] - 1 + 1e-9:
+        raise ValueError(f"lead {lead_s} s is past the {g.shape[1] - 1} physics steps given")
+    k = min(int(np.floor(pos)), g.shape[1] - 2)
+    a = pos - k
+    return (1.0 - a) * g[:, k] + a * g[:, k + 1]
 
 
 def input_frame(layout, sensordata: np.ndarray, contact_threshold_n: float = CONTACT_THRESHOLD_N):
@@ -294,14 +328,16 @@ class GrfEstimator:
 
 def collect_dataset(policy, n_envs: int = 16, seconds: float = 10.0, seed: int = 0,
                     task_config=None, history_steps: int = EstimatorConfig.history_steps,
-                    contact_threshold_n: float = CONTACT_THRESHOLD_N, estimator=None) -> dict:
+                    contact_threshold_n: float = CONTACT_THRESHOLD_N, estimator=None,
+                    target_lead_s: float = 0.0) -> dict:
     """Runs `policy` on `n_envs` robots for `seconds` and returns (inputs, G_sim) pairs.
 
     The robots follow the training distribution of the policy's task config (random commands,
     domain randomization, auto-reset on falls and at the episode end), or `task_config`. A policy
     trained with the 'predicted' source runs with `estimator` (or its `grf_estimator`) at rho = 1.
-    Returns a dict: 'inputs' (N, 28 H), 'targets' (N, 4) the simulated G of the same reading,
-    'env' (N,) the robot index, 'step' (N,) the control step, 'vx_cmd' and 'freq_hz' (N,).
+    Returns a dict: 'inputs' (N, 28 H), 'targets' (N, 4) the simulated G `target_lead_s` after the
+    reading (`lead_target`), 'targets_now' (N, 4) the simulated G of the same reading, 'env' (N,)
+    the robot index, 'step' (N,) the control step, 'vx_cmd' and 'freq_hz' (N,).
     """
     from mw_lib.tasks.phase_tracking import BatchedPhaseTracking
 
@@ -316,15 +352,18 @@ def collect_dataset(policy, n_envs: int = 16, seconds: float = 10.0, seed: int =
     obs = env.reset()
     fresh = np.ones(n_envs, bool)
     n_steps = int(round(seconds / c.CONTROL_TIMESTEP))
-    out = {k: [] for k in ("inputs", "targets", "env", "step", "vx_cmd", "freq_hz")}
+    out = {k: [] for k in ("inputs", "targets", "targets_now", "env", "step", "vx_cmd", "freq_hz")}
     for step in range(n_steps):
         out["inputs"].append(history.push(env.layout, env.sensordata, fresh))
-        out["targets"].append(env.layout.normalized_grf(env.sensordata).copy())
+        g_now = env.layout.normalized_grf(env.sensordata).copy()
+        out["targets_now"].append(g_now)
         out["env"].append(np.arange(n_envs))
         out["step"].append(np.full(n_envs, step))
         out["vx_cmd"].append(env.core.vx_cmd.copy())
         out["freq_hz"].append(env.core.freq_hz.copy())
         obs, _, terminated, truncated = env.step(policy(obs))
+        # The physics steps just taken are those over which a prediction from this reading is held.
+        out["targets"].append(lead_target(g_now, env.substep_grf_sim, target_lead_s))
         fresh = terminated | truncated
         if np.any(fresh):
             obs = env.reset(np.flatnonzero(fresh))

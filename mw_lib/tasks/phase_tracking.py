@@ -480,6 +480,7 @@ class BatchedPhaseTracking:
                              np.zeros((n_envs, N_SUBSTEPS, model.nsensordata)))
         self.last_terms: dict = {}
         self.last_grf_sim = np.zeros((n_envs, c.N_LEGS))
+        self.substep_grf_sim = np.zeros((n_envs, N_SUBSTEPS, c.N_LEGS))
 
     @property
     def qpos(self) -> np.ndarray:
@@ -584,8 +585,10 @@ class BatchedPhaseTracking:
         dt = self.models[0].opt.timestep
         phase_sum: dict = {}
         trace = collections.defaultdict(list) if record else None
+        substep_grf = []
         for k in range(N_SUBSTEPS):
             g_sim = core.advance_oscillators(sensordata[:, k], dt)
+            substep_grf.append(g_sim)
             for name, value in core.phase_terms(core.phi, core.grf).items():
                 phase_sum[name] = phase_sum.get(name, 0.0) + value / N_SUBSTEPS
             if record:
@@ -594,6 +597,9 @@ class BatchedPhaseTracking:
                 trace["base_height"].append(states[:, k, _QPOS_OFFSET + 2])
                 trace["base_velocity"].append(self.layout.base_velocity(sensordata[:, k]))
         self.last_grf_sim = g_sim
+        # G_sim after each physics step of this control step (n, N_SUBSTEPS, 4): what the
+        # oscillators integrated, and the GRF estimator's lead target (grf_estimator.lead_target).
+        self.substep_grf_sim = np.stack(substep_grf, axis=1)
         self.state = states[:, -1].copy()
         self.sensordata = sensordata[:, -1].copy()
         core.steps += 1

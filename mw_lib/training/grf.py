@@ -32,7 +32,7 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
 from mw_lib import oscillator as osc
-from mw_lib.policies.grf_estimator import EstimatorConfig, GrfEstimator, collect_dataset
+from mw_lib.policies.grf_estimator import EstimatorConfig, GrfEstimator, collect_dataset, lead_target
 from mw_lib.tasks.phase_tracking import TaskConfig
 from mw_lib.training.low_level import PPOConfig, config_to_dict, git_commit, run_record
 
@@ -43,6 +43,25 @@ FINE_TUNE_PPO = dataclasses.replace(PPOConfig(), total_steps=2_000_000, seed=2, 
                                     n_envs=32, n_steps=256,
                                     learning_rate_final=2e-5, checkpoint_every=1_000_000,
                                     eval_every=10**12)
+
+
+@dataclasses.dataclass(frozen=True)
+class EstimatorRefit:
+    """A GRF estimator fit again, offline, for a finished predicted-G policy (`refit_estimator`):
+    on rollouts of that policy with its curriculum's estimator in the loop (rho = 1, its training
+    randomization), with a target `lead_s` after the reading."""
+
+    lead_s: float = 0.005
+    """the target's lead (s, `EstimatorConfig.target_lead_s`): 0.005 is the middle of the control
+    step over which each prediction is held"""
+    n_envs: int = 64
+    """robots of the data rollouts"""
+    seconds: float = 20.0
+    """simulated seconds of the data rollouts (64 x 20 s: 128,000 samples)"""
+    epochs: int = 30
+    """passes of `GrfEstimator.fit` over the data"""
+    seed: int = 11
+    """seed of the rollouts and of the estimator (neither a validation nor a test seed)"""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,6 +83,9 @@ class PredictedRecipe:
     rho_iterations: int = 250
     """N of rho = iteration / N: rho reaches 1 after about 2 M steps, and the policy and the
     estimator train on G_pred alone for the rest"""
+    estimator_refit: EstimatorRefit | None = None
+    """after the fine-tune, the estimator that ships is fit again (`refit_estimator`); None ships
+    the curriculum's"""
 
     def init_dir(self) -> Path:
         """The sim policy folder this seed starts from (absolute)."""
@@ -82,7 +104,10 @@ def recipe_of(sidecar: dict) -> PredictedRecipe:
     the recipe existed (3 M steps at 32 x 256 from low_level_sim, rho over 180 iterations) are
     described by their own configs, so that they too can be retrained."""
     if "recipe" in sidecar:
-        return PredictedRecipe(**sidecar["recipe"])
+        fields = dict(sidecar["recipe"])
+        if fields.get("estimator_refit") is not None:
+            fields["estimator_refit"] = EstimatorRefit(**fields["estimator_refit"])
+        return PredictedRecipe(**fields)
     ppo, init = sidecar["ppo_config"], Path(sidecar["fine_tuned_from"]["folder"])
     return PredictedRecipe(init_folder=str(Path("results/checkpoints") / init.name), total_steps=ppo["total_steps"],
                            seed=1, n_envs=ppo["n_envs"], n_steps=ppo["n_steps"],
@@ -143,7 +168,9 @@ class GrfCurriculumCallback(BaseCallback):
     def _on_step(self) -> bool:
         core = self.task.core
         self._inputs.append(core.grf_inputs.copy())
-        self._targets.append(core.grf_target.copy())
+        # The target: G_sim target_lead_s after the reading, within the control step just taken.
+        self._targets.append(lead_target(core.grf_target, self.task.substep_grf_sim,
+                                         self.estimator.config.target_lead_s))
         return True
 
     def _on_rollout_end(self) -> None:
@@ -266,8 +293,10 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
         sidecar["curriculum"] = curriculum.history
         heldout = collect_dataset(policy, n_envs=_HELDOUT_ENVS, seconds=_HELDOUT_SECONDS,
                                   seed=_HELDOUT_SEED, history_steps=estimator.history_steps,
-                                  contact_threshold_n=estimator.contact_threshold_n)
+                                  contact_threshold_n=estimator.contact_threshold_n,
+                                  target_lead_s=estimator.config.target_lead_s)
         sidecar["estimator_heldout_mse"] = estimator.mse(heldout["inputs"], heldout["targets"])
+        sidecar["estimator_heldout_mse_same_reading"] = estimator.mse(heldout["inputs"], heldout["targets_now"])
         sidecar["estimator_heldout"] = {"n_envs": _HELDOUT_ENVS, "seconds": _HELDOUT_SECONDS,
                                         "seed": _HELDOUT_SEED, "rho": 1.0,
                                         "samples": len(heldout["targets"])}
@@ -283,12 +312,82 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
 
 
 def train_recipe(recipe: PredictedRecipe, out_dir, progress_bar: bool = True, **machine) -> dict:
-    """Runs the fine-tune of `recipe` into out_dir (`machine`: n_threads, torch_threads); the
-    final policy is the recipe's (the estimator is only saved at the end, so no periodic
-    checkpoint is a candidate). Ship it with `ship_run`. Returns the run's sidecar."""
-    return fine_tune("predicted", recipe.init_dir(), out_dir,
+    """Runs the fine-tune of `recipe` into out_dir (`machine`: n_threads, torch_threads), then its
+    estimator refit if it has one; the final policy is the recipe's (the estimator is only saved
+    at the end, so no periodic checkpoint is a candidate). Ship it with `ship_run`. Returns the
+    run's sidecar."""
+    side = fine_tune("predicted", recipe.init_dir(), out_dir,
                      recipe.ppo_config(progress_bar=progress_bar, **machine),
                      rho_iterations=recipe.rho_iterations)
+    if recipe.estimator_refit is not None:
+        side = refit_into(out_dir, out_dir, recipe.estimator_refit)
+    return side
+
+
+def refit_estimator(policy, refit: EstimatorRefit):
+    """Fits a new GRF estimator for a predicted-G `policy` (a `LowLevelPolicy` with its
+    `grf_estimator`); returns (estimator, record).
+
+    Why: the curriculum's estimator is trained on G_sim of the very reading it sees, but its output
+    is held over the five physics steps that follow, so the oscillators get the load 2-10 ms late;
+    the feedback then slows them (docs/protocols.md, the GRF estimator's lead). The data are
+    rollouts of the policy in its training distribution with its own estimator feeding the
+    oscillators (rho = 1: the deployment setting), the target G_sim `refit.lead_s` after each
+    reading (`lead_target`). The new estimator has the curriculum estimator's architecture and
+    inputs and starts from new weights (seed `refit.seed`)."""
+    old = policy.grf_estimator
+    if old is None:
+        raise ValueError("refit_estimator needs a predicted-G policy with its grf_estimator")
+    t0 = time.time()
+    data = collect_dataset(policy, n_envs=refit.n_envs, seconds=refit.seconds, seed=refit.seed,
+                           history_steps=old.history_steps, contact_threshold_n=old.contact_threshold_n,
+                           estimator=old, target_lead_s=refit.lead_s)
+    cfg = dataclasses.replace(old.config, target_lead_s=refit.lead_s, epochs=refit.epochs, seed=refit.seed)
+    est = GrfEstimator(cfg)
+    stats = est.fit(data["inputs"], data["targets"])
+    heldout = collect_dataset(policy, n_envs=_HELDOUT_ENVS, seconds=_HELDOUT_SECONDS, seed=_HELDOUT_SEED,
+                              history_steps=old.history_steps, contact_threshold_n=old.contact_threshold_n,
+                              estimator=old, target_lead_s=refit.lead_s)
+    record = {"refit": config_to_dict(refit), "samples": int(len(data["targets"])),
+              "fit": stats, "wall_time_s": time.time() - t0,
+              "heldout": {"n_envs": _HELDOUT_ENVS, "seconds": _HELDOUT_SECONDS, "seed": _HELDOUT_SEED,
+                          "mse_lead_target": est.mse(heldout["inputs"], heldout["targets"]),
+                          "mse_same_reading": est.mse(heldout["inputs"], heldout["targets_now"]),
+                          "curriculum_estimator_mse_lead_target": old.mse(heldout["inputs"], heldout["targets"]),
+                          "curriculum_estimator_mse_same_reading": old.mse(heldout["inputs"], heldout["targets_now"])}}
+    return est, record
+
+
+def refit_into(policy_folder, dest, refit: EstimatorRefit) -> dict:
+    """Refits the estimator of the predicted-G policy in `policy_folder` (`refit_estimator`) and
+    writes the policy with the new estimator to `dest` (which may be the same folder; the
+    curriculum's estimator is kept there as `curriculum_estimator/`). Returns the new sidecar,
+    with the refit recorded under `estimator_refit`."""
+    import shutil
+
+    from mw_lib.policies.grf_estimator import ESTIMATOR_FILE, ESTIMATOR_SIDECAR
+    from mw_lib.policies.registry import load_low_level
+
+    policy_folder, dest = Path(policy_folder), Path(dest)
+    policy = load_low_level("predicted", folder=policy_folder)
+    est, record = refit_estimator(policy, refit)
+    record["git_commit"] = git_commit()
+    if dest.resolve() != policy_folder.resolve():
+        if dest.exists():
+            shutil.rmtree(dest)
+        shutil.copytree(policy_folder, dest)
+    keep = dest / "curriculum_estimator"
+    if not keep.exists():
+        keep.mkdir()
+        for name in (ESTIMATOR_FILE, ESTIMATOR_SIDECAR):
+            shutil.copy2(dest / name, keep / name)
+    side = json.loads((dest / "policy.json").read_text())
+    side["estimator_config"] = config_to_dict(est.config)
+    side["estimator_refit"] = record
+    side["estimator_heldout_mse"] = record["heldout"]["mse_lead_target"]
+    est.save(dest, extra={"trained_with_policy": str(dest), "refit": record})
+    (dest / "policy.json").write_text(json.dumps(side, indent=2, default=float))
+    return side
 
 
 def ship_run(run_dir, dest, recipe: PredictedRecipe) -> dict:
