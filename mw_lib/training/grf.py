@@ -83,6 +83,9 @@ class PredictedRecipe:
     rho_iterations: int = 250
     """N of rho = iteration / N: rho reaches 1 after about 2 M steps, and the policy and the
     estimator train on G_pred alone for the rest"""
+    estimator_target_lead_s: float = 0.0
+    """the curriculum's estimator target lead (s, `EstimatorConfig.target_lead_s`): 0 trains it on
+    G_sim of the reading it sees; 0.005 on G_sim in the middle of the 10 ms its output is held"""
     estimator_refit: EstimatorRefit | None = None
     """after the fine-tune, the estimator that ships is fit again (`refit_estimator`); None ships
     the curriculum's"""
@@ -92,6 +95,10 @@ class PredictedRecipe:
         from mw_lib import REPO_ROOT
 
         return REPO_ROOT / (self.init_folder + ("" if self.seed == 1 else f"_s{self.seed}"))
+
+    def estimator_config(self) -> EstimatorConfig:
+        """The curriculum estimator's config (the default one, with the recipe's target lead)."""
+        return EstimatorConfig(target_lead_s=self.estimator_target_lead_s)
 
     def ppo_config(self, **machine) -> PPOConfig:
         """The fine-tune's PPO config (`machine`: thread counts, progress bar; not the recipe)."""
@@ -118,6 +125,11 @@ def recipe_of(sidecar: dict) -> PredictedRecipe:
 # results/checkpoints/low_level_predicted_slow_gait[_sS]/; the shipped predicted policy
 # (low_level_predicted) is chosen among them and the earlier one on validation (notebook 05).
 PREDICTED_SLOW_GAIT_RECIPE = PredictedRecipe()
+# The same with the curriculum's estimator trained on G_sim 5 ms after its reading, the middle of the
+# control step its output is held (issue 18: the 2-10 ms hold delays the load the oscillators get,
+# and the delay's slowing grows with f). A candidate; runs ship as
+# results/checkpoints/low_level_predicted_lead[_sS]/.
+PREDICTED_LEAD_RECIPE = dataclasses.replace(PREDICTED_SLOW_GAIT_RECIPE, estimator_target_lead_s=0.005)
 
 # Robots and seconds of the held-out rollouts on which the final estimator's MSE is measured.
 _HELDOUT_ENVS = 16
@@ -318,7 +330,7 @@ def train_recipe(recipe: PredictedRecipe, out_dir, progress_bar: bool = True, **
     run's sidecar."""
     side = fine_tune("predicted", recipe.init_dir(), out_dir,
                      recipe.ppo_config(progress_bar=progress_bar, **machine),
-                     rho_iterations=recipe.rho_iterations)
+                     estimator_cfg=recipe.estimator_config(), rho_iterations=recipe.rho_iterations)
     if recipe.estimator_refit is not None:
         side = refit_into(out_dir, out_dir, recipe.estimator_refit)
     return side
@@ -409,6 +421,9 @@ def ship_run(run_dir, dest, recipe: PredictedRecipe) -> dict:
         ("PPO config", side["ppo_config"] == want),
         ("rho schedule", side.get("rho_iterations") == recipe.rho_iterations),
         ("G source", side.get("grf_source") == "predicted"),
+        # Sidecars written before the target lead existed lack it (it was 0).
+        ("estimator config", {"target_lead_s": 0.0, **side.get("estimator_config", {})}
+         == config_to_dict(recipe.estimator_config())),
         ("initial policy", init_name == recipe.init_dir().name)) if not ok]
     if problems:
         raise ValueError(f"{run_dir} was not trained with this recipe: its {', '.join(problems)} differ")

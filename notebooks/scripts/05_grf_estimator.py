@@ -109,7 +109,7 @@ print("outputs ->", OUT)
 # %%
 folders = {s: low_level_dir(s) for s in SOURCES}
 if TRAIN:
-    from mw_lib.training.grf import FINE_TUNE_PPO, fine_tune, recipe_of
+    from mw_lib.training.grf import FINE_TUNE_PPO, fine_tune, recipe_of, refit_into
 
     # The predicted policy: the recipe (and seed) of the shipped one; the constant one: TRAIN_STEPS
     # from the sim policy. A smoke run shrinks both to a few rollouts of 8 robots.
@@ -123,7 +123,11 @@ if TRAIN:
     for source, (init, ppo_cfg, rho_iterations) in runs.items():
         folders[source] = OUT / "checkpoints" / f"low_level_{source}"
         fine_tune(source, init, folders[source], ppo_cfg, rho_iterations=rho_iterations,
-                  final_eval=not SMOKE, quiet=True)
+                  estimator_cfg=recipe.estimator_config(), final_eval=not SMOKE, quiet=True)
+    if recipe.estimator_refit is not None:  # the recipe's estimator, fit again with its target lead
+        refit = recipe.estimator_refit
+        refit_into(folders["predicted"], folders["predicted"],
+                   dataclasses.replace(refit, n_envs=2, seconds=0.5, epochs=1) if SMOKE else refit)
 policies = {s: load_low_level(s, folders[s]) for s in SOURCES}
 estimator = policies["predicted"].grf_estimator
 display(grf_sources.policy_table(policies))
