@@ -308,3 +308,30 @@ def test_refit_writes_the_policy_with_a_lead_estimator_and_keeps_the_curriculum_
     assert json.loads((dest / "policy.json").read_text())["estimator_refit"]["refit"] == config_to_dict(refit)
     recipe = PredictedRecipe(estimator_refit=refit)
     assert recipe_of({"recipe": config_to_dict(recipe)}) == recipe
+
+
+def test_ship_run_refuses_a_run_whose_estimator_lead_or_refit_differ_from_the_recipe(tmp_path):
+    """The shipped seed-3 fine-tune as a finished run: it ships under its own recipe, not under
+    the lead recipe; once refit, only under a recipe with that refit, keeping the curriculum's."""
+    import shutil
+
+    from mw_lib.policies.registry import LOW_LEVEL_PREDICTED_SLOW_GAIT_DIR
+    from mw_lib.training.grf import (PREDICTED_LEAD_RECIPE, PREDICTED_SLOW_GAIT_RECIPE, EstimatorRefit,
+                                     refit_into, ship_run)
+
+    run = tmp_path / "run"
+    shutil.copytree(LOW_LEVEL_PREDICTED_SLOW_GAIT_DIR.with_name(LOW_LEVEL_PREDICTED_SLOW_GAIT_DIR.name + "_s3"), run)
+    (run / "tensorboard").mkdir()
+    shutil.move(run / "progress.csv", run / "tensorboard" / "progress.csv")
+    recipe = dataclasses.replace(PREDICTED_SLOW_GAIT_RECIPE, seed=3)
+    assert ship_run(run, tmp_path / "a", recipe)["recipe"]["estimator_target_lead_s"] == 0.0
+    with pytest.raises(ValueError, match="estimator config"):
+        ship_run(run, tmp_path / "b", dataclasses.replace(PREDICTED_LEAD_RECIPE, seed=3))
+    refit = EstimatorRefit(n_envs=2, seconds=0.2, epochs=1)
+    refit_into(run, run, refit)
+    with pytest.raises(ValueError, match="estimator refit"):
+        ship_run(run, tmp_path / "c", recipe)
+    side = ship_run(run, tmp_path / "d", dataclasses.replace(recipe, estimator_refit=refit))
+    assert side["curriculum_estimator_config"]["epochs"] == 4  # the curriculum's, not the refit's 1
+    assert side["estimator_config"]["target_lead_s"] == refit.lead_s
+    assert (tmp_path / "d" / "curriculum_estimator" / "grf_estimator.pt").exists()

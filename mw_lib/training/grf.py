@@ -394,6 +394,7 @@ def refit_into(policy_folder, dest, refit: EstimatorRefit) -> dict:
         for name in (ESTIMATOR_FILE, ESTIMATOR_SIDECAR):
             shutil.copy2(dest / name, keep / name)
     side = json.loads((dest / "policy.json").read_text())
+    side.setdefault("curriculum_estimator_config", side.get("estimator_config"))
     side["estimator_config"] = config_to_dict(est.config)
     side["estimator_refit"] = record
     side["estimator_heldout_mse"] = record["heldout"]["mse_lead_target"]
@@ -422,8 +423,11 @@ def ship_run(run_dir, dest, recipe: PredictedRecipe) -> dict:
         ("rho schedule", side.get("rho_iterations") == recipe.rho_iterations),
         ("G source", side.get("grf_source") == "predicted"),
         # Sidecars written before the target lead existed lack it (it was 0).
-        ("estimator config", {"target_lead_s": 0.0, **side.get("estimator_config", {})}
+        ("estimator config", {"target_lead_s": 0.0, **side.get("curriculum_estimator_config",
+                                                               side.get("estimator_config", {}))}
          == config_to_dict(recipe.estimator_config())),
+        ("estimator refit", (side.get("estimator_refit") or {}).get("refit")
+         == (None if recipe.estimator_refit is None else config_to_dict(recipe.estimator_refit))),
         ("initial policy", init_name == recipe.init_dir().name)) if not ok]
     if problems:
         raise ValueError(f"{run_dir} was not trained with this recipe: its {', '.join(problems)} differ")
@@ -432,6 +436,8 @@ def ship_run(run_dir, dest, recipe: PredictedRecipe) -> dict:
     ship(run_dir, dest)  # policy, normalizer, sidecar, progress.csv
     for name in (ESTIMATOR_FILE, ESTIMATOR_SIDECAR):
         shutil.copy2(run_dir / name, dest / name)
+    if (run_dir / "curriculum_estimator").exists():  # a refit run keeps the curriculum's estimator
+        shutil.copytree(run_dir / "curriculum_estimator", dest / "curriculum_estimator")
     side["recipe"] = config_to_dict(recipe)
     side["command"] = side["command"].split("  #")[0] + "  # mw_lib.training.grf.PredictedRecipe: train_recipe, then ship_run"
     (dest / "policy.json").write_text(json.dumps(side, indent=2, default=float))
