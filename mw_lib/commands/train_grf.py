@@ -61,6 +61,9 @@ def add_arguments(parser):
                         default=param_default(fine_tune, "rho_iterations"),
                         help="N of rho = iteration / N for 'predicted' ('none': the run's number of "
                              "PPO iterations)")
+    parser.add_argument("--randomization-from", type=Path, default=None, metavar="DIR",
+                        help="train in the task randomization of this policy folder's sidecar "
+                             "(e.g. results/checkpoints/low_level_sim_rough) instead of --init's")
     parser.add_argument("--final-eval", action=argparse.BooleanOptionalAction,
                         default=param_default(fine_tune, "final_eval"),
                         help="evaluate frequency tracking at the end, with the policy's G source")
@@ -92,12 +95,17 @@ def run(args) -> dict:
     for name in ("policy.zip", "vecnormalize.pkl"):
         if not (init / name).is_file():
             raise CheckpointError(f"--init {init} lacks {name}")
+    rand_from = None if args.randomization_from is None else repo_path(args.randomization_from)
+    if rand_from is not None and not (rand_from / "policy.json").is_file():
+        raise CheckpointError(f"--randomization-from {rand_from} has no policy.json to take the "
+                              "randomization from")
     out = check_out_dir(args.out, args.allow_results, keep=(init,))
     start = time.perf_counter()
     with stdout_to_stderr():
         sidecar = fine_tune(args.source, init, out, ppo_cfg, estimator_cfg,
                             rho_iterations=args.rho_iterations, final_eval=args.final_eval,
-                            final_eval_seconds=args.final_eval_seconds, quiet=args.quiet)
+                            final_eval_seconds=args.final_eval_seconds, quiet=args.quiet,
+                            randomization_from=rand_from)
     extra = {"source": args.source, "init": str(init), "ppo_iterations": sidecar["ppo_iterations"]}
     if args.source == "predicted":
         extra.update(estimator=str(out / ESTIMATOR_FILE),

@@ -43,6 +43,21 @@ VALIDATION_MANIFEST_PATH = DATA_DIR / "beat_training" / "dance_validation.json"
 VALIDATION_CACHE_DIR = DATA_DIR / "generated" / "dance_validation"
 VALIDATION_N = 48
 VALIDATION_SEED = 2025
+# The meter-mix validation set: the test set's tune types in the meters the first test-like set
+# lacks (O'Neill's 1850 has no clogs or strathspeys and its reels are in 2/2, while the test's
+# reels are mostly 2/4 and it has 2/2 clogs and 4/4 strathspeys; found from the manifests'
+# metadata, not from any tracker's result). A type here is how the tune is *rendered* (the test
+# generator's tempo range and swing for that type); the tunes are O'Neill's of that meter that the
+# first set does not use, with a rhythm field that is empty or one of those listed.
+MIX_TYPES = (  # (rendered as, meters, rhythm fields allowed ('' = none), tunes)
+    ("Reel", ("2/4",), ("", "reel"), 12),
+    ("Hornpipe", ("2/4",), ("hornpipe",), 12),
+    ("Strathspey", ("C", "4/4"), ("",), 12),
+    ("Clog", ("C|", "2/2"), ("", "hornpipe"), 12),
+)
+MIX_MANIFEST_PATH = DATA_DIR / "beat_training" / "dance_validation_mix.json"
+MIX_CACHE_DIR = DATA_DIR / "generated" / "dance_validation_mix"
+MIX_SEED = 2026
 SR = 22050
 EXCERPT_S = 30.0
 N_EXCERPTS = 24
@@ -108,8 +123,9 @@ def abc_tunes(file: str) -> list[dict]:
             x = int(fields.get("X", ""))
         except ValueError:
             continue
+        title = re.search(r"(?m)^T:\s*(.*?)\s*$", block)
         out.append({"x": x, "rhythm": fields.get("R", "").lower(), "meter": fields.get("M", ""),
-                    "text": block})
+                    "title": title.group(1) if title else "", "text": block})
     return out
 
 
@@ -333,3 +349,96 @@ def validation_manifest() -> list[dict]:
 def dance_validation(n: int | None = None):
     """The test-like validation set as [(id, audio, sr, beat_times)] (rendered on first use)."""
     return _load_entries(validation_manifest()[: n or None], VALIDATION_CACHE_DIR)
+
+
+def _normal_title(title: str) -> str:
+    return re.sub(r"[^a-z]", "", title.lower().replace("the ", ""))
+
+
+def test_titles() -> set[str]:
+    """The normalized titles of the test tunes (Ryan's Mammoth, read for their `T:` field alone),
+    so that no validation tune is the same tune under another collection's spelling."""
+    import music21
+
+    root = Path(music21.__file__).parent / "corpus" / "ryansMammoth"
+    titles = set()
+    for e in manifest():
+        text = (root / e["file"]).read_text(errors="replace")
+        titles |= {_normal_title(t) for t in re.findall(r"(?m)^T:\s*(.*?)\s*$", text)}
+    return titles
+
+
+def select_mix_tunes(seed: int = MIX_SEED) -> list[dict]:
+    """The meter-mix validation set's tunes (`MIX_TYPES`): for each rendered type, O'Neill's
+    tunes of its meters whose rhythm field is allowed, none of the first test-like set's and none
+    titled as a test tune, drawn at random; tempos spread over the type's test range (the same
+    golden-ratio sequence as the other sets), instruments from `PROGRAMS`, the validation fonts."""
+    import music21
+
+    from mw_lib.music.beatdata import SOUNDFONTS as BEAT_FONTS, check_allowed
+
+    fonts = [f for f in BEAT_FONTS["validation"] if Path(f).exists()]
+    if not fonts:
+        raise AudioError("no validation soundfont installed (environment/apt.txt lists them)")
+    used = {(e["file"], e["x"]) for e in validation_manifest()}
+    banned = test_titles()
+    root = Path(music21.__file__).parent / "corpus" / VALIDATION_COLLECTION
+    tunes = []
+    for path in sorted(root.glob("*.abc")):
+        name = f"{VALIDATION_COLLECTION}/{path.name}"
+        check_allowed(name)
+        tunes += [(name, t) for t in abc_tunes(name)
+                  if (name, t["x"]) not in used and _normal_title(t["title"]) not in banned]
+    rng = np.random.default_rng(seed)
+    chosen, taken = [], set()
+    for kind, meters, rhythms, n in MIX_TYPES:
+        pool = [(name, t["x"]) for name, t in tunes
+                if t["meter"].replace(" ", "") in meters and t["rhythm"].strip() in rhythms
+                and (name, t["x"]) not in taken]
+        if len(pool) < n:
+            raise AudioError(f"only {len(pool)} O'Neill's tunes for {kind} in {meters}, {n} wanted")
+        lo, hi, swing = TUNE_TYPES[kind]
+        for k, i in enumerate(rng.permutation(len(pool))[:n]):
+            name, x = pool[i]
+            taken.add((name, x))
+            tempo = lo + (hi - lo) * ((0.5 + 0.618034 * k) % 1.0)
+            chosen.append({"id": f"dm{len(chosen):02d}_{kind.lower()}_{x}", "file": name, "x": int(x),
+                           "type": kind, "tempo_bpm": round(float(tempo), 1), "swing": swing,
+                           "program": PROGRAMS[len(chosen) % len(PROGRAMS)],
+                           "soundfont": fonts[len(chosen) % len(fonts)]})
+    return chosen
+
+
+def build_mix_manifest(seed: int = MIX_SEED) -> list[dict]:
+    """Selects and renders the meter-mix validation set and writes its manifest (a tune music21
+    cannot render is skipped, and said so in `skipped`)."""
+    reason = fluidsynth_available()
+    if reason:
+        raise AudioError(f"cannot render the validation tunes: {reason}")
+    entries, skipped = [], []
+    for spec in select_mix_tunes(seed):
+        try:
+            entries.append(build_excerpt(spec, EXCERPT_S, MIX_CACHE_DIR))
+        except Exception as err:  # noqa: BLE001 - an unparseable tune is recorded, not fatal
+            skipped.append({"id": spec["id"], "reason": str(err)[:200]})
+    MIX_MANIFEST_PATH.parent.mkdir(parents=True, exist_ok=True)
+    MIX_MANIFEST_PATH.write_text(json.dumps(
+        {"source": "music21 corpus oneills1850 (O'Neill's Music of Ireland, 1850; public domain): "
+                   "tunes in the test set's meters, rendered as its reels, hornpipes, strathspeys "
+                   "and clogs (realmusic.MIX_TYPES)", "use": "validation (never test)", "seed": seed,
+         "types": [list(t[:1]) + [list(t[1]), list(t[2]), t[3]] for t in MIX_TYPES],
+         "excerpts": entries, "skipped": skipped}, indent=1))
+    return entries
+
+
+def mix_manifest() -> list[dict]:
+    """The committed meter-mix validation manifest's excerpts."""
+    if not MIX_MANIFEST_PATH.exists():
+        raise AudioError(f"meter-mix validation manifest missing: {MIX_MANIFEST_PATH} "
+                         "(run mw_lib.music.realmusic.build_mix_manifest())")
+    return json.loads(MIX_MANIFEST_PATH.read_text())["excerpts"]
+
+
+def dance_validation_mix(n: int | None = None):
+    """The meter-mix validation set as [(id, audio, sr, beat_times)] (rendered on first use)."""
+    return _load_entries(mix_manifest()[: n or None], MIX_CACHE_DIR)

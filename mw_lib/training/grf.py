@@ -89,12 +89,23 @@ class PredictedRecipe:
     estimator_refit: EstimatorRefit | None = None
     """after the fine-tune, the estimator that ships is fit again (`refit_estimator`); None ships
     the curriculum's"""
+    randomization_from: str | None = None
+    """a policy folder (relative to the repository) whose task randomization the fine-tune trains
+    in instead of the initial policy's (e.g. the rough sim recipe's slopes and bumps); None keeps
+    the initial policy's"""
 
     def init_dir(self) -> Path:
         """The sim policy folder this seed starts from (absolute)."""
         from mw_lib import REPO_ROOT
 
         return REPO_ROOT / (self.init_folder + ("" if self.seed == 1 else f"_s{self.seed}"))
+
+    def randomization(self):
+        """The fine-tune's `DomainRandomization` when the recipe sets one (`randomization_from`),
+        else None (the initial policy's)."""
+        from mw_lib import REPO_ROOT
+
+        return None if self.randomization_from is None else randomization_of(REPO_ROOT / self.randomization_from)
 
     def estimator_config(self) -> EstimatorConfig:
         """The curriculum estimator's config (the default one, with the recipe's target lead)."""
@@ -104,6 +115,16 @@ class PredictedRecipe:
         """The fine-tune's PPO config (`machine`: thread counts, progress bar; not the recipe)."""
         return dataclasses.replace(FINE_TUNE_PPO, total_steps=self.total_steps, seed=self.seed,
                                    n_envs=self.n_envs, n_steps=self.n_steps, **machine)
+
+
+def randomization_of(folder):
+    """The task randomization (`DomainRandomization`) a policy folder's sidecar records."""
+    from mw_lib.errors import CheckpointError
+
+    path = Path(folder) / "policy.json"
+    if not path.is_file():
+        raise CheckpointError(f"no policy sidecar {path} to take the randomization from")
+    return _init_task_config(Path(folder))[0].randomization
 
 
 def recipe_of(sidecar: dict) -> PredictedRecipe:
@@ -130,6 +151,12 @@ PREDICTED_SLOW_GAIT_RECIPE = PredictedRecipe()
 # and the delay's slowing grows with f). A candidate; runs ship as
 # results/checkpoints/low_level_predicted_lead[_sS]/.
 PREDICTED_LEAD_RECIPE = dataclasses.replace(PREDICTED_SLOW_GAIT_RECIPE, estimator_target_lead_s=0.005)
+# The lead recipe trained in the rough sim recipe's randomization (wider ranges, slopes 0-8 deg with
+# the IMU's gravity true or level, bumps up to 5 cm): the lead recipe's validation falls were in
+# the wide, slope and rough worlds (results/tables/low_level_selection_predicted_lead.md), and the
+# slow-gait sim policy it starts from never trained on slopes or bumps.
+PREDICTED_LEAD_ROUGH_RECIPE = dataclasses.replace(PREDICTED_LEAD_RECIPE,
+                                                  randomization_from="results/checkpoints/low_level_sim_rough")
 
 # Robots and seconds of the held-out rollouts on which the final estimator's MSE is measured.
 _HELDOUT_ENVS = 16
@@ -215,7 +242,7 @@ def _init_task_config(init: Path) -> tuple[TaskConfig, dict]:
 
 
 def fine_tune_command(source: str, init, out_dir, ppo_cfg: PPOConfig, estimator_cfg=None,
-                      rho_iterations: int | None = None) -> str:
+                      rho_iterations: int | None = None, randomization_from=None) -> str:
     """The `python -m mw_lib train-grf` command that reproduces a fine-tune: every PPO (and
     estimator) field that differs from the command's defaults, paths relative to the repository."""
     from mw_lib.commands._common import command_path, config_flags
@@ -227,13 +254,19 @@ def fine_tune_command(source: str, init, out_dir, ppo_cfg: PPOConfig, estimator_
         parts += config_flags(estimator_cfg, EstimatorConfig(), prefix="estimator-")
     if rho_iterations:
         parts.append(f"--rho-iterations {rho_iterations}")
+    if randomization_from is not None:
+        parts.append(f"--randomization-from {command_path(randomization_from)}")
     return " ".join(parts)
 
 
 def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
               estimator_cfg: EstimatorConfig = EstimatorConfig(), rho_iterations: int | None = None,
-              final_eval: bool = True, final_eval_seconds: float = 20.0, quiet: bool = False) -> dict:
+              final_eval: bool = True, final_eval_seconds: float = 20.0, quiet: bool = False,
+              randomization_from=None) -> dict:
     """Fine-tunes the policy in `init` with G source `source`; returns the sidecar (policy.json).
+
+    The task config is the initial policy's, with the G source set and, when `randomization_from`
+    names a policy folder, that policy's randomization (`randomization_of`).
 
     `rho_iterations` is N in rho = iteration / N (default: the run's number of PPO iterations,
     so rho rises from 0 to (N - 1) / N over the run and the shipped policy runs at rho = 1).
@@ -258,6 +291,8 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
     commit = git_commit()
     init_cfg, init_sidecar = _init_task_config(init)
     task_cfg = dataclasses.replace(init_cfg, grf_source=source)
+    if randomization_from is not None:
+        task_cfg = dataclasses.replace(task_cfg, randomization=randomization_of(randomization_from))
     torch.manual_seed(ppo_cfg.seed)
     torch.set_num_threads(ppo_cfg.torch_threads)
     env = PhaseTrackingVecEnv(ppo_cfg.n_envs, task_cfg, seed=ppo_cfg.seed, n_threads=ppo_cfg.n_threads)
@@ -292,8 +327,12 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
                             "env_steps": init_sidecar.get("env_steps")},
         "ppo_iterations": n_iterations,
         "command": fine_tune_command(source, init, out_dir, ppo_cfg, estimator_cfg if source == "predicted"
-                                     else None, rho_iterations),
+                                     else None, rho_iterations, randomization_from),
     }
+    if randomization_from is not None:
+        from mw_lib.commands._common import command_path
+
+        sidecar["randomization_from"] = command_path(randomization_from)
     from mw_lib.policies.low_level import LowLevelPolicy
 
     policy = LowLevelPolicy.from_model(model, venv, task_cfg)
@@ -328,9 +367,13 @@ def train_recipe(recipe: PredictedRecipe, out_dir, progress_bar: bool = True, **
     estimator refit if it has one; the final policy is the recipe's (the estimator is only saved
     at the end, so no periodic checkpoint is a candidate). Ship it with `ship_run`. Returns the
     run's sidecar."""
+    from mw_lib import REPO_ROOT
+
     side = fine_tune("predicted", recipe.init_dir(), out_dir,
                      recipe.ppo_config(progress_bar=progress_bar, **machine),
-                     estimator_cfg=recipe.estimator_config(), rho_iterations=recipe.rho_iterations)
+                     estimator_cfg=recipe.estimator_config(), rho_iterations=recipe.rho_iterations,
+                     randomization_from=(None if recipe.randomization_from is None
+                                         else REPO_ROOT / recipe.randomization_from))
     if recipe.estimator_refit is not None:
         side = refit_into(out_dir, out_dir, recipe.estimator_refit)
     return side
@@ -428,7 +471,10 @@ def ship_run(run_dir, dest, recipe: PredictedRecipe) -> dict:
          == config_to_dict(recipe.estimator_config())),
         ("estimator refit", (side.get("estimator_refit") or {}).get("refit")
          == (None if recipe.estimator_refit is None else config_to_dict(recipe.estimator_refit))),
-        ("initial policy", init_name == recipe.init_dir().name)) if not ok]
+        ("initial policy", init_name == recipe.init_dir().name),
+        ("task randomization", recipe.randomization_from is None
+         or side["task_config"]["randomization"]
+         == json.loads(json.dumps(config_to_dict(recipe.randomization()))))) if not ok]
     if problems:
         raise ValueError(f"{run_dir} was not trained with this recipe: its {', '.join(problems)} differ")
     if dest.exists():
