@@ -270,6 +270,7 @@ def test_bad_input_exits_with_3_and_names_the_problem_on_stderr(tmp_path):
     (["train-high", "--gamma", "0.99", "--phase-potential-scale", "1", "--out", "{tmp}/h"],
      "discount"),  # rejected by train_high_level itself
     (["train-grf", "--init", "{tmp}"], "lacks policy.zip"),
+    (["train-grf", "--randomization-from", "{tmp}"], "has no policy.json"),
     (["train-high", "--low-level", "{tmp}"], "no policy.zip"),
     (["train-low", "--init", "{tmp}"], "lacks policy.zip"),
     (["notebooks", "--only", "99", "--smoke", "--out", "{tmp}"], "no notebook 99"),

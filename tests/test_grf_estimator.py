@@ -327,6 +327,9 @@ def test_ship_run_refuses_a_run_whose_estimator_lead_or_refit_differ_from_the_re
     assert ship_run(run, tmp_path / "a", recipe)["recipe"]["estimator_target_lead_s"] == 0.0
     with pytest.raises(ValueError, match="estimator config"):
         ship_run(run, tmp_path / "b", dataclasses.replace(PREDICTED_LEAD_RECIPE, seed=3))
+    with pytest.raises(ValueError, match="task randomization"):
+        ship_run(run, tmp_path / "e", dataclasses.replace(
+            recipe, randomization_from="results/checkpoints/low_level_sim_rough"))
     refit = EstimatorRefit(n_envs=2, seconds=0.2, epochs=1)
     refit_into(run, run, refit)
     with pytest.raises(ValueError, match="estimator refit"):
@@ -335,3 +338,29 @@ def test_ship_run_refuses_a_run_whose_estimator_lead_or_refit_differ_from_the_re
     assert side["curriculum_estimator_config"]["epochs"] == 4  # the curriculum's, not the refit's 1
     assert side["estimator_config"]["target_lead_s"] == refit.lead_s
     assert (tmp_path / "d" / "curriculum_estimator" / "grf_estimator.pt").exists()
+
+
+def test_fine_tune_trains_in_the_randomization_of_the_folder_it_is_given(tmp_path):
+    """`randomization_from` replaces the initial policy's task randomization (the rough sim
+    recipe's slopes and bumps here), and the sidecar and its command
+    say so; the recipe's randomization is read from the same folder."""
+    from mw_lib import REPO_ROOT
+    from mw_lib.policies.registry import LOW_LEVEL_PREDICTED_SLOW_GAIT_DIR
+    from mw_lib.training.grf import (FINE_TUNE_PPO, PREDICTED_LEAD_ROUGH_RECIPE, fine_tune,
+                                     randomization_of)
+
+    rough = REPO_ROOT / "results/checkpoints/low_level_sim_rough"
+    want = randomization_of(rough)
+    init = LOW_LEVEL_PREDICTED_SLOW_GAIT_DIR.with_name("low_level_sim_slow_gait_s3")
+    assert randomization_of(init) != want and want.rough and want.slope_range_deg[1] > 0
+    assert PREDICTED_LEAD_ROUGH_RECIPE.randomization() == want
+    ppo = dataclasses.replace(FINE_TUNE_PPO, n_envs=2, n_steps=8, batch_size=16, total_steps=16,
+                              progress_bar=False, checkpoint_every=10**9)
+    side = fine_tune("constant", init, tmp_path / "run", ppo, final_eval=False, quiet=True,
+                     randomization_from=rough)
+    assert side["task_config"]["randomization"]["rough_height_range_m"] == list(want.rough_height_range_m)
+    assert side["task_config"]["randomization"]["slope_range_deg"] == list(want.slope_range_deg)
+    assert side["randomization_from"] == "results/checkpoints/low_level_sim_rough"
+    assert "--randomization-from results/checkpoints/low_level_sim_rough" in side["command"]
+    with pytest.raises(CheckpointError, match="no policy sidecar"):
+        randomization_of(tmp_path / "nowhere")
