@@ -131,3 +131,77 @@ def test_render_tune_labels_bars_and_beats_from_the_score():
     idx = np.round(r["beats"] * FPS).astype(int)
     idx = idx[(idx > 2) & (idx < env.size - 3)]
     assert np.median([env[i - 2:i + 3].max() for i in idx]) > 1.2 * np.median(env)
+
+
+def test_onset_shares_of_a_hand_made_rhythm():
+    from mw_lib.music.realmusic import onset_shares
+
+    # Onsets (quarter lengths): on the quarter twice, an off-beat eighth, a sixteenth after a
+    # dotted eighth, a triplet eighth; counted from a pickup downbeat at 0.5.
+    s = onset_shares(np.array([0.0, 0.5, 1.0, 1.75, 2 + 1 / 3]) + 0.5, downbeat_ql=0.5)
+    assert s["on_quarter"] == pytest.approx(2 / 5) and s["eighth_offbeat"] == pytest.approx(1 / 5)
+    assert s["sixteenth_075"] == pytest.approx(1 / 5) and s["sixteenth_025"] == 0.0
+    assert s["triplet"] == pytest.approx(1 / 5) and s["other"] == pytest.approx(0.0, abs=1e-12)
+    assert s["dotted"] == pytest.approx(1 / 5)
+    with pytest.raises(Exception, match="no note onsets"):
+        onset_shares([])
+
+
+def test_dot_eighth_pairs_dots_even_eighths_on_the_quarter_only():
+    from mw_lib.music.realmusic import dot_eighth_pairs
+
+    notes = [(0.0, 0.5, [60]), (0.5, 0.5, [62]), (1.0, 1.0, [64]), (2.5, 0.5, [65]), (3.0, 0.5, [67]),
+             (3.5, 0.25, [69])]
+    out = dot_eighth_pairs(notes)
+    assert out[:2] == [(0.0, 0.75, [60]), (0.75, 0.25, [62])]
+    assert out[2:] == notes[2:]  # a quarter, an off-beat pair start, an eighth before a sixteenth
+    # Counted from a downbeat at 0.5, the pair starting at 2.5 is on the quarter.
+    shifted = dot_eighth_pairs(notes, downbeat_ql=0.5)
+    assert shifted[3] == (2.5, 0.75, [65]) and shifted[4] == (3.25, 0.25, [67])
+
+
+def test_meter_mix_validation_covers_the_test_meters_without_its_tunes():
+    """The committed meter-mix manifest is what `select_mix_tunes` draws: O'Neill's tunes of the
+    meters each group names, none of the first test-like set's, none titled as a test tune, at
+    the test types' tempo ranges and swing; the dotted group alone is played dotted."""
+    from mw_lib.music.realmusic import (MIX_TYPES, TUNE_TYPES, abc_tunes, mix_manifest, select_mix_tunes,
+                                        test_titles, validation_manifest, _normal_title)
+
+    entries = mix_manifest()
+    assert len(entries) == sum(t[3] for t in MIX_TYPES) == 60
+    specs = select_mix_tunes()
+    keys = ("id", "file", "x", "type", "tempo_bpm", "swing", "program", "soundfont", "dotted")
+    assert [{k: e.get(k) for k in keys} for e in entries] == [{k: s.get(k) for k in keys} for s in specs]
+    first = {(e["file"], e["x"]) for e in validation_manifest()}
+    assert not first & {(e["file"], e["x"]) for e in entries}
+    assert len({(e["file"], e["x"]) for e in entries}) == 60
+    banned = test_titles()
+    assert len(banned) >= 24  # every test tune has a title
+    i = 0
+    for kind, meters, rhythms, n, dotted in MIX_TYPES:
+        for e in entries[i:i + n]:
+            tune = next(t for t in abc_tunes(e["file"]) if t["x"] == e["x"])
+            assert e["file"].startswith("oneills1850/") and "ryansMammoth" not in e["file"]
+            assert tune["meter"].replace(" ", "") in meters and tune["rhythm"].strip() in rhythms
+            assert _normal_title(tune["title"]) not in banned
+            lo, hi, swing = TUNE_TYPES[kind]
+            assert e["type"] == kind and lo <= e["tempo_bpm"] <= hi and e["swing"] == swing
+            assert bool(e.get("dotted")) == dotted
+            assert 60.0 / np.median(np.diff(e["beat_times"])) == pytest.approx(e["tempo_bpm"], rel=1e-4)
+        i += n
+
+
+@pytest.mark.skipif(fluidsynth_available() is not None, reason=f"{fluidsynth_available()}")
+def test_meter_mix_examples_are_a_validation_set_of_their_own(tmp_path, monkeypatch):
+    from mw_lib.music import beatdata, realmusic
+
+    monkeypatch.setattr(beatdata, "MIX_VALIDATION_CACHE", tmp_path / "features")
+    monkeypatch.setattr(realmusic, "MIX_CACHE_DIR", tmp_path / "audio")
+    entry = realmusic.mix_manifest()[0]
+    ex, = beatdata.dance_validation_examples(1, progress=False, mix=True)
+    assert ex["set"] == beatdata.MIX_VALIDATION_SET != beatdata.DANCE_VALIDATION_SET
+    assert ex["id"] == entry["id"] and np.array_equal(ex["beats"], entry["beat_times"])
+    assert ex["mel"].shape[0] == pytest.approx(entry["seconds"] * FPS, abs=2)
+    assert (tmp_path / "audio" / f"{entry['id']}.wav").exists()
+    again, = beatdata.dance_validation_examples(1, progress=False, mix=True)  # from the cache
+    assert np.array_equal(again["mel"], ex["mel"])

@@ -706,22 +706,33 @@ DANCE_VALIDATION_SET = "dance validation"
 DANCE_VALIDATION_CACHE = CACHE_DIR / "dance_validation"
 
 
-def dance_validation_examples(n: int | None = None, progress: bool = True) -> list[dict]:
+MIX_VALIDATION_SET = "meter-mix validation"
+MIX_VALIDATION_CACHE = CACHE_DIR / "dance_validation_mix"
+
+
+def dance_validation_examples(n: int | None = None, progress: bool = True, mix: bool = False) -> list[dict]:
     """The test-like validation set (`realmusic.dance_validation`: O'Neill's dance tunes rendered
-    as the test set is) as examples: [{'id', 'mel', 'beats', 'downbeats' (empty: not labelled),
-    'set'}], features cached under DANCE_VALIDATION_CACHE."""
+    as the test set is; with `mix`, the meter-mix set `realmusic.dance_validation_mix`) as
+    examples: [{'id', 'mel', 'beats', 'downbeats' (empty: not labelled), 'set'}], features cached
+    under DANCE_VALIDATION_CACHE (MIX_VALIDATION_CACHE)."""
     from tqdm.auto import tqdm
 
+    from mw_lib.music import realmusic
     from mw_lib.music.activation import FEATURE_VERSION, spectral_frames
-    from mw_lib.music.realmusic import dance_validation, validation_manifest
 
-    entries = validation_manifest()[: n or None]
-    DANCE_VALIDATION_CACHE.mkdir(parents=True, exist_ok=True)
+    if mix:
+        manifest, load, cache, name = (realmusic.mix_manifest, realmusic.dance_validation_mix,
+                                       MIX_VALIDATION_CACHE, MIX_VALIDATION_SET)
+    else:
+        manifest, load, cache, name = (realmusic.validation_manifest, realmusic.dance_validation,
+                                       DANCE_VALIDATION_CACHE, DANCE_VALIDATION_SET)
+    entries = manifest()[: n or None]
+    cache.mkdir(parents=True, exist_ok=True)
     out, missing = [], []
     for e in entries:
         key = hashlib.sha256(json.dumps({**e, "features": FEATURE_VERSION},
                                         sort_keys=True).encode()).hexdigest()[:16]
-        path = DANCE_VALIDATION_CACHE / f"{e['id']}_{key}.npz"
+        path = cache / f"{e['id']}_{key}.npz"
         if path.exists():
             with np.load(path) as z:
                 mel = z["mel"]
@@ -729,10 +740,10 @@ def dance_validation_examples(n: int | None = None, progress: bool = True) -> li
             missing.append(e["id"])
             mel = None
         out.append({"id": e["id"], "mel": mel, "beats": np.asarray(e["beat_times"]),
-                    "downbeats": np.zeros(0), "set": DANCE_VALIDATION_SET, "path": path})
+                    "downbeats": np.zeros(0), "set": name, "path": path})
     if missing:
-        audio = {i: (a, sr) for i, a, sr, _ in dance_validation(len(entries))}
-        for ex in tqdm(out, desc="dance validation features", disable=not progress):
+        audio = {i: (a, sr) for i, a, sr, _ in load(len(entries))}
+        for ex in tqdm(out, desc=f"{name} features", disable=not progress):
             if ex["mel"] is None:
                 a, sr = audio[ex["id"]]
                 ex["mel"] = spectral_frames(a, sr).astype(np.float16)
@@ -743,16 +754,19 @@ def dance_validation_examples(n: int | None = None, progress: bool = True) -> li
 
 
 def validation_examples(n_split: int | None = None, n_dance: int | None = None,
-                        progress: bool = True) -> list[dict]:
-    """Every validation example: the split's (`build_split('validation')`) and, unless n_dance
-    is 0, the test-like dance tunes (`dance_validation_examples`); each has a `set`
-    (VALIDATION_SPLIT_SET or DANCE_VALIDATION_SET), and `set_balanced_mean` weighs the sets
-    equally."""
-    split = [{**ex, "set": VALIDATION_SPLIT_SET}
-             for ex in build_split("validation", n_split, progress=progress)]
-    if n_dance == 0:
-        return split
-    return split + dance_validation_examples(n_dance, progress=progress)
+                        progress: bool = True, n_mix: int = 0) -> list[dict]:
+    """Every validation example: the split's (`build_split('validation')`), unless n_dance is 0
+    the test-like dance tunes (`dance_validation_examples`) and, when n_mix is not 0, the
+    meter-mix tunes (None: all); each has a `set` (VALIDATION_SPLIT_SET, DANCE_VALIDATION_SET or
+    MIX_VALIDATION_SET), and `set_balanced_mean` weighs the sets equally. The shipped models'
+    choices were made before the meter-mix set existed (n_mix = 0)."""
+    out = [{**ex, "set": VALIDATION_SPLIT_SET}
+           for ex in build_split("validation", n_split, progress=progress)]
+    if n_dance != 0:
+        out += dance_validation_examples(n_dance, progress=progress)
+    if n_mix != 0:
+        out += dance_validation_examples(n_mix, progress=progress, mix=True)
+    return out
 
 
 def set_balanced_mean(values, examples) -> float:

@@ -48,12 +48,16 @@ VALIDATION_SEED = 2025
 # reels are mostly 2/4 and it has 2/2 clogs and 4/4 strathspeys; found from the manifests'
 # metadata, not from any tracker's result). A type here is how the tune is *rendered* (the test
 # generator's tempo range and swing for that type); the tunes are O'Neill's of that meter that the
-# first set does not use, with a rhythm field that is empty or one of those listed.
-MIX_TYPES = (  # (rendered as, meters, rhythm fields allowed ('' = none), tunes)
-    ("Reel", ("2/4",), ("", "reel"), 12),
-    ("Hornpipe", ("2/4",), ("hornpipe",), 12),
-    ("Strathspey", ("C", "4/4"), ("",), 12),
-    ("Clog", ("C|", "2/2"), ("", "hornpipe"), 12),
+# first set does not use, with a rhythm field that is empty or one of those listed. The test's
+# 2/2 clogs and hornpipes are mostly written in dotted rhythm (7 of its 8; `score_texture`), O'Neill's
+# rarely (5 of its 61), so the last group plays 2/2 tunes dotted, as such tunes are played
+# (`render_tune`'s `dotted`).
+MIX_TYPES = (  # (rendered as, meters, rhythm fields allowed ('' = none), tunes, dotted)
+    ("Reel", ("2/4",), ("", "reel"), 12, False),
+    ("Hornpipe", ("2/4",), ("hornpipe",), 12, False),
+    ("Strathspey", ("C", "4/4"), ("",), 12, False),
+    ("Clog", ("C|", "2/2"), ("", "hornpipe"), 12, False),
+    ("Clog", ("C|", "2/2"), ("", "hornpipe"), 12, True),
 )
 MIX_MANIFEST_PATH = DATA_DIR / "beat_training" / "dance_validation_mix.json"
 MIX_CACHE_DIR = DATA_DIR / "generated" / "dance_validation_mix"
@@ -171,14 +175,31 @@ def _score_events(spec: dict):
     return notes, beat_ql, downbeat, float(score.highestTime), ts.ratioString, bar_ql
 
 
+def dot_eighth_pairs(notes, downbeat_ql: float = 0.0):
+    """Plays pairs of even eighths dotted: an eighth on a quarter note followed by an eighth on its
+    off-beat become a dotted eighth and a sixteenth (onsets 0 and 0.75 of the quarter), as
+    hornpipes and clogs are played. `notes`: [(offset_ql, dur_ql, pitches)] sorted by onset;
+    other notes are unchanged."""
+    out = [list(n) for n in notes]
+    for i in range(len(out) - 1):
+        o, d, _ = out[i]
+        o2, d2, _ = out[i + 1]
+        on_quarter = abs(((o - downbeat_ql) + 1e-6) % 1.0) < 2e-6
+        if on_quarter and abs(d - 0.5) < 1e-6 and abs(o2 - o - 0.5) < 1e-6 and abs(d2 - 0.5) < 1e-6:
+            out[i][1], out[i + 1][0], out[i + 1][1] = 0.75, o + 0.75, 0.25
+    return [tuple(n) for n in out]
+
+
 def render_tune(spec: dict, seconds: float = EXCERPT_S) -> dict:
     """Renders one tune (`spec`: file [and x], tempo_bpm of the meter's beat, swing in quarter
-    notes, GM program, optional soundfont) looped to `seconds`, peak-normalized to 0.9:
+    notes, GM program, optional soundfont, optional `dotted`: `dot_eighth_pairs`) looped to `seconds`, peak-normalized to 0.9:
     {'audio' (mono float), 'sr', 'beats' (s, from the score), 'downbeats' (s), 'meter',
     'beat_ql'}. The soundfont is `spec['soundfont']` when given, else the test set's (FluidR3_GM)."""
     from music21 import instrument, note, chord, stream, tempo as m21tempo
 
     notes, beat_ql, downbeat, tune_ql, meter, bar_ql = _score_events(spec)
+    if spec.get("dotted"):
+        notes = dot_eighth_pairs(notes, downbeat)
     quarter_bpm = spec["tempo_bpm"] * beat_ql
     ql_needed = seconds * quarter_bpm / 60.0 + 4 * beat_ql
     loop_ql = np.ceil(tune_ql / beat_ql) * beat_ql
@@ -264,7 +285,7 @@ def _load_entries(entries, cache_dir: Path):
             reason = fluidsynth_available()
             if reason:
                 raise AudioError(f"cannot render real music: {reason}")
-            keys = ("id", "file", "type", "tempo_bpm", "swing", "program", "x", "soundfont")
+            keys = ("id", "file", "type", "tempo_bpm", "swing", "program", "x", "soundfont", "dotted")
             build_excerpt({k: e[k] for k in keys if k in e}, e["seconds"], cache_dir)
         audio, sr = load_audio(path)
         out.append((e["id"], audio, sr, np.asarray(e["beat_times"])))
@@ -391,7 +412,7 @@ def select_mix_tunes(seed: int = MIX_SEED) -> list[dict]:
                   if (name, t["x"]) not in used and _normal_title(t["title"]) not in banned]
     rng = np.random.default_rng(seed)
     chosen, taken = [], set()
-    for kind, meters, rhythms, n in MIX_TYPES:
+    for kind, meters, rhythms, n, dotted in MIX_TYPES:
         pool = [(name, t["x"]) for name, t in tunes
                 if t["meter"].replace(" ", "") in meters and t["rhythm"].strip() in rhythms
                 and (name, t["x"]) not in taken]
@@ -402,10 +423,12 @@ def select_mix_tunes(seed: int = MIX_SEED) -> list[dict]:
             name, x = pool[i]
             taken.add((name, x))
             tempo = lo + (hi - lo) * ((0.5 + 0.618034 * k) % 1.0)
-            chosen.append({"id": f"dm{len(chosen):02d}_{kind.lower()}_{x}", "file": name, "x": int(x),
+            chosen.append({"id": f"dm{len(chosen):02d}_{kind.lower()}{'_dotted' if dotted else ''}_{x}",
+                           "file": name, "x": int(x),
                            "type": kind, "tempo_bpm": round(float(tempo), 1), "swing": swing,
                            "program": PROGRAMS[len(chosen) % len(PROGRAMS)],
-                           "soundfont": fonts[len(chosen) % len(fonts)]})
+                           "soundfont": fonts[len(chosen) % len(fonts)],
+                           **({"dotted": True} if dotted else {})})
     return chosen
 
 
@@ -426,7 +449,7 @@ def build_mix_manifest(seed: int = MIX_SEED) -> list[dict]:
         {"source": "music21 corpus oneills1850 (O'Neill's Music of Ireland, 1850; public domain): "
                    "tunes in the test set's meters, rendered as its reels, hornpipes, strathspeys "
                    "and clogs (realmusic.MIX_TYPES)", "use": "validation (never test)", "seed": seed,
-         "types": [list(t[:1]) + [list(t[1]), list(t[2]), t[3]] for t in MIX_TYPES],
+         "types": [[t[0], list(t[1]), list(t[2]), t[3], t[4]] for t in MIX_TYPES],
          "excerpts": entries, "skipped": skipped}, indent=1))
     return entries
 
@@ -442,3 +465,48 @@ def mix_manifest() -> list[dict]:
 def dance_validation_mix(n: int | None = None):
     """The meter-mix validation set as [(id, audio, sr, beat_times)] (rendered on first use)."""
     return _load_entries(mix_manifest()[: n or None], MIX_CACHE_DIR)
+
+
+# -- score texture: where the notes of a tune start within the beat ---------------------------------
+# Positions of a note onset within its quarter note (quarter lengths mod 1) that name the rhythm:
+# on the quarter, the off-beat eighth, the triplet (compound) eighths, and the sixteenths (0.25 and
+# 0.75). A dotted eighth and a sixteenth (a hornpipe's broken rhythm, or a strathspey's) put the
+# short note at 0.75 without one at 0.25, so `dotted` = share at 0.75 - share at 0.25.
+ONSET_POSITIONS = {"on_quarter": (0.0,), "eighth_offbeat": (0.5,), "triplet": (1 / 3, 2 / 3),
+                   "sixteenth_025": (0.25,), "sixteenth_075": (0.75,)}
+DOTTED_TUNE = 0.15
+"""a tune whose `dotted` share exceeds this is counted as written in dotted rhythm"""
+
+
+def onset_shares(offsets_ql, downbeat_ql: float = 0.0) -> dict:
+    """{name: share of the onsets} at each of ONSET_POSITIONS (within 1e-3 quarter), 'other', and
+    'dotted' (sixteenth_075 - sixteenth_025) of note onsets `offsets_ql` (quarter lengths from the
+    tune's start; positions are counted from `downbeat_ql`)."""
+    pos = np.mod(np.asarray(offsets_ql, float) - downbeat_ql, 1.0)
+    if pos.size == 0:
+        raise AudioError("no note onsets to measure")
+    pos = np.where(pos > 1 - 1e-3, 0.0, pos)
+    out = {name: float(np.mean(np.any(np.abs(pos[:, None] - np.array(at)[None]) < 1e-3, axis=1)))
+           for name, at in ONSET_POSITIONS.items()}
+    out["other"] = 1.0 - sum(out.values())
+    out["dotted"] = out["sixteenth_075"] - out["sixteenth_025"]
+    return out
+
+
+def score_texture(entries, set_name: str):
+    """One row per tune of manifest `entries` (read from the scores alone, no audio and no
+    tracker; a `dotted` entry as played): set, id, type, meter, notes per beat, `onset_shares` and
+    whether it is dotted."""
+    import pandas as pd
+
+    rows = []
+    for e in entries:
+        notes, beat_ql, downbeat, tune_ql, meter, _ = _score_events(e)
+        if e.get("dotted"):  # the texture as played
+            notes = dot_eighth_pairs(notes, downbeat)
+        shares = onset_shares([o for o, _, _ in notes], downbeat)
+        rows.append({"set": set_name, "id": e["id"], "type": e["type"], "meter": meter,
+                     "notes_per_beat": len(notes) / (tune_ql / beat_ql), **shares,
+                     "dotted_tune": shares["dotted"] > DOTTED_TUNE})
+    return pd.DataFrame(rows)
+

@@ -32,6 +32,7 @@ SMOKE = False
 TRAIN = False        # True: retrain both beat models from scratch (about 50 min on 2 cores)
 N_REAL = 24          # test excerpts (30 s each) of the real-music set
 N_DANCE_VAL = 48     # test-like validation excerpts (30 s each, O'Neill's dance tunes)
+N_MIX_VAL = 60       # meter-mix validation excerpts (30 s each, O'Neill's tunes in the test's meters)
 N_STANDINS = 12      # AIST stand-ins (30 s each) besides the paper's three
 ABLATIONS = True     # also run the ablations of the classic offline tracker
 SEED = 0             # seed of everything random here (training seeds are in the configs)
@@ -40,9 +41,9 @@ SEED = 0             # seed of everything random here (training seeds are in the
 # Sizes derived from the parameters (a smoke run takes a few minutes: it trains two tiny models
 # on a dozen freshly rendered examples into a scratch folder, never over the shipped ones).
 if SMOKE:
-    N_REAL, N_DANCE_VAL, N_STANDINS, ABLATIONS = 3, 3, 0, False
-print(f"SMOKE={SMOKE} TRAIN={TRAIN}: {N_REAL} real excerpts, {N_DANCE_VAL} validation dance tunes, "
-      f"{N_STANDINS} + 3 stand-ins, ablations={ABLATIONS}")
+    N_REAL, N_DANCE_VAL, N_MIX_VAL, N_STANDINS, ABLATIONS = 3, 3, 2, 0, False
+print(f"SMOKE={SMOKE} TRAIN={TRAIN}: {N_REAL} real excerpts, {N_DANCE_VAL} + {N_MIX_VAL} validation "
+      f"dance tunes, {N_STANDINS} + 3 stand-ins, ablations={ABLATIONS}")
 
 # %%
 import dataclasses
@@ -59,7 +60,8 @@ from mw_lib.music import analyze, beatdata, real_music, standin_track, tempo_to_
 from mw_lib.music import evaluate as ev
 from mw_lib.music.activation import ActivationModel
 from mw_lib.music.neural import CHECKPOINT_DIR, filter_track, viterbi_beats, hmm_config
-from mw_lib.music.realmusic import dance_validation, validation_manifest
+from mw_lib.music.realmusic import (dance_validation, dance_validation_mix, manifest, mix_manifest,
+                                    score_texture, validation_manifest)
 from mw_lib.music.standins import PAPER_TEMPOS, aist_ids
 from mw_lib.music.train_beats import METER_TABLE, BeatTrainConfig, fit_meter, select_decoder, train
 from mw_lib.runner import output_dir, record_metrics
@@ -318,6 +320,52 @@ display(val_table)
 val_rows.pivot_table(index="tune type", columns="tracker", values="f_measure", sort=False).round(3)
 
 # %% [markdown]
+# ## The meter-mix validation set: the test's meters, and its dotted clogs
+#
+# The test set's reels are mostly in 2/4 and it has 2/2 clogs and 4/4 strathspeys; the test-like
+# set above (O'Neill's jigs, 2/2 reels and hornpipes) has none of them. The **meter-mix** set
+# (`realmusic.MIX_TYPES`, built by `realmusic.build_mix_manifest`, data/beat_training/dance_validation_mix.json)
+# renders 60 other O'Neill's tunes as the test set's types in its meters: 12 2/4 tunes at the
+# reels' tempos, 12 2/4 hornpipes, 12 4/4 tunes at the strathspeys' tempos (O'Neill's has no
+# strathspeys: these are its unlabelled common-time tunes) and 24 2/2 tunes at the clogs' tempos
+# and swing, 12 of them played dotted (`realmusic.dot_eighth_pairs`), because the test's 2/2 clogs and
+# hornpipes are mostly written in dotted rhythm (the score texture below). It was built after the
+# test results, from the two manifests' metadata and the scores; no choice has been made on it yet
+# (the shipped models' choices predate it), so here it measures how well validation predicts the
+# test. The same trackers as above.
+
+# %%
+mix_tracks = [(i, a, sr, b, "meter-mix validation") for i, a, sr, b in dance_validation_mix(N_MIX_VAL)]
+mix_rows = ev.evaluate(mix_tracks, trackers=val_trackers)
+groups = {e["id"]: f"{e['type']} {e['meter']}" + (" dotted" if e.get("dotted") else "")
+          for e in mix_manifest()}
+mix_rows["tune group"] = mix_rows["track"].map(groups)
+mix_table = ev.summary_table(mix_rows)
+ev.write_table(mix_table, TABLE_DIR / "beat_tracking_validation_mix")
+mix_rows.to_csv(TABLE_DIR / "beat_tracking_validation_mix_per_track.csv", index=False)
+display(mix_table)
+mix_rows.pivot_table(index="tune group", columns="tracker", values="f_measure", sort=False).round(3)
+
+# %% [markdown]
+# **The score texture of the three sets** (from the scores alone: no audio, no tracker): where
+# note onsets fall within the quarter note, by set, tune type and meter. `dotted` is the share of
+# onsets on the last sixteenth of a quarter minus those on its second (a dotted eighth and a
+# sixteenth put the short note there); `dotted tunes` counts the tunes above
+# `realmusic.DOTTED_TUNE`. The test rows describe its data and chose nothing.
+
+# %%
+texture = pd.concat([score_texture(manifest()[:N_REAL], "real music (test)"),
+                     score_texture(validation_manifest()[:N_DANCE_VAL], "dance validation"),
+                     score_texture(mix_manifest()[:N_MIX_VAL], "meter-mix validation")])
+texture_table = texture.groupby(["set", "type", "meter"], sort=False).agg(
+    tunes=("id", "size"), notes_per_beat=("notes_per_beat", "mean"), on_quarter=("on_quarter", "mean"),
+    eighth_offbeat=("eighth_offbeat", "mean"), triplet=("triplet", "mean"),
+    sixteenth_025=("sixteenth_025", "mean"), sixteenth_075=("sixteenth_075", "mean"),
+    dotted=("dotted", "mean"), dotted_tunes=("dotted_tune", "sum")).reset_index()
+ev.write_table(texture_table, TABLE_DIR / "beat_score_texture")
+texture_table.round(3)
+
+# %% [markdown]
 # ## Fig. 2: the features of a 3-s clip at 120 BPM
 #
 # The clip is the mJS4 stand-in (street jazz, 120.0 BPM, swung). Green dash-dotted lines are the
@@ -444,7 +492,7 @@ costs
 # %%
 # Key metrics, for the smoke test and the report to read back.
 key = {f"{r.set}/{r.tracker}/f_measure": round(float(r.f_measure), 4)
-       for t in (table, val_table) for r in t.itertuples()}
+       for t in (table, val_table, mix_table) for r in t.itertuples()}
 key.update({f"relock/{r.perturbation}/{r.tracker}": float(r.relock_s) for r in recovery.itertuples()})
 key.update({f"block_cost_median_ms/{r.tracker}": round(float(r.median_ms), 4) for r in costs.itertuples()})
 record_metrics("01_music_features", key, SMOKE)
@@ -462,6 +510,13 @@ vt = val_table.set_index("tracker")
 lines.append(f"* Test-like validation ({int(vt.loc[ev.OURS_OFFLINE, 'tracks'])} O'Neill's dance tunes, which chose the "
              "recipe and decoder with the validation split): "
              + ", ".join(f"{n} F {vt.loc[n, 'f_measure']:.3f}" for n in vt.index) + ".")
+mt = mix_table.set_index("tracker")
+lines.append(f"* Meter-mix validation ({int(mt.loc[ev.OURS_OFFLINE, 'tracks'])} O'Neill's tunes in the test's meters, "
+             "built after the test results and not yet used for a choice): "
+             + ", ".join(f"{n} F {mt.loc[n, 'f_measure']:.3f}" for n in mt.index)
+             + ". Offline, validation covering the test's meters and dotted clogs "
+             + ("does not reproduce" if mt.loc[ev.OURS_OFFLINE, "f_measure"] - test.loc[ev.OURS_OFFLINE, "f_measure"] > 0.05
+                else "reproduces") + " the test's F.")
 lines.append(f"* Stand-ins: ours offline F {stand.loc[ev.OURS_OFFLINE, 'f_measure']:.3f}, online "
              f"{stand.loc[ev.OURS_ONLINE, 'f_measure']:.3f}." if len(stand) else "* Stand-ins: not run.")
 rec = recovery.set_index(["perturbation", "tracker"])["relock_s"]
