@@ -164,6 +164,16 @@ _HELDOUT_SECONDS = 5.0
 _HELDOUT_SEED = 12345
 
 
+def heldout_dataset(policy, estimator, lead_s: float) -> dict:
+    """The held-out rollouts every estimator's MSE is reported on (`collect_dataset` with
+    _HELDOUT_ENVS robots x _HELDOUT_SECONDS, seed _HELDOUT_SEED, `estimator` feeding the
+    oscillators at rho = 1, the target `lead_s` after each reading)."""
+    return collect_dataset(policy, n_envs=_HELDOUT_ENVS, seconds=_HELDOUT_SECONDS, seed=_HELDOUT_SEED,
+                           history_steps=estimator.history_steps,
+                           contact_threshold_n=estimator.contact_threshold_n, estimator=estimator,
+                           target_lead_s=lead_s)
+
+
 class GrfCurriculumCallback(BaseCallback):
     """Trains the GRF estimator on each rollout and raises rho = iteration / N (paper eq. 8).
 
@@ -342,10 +352,7 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
         sidecar["estimator_config"] = config_to_dict(estimator_cfg)
         sidecar["rho_iterations"] = curriculum.n_iterations
         sidecar["curriculum"] = curriculum.history
-        heldout = collect_dataset(policy, n_envs=_HELDOUT_ENVS, seconds=_HELDOUT_SECONDS,
-                                  seed=_HELDOUT_SEED, history_steps=estimator.history_steps,
-                                  contact_threshold_n=estimator.contact_threshold_n,
-                                  target_lead_s=estimator.config.target_lead_s)
+        heldout = heldout_dataset(policy, estimator, estimator.config.target_lead_s)
         sidecar["estimator_heldout_mse"] = estimator.mse(heldout["inputs"], heldout["targets"])
         sidecar["estimator_heldout_mse_same_reading"] = estimator.mse(heldout["inputs"], heldout["targets_now"])
         sidecar["estimator_heldout"] = {"n_envs": _HELDOUT_ENVS, "seconds": _HELDOUT_SECONDS,
@@ -400,9 +407,7 @@ def refit_estimator(policy, refit: EstimatorRefit):
     cfg = dataclasses.replace(old.config, target_lead_s=refit.lead_s, epochs=refit.epochs, seed=refit.seed)
     est = GrfEstimator(cfg)
     stats = est.fit(data["inputs"], data["targets"])
-    heldout = collect_dataset(policy, n_envs=_HELDOUT_ENVS, seconds=_HELDOUT_SECONDS, seed=_HELDOUT_SEED,
-                              history_steps=old.history_steps, contact_threshold_n=old.contact_threshold_n,
-                              estimator=old, target_lead_s=refit.lead_s)
+    heldout = heldout_dataset(policy, old, refit.lead_s)
     record = {"refit": config_to_dict(refit), "samples": int(len(data["targets"])),
               "fit": stats, "wall_time_s": time.time() - t0,
               "heldout": {"n_envs": _HELDOUT_ENVS, "seconds": _HELDOUT_SECONDS, "seed": _HELDOUT_SEED,
