@@ -332,11 +332,12 @@ val_rows.pivot_table(index="tune type", columns="tracker", values="f_measure", s
 # hornpipes are mostly written in dotted rhythm (the score texture below). It was built after the
 # test results, from the two manifests' metadata and the scores; no choice has been made on it yet
 # (the shipped models' choices predate it), so here it measures how well validation predicts the
-# test. The same trackers as above.
+# test. Trackers: ours offline and online, and librosa's default (the look-back decoder and
+# madmom, 5 and 16 s per minute of audio, are left to the two sets above).
 
 # %%
 mix_tracks = [(i, a, sr, b, "meter-mix validation") for i, a, sr, b in dance_validation_mix(N_MIX_VAL)]
-mix_rows = ev.evaluate(mix_tracks, trackers=val_trackers)
+mix_rows = ev.evaluate(mix_tracks, trackers=[ev.OURS_OFFLINE, ev.OURS_ONLINE, ev.LIBROSA])
 groups = {e["id"]: f"{e['type']} {e['meter']}" + (" dotted" if e.get("dotted") else "")
           for e in mix_manifest()}
 mix_rows["tune group"] = mix_rows["track"].map(groups)
