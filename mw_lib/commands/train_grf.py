@@ -64,6 +64,10 @@ def add_arguments(parser):
     parser.add_argument("--randomization-from", type=Path, default=None, metavar="DIR",
                         help="train in the task randomization of this policy folder's sidecar "
                              "(e.g. results/checkpoints/low_level_sim_rough) instead of --init's")
+    parser.add_argument("--estimator-from", type=Path, default=None, metavar="DIR",
+                        help="for 'predicted': start from this folder's trained GRF estimator "
+                             "(grf_estimator.pt, usually --init's) and hold rho = 1 throughout: a "
+                             "fine-tune after the curriculum; the --estimator-* flags are not used")
     parser.add_argument("--final-eval", action=argparse.BooleanOptionalAction,
                         default=param_default(fine_tune, "final_eval"),
                         help="evaluate frequency tracking at the end, with the policy's G source")
@@ -99,13 +103,21 @@ def run(args) -> dict:
     if rand_from is not None and not (rand_from / "policy.json").is_file():
         raise CheckpointError(f"--randomization-from {rand_from} has no policy.json to take the "
                               "randomization from")
+    est_from = None if args.estimator_from is None else repo_path(args.estimator_from)
+    if est_from is not None:
+        if args.source != "predicted":
+            raise MwError(f"--estimator-from needs --source predicted, got {args.source}")
+        if args.rho_iterations is not None:
+            raise MwError("--estimator-from holds rho = 1; leave --rho-iterations out")
+        if not (est_from / ESTIMATOR_FILE).is_file():
+            raise CheckpointError(f"--estimator-from {est_from} has no {ESTIMATOR_FILE}")
     out = check_out_dir(args.out, args.allow_results, keep=(init,))
     start = time.perf_counter()
     with stdout_to_stderr():
         sidecar = fine_tune(args.source, init, out, ppo_cfg, estimator_cfg,
                             rho_iterations=args.rho_iterations, final_eval=args.final_eval,
                             final_eval_seconds=args.final_eval_seconds, quiet=args.quiet,
-                            randomization_from=rand_from)
+                            randomization_from=rand_from, estimator_from=est_from)
     extra = {"source": args.source, "init": str(init), "ppo_iterations": sidecar["ppo_iterations"]}
     if args.source == "predicted":
         extra.update(estimator=str(out / ESTIMATOR_FILE),

@@ -127,10 +127,13 @@ def randomization_of(folder):
     return _init_task_config(Path(folder))[0].randomization
 
 
-def recipe_of(sidecar: dict) -> PredictedRecipe:
-    """The predicted recipe a shipped sidecar records (`recipe`). The fine-tunes shipped before
+def recipe_of(sidecar: dict):
+    """The predicted recipe a shipped sidecar records (`recipe`; a `PredictedRobustRecipe` when its
+    `recipe_class` says so, else a `PredictedRecipe`). The fine-tunes shipped before
     the recipe existed (3 M steps at 32 x 256 from low_level_sim, rho over 180 iterations) are
     described by their own configs, so that they too can be retrained."""
+    if sidecar.get("recipe_class") == "PredictedRobustRecipe":
+        return PredictedRobustRecipe(**sidecar["recipe"])
     if "recipe" in sidecar:
         fields = dict(sidecar["recipe"])
         if fields.get("estimator_refit") is not None:
@@ -157,6 +160,62 @@ PREDICTED_LEAD_RECIPE = dataclasses.replace(PREDICTED_SLOW_GAIT_RECIPE, estimato
 # slow-gait sim policy it starts from never trained on slopes or bumps.
 PREDICTED_LEAD_ROUGH_RECIPE = dataclasses.replace(PREDICTED_LEAD_RECIPE,
                                                   randomization_from="results/checkpoints/low_level_sim_rough")
+
+@dataclasses.dataclass(frozen=True)
+class PredictedRobustRecipe:
+    """A predicted-G policy whose curriculum is done, fine-tuned at rho = 1 in a harder randomization
+    (issue 18): the lead recipe tracks the frequency best but falls in randomized worlds, and
+    training it in the rough randomization *with* the curriculum fell more; the sim policy's own
+    robustness fine-tune (`low_level_sim_robust`, the wide ranges and slopes of 0-8 deg) took its
+    validation falls from 12 to 0. The estimator starts trained and is fitted on every rollout."""
+
+    init_folder: str = "results/checkpoints/low_level_predicted_lead_s3"
+    """the predicted-G policy (with its grf_estimator.pt) fine-tuned, relative to the repository"""
+    randomization_from: str = "results/checkpoints/low_level_sim_robust"
+    """the policy folder whose task randomization the fine-tune trains in"""
+    total_steps: int = 2_000_000
+    """environment steps (the learning-rate schedule spans them)"""
+    seed: int = 3
+    """seed of the fine-tune (task draws, PPO, torch)"""
+    n_envs: int = 128
+    """robots simulated in parallel"""
+    n_steps: int = 64
+    """steps per robot per rollout (8192 steps per PPO iteration)"""
+
+    def init_dir(self) -> Path:
+        """The initial predicted-G policy folder (absolute)."""
+        from mw_lib import REPO_ROOT
+
+        return REPO_ROOT / self.init_folder
+
+    def randomization(self):
+        """The fine-tune's `DomainRandomization` (that of `randomization_from`)."""
+        from mw_lib import REPO_ROOT
+
+        return randomization_of(REPO_ROOT / self.randomization_from)
+
+    def ppo_config(self, **machine) -> PPOConfig:
+        """The fine-tune's PPO config (`machine`: thread counts, progress bar; not the recipe)."""
+        return dataclasses.replace(FINE_TUNE_PPO, total_steps=self.total_steps, seed=self.seed,
+                                   n_envs=self.n_envs, n_steps=self.n_steps, **machine)
+
+
+# The lead recipe's seed 3 (the best frequency tracking of the predicted candidates) in the sim
+# robust policy's randomization, 2 M steps at rho = 1.
+PREDICTED_ROBUST_RECIPE = PredictedRobustRecipe()
+
+
+def train_robust_recipe(recipe: PredictedRobustRecipe, out_dir, progress_bar: bool = True,
+                        **machine) -> dict:
+    """Runs the fine-tune of a `PredictedRobustRecipe` into out_dir (`machine`: n_threads,
+    torch_threads); ship it with `ship_run`. Returns the run's sidecar."""
+    from mw_lib import REPO_ROOT
+
+    return fine_tune("predicted", recipe.init_dir(), out_dir,
+                     recipe.ppo_config(progress_bar=progress_bar, **machine),
+                     randomization_from=REPO_ROOT / recipe.randomization_from,
+                     estimator_from=recipe.init_dir())
+
 
 # Robots and seconds of the held-out rollouts on which the final estimator's MSE is measured.
 _HELDOUT_ENVS = 16
@@ -185,11 +244,14 @@ class GrfCurriculumCallback(BaseCallback):
     steps the physics, which holds its own copy of the estimator (as a worker process would).
     """
 
-    def __init__(self, estimator: GrfEstimator, task, n_iterations: int, verbose: int = 0):
+    def __init__(self, estimator: GrfEstimator, task, n_iterations: int, verbose: int = 0,
+                 rho_fixed: float | None = None):
         super().__init__(verbose)
         self.estimator = estimator
         self.task = task
         self.n_iterations = int(n_iterations)
+        # A fine-tune after the curriculum (`fine_tune`'s estimator_from) holds rho here instead.
+        self.rho_fixed = None if rho_fixed is None else float(rho_fixed)
         self.iteration = 0
         self.history: list = []
         self._inputs: list = []
@@ -198,6 +260,8 @@ class GrfCurriculumCallback(BaseCallback):
     @property
     def rho(self) -> float:
         """Returns the estimator's weight in the mixture for the current iteration."""
+        if self.rho_fixed is not None:
+            return self.rho_fixed
         return osc.rho_schedule(self.iteration, self.n_iterations)
 
     def send_weights(self) -> None:
@@ -252,7 +316,8 @@ def _init_task_config(init: Path) -> tuple[TaskConfig, dict]:
 
 
 def fine_tune_command(source: str, init, out_dir, ppo_cfg: PPOConfig, estimator_cfg=None,
-                      rho_iterations: int | None = None, randomization_from=None) -> str:
+                      rho_iterations: int | None = None, randomization_from=None,
+                      estimator_from=None) -> str:
     """The `python -m mw_lib train-grf` command that reproduces a fine-tune: every PPO (and
     estimator) field that differs from the command's defaults, paths relative to the repository."""
     from mw_lib.commands._common import command_path, config_flags
@@ -260,8 +325,10 @@ def fine_tune_command(source: str, init, out_dir, ppo_cfg: PPOConfig, estimator_
     parts = ["python -m mw_lib train-grf", f"--source {source}", f"--init {command_path(init)}",
              f"--out {command_path(out_dir)}"]
     parts += config_flags(ppo_cfg, FINE_TUNE_PPO)
-    if estimator_cfg is not None:
+    if estimator_cfg is not None and estimator_from is None:
         parts += config_flags(estimator_cfg, EstimatorConfig(), prefix="estimator-")
+    if estimator_from is not None:
+        parts.append(f"--estimator-from {command_path(estimator_from)}")
     if rho_iterations:
         parts.append(f"--rho-iterations {rho_iterations}")
     if randomization_from is not None:
@@ -272,7 +339,7 @@ def fine_tune_command(source: str, init, out_dir, ppo_cfg: PPOConfig, estimator_
 def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
               estimator_cfg: EstimatorConfig = EstimatorConfig(), rho_iterations: int | None = None,
               final_eval: bool = True, final_eval_seconds: float = 20.0, quiet: bool = False,
-              randomization_from=None) -> dict:
+              randomization_from=None, estimator_from=None) -> dict:
     """Fine-tunes the policy in `init` with G source `source`; returns the sidecar (policy.json).
 
     The task config is the initial policy's, with the G source set and, when `randomization_from`
@@ -280,6 +347,13 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
 
     `rho_iterations` is N in rho = iteration / N (default: the run's number of PPO iterations,
     so rho rises from 0 to (N - 1) / N over the run and the shipped policy runs at rho = 1).
+
+    `estimator_from` (source 'predicted'): a folder with a trained GRF estimator (usually `init`,
+    a predicted-G policy whose curriculum is done). The run then starts from that estimator (its
+    config; `estimator_cfg` is not used) and holds rho = 1 throughout: a fine-tune in the
+    deployment setting, e.g. in a harder randomization after the curriculum, not with it (the
+    lead recipe trained with the rough randomization from the start fell more, docs/protocols.md).
+    The estimator is still fitted on every rollout, as in the curriculum.
     """
     import torch
     from stable_baselines3 import PPO
@@ -297,6 +371,13 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
     for name in ("policy.zip", "vecnormalize.pkl"):
         if not (init / name).exists():
             raise CheckpointError(f"initial policy folder {init} lacks {name}")
+    if estimator_from is not None:
+        if source != "predicted":
+            raise ValueError(f"estimator_from needs source 'predicted', got {source!r}")
+        if rho_iterations is not None:
+            raise ValueError("estimator_from holds rho = 1; rho_iterations must be None")
+        start_estimator = GrfEstimator.load(estimator_from)  # names a missing file clearly
+        estimator_cfg = start_estimator.config
     out_dir.mkdir(parents=True, exist_ok=True)
     commit = git_commit()
     init_cfg, init_sidecar = _init_task_config(init)
@@ -321,8 +402,11 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
     n_iterations = math.ceil(ppo_cfg.total_steps / (ppo_cfg.n_envs * ppo_cfg.n_steps))
     curriculum = None
     if source == "predicted":
-        curriculum = GrfCurriculumCallback(GrfEstimator(estimator_cfg), env.task,
-                                           rho_iterations or n_iterations)
+        if estimator_from is None:
+            curriculum = GrfCurriculumCallback(GrfEstimator(estimator_cfg), env.task,
+                                               rho_iterations or n_iterations)
+        else:
+            curriculum = GrfCurriculumCallback(start_estimator, env.task, n_iterations, rho_fixed=1.0)
         callbacks.append(curriculum)
     start = time.time()
     model.learn(total_timesteps=ppo_cfg.total_steps, callback=CallbackList(callbacks),
@@ -337,12 +421,15 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
                             "env_steps": init_sidecar.get("env_steps")},
         "ppo_iterations": n_iterations,
         "command": fine_tune_command(source, init, out_dir, ppo_cfg, estimator_cfg if source == "predicted"
-                                     else None, rho_iterations, randomization_from),
+                                     else None, rho_iterations, randomization_from, estimator_from),
     }
-    if randomization_from is not None:
-        from mw_lib.commands._common import command_path
+    from mw_lib.commands._common import command_path
 
+    if randomization_from is not None:
         sidecar["randomization_from"] = command_path(randomization_from)
+    if estimator_from is not None:
+        sidecar["estimator_from"] = command_path(estimator_from)
+        sidecar["rho_fixed"] = 1.0
     from mw_lib.policies.low_level import LowLevelPolicy
 
     policy = LowLevelPolicy.from_model(model, venv, task_cfg)
@@ -350,7 +437,7 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
         estimator = curriculum.estimator
         policy.grf_estimator = estimator
         sidecar["estimator_config"] = config_to_dict(estimator_cfg)
-        sidecar["rho_iterations"] = curriculum.n_iterations
+        sidecar["rho_iterations"] = None if curriculum.rho_fixed is not None else curriculum.n_iterations
         sidecar["curriculum"] = curriculum.history
         heldout = heldout_dataset(policy, estimator, estimator.config.target_lead_s)
         sidecar["estimator_heldout_mse"] = estimator.mse(heldout["inputs"], heldout["targets"])
@@ -451,11 +538,13 @@ def refit_into(policy_folder, dest, refit: EstimatorRefit) -> dict:
     return side
 
 
-def ship_run(run_dir, dest, recipe: PredictedRecipe) -> dict:
-    """Copies a finished run of `recipe` (policy, normalizer, estimator, sidecar, and the SB3 log
-    as progress.csv) to `dest` (replacing it) and records the recipe in the sidecar. The run must
-    be the recipe's: the same PPO config (thread counts and progress bar aside), rho schedule
-    and initial policy. Returns the shipped sidecar."""
+def ship_run(run_dir, dest, recipe) -> dict:
+    """Copies a finished run of `recipe` (a `PredictedRecipe` or a `PredictedRobustRecipe`:
+    policy, normalizer, estimator, sidecar, and the SB3 log as progress.csv) to `dest`
+    (replacing it) and records the recipe and its class in the sidecar. The run must be the
+    recipe's: the same PPO config (thread counts and progress bar aside), rho schedule (or rho
+    held at 1 from the initial estimator), initial policy and randomization. Returns the shipped
+    sidecar."""
     import shutil
 
     from mw_lib.policies.grf_estimator import ESTIMATOR_FILE, ESTIMATOR_SIDECAR
@@ -466,7 +555,17 @@ def ship_run(run_dir, dest, recipe: PredictedRecipe) -> dict:
     machine = {k: side["ppo_config"][k] for k in ("n_threads", "torch_threads", "progress_bar")}
     want = config_to_dict(recipe.ppo_config(**machine))
     init_name = Path(side["fine_tuned_from"]["folder"]).name
-    problems = [name for name, ok in (
+    if isinstance(recipe, PredictedRobustRecipe):
+        checks = (("PPO config", side["ppo_config"] == want),
+                  ("G source", side.get("grf_source") == "predicted"),
+                  ("initial policy", init_name == recipe.init_dir().name),
+                  ("initial estimator", Path(side.get("estimator_from") or "").name == recipe.init_dir().name),
+                  ("rho", side.get("rho_fixed") == 1.0),
+                  ("task randomization", side["task_config"]["randomization"]
+                   == json.loads(json.dumps(config_to_dict(recipe.randomization())))))
+    else:
+        checks = None
+    problems = [name for name, ok in checks or (
         ("PPO config", side["ppo_config"] == want),
         ("rho schedule", side.get("rho_iterations") == recipe.rho_iterations),
         ("G source", side.get("grf_source") == "predicted"),
@@ -480,6 +579,7 @@ def ship_run(run_dir, dest, recipe: PredictedRecipe) -> dict:
         ("task randomization", recipe.randomization_from is None
          or side["task_config"]["randomization"]
          == json.loads(json.dumps(config_to_dict(recipe.randomization()))))) if not ok]
+    kind = type(recipe).__name__
     if problems:
         raise ValueError(f"{run_dir} was not trained with this recipe: its {', '.join(problems)} differ")
     if dest.exists():
@@ -490,7 +590,9 @@ def ship_run(run_dir, dest, recipe: PredictedRecipe) -> dict:
     if (run_dir / "curriculum_estimator").exists():  # a refit run keeps the curriculum's estimator
         shutil.copytree(run_dir / "curriculum_estimator", dest / "curriculum_estimator")
     side["recipe"] = config_to_dict(recipe)
-    side["command"] = side["command"].split("  #")[0] + "  # mw_lib.training.grf.PredictedRecipe: train_recipe, then ship_run"
+    side["recipe_class"] = kind
+    train = "train_robust_recipe" if kind == "PredictedRobustRecipe" else "train_recipe"
+    side["command"] = side["command"].split("  #")[0] + f"  # mw_lib.training.grf.{kind}: {train}, then ship_run"
     (dest / "policy.json").write_text(json.dumps(side, indent=2, default=float))
     return side
 
