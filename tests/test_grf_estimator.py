@@ -364,3 +364,44 @@ def test_fine_tune_trains_in_the_randomization_of_the_folder_it_is_given(tmp_pat
     assert "--randomization-from results/checkpoints/low_level_sim_rough" in side["command"]
     with pytest.raises(CheckpointError, match="no policy sidecar"):
         randomization_of(tmp_path / "nowhere")
+
+
+def test_a_fine_tune_after_the_curriculum_starts_from_the_trained_estimator_and_holds_rho_at_1(tmp_path):
+    """`estimator_from`: rho is 1 on every rollout, the estimator is the initial policy's (its
+    config, and a first-rollout error far below an untrained one's), and the sidecar and its
+    command say so; ship_run takes the run under its `PredictedRobustRecipe` only."""
+    import json
+
+    from mw_lib.training.grf import (PredictedRobustRecipe, recipe_of, ship_run, train_robust_recipe)
+
+    recipe = PredictedRobustRecipe(total_steps=32, n_envs=2, n_steps=8)
+    side = train_robust_recipe(recipe, tmp_path / "run", progress_bar=False, final_eval=False)
+    init_est = json.loads((recipe.init_dir() / "grf_estimator.json").read_text())["config"]
+    assert [(h["rho"], h["rho_next"]) for h in side["curriculum"]] == [(1.0, 1.0), (1.0, 1.0)]
+    assert side["rho_fixed"] == 1.0 and side["rho_iterations"] is None
+    assert side["estimator_config"] == init_est and init_est["target_lead_s"] == 0.005
+    assert side["curriculum"][0]["mse_before"] < 0.02  # an untrained estimator starts near 0.08
+    assert side["estimator_from"] == recipe.init_folder
+    assert f"--estimator-from {recipe.init_folder}" in side["command"]
+    assert "--estimator-target-lead-s" not in side["command"]  # the flags the run did not use
+    assert side["task_config"]["randomization"]["slope_range_deg"] == [0.0, 8.0]
+    shipped = ship_run(tmp_path / "run", tmp_path / "shipped", recipe)
+    assert shipped["recipe_class"] == "PredictedRobustRecipe"
+    assert recipe_of(json.loads((tmp_path / "shipped" / "policy.json").read_text())) == recipe
+    with pytest.raises(ValueError, match="task randomization"):
+        ship_run(tmp_path / "run", tmp_path / "x", dataclasses.replace(
+            recipe, randomization_from="results/checkpoints/low_level_sim_rough"))
+    with pytest.raises(ValueError, match="PPO config"):
+        ship_run(tmp_path / "run", tmp_path / "y", dataclasses.replace(recipe, seed=4))
+
+
+def test_a_fine_tune_from_an_estimator_refuses_what_it_cannot_do(tmp_path):
+    from mw_lib.training.grf import FINE_TUNE_PPO, PREDICTED_ROBUST_RECIPE, fine_tune
+
+    init = PREDICTED_ROBUST_RECIPE.init_dir()
+    with pytest.raises(ValueError, match="needs source 'predicted'"):
+        fine_tune("constant", init, tmp_path / "a", FINE_TUNE_PPO, estimator_from=init)
+    with pytest.raises(ValueError, match="rho_iterations must be None"):
+        fine_tune("predicted", init, tmp_path / "b", FINE_TUNE_PPO, estimator_from=init, rho_iterations=5)
+    with pytest.raises(CheckpointError, match="lacks grf_estimator"):
+        fine_tune("predicted", init, tmp_path / "c", FINE_TUNE_PPO, estimator_from=tmp_path)

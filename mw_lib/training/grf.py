@@ -206,15 +206,15 @@ PREDICTED_ROBUST_RECIPE = PredictedRobustRecipe()
 
 
 def train_robust_recipe(recipe: PredictedRobustRecipe, out_dir, progress_bar: bool = True,
-                        **machine) -> dict:
+                        final_eval: bool = True, **machine) -> dict:
     """Runs the fine-tune of a `PredictedRobustRecipe` into out_dir (`machine`: n_threads,
     torch_threads); ship it with `ship_run`. Returns the run's sidecar."""
     from mw_lib import REPO_ROOT
 
     return fine_tune("predicted", recipe.init_dir(), out_dir,
-                     recipe.ppo_config(progress_bar=progress_bar, **machine),
+                     recipe.ppo_config(progress_bar=progress_bar, **machine), final_eval=final_eval,
                      randomization_from=REPO_ROOT / recipe.randomization_from,
-                     estimator_from=recipe.init_dir())
+                     estimator_from=recipe.init_dir(), quiet=not progress_bar)
 
 
 # Robots and seconds of the held-out rollouts on which the final estimator's MSE is measured.
