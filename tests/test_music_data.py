@@ -202,6 +202,58 @@ def test_meter_mix_examples_are_a_validation_set_of_their_own(tmp_path, monkeypa
     assert ex["set"] == beatdata.MIX_VALIDATION_SET != beatdata.DANCE_VALIDATION_SET
     assert ex["id"] == entry["id"] and np.array_equal(ex["beats"], entry["beat_times"])
     assert ex["mel"].shape[0] == pytest.approx(entry["seconds"] * FPS, abs=2)
-    assert (tmp_path / "audio" / f"{entry['id']}.wav").exists()
+    assert (tmp_path / "audio" / f"{entry['id']}_r{realmusic.RENDER_VERSION}.wav").exists()
     again, = beatdata.dance_validation_examples(1, progress=False, mix=True)  # from the cache
     assert np.array_equal(again["mel"], ex["mel"])
+
+
+@pytest.mark.parametrize("bars,bar_ql,beat_ql,loop_ql,end_ql,beats,downbeats", [
+    # 2/4 with a pickup of an eighth; a repeat's last bar (1.5) and the next pass's pickup (0.5)
+    # make one bar: the pulse runs on unbroken.
+    ([(0, .5), (.5, 2), (2.5, 2), (4.5, 1.5), (6, .5), (6.5, 2)], 2, 1, 100, 8.5,
+     [.5, 1.5, 2.5, 3.5, 4.5, 5.5, 6.5, 7.5], [.5, 2.5, 4.5, 6.5]),
+    # 2/2 (a beat is a half note) with a bar a quarter short: the next bar starts the new pulse.
+    ([(0, 4), (4, 3), (7, 4)], 4, 2, 100, 11, [0, 2, 4, 6, 7, 9], [0, 4, 7]),
+    # A quarter-long pickup played again after a full first ending: no beat of its own.
+    ([(0, 4), (4, 1), (5, 4)], 4, 2, 100, 9, [0, 2, 5, 7], [0, 5]),
+    # A bar looped every 4 quarters: the loop's padding continues the bar's pulse.
+    ([(0, 2)], 2, 1, 4, 6, [0, 1, 2, 3, 4, 5], [0, 2, 4]),
+    # A 7/8-long first bar in 4/4 is a pickup, counted back from its end.
+    ([(0, 3.5), (3.5, 4)], 4, 1, 100, 7.5, [.5, 1.5, 2.5, 3.5, 4.5, 5.5, 6.5], [3.5]),
+])
+def test_bar_beat_grid_follows_the_bars_as_played(bars, bar_ql, beat_ql, loop_ql, end_ql, beats, downbeats):
+    from mw_lib.music.realmusic import bar_beat_grid
+
+    got, down = bar_beat_grid(bars, bar_ql, beat_ql, loop_ql, end_ql)
+    assert np.allclose(got, beats) and np.allclose(got[down], downbeats)
+
+
+def test_quarter_phase_counts_from_the_latest_beat():
+    from mw_lib.music.realmusic import quarter_phase
+
+    assert np.allclose(quarter_phase([0.5, 2.5, 5.5, 6.0, 7.25], [0, 2, 5]), [0.5, 0.5, 0.5, 0.0, 0.25])
+
+
+def test_labels_follow_a_transcription_that_loses_a_sixteenth():
+    """Ryan's Mammoth's Mason's Cap Reel (2/4) loses a sixteenth where music21 expands its repeat:
+    on one grid from the first bar, 16 % of the labelled beats had no note (and 60 % were more than
+    70 ms off the beats read bar by bar); read bar by bar, every labelled beat starts a note."""
+    from mw_lib.music import realmusic as rm
+
+    spec = {"id": "t", "file": "MasonsCapReel.abc", "tempo_bpm": 172.3, "swing": 0.0, "program": 0}
+    notes, beat_ql, _, tune_ql, _, bar_ql, bars = rm._score_events_and_bars(spec)
+    assert any(abs(length - bar_ql) > 1e-6 for _, length in bars[1:])
+    spq = 60.0 / (spec["tempo_bpm"] * beat_ql)
+    beats_ql = rm.score_beat_times(spec, 30.0) / spq
+    loop = np.ceil(tune_ql / beat_ql) * beat_ql
+    onsets = np.concatenate([np.array([n[0] for n in notes]) + k * loop for k in range(3)])
+    assert np.min(np.abs(beats_ql[:, None] - onsets[None]), axis=1).max() < 1e-6
+
+
+def test_cached_labels_of_an_older_renderer_are_refused(tmp_path):
+    from mw_lib.errors import AudioError
+    from mw_lib.music import realmusic as rm
+
+    entry = {**rm.manifest()[0], "render_version": 1}
+    with pytest.raises(AudioError, match="relabel_manifest"):
+        rm._load_entries([entry], tmp_path)

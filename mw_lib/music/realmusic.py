@@ -64,6 +64,10 @@ MIX_CACHE_DIR = DATA_DIR / "generated" / "dance_validation_mix"
 MIX_SEED = 2026
 SR = 22050
 EXCERPT_S = 30.0
+# What `render_tune` makes of a spec: 1, beats on one grid from the first full bar and swing and
+# dotting counted from it; 2, both follow the bars as played (`bar_beat_grid`). The audio cache's
+# file names carry it, so that audio rendered by an earlier version is never read as this one's.
+RENDER_VERSION = 2
 N_EXCERPTS = 24
 SEED = 2024
 # Tune types, their tempo ranges (beats per minute of the meter's beat) and swing.
@@ -148,7 +152,12 @@ def _parse_tune(spec: dict):
 
 def _score_events(spec: dict):
     """(notes [(offset_ql, dur_ql, [midi])], beat_ql, downbeat_ql, tune_ql, meter, bar_ql) of a
-    tune."""
+    tune (`_score_events_and_bars` adds its bars)."""
+    return _score_events_and_bars(spec)[:6]
+
+
+def _score_events_and_bars(spec: dict):
+    """`_score_events` plus the bars as music21 reads them: [(offset_ql, length_ql)]."""
     file = spec["file"]
     score = _parse_tune(spec)
     try:
@@ -168,23 +177,107 @@ def _score_events(spec: dict):
     bar_ql = float(ts.barDuration.quarterLength)
     part = score.parts[0] if score.parts else score
     downbeat = 0.0
-    for m in part.getElementsByClass("Measure"):
-        if abs(float(m.duration.quarterLength) - bar_ql) < 1e-6:
-            downbeat = float(m.offset)
+    bars = [(float(m.offset), float(m.duration.quarterLength)) for m in part.getElementsByClass("Measure")]
+    for offset, length in bars:
+        if abs(length - bar_ql) < 1e-6:
+            downbeat = offset
             break
-    return notes, beat_ql, downbeat, float(score.highestTime), ts.ratioString, bar_ql
+    return notes, beat_ql, downbeat, float(score.highestTime), ts.ratioString, bar_ql, bars
 
 
-def dot_eighth_pairs(notes, downbeat_ql: float = 0.0):
+def bar_beat_grid(bars, bar_ql: float, beat_ql: float, loop_ql: float, end_ql: float):
+    """The beats of a tune looped every `loop_ql` quarter notes up to `end_ql`, read from its bars
+    as rendered (`bars`: [(offset_ql, length_ql)] of one pass): (beats_ql, is_downbeat).
+
+    Why not one grid from the first downbeat: some transcriptions have bars a note short or long
+    (Ryan's Mammoth's Mason's Cap loses a sixteenth where its repeat is expanded, the Novelty
+    Lancashire Clog has a 3/4 bar in 2/2), and the audio plays them so: after such a bar the music's
+    pulse is shifted, and one grid would put every later label off the beat. Rules: a short bar
+    followed by one that completes it (a repeat's last bar and the pickup of the next pass) is
+    one bar; a short first bar, or a short bar after another short one, is a pickup (its beats
+    counted back from its end), and so is a short bar of at most half a bar before a full one (a
+    pickup that a repeat's expansion plays again after a first ending that already holds it, as in
+    O'Neill's 1220); any other short or long bar starts on its bar line. Beats in
+    a gap of more than 1.5 beats between bars (a loop's padding) continue the previous bar's pulse,
+    and the grid is extended back to 0 from the first beat."""
+    eps = 1e-6
+    anchors = []  # (position, is_downbeat)
+    one_pass = []
+    i = 0
+    while i < len(bars):
+        offset, length = bars[i]
+        short = length < bar_ql - eps
+        if short and i + 1 < len(bars) and abs(length + bars[i + 1][1] - bar_ql) < eps:
+            length, step = bar_ql, 2
+        else:
+            step = 1
+        next_full = i + 1 < len(bars) and abs(bars[i + 1][1] - bar_ql) < eps
+        pickup = short and step == 1 and (i == 0 or bars[i - 1][1] < bar_ql - eps
+                                          or (length <= bar_ql / 2 + eps and next_full))
+        if pickup:
+            k = np.arange(int(np.floor(length / beat_ql + eps)), 0, -1)
+            one_pass += [(offset + length - beat_ql * j, False) for j in k]
+        else:
+            n = int(np.ceil(length / beat_ql - eps))
+            one_pass += [(offset + beat_ql * j, j == 0) for j in range(n)]
+        i += step
+    if not one_pass:  # a score music21 read without bars: one grid from its start
+        one_pass = [(beat_ql * j, j % max(int(round(bar_ql / beat_ql)), 1) == 0)
+                    for j in range(max(int(np.ceil(loop_ql / beat_ql - eps)), 1))]
+    shift = 0.0
+    while shift < end_ql:
+        anchors += [(p + shift, d) for p, d in one_pass]
+        shift += loop_ql
+    per_bar = max(int(round(bar_ql / beat_ql)), 1)
+    beats, down, since = [], [], 0
+    first = anchors[0][0]
+    back = first - beat_ql * np.arange(int(np.floor(first / beat_ql + eps)), 0, -1)
+    for p in back:
+        beats.append(float(p)); down.append(False)
+    for j, (p, d) in enumerate(anchors):
+        beats.append(p); down.append(d)
+        since = 0 if d else since + 1
+        nxt = anchors[j + 1][0] if j + 1 < len(anchors) else end_ql + beat_ql
+        q = p + beat_ql
+        while nxt - p > 1.5 * beat_ql and q < nxt - 0.5 * beat_ql:
+            since += 1
+            beats.append(q); down.append(since % per_bar == 0)
+            q += beat_ql
+    beats, down = np.asarray(beats), np.asarray(down)
+    keep = (beats >= -eps) & (beats < end_ql)
+    return np.maximum(beats[keep], 0.0), down[keep]
+
+
+def quarter_phase(offsets_ql, beats_ql) -> np.ndarray:
+    """Where each onset sits in its quarter note (0 <= phase < 1), counted from the latest beat
+    of `beats_ql` at or before it (the first beat for onsets before it): the pulse of the bars as
+    played (`bar_beat_grid`), so that swing and dotting follow the music after a short bar."""
+    o = np.asarray(offsets_ql, float)
+    b = np.sort(np.asarray(beats_ql, float))
+    idx = np.clip(np.searchsorted(b, o + 1e-6, side="right") - 1, 0, len(b) - 1)
+    phase = np.mod(o - b[idx] + 1e-6, 1.0) - 1e-6
+    return np.where(phase < 0, 0.0, phase)
+
+
+def one_pass_beats(bars, bar_ql: float, beat_ql: float, tune_ql: float) -> np.ndarray:
+    """The beats (ql) of one pass of a tune (`bar_beat_grid` without looping)."""
+    return bar_beat_grid(bars, bar_ql, beat_ql, tune_ql + 4 * bar_ql, tune_ql)[0]
+
+
+def dot_eighth_pairs(notes, downbeat_ql: float = 0.0, beats_ql=None):
     """Plays pairs of even eighths dotted: an eighth on a quarter note followed by an eighth on its
     off-beat become a dotted eighth and a sixteenth (onsets 0 and 0.75 of the quarter), as
     hornpipes and clogs are played. `notes`: [(offset_ql, dur_ql, pitches)] sorted by onset;
-    other notes are unchanged."""
+    other notes are unchanged. Quarters are counted from `downbeat_ql`, or, when `beats_ql` is
+    given, from the beats of the bars as played (`quarter_phase`)."""
     out = [list(n) for n in notes]
+    offsets = [n[0] for n in notes]
+    phase = (np.mod(np.asarray(offsets, float) - downbeat_ql, 1.0) if beats_ql is None
+             else quarter_phase(offsets, beats_ql))
     for i in range(len(out) - 1):
         o, d, _ = out[i]
         o2, d2, _ = out[i + 1]
-        on_quarter = abs(((o - downbeat_ql) + 1e-6) % 1.0) < 2e-6
+        on_quarter = min(phase[i], 1.0 - phase[i]) < 2e-6
         if on_quarter and abs(d - 0.5) < 1e-6 and abs(o2 - o - 0.5) < 1e-6 and abs(d2 - 0.5) < 1e-6:
             out[i][1], out[i + 1][0], out[i + 1][1] = 0.75, o + 0.75, 0.25
     return [tuple(n) for n in out]
@@ -197,9 +290,12 @@ def render_tune(spec: dict, seconds: float = EXCERPT_S) -> dict:
     'beat_ql'}. The soundfont is `spec['soundfont']` when given, else the test set's (FluidR3_GM)."""
     from music21 import instrument, note, chord, stream, tempo as m21tempo
 
-    notes, beat_ql, downbeat, tune_ql, meter, bar_ql = _score_events(spec)
+    notes, beat_ql, downbeat, tune_ql, meter, bar_ql, bars = _score_events_and_bars(spec)
+    # Swing and dotting follow the pulse of the bars as played (after a short bar too).
+    pass_beats = one_pass_beats(bars, bar_ql, beat_ql, tune_ql)
     if spec.get("dotted"):
-        notes = dot_eighth_pairs(notes, downbeat)
+        notes = dot_eighth_pairs(notes, beats_ql=pass_beats)
+    swung = np.abs(quarter_phase([n[0] for n in notes], pass_beats) - 0.5) < 1e-6
     quarter_bpm = spec["tempo_bpm"] * beat_ql
     ql_needed = seconds * quarter_bpm / 60.0 + 4 * beat_ql
     loop_ql = np.ceil(tune_ql / beat_ql) * beat_ql
@@ -210,9 +306,9 @@ def render_tune(spec: dict, seconds: float = EXCERPT_S) -> dict:
     part.insert(0, m21tempo.MetronomeMark(number=quarter_bpm))
     shift = 0.0
     while shift < ql_needed:
-        for off, dur, pitches in notes:
+        for (off, dur, pitches), swing_it in zip(notes, swung):
             o = off + shift
-            if spec["swing"] and abs(((o - downbeat) % 1.0) - 0.5) < 1e-6:  # swung off-beat eighths
+            if spec["swing"] and swing_it:  # swung off-beat eighths
                 o += spec["swing"]
             el = note.Note(pitches[0]) if len(pitches) == 1 else chord.Chord(pitches)
             el.quarterLength = max(min(dur, 4.0), 0.125)
@@ -234,25 +330,57 @@ def render_tune(spec: dict, seconds: float = EXCERPT_S) -> dict:
         audio, sr = load_audio(wav)
     audio = audio[: int(seconds * sr)]
     audio = 0.9 * audio / max(float(np.max(np.abs(audio))), 1e-9)
-    # Beats from the score: every beat_ql from the (pickup-corrected) downbeat, looped.
-    beat_s = 60.0 / spec["tempo_bpm"]
-    first = downbeat * 60.0 / quarter_bpm
-    k0 = int(np.ceil(-first / beat_s))
-    k = np.arange(k0, k0 + int(seconds / beat_s) + 2)
-    beats = first + beat_s * k
-    keep = (beats >= 0) & (beats < seconds)
-    per_bar = max(int(round(bar_ql / beat_ql)), 1)
-    return {"audio": audio, "sr": sr, "beats": beats[keep],
-            "downbeats": beats[keep & (k % per_bar == 0)], "meter": meter, "beat_ql": beat_ql}
+    beats, downbeats = _beat_times(bars, bar_ql, beat_ql, tune_ql, spec["tempo_bpm"], seconds)
+    return {"audio": audio, "sr": sr, "beats": beats, "downbeats": downbeats, "meter": meter,
+            "beat_ql": beat_ql}
+
+
+def _beat_times(bars, bar_ql, beat_ql, tune_ql, tempo_bpm, seconds):
+    """(beats, downbeats) in s of a tune rendered by `render_tune`: from the score's bars as
+    played (`bar_beat_grid`), looped as `render_tune` loops the notes."""
+    quarter_bpm = tempo_bpm * beat_ql
+    loop_ql = np.ceil(tune_ql / beat_ql) * beat_ql
+    beats_ql, is_down = bar_beat_grid(bars, bar_ql, beat_ql, loop_ql, seconds * quarter_bpm / 60.0)
+    beats = beats_ql * 60.0 / quarter_bpm
+    return beats, beats[is_down]
+
+
+def score_beat_times(spec: dict, seconds: float = EXCERPT_S) -> np.ndarray:
+    """The beats (s) `render_tune` labels a spec with, read from the score alone (no rendering)."""
+    _, beat_ql, _, tune_ql, _, bar_ql, bars = _score_events_and_bars(spec)
+    return _beat_times(bars, bar_ql, beat_ql, tune_ql, spec["tempo_bpm"], seconds)[0]
+
+
+def relabel_manifest(path) -> dict:
+    """Rewrites the beat labels of a committed manifest (`MANIFEST_PATH`, `VALIDATION_MANIFEST_PATH`,
+    `MIX_MANIFEST_PATH`) from the scores with the current `render_tune` (audio is not rendered;
+    each entry gets the `render_version` its audio is cached under). Returns {id: (old beats,
+    new beats)} of the entries whose labels changed."""
+    path = Path(path)
+    doc = json.loads(path.read_text())
+    changed = {}
+    for e in doc["excerpts"]:
+        new = np.round(score_beat_times(e, e["seconds"]), 6).tolist()
+        if new != e["beat_times"]:
+            changed[e["id"]] = (e["beat_times"], new)
+        e["beat_times"] = new
+        e["render_version"] = RENDER_VERSION
+    path.write_text(json.dumps(doc, indent=1))
+    return changed
+
+
+def _wav_path(cache_dir: Path, excerpt_id: str) -> Path:
+    return cache_dir / f"{excerpt_id}_r{RENDER_VERSION}.wav"
 
 
 def build_excerpt(spec: dict, seconds: float = EXCERPT_S, cache_dir: Path = CACHE_DIR) -> dict:
-    """Renders one tune to cache_dir/<id>.wav; returns its manifest entry with the beats."""
+    """Renders one tune to cache_dir/<id>_r<RENDER_VERSION>.wav; returns its manifest entry with
+    the beats."""
     r = render_tune(spec, seconds)
     cache_dir.mkdir(parents=True, exist_ok=True)
-    sf.write(cache_dir / f"{spec['id']}.wav", r["audio"], r["sr"], subtype="PCM_16")
+    sf.write(_wav_path(cache_dir, spec["id"]), r["audio"], r["sr"], subtype="PCM_16")
     return {**spec, "meter": r["meter"], "beat_ql": r["beat_ql"], "seconds": seconds, "sr": r["sr"],
-            "beat_times": np.round(r["beats"], 6).tolist()}
+            "beat_times": np.round(r["beats"], 6).tolist(), "render_version": RENDER_VERSION}
 
 
 def build_manifest(n: int = N_EXCERPTS, seed: int = SEED) -> list[dict]:
@@ -280,7 +408,10 @@ def manifest() -> list[dict]:
 def _load_entries(entries, cache_dir: Path):
     out = []
     for e in entries:
-        path = cache_dir / f"{e['id']}.wav"
+        if e.get("render_version", 1) != RENDER_VERSION:
+            raise AudioError(f"{e['id']}: its labels are render_version {e.get('render_version', 1)}, "
+                             f"this generator is {RENDER_VERSION} (relabel_manifest)")
+        path = _wav_path(cache_dir, e["id"])
         if not path.exists():
             reason = fluidsynth_available()
             if reason:
@@ -501,9 +632,9 @@ def score_texture(entries, set_name: str):
 
     rows = []
     for e in entries:
-        notes, beat_ql, downbeat, tune_ql, meter, _ = _score_events(e)
+        notes, beat_ql, downbeat, tune_ql, meter, bar_ql, bars = _score_events_and_bars(e)
         if e.get("dotted"):  # the texture as played
-            notes = dot_eighth_pairs(notes, downbeat)
+            notes = dot_eighth_pairs(notes, beats_ql=one_pass_beats(bars, bar_ql, beat_ql, tune_ql))
         shares = onset_shares([o for o, _, _ in notes], downbeat)
         rows.append({"set": set_name, "id": e["id"], "type": e["type"], "meter": meter,
                      "notes_per_beat": len(notes) / (tune_ql / beat_ql), **shares,
