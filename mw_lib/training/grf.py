@@ -181,6 +181,10 @@ class PredictedRobustRecipe:
     """robots simulated in parallel"""
     n_steps: int = 64
     """steps per robot per rollout (8192 steps per PPO iteration)"""
+    learning_rate: float = FINE_TUNE_PPO.learning_rate
+    """initial learning rate (Adam; linear schedule)"""
+    learning_rate_final: float = FINE_TUNE_PPO.learning_rate_final
+    """learning rate at the end"""
 
     def init_dir(self) -> Path:
         """The initial predicted-G policy folder (absolute)."""
@@ -197,12 +201,18 @@ class PredictedRobustRecipe:
     def ppo_config(self, **machine) -> PPOConfig:
         """The fine-tune's PPO config (`machine`: thread counts, progress bar; not the recipe)."""
         return dataclasses.replace(FINE_TUNE_PPO, total_steps=self.total_steps, seed=self.seed,
-                                   n_envs=self.n_envs, n_steps=self.n_steps, **machine)
+                                   n_envs=self.n_envs, n_steps=self.n_steps,
+                                   learning_rate=self.learning_rate,
+                                   learning_rate_final=self.learning_rate_final, **machine)
 
 
 # The lead recipe's seed 3 (the best frequency tracking of the predicted candidates) in the sim
 # robust policy's randomization, 2 M steps at rho = 1.
 PREDICTED_ROBUST_RECIPE = PredictedRobustRecipe()
+# The same, gentler: a third of the learning rate for half the steps (the first lost the lead
+# recipe's frequency tracking at the validation frequencies while it cut the falls from 11 to 7).
+PREDICTED_ROBUST_GENTLE_RECIPE = PredictedRobustRecipe(total_steps=1_000_000, learning_rate=3e-5,
+                                                       learning_rate_final=1e-5)
 
 
 def train_robust_recipe(recipe: PredictedRobustRecipe, out_dir, progress_bar: bool = True,
