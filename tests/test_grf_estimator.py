@@ -393,6 +393,8 @@ def test_a_fine_tune_after_the_curriculum_starts_from_the_trained_estimator_and_
             recipe, randomization_from="results/checkpoints/low_level_sim_rough"))
     with pytest.raises(ValueError, match="PPO config"):
         ship_run(tmp_path / "run", tmp_path / "y", dataclasses.replace(recipe, seed=4))
+    with pytest.raises(ValueError, match="PPO config"):  # the gentler recipe's learning rates
+        ship_run(tmp_path / "run", tmp_path / "z", dataclasses.replace(recipe, learning_rate=3e-5))
 
 
 def test_a_fine_tune_from_an_estimator_refuses_what_it_cannot_do(tmp_path):
