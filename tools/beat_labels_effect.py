@@ -59,8 +59,7 @@ def label_evidence(changed: set[str]) -> pd.DataFrame:
         o = np.array([n[0] for n in notes])
         d = np.array([n[1] for n in notes])
         v1 = np.mod(o - down, beat_ql) / beat_ql  # version 1: one grid from the first full bar
-        last = beats[np.clip(np.searchsorted(beats, o + 1e-6, side="right") - 1, 0, len(beats) - 1)]
-        v2 = np.mod(o - last, beat_ql) / beat_ql  # version 2: from the latest beat read bar by bar
+        v2 = rm.quarter_phase(o, beats, period_ql=beat_ql) / beat_ql  # version 2: read bar by bar
         moved = np.abs(v1 - v2) > 1e-6
         long = moved & (d > np.median(d) + 1e-6)
         on = lambda ph: float(np.mean((ph[long] < 1e-3) | (ph[long] > 1 - 1e-3))) if long.any() else float("nan")

@@ -632,8 +632,7 @@ def example_features(recipe: dict, melodies: dict, cache_dir: Path = CACHE_DIR) 
     if recipe.get("kind") == "dance":  # its audio and labels are realmusic.render_tune's
         from mw_lib.music.realmusic import RENDER_VERSION
 
-        if RENDER_VERSION != 1:  # keys of examples rendered by version 1 stay as they were
-            keyed["render"] = RENDER_VERSION
+        keyed["render"] = RENDER_VERSION
     key = hashlib.sha256(json.dumps(keyed, sort_keys=True).encode()).hexdigest()[:16]
     path = cache_dir / f"{recipe['id']}_{key}.npz"
     if recipe.get("kind") == "dance":

@@ -201,8 +201,8 @@ def bar_beat_grid(bars, bar_ql: float, beat_ql: float, loop_ql: float, end_ql: f
     a gap of more than 1.5 beats between bars (a loop's padding) continue the previous bar's pulse,
     and the grid is extended back to 0 from the first beat."""
     eps = 1e-6
-    anchors = []  # (position, is_downbeat)
-    one_pass = []
+    per_bar = max(int(round(bar_ql / beat_ql)), 1)
+    one_pass = []  # (position, is_downbeat) of one pass
     i = 0
     while i < len(bars):
         offset, length = bars[i]
@@ -222,13 +222,12 @@ def bar_beat_grid(bars, bar_ql: float, beat_ql: float, loop_ql: float, end_ql: f
             one_pass += [(offset + beat_ql * j, j == 0) for j in range(n)]
         i += step
     if not one_pass:  # a score music21 read without bars: one grid from its start
-        one_pass = [(beat_ql * j, j % max(int(round(bar_ql / beat_ql)), 1) == 0)
+        one_pass = [(beat_ql * j, j % per_bar == 0)
                     for j in range(max(int(np.ceil(loop_ql / beat_ql - eps)), 1))]
-    shift = 0.0
+    anchors, shift = [], 0.0
     while shift < end_ql:
         anchors += [(p + shift, d) for p, d in one_pass]
         shift += loop_ql
-    per_bar = max(int(round(bar_ql / beat_ql)), 1)
     beats, down, since = [], [], 0
     first = anchors[0][0]
     back = first - beat_ql * np.arange(int(np.floor(first / beat_ql + eps)), 0, -1)
@@ -248,14 +247,15 @@ def bar_beat_grid(bars, bar_ql: float, beat_ql: float, loop_ql: float, end_ql: f
     return np.maximum(beats[keep], 0.0), down[keep]
 
 
-def quarter_phase(offsets_ql, beats_ql) -> np.ndarray:
-    """Where each onset sits in its quarter note (0 <= phase < 1), counted from the latest beat
-    of `beats_ql` at or before it (the first beat for onsets before it): the pulse of the bars as
-    played (`bar_beat_grid`), so that swing and dotting follow the music after a short bar."""
+def quarter_phase(offsets_ql, beats_ql, period_ql: float = 1.0) -> np.ndarray:
+    """Where each onset sits in its quarter note (0 <= phase < 1; in quarter notes within a span
+    of `period_ql` when given, e.g. the beat), counted from the latest beat of `beats_ql` at or
+    before it (the first beat for onsets before it): the pulse of the bars as played
+    (`bar_beat_grid`), so that swing and dotting follow the music after a short bar."""
     o = np.asarray(offsets_ql, float)
     b = np.sort(np.asarray(beats_ql, float))
     idx = np.clip(np.searchsorted(b, o + 1e-6, side="right") - 1, 0, len(b) - 1)
-    phase = np.mod(o - b[idx] + 1e-6, 1.0) - 1e-6
+    phase = np.mod(o - b[idx] + 1e-6, period_ql) - 1e-6
     return np.where(phase < 0, 0.0, phase)
 
 
@@ -290,7 +290,7 @@ def render_tune(spec: dict, seconds: float = EXCERPT_S) -> dict:
     'beat_ql'}. The soundfont is `spec['soundfont']` when given, else the test set's (FluidR3_GM)."""
     from music21 import instrument, note, chord, stream, tempo as m21tempo
 
-    notes, beat_ql, downbeat, tune_ql, meter, bar_ql, bars = _score_events_and_bars(spec)
+    notes, beat_ql, _, tune_ql, meter, bar_ql, bars = _score_events_and_bars(spec)
     # Swing and dotting follow the pulse of the bars as played (after a short bar too).
     pass_beats = one_pass_beats(bars, bar_ql, beat_ql, tune_ql)
     if spec.get("dotted"):

@@ -565,30 +565,24 @@ def ship_run(run_dir, dest, recipe) -> dict:
     machine = {k: side["ppo_config"][k] for k in ("n_threads", "torch_threads", "progress_bar")}
     want = config_to_dict(recipe.ppo_config(**machine))
     init_name = Path(side["fine_tuned_from"]["folder"]).name
+    common = (("PPO config", side["ppo_config"] == want),
+              ("G source", side.get("grf_source") == "predicted"),
+              ("initial policy", init_name == recipe.init_dir().name),
+              ("task randomization", recipe.randomization_from is None
+               or side["task_config"]["randomization"]
+               == json.loads(json.dumps(config_to_dict(recipe.randomization())))))
     if isinstance(recipe, PredictedRobustRecipe):
-        checks = (("PPO config", side["ppo_config"] == want),
-                  ("G source", side.get("grf_source") == "predicted"),
-                  ("initial policy", init_name == recipe.init_dir().name),
-                  ("initial estimator", Path(side.get("estimator_from") or "").name == recipe.init_dir().name),
-                  ("rho", side.get("rho_fixed") == 1.0),
-                  ("task randomization", side["task_config"]["randomization"]
-                   == json.loads(json.dumps(config_to_dict(recipe.randomization())))))
+        own = (("initial estimator", Path(side.get("estimator_from") or "").name == recipe.init_dir().name),
+               ("rho", side.get("rho_fixed") == 1.0))
     else:
-        checks = None
-    problems = [name for name, ok in checks or (
-        ("PPO config", side["ppo_config"] == want),
-        ("rho schedule", side.get("rho_iterations") == recipe.rho_iterations),
-        ("G source", side.get("grf_source") == "predicted"),
-        # Sidecars written before the target lead existed lack it (it was 0).
-        ("estimator config", {"target_lead_s": 0.0, **side.get("curriculum_estimator_config",
-                                                               side.get("estimator_config", {}))}
-         == config_to_dict(recipe.estimator_config())),
-        ("estimator refit", (side.get("estimator_refit") or {}).get("refit")
-         == (None if recipe.estimator_refit is None else config_to_dict(recipe.estimator_refit))),
-        ("initial policy", init_name == recipe.init_dir().name),
-        ("task randomization", recipe.randomization_from is None
-         or side["task_config"]["randomization"]
-         == json.loads(json.dumps(config_to_dict(recipe.randomization()))))) if not ok]
+        own = (("rho schedule", side.get("rho_iterations") == recipe.rho_iterations),
+               # Sidecars written before the target lead existed lack it (it was 0).
+               ("estimator config", {"target_lead_s": 0.0, **side.get("curriculum_estimator_config",
+                                                                      side.get("estimator_config", {}))}
+                == config_to_dict(recipe.estimator_config())),
+               ("estimator refit", (side.get("estimator_refit") or {}).get("refit")
+                == (None if recipe.estimator_refit is None else config_to_dict(recipe.estimator_refit))))
+    problems = [name for name, ok in common + own if not ok]
     kind = type(recipe).__name__
     if problems:
         raise ValueError(f"{run_dir} was not trained with this recipe: its {', '.join(problems)} differ")
