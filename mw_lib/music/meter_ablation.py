@@ -205,3 +205,86 @@ def online_check_rows(per_example: dict, checks: dict, examples: list) -> list[d
                         for k, v in set_means(f, examples).items()},
                      "share_f_ge_0.8": float(np.mean(f >= 0.8))})
     return rows
+
+
+# -- what the chooser is fit on: subsets of the training split, judged on three validation sets --
+# Found on validation (scratch diagnosis, then this section's table): 7 of the test-like set's 16
+# hornpipes and 9 of the meter-mix set's 36 clogs and strathspeys are taken at twice their tempo.
+# Over a slow 2/2 hornpipe's beat the network fires almost as much on the half-beat (a quarter
+# note) as on the beat, so the level is left to the chooser's tempo prior, which it learns from
+# the training split. There the same sound carries both labels: 55 of the dance segment's 109
+# tunes typed Hornpipe are written in common time (Aird's Airs' C), whose beat is the quarter
+# note, so a 4/4 hornpipe at quarter = 150 BPM is labelled 150 where a 2/2 one at half = 75 BPM,
+# which sounds the same, is labelled 75. Dance collections (O'Neill's, Ryan's) write hornpipes
+# and clogs in 2/2 or 2/4. Each subset below is fit with the chooser's L2 grid and scored by the
+# offline decoder on the three validation sets; the online check re-runs the best of them.
+def training_group(recipe: dict, index: int, meters: dict) -> str:
+    """The segment of a training recipe ('mixed', 'solo', 'meter') or, for a dance tune,
+    'dance <type> <meter>' (`meters`: {(file, x): the ABC M: field without spaces})."""
+    from mw_lib.music.beatdata import N_MIXED
+
+    if recipe.get("kind") == "dance":
+        return f"dance {recipe['type']} {meters[(recipe['file'], recipe['x'])]}"
+    if "melody_meter" in recipe:
+        return "meter"
+    return "mixed" if index < N_MIXED["train"] else "solo"
+
+
+def dance_meters(recipes: list[dict]) -> dict:
+    """{(file, x): meter} of the dance recipes' tunes (read from the raw ABC text)."""
+    from mw_lib.music.realmusic import abc_tunes
+
+    out = {}
+    for f in sorted({r["file"] for r in recipes if r.get("kind") == "dance"}):
+        for t in abc_tunes(f):
+            out[(f, t["x"])] = t["meter"].replace(" ", "")
+    return out
+
+
+def _common_time_hornpipe(group: str) -> bool:
+    return group.startswith("dance Hornpipe ") and group.split()[-1] in ("C", "4/4")
+
+
+TRAINING_SUBSETS = {
+    "all (the shipped fit)": lambda g: True,
+    "without the 4/4 hornpipes": lambda g: not _common_time_hornpipe(g),
+    "solo textures (solo, meter, dance)": lambda g: g != "mixed",
+    "solo textures without the 4/4 hornpipes": lambda g: g != "mixed" and not _common_time_hornpipe(g),
+}
+
+
+def subset_rows(train_sets: list, train_groups: list[str], val_sets: list, val_examples: list,
+                subsets: dict = TRAINING_SUBSETS, level_sets: dict = LEVEL_SETS,
+                grid=(1e-5, 1e-4, 1e-3, 1e-2, 1e-1, 1.0), reference=None) -> tuple[list[dict], dict]:
+    """Offline: one row per (training subset, level set, L2): fit on the subset's labelled
+    candidate sets among the level set's candidates (`meter.fit`), scored by the F of its pick on
+    each validation example (`val_sets[i]`: example i's candidates, each with its F 'f'). With a
+    `reference` chooser (the shipped one) a first row scores it, and one the free decode. Returns
+    (rows, {(subset, levels, l2): chooser})."""
+    from mw_lib.music import meter
+    from mw_lib.music.beatdata import set_balanced_mean, set_means
+
+    def row(name_subset, name_levels, l2, f, n_sets):
+        return {"part": "offline", "training": name_subset, "levels": name_levels, "l2": l2,
+                "n_train_sets": n_sets, "validation_f": set_balanced_mean(f, val_examples),
+                **{f"validation_f_{k.replace(' ', '_')}": v
+                   for k, v in set_means(f, val_examples).items()}}
+
+    rows, fitted = [], {}
+    free = np.array([next((c["f"] for c in s if c["ratio"] == 1.0), 0.0) for s in val_sets])
+    rows.append(row("-", "free decode (ratio 1)", np.nan, free, 0))
+    if reference is not None:
+        f = np.array([reference.choose(_within(s, RATIOS))["f"] if _within(s, RATIOS) else 0.0
+                      for s in val_sets])
+        rows.append(row("shipped chooser", "shipped levels (meter.RATIOS)", reference.l2, f, 0))
+    for sname, keep in subsets.items():
+        for lname, ratios in level_sets.items():
+            xs, ys = meter.labelled([_within(s, ratios) for s, g in zip(train_sets, train_groups)
+                                     if keep(g)])
+            for l2 in grid:
+                ch = meter.fit(xs, ys, l2)
+                fitted[(sname, lname, l2)] = ch
+                f = np.array([ch.choose(_within(s, ratios))["f"] if _within(s, ratios) else 0.0
+                              for s in val_sets])
+                rows.append(row(sname, lname, l2, f, len(xs)))
+    return rows, fitted

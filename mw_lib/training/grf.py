@@ -213,6 +213,12 @@ PREDICTED_ROBUST_RECIPE = PredictedRobustRecipe()
 # recipe's frequency tracking at the validation frequencies while it cut the falls from 11 to 7).
 PREDICTED_ROBUST_GENTLE_RECIPE = PredictedRobustRecipe(total_steps=1_000_000, learning_rate=3e-5,
                                                        learning_rate_final=1e-5)
+# The gentle fine-tune of the shipped predicted-G policy (the slow-gait recipe's seed 3, the
+# fewest validation falls: 2, both on rough ground) instead of the lead recipe's seed 3: the
+# gentle run cut the lead policy's falls from 11 to 5 and kept its frequency tracking.
+PREDICTED_ROBUST_GENTLE_SLOW_GAIT_RECIPE = PredictedRobustRecipe(
+    init_folder="results/checkpoints/low_level_predicted_slow_gait_s3", total_steps=1_000_000,
+    learning_rate=3e-5, learning_rate_final=1e-5)
 
 
 def train_robust_recipe(recipe: PredictedRobustRecipe, out_dir, progress_bar: bool = True,
