@@ -311,3 +311,52 @@ def test_best_level_shares_and_tune_types():
     shares = {r["group"]: r for r in ab.best_level_shares(sets, ["reel", "reel", "jig"])}
     assert shares["reel"]["sets"] == 2 and shares["reel"]["4:3"] == 0.5 and shares["reel"]["1:1"] == 0.5
     assert shares["jig"]["none reaches F 0.8"] == 1.0
+
+
+def test_training_groups_name_the_segment_and_the_dance_meter():
+    from mw_lib.music import meter_ablation as ab
+    from mw_lib.music.beatdata import N_MIXED
+
+    meters = {("airdsAirs/book2.abc", 301): "C", ("airdsAirs/book1.abc", 7): "C|"}
+    dance = {"kind": "dance", "type": "Hornpipe", "file": "airdsAirs/book2.abc", "x": 301}
+    assert ab.training_group(dance, 1600, meters) == "dance Hornpipe C"
+    assert ab._common_time_hornpipe("dance Hornpipe C") and ab._common_time_hornpipe("dance Hornpipe 4/4")
+    assert not ab._common_time_hornpipe("dance Hornpipe C|")
+    assert not ab._common_time_hornpipe("dance Strathspey C")
+    assert ab.training_group({"melody_meter": "compound"}, 1300, meters) == "meter"
+    assert ab.training_group({}, 0, meters) == "mixed"
+    assert ab.training_group({}, N_MIXED["train"], meters) == "solo"
+    keep = ab.TRAINING_SUBSETS["without the 4/4 hornpipes"]
+    assert keep("mixed") and keep("dance Hornpipe C|") and not keep("dance Hornpipe C")
+    solo = ab.TRAINING_SUBSETS["solo textures (solo, meter, dance)"]
+    assert not solo("mixed") and solo("solo") and solo("dance Jig 6/8")
+
+
+def test_subset_rows_fit_only_the_subset_and_score_its_picks():
+    """Two kinds of training sets teach opposite levels from the same feature; a chooser fit on
+    one kind picks that kind's level on validation, so the rows differ in the right direction."""
+    from mw_lib.music import meter_ablation as ab
+
+    n = len(meter.FEATURES)
+    k = meter.FEATURES.index("log2_bpm")
+
+    def cand(ratio, bpm, f):
+        x = np.zeros(n)
+        x[k] = np.log2(bpm / 120.0)
+        return {"ratio": ratio, "bpm": bpm, "features": x, "f": f}
+
+    # "fast" sets: the faster level is right; "slow" sets: the slower one.
+    fast = [[cand(1.0, 150, 1.0), cand(0.5, 75, 0.6)] for _ in range(10)]
+    slow = [[cand(1.0, 150, 0.6), cand(0.5, 75, 1.0)] for _ in range(10)]
+    train_sets, groups = fast + slow, ["mixed"] * 10 + ["solo"] * 10
+    val_sets = [[cand(1.0, 140, 0.5), cand(0.5, 70, 1.0)]]
+    val = [{"set": "validation split"}]
+    subsets = {"mixed only": lambda g: g == "mixed", "solo only": lambda g: g == "solo"}
+    rows, fitted = ab.subset_rows(train_sets, groups, val_sets, val, subsets=subsets,
+                                  level_sets={"shipped": meter.RATIOS}, grid=(1e-3,))
+    by = {r["training"]: r for r in rows}
+    assert by["-"]["validation_f"] == pytest.approx(0.5)       # the free decode
+    assert by["mixed only"]["validation_f"] == pytest.approx(0.5)
+    assert by["solo only"]["validation_f"] == pytest.approx(1.0)
+    assert by["solo only"]["n_train_sets"] == 10
+    assert set(fitted) == {("mixed only", "shipped", 1e-3), ("solo only", "shipped", 1e-3)}
