@@ -345,6 +345,8 @@ def test_train_beats_flags_are_the_config_fields_and_read_the_recorded_commands(
     ["train-beats", "--compare", "no-equals-sign"],
     ["train-beats", "--select-only", "--select-dance-fold"],  # one mode at most
     ["train-beats", "--no-such-flag"],
+    ["train-beats", "--fit-meter", "--meter-training", "everything"],
+    ["train-beats", "--fit-meter", "--mix-validation", "all"],
 ])
 def test_train_beats_usage_errors_exit_with_2(argv, capsys):
     with pytest.raises(SystemExit) as exc:
@@ -369,6 +371,9 @@ def test_train_beats_bad_input_exits_with_3_from_the_shell(tmp_path):
     (["train-beats", "--epochs", "0", "--out", "{tmp}/b"], "--epochs 0"),
     (["train-beats", "--dropout", "1.5", "--out", "{tmp}/b"], "--dropout"),
     (["train-beats", "--keep-decoders"], "--compare only"),
+    (["train-beats", "--meter-training", "solo"], "--fit-meter only"),
+    (["train-beats", "--mix-validation", "60"], "--fit-meter only"),
+    (["train-beats", "--fit-meter", "--mix-validation", "-1"], "at least 0"),
 ])
 def test_train_beats_bad_input_exits_with_3(argv, message, tmp_path, capsys, results_untouched):
     shipped = RESULTS_DIR / "checkpoints" / "beat_tracker"

@@ -326,10 +326,12 @@ def test_training_groups_name_the_segment_and_the_dance_meter():
     assert ab.training_group({"melody_meter": "compound"}, 1300, meters) == "meter"
     assert ab.training_group({}, 0, meters) == "mixed"
     assert ab.training_group({}, N_MIXED["train"], meters) == "solo"
-    keep = ab.TRAINING_SUBSETS["without the 4/4 hornpipes"]
+    keep = ab.subset_keeps("no-4/4-hornpipes")
     assert keep("mixed") and keep("dance Hornpipe C|") and not keep("dance Hornpipe C")
-    solo = ab.TRAINING_SUBSETS["solo textures (solo, meter, dance)"]
+    solo = ab.subset_keeps("solo")
     assert not solo("mixed") and solo("solo") and solo("dance Jig 6/8")
+    with pytest.raises(ValueError, match="no training subset 'everything'; one of all"):
+        ab.subset_keeps("everything")
 
 
 def test_subset_rows_fit_only_the_subset_and_score_its_picks():
@@ -351,7 +353,7 @@ def test_subset_rows_fit_only_the_subset_and_score_its_picks():
     train_sets, groups = fast + slow, ["mixed"] * 10 + ["solo"] * 10
     val_sets = [[cand(1.0, 140, 0.5), cand(0.5, 70, 1.0)]]
     val = [{"set": "validation split"}]
-    subsets = {"mixed only": lambda g: g == "mixed", "solo only": lambda g: g == "solo"}
+    subsets = {"mixed only": (lambda g: g == "mixed", ""), "solo only": (lambda g: g == "solo", "")}
     rows, fitted = ab.subset_rows(train_sets, groups, val_sets, val, subsets=subsets,
                                   level_sets={"shipped": meter.RATIOS}, grid=(1e-3,))
     by = {r["training"]: r for r in rows}
@@ -360,3 +362,50 @@ def test_subset_rows_fit_only_the_subset_and_score_its_picks():
     assert by["solo only"]["validation_f"] == pytest.approx(1.0)
     assert by["solo only"]["n_train_sets"] == 10
     assert set(fitted) == {("mixed only", "shipped", 1e-3), ("solo only", "shipped", 1e-3)}
+
+
+def test_fit_meter_fits_on_the_named_training_subset_and_records_it(tmp_path, monkeypatch):
+    """fit_meter with a training subset fits only on it (here the subset's examples teach the
+    slower level, the others the faster one), scores every validation set, and its meter.json
+    and table record the subset, the sets and the command that reproduces it."""
+    import json
+
+    from mw_lib.music import train_beats
+
+    k = meter.FEATURES.index("log2_bpm")
+
+    def cand(ratio, bpm, f):
+        x = np.zeros(len(meter.FEATURES))
+        x[k] = np.log2(bpm / 120.0)
+        return {"ratio": ratio, "bpm": bpm, "features": x, "f": f}
+
+    def fake_sets(job):  # mel[0, 0] says which level is right
+        slow_right = bool(job[1][0, 0])
+        return [[cand(1.0, 150, 0.6 if slow_right else 1.0), cand(0.5, 75, 1.0 if slow_right else 0.6)]]
+
+    monkeypatch.setattr(train_beats, "_offline_candidate_sets", fake_sets)
+    mel = lambda v: np.full((10, 2), float(v))  # noqa: E731
+    # 12 mixed examples teach the faster level, 8 of the meter segment the slower one.
+    train = [{"mel": mel(0), "beats": np.zeros(0), "recipe": {}} for _ in range(12)]
+    train += [{"mel": mel(1), "beats": np.zeros(0), "recipe": {"melody_meter": "simple"}} for _ in range(8)]
+    val = [{"mel": mel(1), "beats": np.zeros(0), "set": s}
+           for s in ("validation split", "dance validation", "meter-mix validation")]
+    res = train_beats.fit_meter(tmp_path, "offline", train, val, tmp_path / "t.md", workers=1,
+                                progress=False, grid=(1e-3,), training_subset="solo")
+    chosen = next(r for r in res["rows"] if r["chosen"])
+    assert chosen["chooser"] == "l2 0.001" and chosen["validation_f"] == pytest.approx(1.0)
+    assert chosen["n_train_sets"] == 8 and chosen["training"] == "solo"
+    assert "validation_f_meter-mix_validation" in chosen
+    rec = json.loads((tmp_path / "meter.json").read_text())
+    assert rec["training_subset"] == "solo" and "training subset 'solo'" in rec["fit_on"]
+    assert rec["validation_sets"] == ["validation split", "dance validation", "meter-mix validation"]
+    assert rec["command"].endswith("--meter-training solo --mix-validation 1")
+    assert "3 validation sets" in rec["chosen_by"]
+    assert "| solo " in (tmp_path / "t.md").read_text()
+    # Fit on every example, the faster level's 12 outvote the slower's 8.
+    res_all = train_beats.fit_meter(tmp_path / "all", "offline", train, val, None, workers=1,
+                                    progress=False, grid=(1e-3,))
+    assert max(r["validation_f"] for r in res_all["rows"]) == pytest.approx(0.6)
+    with pytest.raises(ValueError, match="no training subset"):
+        train_beats.fit_meter(tmp_path, "offline", train, val, None, workers=1, progress=False,
+                              training_subset="nope")

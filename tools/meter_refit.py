@@ -111,8 +111,7 @@ def main(argv=None) -> int:
                     (r["training"] for r in sorted((r for r in rows if r["part"] == "offline"
                                                     and r["training"] in ab.TRAINING_SUBSETS),
                                                    key=lambda r: -r["validation_f"])), None)
-                names = list(dict.fromkeys(["all (the shipped fit)", best] if best else
-                                           ["all (the shipped fit)"]))
+                names = list(dict.fromkeys(["all", best] if best else ["all"]))
             win_groups = [g for g, per in zip(groups, train_per) for _ in per]
             win_sets = [s for per in train_per for s in per]
 
@@ -134,7 +133,7 @@ def main(argv=None) -> int:
                          row("shipped chooser", "shipped levels (meter.RATIOS)",
                              load_meter("online").l2, online_scores(load_meter("online")), 0)]
             for name in names:
-                keep = ab.TRAINING_SUBSETS[name]
+                keep = ab.subset_keeps(name)
                 xs, ys = meter.labelled([ab._within(s, meter.RATIOS)
                                          for s, g in zip(win_sets, win_groups) if keep(g)])
                 for l2 in args.online_l2:
@@ -153,8 +152,8 @@ def main(argv=None) -> int:
         f"({len(val)} examples: the split, the test-like dance tunes and the meter-mix tunes; "
         "`validation_f` is the mean of the three sets' means, `validation_f_2sets` the mean of the "
         "first two, the rule the shipped choosers were chosen by). Each row is fit on the named "
-        "subset of the training split (`mw_lib.music.meter_ablation.TRAINING_SUBSETS`: the "
-        "segments; the 4/4 hornpipes are the dance segment's common-time tunes typed Hornpipe) "
+        "subset of the training split (`mw_lib.music.meter_ablation.TRAINING_SUBSETS`: "
+        + "; ".join(f"`{k}`: {d}" for k, (_, d) in ab.TRAINING_SUBSETS.items()) + ") "
         "with the given levels and L2 strength; offline it is scored by the level it picks, "
         "online by the forward filter with the level check (`python tools/meter_refit.py`, "
         f"commit {commit[:7]}{'' if clean else ' + local changes'}, "

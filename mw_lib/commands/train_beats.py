@@ -82,6 +82,15 @@ def add_arguments(parser):
     only.add_argument("--select-dance-fold", action="store_true",
                       help="choose the dance's lowest stepping frequency (tempo.DANCE_FMIN_HZ) with "
                            "the shipped offline tracker; write results/tables/dance_fold_selection.{csv,md}")
+    from mw_lib.music.meter_ablation import TRAINING_SUBSETS
+
+    mode.add_argument("--meter-training", default="all", choices=list(TRAINING_SUBSETS), metavar="NAME",
+                      help="with --fit-meter: the training subset the chooser is fit on ("
+                           + "; ".join(f"{k}: {d}" for k, (_, d) in TRAINING_SUBSETS.items()) + ")")
+    mode.add_argument("--mix-validation", type=int, default=0, metavar="N",
+                      help="with --fit-meter: also score on the first N meter-mix validation tunes "
+                           "(data/beat_training/dance_validation_mix.json; 0: the two sets the "
+                           "shipped models were chosen on)")
     mode.add_argument("--keep-decoders", action="store_true",
                       help="with --compare: decode each candidate with the HMM its hmm.json holds "
                            "instead of choosing it again, when that choice was made on the same "
@@ -136,6 +145,10 @@ def run(args) -> dict:
         raise MwError(f"--dropout must be in [0, 1), got {cfg.dropout}")
     if args.keep_decoders and not args.compare:
         raise MwError("--keep-decoders goes with --compare only")
+    if (args.meter_training != "all" or args.mix_validation) and not args.fit_meter:
+        raise MwError("--meter-training and --mix-validation go with --fit-meter only")
+    if args.mix_validation < 0:
+        raise MwError(f"--mix-validation must be at least 0, got {args.mix_validation}")
     with stdout_to_stderr():
         if args.select_dance_fold:
             return _select_dance_fold()
@@ -254,8 +267,8 @@ def _fit_meter(args, cfg, out: Path) -> dict:
     table = METER_TABLE if shipped else out / "meter_selection.md"
     res = fit_meter(out, cfg.variant, beatdata.build_split("train", cfg.n_train, progress=False),
                     beatdata.validation_examples(cfg.n_validation, cfg.n_dance_validation,
-                                                 progress=False),
-                    table, progress=args.progress)
+                                                 progress=False, n_mix=args.mix_validation),
+                    table, progress=args.progress, training_subset=args.meter_training)
     return {"mode": "fit-meter", "variant": cfg.variant, "out": str(out), **res, "table": str(table)}
 
 

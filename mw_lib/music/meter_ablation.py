@@ -245,12 +245,23 @@ def _common_time_hornpipe(group: str) -> bool:
     return group.startswith("dance Hornpipe ") and group.split()[-1] in ("C", "4/4")
 
 
+# Subsets of the training split a chooser can be fit on (`train-beats --fit-meter --meter-training
+# NAME`): name -> (which training groups it keeps, what it is).
 TRAINING_SUBSETS = {
-    "all (the shipped fit)": lambda g: True,
-    "without the 4/4 hornpipes": lambda g: not _common_time_hornpipe(g),
-    "solo textures (solo, meter, dance)": lambda g: g != "mixed",
-    "solo textures without the 4/4 hornpipes": lambda g: g != "mixed" and not _common_time_hornpipe(g),
+    "all": (lambda g: True, "every training example (the shipped choosers' fit)"),
+    "no-4/4-hornpipes": (lambda g: not _common_time_hornpipe(g),
+                         "without the dance segment's common-time tunes typed Hornpipe"),
+    "solo": (lambda g: g != "mixed", "the solo textures: solo melodies, the meter and dance segments"),
+    "solo-no-4/4-hornpipes": (lambda g: g != "mixed" and not _common_time_hornpipe(g),
+                              "the solo textures without the common-time hornpipes"),
 }
+
+
+def subset_keeps(name: str):
+    """The group predicate of a TRAINING_SUBSETS name (ValueError naming the choices otherwise)."""
+    if name not in TRAINING_SUBSETS:
+        raise ValueError(f"no training subset {name!r}; one of {', '.join(TRAINING_SUBSETS)}")
+    return TRAINING_SUBSETS[name][0]
 
 
 def subset_rows(train_sets: list, train_groups: list[str], val_sets: list, val_examples: list,
@@ -277,7 +288,7 @@ def subset_rows(train_sets: list, train_groups: list[str], val_sets: list, val_e
         f = np.array([reference.choose(_within(s, RATIOS))["f"] if _within(s, RATIOS) else 0.0
                       for s in val_sets])
         rows.append(row("shipped chooser", "shipped levels (meter.RATIOS)", reference.l2, f, 0))
-    for sname, keep in subsets.items():
+    for sname, (keep, _) in subsets.items():
         for lname, ratios in level_sets.items():
             xs, ys = meter.labelled([_within(s, ratios) for s, g in zip(train_sets, train_groups)
                                      if keep(g)])

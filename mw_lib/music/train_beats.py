@@ -656,30 +656,43 @@ def _repo_relative(path) -> str:
 
 
 def fit_meter(folder, variant: str, train_examples, val_examples, table_path=METER_TABLE,
-              workers: int = 2, progress: bool = True, grid=METER_L2_GRID) -> dict:
+              workers: int = 2, progress: bool = True, grid=METER_L2_GRID,
+              training_subset: str = "all") -> dict:
     """Fits the metrical-level chooser (`meter.py`) of the model in `folder` and decides on
     validation whether it is used.
 
     Candidate sets come from the training split (offline: each example's levels, decoded by the
     model's own HMM; online: every `meter.WINDOW_S` window ending at METER_WINDOW_ENDS_S); one
-    chooser per L2 strength in `grid` is fit (`meter.fit`); each is scored on both validation sets
-    by the decoder it would ship in (offline: the chosen level's beats; online: the forward filter
-    with the level check, `neural.filter_track`), as is the decoder without a chooser. Rule: the
-    highest mean of the two sets' mean F-measures; when that is the decoder alone, no chooser is
-    written and any old meter.json is removed. Writes the table (rows of this variant replaced)
-    and folder/meter.json. Returns {'chosen', 'rows', 'meter_file' or None}."""
+    chooser per L2 strength in `grid` is fit (`meter.fit`) on the examples of `training_subset`
+    (`meter_ablation.TRAINING_SUBSETS`; 'all' unless named); each is scored on every validation set
+    in val_examples by the decoder it would ship in (offline: the chosen level's beats; online: the
+    forward filter with the level check, `neural.filter_track`), as is the decoder without a
+    chooser. Rule: the highest mean of the sets' mean F-measures; when that is the decoder alone,
+    no chooser is written and any old meter.json is removed. Writes the table (rows of this variant
+    replaced) and folder/meter.json. Returns {'chosen', 'rows', 'meter_file' or None}."""
     import pandas as pd
 
     from mw_lib.music import meter
     from mw_lib.music.beatdata import set_balanced_mean, set_means
 
+    from mw_lib.music import meter_ablation
+    from mw_lib.music.beatdata import MIX_VALIDATION_SET
+
     folder = Path(folder)
+    keep = meter_ablation.subset_keeps(training_subset)
     commit, clean = _git_commit()
     worker = _offline_candidate_sets if variant == "offline" else _online_candidate_sets
     t0 = time.perf_counter()
+    if training_subset != "all":
+        recipes = [ex["recipe"] for ex in train_examples]
+        meters = meter_ablation.dance_meters(recipes)
+        train_examples = [ex for i, ex in enumerate(train_examples)
+                          if keep(meter_ablation.training_group(ex["recipe"], i, meters))]
     sets = _pool_map(worker, [(folder, ex["mel"], ex["beats"]) for ex in train_examples], workers,
                      f"meter candidates, training ({variant})", progress)
     xs, ys = meter.labelled([s for per_example in sets for s in per_example])
+    set_names = list(set_means(np.zeros(len(val_examples)), val_examples))
+    n_mix = sum(ex.get("set") == MIX_VALIDATION_SET for ex in val_examples)
     if variant == "offline":
         val_sets = _pool_map(worker, [(folder, ex["mel"], ex["beats"]) for ex in val_examples],
                              workers, f"meter candidates, validation ({variant})", progress)
@@ -707,6 +720,7 @@ def fit_meter(folder, variant: str, train_examples, val_examples, table_path=MET
         f = val_scores(chooser)
         fitted[l2] = chooser
         rows.append({"variant": variant, "chooser": "none (HMM alone)" if l2 is None else f"l2 {l2:g}",
+                     "training": training_subset,
                      "l2": l2, "validation_f": set_balanced_mean(f, val_examples),
                      **{f"validation_f_{k.replace(' ', '_')}": v
                         for k, v in set_means(f, val_examples).items()},
@@ -722,11 +736,16 @@ def fit_meter(folder, variant: str, train_examples, val_examples, table_path=MET
         chooser.record = {
             "variant": variant, "validation_f": best["validation_f"],
             "validation_f_without": rows[0]["validation_f"],
-            "chosen_by": "highest validation F (the mean of the two validation sets' means) over "
-                         "the L2 grid and the decoder without a chooser",
+            "chosen_by": f"highest validation F (the mean of the {len(set_names)} validation sets' "
+                         "means) over the L2 grid and the decoder without a chooser",
             "fit_on": f"training split: {len(xs)} labelled candidate sets of {len(train_examples)} "
-                      f"examples (a set is labelled when a candidate reaches F {meter.MIN_LABEL_F})",
-            "chosen_on": "validation split and dance validation (beatdata.validation_examples)",
+                      f"examples (a set is labelled when a candidate reaches F {meter.MIN_LABEL_F})"
+                      + ("" if training_subset == "all" else
+                         f"; training subset {training_subset!r}: "
+                         f"{meter_ablation.TRAINING_SUBSETS[training_subset][1]}"),
+            "training_subset": training_subset,
+            "chosen_on": f"{', '.join(set_names)} (beatdata.validation_examples)",
+            "validation_sets": set_names,
             "grid": [{k: r[k] for k in ("l2", "validation_f")} for r in rows],
             "meter_constants": {"ratios": list(meter.RATIOS), "band": meter.BAND,
                                 "min_label_f": meter.MIN_LABEL_F, "window_s": meter.WINDOW_S,
@@ -734,6 +753,8 @@ def fit_meter(folder, variant: str, train_examples, val_examples, table_path=MET
             "n_train_examples": len(train_examples), "n_validation_examples": len(val_examples),
             "command": f"python -m mw_lib train-beats --variant {variant} --fit-meter --out "
                        f"{_repo_relative(folder)}"
+                       + ("" if training_subset == "all" else f" --meter-training {training_subset}")
+                       + (f" --mix-validation {n_mix}" if n_mix else "")
                        + (" --allow-results" if _repo_relative(folder).startswith("results") else ""),
             "git_commit": commit, "git_clean": clean,
             "wall_clock_s": round(time.perf_counter() - t0, 1)}
@@ -743,9 +764,11 @@ def fit_meter(folder, variant: str, train_examples, val_examples, table_path=MET
         df = write_variant_rows(pd.DataFrame(rows), variant, table_path)
         table_path.with_suffix(".md").write_text(
             "Metrical-level chooser (`mw_lib.music.meter`) of the shipped beat trackers: fit on the "
-            "training split for each L2 strength, scored on validation (the split and the test-like "
-            "dance tunes; `validation_f` is the mean of the two sets' means) by the decoder it ships "
-            "in, beside the HMM alone (`python -m mw_lib train-beats --variant V --fit-meter --out "
+            "training split (or the subset `training` names, `meter_ablation.TRAINING_SUBSETS`) for "
+            "each L2 strength, scored on validation (`validation_f` is the mean of the validation "
+            "sets' means: the split and the test-like dance tunes, and where the columns name it the "
+            "meter-mix tunes) by the decoder it ships in, beside the HMM alone (`python -m mw_lib "
+            "train-beats --variant V --fit-meter [--meter-training NAME] [--mix-validation N] --out "
             "FOLDER`).\n\n" + df.to_markdown(index=False, floatfmt=".4f") + "\n")
     return {"chosen": best["chooser"], "rows": rows,
             "meter_file": str(path) if chooser is not None else None}
