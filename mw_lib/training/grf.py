@@ -213,6 +213,11 @@ PREDICTED_ROBUST_RECIPE = PredictedRobustRecipe()
 # recipe's frequency tracking at the validation frequencies while it cut the falls from 11 to 7).
 PREDICTED_ROBUST_GENTLE_RECIPE = PredictedRobustRecipe(total_steps=1_000_000, learning_rate=3e-5,
                                                        learning_rate_final=1e-5)
+# The gentle fine-tune for twice the steps (its learning rate falls from 3e-5 to 1e-5 over 2 M), and
+# the 1-M-step gentle fine-tune with another seed (how much of 11 -> 5 falls is the seed's).
+PREDICTED_ROBUST_GENTLE_LONG_RECIPE = dataclasses.replace(PREDICTED_ROBUST_GENTLE_RECIPE,
+                                                          total_steps=2_000_000)
+PREDICTED_ROBUST_GENTLE_SEED1_RECIPE = dataclasses.replace(PREDICTED_ROBUST_GENTLE_RECIPE, seed=1)
 # The gentle fine-tune of the shipped predicted-G policy (the slow-gait recipe's seed 3, the
 # fewest validation falls: 2, both on rough ground) instead of the lead recipe's seed 3: the
 # gentle run cut the lead policy's falls from 11 to 5 and kept its frequency tracking.
