@@ -469,8 +469,9 @@ def test_dance_segment_recipes_follow_meter_and_type_ranges():
 
     recs = beatdata.recipes("train")
     n0 = beatdata.N_MIXED["train"] + beatdata.N_SOLO["train"] + beatdata.N_METER["train"]
-    dance = recs[n0:]
-    assert len(dance) == beatdata.N_DANCE["train"] and len(recs) == beatdata.N_EXAMPLES["train"]
+    dance = recs[n0:n0 + beatdata.N_DANCE["train"]]
+    assert len(recs) == beatdata.N_EXAMPLES["train"]
+    assert not any(r.get("cut_time") for r in dance)
     assert all(r["kind"] == "dance" and r["file"].startswith("airdsAirs/") for r in dance)
     assert not any("kind" in r for r in recs[:n0])  # the first three segments are unchanged
     assert {r["type"] for r in dance} == set(TUNE_TYPES)
@@ -481,6 +482,57 @@ def test_dance_segment_recipes_follow_meter_and_type_ranges():
     # A tune's type is one its meter allows.
     meters = {(t[0], t[1]): t[2] for t in beatdata.dance_tunes("train")}
     assert all(r["type"] in meters[(r["file"], r["x"])] for r in dance)
+
+
+def test_cut_time_segment_counts_common_time_tunes_in_two_and_leaves_the_rest_as_it_was():
+    """Recipe v6's fifth segment: dance tunes of Aird's in 4/4 or 2/2 typed Reel, Hornpipe or Clog,
+    each with cut_time; the first 2040 recipes (the shipped models' training split) are the
+    committed manifest's."""
+    import json
+
+    from mw_lib.music.realmusic import TUNE_TYPES, abc_tunes
+
+    recs = beatdata.recipes("train")
+    n1 = beatdata.N_EXAMPLES["train"] - beatdata.N_CUT_DANCE["train"]
+    cut = recs[n1:]
+    assert len(cut) == beatdata.N_CUT_DANCE["train"] == 240
+    held = json.loads((beatdata.MANIFEST_DIR / "train.json").read_text())["examples"]
+    assert recs[:2040] == held[:2040]
+    meters = {(f, t["x"]): t["meter"].replace(" ", "") for f in beatdata.DANCE_FILES["train"]
+              for t in abc_tunes(f)}
+    assert all(r["kind"] == "dance" and r["cut_time"] is True for r in cut)
+    assert {meters[(r["file"], r["x"])] for r in cut} <= set(beatdata.CUT_DANCE_METERS)
+    assert {r["type"] for r in cut} == set(beatdata.CUT_DANCE_TYPES)
+    for r in cut:
+        lo, hi, swing = TUNE_TYPES[r["type"]]
+        assert lo <= r["tempo_bpm"] <= hi and r["swing"] == swing
+    assert len({r["id"] for r in recs}) == len(recs)
+
+
+def test_cut_time_labels_the_half_note_of_a_common_time_tune():
+    """A 4/4 tune counted in two: beats every half note at tempo_bpm per half note (so twice the
+    interval of the same tune counted in quarters at that tempo), two beats a bar, each a beat of
+    the quarter-note labelling; cut time in 6/8 is refused by name."""
+    from mw_lib.errors import AudioError
+    from mw_lib.music import realmusic
+
+    spec = {"file": "airdsAirs/book1.abc", "x": next(t["x"] for t in realmusic.abc_tunes("airdsAirs/book1.abc")
+                                                    if t["meter"].replace(" ", "") == "C"),
+            "tempo_bpm": 80.0, "swing": 0.0, "program": 40}
+    quarters = realmusic.score_beat_times(spec, 20.0)
+    halves = realmusic.score_beat_times({**spec, "cut_time": True}, 20.0)
+    assert np.median(np.diff(quarters)) == pytest.approx(60 / 80)
+    assert np.median(np.diff(halves)) == pytest.approx(60 / 80)
+    # At 80 half notes a minute the tune plays twice as fast: each half-note beat is a quarter-note
+    # beat of the same tune at 160 quarters a minute.
+    fast_quarters = realmusic.score_beat_times({**spec, "tempo_bpm": 160.0}, 20.0)
+    assert np.isin(np.round(halves, 6), np.round(fast_quarters, 6)).all()
+    assert halves.size == pytest.approx(fast_quarters.size / 2, abs=1)
+    jig = {"file": "airdsAirs/book1.abc", "x": next(t["x"] for t in realmusic.abc_tunes("airdsAirs/book1.abc")
+                                                   if t["meter"].replace(" ", "") == "6/8"),
+           "tempo_bpm": 80.0, "swing": 0.0, "program": 40, "cut_time": True}
+    with pytest.raises(AudioError, match="cut_time needs a tune in 4/4 or 2/2, this one is in 6/8"):
+        realmusic.score_beat_times(jig, 10.0)
 
 
 def test_set_balanced_mean_weighs_each_validation_set_equally():

@@ -409,3 +409,24 @@ def test_fit_meter_fits_on_the_named_training_subset_and_records_it(tmp_path, mo
     with pytest.raises(ValueError, match="no training subset"):
         train_beats.fit_meter(tmp_path, "offline", train, val, None, workers=1, progress=False,
                               training_subset="nope")
+
+
+def test_group_rows_and_validation_groups_by_hand():
+    from mw_lib.music import meter_ablation as ab
+
+    class Highest:
+        def choose(self, cands):
+            return max(cands, key=lambda c: c["s"])
+
+    sets = [[{"ratio": 1.0, "f": 0.67, "s": 2}, {"ratio": 0.5, "f": 1.0, "s": 1}],   # picks 2x
+            [{"ratio": 1.0, "f": 1.0, "s": 2}, {"ratio": 0.5, "f": 0.5, "s": 1}],    # right
+            [{"ratio": 1.0, "f": 0.5, "s": 0}, {"ratio": 0.5, "f": 1.0, "s": 1}]]    # right
+    rows = {r["group"]: r for r in ab.group_rows(Highest(), sets, ["a", "a", "b"])}
+    assert rows["a"]["sets"] == 2 and rows["a"]["share_at_2x"] == 0.5 and rows["a"]["share_at_half"] == 0
+    assert rows["a"]["chooser_f"] == pytest.approx((0.67 + 1.0) / 2) and rows["a"]["oracle_f"] == 1.0
+    assert rows["b"]["chooser_f"] == 1.0
+    assert ab.validation_group({"id": "dv05_hornpipe_1576", "set": "dance validation"}) == \
+        "dance validation: hornpipe"
+    assert ab.validation_group({"id": "dm49_clog_dotted_1787", "set": "meter-mix validation"}) == \
+        "meter-mix validation: clog dotted"
+    assert ab.validation_group({"id": "validation0003", "set": "validation split"}) == "validation split"

@@ -65,7 +65,10 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     commit, clean = _git_commit()  # of the code that runs, read before anything else
     cache = Path(args.cache)
-    train = beatdata.build_split("train", progress=False)
+    from mw_lib.music.train_beats import BeatTrainConfig
+
+    # The shipped models' training split (recipe v5: its first 2040 examples).
+    train = beatdata.build_split("train", BeatTrainConfig().n_train, progress=False)
     val = beatdata.validation_examples(progress=False, n_mix=None)
     meters = ab.dance_meters([ex["recipe"] for ex in train])
     groups = [ab.training_group(ex["recipe"], i, meters) for i, ex in enumerate(train)]
@@ -100,6 +103,24 @@ def main(argv=None) -> int:
                 r["validation_f_2sets"] = float(np.mean([sets["validation_f_validation_split"],
                                                          sets["validation_f_dance_validation"]]))
             rows = [r for r in rows if r["part"] != "offline"] + part_rows
+            # Where the shipped chooser errs, by training group and validation tune type.
+            shipped = load_meter("offline")
+            grp = pd.DataFrame(
+                [{"data": "training", **r} for r in ab.group_rows(
+                    shipped, [per[0] for per in train_per], groups)]
+                + [{"data": "validation", **r} for r in ab.group_rows(
+                    shipped, [per[0] for per in val_per], [ab.validation_group(ex) for ex in val])])
+            gpath = out.with_name("beat_meter_training_groups.md")
+            grp.to_csv(gpath.with_suffix(".csv"), index=False)
+            gpath.write_text(
+                "Where the shipped offline level chooser errs, by training group (the segment, or a "
+                "dance tune's type and ABC meter: `C` is 4/4 and `C|` 2/2) and by validation tune "
+                "type: `chooser_f` is the mean F of its pick, `oracle_f` of the best candidate, and "
+                "`share_at_2x` / `share_at_half` the shares of examples where the pick is at twice / "
+                "half the best candidate's tempo (`mw_lib.music.meter_ablation.group_rows`, "
+                f"`python tools/meter_refit.py --part offline`, commit {commit[:7]}"
+                f"{'' if clean else ' + local changes'}). Validation data and the training split "
+                "only.\n\n" + grp.to_markdown(index=False, floatfmt=".3f") + "\n")
             fitted = [r for r in part_rows if r["training"] in ab.TRAINING_SUBSETS]
             offline_best = max(fitted, key=lambda r: r["validation_f"])["training"]
         else:

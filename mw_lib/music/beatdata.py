@@ -88,16 +88,32 @@ VALIDATION_EVERY = 4
 # test-like validation set (`realmusic.dance_validation`, O'Neill's dance tunes) showed the same
 # failure (F 0.51 offline, 0.48 online: jigs at 3:2, reels at 1/3 or 2/3, beats on the off-beat)
 # while the validation split scored 0.89: see docs/beat_tracking.md.
+#
+# A fifth segment (recipe v6, not in the shipped models: they read the first 2040 examples, which it
+# leaves as they were), N_CUT_DANCE dance tunes counted in two: Aird's tunes in 4/4 or 2/2 typed
+# Reel, Hornpipe or Clog, rendered with the half note as the beat (`realmusic.cut_time_beat`) at the
+# type's tempo per half note. Why (found on validation with v5, results/tables/beat_meter_training_groups.md):
+# the dance segment writes only 53 of its 480 tunes in cut time, while O'Neill's and Ryan's write
+# their reels, hornpipes and clogs in 2/2 (29 of the test-like validation set's 48 tunes); a 4/4
+# hornpipe counted in quarters at 150 BPM sounds like a 2/2 one counted in halves at 75, so the
+# training split teaches the quarter as a hornpipe's beat, and v5's level chooser takes 9 of the 21
+# cut-time hornpipes *of its own training split* at twice their tempo, as it does 7 of the 16
+# test-like validation hornpipes.
 N_MIXED = {"train": 900, "validation": 120}
 N_SOLO = {"train": 300, "validation": 40}
 N_METER = {"train": 360, "validation": 60}
 N_DANCE = {"train": 480, "validation": 0}
+N_CUT_DANCE = {"train": 240, "validation": 0}
 N_EXAMPLES = {split: N_MIXED[split] + N_SOLO[split] + N_METER[split] + N_DANCE[split]
-              for split in N_MIXED}
-# Seed offsets of the solo, meter and dance examples' generators.
+              + N_CUT_DANCE[split] for split in N_MIXED}
+# Seed offsets of the solo, meter, dance and cut-time dance examples' generators.
 SOLO_SEED_OFFSET = 100
 METER_SEED_OFFSET = 200
 DANCE_SEED_OFFSET = 300
+CUT_DANCE_SEED_OFFSET = 400
+# The cut-time segment's tune types and the meters (ABC M: without spaces) it reads.
+CUT_DANCE_TYPES = ("Reel", "Hornpipe", "Clog")
+CUT_DANCE_METERS = ("C", "4/4", "C|", "2/2")
 # Dance segment: the training split's ABC collections (the validation split's dance tunes are
 # `realmusic.dance_validation`, O'Neill's; the test set's are Ryan's Mammoth) and the tune types
 # a meter allows (`M:` field, spaces removed).
@@ -374,7 +390,21 @@ def dance_tunes(split: str) -> list[tuple[str, int, tuple]]:
     return pool
 
 
-def make_dance_recipe(split: str, index: int, pool, rng) -> dict:
+def cut_time_tunes(split: str) -> list[tuple[str, int, tuple]]:
+    """The cut-time segment's tune pool: [(file, X number, CUT_DANCE_TYPES)] of the split's dance
+    collections' tunes in CUT_DANCE_METERS."""
+    from mw_lib.music.realmusic import abc_tunes
+
+    pool = []
+    for name in DANCE_FILES[split]:
+        check_allowed(name)
+        for t in abc_tunes(name):
+            if t["meter"].replace(" ", "") in CUT_DANCE_METERS:
+                pool.append((name, t["x"], CUT_DANCE_TYPES))
+    return pool
+
+
+def make_dance_recipe(split: str, index: int, pool, rng, cut_time: bool = False) -> dict:
     """A recipe of the dance segment: one tune of the pool, a type its meter allows, a
     log-uniform tempo in that type's range, its swing, a GM instrument, a soundfont of the split,
     the augmentation."""
@@ -389,7 +419,7 @@ def make_dance_recipe(split: str, index: int, pool, rng) -> dict:
             "type": kind, "tempo_bpm": round(tempo, 3), "swing": swing,
             "program": int(MELODY_PROGRAMS[int(rng.integers(len(MELODY_PROGRAMS)))]),
             "soundfont": fonts[int(rng.integers(len(fonts)))], "seconds": EXAMPLE_S,
-            "augment": augment_draw(rng)}
+            "augment": augment_draw(rng), **({"cut_time": True} if cut_time else {})}
 
 
 def midi_tempo(bpm: float) -> float:
@@ -571,7 +601,8 @@ def _delay(ref: np.ndarray, y: np.ndarray, max_lag: int = 4000) -> int:
 # -- splits ---------------------------------------------------------------------------------
 def recipes(split: str, n: int | None = None, seed: int | None = None) -> list[dict]:
     """The split's first n recipes (N_MIXED mixed, N_SOLO solo melodies, N_METER of the meter
-    segment, `make_meter_recipe`, then N_DANCE dance tunes, `make_dance_recipe`): read from its committed
+    segment, `make_meter_recipe`, then N_DANCE dance tunes, `make_dance_recipe`, then N_CUT_DANCE
+    dance tunes counted in two, `make_dance_recipe(cut_time=True)`): read from its committed
     manifest, or drawn anew when it holds fewer or another seed (drawing is deterministic, so
     the recipes a manifest already holds come out the same)."""
     n = N_EXAMPLES[split] if n is None else n
@@ -598,12 +629,19 @@ def recipes(split: str, n: int | None = None, seed: int | None = None) -> list[d
         cl, cmels = compound_grooves(split), extract_melodies(split, "compound")
         out += [make_meter_recipe(split, i, gl, cl, mels, cmels, meter_rng)
                 for i in range(n_solo, n_meter)]
-    if n > n_meter:
+    n_dance = min(n, n_meter + N_DANCE[split])
+    if n_dance > n_meter:
         dance_rng = np.random.default_rng(seed + DANCE_SEED_OFFSET)
         pool = dance_tunes(split)
         if not pool:
             raise MwError(f"the {split} split has no dance tunes (DANCE_FILES)")
-        out += [make_dance_recipe(split, i, pool, dance_rng) for i in range(n_meter, n)]
+        out += [make_dance_recipe(split, i, pool, dance_rng) for i in range(n_meter, n_dance)]
+    if n > n_dance:
+        cut_rng = np.random.default_rng(seed + CUT_DANCE_SEED_OFFSET)
+        pool = cut_time_tunes(split)
+        if not pool:
+            raise MwError(f"the {split} split has no tunes in {CUT_DANCE_METERS} (DANCE_FILES)")
+        out += [make_dance_recipe(split, i, pool, cut_rng, cut_time=True) for i in range(n_dance, n)]
     # The recipes a shorter manifest holds are kept as written (a fresh draw can differ from
     # them in a float's last digit, which would change their cache keys).
     return held + out[len(held):]

@@ -299,3 +299,37 @@ def subset_rows(train_sets: list, train_groups: list[str], val_sets: list, val_e
                               for s in val_sets])
                 rows.append(row(sname, lname, l2, f, len(xs)))
     return rows, fitted
+
+
+def group_rows(chooser, candidate_sets: list, groups: list[str], ratios=RATIOS) -> list[dict]:
+    """Per group (a training segment or dance type and meter, or a validation set's tune type):
+    the sets, the mean F of the chooser's pick and of the best candidate among `ratios`, and the
+    shares of sets where the pick is at twice or half the best candidate's tempo."""
+    from collections import defaultdict
+
+    acc = defaultdict(list)
+    for cands, g in zip(candidate_sets, groups):
+        sub = _within(cands, ratios)
+        if not sub:
+            continue
+        pick, best = chooser.choose(sub), max(sub, key=lambda c: c["f"])
+        acc[g].append((pick["f"], best["f"], pick["ratio"] / best["ratio"]))
+    rows = []
+    for g in sorted(acc):
+        v = np.array(acc[g])
+        rows.append({"group": g, "sets": len(v), "chooser_f": float(v[:, 0].mean()),
+                     "oracle_f": float(v[:, 1].mean()),
+                     "share_at_2x": float(np.mean(np.abs(v[:, 2] - 2.0) < 0.05)),
+                     "share_at_half": float(np.mean(np.abs(v[:, 2] - 0.5) < 0.02))})
+    return rows
+
+
+def validation_group(example: dict) -> str:
+    """A validation example's group: its set and, for the dance and meter-mix tunes, the type
+    named in its id ('dv05_hornpipe_1576' -> 'dance validation: hornpipe'; the meter-mix set's
+    dotted clogs 'dm49_clog_dotted_1787' -> 'meter-mix validation: clog dotted')."""
+    parts = str(example["id"]).split("_")
+    name = example.get("set", "validation split")
+    if len(parts) > 2 and parts[0][:2] in ("dv", "dm"):
+        return f"{name}: {' '.join(parts[1:-1])}"
+    return name

@@ -283,14 +283,33 @@ def dot_eighth_pairs(notes, downbeat_ql: float = 0.0, beats_ql=None):
     return [tuple(n) for n in out]
 
 
+# Meters `cut_time` re-bars (common time) or leaves as they are (cut time already).
+CUT_TIME_METERS = ("4/4", "2/2")
+
+
+def cut_time_beat(spec: dict, meter: str, bar_ql: float, beat_ql: float) -> float:
+    """The beat (quarter lengths) a tune is rendered and labelled with: the score's, or with
+    `spec['cut_time']` the half note of a tune in 4/4 or 2/2 (a common-time tune counted in two,
+    as dance collections write reels, hornpipes and clogs: `beatdata`'s cut-time dance segment);
+    AudioError for cut time in another meter."""
+    if not spec.get("cut_time"):
+        return beat_ql
+    if meter not in CUT_TIME_METERS or abs(bar_ql - 4.0) > 1e-6:
+        raise AudioError(f"{spec['file']}: cut_time needs a tune in {' or '.join(CUT_TIME_METERS)}, "
+                         f"this one is in {meter}")
+    return 2.0
+
+
 def render_tune(spec: dict, seconds: float = EXCERPT_S) -> dict:
     """Renders one tune (`spec`: file [and x], tempo_bpm of the meter's beat, swing in quarter
-    notes, GM program, optional soundfont, optional `dotted`: `dot_eighth_pairs`) looped to `seconds`, peak-normalized to 0.9:
+    notes, GM program, optional soundfont, optional `dotted`: `dot_eighth_pairs`, optional
+    `cut_time`: the half note as the beat of a 4/4 tune, `cut_time_beat`) looped to `seconds`, peak-normalized to 0.9:
     {'audio' (mono float), 'sr', 'beats' (s, from the score), 'downbeats' (s), 'meter',
     'beat_ql'}. The soundfont is `spec['soundfont']` when given, else the test set's (FluidR3_GM)."""
     from music21 import instrument, note, chord, stream, tempo as m21tempo
 
     notes, beat_ql, _, tune_ql, meter, bar_ql, bars = _score_events_and_bars(spec)
+    beat_ql = cut_time_beat(spec, meter, bar_ql, beat_ql)
     # Swing and dotting follow the pulse of the bars as played (after a short bar too).
     pass_beats = one_pass_beats(bars, bar_ql, beat_ql, tune_ql)
     if spec.get("dotted"):
@@ -347,7 +366,8 @@ def _beat_times(bars, bar_ql, beat_ql, tune_ql, tempo_bpm, seconds):
 
 def score_beat_times(spec: dict, seconds: float = EXCERPT_S) -> np.ndarray:
     """The beats (s) `render_tune` labels a spec with, read from the score alone (no rendering)."""
-    _, beat_ql, _, tune_ql, _, bar_ql, bars = _score_events_and_bars(spec)
+    _, beat_ql, _, tune_ql, meter, bar_ql, bars = _score_events_and_bars(spec)
+    beat_ql = cut_time_beat(spec, meter, bar_ql, beat_ql)
     return _beat_times(bars, bar_ql, beat_ql, tune_ql, spec["tempo_bpm"], seconds)[0]
 
 
