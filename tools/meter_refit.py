@@ -60,6 +60,9 @@ def main(argv=None) -> int:
                              "best offline subset)")
     parser.add_argument("--online-l2", nargs="*", type=float, default=[1e-4, 1e-3, 1e-2])
     parser.add_argument("--cache", default=str(REPO_ROOT / "scratch/meter_refit"))
+    parser.add_argument("--n-train", type=int, default=None,
+                        help="training examples the choosers are fit on (default: the shipped "
+                             "models' 2040, recipe v5; 2280 adds v6's cut-time dance segment)")
     parser.add_argument("--out", default=str(REPO_ROOT / "results/tables/beat_meter_refit.md"))
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
@@ -67,8 +70,9 @@ def main(argv=None) -> int:
     cache = Path(args.cache)
     from mw_lib.music.train_beats import BeatTrainConfig
 
-    # The shipped models' training split (recipe v5: its first 2040 examples).
-    train = beatdata.build_split("train", BeatTrainConfig().n_train, progress=False)
+    # The shipped models' training split (recipe v5: its first 2040 examples) unless --n-train.
+    n_train = args.n_train or BeatTrainConfig().n_train
+    train = beatdata.build_split("train", n_train, progress=False)
     val = beatdata.validation_examples(progress=False, n_mix=None)
     meters = ab.dance_meters([ex["recipe"] for ex in train])
     groups = [ab.training_group(ex["recipe"], i, meters) for i, ex in enumerate(train)]
@@ -91,7 +95,12 @@ def main(argv=None) -> int:
                             f"{variant} candidates ({name})", True)
             return per
 
-        train_per = _cached(cache / f"{variant}_train_{key}.pkl", lambda: sets_of(train, "training"))
+        # The first 2040 examples' sets are cached once; examples beyond them separately.
+        n0 = min(n_train, BeatTrainConfig().n_train)
+        train_per = _cached(cache / f"{variant}_train_{key}.pkl", lambda: sets_of(train[:n0], "training"))
+        if n_train > n0:
+            train_per = train_per + _cached(cache / f"{variant}_train_{key}_{n0}-{n_train}.pkl",
+                                            lambda: sets_of(train[n0:], "training, added"))
         if variant == "offline":
             val_per = _cached(cache / f"{variant}_val_{key}.pkl", lambda: sets_of(val, "validation"))
             part_rows, _ = ab.subset_rows([s for per in train_per for s in per], groups,
@@ -110,7 +119,7 @@ def main(argv=None) -> int:
                     shipped, [per[0] for per in train_per], groups)]
                 + [{"data": "validation", **r} for r in ab.group_rows(
                     shipped, [per[0] for per in val_per], [ab.validation_group(ex) for ex in val])])
-            gpath = out.with_name("beat_meter_training_groups.md")
+            gpath = out.with_name(out.stem.replace("refit", "training_groups") + ".md")
             grp.to_csv(gpath.with_suffix(".csv"), index=False)
             gpath.write_text(
                 "Where the shipped offline level chooser errs, by training group (the segment, or a "
@@ -173,7 +182,11 @@ def main(argv=None) -> int:
         f"({len(val)} examples: the split, the test-like dance tunes and the meter-mix tunes; "
         "`validation_f` is the mean of the three sets' means, `validation_f_2sets` the mean of the "
         "first two, the rule the shipped choosers were chosen by). Each row is fit on the named "
-        "subset of the training split (`mw_lib.music.meter_ablation.TRAINING_SUBSETS`: "
+        f"subset of the first {n_train} examples of the training split ("
+        + ("recipe v5's, the shipped models'" if n_train == BeatTrainConfig().n_train else
+           "recipe v5's 2040 and v6's cut-time dance segment, with the shipped v5 networks")
+        + "), "
+        "(the subsets, `mw_lib.music.meter_ablation.TRAINING_SUBSETS`: "
         + "; ".join(f"`{k}`: {d}" for k, (_, d) in ab.TRAINING_SUBSETS.items()) + ") "
         "with the given levels and L2 strength; offline it is scored by the level it picks, "
         "online by the forward filter with the level check (`python tools/meter_refit.py`, "
