@@ -320,6 +320,7 @@ def test_training_groups_name_the_segment_and_the_dance_meter():
     meters = {("airdsAirs/book2.abc", 301): "C", ("airdsAirs/book1.abc", 7): "C|"}
     dance = {"kind": "dance", "type": "Hornpipe", "file": "airdsAirs/book2.abc", "x": 301}
     assert ab.training_group(dance, 1600, meters) == "dance Hornpipe C"
+    assert ab.training_group({**dance, "cut_time": True}, 2100, meters) == "dance Hornpipe C in two"
     assert ab._common_time_hornpipe("dance Hornpipe C") and ab._common_time_hornpipe("dance Hornpipe 4/4")
     assert not ab._common_time_hornpipe("dance Hornpipe C|")
     assert not ab._common_time_hornpipe("dance Strathspey C")

@@ -220,11 +220,13 @@ def online_check_rows(per_example: dict, checks: dict, examples: list) -> list[d
 # offline decoder on the three validation sets; the online check re-runs the best of them.
 def training_group(recipe: dict, index: int, meters: dict) -> str:
     """The segment of a training recipe ('mixed', 'solo', 'meter') or, for a dance tune,
-    'dance <type> <meter>' (`meters`: {(file, x): the ABC M: field without spaces})."""
+    'dance <type> <meter>' (recipe v6's cut-time segment: '... in two'; `meters`: {(file, x): the
+    ABC M: field without spaces})."""
     from mw_lib.music.beatdata import N_MIXED
 
     if recipe.get("kind") == "dance":
-        return f"dance {recipe['type']} {meters[(recipe['file'], recipe['x'])]}"
+        counted = " in two" if recipe.get("cut_time") else ""
+        return f"dance {recipe['type']} {meters[(recipe['file'], recipe['x'])]}{counted}"
     if "melody_meter" in recipe:
         return "meter"
     return "mixed" if index < N_MIXED["train"] else "solo"
