@@ -224,6 +224,11 @@ PREDICTED_ROBUST_GENTLE_SEED1_RECIPE = dataclasses.replace(PREDICTED_ROBUST_GENT
 PREDICTED_ROBUST_GENTLE_SLOW_GAIT_RECIPE = PredictedRobustRecipe(
     init_folder="results/checkpoints/low_level_predicted_slow_gait_s3", total_steps=1_000_000,
     learning_rate=3e-5, learning_rate_final=1e-5)
+# The same in the rough sim recipe's randomization (wide ranges, slopes 0-8 deg, bumps up to 5 cm):
+# every candidate's validation falls are mostly on rough ground, which low_level_sim_robust's
+# randomization does not hold.
+PREDICTED_ROUGH_GENTLE_SLOW_GAIT_RECIPE = dataclasses.replace(
+    PREDICTED_ROBUST_GENTLE_SLOW_GAIT_RECIPE, randomization_from="results/checkpoints/low_level_sim_rough")
 
 
 def train_robust_recipe(recipe: PredictedRobustRecipe, out_dir, progress_bar: bool = True,
