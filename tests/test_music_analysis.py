@@ -156,3 +156,21 @@ def test_slow_standins_keep_the_true_tempo_among_the_candidates_and_every_beat(b
     assert np.mean(hits) == 1.0
     classic = analyze(audio, sr, tracker="classic")
     assert classic.tempo_bpm == pytest.approx(bpm, rel=0.01)
+
+
+def test_rhythm_irregular_beats_tool_measures_a_short_bar_by_hand():
+    """tools/rhythm_irregular_beats.irregularity: 0 on a grid; a bar half a beat short makes one
+    interval half the median, 0.5; beats outside the window do not count."""
+    import importlib.util
+
+    from mw_lib import REPO_ROOT
+
+    spec = importlib.util.spec_from_file_location(
+        "rhythm_irregular_beats", REPO_ROOT / "tools" / "rhythm_irregular_beats.py")
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    grid = np.arange(0.0, 20.0, 0.5)
+    assert tool.irregularity(grid) == pytest.approx(0.0)
+    short = np.concatenate([np.arange(0.0, 5.0, 0.5), np.arange(4.75, 20.0, 0.5)])
+    assert tool.irregularity(short) == pytest.approx(0.5)
+    assert tool.irregularity(np.concatenate([grid, [20.1, 20.3]])) == pytest.approx(0.0)
