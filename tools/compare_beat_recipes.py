@@ -1,0 +1,95 @@
+"""Beat tracker recipes compared on validation data only, each model folder decoded as it would
+ship: its own HMM (hmm.json) and, when it has one, its metrical-level chooser (meter.json), on
+the three validation sets (the split, the test-like dance tunes, the meter-mix tunes;
+`validation_f` is the mean of the three sets' means, `validation_f_2sets` of the first two).
+Nothing is shipped. Writes --out (.md and .csv).
+
+    python tools/compare_beat_recipes.py --variant offline v5=results/checkpoints/beat_tracker/offline \
+        v6=runs/beat_v6/offline [--out results/tables/beat_recipe_selection_v6.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+import numpy as np  # noqa: E402
+
+from mw_lib import REPO_ROOT  # noqa: E402
+
+
+def _f_of(job) -> float:
+    from mw_lib.music.evaluate import score_beats
+    from mw_lib.music.neural import filter_track, hmm_config, load_meter, load_model, offline_beats
+
+    variant, folder, mel, beats = job
+    model, hmm, chooser = load_model(variant, folder), hmm_config(variant, folder), load_meter(variant, folder)
+    mel = mel.astype(np.float32)
+    act = model.activations(mel)
+    if variant == "offline":
+        est = offline_beats(act, mel, hmm, chooser)
+    else:
+        est = filter_track(act[:, 0], hmm, chooser, act[:, 1], mel)["beats"]
+    return score_beats(beats, est)["f_measure"]
+
+
+def main(argv=None) -> int:
+    import pandas as pd
+
+    from mw_lib.commands.train_beats import name_and_folder
+    from mw_lib.music import beatdata
+    from mw_lib.music.train_beats import _git_commit, _pool_map
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--variant", choices=("offline", "online"), required=True)
+    parser.add_argument("candidates", nargs="+", type=name_and_folder, metavar="NAME=FOLDER")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--out", default=str(REPO_ROOT / "results/tables/beat_recipe_selection_v6.md"))
+    args = parser.parse_args(argv)
+    t0 = time.perf_counter()
+    commit, clean = _git_commit()
+    for name, folder in args.candidates:
+        if not (Path(folder) / "weights.npz").is_file() or not (Path(folder) / "hmm.json").is_file():
+            raise SystemExit(f"error: {name}={folder} holds no trained model with its decoder "
+                             "(weights.npz and hmm.json)")
+    val = beatdata.validation_examples(progress=False, n_mix=None)
+    rows = []
+    for name, folder in args.candidates:
+        f = np.array(_pool_map(_f_of, [(args.variant, folder, ex["mel"], ex["beats"]) for ex in val],
+                               args.workers, f"{name} (validation)", True))
+        means = beatdata.set_means(f, val)
+        side = json.loads((Path(folder) / "sidecar.json").read_text())
+        rows.append({"variant": args.variant, "candidate": name, "n_train": side["n_train"],
+                     "epochs": side["config"]["epochs"], "chosen_epoch": side.get("chosen_epoch"),
+                     "level_chooser": (Path(folder) / "meter.json").is_file(),
+                     "validation_f": beatdata.set_balanced_mean(f, val),
+                     "validation_f_2sets": float(np.mean([means[beatdata.VALIDATION_SPLIT_SET],
+                                                          means[beatdata.DANCE_VALIDATION_SET]])),
+                     **{f"validation_f_{k.replace(' ', '_')}": v for k, v in means.items()}})
+    out = Path(args.out)
+    csv = out.with_suffix(".csv")
+    df = pd.DataFrame(rows)
+    if csv.exists():
+        old = pd.read_csv(csv)
+        df = pd.concat([old[old["variant"] != args.variant], df], ignore_index=True)
+    df.to_csv(csv, index=False)
+    out.with_suffix(".md").write_text(
+        "Beat tracker recipes compared on validation data only "
+        f"({len(val)} examples: the split, the test-like dance tunes and the meter-mix tunes; "
+        "`validation_f` is the mean of the three sets' means, `validation_f_2sets` of the first "
+        "two), each folder decoded as it would ship, with its own HMM and level chooser "
+        "(`python tools/compare_beat_recipes.py`, "
+        f"commit {commit[:7]}{'' if clean else ' + local changes'}, "
+        f"{(time.perf_counter() - t0) / 60:.0f} min). Nothing here is shipped.\n\n"
+        + df.to_markdown(index=False, floatfmt=".4f") + "\n")
+    print(f"wrote {out.with_suffix('.md')}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
