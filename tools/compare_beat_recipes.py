@@ -27,8 +27,9 @@ def _f_of(job) -> float:
     from mw_lib.music.evaluate import score_beats
     from mw_lib.music.neural import filter_track, hmm_config, load_meter, load_model, offline_beats
 
-    variant, folder, mel, beats = job
-    model, hmm, chooser = load_model(variant, folder), hmm_config(variant, folder), load_meter(variant, folder)
+    variant, folder, mel, beats, hmm_only = job
+    model, hmm = load_model(variant, folder), hmm_config(variant, folder)
+    chooser = None if hmm_only else load_meter(variant, folder)
     mel = mel.astype(np.float32)
     act = model.activations(mel)
     if variant == "offline":
@@ -49,6 +50,9 @@ def main(argv=None) -> int:
     parser.add_argument("--variant", choices=("offline", "online"), required=True)
     parser.add_argument("candidates", nargs="+", type=name_and_folder, metavar="NAME=FOLDER")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--hmm-only", action="store_true",
+                        help="decode every folder with its HMM alone (no level chooser): the networks "
+                             "compared as such")
     parser.add_argument("--out", default=str(REPO_ROOT / "results/tables/beat_recipe_selection_v6.md"))
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
@@ -60,13 +64,14 @@ def main(argv=None) -> int:
     val = beatdata.validation_examples(progress=False, n_mix=None)
     rows = []
     for name, folder in args.candidates:
-        f = np.array(_pool_map(_f_of, [(args.variant, folder, ex["mel"], ex["beats"]) for ex in val],
+        f = np.array(_pool_map(_f_of, [(args.variant, folder, ex["mel"], ex["beats"], args.hmm_only)
+                                                   for ex in val],
                                args.workers, f"{name} (validation)", True))
         means = beatdata.set_means(f, val)
         side = json.loads((Path(folder) / "sidecar.json").read_text())
         rows.append({"variant": args.variant, "candidate": name, "n_train": side["n_train"],
                      "epochs": side["config"]["epochs"], "chosen_epoch": side.get("chosen_epoch"),
-                     "level_chooser": (Path(folder) / "meter.json").is_file(),
+                     "level_chooser": (Path(folder) / "meter.json").is_file() and not args.hmm_only,
                      "validation_f": beatdata.set_balanced_mean(f, val),
                      "validation_f_2sets": float(np.mean([means[beatdata.VALIDATION_SPLIT_SET],
                                                           means[beatdata.DANCE_VALIDATION_SET]])),
@@ -82,7 +87,8 @@ def main(argv=None) -> int:
         "Beat tracker recipes compared on validation data only "
         f"({len(val)} examples: the split, the test-like dance tunes and the meter-mix tunes; "
         "`validation_f` is the mean of the three sets' means, `validation_f_2sets` of the first "
-        "two), each folder decoded as it would ship, with its own HMM and level chooser "
+        "two), each folder decoded with its own HMM and, where `level_chooser` says so, its level "
+        "chooser "
         "(`python tools/compare_beat_recipes.py`, "
         f"commit {commit[:7]}{'' if clean else ' + local changes'}, "
         f"{(time.perf_counter() - t0) / 60:.0f} min). Nothing here is shipped.\n\n"
