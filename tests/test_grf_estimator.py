@@ -407,3 +407,60 @@ def test_a_fine_tune_from_an_estimator_refuses_what_it_cannot_do(tmp_path):
         fine_tune("predicted", init, tmp_path / "b", FINE_TUNE_PPO, estimator_from=init, rho_iterations=5)
     with pytest.raises(CheckpointError, match="lacks grf_estimator"):
         fine_tune("predicted", init, tmp_path / "c", FINE_TUNE_PPO, estimator_from=tmp_path)
+    with pytest.raises(ValueError, match="freeze_estimator needs estimator_from"):
+        fine_tune("predicted", init, tmp_path / "d", FINE_TUNE_PPO, freeze_estimator=True)
+
+
+def test_a_frozen_estimator_keeps_its_weights_and_still_logs_its_error(tmp_path):
+    """`freeze_estimator`: after the fine-tune the estimator is byte-for-byte the initial one, each
+    rollout's MSE is recorded (before = after), and the sidecar, command and ship_run say so."""
+    import json
+
+    from mw_lib.training.grf import (PREDICTED_ROUGH_FROZEN_SLOW_GAIT_RECIPE, PredictedRobustRecipe,
+                                     recipe_of, ship_run, train_robust_recipe)
+
+    assert PREDICTED_ROUGH_FROZEN_SLOW_GAIT_RECIPE.freeze_estimator
+    recipe = PredictedRobustRecipe(total_steps=32, n_envs=2, n_steps=8, freeze_estimator=True)
+    side = train_robust_recipe(recipe, tmp_path / "run", progress_bar=False, final_eval=False)
+    before = GrfEstimator.load(recipe.init_dir()).state()
+    after = GrfEstimator.load(tmp_path / "run").state()
+    assert before.keys() == after.keys()
+    for key in before:
+        np.testing.assert_array_equal(after[key], before[key])
+    assert side["estimator_frozen"] is True and "--freeze-estimator" in side["command"]
+    rows = side["curriculum"]
+    assert len(rows) == 2 and all(r["mse_before"] == r["mse_after"] > 0 for r in rows)
+    assert all(r["train_loss_last_epoch"] is None for r in rows)
+    shipped = ship_run(tmp_path / "run", tmp_path / "shipped", recipe)
+    assert recipe_of(shipped) == recipe
+    with pytest.raises(ValueError, match="estimator freezing"):
+        ship_run(tmp_path / "run", tmp_path / "x", dataclasses.replace(recipe, freeze_estimator=False))
+
+
+def test_estimator_errors_score_every_estimator_on_the_same_rollouts():
+    """Two copies of one estimator score the same; an estimator that always says 0 scores the
+    mean of G^2 over the same samples, which is larger; other inputs are refused by name."""
+    from mw_lib.errors import MwError
+    from mw_lib.evaluation import robustness as rb
+    from mw_lib.policies.low_level import LowLevelPolicy
+    from mw_lib.policies.registry import attach_grf_estimator
+    from mw_lib.training.grf import PREDICTED_ROBUST_RECIPE
+
+    folder = PREDICTED_ROBUST_RECIPE.init_dir()
+    policy = LowLevelPolicy.load(folder)
+    attach_grf_estimator(policy, folder, required=True)
+    est = policy.grf_estimator
+
+    class Zero:
+        config = est.config
+
+        def __call__(self, x):
+            return np.zeros((len(x), c.N_LEGS))
+
+    res = rb.estimator_errors(policy, {"a": est, "b": GrfEstimator.load(folder), "zero": Zero()},
+                              rb.ROUGH, n_episodes=2, seconds=1.5, skip_s=0.5)
+    assert res["a"] == pytest.approx(res["b"], rel=1e-9) and 0 < res["a"] < res["zero"]
+    assert res["falls"] == 0
+    other = GrfEstimator(dataclasses.replace(est.config, history_steps=2))
+    with pytest.raises(MwError, match="reads other inputs"):
+        rb.estimator_errors(policy, {"other": other}, rb.ROUGH, n_episodes=1, seconds=1.0)

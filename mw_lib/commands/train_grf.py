@@ -68,6 +68,9 @@ def add_arguments(parser):
                         help="for 'predicted': start from this folder's trained GRF estimator "
                              "(grf_estimator.pt, usually --init's) and hold rho = 1 throughout: a "
                              "fine-tune after the curriculum; the --estimator-* flags are not used")
+    parser.add_argument("--freeze-estimator", action="store_true",
+                        help="with --estimator-from: keep that estimator's weights (its MSE on each "
+                             "rollout is still logged) instead of fitting it on every rollout")
     parser.add_argument("--final-eval", action=argparse.BooleanOptionalAction,
                         default=param_default(fine_tune, "final_eval"),
                         help="evaluate frequency tracking at the end, with the policy's G source")
@@ -111,13 +114,16 @@ def run(args) -> dict:
             raise MwError("--estimator-from holds rho = 1; leave --rho-iterations out")
         if not (est_from / ESTIMATOR_FILE).is_file():
             raise CheckpointError(f"--estimator-from {est_from} has no {ESTIMATOR_FILE}")
+    elif args.freeze_estimator:
+        raise MwError("--freeze-estimator needs --estimator-from (the trained estimator to hold)")
     out = check_out_dir(args.out, args.allow_results, keep=(init,))
     start = time.perf_counter()
     with stdout_to_stderr():
         sidecar = fine_tune(args.source, init, out, ppo_cfg, estimator_cfg,
                             rho_iterations=args.rho_iterations, final_eval=args.final_eval,
                             final_eval_seconds=args.final_eval_seconds, quiet=args.quiet,
-                            randomization_from=rand_from, estimator_from=est_from)
+                            randomization_from=rand_from, estimator_from=est_from,
+                            freeze_estimator=args.freeze_estimator)
     extra = {"source": args.source, "init": str(init), "ppo_iterations": sidecar["ppo_iterations"]}
     if args.source == "predicted":
         extra.update(estimator=str(out / ESTIMATOR_FILE),

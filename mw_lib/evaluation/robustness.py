@@ -219,3 +219,52 @@ def json_dumps(value) -> str:
     import json
 
     return json.dumps(value)
+
+
+def estimator_errors(policy, estimators: dict, randomization: DomainRandomization, n_episodes: int = 40,
+                     seconds: float = 15.0, vx_mps: float = TEST_VX_MPS, freq_range_hz=FREQ_RANGE_HZ,
+                     seed: int = VALIDATION_SEED, skip_s: float = 1.0) -> dict:
+    """Mean squared error of GRF estimators ({name: GrfEstimator}) on the same rollouts.
+
+    `policy` walks (with its own `grf_estimator` feeding the oscillators, rho = 1) in
+    `randomization` at v_x = `vx_mps` and frequencies drawn uniformly in `freq_range_hz`; every
+    estimator reads the same inputs each control step and is scored against its own training
+    target (G_sim `target_lead_s` after the reading, `grf_estimator.lead_target`), over the
+    robots still standing, after the first `skip_s` seconds. Every estimator must read the
+    driving one's inputs (history and contact threshold). Returns {name: MSE} (G is
+    dimensionless) and 'falls' (robots that fell)."""
+    from mw_lib.policies.grf_estimator import lead_target
+
+    drive = getattr(policy, "grf_estimator", None)
+    if drive is None:
+        raise CheckpointError("estimator_errors needs a policy with its GRF estimator")
+    for name, est in estimators.items():
+        if (est.config.history_steps, est.config.contact_threshold_n) != \
+                (drive.config.history_steps, drive.config.contact_threshold_n):
+            raise MwError(f"estimator {name!r} reads other inputs than the driving policy's "
+                          f"(history {est.config.history_steps}, threshold {est.config.contact_threshold_n} N)")
+    freqs = np.random.default_rng(seed).uniform(*freq_range_hz, n_episodes)
+    cfg = dataclasses.replace(policy.task_config, randomization=randomization, grf_source="predicted",
+                              episode_seconds=seconds + 1.0)
+    env = BatchedPhaseTracking(n_episodes, cfg, seed=seed * 1000)
+    env.core.set_grf_estimator(drive, rho=1.0)
+    env.reset()
+    env.set_commands(vx_mps, freqs)
+    sq = {name: 0.0 for name in estimators}
+    count = 0
+    fell = np.zeros(n_episodes, bool)
+    obs = env.observe(noise=True)
+    for step in range(int(round(seconds / c.CONTROL_TIMESTEP))):
+        obs, _, terminated, _ = env.step(policy(obs))
+        fell |= terminated
+        if (step + 1) * c.CONTROL_TIMESTEP <= skip_s or fell.all():
+            continue
+        up = ~fell
+        x = env.core.grf_inputs[up]
+        for name, est in estimators.items():
+            y = lead_target(env.core.grf_target, env.substep_grf_sim, est.config.target_lead_s)[up]
+            sq[name] += float(((est(x) - y) ** 2).sum())
+        count += int(up.sum()) * c.N_LEGS
+    out = {name: (v / count if count else float("nan")) for name, v in sq.items()}
+    out["falls"] = int(fell.sum())
+    return out

@@ -185,6 +185,8 @@ class PredictedRobustRecipe:
     """initial learning rate (Adam; linear schedule)"""
     learning_rate_final: float = FINE_TUNE_PPO.learning_rate_final
     """learning rate at the end"""
+    freeze_estimator: bool = False
+    """hold the initial estimator's weights (True) instead of fitting it on every rollout"""
 
     def init_dir(self) -> Path:
         """The initial predicted-G policy folder (absolute)."""
@@ -229,6 +231,11 @@ PREDICTED_ROBUST_GENTLE_SLOW_GAIT_RECIPE = PredictedRobustRecipe(
 # randomization does not hold.
 PREDICTED_ROUGH_GENTLE_SLOW_GAIT_RECIPE = dataclasses.replace(
     PREDICTED_ROBUST_GENTLE_SLOW_GAIT_RECIPE, randomization_from="results/checkpoints/low_level_sim_rough")
+# The same with the initial estimator frozen: fitted in the rough randomization, the estimator's
+# error on fresh rollouts stayed at 0.012 (0.004 in the robust one) and on level ground it rose
+# from 0.0007 to 0.0097 (tools/grf_estimator_terrain_error.py), while its falls rose from 2 to 15.
+PREDICTED_ROUGH_FROZEN_SLOW_GAIT_RECIPE = dataclasses.replace(
+    PREDICTED_ROUGH_GENTLE_SLOW_GAIT_RECIPE, freeze_estimator=True)
 
 
 def train_robust_recipe(recipe: PredictedRobustRecipe, out_dir, progress_bar: bool = True,
@@ -240,7 +247,8 @@ def train_robust_recipe(recipe: PredictedRobustRecipe, out_dir, progress_bar: bo
     return fine_tune("predicted", recipe.init_dir(), out_dir,
                      recipe.ppo_config(progress_bar=progress_bar, **machine), final_eval=final_eval,
                      randomization_from=REPO_ROOT / recipe.randomization_from,
-                     estimator_from=recipe.init_dir(), quiet=not progress_bar)
+                     estimator_from=recipe.init_dir(), quiet=not progress_bar,
+                     freeze_estimator=recipe.freeze_estimator)
 
 
 # Robots and seconds of the held-out rollouts on which the final estimator's MSE is measured.
@@ -271,9 +279,12 @@ class GrfCurriculumCallback(BaseCallback):
     """
 
     def __init__(self, estimator: GrfEstimator, task, n_iterations: int, verbose: int = 0,
-                 rho_fixed: float | None = None):
+                 rho_fixed: float | None = None, fit: bool = True):
         super().__init__(verbose)
         self.estimator = estimator
+        # fit=False (a fine-tune with a frozen estimator): each rollout's MSE is still measured
+        # and logged, the weights are never changed.
+        self.fit = bool(fit)
         self.task = task
         self.n_iterations = int(n_iterations)
         # A fine-tune after the curriculum (`fine_tune`'s estimator_from) holds rho here instead.
@@ -316,7 +327,11 @@ class GrfCurriculumCallback(BaseCallback):
         x = np.concatenate(self._inputs)
         y = np.concatenate(self._targets)
         self._inputs, self._targets = [], []
-        stats = self.estimator.fit(x, y)
+        if self.fit:
+            stats = self.estimator.fit(x, y)
+        else:
+            mse = self.estimator.mse(x, y)
+            stats = {"mse_before": mse, "mse_after": mse, "train_loss_last_epoch": None}
         row = {"iteration": self.iteration, "rho": self.rho, "samples": len(x), **stats}
         self.iteration += 1
         self.send_weights()
@@ -343,7 +358,7 @@ def _init_task_config(init: Path) -> tuple[TaskConfig, dict]:
 
 def fine_tune_command(source: str, init, out_dir, ppo_cfg: PPOConfig, estimator_cfg=None,
                       rho_iterations: int | None = None, randomization_from=None,
-                      estimator_from=None) -> str:
+                      estimator_from=None, freeze_estimator: bool = False) -> str:
     """The `python -m mw_lib train-grf` command that reproduces a fine-tune: every PPO (and
     estimator) field that differs from the command's defaults, paths relative to the repository."""
     from mw_lib.commands._common import command_path, config_flags
@@ -355,6 +370,8 @@ def fine_tune_command(source: str, init, out_dir, ppo_cfg: PPOConfig, estimator_
         parts += config_flags(estimator_cfg, EstimatorConfig(), prefix="estimator-")
     if estimator_from is not None:
         parts.append(f"--estimator-from {command_path(estimator_from)}")
+    if freeze_estimator:
+        parts.append("--freeze-estimator")
     if rho_iterations:
         parts.append(f"--rho-iterations {rho_iterations}")
     if randomization_from is not None:
@@ -365,7 +382,7 @@ def fine_tune_command(source: str, init, out_dir, ppo_cfg: PPOConfig, estimator_
 def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
               estimator_cfg: EstimatorConfig = EstimatorConfig(), rho_iterations: int | None = None,
               final_eval: bool = True, final_eval_seconds: float = 20.0, quiet: bool = False,
-              randomization_from=None, estimator_from=None) -> dict:
+              randomization_from=None, estimator_from=None, freeze_estimator: bool = False) -> dict:
     """Fine-tunes the policy in `init` with G source `source`; returns the sidecar (policy.json).
 
     The task config is the initial policy's, with the G source set and, when `randomization_from`
@@ -379,7 +396,10 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
     config; `estimator_cfg` is not used) and holds rho = 1 throughout: a fine-tune in the
     deployment setting, e.g. in a harder randomization after the curriculum, not with it (the
     lead recipe trained with the rough randomization from the start fell more, docs/protocols.md).
-    The estimator is still fitted on every rollout, as in the curriculum.
+    The estimator is still fitted on every rollout, as in the curriculum, unless
+    `freeze_estimator` (with `estimator_from` only): then its weights stay those it starts with
+    and only its MSE on each rollout is recorded (fitting it in the rough randomization blurred
+    it on level ground too: `tools/grf_estimator_terrain_error.py`).
     """
     import torch
     from stable_baselines3 import PPO
@@ -402,6 +422,9 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
             raise ValueError(f"estimator_from needs source 'predicted', got {source!r}")
         if rho_iterations is not None:
             raise ValueError("estimator_from holds rho = 1; rho_iterations must be None")
+    elif freeze_estimator:
+        raise ValueError("freeze_estimator needs estimator_from (a trained estimator to hold)")
+    if estimator_from is not None:
         start_estimator = GrfEstimator.load(estimator_from)  # names a missing file clearly
         estimator_cfg = start_estimator.config
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -432,7 +455,8 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
             curriculum = GrfCurriculumCallback(GrfEstimator(estimator_cfg), env.task,
                                                rho_iterations or n_iterations)
         else:
-            curriculum = GrfCurriculumCallback(start_estimator, env.task, n_iterations, rho_fixed=1.0)
+            curriculum = GrfCurriculumCallback(start_estimator, env.task, n_iterations, rho_fixed=1.0,
+                                               fit=not freeze_estimator)
         callbacks.append(curriculum)
     start = time.time()
     model.learn(total_timesteps=ppo_cfg.total_steps, callback=CallbackList(callbacks),
@@ -447,7 +471,8 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
                             "env_steps": init_sidecar.get("env_steps")},
         "ppo_iterations": n_iterations,
         "command": fine_tune_command(source, init, out_dir, ppo_cfg, estimator_cfg if source == "predicted"
-                                     else None, rho_iterations, randomization_from, estimator_from),
+                                     else None, rho_iterations, randomization_from, estimator_from,
+                                     freeze_estimator),
     }
     from mw_lib.commands._common import command_path
 
@@ -456,6 +481,7 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
     if estimator_from is not None:
         sidecar["estimator_from"] = command_path(estimator_from)
         sidecar["rho_fixed"] = 1.0
+        sidecar["estimator_frozen"] = bool(freeze_estimator)
     from mw_lib.policies.low_level import LowLevelPolicy
 
     policy = LowLevelPolicy.from_model(model, venv, task_cfg)
@@ -589,7 +615,8 @@ def ship_run(run_dir, dest, recipe) -> dict:
                == json.loads(json.dumps(config_to_dict(recipe.randomization())))))
     if isinstance(recipe, PredictedRobustRecipe):
         own = (("initial estimator", Path(side.get("estimator_from") or "").name == recipe.init_dir().name),
-               ("rho", side.get("rho_fixed") == 1.0))
+               ("rho", side.get("rho_fixed") == 1.0),
+               ("estimator freezing", bool(side.get("estimator_frozen", False)) == recipe.freeze_estimator))
     else:
         own = (("rho schedule", side.get("rho_iterations") == recipe.rho_iterations),
                # Sidecars written before the target lead existed lack it (it was 0).
