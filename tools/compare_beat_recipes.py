@@ -2,7 +2,9 @@
 ship: its own HMM (hmm.json) and, when it has one, its metrical-level chooser (meter.json), on
 the three validation sets (the split, the test-like dance tunes, the meter-mix tunes;
 `validation_f` is the mean of the three sets' means, `validation_f_2sets` of the first two).
-Nothing is shipped. Writes --out (.md and .csv).
+Writes --out (.md and .csv); with --ship, copies the candidate with the highest `validation_f` to
+results/checkpoints/beat_tracker/<variant> and records the selection in its sidecar
+(`train_beats.ship_chosen`).
 
     python tools/compare_beat_recipes.py --variant offline v5=results/checkpoints/beat_tracker/offline \
         v6=runs/beat_v6/offline [--out results/tables/beat_recipe_selection_v6.md]
@@ -44,7 +46,7 @@ def main(argv=None) -> int:
 
     from mw_lib.commands.train_beats import name_and_folder
     from mw_lib.music import beatdata
-    from mw_lib.music.train_beats import _git_commit, _pool_map
+    from mw_lib.music.train_beats import _git_commit, _pool_map, ship_chosen
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--variant", choices=("offline", "online"), required=True)
@@ -53,10 +55,14 @@ def main(argv=None) -> int:
     parser.add_argument("--hmm-only", action="store_true",
                         help="decode every folder with its HMM alone (no level chooser): the networks "
                              "compared as such")
+    parser.add_argument("--ship", action="store_true",
+                        help="ship the candidate with the highest three-set validation F")
     parser.add_argument("--out", default=str(REPO_ROOT / "results/tables/beat_recipe_selection_v6.md"))
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
     commit, clean = _git_commit()
+    if args.ship and args.hmm_only:
+        raise SystemExit("error: --ship ships a folder as it decodes; leave --hmm-only out")
     for name, folder in args.candidates:
         if not (Path(folder) / "weights.npz").is_file() or not (Path(folder) / "hmm.json").is_file():
             raise SystemExit(f"error: {name}={folder} holds no trained model with its decoder "
@@ -69,7 +75,7 @@ def main(argv=None) -> int:
                                args.workers, f"{name} (validation)", True))
         means = beatdata.set_means(f, val)
         side = json.loads((Path(folder) / "sidecar.json").read_text())
-        rows.append({"variant": args.variant, "candidate": name, "n_train": side["n_train"],
+        rows.append({"variant": args.variant, "candidate": name, "folder": str(folder), "n_train": side["n_train"],
                      "epochs": side["config"]["epochs"], "chosen_epoch": side.get("chosen_epoch"),
                      "level_chooser": (Path(folder) / "meter.json").is_file() and not args.hmm_only,
                      "validation_f": beatdata.set_balanced_mean(f, val),
@@ -78,7 +84,10 @@ def main(argv=None) -> int:
                      **{f"validation_f_{k.replace(' ', '_')}": v for k, v in means.items()}})
     out = Path(args.out)
     csv = out.with_suffix(".csv")
-    df = pd.DataFrame(rows)
+    best = max(rows, key=lambda r: r["validation_f"])
+    for r in rows:
+        r["chosen"] = bool(args.ship and r is best)
+    df = pd.DataFrame(rows).drop(columns=["folder"])
     if csv.exists():
         old = pd.read_csv(csv)
         df = pd.concat([old[old["variant"] != args.variant], df], ignore_index=True)
@@ -91,9 +100,19 @@ def main(argv=None) -> int:
         "chooser "
         "(`python tools/compare_beat_recipes.py`, "
         f"commit {commit[:7]}{'' if clean else ' + local changes'}, "
-        f"{(time.perf_counter() - t0) / 60:.0f} min). Nothing here is shipped.\n\n"
+        f"{(time.perf_counter() - t0) / 60:.0f} min). "
+        + ("The candidate with the highest `validation_f` ships (`--ship`; `chosen`)." if args.ship
+           else "Nothing here is shipped.") + "\n\n"
         + df.to_markdown(index=False, floatfmt=".4f") + "\n")
     print(f"wrote {out.with_suffix('.md')}")
+    if args.ship:
+        md = out.with_suffix(".md").resolve()
+        dest = ship_chosen(Path(best["folder"]), args.variant, [r["candidate"] for r in rows],
+                           best["candidate"], "highest mean validation F over the three validation "
+                           "sets (the split, the test-like dance tunes, the meter-mix tunes), each "
+                           "candidate decoded as it ships (its HMM and level chooser)",
+                           str(md.relative_to(REPO_ROOT)) if md.is_relative_to(REPO_ROOT) else str(md))
+        print(f"shipped {best['candidate']} ({best['folder']}) to {dest}")
     return 0
 
 
