@@ -236,6 +236,11 @@ PREDICTED_ROUGH_GENTLE_SLOW_GAIT_RECIPE = dataclasses.replace(
 # from 0.0007 to 0.0097 (tools/grf_estimator_terrain_error.py), while its falls rose from 2 to 15.
 PREDICTED_ROUGH_FROZEN_SLOW_GAIT_RECIPE = dataclasses.replace(
     PREDICTED_ROUGH_GENTLE_SLOW_GAIT_RECIPE, freeze_estimator=True)
+# Frozen, it fell 6 times (all rough) against 15; the same at the full fine-tune learning rate for
+# 2 M steps (the sim rough recipe's budget, which took the sim policy's rough falls from 5 to 2).
+PREDICTED_ROUGH_FROZEN_FULL_SLOW_GAIT_RECIPE = PredictedRobustRecipe(
+    init_folder="results/checkpoints/low_level_predicted_slow_gait_s3",
+    randomization_from="results/checkpoints/low_level_sim_rough", freeze_estimator=True)
 
 
 def train_robust_recipe(recipe: PredictedRobustRecipe, out_dir, progress_bar: bool = True,
