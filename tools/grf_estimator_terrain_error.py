@@ -5,9 +5,12 @@ training target, in three validation worlds: level ground with nothing randomize
 validation set, and the standard training randomization (validation seed, 40 robots x 15 s).
 Beside them, each folder's own curriculum record: the mean MSE on each new rollout before the
 fit (`mse_before`) over its last 10 PPO iterations, i.e. on data the estimator had not seen.
+With --swap, the first two folders' policies and estimators are also crossed (each policy with
+each estimator) and walked in the rough validation set as `select-low` walks it
+(`robustness.robustness_episodes`, 40 episodes x 20 s, validation seed): which part makes the falls.
 Writes results/tables/grf_estimator_terrain_error.{csv,md}.
 
-    python tools/grf_estimator_terrain_error.py [--episodes 40] [--seconds 15] NAME=FOLDER ...
+    python tools/grf_estimator_terrain_error.py [--episodes 40] [--seconds 15] [--swap] NAME=FOLDER ...
 
 Validation worlds only; nothing is chosen or shipped here.
 """
@@ -17,6 +20,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -49,6 +53,8 @@ def main(argv=None) -> int:
     ap.add_argument("folders", nargs="+", metavar="NAME=FOLDER")
     ap.add_argument("--episodes", type=int, default=40)
     ap.add_argument("--seconds", type=float, default=15.0)
+    ap.add_argument("--swap", action="store_true",
+                    help="also cross the first two folders' policies and estimators on the rough set")
     ap.add_argument("--table", type=Path, default=TABLE)
     args = ap.parse_args(argv)
     pairs = []
@@ -73,6 +79,22 @@ def main(argv=None) -> int:
             rows[name][f"mse_{world}"] = mse
         print(world, res, "falls", falls[world], flush=True)
     table = pd.DataFrame(list(rows.values()))
+    swap_md = ""
+    if args.swap:
+        if len(pairs) < 2:
+            raise MwError("--swap crosses the first two folders; give at least two")
+        cross = []
+        for pname, pfolder in pairs[:2]:
+            for ename, efolder in pairs[:2]:
+                policy = LowLevelPolicy.load(pfolder)
+                policy.grf_estimator = GrfEstimator.load(efolder)
+                ep = rb.robustness_episodes(policy, rb.ROUGH, 40, seconds=20.0, seed=rb.VALIDATION_SEED,
+                                            progress=False)
+                cross.append({"policy": pname, "estimator": ename, "rough_falls": int(ep["fell"].sum())})
+                print(cross[-1], flush=True)
+        swap_md = ("\n\nEach policy with each estimator in the rough validation set (40 episodes x 20 s, "
+                   f"validation seed {rb.VALIDATION_SEED}, as `select-low` walks it):\n\n"
+                   + pd.DataFrame(cross).to_markdown(index=False) + "\n")
     args.table.parent.mkdir(parents=True, exist_ok=True)
     table.to_csv(args.table.with_suffix(".csv"), index=False)
     args.table.write_text(
@@ -83,7 +105,10 @@ def main(argv=None) -> int:
         + ", ".join(f"{w} {n}" for w, n in falls.items()) + "). MSE of G (dimensionless) against "
         "each estimator's own target over the robots standing, after the first second; "
         "`curriculum_mse_before_last10`: its own training's error on each new rollout before the "
-        "fit, mean of the last 10 iterations.\n\n" + table.to_markdown(index=False, floatfmt=".4f") + "\n")
+        "fit, mean of the last 10 iterations. BLAS threads: OMP_NUM_THREADS="
+        f"{os.environ.get('OMP_NUM_THREADS', 'unset')} (a fall count can move by one or two with it: "
+        "floating point in the policy's and estimator's matrix products).\n\n" + table.to_markdown(index=False, floatfmt=".4f") + "\n"
+        + swap_md)
     print(f"wrote {args.table}")
     return 0
 
