@@ -62,9 +62,10 @@ class BeatTrainConfig:
     """weight of the downbeat loss beside the beat loss"""
     gain_jitter: float = 0.25
     """training-time random offset of the input features (about +-5 dB)"""
-    n_train: int = 2040
+    n_train: int = 2280
     """training examples (manifest data/beat_training/train.json; 900 mixed, 300 solo melodies,
-    360 compound-meter or swung melodies, 480 dance tunes)"""
+    360 compound-meter or swung melodies, 480 dance tunes, 240 dance tunes counted in two: recipe
+    v6; 2040, the first four segments, is recipe v5's)"""
     n_validation: int = 220
     """validation examples (manifest data/beat_training/validation.json; 120 mixed, 40 solo,
     60 compound-meter or swung)"""
