@@ -21,11 +21,11 @@ def f_measure(reference, estimated):
                                    mir_eval.beat.trim_beats(np.asarray(estimated)))
 
 
-# The neural tracker takes the slowest synthetic house stand-in (kick on every beat, hats on
-# every off-beat) at double tempo, where the classic tracker's dance prior found 60 BPM: a known
-# regression (the true tempo is its second candidate; `test_slow_standins_...` below). The
-# metrical-level chooser (mw_lib.music.meter) fixed the 75-BPM one.
-DOUBLED = (60.0,)
+# Up to recipe v5 the neural tracker took the slowest synthetic house stand-in (kick on every
+# beat, hats on every off-beat) at double tempo, where the classic tracker's dance prior found 60
+# BPM; v5's metrical-level chooser (mw_lib.music.meter) fixed the 75-BPM one and recipe v6 (with
+# its chooser) the 60-BPM one. Tempos the shipped tracker is known to double go here (xfail).
+DOUBLED = ()
 
 
 @pytest.mark.parametrize("bpm", [b if b not in DOUBLED else pytest.param(
