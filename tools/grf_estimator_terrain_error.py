@@ -57,6 +57,8 @@ def main(argv=None) -> int:
                     help="also cross the first two folders' policies and estimators on the rough set")
     ap.add_argument("--table", type=Path, default=TABLE)
     args = ap.parse_args(argv)
+    if args.swap and len(args.folders) < 2:
+        raise MwError("--swap crosses the first two folders; give at least two")
     pairs = []
     for item in args.folders:
         if "=" not in item:
@@ -81,8 +83,6 @@ def main(argv=None) -> int:
     table = pd.DataFrame(list(rows.values()))
     swap_md = ""
     if args.swap:
-        if len(pairs) < 2:
-            raise MwError("--swap crosses the first two folders; give at least two")
         cross = []
         for pname, pfolder in pairs[:2]:
             for ename, efolder in pairs[:2]:

@@ -261,9 +261,10 @@ def estimator_errors(policy, estimators: dict, randomization: DomainRandomizatio
             continue
         up = ~fell
         x = env.core.grf_inputs[up]
+        targets = {lead: lead_target(env.core.grf_target, env.substep_grf_sim, lead)[up]
+                   for lead in {est.config.target_lead_s for est in estimators.values()}}
         for name, est in estimators.items():
-            y = lead_target(env.core.grf_target, env.substep_grf_sim, est.config.target_lead_s)[up]
-            sq[name] += float(((est(x) - y) ** 2).sum())
+            sq[name] += float(((est(x) - targets[est.config.target_lead_s]) ** 2).sum())
         count += int(up.sum()) * c.N_LEGS
     out = {name: (v / count if count else float("nan")) for name, v in sq.items()}
     out["falls"] = int(fell.sum())

@@ -422,14 +422,13 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
     for name in ("policy.zip", "vecnormalize.pkl"):
         if not (init / name).exists():
             raise CheckpointError(f"initial policy folder {init} lacks {name}")
+    if freeze_estimator and estimator_from is None:
+        raise ValueError("freeze_estimator needs estimator_from (a trained estimator to hold)")
     if estimator_from is not None:
         if source != "predicted":
             raise ValueError(f"estimator_from needs source 'predicted', got {source!r}")
         if rho_iterations is not None:
             raise ValueError("estimator_from holds rho = 1; rho_iterations must be None")
-    elif freeze_estimator:
-        raise ValueError("freeze_estimator needs estimator_from (a trained estimator to hold)")
-    if estimator_from is not None:
         start_estimator = GrfEstimator.load(estimator_from)  # names a missing file clearly
         estimator_cfg = start_estimator.config
     out_dir.mkdir(parents=True, exist_ok=True)
