@@ -375,6 +375,14 @@ def test_train_beats_bad_input_exits_with_3_from_the_shell(tmp_path):
     (["train-beats", "--meter-training", "solo"], "--fit-meter only"),
     (["train-beats", "--mix-validation", "60"], "--fit-meter only"),
     (["train-beats", "--fit-meter", "--mix-validation", "-1"], "at least 0"),
+    (["train-beats", "--variant", "offline", "--ensemble", "a={shipped}/offline", "--out", "{tmp}/e"],
+     "at least two"),
+    (["train-beats", "--variant", "offline", "--ensemble", "a={shipped}/offline", "a={shipped}/offline",
+      "--out", "{tmp}/e"], "twice"),
+    (["train-beats", "--variant", "offline", "--ensemble", "a={shipped}/offline", "b={shipped}/online",
+      "--out", "{tmp}/e"], "online model"),
+    (["train-beats", "--variant", "offline", "--ensemble", "a={shipped}/offline", "b={tmp}",
+      "--out", "{tmp}/e"], "holds no trained beat model"),
 ])
 def test_train_beats_bad_input_exits_with_3(argv, message, tmp_path, capsys, results_untouched):
     shipped = RESULTS_DIR / "checkpoints" / "beat_tracker"

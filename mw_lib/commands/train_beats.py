@@ -74,6 +74,11 @@ def add_arguments(parser):
                       help="choose each candidate's decoder on validation, then the candidate with "
                            "the highest validation F; ship it to "
                            "results/checkpoints/beat_tracker/<variant> and write --table")
+    only.add_argument("--ensemble", nargs="+", default=None, type=name_and_folder, metavar="NAME=FOLDER",
+                      help="no training: write into --out the ensemble of these trained model folders "
+                           "(the mean of their activations, mw_lib.music.activation."
+                           "EnsembleActivationModel), then choose its HMM, threshold and level "
+                           "chooser on validation as after training")
     only.add_argument("--fit-meter", action="store_true",
                       help="fit the metrical-level chooser (mw_lib.music.meter) of the model in --out "
                            "on the training split and keep it only if it raises the validation F; "
@@ -119,6 +124,8 @@ def _check_model(folder: Path, what: str, variant: str, files=MODEL_FILES) -> Pa
     folder = Path(folder)
     if not folder.is_dir():
         raise CheckpointError(f"{what}: {folder} is not a folder")
+    if (folder / "ensemble.json").is_file():  # an ensemble: its members hold the weights
+        files = tuple(f for f in files if f not in ("weights.npz", "config.json"))
     missing = [name for name in files if not (folder / name).is_file()]
     if missing:
         raise CheckpointError(f"{what}: {folder} holds no trained beat model "
@@ -159,6 +166,8 @@ def run(args) -> dict:
         out = check_out_dir(_with_variant(args.out, cfg.variant), args.allow_results)
         if args.select_only:
             return _select_only(args, cfg, out)
+        if args.ensemble:
+            return _ensemble(args, cfg, out)
         if args.fit_meter:
             return _fit_meter(args, cfg, out)
         return _train(args, cfg, out, repo_path(_with_variant(args.log_dir, cfg.variant)))
@@ -251,6 +260,34 @@ def _select_only(args, cfg, out: Path) -> dict:
     return {"mode": "select-only", "variant": cfg.variant, "out": str(out),
             "hmm_file": str(out / "hmm.json"), "hmm": rec["hmm"], "validation_f": rec["validation_f"],
             "low_confidence": rec["low_confidence"]}
+
+
+def _ensemble(args, cfg, out: Path) -> dict:
+    from mw_lib.errors import MwError
+    from mw_lib.music import beatdata
+    from mw_lib.music.train_beats import build_ensemble, fit_meter, select_decoder
+
+    members = {}
+    for name, folder in args.ensemble:
+        if name in members:
+            raise MwError(f"--ensemble names {name!r} twice")
+        folder = _check_model(folder, f"--ensemble {name}={folder}", cfg.variant)
+        if folder.resolve() == out.resolve():
+            raise MwError(f"--ensemble {name}={folder} is --out itself; the members' folders stay as "
+                          "they are")
+        members[name] = folder
+    if len(members) < 2:
+        raise MwError(f"--ensemble needs at least two NAME=FOLDER members, got {len(members)}")
+    model = build_ensemble(members, cfg.variant, out)
+    val = beatdata.validation_examples(cfg.n_validation, cfg.n_dance_validation, progress=False)
+    rec = select_decoder(model, val, cfg.variant, out, progress=args.progress)
+    meter = fit_meter(out, cfg.variant, beatdata.build_split("train", cfg.n_train, progress=False),
+                      val, out / "meter_selection.md", progress=args.progress)
+    return {"mode": "ensemble", "variant": cfg.variant, "out": str(out),
+            "members": {n: str(f) for n, f in members.items()}, "sidecar": str(out / "sidecar.json"),
+            "hmm_file": str(out / "hmm.json"), "hmm": rec["hmm"], "hmm_validation_f": rec["validation_f"],
+            "low_confidence": rec["low_confidence"], "meter": meter["chosen"],
+            "meter_file": meter["meter_file"]}
 
 
 def _fit_meter(args, cfg, out: Path) -> dict:

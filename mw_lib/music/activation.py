@@ -39,6 +39,9 @@ DB_OFFSET, DB_SCALE = 80.0, 20.0
 OUTPUTS = ("beat", "downbeat")
 # Version of the features: part of the training cache's key.
 FEATURE_VERSION = 2
+# An ensemble folder's record (its members' sub-folders and how their outputs are combined).
+ENSEMBLE_FILE = "ensemble.json"
+ENSEMBLE_MEMBERS_DIR = "members"
 
 
 def frames_to_features(mel_power: np.ndarray, n_win: int) -> np.ndarray:
@@ -153,8 +156,12 @@ class ActivationModel:
         return folder
 
     @classmethod
-    def load(cls, folder) -> "ActivationModel":
+    def load(cls, folder) -> "ActivationModel | EnsembleActivationModel":
+        """The model in `folder`: one TCN (weights.npz, config.json), or an ensemble when the
+        folder holds ENSEMBLE_FILE (`EnsembleActivationModel`)."""
         folder = Path(folder)
+        if (folder / ENSEMBLE_FILE).is_file():
+            return EnsembleActivationModel.load(folder)
         if not (folder / "weights.npz").exists() or not (folder / "config.json").exists():
             raise CheckpointError(f"no beat activation model in {folder} (needs weights.npz and "
                                   "config.json; train one with mw_lib.music.train_beats)")
@@ -252,3 +259,103 @@ class StreamingTCN:
             h = h + mix_w @ g + self.m.w[f"blocks.{i}.mix.bias"]
         out = self.m.w["head.weight"][:, :, 0] @ h + self.m.w["head.bias"]
         return _sigmoid(out)
+
+
+class EnsembleActivationModel:
+    """Several trained TCNs of one variant run on the same frames; the beat and downbeat
+    probabilities are the mean of theirs (as madmom's beat processors average their networks).
+
+    Why: networks trained on different recipes err on different music (v5 and v6 of this
+    project's recipe disagree on which validation set is harder), and the mean of their
+    probabilities is a better-calibrated activation than either; the decoder and the level
+    chooser are then chosen for the mean as for one network. Same interface as ActivationModel
+    (`activations`, `logits`, `of_audio`, `stream`, `cfg`, `sidecar`); every member must have the
+    same input (n_in, diff_input) and be causal or not alike.
+
+    Folder: ENSEMBLE_FILE ({"members": [name, ...], "combine": "mean"}), each member's weights.npz,
+    config.json and sidecar.json under members/<name>/, and the ensemble's own sidecar.json.
+    """
+
+    combine = "mean"
+
+    def __init__(self, members: dict, sidecar: dict | None = None):
+        if not members:
+            raise CheckpointError("an ensemble needs at least one member model")
+        models = list(members.values())
+        first = models[0].cfg
+        for name, m in members.items():
+            if isinstance(m, EnsembleActivationModel):
+                raise CheckpointError(f"ensemble member {name!r} is itself an ensemble")
+            c = m.cfg
+            if (c.causal, c.n_in, c.diff_input) != (first.causal, first.n_in, first.diff_input):
+                raise CheckpointError(
+                    f"ensemble member {name!r} has causal={c.causal}, n_in={c.n_in}, "
+                    f"diff_input={c.diff_input}; the first member has causal={first.causal}, "
+                    f"n_in={first.n_in}, diff_input={first.diff_input}")
+        self.members = dict(members)
+        self.sidecar = sidecar or {}
+
+    @property
+    def cfg(self) -> TCNConfig:
+        """The first member's config: causality and input are the same for every member."""
+        return next(iter(self.members.values())).cfg
+
+    # -- persistence -------------------------------------------------------------------------
+    def save(self, folder) -> Path:
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        for name, m in self.members.items():
+            m.save(folder / ENSEMBLE_MEMBERS_DIR / name)
+        (folder / ENSEMBLE_FILE).write_text(json.dumps(
+            {"members": list(self.members), "combine": self.combine}, indent=1))
+        if self.sidecar:
+            (folder / "sidecar.json").write_text(json.dumps(self.sidecar, indent=1))
+        return folder
+
+    @classmethod
+    def load(cls, folder) -> "EnsembleActivationModel":
+        folder = Path(folder)
+        try:
+            rec = json.loads((folder / ENSEMBLE_FILE).read_text())
+            names = rec["members"]
+        except (json.JSONDecodeError, KeyError, TypeError) as e:
+            raise CheckpointError(f"{folder / ENSEMBLE_FILE} is not an ensemble record "
+                                  f"({{'members': [...], 'combine': 'mean'}}): {e}") from None
+        if rec.get("combine", cls.combine) != cls.combine:
+            raise CheckpointError(f"{folder / ENSEMBLE_FILE}: unknown combine rule "
+                                  f"{rec.get('combine')!r} (only {cls.combine!r})")
+        members = {n: ActivationModel.load(folder / ENSEMBLE_MEMBERS_DIR / n) for n in names}
+        side = folder / "sidecar.json"
+        return cls(members, json.loads(side.read_text()) if side.exists() else None)
+
+    # -- whole sequences ---------------------------------------------------------------------
+    def activations(self, features: np.ndarray) -> np.ndarray:
+        """The members' mean beat and downbeat probabilities (T, 2)."""
+        acts = [m.activations(features) for m in self.members.values()]
+        return (np.sum(acts, axis=0) / len(acts)).astype(np.float32)
+
+    def logits(self, features: np.ndarray) -> np.ndarray:
+        """Logits (T, 2) of the mean probabilities."""
+        p = np.clip(self.activations(features), 1e-7, 1 - 1e-7)
+        return np.log(p / (1 - p))
+
+    def of_audio(self, audio, sr) -> np.ndarray:
+        return self.activations(spectral_frames(audio, sr))
+
+    def stream(self) -> "StreamingEnsemble":
+        if not self.cfg.causal:
+            raise CheckpointError("frame-by-frame inference needs causal models (config causal=True)")
+        return StreamingEnsemble(self)
+
+
+class StreamingEnsemble:
+    """An ensemble's members one frame at a time: the mean of their `StreamingTCN.step`s."""
+
+    def __init__(self, model: EnsembleActivationModel):
+        self.m = model
+        self._streams = [StreamingTCN(m) for m in model.members.values()]
+
+    def step(self, features: np.ndarray) -> np.ndarray:
+        """Beat and downbeat probabilities (2,) of the next frame's features (n_in,)."""
+        outs = [s.step(features) for s in self._streams]
+        return (np.sum(outs, axis=0) / len(outs)).astype(np.float32)

@@ -440,10 +440,75 @@ def ship_chosen(src: Path, variant: str, candidates: list, chosen: str, rule: st
         shutil.copytree(src, dest)
     side_path = dest / "sidecar.json"
     side = json.loads(side_path.read_text())
-    side["command"] = command_for(BeatTrainConfig(**side["config"]), dest.relative_to(REPO_ROOT))
+    if side.get("kind") == "beat_ensemble":
+        members = {r["name"]: REPO_ROOT / r["folder"] for r in side["members"]}
+        side["command"] = ensemble_command(variant, members, dest)
+    else:
+        side["command"] = command_for(BeatTrainConfig(**side["config"]), dest.relative_to(REPO_ROOT))
     side["selection"] = {"candidates": candidates, "chosen": chosen, "rule": rule, "table": table}
     side_path.write_text(json.dumps(side, indent=1))
     return dest
+
+
+def ensemble_command(variant: str, members: dict, out_dir) -> str:
+    """The shell command that rebuilds an ensemble folder (and chooses its decoder and level
+    chooser on validation) from its member folders."""
+    items = " ".join(f"{n}={_repo_relative(f)}" for n, f in members.items())
+    out = _repo_relative(out_dir)
+    return (f"python -m mw_lib train-beats --variant {variant} --ensemble {items} --out {out}"
+            + (" --allow-results" if out.startswith("results") else ""))
+
+
+def build_ensemble(members: dict, variant: str, out_dir) -> "EnsembleActivationModel":
+    """Writes an ensemble of trained model folders (`activation.EnsembleActivationModel`: the mean
+    of their probabilities) into out_dir: each member's weights, config and sidecar under
+    members/<name>/, ensemble.json, and a sidecar that records every member's provenance (its
+    folder, commit, training examples, chosen epoch, seed, validation F), the commit of this
+    build and the command that repeats it. No training; the decoder is chosen afterwards
+    (`select_decoder`, `fit_meter`). members: {name: folder}, each a single trained model of
+    `variant`."""
+    from mw_lib.errors import CheckpointError
+    from mw_lib.music.activation import EnsembleActivationModel
+
+    if len(members) < 2:
+        raise CheckpointError(f"an ensemble needs at least two member folders, got {len(members)}")
+    models, record = {}, []
+    for name, folder in members.items():
+        folder = Path(folder)
+        m = ActivationModel.load(folder)
+        if isinstance(m, EnsembleActivationModel):
+            raise CheckpointError(f"ensemble member {name}={folder} is itself an ensemble")
+        side = m.sidecar
+        if side.get("variant") not in (None, variant):
+            raise CheckpointError(f"ensemble member {name}={folder} holds an {side.get('variant')} "
+                                  f"model, not {variant}")
+        if m.cfg.causal != (variant == "online"):
+            raise CheckpointError(f"ensemble member {name}={folder}: causal={m.cfg.causal} does not "
+                                  f"fit the {variant} variant")
+        models[name] = m
+        record.append({"name": name, "folder": _repo_relative(folder),
+                       **{k: side.get(k) for k in ("git_commit", "n_train", "chosen_epoch", "seed",
+                                                     "validation_f", "wall_clock_s", "command")}})
+    commit, clean = _git_commit()
+    out_dir = Path(out_dir)
+    sidecar = {"kind": "beat_ensemble", "variant": variant, "combine": EnsembleActivationModel.combine,
+               "members": record,
+               "n_train": max(int(r["n_train"] or 0) for r in record),
+               "wall_clock_s": round(sum(float(r["wall_clock_s"] or 0) for r in record), 1),
+               "git_commit": commit, "git_clean": clean,
+               "command": ensemble_command(variant, members, out_dir),
+               "chosen_by": "the members were trained and chosen on validation each (their sidecars); "
+                            "the ensemble's decoder and level chooser are chosen on validation for "
+                            "its mean activation (hmm.json, meter.json)"}
+    ens = EnsembleActivationModel(models, sidecar)
+    import shutil
+
+    if (out_dir / "members").exists():
+        shutil.rmtree(out_dir / "members")
+    for stale in ("weights.npz", "config.json", "hmm.json", "meter.json", "decoder.json"):
+        (out_dir / stale).unlink(missing_ok=True)
+    ens.save(out_dir)
+    return ens
 
 
 def select_model(candidates: dict, variant: str, table_path=None, ship: bool = True) -> dict:
