@@ -105,3 +105,43 @@ def test_build_ensemble_records_its_members_and_the_command(tmp_path):
         build_ensemble({"m1": tmp_path / "m1", "off": tmp_path / "off"}, "online", out)
     with pytest.raises(CheckpointError, match="at least two"):
         build_ensemble({"m1": tmp_path / "m1"}, "online", out)
+
+
+def test_retrain_shipped_retrains_each_member_from_its_config_and_rebuilds(tmp_path, monkeypatch):
+    """TRAIN = True in notebook 01: an ensemble's members are retrained from their own sidecars'
+    configs into their source folders and the ensemble rebuilt from them (the training and the
+    choices on validation replaced by stand-ins that record their calls)."""
+    from mw_lib.music import beatdata
+    from mw_lib.music import train_beats as tb
+
+    calls = []
+
+    def fake_train(cfg, out_dir, progress=True, log_dir=None, **kw):
+        calls.append((cfg.n_train, cfg.seed, str(out_dir)))
+        m = tiny(seed=cfg.seed + 10, sidecar={"variant": "online", "config": tb.dataclasses.asdict(cfg),
+                                                "n_train": cfg.n_train, "git_commit": "new"})
+        m.save(out_dir)
+        return m
+
+    monkeypatch.setattr(tb, "train", fake_train)
+    monkeypatch.setattr(tb, "select_decoder", lambda *a, **k: calls.append("decoder"))
+    monkeypatch.setattr(tb, "fit_meter", lambda folder, v, tr, val, *a, **k: calls.append(("meter", tr)))
+    monkeypatch.setattr(beatdata, "validation_examples", lambda *a, **k: [])
+    monkeypatch.setattr(beatdata, "build_split", lambda split, n, **k: f"{split}:{n}")
+    monkeypatch.setattr(tb, "CHECKPOINT_DIR", tmp_path / "ship")
+    monkeypatch.setattr(tb, "REPO_ROOT", tmp_path)
+    for name, n_train, seed in (("a", 2040, 1), ("b", 2280, 2)):
+        cfg = tb.BeatTrainConfig(variant="online", n_train=n_train, seed=seed)
+        tiny(seed=seed, sidecar={"variant": "online", "config": tb.dataclasses.asdict(cfg), "n_train": n_train,
+                                 "git_commit": "old"}).save(tmp_path / name)
+        (tmp_path / name / "hmm.json").write_text("{}")
+    tb.build_ensemble({"a": tmp_path / "a", "b": tmp_path / "b"}, "online", tmp_path / "ship" / "online")
+    dest = tb.retrain_shipped("online", progress=False)
+    assert calls[:2] == [(2040, 1, str(tmp_path / "a")), (2280, 2, str(tmp_path / "b"))]
+    assert calls[2:] == ["decoder", ("meter", "train:2280")]  # the largest training split
+    assert not (tmp_path / "a" / "hmm.json").exists()  # chosen for the old weights
+    side = tb.json.loads((dest / "sidecar.json").read_text())
+    assert [m["git_commit"] for m in side["members"]] == ["new", "new"]
+    x = frames()
+    want = (tiny(seed=11).activations(x) + tiny(seed=12).activations(x)) / 2
+    assert np.allclose(ActivationModel.load(dest).activations(x), want, atol=1e-6)

@@ -64,9 +64,10 @@ def main(argv=None) -> int:
     if args.ship and args.hmm_only:
         raise SystemExit("error: --ship ships a folder as it decodes; leave --hmm-only out")
     for name, folder in args.candidates:
-        if not (Path(folder) / "weights.npz").is_file() or not (Path(folder) / "hmm.json").is_file():
+        model_file = "ensemble.json" if (Path(folder) / "ensemble.json").is_file() else "weights.npz"
+        if not (Path(folder) / model_file).is_file() or not (Path(folder) / "hmm.json").is_file():
             raise SystemExit(f"error: {name}={folder} holds no trained model with its decoder "
-                             "(weights.npz and hmm.json)")
+                             "(weights.npz or ensemble.json, and hmm.json)")
     val = beatdata.validation_examples(progress=False, n_mix=None)
     rows = []
     for name, folder in args.candidates:
@@ -75,8 +76,11 @@ def main(argv=None) -> int:
                                args.workers, f"{name} (validation)", True))
         means = beatdata.set_means(f, val)
         side = json.loads((Path(folder) / "sidecar.json").read_text())
+        ensemble = side.get("kind") == "beat_ensemble"
         rows.append({"variant": args.variant, "candidate": name, "folder": str(folder), "n_train": side["n_train"],
-                     "epochs": side["config"]["epochs"], "chosen_epoch": side.get("chosen_epoch"),
+                     "members": "+".join(m["name"] for m in side["members"]) if ensemble else "",
+                     "epochs": None if ensemble else side["config"]["epochs"],
+                     "chosen_epoch": side.get("chosen_epoch"),
                      "level_chooser": (Path(folder) / "meter.json").is_file() and not args.hmm_only,
                      "validation_f": beatdata.set_balanced_mean(f, val),
                      "validation_f_2sets": float(np.mean([means[beatdata.VALIDATION_SPLIT_SET],

@@ -459,6 +459,52 @@ def ensemble_command(variant: str, members: dict, out_dir) -> str:
             + (" --allow-results" if out.startswith("results") else ""))
 
 
+def trained_networks(folder) -> dict:
+    """{name: sidecar} of the trained networks in a model folder: {variant: its sidecar} for one
+    network, {member name: the member's sidecar (members/<name>/sidecar.json)} for an ensemble."""
+    from mw_lib.music.activation import ENSEMBLE_FILE, ENSEMBLE_MEMBERS_DIR
+
+    folder = Path(folder)
+    side = json.loads((folder / "sidecar.json").read_text())
+    if not (folder / ENSEMBLE_FILE).is_file():
+        return {side.get("variant", folder.name): side}
+    names = json.loads((folder / ENSEMBLE_FILE).read_text())["members"]
+    return {n: json.loads((folder / ENSEMBLE_MEMBERS_DIR / n / "sidecar.json").read_text()) for n in names}
+
+
+def retrain_shipped(variant: str, log_dir=None, progress: bool = True) -> Path:
+    """Retrains the shipped model of a variant from its sidecar (notebook 01 with TRAIN = True):
+    one network from its full recorded config; an ensemble by retraining each member from its own
+    sidecar's config into the member's source folder, then rebuilding the ensemble there
+    (`build_ensemble`). The decoder, threshold and level chooser are then chosen on validation
+    as after any training. Returns the shipped folder."""
+    from mw_lib.music import beatdata
+
+    dest = CHECKPOINT_DIR / variant
+    side = json.loads((dest / "sidecar.json").read_text())
+    if side.get("kind") == "beat_ensemble":
+        members = {}
+        for r in side["members"]:
+            folder = REPO_ROOT / r["folder"]
+            member_side = trained_networks(dest)[r["name"]]
+            train(BeatTrainConfig(**member_side["config"]), folder, progress=progress,
+                  log_dir=None if log_dir is None else Path(log_dir) / r["name"])
+            for stale in ("hmm.json", "meter.json", "decoder.json"):  # chosen for the old weights
+                (folder / stale).unlink(missing_ok=True)
+            members[r["name"]] = folder
+        model = build_ensemble(members, variant, dest)
+    else:
+        model = train(BeatTrainConfig(**side["config"]), dest, progress=progress, log_dir=log_dir)
+    # The decoder is chosen on the validation sets the networks were chosen on, the level chooser
+    # fit on the largest training split any of them read (an ensemble's sidecar n_train).
+    cfgs = [BeatTrainConfig(**s["config"]) for s in trained_networks(dest).values()]
+    val = beatdata.validation_examples(cfgs[0].n_validation, cfgs[0].n_dance_validation, progress=False)
+    select_decoder(model, val, variant, dest, progress=progress)
+    fit_meter(dest, variant, beatdata.build_split("train", max(c.n_train for c in cfgs), progress=False),
+              val, METER_TABLE, progress=progress)
+    return dest
+
+
 def build_ensemble(members: dict, variant: str, out_dir) -> "EnsembleActivationModel":
     """Writes an ensemble of trained model folders (`activation.EnsembleActivationModel`: the mean
     of their probabilities) into out_dir: each member's weights, config and sidecar under

@@ -63,7 +63,8 @@ from mw_lib.music.neural import CHECKPOINT_DIR, filter_track, viterbi_beats, hmm
 from mw_lib.music.realmusic import (dance_validation, dance_validation_mix, manifest, mix_manifest,
                                     score_texture, validation_manifest)
 from mw_lib.music.standins import PAPER_TEMPOS, aist_ids
-from mw_lib.music.train_beats import METER_TABLE, BeatTrainConfig, fit_meter, select_decoder, train
+from mw_lib.music.train_beats import (METER_TABLE, BeatTrainConfig, fit_meter, retrain_shipped,
+                                     select_decoder, train, trained_networks)
 from mw_lib.runner import output_dir, record_metrics
 
 OUT = output_dir(SMOKE)  # results/ normally; a scratch folder in smoke runs
@@ -104,50 +105,45 @@ pd.set_option("display.precision", 3)
 
 # %%
 MODELS = {}
-if TRAIN or SMOKE:
-    reason = beatdata.tools_missing()
-    if SMOKE:
-        cfgs = {v: BeatTrainConfig(variant=v, channels=8, n_blocks=6, epochs=2, batch_size=4,
-                                   seq_frames=800, n_train=8, n_validation=4, eval_every=1)
-                for v in ("offline", "online")}
-        root = OUT / "beat_tracker_smoke"
-    else:  # the shipped recipe, from its sidecar's full config
-        cfgs = {v: BeatTrainConfig(**json.loads((CHECKPOINT_DIR / v / "sidecar.json").read_text())["config"])
-                for v in ("offline", "online")}
-        root = CHECKPOINT_DIR
-    if reason and SMOKE:
-        print(f"smoke training skipped: {reason}")
-    else:
-        if reason:
-            raise RuntimeError(f"cannot retrain: {reason}")
-        smoke_data = {}
-        if SMOKE:  # a few fresh examples into scratch (manifests and cache of their own)
-            for split, n in (("train", 8), ("validation", 4)):
-                smoke_data[split] = beatdata.build_split(split, n, cache_dir=root / "cache",
-                                                         manifest_path=root / f"{split}.json")
-        for variant, cfg in cfgs.items():
-            folder = root / variant
-            model = train(cfg, folder, train_examples=smoke_data.get("train"),
-                          val_examples=smoke_data.get("validation"),
-                          log_dir=(OUT if SMOKE else REPO_ROOT / "runs") / "beat_tracker" / variant)
-            val = smoke_data.get("validation") or beatdata.validation_examples(
-                cfg.n_validation, cfg.n_dance_validation)
-            select_decoder(model, val, variant, folder)
-            # The metrical-level chooser, fit on the training split, kept if validation says so.
-            fit_meter(folder, variant, smoke_data.get("train") or beatdata.build_split("train", cfg.n_train),
-                      val, (folder / "meter_selection.md") if SMOKE else METER_TABLE)
-            MODELS[variant] = folder
+reason = beatdata.tools_missing() if (TRAIN or SMOKE) else None
+if SMOKE and reason:
+    print(f"smoke training skipped: {reason}")
+elif SMOKE:  # two tiny models on a few fresh examples, all in scratch (manifests and cache of their own)
+    root = OUT / "beat_tracker_smoke"
+    smoke_data = {split: beatdata.build_split(split, n, cache_dir=root / "cache",
+                                              manifest_path=root / f"{split}.json")
+                  for split, n in (("train", 8), ("validation", 4))}
+    for variant in ("offline", "online"):
+        cfg = BeatTrainConfig(variant=variant, channels=8, n_blocks=6, epochs=2, batch_size=4,
+                              seq_frames=800, n_train=8, n_validation=4, eval_every=1)
+        folder = root / variant
+        model = train(cfg, folder, train_examples=smoke_data["train"], val_examples=smoke_data["validation"],
+                      log_dir=OUT / "beat_tracker" / variant)
+        select_decoder(model, smoke_data["validation"], variant, folder)
+        # The metrical-level chooser, fit on the training split, kept if validation says so.
+        fit_meter(folder, variant, smoke_data["train"], smoke_data["validation"], folder / "meter_selection.md")
+        MODELS[variant] = folder
+elif TRAIN:  # the shipped recipe, from its sidecars' full configs (an ensemble: each member's)
+    if reason:
+        raise RuntimeError(f"cannot retrain: {reason}")
+    for variant in ("offline", "online"):
+        MODELS[variant] = retrain_shipped(variant, log_dir=REPO_ROOT / "runs" / "beat_tracker" / variant)
 if not SMOKE:
     MODELS = {v: CHECKPOINT_DIR / v for v in ("offline", "online")}
-sidecars = {v: json.loads((f / "sidecar.json").read_text()) for v, f in MODELS.items()}
+# Each trained network of a shipped folder (an ensemble has several: its members), with the
+# decoder chosen for the folder's activation.
+sidecars = {(v if len(nets) == 1 else f"{v} ({n})"): (v, s)
+            for v, f in MODELS.items() for nets in [trained_networks(f)] for n, s in nets.items()}
 hmms = {v: json.loads((f / "hmm.json").read_text()) for v, f in MODELS.items()}
-pd.DataFrame({v: {"parameters": s["n_parameters"], "receptive field (s)": (1 + 2 * (2 ** s["tcn"]["n_blocks"])) / 100,
+pd.DataFrame({k: {"parameters": s["n_parameters"], "receptive field (s)": (1 + 2 * (2 ** s["tcn"]["n_blocks"])) / 100,
+                  "training examples": s["n_train"],
                   "training frames": s["frames_seen"], "wall clock (min)": s["wall_clock_s"] / 60,
                   "frames / s": s["frames_per_s"], "chosen epoch": s["chosen_epoch"],
-                  "validation F (chosen HMM)": hmms[v]["validation_f"],
+                  "validation F (its own HMM)": s["validation_f"],
+                  "validation F (shipped HMM)": hmms[v]["validation_f"],
                   "HMM": ", ".join(f"{k}={hmms[v]['hmm'][k]}" for k in ("transition_lambda", "obs_lambda", "reset")),
                   "low-confidence threshold": hmms[v]["low_confidence"], "git commit": s["git_commit"][:8]}
-              for v, s in sidecars.items()})
+              for k, (v, s) in sidecars.items()})
 
 # %% [markdown]
 # Learning curves (training loss every epoch, validation F-measure of the HMM-decoded
@@ -155,7 +151,7 @@ pd.DataFrame({v: {"parameters": s["n_parameters"], "receptive field (s)": (1 + 2
 
 # %%
 fig, axes = plt.subplots(1, 2, figsize=(10, 3.4))
-for v, s in sidecars.items():
+for v, (_, s) in sidecars.items():
     h = pd.DataFrame(s["history"])
     axes[0].plot(h["epoch"], h["train_loss"], label=v)
     if "validation_f" in h:
