@@ -20,11 +20,14 @@
 # predicted policy follows `grf.PREDICTED_SLOW_GAIT_RECIPE` (issue 18): seed S fine-tunes the
 # slow-gait sim policy of seed S for 4 M steps at 128 x 64 with rho = iteration / 250 (rho reaches
 # 1 after about 2 M steps; the policy and the estimator then train on G_pred alone). Seeds 1-3 ship
-# as `low_level_predicted_slow_gait[_sS]`; the shipped `low_level_predicted` was chosen among them
-# and the earlier fine-tune (3 M steps from `low_level_sim`) on validation data only
-# (`python -m mw_lib select-low --grf predicted --validation-freqs slow-band`,
-# `results/tables/low_level_selection_predicted_slow_gait.md`). The constant policy is fine-tuned
-# from `low_level_sim`.
+# as `low_level_predicted_slow_gait[_sS]`; seed 3 was chosen among them and the earlier fine-tune
+# (3 M steps from `low_level_sim`) on validation data only (`python -m mw_lib select-low --grf
+# predicted --validation-freqs slow-band`, `results/tables/low_level_selection_predicted_slow_gait.md`).
+# The shipped `low_level_predicted` is seed 3 fine-tuned 2 M steps more at rho = 1 in the rough sim
+# policy's randomization (wide ranges, slopes of 0-8 deg, bumps up to 5 cm) with its estimator frozen
+# (`grf.PREDICTED_ROUGH_FROZEN_FULL_SLOW_GAIT_RECIPE`), chosen over seed 3 itself on 100 randomized
+# validation episodes per set (5 falls in 400 against 11; `results/tables/low_level_selection_predicted_100ep.md`).
+# The constant policy is fine-tuned from `low_level_sim`.
 #
 # This notebook measures: the estimator's MSE on held-out rollouts and a predicted-versus-true
 # trace; the paper's Fig. 6 protocol (v = 0.8 m/s, f = 1.5 ... 4.0 Hz) for the three G sources side
@@ -34,8 +37,10 @@
 #
 # By default (`TRAIN = False`) it loads the shipped policies from
 # `results/checkpoints/low_level_{sim,predicted,constant}/`; `TRAIN = True` fine-tunes the predicted
-# one again by the shipped seed's recipe (about 25 minutes alone here; the shell equivalent is the
-# `command` in its `policy.json`) and the constant one (`TRAIN_STEPS`). Produces
+# one again by the shipped policy's recipe (its last stage: the 2-M-step fine-tune from the shipped
+# seed 3, `low_level_predicted_slow_gait_s3`, whose own `policy.json` holds the command that made it;
+# about 30 minutes here; the shell equivalent is the `command` in its `policy.json`) and the constant
+# one (`TRAIN_STEPS`). Produces
 # `results/figures/05_*.png`, `results/tables/05_*.csv` and the metrics `results/metrics/05_grf_estimator.json`. A smoke run fine-tunes for a thousand steps into a scratch
 # folder and never touches `results/`.
 
@@ -109,7 +114,8 @@ print("outputs ->", OUT)
 # %%
 folders = {s: low_level_dir(s) for s in SOURCES}
 if TRAIN:
-    from mw_lib.training.grf import FINE_TUNE_PPO, fine_tune, recipe_of, refit_into
+    from mw_lib import REPO_ROOT
+    from mw_lib.training.grf import FINE_TUNE_PPO, PredictedRobustRecipe, fine_tune, recipe_of, refit_into
 
     # The predicted policy: the recipe (and seed) of the shipped one; the constant one: TRAIN_STEPS
     # from the sim policy. A smoke run shrinks both to a few rollouts of 8 robots.
@@ -117,14 +123,20 @@ if TRAIN:
     small = dict(n_envs=8, n_steps=64, batch_size=256) if SMOKE else {}
     runs = {"predicted": (recipe.init_dir(), dataclasses.replace(recipe.ppo_config(progress_bar=False), **small,
                                                                  **(dict(total_steps=TRAIN_STEPS) if SMOKE else {})),
-                          None if SMOKE else recipe.rho_iterations),
+                          None if SMOKE else getattr(recipe, "rho_iterations", None)),
             "constant": (low_level_dir("sim"), dataclasses.replace(FINE_TUNE_PPO, total_steps=TRAIN_STEPS,
                                                                    progress_bar=False, **small), None)}
+    robust = isinstance(recipe, PredictedRobustRecipe)  # a fine-tune of a finished predicted policy
     for source, (init, ppo_cfg, rho_iterations) in runs.items():
         folders[source] = OUT / "checkpoints" / f"low_level_{source}"
+        if source == "predicted" and robust:
+            fine_tune(source, init, folders[source], ppo_cfg, final_eval=not SMOKE, quiet=True,
+                      randomization_from=REPO_ROOT / recipe.randomization_from,
+                      estimator_from=recipe.init_dir(), freeze_estimator=recipe.freeze_estimator)
+            continue
         fine_tune(source, init, folders[source], ppo_cfg, rho_iterations=rho_iterations,
                   estimator_cfg=recipe.estimator_config(), final_eval=not SMOKE, quiet=True)
-    if recipe.estimator_refit is not None:  # the recipe's estimator, fit again with its target lead
+    if not robust and recipe.estimator_refit is not None:  # the recipe's estimator, fit again with its target lead
         refit = recipe.estimator_refit
         refit_into(folders["predicted"], folders["predicted"],
                    dataclasses.replace(refit, n_envs=2, seconds=0.5, epochs=1) if SMOKE else refit)
@@ -139,10 +151,19 @@ display(grf_sources.policy_table(policies))
 # collected, before it is fitted on it (so on data it has not seen) and after, and rho. rho starts
 # at 0 with an untrained estimator and rises by 1 / N per iteration to 1 (N = 250 in the recipe,
 # about 2 M of its 4 M steps; the earlier fine-tune: N = 180 of its 367 iterations); the shipped
-# policy then runs on G_pred alone (rho = 1).
+# policy then runs on G_pred alone (rho = 1). The shipped policy's last stage is a fine-tune at
+# rho = 1 with the estimator frozen, so the curve is that of the seed-3 policy it started from.
 
 # %%
-curriculum = pd.DataFrame(policies["predicted"].sidecar.get("curriculum", []))
+from mw_lib.training.grf import PredictedRobustRecipe, recipe_of
+
+curriculum_sidecar = policies["predicted"].sidecar
+shipped_recipe = recipe_of(json.loads((low_level_dir("predicted") / "policy.json").read_text()))
+if isinstance(shipped_recipe, PredictedRobustRecipe):  # a fine-tune at rho = 1 after the curriculum:
+    # the curriculum is that of the policy it started from
+    print("curriculum of", shipped_recipe.init_folder)
+    curriculum_sidecar = json.loads((shipped_recipe.init_dir() / "policy.json").read_text())
+curriculum = pd.DataFrame(curriculum_sidecar.get("curriculum", []))
 if len(curriculum):
     fig, ax = plt.subplots(figsize=(8, 3.2))
     ax.semilogy(curriculum["iteration"], curriculum["mse_before"], label="MSE on the new rollout, before fitting")
