@@ -135,7 +135,8 @@ if TRAIN:
                       estimator_from=recipe.init_dir(), freeze_estimator=recipe.freeze_estimator)
             continue
         fine_tune(source, init, folders[source], ppo_cfg, rho_iterations=rho_iterations,
-                  estimator_cfg=recipe.estimator_config(), final_eval=not SMOKE, quiet=True)
+                  final_eval=not SMOKE, quiet=True,
+                  **({} if robust else {"estimator_cfg": recipe.estimator_config()}))
     if not robust and recipe.estimator_refit is not None:  # the recipe's estimator, fit again with its target lead
         refit = recipe.estimator_refit
         refit_into(folders["predicted"], folders["predicted"],
