@@ -109,9 +109,14 @@ def main(argv=None) -> int:
         "many tracks re-locked, held share >= the causal's - 0.05, p99 block cost <= 10 ms.\n\n"
         + summ.to_markdown(index=False, floatfmt=".3f") + "\n")
     if args.ship:
-        diag = pd.read_csv(tables / "beat_online_diagnosis.csv").set_index("decoder")
-        cands = {LOOKBACK: float(lookback["validation_f"]),
-                 CAUSAL: float(diag.loc["causal TCN, filter + level check (shipped)", "validation_f"])}
+        # The causal tracker's validation F as it ships, on the sets the look-back decoder's was
+        # measured on: its level chooser's record (meter.json), else its HMM's (hmm.json); a table
+        # row would go stale when the online model is replaced.
+        online = CHECKPOINT_DIR / "online"
+        source = "meter.json" if (online / "meter.json").is_file() else "hmm.json"
+        side = json.loads((online / source).read_text())
+        causal_f = float(side.get("record", side)["validation_f"])
+        cands = {LOOKBACK: float(lookback["validation_f"]), CAUSAL: causal_f}
         passing = {k: v for k, v in cands.items() if passes[k]}
         chosen = max(passing, key=passing.get) if passing else CAUSAL
         path = CHECKPOINT_DIR / "online" / DECODER_FILE
@@ -119,8 +124,8 @@ def main(argv=None) -> int:
             rec = dict(lookback)
         else:  # the causal tracker's parameters are its own (online/hmm.json, meter.json)
             rec = {"decoder": "causal", "validation_f": cands[CAUSAL],
-                   "validation_f_source": "results/tables/beat_online_diagnosis.md, row 'causal TCN, "
-                                          "filter + level check (shipped)'",
+                   "validation_f_source": f"results/checkpoints/beat_tracker/online/{source} "
+                                          "(the decoder as shipped, on the look-back decoder's sets)",
                    "rejected_lookback": lookback}
         rec["gates"] = {"table": "results/tables/beat_online_gates.md", "passes": passes,
                         "validation_f": cands, "git_commit": commit, "clean_tree": clean,
