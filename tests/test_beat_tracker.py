@@ -324,10 +324,20 @@ def f_measure(ref, est):
 def test_shipped_sidecars_and_decoders():
     for variant in ("offline", "online"):
         side = json.loads((CHECKPOINT_DIR / variant / "sidecar.json").read_text())
-        assert side["variant"] == variant and side["tcn"]["causal"] == (variant == "online")
-        for key in ("config", "seed", "git_commit", "frames_seen", "wall_clock_s", "validation_f",
-                    "chosen_by", "train_manifest"):
-            assert key in side
+        assert side["variant"] == variant
+        if side.get("kind") == "beat_ensemble":  # each member is a trained network with its own sidecar
+            for key in ("members", "n_train", "git_commit", "wall_clock_s", "chosen_by", "command"):
+                assert key in side
+            assert len(side["members"]) >= 2
+            folders = [CHECKPOINT_DIR / variant / "members" / m["name"] for m in side["members"]]
+        else:
+            folders = [CHECKPOINT_DIR / variant]
+        for folder in folders:
+            member = json.loads((folder / "sidecar.json").read_text())
+            assert member["tcn"]["causal"] == (variant == "online") and (folder / "weights.npz").is_file()
+            for key in ("config", "seed", "git_commit", "frames_seen", "wall_clock_s", "validation_f",
+                        "chosen_by", "train_manifest"):
+                assert key in member
         hmm = json.loads((CHECKPOINT_DIR / variant / "hmm.json").read_text())
         assert "validation" in hmm["chosen_by"] and 0 < hmm["low_confidence"] < 1
 
