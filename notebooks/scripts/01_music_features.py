@@ -29,7 +29,8 @@
 # %% tags=["parameters"]
 # Parameters (papermill overrides these).
 SMOKE = False
-TRAIN = False        # True: retrain both beat models from scratch (about 50 min on 2 cores)
+TRAIN = False        # True: retrain the shipped beat models from scratch: the offline network and
+                     # the online ensemble's two members, one after another (about 2.5 h)
 N_REAL = 24          # test excerpts (30 s each) of the real-music set
 N_DANCE_VAL = 48     # test-like validation excerpts (30 s each, O'Neill's dance tunes)
 N_MIX_VAL = 60       # meter-mix validation excerpts (30 s each, O'Neill's tunes in the test's meters)
