@@ -326,13 +326,23 @@ def test_train_beats_flags_are_the_config_fields_and_read_the_recorded_commands(
     for field in dataclasses.fields(default):
         assert "--" + field.name.replace("_", "-") in help_text, field.name
         assert field_docs(BeatTrainConfig)[field.name][:30] in help_text, field.name
-    # The command the shipped sidecars record (true/false flags with a value), read as it was meant.
-    recorded = json.loads((RESULTS_DIR / "checkpoints" / "beat_tracker" / "online" / "sidecar.json")
-                          .read_text())
-    argv = recorded["command"].split()[3:]
-    assert argv[0] == "--variant"
-    args = cli.build_parser(["train-beats"]).parse_args(["train-beats", *argv])
-    assert config_from_args(args, default, dest="cfg") == BeatTrainConfig(**recorded["config"])
+    # The command each shipped network's sidecar records (true/false flags with a value), read as it
+    # was meant; an ensemble's networks are its members.
+    from mw_lib.music.train_beats import trained_networks
+
+    for variant in ("offline", "online"):
+        folder = RESULTS_DIR / "checkpoints" / "beat_tracker" / variant
+        for recorded in trained_networks(folder).values():
+            argv = recorded["command"].split()[3:]
+            assert argv[0] == "--variant"
+            args = cli.build_parser(["train-beats"]).parse_args(["train-beats", *argv])
+            assert config_from_args(args, default, dest="cfg") == BeatTrainConfig(**recorded["config"])
+        side = json.loads((folder / "sidecar.json").read_text())
+        if side.get("kind") == "beat_ensemble":  # the ensemble's own command parses too
+            argv = side["command"].split()[3:]
+            assert argv[0] == "train-beats" and "--ensemble" in argv
+            args = cli.build_parser(["train-beats"]).parse_args(argv)
+            assert [name for name, _ in args.ensemble] == [m["name"] for m in side["members"]]
     for flags, expected in ((["--diff-input", "false"], False), (["--no-diff-input"], False),
                             (["--diff-input"], True), (["--diff-input", "TRUE"], True)):
         args = cli.build_parser(["train-beats"]).parse_args(["train-beats", *flags])
