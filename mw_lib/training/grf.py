@@ -241,6 +241,13 @@ PREDICTED_ROUGH_FROZEN_SLOW_GAIT_RECIPE = dataclasses.replace(
 PREDICTED_ROUGH_FROZEN_FULL_SLOW_GAIT_RECIPE = PredictedRobustRecipe(
     init_folder="results/checkpoints/low_level_predicted_slow_gait_s3",
     randomization_from="results/checkpoints/low_level_sim_rough", freeze_estimator=True)
+# The same fine-tune of the lead recipe's seed 3 (the best frequency tracking of the curriculum
+# seeds, but 11 validation falls in 40 episodes per set): frozen and at the full learning rate, the
+# rough fine-tune took the slow-gait seed 3 from 11 to 5 falls in 100 episodes per set and improved
+# its tracking, so it may keep the lead's tracking and lose its falls. Declared before its run;
+# scored by the 100-episode rule of results/tables/low_level_selection_predicted_100ep.md.
+PREDICTED_ROUGH_FROZEN_FULL_LEAD_RECIPE = dataclasses.replace(
+    PREDICTED_ROUGH_FROZEN_FULL_SLOW_GAIT_RECIPE, init_folder="results/checkpoints/low_level_predicted_lead_s3")
 
 
 def train_robust_recipe(recipe: PredictedRobustRecipe, out_dir, progress_bar: bool = True,
