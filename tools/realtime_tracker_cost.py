@@ -69,7 +69,7 @@ def main(argv=None) -> None:
                                    low_policy=low, reference_beats=beats, warmup_s=WARMUP_S, seed=SEED)
                 T = run["timing"]
                 row = {"tracker": name, "folder": str(folder), "repeat": repeat,
-                       "load_1min_before": load["load_average_1_5_15"][0] if isinstance(load, dict) else load,
+                       "load_1min_before": load["load_average_1_5_15"][0],
                        "ticks": T["ticks"], "deadline_misses": T["deadline_misses"],
                        "real_time_factor": T["real_time_factor"], "dt_max_s": run["dt_max_s"]}
                 for key, label in (("tick", "tick"), ("audio", "block")):
