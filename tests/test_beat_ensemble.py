@@ -48,6 +48,23 @@ def test_causal_ensemble_streams_exactly_and_ignores_the_future():
         EnsembleActivationModel({"a": tiny(causal=False), "b": tiny(causal=False, seed=2)}).stream()
 
 
+def test_members_of_one_architecture_stream_as_one_stack():
+    from mw_lib.music.activation import StreamingStack
+
+    a, b, c = tiny(seed=1), tiny(seed=2), tiny(seed=4, n_blocks=3)
+    x = frames()
+    stream = EnsembleActivationModel({"a": a, "b": b, "c": c}).stream()
+    assert [s.n_models for s in stream._stacks] == [2, 1]  # a and b batched, c alone
+    stack = StreamingStack([a, b])
+    each = np.array([stack.step_all(f) for f in x])  # (T, 2 models, 2 outputs)
+    assert np.allclose(each[:, 0], a.activations(x), atol=1e-5)
+    assert np.allclose(each[:, 1], b.activations(x), atol=1e-5)
+    with pytest.raises(CheckpointError, match="share one architecture"):
+        StreamingStack([a, c])
+    with pytest.raises(CheckpointError, match="at least one model"):
+        StreamingStack([])
+
+
 def test_ensemble_refuses_members_that_do_not_fit_together():
     with pytest.raises(CheckpointError, match="causal=False"):
         EnsembleActivationModel({"a": tiny(), "b": tiny(causal=False)})

@@ -77,13 +77,25 @@ def test_rates_hold_exactly_on_the_simulated_clock(track, low_policy):
     assert t["low_level"]["count"] == 500 and t["env_step"]["count"] == 500  # 100 Hz
     assert t["high_level"]["count"] == 100  # 20 Hz
     assert t["deadline_misses"] == 0 and t["lag_max_s"] == 0.0
-    # The high level infers every 50 ms once the tracker has a tempo (after 3 s of audio).
-    assert out["walk_start_s"] == pytest.approx(3.0)
+    # The high level infers every 50 ms once the tracker has a tempo (after 3 s of audio). The
+    # block that completes 3 s arrives at 3.00 s; its second 10-ms piece reaches the tracker in
+    # the next tick (spread_blocks), so the robot walks from 3.01 s.
+    assert out["walk_start_s"] == pytest.approx(3.01)
     assert np.allclose(np.diff(out["traces"]["query_now"]), 0.05)
-    assert t["high_level_inferences"] == 40
+    assert t["high_level_inferences"] == 39  # the 20-Hz ticks from 3.05 s to 4.95 s
     assert t["audio_blocks"] == 249  # 20-ms blocks; the 250th arrives at 5.00 s, after the last tick
+    assert t["audio"]["count"] == 498  # the 249 blocks' 10-ms pieces, one pushed per tick
     for key in RESULT_KEYS:
         assert key in out, key
+
+
+@needs_low_level
+def test_whole_blocks_reach_the_tracker_in_the_tick_they_arrive(track, low_policy):
+    out = _run(track, low_policy, seconds=3.5, spread_blocks=False)
+    t = out["timing"]
+    assert out["walk_start_s"] == pytest.approx(3.0)
+    assert t["audio"]["count"] == t["audio_blocks"] == 174  # one push per block, no tick idle
+    assert t["audio"]["rate_hz"] == pytest.approx(50.0)
 
 
 @needs_low_level
@@ -207,7 +219,8 @@ def test_modulator_observes_the_calibrated_phase_as_in_training(track, low_polic
     theta_obs = np.arctan2(obs[:, pm.observation_index("music_phase")][:, 1],
                            obs[:, pm.observation_index("music_phase")][:, 0])
     expected = out["traces"]["theta"] + (3.5 - 1.5 * np.pi)
-    assert obs.shape == (20, 11) and np.allclose(np.angle(np.exp(1j * (theta_obs - expected))), 0, atol=1e-9)
+    # Walking from 3.01 s (the spread block), the 20-Hz inferences at 3.05 .. 3.95 s.
+    assert obs.shape == (19, 11) and np.allclose(np.angle(np.exp(1j * (theta_obs - expected))), 0, atol=1e-9)
     f = out["traces"]["step_freq_hz"]
     assert np.allclose(obs[:, 0], pm.scale_step_frequency(f))
 
@@ -347,6 +360,28 @@ def test_music_follower_builds_the_tracker_it_is_named():
     assert type(MusicFollower(22050, tracker="ours-lookback").tracker) is OnlineLookbackTracker
     with pytest.raises(TempoError, match="unknown online tracker 'oracle'"):
         MusicFollower(22050, tracker="oracle")
+
+
+def test_music_follower_spreads_a_block_over_the_ticks_it_spans():
+    from mw_lib.errors import TempoError
+    from mw_lib.realtime.audio import AudioBlock
+    from mw_lib.realtime.music import MusicFollower
+
+    sr = 8000
+    block = lambda j: AudioBlock(np.full(160, 0.1, np.float32), 0.02 * j, sr, 0.02 * (j + 1))  # noqa: E731
+    f = MusicFollower(sr, tracker="classic", piece_s=0.01)
+    f.ingest([block(0)], 0.02)  # arrives: its first 10-ms piece is pushed, the second waits
+    assert f.tracker.heard_s == pytest.approx(0.01) and f.pending_s == pytest.approx(0.01)
+    f.ingest([], 0.03)  # the next tick pushes the waiting piece
+    assert f.tracker.heard_s == pytest.approx(0.02) and f.pending_s == 0
+    f.ingest([block(1), block(2)], 0.06)  # a late tick: the backlog goes, one piece stays
+    assert f.tracker.heard_s == pytest.approx(0.05) and f.pending_s == pytest.approx(0.01)
+    assert len(f.block_costs_s) == 5  # one cost per push
+    whole = MusicFollower(sr, tracker="classic")
+    whole.ingest([block(0)], 0.02)
+    assert whole.tracker.heard_s == pytest.approx(0.02) and whole.pending_s == 0
+    with pytest.raises(TempoError, match="piece_s must be a positive"):
+        MusicFollower(sr, tracker="classic", piece_s=0.0)
 
 
 @needs_high_level

@@ -12,8 +12,8 @@ Design (chosen on the validation split, `results/tables/beat_model_selection.md`
   logits (beat, downbeat). Receptive field: 2 + 2 * 1023 frames = 20.5 s.
 - Offline the convolutions are centred (a frame sees +-10 s); the online variant is strictly
   causal (left padding only: a frame sees the last 20.5 s and nothing later), and runs frame by
-  frame in numpy (`StreamingTCN`) with a ring buffer per layer, bit-for-bit the same function as
-  the torch model on whole sequences.
+  frame in numpy (`StreamingTCN`, `StreamingStack`) with a ring buffer per layer, the same
+  function as the torch model on whole sequences (to float32 rounding).
 
 A TCN rather than a recurrent network because it trains in parallel over time on two CPU
 cores (a GRU over 2000-frame sequences is sequential) and its causal form streams at a fixed,
@@ -216,49 +216,105 @@ class ActivationModel:
         return StreamingTCN(self)
 
 
-class StreamingTCN:
-    """The causal TCN one frame at a time: each layer keeps the inputs its kernel still needs."""
+class StreamingStack:
+    """One or more causal TCNs of the same architecture, one frame at a time, computed together:
+    each layer keeps the inputs its kernel still needs in a ring buffer, stacked over the models.
 
-    def __init__(self, model: ActivationModel):
-        self.m = model
-        c = model.cfg
-        self._layers = [("front", 1)] + [(f"blocks.{i}.conv", d) for i, d in enumerate(c.dilations)]
-        # History of each dilated layer's input: the last (k - 1) * d + 1 frames (zeros = padding).
-        n_front = c.n_in * (2 if c.diff_input else 1)
-        self._hist = [np.zeros(((c.kernel - 1) * d + 1, n_front if i == 0 else c.channels), np.float32)
-                      for i, (_, d) in enumerate(self._layers)]
+    Why stacked: at one frame per call the cost is Python and numpy call overhead, not
+    arithmetic (a 24-channel layer is a few thousand multiply-adds), so each layer is one batched
+    matmul over every model and every kernel tap (weights reshaped to (models, out, taps * in))
+    instead of one small matmul per tap and per model. The same function as
+    `ActivationModel.activations` on the whole sequence, to float32 rounding.
+    """
+
+    def __init__(self, models):
+        models = list(models)
+        if not models:
+            raise CheckpointError("a streaming stack needs at least one model")
+        c = models[0].cfg
+        for m in models[1:]:
+            if _architecture(m.cfg) != _architecture(c):
+                raise CheckpointError(f"models stacked for streaming must share one architecture; "
+                                      f"{_architecture(m.cfg)} differs from {_architecture(c)}")
+        self.cfg = c
+        self.n_models = len(models)
+        dil = [1] + list(c.dilations)
+        names = ["front"] + [f"blocks.{i}.conv" for i in range(c.n_blocks)]
+        self._layers = []
+        for name, d in zip(names, dil):
+            w = np.stack([m.w[f"{name}.weight"] for m in models])      # (M, out, in, k)
+            weight = np.ascontiguousarray(w.transpose(0, 1, 3, 2).reshape(w.shape[0], w.shape[1], -1))
+            bias = np.stack([m.w[f"{name}.bias"] for m in models])     # (M, out)
+            n = (c.kernel - 1) * d + 1
+            # History of the layer's input (M, n, in), zeros = padding; tap j (j = 0 .. k - 1)
+            # reads the input (k - 1 - j) * d frames ago.
+            hist = np.zeros((self.n_models, n, w.shape[2]), np.float32)
+            taps = np.array([(c.kernel - 1 - j) * d for j in range(c.kernel)])
+            # Row p: the history rows the taps read when the newest input sits at row p.
+            reads = (np.arange(n)[:, None] - taps[None, :]) % n
+            self._layers.append({"w": weight, "b": bias, "hist": hist, "n": n, "reads": reads})
         self._pos = [0] * len(self._layers)
+        self._mix_w = [np.stack([m.w[f"blocks.{i}.mix.weight"][:, :, 0] for m in models])
+                       for i in range(c.n_blocks)]
+        self._mix_b = [np.stack([m.w[f"blocks.{i}.mix.bias"] for m in models])
+                       for i in range(c.n_blocks)]
+        self._head_w = np.stack([m.w["head.weight"][:, :, 0] for m in models])
+        self._head_b = np.stack([m.w["head.bias"] for m in models])
         self._prev = None  # the previous frame's input (diff_input); none before the first
 
     def _dilated(self, i, x):
-        name, d = self._layers[i]
-        w, b = self.m.w[f"{name}.weight"], self.m.w[f"{name}.bias"]
-        hist = self._hist[i]
-        n = hist.shape[0]
+        """Layer i's pre-activation (M, out) for its newest input x (M, in)."""
+        layer = self._layers[i]
         p = self._pos[i]
-        hist[p] = x
-        self._pos[i] = (p + 1) % n
-        k = w.shape[2]
-        out = b.copy()
-        for j in range(k):  # tap j reads the input (k - 1 - j) * d frames ago
-            out += w[:, :, j] @ hist[(p - (k - 1 - j) * d) % n]
+        layer["hist"][:, p] = x
+        self._pos[i] = (p + 1) % layer["n"]
+        gathered = layer["hist"][:, layer["reads"][p]]                    # (M, k, in)
+        out = np.matmul(layer["w"], gathered.reshape(self.n_models, -1, 1))[:, :, 0]
+        out += layer["b"]
         return out
 
-    def step(self, features: np.ndarray) -> np.ndarray:
-        """Beat and downbeat probabilities (2,) of the next frame's features (n_in,)."""
-        elu = ActivationModel._elu
+    def step_all(self, features: np.ndarray) -> np.ndarray:
+        """Each model's beat and downbeat probabilities (M, 2) of the next frame's features
+        (n_in,)."""
+        elu = _elu_inplace
         x = np.asarray(features, np.float32)
-        if self.m.cfg.diff_input:
+        if self.cfg.diff_input:
             d = np.zeros_like(x) if self._prev is None else np.maximum(x - self._prev, 0.0)
             self._prev = x
             x = np.concatenate([x, d])
         h = elu(self._dilated(0, x))
-        for i in range(len(self._layers) - 1):
+        for i in range(self.cfg.n_blocks):
             g = elu(self._dilated(i + 1, h))
-            mix_w = self.m.w[f"blocks.{i}.mix.weight"][:, :, 0]
-            h = h + mix_w @ g + self.m.w[f"blocks.{i}.mix.bias"]
-        out = self.m.w["head.weight"][:, :, 0] @ h + self.m.w["head.bias"]
+            h = h + np.matmul(self._mix_w[i], g[:, :, None])[:, :, 0] + self._mix_b[i]
+        out = np.matmul(self._head_w, h[:, :, None])[:, :, 0] + self._head_b
         return _sigmoid(out)
+
+
+def _elu_inplace(x: np.ndarray) -> np.ndarray:
+    """ELU of a float32 array, overwriting it (the streaming path's small arrays: fewer
+    temporaries than `ActivationModel._elu`, the same values)."""
+    neg = np.minimum(x, 0.0)
+    np.expm1(neg, out=neg)
+    np.maximum(x, 0.0, out=x)
+    x += neg
+    return x
+
+
+def _architecture(cfg: TCNConfig) -> tuple:
+    """What must match for TCNs to stream as one stack."""
+    return (cfg.channels, cfg.kernel, cfg.n_blocks, cfg.n_in, cfg.diff_input, cfg.causal)
+
+
+class StreamingTCN(StreamingStack):
+    """The causal TCN one frame at a time (a stack of one model)."""
+
+    def __init__(self, model: ActivationModel):
+        super().__init__([model])
+        self.m = model
+
+    def step(self, features: np.ndarray) -> np.ndarray:
+        """Beat and downbeat probabilities (2,) of the next frame's features (n_in,)."""
+        return self.step_all(features)[0]
 
 
 class EnsembleActivationModel:
@@ -349,13 +405,18 @@ class EnsembleActivationModel:
 
 
 class StreamingEnsemble:
-    """An ensemble's members one frame at a time: the mean of their `StreamingTCN.step`s."""
+    """An ensemble's members one frame at a time: the mean of their probabilities. Members of
+    one architecture stream as one `StreamingStack` (one batched call per layer for all)."""
 
     def __init__(self, model: EnsembleActivationModel):
         self.m = model
-        self._streams = [StreamingTCN(m) for m in model.members.values()]
+        groups: dict = {}
+        for member in model.members.values():
+            groups.setdefault(_architecture(member.cfg), []).append(member)
+        self._stacks = [StreamingStack(g) for g in groups.values()]
+        self._n = len(model.members)
 
     def step(self, features: np.ndarray) -> np.ndarray:
         """Beat and downbeat probabilities (2,) of the next frame's features (n_in,)."""
-        outs = [s.step(features) for s in self._streams]
-        return (np.sum(outs, axis=0) / len(outs)).astype(np.float32)
+        total = sum(s.step_all(features).sum(axis=0) for s in self._stacks)
+        return (total / self._n).astype(np.float32)

@@ -3,7 +3,8 @@
 One loop, one 10-ms tick per `env.step`, each tick started at k * 10 ms on the controller's
 clock (`WallClock`: sleeping to the monotonic clock; `SimClock`: no sleeping, exact rates):
 
-    1. audio     poll the stream, push the arrived blocks into the online tracker (per block);
+    1. audio     poll the stream, push the arrived audio into the online tracker (one tick-length
+                 piece per tick with spread_blocks, the default; else each block whole);
                  the watchdog updates the music state (walk, hold at the last tempo, stand)
     2. 20 Hz     every 5th tick: the music phase for the current time, `tracker phase at
                  (now + latency)` with compensation on, then the modulator's inference;
@@ -65,6 +66,10 @@ class RealtimeConfig:
     """ask the tracker for the phase at now + latency_s (the known latency added back)"""
     block_s: float = rt_audio.BLOCK_S
     """length of the audio blocks (s)"""
+    spread_blocks: bool = True
+    """push each block into the tracker in tick-length pieces, one per tick (a 20-ms block's two
+    frames in the two ticks it spans: `MusicFollower` piece_s), not whole in the tick it
+    arrives in"""
     stream: str = "auto"
     """'clock' (blocks delivered by the clock), 'thread' (a producer thread), 'mic', 'auto'
     ('clock' on the simulated clock, 'thread' on the wall clock)"""
@@ -149,14 +154,16 @@ class RealtimeController:
             sr, latency_s=config.latency_s, compensate=config.compensate, median_of=config.median_of,
             underrun_s=config.underrun_s, silence_s=config.silence_s,
             silence_rms=config.silence_rms, hold_s=config.hold_s, block_s=config.block_s,
-            tracker=config.tracker, window_s=config.tracker_window_s)
+            tracker=config.tracker, window_s=config.tracker_window_s,
+            piece_s=TICK_S if config.spread_blocks else None)
         self.timers = {
             "oscillator": RateTimer("oscillator", OSCILLATOR_HZ),
             "low_level": RateTimer("low_level", LOW_LEVEL_HZ),
             "grf_estimator": RateTimer("grf_estimator", LOW_LEVEL_HZ),
             "high_level": RateTimer("high_level", HIGH_LEVEL_HZ),
             "env_step": RateTimer("env_step", LOW_LEVEL_HZ),
-            "audio": RateTimer("audio", 1.0 / config.block_s),
+            # One tracker push per block, or per tick-length piece of it (spread_blocks).
+            "audio": RateTimer("audio", 1.0 / (TICK_S if config.spread_blocks else config.block_s)),
             "tick": RateTimer("tick", LOW_LEVEL_HZ),
         }
         self._wrap_oscillators()
@@ -241,12 +248,11 @@ class RealtimeController:
             rec["lag_s"].append(t0 - deadline)
             # 1. audio
             blocks = stream.poll(t0)
-            if blocks:
-                n_before = len(follower.block_costs_s)
-                follower.ingest(blocks, t0)
-                for cost in follower.block_costs_s[n_before:]:
-                    timers["audio"].add(cost)
-                n_blocks += len(blocks)
+            n_before = len(follower.block_costs_s)
+            follower.ingest(blocks, t0)  # also pushes a pending piece when no block arrived
+            for cost in follower.block_costs_s[n_before:]:
+                timers["audio"].add(cost)
+            n_blocks += len(blocks)
             follower.update(t0)
             if follower.walking and not walking:
                 query = follower.query(t0)

@@ -97,7 +97,7 @@ class MusicFollower:
                  median_of: int = MEDIAN_OF, underrun_s: float = UNDERRUN_S,
                  silence_s: float = SILENCE_S, silence_rms: float = SILENCE_RMS,
                  hold_s: float = HOLD_S, block_s: float = 0.02, tracker: str = "ours",
-                 **tracker_kwargs):
+                 piece_s: float | None = None, **tracker_kwargs):
         if tracker in ("ours", "ours-causal", "ours-lookback"):
             from mw_lib.music.neural import OnlineNeuralTracker, lookback_tracker, online_tracker
 
@@ -110,6 +110,12 @@ class MusicFollower:
         else:
             raise TempoError(f"unknown online tracker {tracker!r}: 'ours', 'ours-causal', "
                              "'ours-lookback' or 'classic'")
+        if piece_s is not None and not (np.isfinite(piece_s) and piece_s > 0):
+            raise TempoError(f"piece_s must be a positive number of seconds or None, got {piece_s}")
+        self.sr = int(sr)
+        self.piece_s = piece_s
+        # Arrived audio not yet pushed into the tracker: [(samples, t_start_s), ...] (piece_s).
+        self._pending: list[tuple[np.ndarray, float]] = []
         self.latency_s = float(latency_s)
         self.compensate = bool(compensate)
         self.underrun_s, self.silence_s, self.silence_rms = underrun_s, silence_s, silence_rms
@@ -131,11 +137,19 @@ class MusicFollower:
 
     # -- input -----------------------------------------------------------------------------
     def ingest(self, blocks, now: float) -> None:
-        """Pushes arrived blocks into the tracker (their cost is kept in `block_costs_s`)."""
+        """Takes the blocks that arrived by `now` (possibly none) and pushes audio into the
+        tracker (the cost of each push is kept in `block_costs_s`).
+
+        With `piece_s` None every block is pushed whole as it arrives. With `piece_s` set (the
+        real-time loop uses its tick, 10 ms), each block is cut into pieces of that length and
+        each call pushes one piece, more only to work off a backlog (at most one piece stays
+        pending): a 20-ms block's two frames are then computed in the two ticks the block spans
+        instead of both in the tick it arrives in, which halves the tracker's worst per-tick
+        cost. The second piece's frame reaches the tracker one tick later; the estimates carry
+        the time of the frames they were made from, so the phase asked for is unchanged.
+        """
         for block in blocks:
-            n_before = len(self.tracker.block_costs_s)
-            self.tracker.push(block.samples, block.t_start_s)
-            self.block_costs_s.extend(self.tracker.block_costs_s[n_before:])
+            self._queue(block)
             self._last_arrival = now
             if block.rms >= self.silence_rms:
                 self._last_loud_arrival = now
@@ -145,7 +159,32 @@ class MusicFollower:
             elif self.state in ("hold", "lost") and self._lost_kind == "underrun" \
                     and self._return_stamp is None:
                 self._return_stamp = block.t_start_s
+        n_push = len(self._pending) if self.piece_s is None else max(1, len(self._pending) - 1)
+        for samples, t_start in self._pending[:n_push]:
+            n_before = len(self.tracker.block_costs_s)
+            self.tracker.push(samples, t_start)
+            self.block_costs_s.extend(self.tracker.block_costs_s[n_before:])
+        del self._pending[:n_push]
         self._sync_estimates()
+
+    def _queue(self, block) -> None:
+        """Appends a block's audio to the pending pieces (whole, or cut into `piece_s`)."""
+        samples = np.asarray(block.samples)
+        if self.piece_s is None:
+            self._pending.append((samples, block.t_start_s))
+            return
+        # As many pieces as piece_s goes into the block (a 441-sample block at 22,050 Hz is two
+        # pieces of 220 and 221 samples, not three), cut at whole samples.
+        n = samples.shape[0]
+        k = max(1, int(round(n / (self.piece_s * self.sr))))
+        cuts = np.round(np.linspace(0, n, k + 1)).astype(int)
+        for a, b in zip(cuts[:-1], cuts[1:]):
+            self._pending.append((samples[a:b], block.t_start_s + a / self.sr))
+
+    @property
+    def pending_s(self) -> float:
+        """Seconds of arrived audio not yet pushed into the tracker."""
+        return sum(p[0].shape[0] for p in self._pending) / self.sr
 
     def _sync_estimates(self) -> None:
         est = self.tracker.estimates
