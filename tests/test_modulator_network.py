@@ -60,3 +60,23 @@ def test_a_modulator_trained_with_the_layer_loads_and_acts_on_raw_observations(t
     with torch.no_grad():
         expected = np.clip(high.sb3_policy._predict(z, deterministic=True).numpy(), -1, 1)
     np.testing.assert_allclose(high(obs), expected.reshape(-1, 1))
+
+
+def test_the_shipped_modulators_act_as_sb3_predicts():
+    """`HighLevelPolicy` computes the actor's mean directly: the same actions as SB3's
+    `_predict(deterministic=True)` for the shipped modulators, on observations far from any."""
+    from mw_lib.policies.high_level import HIGH_LEVEL_DIRS, load_high_level
+
+    rng = np.random.default_rng(0)
+    f, theta = rng.uniform(1.0, 4.0, 64), rng.uniform(-np.pi, np.pi, 64)
+    obs = pm.modulator_observation(f, theta, rng.uniform(-np.pi, np.pi, (64, 4)))
+    shipped = [r for r, d in HIGH_LEVEL_DIRS.items() if (d / "policy.zip").exists()]
+    assert shipped, "no shipped modulator"
+    for reward in shipped:
+        high = load_high_level(reward)
+        z = obs if not high.norm_obs else np.clip((obs - high.obs_mean) / np.sqrt(high.obs_var + high.epsilon),
+                                                  -high.clip_obs, high.clip_obs)
+        with torch.no_grad():
+            ref = high.sb3_policy._predict(torch.as_tensor(z, dtype=torch.float32), deterministic=True)
+        np.testing.assert_allclose(high(obs), np.clip(ref.numpy().reshape(-1, 1), -1, 1), atol=1e-6)
+        assert high._mean_is_action  # the direct path was the one taken

@@ -61,9 +61,26 @@ class HighLevelPolicy:
             z = np.clip((obs - self.obs_mean) / np.sqrt(self.obs_var + self.epsilon),
                         -self.clip_obs, self.clip_obs)
         with torch.no_grad():
-            action = self.sb3_policy._predict(torch.as_tensor(z, dtype=torch.float32),
-                                              deterministic=True).numpy()
+            action = self._deterministic(torch.as_tensor(z, dtype=torch.float32)).numpy()
         return np.clip(action.reshape(-1, pm.ACTION_SIZE), -1.0, 1.0)
+
+    def _deterministic(self, z):
+        """The deterministic action of normalized observations z (tensor). For SB3's diagonal
+        Gaussian actor-critic (every modulator here) that is the actor's mean, computed directly:
+        `_predict(deterministic=True)` builds a torch Normal distribution around it first, which
+        costs more than the network at one observation per call (the real-time loop's 20-Hz step).
+        Any other policy goes through `_predict`."""
+        p = self.sb3_policy
+        if getattr(self, "_mean_is_action", None) is None:
+            from stable_baselines3.common.distributions import DiagGaussianDistribution
+            from stable_baselines3.common.policies import ActorCriticPolicy
+
+            self._mean_is_action = (isinstance(p, ActorCriticPolicy) and not p.squash_output
+                                    and type(p.action_dist) is DiagGaussianDistribution)
+        if not self._mean_is_action:
+            return p._predict(z, deterministic=True)
+        # Box observations: SB3's preprocessing is a float cast, z is float32 already.
+        return p.action_net(p.mlp_extractor.forward_actor(p.pi_features_extractor(z)))
 
 
 class ZeroModulator:
