@@ -181,7 +181,9 @@ def test_timing_table_converts_to_ms_and_leaves_out_idle_components():
 
     timing = {name: comp(0.001) for name, _ in rt.TIMING_COMPONENTS}
     timing["grf_estimator"] = comp(None)
+    timing["audio"]["rate_hz"] = 100.0  # 10-ms pieces of the blocks (spread_blocks)
     table = rt.timing_table(timing)
+    assert "tracker push (100 Hz)" in table.index
     labels = dict(rt.TIMING_COMPONENTS)
     assert list(table.columns) == list(rt.TIMING_COLUMNS) and table.index.name == "component"
     assert labels["grf_estimator"] not in table.index and len(table) == len(rt.TIMING_COMPONENTS) - 1

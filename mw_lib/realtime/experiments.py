@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mw_lib.realtime.plots import TIMING_COMPONENTS
+from mw_lib.realtime.plots import TIMING_COMPONENTS, component_label
 
 # Columns of `timing_table` (index: 'component', the component's label).
 TIMING_COLUMNS = ("calls", "budget_ms", "median_ms", "p99_ms", "max_ms", "over_budget",
@@ -50,7 +50,7 @@ def timing_table(timing: dict):
         r = timing[name]
         if r["median_s"] is None:
             continue
-        rows.append({"component": label, "calls": r["count"], "budget_ms": 1e3 * r["budget_s"],
+        rows.append({"component": component_label(label, r), "calls": r["count"], "budget_ms": 1e3 * r["budget_s"],
                      "median_ms": 1e3 * r["median_s"], "p99_ms": 1e3 * r["p99_s"],
                      "max_ms": 1e3 * r["max_s"], "over_budget": r["over_budget"],
                      "p99_of_budget": r["budget_fraction_p99"]})

@@ -4,14 +4,20 @@ from __future__ import annotations
 
 import numpy as np
 
-# Components shown in the timing figure, in the order of their rates, with labels.
+# Components shown in the timing figure, in the order of their rates, with labels ({rate}: the
+# component's rate, for the tracker pushes: 100 Hz with 10-ms pieces, 50 Hz with whole blocks).
 TIMING_COMPONENTS = (("oscillator", "oscillator sub-step (1 kHz)"),
                      ("grf_estimator", "GRF estimator (100 Hz)"),
                      ("low_level", "low-level policy (100 Hz)"),
                      ("env_step", "physics + oscillators (100 Hz)"),
-                     ("audio", "audio block (50 Hz)"),
+                     ("audio", "tracker push ({rate:g} Hz)"),
                      ("high_level", "high level (20 Hz)"),
                      ("tick", "whole tick (100 Hz)"))
+
+
+def component_label(label: str, stats: dict) -> str:
+    """A TIMING_COMPONENTS label with the component's rate filled in."""
+    return label.format(rate=stats.get("rate_hz", float("nan")))
 
 
 def plot_timing(timing: dict, ax=None, title: str = ""):
@@ -20,7 +26,7 @@ def plot_timing(timing: dict, ax=None, title: str = ""):
 
     if ax is None:
         _, ax = plt.subplots(figsize=(7.5, 3.6))
-    rows = [(label, timing[name]) for name, label in TIMING_COMPONENTS
+    rows = [(component_label(label, timing[name]), timing[name]) for name, label in TIMING_COMPONENTS
             if name in timing and timing[name].get("median_s") is not None]
     y = np.arange(len(rows))
     med = np.array([r["median_s"] for _, r in rows]) * 1e3

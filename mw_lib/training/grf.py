@@ -248,6 +248,15 @@ PREDICTED_ROUGH_FROZEN_FULL_SLOW_GAIT_RECIPE = PredictedRobustRecipe(
 # scored by the 100-episode rule of results/tables/low_level_selection_predicted_100ep.md.
 PREDICTED_ROUGH_FROZEN_FULL_LEAD_RECIPE = dataclasses.replace(
     PREDICTED_ROUGH_FROZEN_FULL_SLOW_GAIT_RECIPE, init_folder="results/checkpoints/low_level_predicted_lead_s3")
+# It tracked better but fell 8 times against the shipped policy's 6 (100 episodes per set,
+# results/tables/low_level_selection_predicted_100ep_lead.md); every fall of both was on rough
+# ground but one. A second rough stage: the shipped policy (the first stage's winner) fine-tuned
+# again by the same recipe for 2 M more steps, to see whether more rough-ground experience takes
+# its rough falls further down (the sim policy's took 5 -> 2 in one stage). Declared before its
+# run; scored by the same 100-episode rule against the shipped policy.
+PREDICTED_ROUGH_SECOND_STAGE_RECIPE = dataclasses.replace(
+    PREDICTED_ROUGH_FROZEN_FULL_SLOW_GAIT_RECIPE,
+    init_folder="results/checkpoints/low_level_predicted_slow_gait_rough_frozen_full_s3")
 
 
 def train_robust_recipe(recipe: PredictedRobustRecipe, out_dir, progress_bar: bool = True,
