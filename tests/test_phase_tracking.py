@@ -171,3 +171,20 @@ def test_dm_control_task_conforms_to_its_spec_and_steps_the_oscillators():
         phases.append(env.task.core.phi[0].copy())
     assert len(phases) == 50
     assert not np.allclose(phases[0], phases[-1])  # the oscillators run inside the physics loop
+
+
+def test_a_step_without_the_reward_has_the_same_dynamics():
+    """`step(compute_reward=False)` (the real-time loop's) leaves out only the reward terms."""
+    envs = [pt.BatchedPhaseTracking(2, pt.TaskConfig(), seed=4) for _ in range(2)]
+    for env in envs:
+        env.reset()
+    actions = np.random.default_rng(5).uniform(-1, 1, (30, 2, 12))
+    for a in actions:
+        with_r = envs[0].step(a, record=True)
+        without = envs[1].step(a, record=True, compute_reward=False)
+        np.testing.assert_array_equal(with_r[0], without[0])  # observations
+        np.testing.assert_array_equal(with_r[2], without[2])  # terminations
+        np.testing.assert_array_equal(with_r[4]["grf"], without[4]["grf"])
+    assert np.isfinite(with_r[1]).all() and np.isnan(without[1]).all()
+    assert envs[0].last_terms and envs[1].last_terms == {}
+    np.testing.assert_array_equal(envs[0].state, envs[1].state)

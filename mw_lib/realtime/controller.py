@@ -276,7 +276,7 @@ class RealtimeController:
                 rec["g_pred_rf"].append(float(g_pred[0, pm.RF]))
                 rec["g_sim_rf"].append(float(self.env.layout.normalized_grf(env.sensordata)[0, pm.RF]))
             # 4. physics and oscillators
-            out = timers["env_step"].time(env.step, action, record=True)
+            out = timers["env_step"].time(env.step, action, record=True, compute_reward=False)
             obs, terminated, trace = out[0], out[2], out[4]
             if terminated[0] and fell_at is None:
                 fell_at = (k + 1) * TICK_S

@@ -566,12 +566,15 @@ class BatchedPhaseTracking:
     def observe(self, noise: bool = True) -> np.ndarray:
         return self.core.observe(self.sensordata, noise=noise)
 
-    def step(self, action: np.ndarray, record: bool = False):
+    def step(self, action: np.ndarray, record: bool = False, compute_reward: bool = True):
         """Advances every environment by one control step (10 ms).
 
         Returns (obs (n, 53), reward (n,), terminated (n,), truncated (n,)); with `record`, also a
         dict of per-physics-step arrays: 'grf' (n, 5, 4), 'phi' (n, 5, 4), 'base_height' (n, 5),
-        'base_velocity' (n, 5, 3).
+        'base_velocity' (n, 5, 3). With `compute_reward` False the reward terms are not computed
+        (reward is NaN, `last_terms` empty): the dynamics, observations and terminations are the
+        same, and a deployed controller (the real-time loop) saves their cost, about a quarter of
+        the step for one robot.
         """
         core = self.core
         prev_action = core.last_action.copy()
@@ -589,8 +592,9 @@ class BatchedPhaseTracking:
         for k in range(N_SUBSTEPS):
             g_sim = core.advance_oscillators(sensordata[:, k], dt)
             substep_grf.append(g_sim)
-            for name, value in core.phase_terms(core.phi, core.grf).items():
-                phase_sum[name] = phase_sum.get(name, 0.0) + value / N_SUBSTEPS
+            if compute_reward:
+                for name, value in core.phase_terms(core.phi, core.grf).items():
+                    phase_sum[name] = phase_sum.get(name, 0.0) + value / N_SUBSTEPS
             if record:
                 trace["grf"].append(g_sim)
                 trace["phi"].append(core.phi.copy())
@@ -604,9 +608,13 @@ class BatchedPhaseTracking:
         self.sensordata = sensordata[:, -1].copy()
         core.steps += 1
         height = self.base_height()
-        terms = core.reward_terms(self.sensordata, phase_sum, prev_action, height)
-        self.last_terms = terms
-        reward = rewards.total(terms) * np.ones(self.n)
+        if compute_reward:
+            terms = core.reward_terms(self.sensordata, phase_sum, prev_action, height)
+            self.last_terms = terms
+            reward = rewards.total(terms) * np.ones(self.n)
+        else:
+            self.last_terms = {}
+            reward = np.full(self.n, np.nan)
         terminated = core.terminated(height, self.sensordata)
         truncated = (core.steps >= core.episode_steps) & ~terminated
         self._resample_and_push()
