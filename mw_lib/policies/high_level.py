@@ -33,6 +33,12 @@ class HighLevelPolicy:
         self.clip_obs = float(clip_obs)
         self.epsilon = float(epsilon)
         self.sidecar = sidecar or {}
+        from stable_baselines3.common.distributions import DiagGaussianDistribution
+        from stable_baselines3.common.policies import ActorCriticPolicy
+
+        # A diagonal-Gaussian actor-critic's deterministic action is its mean (`_deterministic`).
+        self._mean_is_action = (isinstance(sb3_policy, ActorCriticPolicy) and not sb3_policy.squash_output
+                                and type(sb3_policy.action_dist) is DiagGaussianDistribution)
 
     @classmethod
     def from_model(cls, model, vec_normalize, sidecar=None) -> "HighLevelPolicy":
@@ -71,12 +77,6 @@ class HighLevelPolicy:
         costs more than the network at one observation per call (the real-time loop's 20-Hz step).
         Any other policy goes through `_predict`."""
         p = self.sb3_policy
-        if getattr(self, "_mean_is_action", None) is None:
-            from stable_baselines3.common.distributions import DiagGaussianDistribution
-            from stable_baselines3.common.policies import ActorCriticPolicy
-
-            self._mean_is_action = (isinstance(p, ActorCriticPolicy) and not p.squash_output
-                                    and type(p.action_dist) is DiagGaussianDistribution)
         if not self._mean_is_action:
             return p._predict(z, deterministic=True)
         # Box observations: SB3's preprocessing is a float cast, z is float32 already.

@@ -163,7 +163,7 @@ class RealtimeController:
             "high_level": RateTimer("high_level", HIGH_LEVEL_HZ),
             "env_step": RateTimer("env_step", LOW_LEVEL_HZ),
             # One tracker push per block, or per tick-length piece of it (spread_blocks).
-            "audio": RateTimer("audio", 1.0 / (TICK_S if config.spread_blocks else config.block_s)),
+            "audio": RateTimer("audio", 1.0 / (self.follower.piece_s or config.block_s)),
             "tick": RateTimer("tick", LOW_LEVEL_HZ),
         }
         self._wrap_oscillators()
