@@ -550,3 +550,26 @@ def test_set_balanced_mean_weighs_each_validation_set_equally():
     assert beatdata.set_balanced_mean([1.0, 1.0, 1.0, 0.0], examples) == pytest.approx(0.5)
     assert beatdata.set_means([1.0, 0.5, 0.0, 0.2], examples) == pytest.approx({"a": 0.5, "b": 0.2})
     assert beatdata.set_balanced_mean([0.2, 0.4], [{}, {}]) == pytest.approx(0.3)  # one set: its mean
+
+
+def test_choose_with_margin_keeps_the_incumbent_unless_a_challenger_gains_the_margin():
+    """The shipping rule of a costlier candidate (v7, v8): the highest validation F, except that
+    the incumbent stays unless a challenger beats it by at least the margin."""
+    from mw_lib.music.train_beats import choose_with_margin
+
+    assert choose_with_margin({"v6": 0.80, "v7": 0.82}) == "v7"
+    assert choose_with_margin({"v6": 0.80, "v7": 0.809}, "v6", 0.01) == "v6"
+    assert choose_with_margin({"v6": 0.80, "v7": 0.8105}, "v6", 0.01) == "v7"
+    # the best challenger decides; a lower one does not count
+    assert choose_with_margin({"v7": 0.80, "a": 0.805, "b": 0.79}, "v7", 0.01) == "v7"
+    assert choose_with_margin({"v7": 0.80, "a": 0.805, "b": 0.83}, "v7", 0.01) == "b"
+    # the incumbent itself best: it stays at any margin
+    assert choose_with_margin({"v7": 0.9, "a": 0.8}, "v7", 0.5) == "v7"
+    # ties go to the earlier name
+    assert choose_with_margin({"a": 0.8, "b": 0.8}) == "a"
+    with pytest.raises(ValueError, match="incumbent 'v9' is not a candidate"):
+        choose_with_margin({"v6": 0.8}, "v9", 0.01)
+    with pytest.raises(ValueError, match="margin must be >= 0"):
+        choose_with_margin({"v6": 0.8}, "v6", -0.1)
+    with pytest.raises(ValueError, match="no candidates"):
+        choose_with_margin({})

@@ -4,7 +4,9 @@ the three validation sets (the split, the test-like dance tunes, the meter-mix t
 `validation_f` is the mean of the three sets' means, `validation_f_2sets` of the first two).
 Writes --out (.md and .csv); with --ship, copies the candidate with the highest `validation_f` to
 results/checkpoints/beat_tracker/<variant> and records the selection in its sidecar
-(`train_beats.ship_chosen`).
+(`train_beats.ship_chosen`). With `--incumbent NAME --margin M` a challenger replaces the
+incumbent (the folder shipped now) only when its `validation_f` is at least M higher
+(`train_beats.choose_with_margin`); when the incumbent stays nothing is copied.
 
     python tools/compare_beat_recipes.py --variant offline v5=results/checkpoints/beat_tracker/offline \
         v6=runs/beat_v6/offline [--out results/tables/beat_recipe_selection_v6.md]
@@ -46,7 +48,7 @@ def main(argv=None) -> int:
 
     from mw_lib.commands.train_beats import name_and_folder
     from mw_lib.music import beatdata
-    from mw_lib.music.train_beats import _git_commit, _pool_map, ship_chosen
+    from mw_lib.music.train_beats import _git_commit, _pool_map, choose_with_margin, ship_chosen
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--variant", choices=("offline", "online"), required=True)
@@ -57,12 +59,21 @@ def main(argv=None) -> int:
                              "compared as such")
     parser.add_argument("--ship", action="store_true",
                         help="ship the candidate with the highest three-set validation F")
+    parser.add_argument("--incumbent", metavar="NAME",
+                        help="the candidate shipped now: another replaces it only by --margin")
+    parser.add_argument("--margin", type=float, default=0.0,
+                        help="how much higher a challenger's validation_f must be than the incumbent's")
     parser.add_argument("--out", default=str(REPO_ROOT / "results/tables/beat_recipe_selection_v6.md"))
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
     commit, clean = _git_commit()
     if args.ship and args.hmm_only:
         raise SystemExit("error: --ship ships a folder as it decodes; leave --hmm-only out")
+    names = [name for name, _ in args.candidates]
+    if args.incumbent is not None and args.incumbent not in names:
+        raise SystemExit(f"error: --incumbent {args.incumbent} is not one of the candidates ({', '.join(names)})")
+    if args.margin < 0:
+        raise SystemExit(f"error: --margin must be >= 0, got {args.margin}")
     for name, folder in args.candidates:
         model_file = "ensemble.json" if (Path(folder) / "ensemble.json").is_file() else "weights.npz"
         if not (Path(folder) / model_file).is_file() or not (Path(folder) / "hmm.json").is_file():
@@ -88,7 +99,9 @@ def main(argv=None) -> int:
                      **{f"validation_f_{k.replace(' ', '_')}": v for k, v in means.items()}})
     out = Path(args.out)
     csv = out.with_suffix(".csv")
-    best = max(rows, key=lambda r: r["validation_f"])
+    chosen_name = choose_with_margin({r["candidate"]: r["validation_f"] for r in rows},
+                                     args.incumbent, args.margin)
+    best = next(r for r in rows if r["candidate"] == chosen_name)
     for r in rows:
         r["chosen"] = bool(args.ship and r is best)
     df = pd.DataFrame(rows).drop(columns=["folder"])
@@ -105,16 +118,23 @@ def main(argv=None) -> int:
         "(`python tools/compare_beat_recipes.py`, "
         f"commit {commit[:7]}{'' if clean else ' + local changes'}, "
         f"{(time.perf_counter() - t0) / 60:.0f} min). "
-        + ("The candidate with the highest `validation_f` ships (`--ship`; `chosen`)." if args.ship
-           else "Nothing here is shipped.") + "\n\n"
+        + (("The candidate with the highest `validation_f` ships (`--ship`; `chosen`)"
+            + (f", except that the incumbent {args.incumbent} stays unless another exceeds its "
+               f"`validation_f` by at least {args.margin:g}" if args.incumbent else "") + ".")
+           if args.ship else "Nothing here is shipped.") + "\n\n"
         + df.to_markdown(index=False, floatfmt=".4f") + "\n")
     print(f"wrote {out.with_suffix('.md')}")
-    if args.ship:
+    if args.ship and args.incumbent is not None and best["candidate"] == args.incumbent:
+        print(f"the incumbent {args.incumbent} stays (no candidate exceeds it by {args.margin:g}); "
+              "nothing copied")
+    elif args.ship:
         md = out.with_suffix(".md").resolve()
         dest = ship_chosen(Path(best["folder"]), args.variant, [r["candidate"] for r in rows],
                            best["candidate"], "highest mean validation F over the three validation "
                            "sets (the split, the test-like dance tunes, the meter-mix tunes), each "
-                           "candidate decoded as it ships (its HMM and level chooser)",
+                           "candidate decoded as it ships (its HMM and level chooser)"
+                           + (f"; it replaces the incumbent {args.incumbent} only by at least "
+                              f"{args.margin:g}" if args.incumbent else ""),
                            str(md.relative_to(REPO_ROOT)) if md.is_relative_to(REPO_ROOT) else str(md))
         print(f"shipped {best['candidate']} ({best['folder']}) to {dest}")
     return 0

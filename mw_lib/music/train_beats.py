@@ -427,6 +427,24 @@ def select_dance_fold(val_examples, model: ActivationModel | None = None, grid=D
     return {"chosen_fmin_hz": best["fmin_hz"], "rows": rows}
 
 
+def choose_with_margin(scores: dict, incumbent: str | None = None, margin: float = 0.0) -> str:
+    """The candidate to ship from {name: validation F}: the highest, except that with an
+    incumbent (the folder shipped now) a challenger replaces it only when its F exceeds the
+    incumbent's by at least `margin` (a bigger or costlier model has to earn its cost); ties go to
+    the earlier name."""
+    if not scores:
+        raise ValueError("choose_with_margin: no candidates")
+    if incumbent is not None and incumbent not in scores:
+        raise ValueError(f"choose_with_margin: the incumbent {incumbent!r} is not a candidate "
+                         f"({', '.join(scores)})")
+    if margin < 0:
+        raise ValueError(f"choose_with_margin: margin must be >= 0, got {margin}")
+    best = max(scores, key=lambda n: (scores[n], -list(scores).index(n)))
+    if incumbent is None or best == incumbent:
+        return best
+    return best if scores[best] >= scores[incumbent] + margin else incumbent
+
+
 def ship_chosen(src: Path, variant: str, candidates: list, chosen: str, rule: str, table: str) -> Path:
     """Copies the chosen model folder to results/checkpoints/beat_tracker/<variant> (unless it is
     that folder) and records in its sidecar the command that retrains it there (from the full
