@@ -69,11 +69,11 @@ def main(argv=None) -> int:
     commit, clean = _git_commit()
     if args.ship and args.hmm_only:
         raise SystemExit("error: --ship ships a folder as it decodes; leave --hmm-only out")
-    names = [name for name, _ in args.candidates]
-    if args.incumbent is not None and args.incumbent not in names:
-        raise SystemExit(f"error: --incumbent {args.incumbent} is not one of the candidates ({', '.join(names)})")
-    if args.margin < 0:
-        raise SystemExit(f"error: --margin must be >= 0, got {args.margin}")
+    try:  # the rule's own checks, before the validation runs (minutes) rather than after
+        choose_with_margin(dict.fromkeys((name for name, _ in args.candidates), 0.0),
+                           args.incumbent, args.margin)
+    except ValueError as err:
+        raise SystemExit(f"error: {err}") from None
     for name, folder in args.candidates:
         model_file = "ensemble.json" if (Path(folder) / "ensemble.json").is_file() else "weights.npz"
         if not (Path(folder) / model_file).is_file() or not (Path(folder) / "hmm.json").is_file():
