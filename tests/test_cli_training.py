@@ -275,6 +275,7 @@ def test_bad_input_exits_with_3_and_names_the_problem_on_stderr(tmp_path):
     (["train-grf", "--source", "constant", "--estimator-from", "{tmp}"], "needs --source predicted"),
     (["train-grf", "--estimator-from", "{tmp}", "--rho-iterations", "5"], "leave --rho-iterations out"),
     (["train-grf", "--freeze-estimator"], "needs --estimator-from"),
+    (["train-grf", "--fall-penalty", "5"], "--fall-penalty is a penalty"),
     (["train-high", "--low-level", "{tmp}"], "no policy.zip"),
     (["train-low", "--init", "{tmp}"], "lacks policy.zip"),
     (["notebooks", "--only", "99", "--smoke", "--out", "{tmp}"], "no notebook 99"),

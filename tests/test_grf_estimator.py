@@ -437,6 +437,21 @@ def test_a_frozen_estimator_keeps_its_weights_and_still_logs_its_error(tmp_path)
         ship_run(tmp_path / "run", tmp_path / "x", dataclasses.replace(recipe, freeze_estimator=False))
 
 
+def test_a_fall_penalty_fine_tune_records_its_penalty_and_ships_only_under_its_recipe(tmp_path):
+    """`PredictedRobustRecipe.fall_penalty` reaches the task the fine-tune trains in: the sidecar's
+    task config and command carry it, and ship_run refuses the run under a recipe without it."""
+    from mw_lib.training.grf import PredictedRobustRecipe, recipe_of, ship_run, train_robust_recipe
+
+    recipe = PredictedRobustRecipe(total_steps=32, n_envs=2, n_steps=8, freeze_estimator=True,
+                                   fall_penalty=-10.0)
+    side = train_robust_recipe(recipe, tmp_path / "run", progress_bar=False, final_eval=False)
+    assert side["task_config"]["fall_penalty"] == -10.0
+    assert "--fall-penalty -10" in side["command"]
+    assert recipe_of(ship_run(tmp_path / "run", tmp_path / "shipped", recipe)) == recipe
+    with pytest.raises(ValueError, match="fall penalty"):
+        ship_run(tmp_path / "run", tmp_path / "x", dataclasses.replace(recipe, fall_penalty=0.0))
+
+
 def test_estimator_errors_score_every_estimator_on_the_same_rollouts():
     """Two copies of one estimator score the same; an estimator that always says 0 scores the
     mean of G^2 over the same samples, which is larger; other inputs are refused by name."""

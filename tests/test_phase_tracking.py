@@ -133,6 +133,24 @@ def test_falls_terminate_the_episode():
     assert nq == 19
 
 
+def test_a_fall_penalty_is_paid_once_by_the_robot_that_falls():
+    """Robot 0 is rolled past 60 degrees, robot 1 stands: only robot 0's reward differs, by the
+    penalty itself (a lump sum, not times the 10-ms control step), logged as the 'fall' term."""
+    rewards = []
+    for penalty in (0.0, -10.0):
+        env = pt.BatchedPhaseTracking(2, dataclasses.replace(QUIET, fall_penalty=penalty), seed=0)
+        env.reset()
+        env.state[0, 1 + 3:1 + 7] = [np.cos(0.6), np.sin(0.6), 0, 0]  # roll 69 degrees
+        _, reward, terminated, _ = env.step(np.zeros((2, 12)))
+        assert terminated.tolist() == [True, False]
+        rewards.append(reward)
+        assert ("fall" in env.last_terms) == bool(penalty)
+    np.testing.assert_allclose(rewards[1] - rewards[0], [-10.0, 0.0])
+    np.testing.assert_allclose(env.last_terms["fall"], [-10.0, 0.0])
+    with pytest.raises(ValueError, match="fall_penalty is a penalty"):
+        dataclasses.replace(QUIET, fall_penalty=1.0)
+
+
 def test_reward_terms_are_reported_separately():
     env = pt.BatchedPhaseTracking(2, QUIET, seed=0)
     env.reset()

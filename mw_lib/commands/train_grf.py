@@ -71,6 +71,9 @@ def add_arguments(parser):
     parser.add_argument("--freeze-estimator", action="store_true",
                         help="with --estimator-from: keep that estimator's weights (its MSE on each "
                              "rollout is still logged) instead of fitting it on every rollout")
+    parser.add_argument("--fall-penalty", type=float, default=None, metavar="X",
+                        help="reward added once when an episode ends in a fall (<= 0; replaces the "
+                             "--init policy's TaskConfig.fall_penalty, 0 for every policy before it)")
     parser.add_argument("--final-eval", action=argparse.BooleanOptionalAction,
                         default=param_default(fine_tune, "final_eval"),
                         help="evaluate frequency tracking at the end, with the policy's G source")
@@ -116,6 +119,8 @@ def run(args) -> dict:
             raise CheckpointError(f"--estimator-from {est_from} has no {ESTIMATOR_FILE}")
     elif args.freeze_estimator:
         raise MwError("--freeze-estimator needs --estimator-from (the trained estimator to hold)")
+    if args.fall_penalty is not None and not args.fall_penalty <= 0.0:
+        raise MwError(f"--fall-penalty is a penalty (<= 0), got {args.fall_penalty}")
     out = check_out_dir(args.out, args.allow_results, keep=(init,))
     start = time.perf_counter()
     with stdout_to_stderr():
@@ -123,7 +128,7 @@ def run(args) -> dict:
                             rho_iterations=args.rho_iterations, final_eval=args.final_eval,
                             final_eval_seconds=args.final_eval_seconds, quiet=args.quiet,
                             randomization_from=rand_from, estimator_from=est_from,
-                            freeze_estimator=args.freeze_estimator)
+                            freeze_estimator=args.freeze_estimator, fall_penalty=args.fall_penalty)
     extra = {"source": args.source, "init": str(init), "ppo_iterations": sidecar["ppo_iterations"]}
     if args.source == "predicted":
         extra.update(estimator=str(out / ESTIMATOR_FILE),

@@ -177,6 +177,9 @@ class TaskConfig:
     """the episode ends when the trunk is lower than this (m)"""
     fall_gravity_z: float = -0.5
     """... or when the trunk tilts so that gravity's base-frame z exceeds this (60 degrees)"""
+    fall_penalty: float = 0.0
+    """reward added once, at the control step where an episode ends in a fall (<= 0; a lump sum, not
+    per second): a fall already costs the rewards it cuts off, and this makes a rare fall cost more"""
     reward: rewards.RewardConfig = rewards.RewardConfig(
         tracking_lin_vel=4.0, tracking_yaw_rate=1.0, stance_grf=5.0, swing_grf=-5.0,
         orientation=-2.0, lin_vel_z=-1.0, ang_vel_xy=-0.05, base_height=1.0, torques=-2e-4,
@@ -190,6 +193,8 @@ class TaskConfig:
             raise ValueError(f"freq_sampling must be one of {FREQ_SAMPLINGS}, got {self.freq_sampling!r}")
         if self.grf_source not in osc.GRF_SOURCES:
             raise ValueError(f"grf_source must be one of {osc.GRF_SOURCES}, got {self.grf_source!r}")
+        if not self.fall_penalty <= 0.0:
+            raise ValueError(f"fall_penalty is a penalty (<= 0), got {self.fall_penalty!r}")
 
 
 def observation_index(name: str, layout=OBSERVATION_LAYOUT) -> slice:
@@ -444,6 +449,13 @@ class PhaseTrackingCore:
         gz = gravity_in_base(self.layout.base_quaternion(sensordata))[:, 2]
         return (base_height < self.config.fall_height_m) | (gz > self.config.fall_gravity_z)
 
+    def add_fall_term(self, terms: dict, fell: np.ndarray) -> dict:
+        """Adds the 'fall' term (`TaskConfig.fall_penalty` where `fell`, else 0; (n,)) to the reward
+        terms when the penalty is on, and returns them (a lump sum: not times the control step)."""
+        if self.config.fall_penalty:
+            terms["fall"] = self.config.fall_penalty * np.asarray(fell, dtype=float)
+        return terms
+
 
 class BatchedPhaseTracking:
     """`n_envs` phase-tracking environments stepped together through `mujoco.rollout`.
@@ -608,14 +620,15 @@ class BatchedPhaseTracking:
         self.sensordata = sensordata[:, -1].copy()
         core.steps += 1
         height = self.base_height()
+        terminated = core.terminated(height, self.sensordata)
         if compute_reward:
-            terms = core.reward_terms(self.sensordata, phase_sum, prev_action, height)
+            terms = core.add_fall_term(core.reward_terms(self.sensordata, phase_sum, prev_action, height),
+                                       terminated)
             self.last_terms = terms
             reward = rewards.total(terms) * np.ones(self.n)
         else:
             self.last_terms = {}
             reward = np.full(self.n, np.nan)
-        terminated = core.terminated(height, self.sensordata)
         truncated = (core.steps >= core.episode_steps) & ~terminated
         self._resample_and_push()
         obs = core.observe(self.sensordata)
@@ -723,8 +736,10 @@ class PhaseTracking(base.Task):
         return obs
 
     def get_reward(self, physics):
+        height = np.array([physics.base_height()])
         terms = self.core.reward_terms(physics.data.sensordata[None], self._phase_sum,
-                                       self._prev_action[None], np.array([physics.base_height()]))
+                                       self._prev_action[None], height)
+        terms = self.core.add_fall_term(terms, self.core.terminated(height, physics.data.sensordata[None]))
         return float(rewards.total(terms)[0]) if terms else 0.0
 
     def get_termination(self, physics):

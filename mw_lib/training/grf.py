@@ -187,6 +187,8 @@ class PredictedRobustRecipe:
     """learning rate at the end"""
     freeze_estimator: bool = False
     """hold the initial estimator's weights (True) instead of fitting it on every rollout"""
+    fall_penalty: float = 0.0
+    """`TaskConfig.fall_penalty` of the fine-tune (<= 0; 0 keeps the initial policy's, which is 0)"""
 
     def init_dir(self) -> Path:
         """The initial predicted-G policy folder (absolute)."""
@@ -257,6 +259,15 @@ PREDICTED_ROUGH_FROZEN_FULL_LEAD_RECIPE = dataclasses.replace(
 PREDICTED_ROUGH_SECOND_STAGE_RECIPE = dataclasses.replace(
     PREDICTED_ROUGH_FROZEN_FULL_SLOW_GAIT_RECIPE,
     init_folder="results/checkpoints/low_level_predicted_slow_gait_rough_frozen_full_s3")
+# It fell 9 times against 6 (wide 4, rough 5) while its deviations fell (median 0.050 Hz against
+# 0.068). Neither candidate's task had a fall penalty: a fall cost only the rewards it cut off, about
+# 7 in this reward's units (0.074 per control step, gamma 0.99; the shipped run's progress.csv), and
+# falls are rare (6 in 400 validation episodes), so they weigh little in PPO's gradient. The shipped
+# recipe with one change, a fall penalty of -10 (about 1.4 times that cut-off value): the same initial
+# policy, seed, randomization, frozen estimator and budget, so the table measures the penalty alone.
+# Declared before its run; scored by the same 100-episode rule against the shipped policy.
+PREDICTED_ROUGH_FALL_PENALTY_RECIPE = dataclasses.replace(
+    PREDICTED_ROUGH_FROZEN_FULL_SLOW_GAIT_RECIPE, fall_penalty=-10.0)
 
 
 def train_robust_recipe(recipe: PredictedRobustRecipe, out_dir, progress_bar: bool = True,
@@ -269,7 +280,8 @@ def train_robust_recipe(recipe: PredictedRobustRecipe, out_dir, progress_bar: bo
                      recipe.ppo_config(progress_bar=progress_bar, **machine), final_eval=final_eval,
                      randomization_from=REPO_ROOT / recipe.randomization_from,
                      estimator_from=recipe.init_dir(), quiet=not progress_bar,
-                     freeze_estimator=recipe.freeze_estimator)
+                     freeze_estimator=recipe.freeze_estimator,
+                     fall_penalty=recipe.fall_penalty or None)
 
 
 # Robots and seconds of the held-out rollouts on which the final estimator's MSE is measured.
@@ -379,7 +391,8 @@ def _init_task_config(init: Path) -> tuple[TaskConfig, dict]:
 
 def fine_tune_command(source: str, init, out_dir, ppo_cfg: PPOConfig, estimator_cfg=None,
                       rho_iterations: int | None = None, randomization_from=None,
-                      estimator_from=None, freeze_estimator: bool = False) -> str:
+                      estimator_from=None, freeze_estimator: bool = False,
+                      fall_penalty: float | None = None) -> str:
     """The `python -m mw_lib train-grf` command that reproduces a fine-tune: every PPO (and
     estimator) field that differs from the command's defaults, paths relative to the repository."""
     from mw_lib.commands._common import command_path, config_flags
@@ -393,6 +406,8 @@ def fine_tune_command(source: str, init, out_dir, ppo_cfg: PPOConfig, estimator_
         parts.append(f"--estimator-from {command_path(estimator_from)}")
     if freeze_estimator:
         parts.append("--freeze-estimator")
+    if fall_penalty is not None:
+        parts.append(f"--fall-penalty {fall_penalty:g}")
     if rho_iterations:
         parts.append(f"--rho-iterations {rho_iterations}")
     if randomization_from is not None:
@@ -403,7 +418,8 @@ def fine_tune_command(source: str, init, out_dir, ppo_cfg: PPOConfig, estimator_
 def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
               estimator_cfg: EstimatorConfig = EstimatorConfig(), rho_iterations: int | None = None,
               final_eval: bool = True, final_eval_seconds: float = 20.0, quiet: bool = False,
-              randomization_from=None, estimator_from=None, freeze_estimator: bool = False) -> dict:
+              randomization_from=None, estimator_from=None, freeze_estimator: bool = False,
+              fall_penalty: float | None = None) -> dict:
     """Fine-tunes the policy in `init` with G source `source`; returns the sidecar (policy.json).
 
     The task config is the initial policy's, with the G source set and, when `randomization_from`
@@ -421,6 +437,10 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
     `freeze_estimator` (with `estimator_from` only): then its weights stay those it starts with
     and only its MSE on each rollout is recorded (fitting it in the rough randomization blurred
     it on level ground too: `tools/grf_estimator_terrain_error.py`).
+
+    `fall_penalty` (<= 0), when given, replaces the task config's `fall_penalty`: a reward added
+    once when an episode ends in a fall (the policies shipped before issue 18's fall-penalty
+    fine-tune trained without one).
     """
     import torch
     from stable_baselines3 import PPO
@@ -453,6 +473,8 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
     task_cfg = dataclasses.replace(init_cfg, grf_source=source)
     if randomization_from is not None:
         task_cfg = dataclasses.replace(task_cfg, randomization=randomization_of(randomization_from))
+    if fall_penalty is not None:
+        task_cfg = dataclasses.replace(task_cfg, fall_penalty=float(fall_penalty))  # checks the sign
     torch.manual_seed(ppo_cfg.seed)
     torch.set_num_threads(ppo_cfg.torch_threads)
     env = PhaseTrackingVecEnv(ppo_cfg.n_envs, task_cfg, seed=ppo_cfg.seed, n_threads=ppo_cfg.n_threads)
@@ -492,7 +514,7 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
         "ppo_iterations": n_iterations,
         "command": fine_tune_command(source, init, out_dir, ppo_cfg, estimator_cfg if source == "predicted"
                                      else None, rho_iterations, randomization_from, estimator_from,
-                                     freeze_estimator),
+                                     freeze_estimator, fall_penalty),
     }
     from mw_lib.commands._common import command_path
 
@@ -636,7 +658,8 @@ def ship_run(run_dir, dest, recipe) -> dict:
     if isinstance(recipe, PredictedRobustRecipe):
         own = (("initial estimator", Path(side.get("estimator_from") or "").name == recipe.init_dir().name),
                ("rho", side.get("rho_fixed") == 1.0),
-               ("estimator freezing", bool(side.get("estimator_frozen", False)) == recipe.freeze_estimator))
+               ("estimator freezing", bool(side.get("estimator_frozen", False)) == recipe.freeze_estimator),
+               ("fall penalty", side["task_config"].get("fall_penalty", 0.0) == recipe.fall_penalty))
     else:
         own = (("rho schedule", side.get("rho_iterations") == recipe.rho_iterations),
                # Sidecars written before the target lead existed lack it (it was 0).
