@@ -146,6 +146,11 @@ def train(cfg: BeatTrainConfig, out_dir, train_examples=None, val_examples=None,
     if val_examples is None:
         val_examples = beatdata.validation_examples(cfg.n_validation, cfg.n_dance_validation,
                                                     progress=progress)
+    # Loading (or, on a machine without the feature cache, rendering) the examples can take longer
+    # than the training: the time before the loop (that and the git state) is recorded apart as
+    # data_seconds; the epochs' clock, train_seconds and frames_per_s start here.
+    data_seconds = time.time() - tic
+    train_tic = time.time()
     tcn = TCNConfig(channels=cfg.channels, kernel=cfg.kernel, n_blocks=cfg.n_blocks,
                     dropout=cfg.dropout, causal=cfg.variant == "online", diff_input=cfg.diff_input)
     net = build_torch_model(tcn)
@@ -197,7 +202,7 @@ def train(cfg: BeatTrainConfig, out_dir, train_examples=None, val_examples=None,
             losses.append(float(loss.detach()))
             bar.update(1)
         row = {"epoch": epoch, "train_loss": float(np.mean(losses)), "frames_seen": frames_seen,
-               "seconds": time.time() - tic}
+               "seconds": time.time() - train_tic}
         if writer:
             writer.add_scalar("train/loss", row["train_loss"], epoch)
         if epoch % cfg.eval_every == 0 or epoch == cfg.epochs:
@@ -217,6 +222,7 @@ def train(cfg: BeatTrainConfig, out_dir, train_examples=None, val_examples=None,
     if writer:
         writer.close()
     elapsed = time.time() - tic
+    train_seconds = time.time() - train_tic
     sidecar = {
         "kind": "beat activation TCN", "variant": cfg.variant,
         "config": dataclasses.asdict(cfg), "tcn": dataclasses.asdict(tcn),
@@ -227,7 +233,8 @@ def train(cfg: BeatTrainConfig, out_dir, train_examples=None, val_examples=None,
                                       if cfg.n_dance_validation else None),
         "n_train": len(train_examples), "n_validation": len(val_examples),
         "frames_seen": frames_seen, "gradient_steps": step,
-        "wall_clock_s": round(elapsed, 1), "frames_per_s": round(frames_seen / elapsed, 1),
+        "wall_clock_s": round(elapsed, 1), "data_seconds": round(data_seconds, 1),
+        "train_seconds": round(train_seconds, 1), "frames_per_s": round(frames_seen / train_seconds, 1),
         "chosen_epoch": best[2], "validation_f": best[0],
         "chosen_by": "best validation F-measure (HMM-decoded; the mean of each validation set's "
                      f"mean F, beatdata.set_balanced_mean), every {cfg.eval_every} epochs",
