@@ -311,8 +311,11 @@ def test_meter_segment_recipes_and_swing(tmp_path):
 
 
 # -- the shipped models on synthesized music -----------------------------------------------
-shipped = pytest.mark.skipif(not (CHECKPOINT_DIR / "offline" / "weights.npz").exists(),
-                             reason="no shipped beat model")
+# A shipped folder holds one network (weights.npz) or an ensemble (ensemble.json and members/);
+# both have a sidecar.json.
+shipped = pytest.mark.skipif(
+    not all((CHECKPOINT_DIR / v / "sidecar.json").exists() for v in ("offline", "online")),
+    reason="no shipped beat model")
 
 
 def f_measure(ref, est):

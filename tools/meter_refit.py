@@ -37,6 +37,16 @@ def _cached(path: Path, compute):
     return value
 
 
+def _weights_key(folder: Path) -> str:
+    """A short hash of the model's weights: the one network's weights.npz, or every member's of an
+    ensemble (ensemble.json and members/NAME/weights.npz), so the cache follows the weights."""
+    files = sorted(folder.glob("members/*/weights.npz")) or [folder / "weights.npz"]
+    digest = hashlib.sha256()
+    for f in files:
+        digest.update(f.read_bytes())
+    return digest.hexdigest()[:12]
+
+
 def _two_set_mean(f, examples) -> float:
     from mw_lib.music.beatdata import MIX_VALIDATION_SET, set_balanced_mean
 
@@ -87,7 +97,7 @@ def main(argv=None) -> int:
         if args.part not in (variant, "both"):
             continue
         folder = CHECKPOINT_DIR / variant
-        key = hashlib.sha256((folder / "weights.npz").read_bytes()).hexdigest()[:12]
+        key = _weights_key(folder)
 
         def sets_of(examples, name):
             per = _pool_map(worker, [(folder, ex["mel"], ex["beats"], ab.EXTENDED_RATIOS)
