@@ -40,7 +40,10 @@ EXECUTED_DIR = RESULTS_DIR / "executed"
 # Default scratch folder of smoke runs (git-ignored).
 SMOKE_DIR = REPO_ROOT / "scratch" / "smoke"
 # Per-cell timeouts in seconds: full runs (shipped checkpoints, no training) and smoke runs.
-DEFAULT_TIMEOUT_S = 1800
+# Notebook 01's validation cells run six trackers over 48-60 tunes; with the three-network
+# offline ensemble (v8) its test-like validation cell passed 1800 s on 2 cores (2026-12-24), so a
+# full run allows 90 min per cell.
+DEFAULT_TIMEOUT_S = 5400
 # Smoke cells normally take seconds to a few minutes; on a slow, shared 2-core machine notebook
 # 01's smoke training cell took 597 s and its test-set cell passed 600 s (CI of 18d29e3), so the
 # limit is a safety net with room, not a target.
@@ -255,7 +258,7 @@ def run_notebooks(smoke: bool = False, only=None, out_dir: Path | None = None,
     smoke: inject SMOKE=True (small, fast runs; outputs go to a scratch folder).
     only: NN prefixes to run (e.g. ["01", "02"]); default every notebook.
     out_dir: where the executed copies go; default results/executed/ (smoke: scratch/smoke/).
-    timeout_s: per-cell timeout; default 1800 s (smoke: 1200 s).
+    timeout_s: per-cell timeout; default DEFAULT_TIMEOUT_S (5400 s; smoke: 1200 s).
     parameters: further parameters to inject.
     notebooks: explicit notebook paths (instead of notebooks_dir and only).
     Stops at the first failing notebook with a NotebookError.
@@ -293,7 +296,7 @@ def main(argv=None) -> int:
                         help="folder for the executed copies (default results/executed/, "
                              "smoke: scratch/smoke/)")
     parser.add_argument("--timeout", type=float, default=None,
-                        help="per-cell timeout in seconds (default 1800, smoke 1200)")
+                        help=f"per-cell timeout in seconds (default {DEFAULT_TIMEOUT_S}, smoke {DEFAULT_SMOKE_TIMEOUT_S})")
     args = parser.parse_args(argv)
     only = [o for o in args.only.split(",") if o.strip()] or None
     start = time.perf_counter()
