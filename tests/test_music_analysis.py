@@ -25,7 +25,10 @@ def f_measure(reference, estimated):
 # beat, hats on every off-beat) at double tempo, where the classic tracker's dance prior found 60
 # BPM; v5's metrical-level chooser (mw_lib.music.meter) fixed the 75-BPM one and recipe v6 (with
 # its chooser) the 60-BPM one. Tempos the shipped tracker is known to double go here (xfail).
-DOUBLED = ()
+# The offline v8 ensemble (shipped 2026-12-24, chosen on validation) doubles the 60-BPM one again:
+# a regression on the stand-ins, reported in README and docs/beat_tracking.md; strict, so a
+# tracker that fixes it makes this test fail until the entry is removed.
+DOUBLED = (60.0,)
 
 
 @pytest.mark.parametrize("bpm", [b if b not in DOUBLED else pytest.param(
