@@ -1,7 +1,10 @@
 """Beat tracker recipes compared on validation data only, each model folder decoded as it would
 ship: its own HMM (hmm.json) and, when it has one, its metrical-level chooser (meter.json), on
 the three validation sets (the split, the test-like dance tunes, the meter-mix tunes;
-`validation_f` is the mean of the three sets' means, `validation_f_2sets` of the first two).
+`validation_f` is the mean of the three sets' means, `validation_f_2sets` of the first two); with
+`--second-source` also the second-source tunes (`validation_f_4sets`, the mean of the four sets'
+means; `validation_f` stays the three sets', on which the shipped folders were chosen).
+`--per-track CSV` writes every example's F-measure and tempo ratio (estimated / true).
 Writes --out (.md and .csv); with --ship, copies the candidate with the highest `validation_f` to
 results/checkpoints/beat_tracker/<variant> and records the selection in its sidecar
 (`train_beats.ship_chosen`). With `--incumbent NAME --margin M` a challenger replaces the
@@ -40,7 +43,9 @@ def _f_of(job) -> float:
         est = offline_beats(act, mel, hmm, chooser)
     else:
         est = filter_track(act[:, 0], hmm, chooser, act[:, 1], mel)["beats"]
-    return score_beats(beats, est)["f_measure"]
+    est = np.asarray(est, float)
+    ratio = float(np.median(np.diff(beats)) / np.median(np.diff(est))) if est.size > 2 else float("nan")
+    return score_beats(beats, est)["f_measure"], ratio
 
 
 def main(argv=None) -> int:
@@ -63,6 +68,10 @@ def main(argv=None) -> int:
                         help="the candidate shipped now: another replaces it only by --margin")
     parser.add_argument("--margin", type=float, default=0.0,
                         help="how much higher a challenger's validation_f must be than the incumbent's")
+    parser.add_argument("--second-source", action="store_true",
+                        help="also score the second-source validation tunes (validation_f_4sets); "
+                             "the choice (--ship) stays on the three sets")
+    parser.add_argument("--per-track", metavar="CSV", help="write each example's F and tempo ratio here")
     parser.add_argument("--out", default=str(REPO_ROOT / "results/tables/beat_recipe_selection_v6.md"))
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
@@ -79,12 +88,17 @@ def main(argv=None) -> int:
         if not (Path(folder) / model_file).is_file() or not (Path(folder) / "hmm.json").is_file():
             raise SystemExit(f"error: {name}={folder} holds no trained model with its decoder "
                              "(weights.npz or ensemble.json, and hmm.json)")
-    val = beatdata.validation_examples(progress=False, n_mix=None)
-    rows = []
+    val = beatdata.validation_examples(progress=False, n_mix=None,
+                                       n_second=None if args.second_source else 0)
+    three = [ex["set"] != beatdata.SECOND_SOURCE_VALIDATION_SET for ex in val]
+    rows, per_track = [], []
     for name, folder in args.candidates:
-        f = np.array(_pool_map(_f_of, [(args.variant, folder, ex["mel"], ex["beats"], args.hmm_only)
-                                                   for ex in val],
-                               args.workers, f"{name} (validation)", True))
+        scored = np.array(_pool_map(_f_of, [(args.variant, folder, ex["mel"], ex["beats"], args.hmm_only)
+                                            for ex in val],
+                                    args.workers, f"{name} (validation)", True))
+        f = scored[:, 0]
+        per_track += [{"variant": args.variant, "candidate": name, "set": ex["set"], "id": ex["id"],
+                       "f_measure": fi, "tempo_ratio": ri} for ex, (fi, ri) in zip(val, scored)]
         means = beatdata.set_means(f, val)
         side = json.loads((Path(folder) / "sidecar.json").read_text())
         ensemble = side.get("kind") == "beat_ensemble"
@@ -93,7 +107,10 @@ def main(argv=None) -> int:
                      "epochs": None if ensemble else side["config"]["epochs"],
                      "chosen_epoch": side.get("chosen_epoch"),
                      "level_chooser": (Path(folder) / "meter.json").is_file() and not args.hmm_only,
-                     "validation_f": beatdata.set_balanced_mean(f, val),
+                     "validation_f": beatdata.set_balanced_mean(
+                         f[three], [ex for ex, k in zip(val, three) if k]),
+                     **({"validation_f_4sets": beatdata.set_balanced_mean(f, val)}
+                        if args.second_source else {}),
                      "validation_f_2sets": float(np.mean([means[beatdata.VALIDATION_SPLIT_SET],
                                                           means[beatdata.DANCE_VALIDATION_SET]])),
                      **{f"validation_f_{k.replace(' ', '_')}": v for k, v in means.items()}})
@@ -109,11 +126,14 @@ def main(argv=None) -> int:
         old = pd.read_csv(csv)
         df = pd.concat([old[old["variant"] != args.variant], df], ignore_index=True)
     df.to_csv(csv, index=False)
+    if args.per_track:
+        pd.DataFrame(per_track).to_csv(args.per_track, index=False)
     out.with_suffix(".md").write_text(
         "Beat tracker recipes compared on validation data only "
-        f"({len(val)} examples: the split, the test-like dance tunes and the meter-mix tunes; "
+        f"({len(val)} examples: the split, the test-like dance tunes and the meter-mix tunes"
+        + (", and the second-source tunes" if args.second_source else "") + "; "
         "`validation_f` is the mean of the three sets' means, `validation_f_2sets` of the first "
-        "two), each folder decoded with its own HMM and, where `level_chooser` says so, its level "
+        "two" + (", `validation_f_4sets` of all four" if args.second_source else "") + "), each folder decoded with its own HMM and, where `level_chooser` says so, its level "
         "chooser "
         "(`python tools/compare_beat_recipes.py`, "
         f"commit {commit[:7]}{'' if clean else ' + local changes'}, "

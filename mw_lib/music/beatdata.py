@@ -750,21 +750,31 @@ DANCE_VALIDATION_CACHE = CACHE_DIR / "dance_validation"
 
 MIX_VALIDATION_SET = "meter-mix validation"
 MIX_VALIDATION_CACHE = CACHE_DIR / "dance_validation_mix"
+SECOND_SOURCE_VALIDATION_SET = "second-source validation"
+SECOND_SOURCE_VALIDATION_CACHE = CACHE_DIR / "dance_validation_second_source"
 
 
-def dance_validation_examples(n: int | None = None, progress: bool = True, mix: bool = False) -> list[dict]:
+def dance_validation_examples(n: int | None = None, progress: bool = True, mix: bool = False,
+                              second_source: bool = False) -> list[dict]:
     """The test-like validation set (`realmusic.dance_validation`: O'Neill's dance tunes rendered
-    as the test set is; with `mix`, the meter-mix set `realmusic.dance_validation_mix`) as
+    as the test set is; with `mix`, the meter-mix set `realmusic.dance_validation_mix`; with
+    `second_source`, the miscFolk tunes of `realmusic.dance_validation_second_source`) as
     examples: [{'id', 'mel', 'beats', 'downbeats' (empty: not labelled), 'set'}], features cached
-    under DANCE_VALIDATION_CACHE (MIX_VALIDATION_CACHE)."""
+    under DANCE_VALIDATION_CACHE (MIX_VALIDATION_CACHE, SECOND_SOURCE_VALIDATION_CACHE)."""
     from tqdm.auto import tqdm
 
     from mw_lib.music import realmusic
     from mw_lib.music.activation import FEATURE_VERSION, spectral_frames
 
+    if mix and second_source:
+        raise ValueError("dance_validation_examples: one set at a time (mix or second_source)")
     if mix:
         manifest, load, cache, name = (realmusic.mix_manifest, realmusic.dance_validation_mix,
                                        MIX_VALIDATION_CACHE, MIX_VALIDATION_SET)
+    elif second_source:
+        manifest, load, cache, name = (realmusic.second_source_manifest,
+                                       realmusic.dance_validation_second_source,
+                                       SECOND_SOURCE_VALIDATION_CACHE, SECOND_SOURCE_VALIDATION_SET)
     else:
         manifest, load, cache, name = (realmusic.validation_manifest, realmusic.dance_validation,
                                        DANCE_VALIDATION_CACHE, DANCE_VALIDATION_SET)
@@ -796,18 +806,22 @@ def dance_validation_examples(n: int | None = None, progress: bool = True, mix: 
 
 
 def validation_examples(n_split: int | None = None, n_dance: int | None = None,
-                        progress: bool = True, n_mix: int = 0) -> list[dict]:
+                        progress: bool = True, n_mix: int = 0, n_second: int = 0) -> list[dict]:
     """Every validation example: the split's (`build_split('validation')`), unless n_dance is 0
-    the test-like dance tunes (`dance_validation_examples`) and, when n_mix is not 0, the
-    meter-mix tunes (None: all); each has a `set` (VALIDATION_SPLIT_SET, DANCE_VALIDATION_SET or
-    MIX_VALIDATION_SET), and `set_balanced_mean` weighs the sets equally. The shipped models'
-    choices were made before the meter-mix set existed (n_mix = 0)."""
+    the test-like dance tunes (`dance_validation_examples`), when n_mix is not 0 the meter-mix
+    tunes and when n_second is not 0 the second-source tunes (None: all); each has a `set`
+    (VALIDATION_SPLIT_SET, DANCE_VALIDATION_SET, MIX_VALIDATION_SET or
+    SECOND_SOURCE_VALIDATION_SET), and `set_balanced_mean` weighs the sets equally. The shipped
+    models' choices were made before the meter-mix set existed (n_mix = 0) and the offline v8's
+    before the second-source set existed (n_second = 0)."""
     out = [{**ex, "set": VALIDATION_SPLIT_SET}
            for ex in build_split("validation", n_split, progress=progress)]
     if n_dance != 0:
         out += dance_validation_examples(n_dance, progress=progress)
     if n_mix != 0:
         out += dance_validation_examples(n_mix, progress=progress, mix=True)
+    if n_second != 0:
+        out += dance_validation_examples(n_second, progress=progress, second_source=True)
     return out
 
 

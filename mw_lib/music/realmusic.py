@@ -62,6 +62,20 @@ MIX_TYPES = (  # (rendered as, meters, rhythm fields allowed ('' = none), tunes,
 MIX_MANIFEST_PATH = DATA_DIR / "beat_training" / "dance_validation_mix.json"
 MIX_CACHE_DIR = DATA_DIR / "generated" / "dance_validation_mix"
 MIX_SEED = 2026
+# The second-source validation set: tunes of another collection than the other sets' (O'Neill's)
+# and the test's (Ryan's), so that a choice is not made on one editor's way of writing tunes
+# alone (the test-like set's direction failed to carry to the test offline with v6 and v8). The
+# music21 corpus's miscFolk: The Northumbrian Minstrelsy (1882; ballads and pipe tunes) and
+# the American fife tunes (their first parts, X < 100; X >= 100 repeats each title). Tunes in
+# the meters the training's dance segment types (`beatdata.DANCE_TYPES_BY_METER`, slip jigs left
+# out as the test has none) are rendered as a type drawn among those the meter allows, as the
+# training's dance tunes are; `SECOND_SOURCE_GROUPS` draws the same number per meter group.
+SECOND_SOURCE_FILES = ("miscFolk/northumbrianminstrelsyopus.abc", "miscFolk/americanfifeopus.abc")
+SECOND_SOURCE_GROUPS = (("6/8",), ("2/4",), ("C", "4/4", "C|", "2/2"))  # meters of each group
+SECOND_SOURCE_PER_GROUP = 24
+SECOND_SOURCE_MANIFEST_PATH = DATA_DIR / "beat_training" / "dance_validation_second_source.json"
+SECOND_SOURCE_CACHE_DIR = DATA_DIR / "generated" / "dance_validation_second_source"
+SECOND_SOURCE_SEED = 2027
 SR = 22050
 EXCERPT_S = 30.0
 # What `render_tune` makes of a spec: 1, beats on one grid from the first full bar and swing and
@@ -616,6 +630,79 @@ def mix_manifest() -> list[dict]:
 def dance_validation_mix(n: int | None = None):
     """The meter-mix validation set as [(id, audio, sr, beat_times)] (rendered on first use)."""
     return _load_entries(mix_manifest()[: n or None], MIX_CACHE_DIR)
+
+
+# -- the second-source validation set ----------------------------------------------------------
+def select_second_source_tunes(per_group: int = SECOND_SOURCE_PER_GROUP,
+                               seed: int = SECOND_SOURCE_SEED) -> list[dict]:
+    """The second-source validation set's tunes (`SECOND_SOURCE_FILES`): per meter group of
+    `SECOND_SOURCE_GROUPS`, `per_group` tunes drawn at random (fewer when the collections hold
+    fewer), none titled as a test tune; each rendered as a type drawn among those its meter allows
+    (`beatdata.DANCE_TYPES_BY_METER`), tempos spread over the type's test range (the golden-ratio
+    sequence of the other sets), instruments from `PROGRAMS`, the validation soundfonts in turn."""
+    from mw_lib.music.beatdata import DANCE_TYPES_BY_METER, SOUNDFONTS as BEAT_FONTS, check_allowed
+
+    fonts = [f for f in BEAT_FONTS["validation"] if Path(f).exists()]
+    if not fonts:
+        raise AudioError("no validation soundfont installed (environment/apt.txt lists them)")
+    banned = test_titles()
+    tunes = []
+    for name in SECOND_SOURCE_FILES:
+        check_allowed(name)
+        tunes += [(name, t) for t in abc_tunes(name)
+                  if t["x"] < 100 and _normal_title(t["title"]) not in banned]
+    rng = np.random.default_rng(seed)
+    chosen, per_type = [], {}
+    for meters in SECOND_SOURCE_GROUPS:
+        pool = [(name, t) for name, t in tunes if t["meter"].replace(" ", "") in meters]
+        for i in sorted(rng.permutation(len(pool))[:per_group]):
+            name, t = pool[i]
+            kind = str(rng.choice(DANCE_TYPES_BY_METER[t["meter"].replace(" ", "")]))
+            lo, hi, swing = TUNE_TYPES[kind]
+            k = per_type[kind] = per_type.get(kind, -1) + 1
+            tempo = lo + (hi - lo) * ((0.5 + 0.618034 * k) % 1.0)
+            short = "nm" if "northumbrian" in name else "af"
+            chosen.append({"id": f"ds{len(chosen):02d}_{kind.lower()}_{short}{t['x']}", "file": name,
+                           "x": int(t["x"]), "type": kind, "tempo_bpm": round(float(tempo), 1),
+                           "swing": swing, "program": PROGRAMS[len(chosen) % len(PROGRAMS)],
+                           "soundfont": fonts[len(chosen) % len(fonts)]})
+    return chosen
+
+
+def build_second_source_manifest(per_group: int = SECOND_SOURCE_PER_GROUP,
+                                 seed: int = SECOND_SOURCE_SEED) -> list[dict]:
+    """Selects and renders the second-source validation set and writes its manifest (a tune
+    music21 cannot render is skipped, and said so in `skipped`)."""
+    reason = fluidsynth_available()
+    if reason:
+        raise AudioError(f"cannot render the validation tunes: {reason}")
+    entries, skipped = [], []
+    for spec in select_second_source_tunes(per_group, seed):
+        try:
+            entries.append(build_excerpt(spec, EXCERPT_S, SECOND_SOURCE_CACHE_DIR))
+        except Exception as err:  # noqa: BLE001 - an unparseable tune is recorded, not fatal
+            skipped.append({"id": spec["id"], "reason": str(err)[:200]})
+    SECOND_SOURCE_MANIFEST_PATH.parent.mkdir(parents=True, exist_ok=True)
+    SECOND_SOURCE_MANIFEST_PATH.write_text(json.dumps(
+        {"source": "music21 corpus miscFolk: The Northumbrian Minstrelsy (1882) and American fife "
+                   "tunes (public domain), rendered as dance tunes of a type their meter allows "
+                   "(realmusic.select_second_source_tunes)", "use": "validation (never test)",
+         "seed": seed, "groups": [list(g) for g in SECOND_SOURCE_GROUPS], "per_group": per_group,
+         "excerpts": entries, "skipped": skipped}, indent=1))
+    return entries
+
+
+def second_source_manifest() -> list[dict]:
+    """The committed second-source validation manifest's excerpts."""
+    if not SECOND_SOURCE_MANIFEST_PATH.exists():
+        raise AudioError(f"second-source validation manifest missing: {SECOND_SOURCE_MANIFEST_PATH} "
+                         "(run mw_lib.music.realmusic.build_second_source_manifest())")
+    return json.loads(SECOND_SOURCE_MANIFEST_PATH.read_text())["excerpts"]
+
+
+def dance_validation_second_source(n: int | None = None):
+    """The second-source validation set as [(id, audio, sr, beat_times)] (rendered on first use)."""
+    return _load_entries(second_source_manifest()[: n or None], SECOND_SOURCE_CACHE_DIR)
 
 
 # -- score texture: where the notes of a tune start within the beat ---------------------------------
