@@ -64,3 +64,28 @@ def test_stand_mode_holds_the_default_pose_and_walk_stance_doubles_the_load_offs
     walk = gp.joint_targets(phi, np.array([0.0001]), np.array([2.0]), np.array([False]))
     np.testing.assert_allclose(walk[0], c.HOME_JOINT_POSE + gp.STANCE_LOAD_GAIN * gp.GRAVITY_OFFSETS,
                                atol=1e-3)
+
+
+def test_front_and_hind_swing_apexes_are_set_apart_and_the_default_is_unchanged():
+    """`swing_height` = (front, hind): the apex of the front legs (RF, LF) and of the hind legs
+    (RH, LH) above the stance height at mid-swing; the default (0.07, 0.07) is the prior every
+    policy before the field was trained with, to the last bit."""
+    phi = np.full((1, 4), np.pi / 2)  # mid-swing on every leg: the apex
+    stroke = np.zeros(1)
+    x, z = gp.foot_targets(phi, stroke, np.array([[0.10, 0.10, 0.07, 0.07]]), per_leg=True)
+    np.testing.assert_allclose(z[0] + gp.STANCE_DEPTH, [0.10, 0.10, 0.07, 0.07])
+    rng = np.random.default_rng(0)
+    phi = rng.uniform(0, 2 * np.pi, (20, 4))
+    vx, f, stand = rng.uniform(0, 1, 20), rng.uniform(1.5, 4, 20), rng.uniform(size=20) < 0.2
+    base = gp.joint_targets(phi, vx, f, stand)
+    np.testing.assert_array_equal(gp.joint_targets(phi, vx, f, stand, swing_height=(0.07, 0.07)), base)
+    high = gp.joint_targets(phi, vx, f, stand, swing_height=(0.10, 0.07))
+    np.testing.assert_array_equal(high[:, 6:], base[:, 6:])  # hind legs untouched
+    swinging = (np.mod(phi[:, :2], 2 * np.pi) < np.pi) & ~stand[:, None]
+    moved = np.abs(high[:, :6] - base[:, :6]).reshape(20, 2, 3).max(axis=-1) > 1e-9
+    np.testing.assert_array_equal(moved, swinging & (np.sin(phi[:, :2]) > 1e-9))  # front legs in swing only
+    # The apex is reached: forward kinematics of the front targets at mid-swing, stroke 0.
+    q = gp.joint_targets(np.full((1, 4), np.pi / 2), np.zeros(1), np.full(1, 2.0), np.zeros(1, bool),
+                         swing_height=(0.10, 0.07)) - gp.GRAVITY_OFFSETS * gp.SWING_LOAD_GAIN
+    _, z_rf = forward_kinematics(q[0, 1], q[0, 2])
+    np.testing.assert_allclose(z_rf, -gp.STANCE_DEPTH + 0.10, atol=1e-9)

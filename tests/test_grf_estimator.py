@@ -452,6 +452,25 @@ def test_a_fall_penalty_fine_tune_records_its_penalty_and_ships_only_under_its_r
         ship_run(tmp_path / "run", tmp_path / "x", dataclasses.replace(recipe, fall_penalty=0.0))
 
 
+def test_a_high_swing_fine_tune_walks_with_its_prior_and_ships_only_under_its_recipe(tmp_path):
+    """`PredictedRobustRecipe.prior_swing_height_m` reaches the task the fine-tune trains in and the
+    policy it ships (loaded again, it walks with that prior), the command carries it, and ship_run
+    refuses the run under a recipe without it."""
+    from mw_lib.policies.low_level import LowLevelPolicy
+    from mw_lib.training.grf import PredictedRobustRecipe, recipe_of, ship_run, train_robust_recipe
+
+    recipe = PredictedRobustRecipe(total_steps=32, n_envs=2, n_steps=8, freeze_estimator=True,
+                                   prior_swing_height_m=(0.10, 0.07))
+    side = train_robust_recipe(recipe, tmp_path / "run", progress_bar=False, final_eval=False)
+    assert tuple(side["task_config"]["prior_swing_height_m"]) == (0.10, 0.07)
+    assert "--prior-swing-height 0.1 0.07" in side["command"]
+    shipped = ship_run(tmp_path / "run", tmp_path / "shipped", recipe)
+    assert recipe_of(shipped) == recipe
+    assert LowLevelPolicy.load(tmp_path / "shipped").task_config.prior_swing_height_m == (0.10, 0.07)
+    with pytest.raises(ValueError, match="prior swing height"):
+        ship_run(tmp_path / "run", tmp_path / "x", dataclasses.replace(recipe, prior_swing_height_m=None))
+
+
 def test_estimator_errors_score_every_estimator_on_the_same_rollouts():
     """Two copies of one estimator score the same; an estimator that always says 0 scores the
     mean of G^2 over the same samples, which is larger; other inputs are refused by name."""

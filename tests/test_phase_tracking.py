@@ -206,3 +206,22 @@ def test_a_step_without_the_reward_has_the_same_dynamics():
     assert np.isfinite(with_r[1]).all() and np.isnan(without[1]).all()
     assert envs[0].last_terms and envs[1].last_terms == {}
     np.testing.assert_array_equal(envs[0].state, envs[1].state)
+
+
+def test_the_task_drives_its_prior_with_the_configured_swing_apexes():
+    """`TaskConfig.prior_swing_height_m` reaches the servo targets: with the front apex raised the
+    front legs' targets move and the hind legs' stay the same; bad heights are refused."""
+    envs = [pt.BatchedPhaseTracking(2, dataclasses.replace(QUIET, prior_swing_height_m=h), seed=0)
+            for h in ((0.07, 0.07), (0.10, 0.07))]
+    for env in envs:
+        env.reset()
+        env.set_commands(0.8, np.array([2.0, 3.5]))
+    base, high = (env.core.targets(np.zeros((2, 12))) for env in envs)
+    np.testing.assert_array_equal(high[:, 6:], base[:, 6:])
+    swing_front = np.mod(envs[0].core.phi[:, :2], 2 * np.pi) < np.pi
+    assert swing_front.any()
+    moved = np.abs(high[:, :6] - base[:, :6]).reshape(2, 2, 3).max(axis=-1) > 1e-9
+    np.testing.assert_array_equal(moved, swing_front)
+    for bad in ((0.2, 0.07), (0.07,), (-0.01, 0.07)):
+        with pytest.raises(ValueError, match="prior_swing_height_m"):
+            dataclasses.replace(QUIET, prior_swing_height_m=bad)

@@ -74,6 +74,10 @@ def add_arguments(parser):
     parser.add_argument("--fall-penalty", type=float, default=None, metavar="X",
                         help="reward added once when an episode ends in a fall (<= 0; replaces the "
                              "--init policy's TaskConfig.fall_penalty, 0 for every policy before it)")
+    parser.add_argument("--prior-swing-height", type=float, nargs=2, default=None, metavar=("FRONT", "HIND"),
+                        help="swing apex (m) of the gait prior's front and hind feet (replaces the "
+                             "--init policy's TaskConfig.prior_swing_height_m, 0.07 0.07 for every "
+                             "policy before it)")
     parser.add_argument("--final-eval", action=argparse.BooleanOptionalAction,
                         default=param_default(fine_tune, "final_eval"),
                         help="evaluate frequency tracking at the end, with the policy's G source")
@@ -121,6 +125,12 @@ def run(args) -> dict:
         raise MwError("--freeze-estimator needs --estimator-from (the trained estimator to hold)")
     if args.fall_penalty is not None and not args.fall_penalty <= 0.0:
         raise MwError(f"--fall-penalty is a penalty (<= 0), got {args.fall_penalty}")
+    if args.prior_swing_height is not None:
+        from mw_lib.tasks.phase_tracking import PRIOR_SWING_HEIGHT_MAX_M
+
+        if not all(0.0 <= h <= PRIOR_SWING_HEIGHT_MAX_M for h in args.prior_swing_height):
+            raise MwError(f"--prior-swing-height must be in [0, {PRIOR_SWING_HEIGHT_MAX_M}] m, "
+                          f"got {args.prior_swing_height}")
     out = check_out_dir(args.out, args.allow_results, keep=(init,))
     start = time.perf_counter()
     with stdout_to_stderr():
@@ -128,7 +138,9 @@ def run(args) -> dict:
                             rho_iterations=args.rho_iterations, final_eval=args.final_eval,
                             final_eval_seconds=args.final_eval_seconds, quiet=args.quiet,
                             randomization_from=rand_from, estimator_from=est_from,
-                            freeze_estimator=args.freeze_estimator, fall_penalty=args.fall_penalty)
+                            freeze_estimator=args.freeze_estimator, fall_penalty=args.fall_penalty,
+                            prior_swing_height_m=None if args.prior_swing_height is None
+                            else tuple(args.prior_swing_height))
     extra = {"source": args.source, "init": str(init), "ppo_iterations": sidecar["ppo_iterations"]}
     if args.source == "predicted":
         extra.update(estimator=str(out / ESTIMATOR_FILE),

@@ -43,17 +43,17 @@ def stroke_length(vx_cmd, freq_hz, max_stroke=MAX_STROKE):
     return np.clip(np.asarray(vx_cmd, float) / (2.0 * np.asarray(freq_hz, float)), 0.0, max_stroke)
 
 
-def foot_targets(phi, stroke, swing_height):
+def foot_targets(phi, stroke, swing_height, per_leg: bool = False):
     """Returns foot positions (x, z) relative to each thigh joint, each (..., 4), in metres.
 
     Args:
       phi: oscillator phases (..., 4), rad.
       stroke: stroke length per env (...,), m.
-      swing_height: swing apex height per env (...,), m.
+      swing_height: swing apex height per env (...,), m; with `per_leg`, per leg (..., 4).
     """
     phi = np.mod(phi, 2 * np.pi)
     stroke = np.asarray(stroke, float)[..., None]
-    height = np.asarray(swing_height, float)[..., None]
+    height = np.asarray(swing_height, float) if per_leg else np.asarray(swing_height, float)[..., None]
     swing = phi < np.pi
     s = np.where(swing, phi / np.pi, phi / np.pi - 1.0)
     x = np.where(swing, -0.5 * stroke * np.cos(np.pi * s), 0.5 * stroke * np.cos(np.pi * s))
@@ -74,7 +74,8 @@ def leg_inverse_kinematics(x, z):
     return gamma - 0.5 * knee, knee
 
 
-def joint_targets(phi, vx_cmd, freq_hz, stand, max_stroke=MAX_STROKE):
+def joint_targets(phi, vx_cmd, freq_hz, stand, max_stroke=MAX_STROKE,
+                  swing_height=(SWING_HEIGHT, SWING_HEIGHT)):
     """Returns the prior's 12 joint targets (..., 12) in the paper's leg order.
 
     Args:
@@ -83,11 +84,13 @@ def joint_targets(phi, vx_cmd, freq_hz, stand, max_stroke=MAX_STROKE):
       freq_hz: commanded stepping frequency (...,), Hz.
       stand: stand-mode flags (...,): the feet stay at the home pose.
       max_stroke: longest stroke (m); below v_x / (2 max_stroke) Hz the prior walks slower than v_x.
+      swing_height: swing apex height (m) of the (front, hind) feet above the stance height.
     """
     stand = np.asarray(stand, bool)
     stroke = np.where(stand, 0.0, stroke_length(vx_cmd, freq_hz, max_stroke))
-    height = np.where(stand, 0.0, SWING_HEIGHT)
-    x, z = foot_targets(phi, stroke, height)
+    front, hind = (float(h) for h in swing_height)
+    height = np.where(stand[..., None], 0.0, np.array([front, front, hind, hind]))
+    x, z = foot_targets(phi, stroke, height, per_leg=True)
     hip, knee = leg_inverse_kinematics(x, z)
     abduction = np.zeros_like(hip)
     q = np.stack([abduction, hip, knee], axis=-1).reshape(*hip.shape[:-1], c.N_JOINTS)

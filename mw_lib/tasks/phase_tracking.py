@@ -142,6 +142,10 @@ def world_to_base(quat: np.ndarray, vec: np.ndarray) -> np.ndarray:
 FREQ_SAMPLINGS = ("uniform", "log")
 
 
+# Highest swing apex the prior may be given (m): well inside the leg's reach below the hip.
+PRIOR_SWING_HEIGHT_MAX_M = 0.15
+
+
 @dataclasses.dataclass(frozen=True)
 class TaskConfig:
     """Configuration of the phase-tracking task (commands, action, reward, termination, DR)."""
@@ -168,6 +172,8 @@ class TaskConfig:
     """add the phase-driven foot-trajectory prior (mw_lib.go1.gait_prior) under the policy's residual"""
     prior_max_stroke_m: float = gait_prior.MAX_STROKE
     """longest fore-aft stroke of the prior (m): it walks at v_x down to v_x / (2 this) Hz"""
+    prior_swing_height_m: tuple = (gait_prior.SWING_HEIGHT, gait_prior.SWING_HEIGHT)
+    """swing apex of the prior's (front, hind) feet above their stance height (m)"""
     action_scale: tuple = (0.15, 0.4, 0.4)
     """rad per unit action for (abduction, hip, knee); the action is clipped to [-1, 1]"""
     grf_source: str = "sim"
@@ -195,6 +201,11 @@ class TaskConfig:
             raise ValueError(f"grf_source must be one of {osc.GRF_SOURCES}, got {self.grf_source!r}")
         if not self.fall_penalty <= 0.0:
             raise ValueError(f"fall_penalty is a penalty (<= 0), got {self.fall_penalty!r}")
+        heights = tuple(self.prior_swing_height_m)
+        if len(heights) != 2 or not all(0.0 <= h <= PRIOR_SWING_HEIGHT_MAX_M for h in heights):
+            raise ValueError("prior_swing_height_m must be (front, hind) apex heights in "
+                             f"[0, {PRIOR_SWING_HEIGHT_MAX_M}] m, got {self.prior_swing_height_m!r}")
+        object.__setattr__(self, "prior_swing_height_m", tuple(float(h) for h in heights))
 
 
 def observation_index(name: str, layout=OBSERVATION_LAYOUT) -> slice:
@@ -332,7 +343,8 @@ class PhaseTrackingCore:
         action = np.clip(action, -1.0, 1.0)
         if self.config.trajectory_prior:
             base_targets = gait_prior.joint_targets(self.phi, self.vx_cmd, self.freq_hz, self.stand,
-                                                    self.config.prior_max_stroke_m)
+                                                    self.config.prior_max_stroke_m,
+                                                    self.config.prior_swing_height_m)
         else:
             base_targets = np.broadcast_to(c.DEFAULT_JOINT_POSE, (self.n, c.N_JOINTS))
         self.last_action = action

@@ -133,7 +133,8 @@ def recipe_of(sidecar: dict):
     the recipe existed (3 M steps at 32 x 256 from low_level_sim, rho over 180 iterations) are
     described by their own configs, so that they too can be retrained."""
     if sidecar.get("recipe_class") == "PredictedRobustRecipe":
-        return PredictedRobustRecipe(**sidecar["recipe"])
+        return PredictedRobustRecipe(**{k: tuple(v) if isinstance(v, list) else v
+                                        for k, v in sidecar["recipe"].items()})
     if "recipe" in sidecar:
         fields = dict(sidecar["recipe"])
         if fields.get("estimator_refit") is not None:
@@ -189,6 +190,9 @@ class PredictedRobustRecipe:
     """hold the initial estimator's weights (True) instead of fitting it on every rollout"""
     fall_penalty: float = 0.0
     """`TaskConfig.fall_penalty` of the fine-tune (<= 0; 0 keeps the initial policy's, which is 0)"""
+    prior_swing_height_m: tuple | None = None
+    """`TaskConfig.prior_swing_height_m` of the fine-tune ((front, hind) m; None keeps the initial
+    policy's, (0.07, 0.07))"""
 
     def init_dir(self) -> Path:
         """The initial predicted-G policy folder (absolute)."""
@@ -268,6 +272,22 @@ PREDICTED_ROUGH_SECOND_STAGE_RECIPE = dataclasses.replace(
 # Declared before its run; scored by the same 100-episode rule against the shipped policy.
 PREDICTED_ROUGH_FALL_PENALTY_RECIPE = dataclasses.replace(
     PREDICTED_ROUGH_FROZEN_FULL_SLOW_GAIT_RECIPE, fall_penalty=-10.0)
+# It fell 17 times against 6 (all rough; results/tables/low_level_selection_predicted_100ep_fall_penalty.md).
+# Diagnosis on validation data (`tools/swing_clearance.py`, results/tables/low_level_swing_clearance.md;
+# `robustness --policy predicted --randomization rough --seed 1`, the validation seed): the shipped
+# policy's 6 rough falls are all tilts on bumps of 3.1-4.0 cm, 5 of them at 3.5-4.0 Hz, and on the
+# flat floor its front feet swing only 3.5-3.7 cm high at 3.75 Hz (4.2-4.5 at 3.25 Hz; its hind feet
+# 8-10 cm) against the prior's 7 cm, so a front foot clears less than the tallest bumps. (The shipped
+# sim policy's front feet swing 7 cm at 3.75 Hz and it still falls on rough ground, untrained for it:
+# clearance is a suspect, not a proven cause.) The shipped recipe with one
+# change, the prior's front swing apex raised by 3 cm to 0.10 m (hind feet unchanged): the same
+# initial policy, seed, randomization, frozen estimator and budget. Declared before its run; scored
+# by the same 100-episode rule against the shipped policy.
+PREDICTED_ROUGH_HIGH_SWING_RECIPE = dataclasses.replace(
+    PREDICTED_ROUGH_FROZEN_FULL_SLOW_GAIT_RECIPE, prior_swing_height_m=(0.10, 0.07))
+
+
+_DEFAULT_SWING = (0.07, 0.07)  # gait_prior.SWING_HEIGHT for both pairs: every policy before the field
 
 
 def train_robust_recipe(recipe: PredictedRobustRecipe, out_dir, progress_bar: bool = True,
@@ -281,7 +301,8 @@ def train_robust_recipe(recipe: PredictedRobustRecipe, out_dir, progress_bar: bo
                      randomization_from=REPO_ROOT / recipe.randomization_from,
                      estimator_from=recipe.init_dir(), quiet=not progress_bar,
                      freeze_estimator=recipe.freeze_estimator,
-                     fall_penalty=recipe.fall_penalty or None)
+                     fall_penalty=recipe.fall_penalty or None,
+                     prior_swing_height_m=recipe.prior_swing_height_m)
 
 
 # Robots and seconds of the held-out rollouts on which the final estimator's MSE is measured.
@@ -392,7 +413,8 @@ def _init_task_config(init: Path) -> tuple[TaskConfig, dict]:
 def fine_tune_command(source: str, init, out_dir, ppo_cfg: PPOConfig, estimator_cfg=None,
                       rho_iterations: int | None = None, randomization_from=None,
                       estimator_from=None, freeze_estimator: bool = False,
-                      fall_penalty: float | None = None) -> str:
+                      fall_penalty: float | None = None,
+                      prior_swing_height_m: tuple | None = None) -> str:
     """The `python -m mw_lib train-grf` command that reproduces a fine-tune: every PPO (and
     estimator) field that differs from the command's defaults, paths relative to the repository."""
     from mw_lib.commands._common import command_path, config_flags
@@ -408,6 +430,8 @@ def fine_tune_command(source: str, init, out_dir, ppo_cfg: PPOConfig, estimator_
         parts.append("--freeze-estimator")
     if fall_penalty is not None:
         parts.append(f"--fall-penalty {fall_penalty:g}")
+    if prior_swing_height_m is not None:
+        parts.append("--prior-swing-height " + " ".join(f"{h:g}" for h in prior_swing_height_m))
     if rho_iterations:
         parts.append(f"--rho-iterations {rho_iterations}")
     if randomization_from is not None:
@@ -419,7 +443,7 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
               estimator_cfg: EstimatorConfig = EstimatorConfig(), rho_iterations: int | None = None,
               final_eval: bool = True, final_eval_seconds: float = 20.0, quiet: bool = False,
               randomization_from=None, estimator_from=None, freeze_estimator: bool = False,
-              fall_penalty: float | None = None) -> dict:
+              fall_penalty: float | None = None, prior_swing_height_m: tuple | None = None) -> dict:
     """Fine-tunes the policy in `init` with G source `source`; returns the sidecar (policy.json).
 
     The task config is the initial policy's, with the G source set and, when `randomization_from`
@@ -440,7 +464,9 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
 
     `fall_penalty` (<= 0), when given, replaces the task config's `fall_penalty`: a reward added
     once when an episode ends in a fall (the policies shipped before issue 18's fall-penalty
-    fine-tune trained without one).
+    fine-tune trained without one). `prior_swing_height_m` ((front, hind) m), when given, replaces
+    the task config's gait-prior swing apex (0.07 m for every policy before issue 18's high-swing
+    fine-tune); the policy keeps it, so it walks with that prior wherever it is loaded.
     """
     import torch
     from stable_baselines3 import PPO
@@ -475,6 +501,8 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
         task_cfg = dataclasses.replace(task_cfg, randomization=randomization_of(randomization_from))
     if fall_penalty is not None:
         task_cfg = dataclasses.replace(task_cfg, fall_penalty=float(fall_penalty))  # checks the sign
+    if prior_swing_height_m is not None:
+        task_cfg = dataclasses.replace(task_cfg, prior_swing_height_m=tuple(prior_swing_height_m))
     torch.manual_seed(ppo_cfg.seed)
     torch.set_num_threads(ppo_cfg.torch_threads)
     env = PhaseTrackingVecEnv(ppo_cfg.n_envs, task_cfg, seed=ppo_cfg.seed, n_threads=ppo_cfg.n_threads)
@@ -514,7 +542,7 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
         "ppo_iterations": n_iterations,
         "command": fine_tune_command(source, init, out_dir, ppo_cfg, estimator_cfg if source == "predicted"
                                      else None, rho_iterations, randomization_from, estimator_from,
-                                     freeze_estimator, fall_penalty),
+                                     freeze_estimator, fall_penalty, prior_swing_height_m),
     }
     from mw_lib.commands._common import command_path
 
@@ -659,7 +687,9 @@ def ship_run(run_dir, dest, recipe) -> dict:
         own = (("initial estimator", Path(side.get("estimator_from") or "").name == recipe.init_dir().name),
                ("rho", side.get("rho_fixed") == 1.0),
                ("estimator freezing", bool(side.get("estimator_frozen", False)) == recipe.freeze_estimator),
-               ("fall penalty", side["task_config"].get("fall_penalty", 0.0) == recipe.fall_penalty))
+               ("fall penalty", side["task_config"].get("fall_penalty", 0.0) == recipe.fall_penalty),
+               ("prior swing height", tuple(side["task_config"].get("prior_swing_height_m", _DEFAULT_SWING))
+                == tuple(recipe.prior_swing_height_m or _DEFAULT_SWING)))
     else:
         own = (("rho schedule", side.get("rho_iterations") == recipe.rho_iterations),
                # Sidecars written before the target lead existed lack it (it was 0).
