@@ -207,6 +207,51 @@ def test_meter_mix_examples_are_a_validation_set_of_their_own(tmp_path, monkeypa
     assert np.array_equal(again["mel"], ex["mel"])
 
 
+@pytest.mark.skipif(fluidsynth_available() is not None, reason=f"{fluidsynth_available()}")
+def test_second_source_examples_are_a_validation_set_of_their_own(tmp_path, monkeypatch):
+    from mw_lib.music import beatdata, realmusic
+
+    monkeypatch.setattr(beatdata, "SECOND_SOURCE_VALIDATION_CACHE", tmp_path / "features")
+    monkeypatch.setattr(realmusic, "SECOND_SOURCE_CACHE_DIR", tmp_path / "audio")
+    entry = realmusic.second_source_manifest()[0]
+    ex, = beatdata.dance_validation_examples(1, progress=False, second_source=True)
+    assert ex["set"] == beatdata.SECOND_SOURCE_VALIDATION_SET
+    assert ex["set"] not in (beatdata.MIX_VALIDATION_SET, beatdata.DANCE_VALIDATION_SET)
+    assert ex["id"] == entry["id"] and np.array_equal(ex["beats"], entry["beat_times"])
+    assert ex["mel"].shape[0] == pytest.approx(entry["seconds"] * FPS, abs=2)
+    with pytest.raises(ValueError, match="one set at a time"):
+        beatdata.dance_validation_examples(1, progress=False, mix=True, second_source=True)
+
+
+def test_second_source_validation_is_another_collection_drawn_per_meter_group():
+    """The committed second-source manifest is what `select_second_source_tunes` draws: miscFolk
+    tunes only (no O'Neill's, Ryan's or Aird's), first parts (X < 100), 24 per meter group, none
+    titled as a test tune, each rendered as a type its meter allows at that type's tempo range
+    and swing, the labels at the tempo asked for."""
+    from mw_lib.music.beatdata import DANCE_TYPES_BY_METER
+    from mw_lib.music.realmusic import (SECOND_SOURCE_FILES, SECOND_SOURCE_GROUPS, SECOND_SOURCE_PER_GROUP,
+                                        TUNE_TYPES, abc_tunes, second_source_manifest,
+                                        select_second_source_tunes, test_titles, _normal_title)
+
+    entries = second_source_manifest()
+    assert len(entries) == len(SECOND_SOURCE_GROUPS) * SECOND_SOURCE_PER_GROUP == 72
+    keys = ("id", "file", "x", "type", "tempo_bpm", "swing", "program", "soundfont")
+    assert [{k: e.get(k) for k in keys} for e in entries] == \
+        [{k: s.get(k) for k in keys} for s in select_second_source_tunes()]
+    assert len({(e["file"], e["x"]) for e in entries}) == 72
+    banned = test_titles()
+    for g, meters in enumerate(SECOND_SOURCE_GROUPS):
+        for e in entries[g * SECOND_SOURCE_PER_GROUP:(g + 1) * SECOND_SOURCE_PER_GROUP]:
+            assert e["file"] in SECOND_SOURCE_FILES and e["x"] < 100
+            tune = next(t for t in abc_tunes(e["file"]) if t["x"] == e["x"])
+            meter = tune["meter"].replace(" ", "")
+            assert meter in meters and e["type"] in DANCE_TYPES_BY_METER[meter]
+            assert _normal_title(tune["title"]) not in banned
+            lo, hi, swing = TUNE_TYPES[e["type"]]
+            assert lo <= e["tempo_bpm"] <= hi and e["swing"] == swing
+            assert 60.0 / np.median(np.diff(e["beat_times"])) == pytest.approx(e["tempo_bpm"], rel=1e-4)
+
+
 @pytest.mark.parametrize("bars,bar_ql,beat_ql,loop_ql,end_ql,beats,downbeats", [
     # 2/4 with a pickup of an eighth; a repeat's last bar (1.5) and the next pass's pickup (0.5)
     # make one bar: the pulse runs on unbroken.
