@@ -192,33 +192,28 @@ def test_meter_mix_validation_covers_the_test_meters_without_its_tunes():
 
 
 @pytest.mark.skipif(fluidsynth_available() is not None, reason=f"{fluidsynth_available()}")
-def test_meter_mix_examples_are_a_validation_set_of_their_own(tmp_path, monkeypatch):
+@pytest.mark.parametrize("which, feature_cache, audio_cache, manifest, set_name", [
+    ("mix", "MIX_VALIDATION_CACHE", "MIX_CACHE_DIR", "mix_manifest", "MIX_VALIDATION_SET"),
+    ("second_source", "SECOND_SOURCE_VALIDATION_CACHE", "SECOND_SOURCE_CACHE_DIR",
+     "second_source_manifest", "SECOND_SOURCE_VALIDATION_SET")])
+def test_each_extra_validation_set_is_a_set_of_its_own(tmp_path, monkeypatch, which, feature_cache,
+                                                        audio_cache, manifest, set_name):
+    """The meter-mix and second-source tunes render into their own caches and come back labelled
+    with their own set name (so `set_balanced_mean` weighs each alone), from the cache the second time."""
     from mw_lib.music import beatdata, realmusic
 
-    monkeypatch.setattr(beatdata, "MIX_VALIDATION_CACHE", tmp_path / "features")
-    monkeypatch.setattr(realmusic, "MIX_CACHE_DIR", tmp_path / "audio")
-    entry = realmusic.mix_manifest()[0]
-    ex, = beatdata.dance_validation_examples(1, progress=False, mix=True)
-    assert ex["set"] == beatdata.MIX_VALIDATION_SET != beatdata.DANCE_VALIDATION_SET
+    monkeypatch.setattr(beatdata, feature_cache, tmp_path / "features")
+    monkeypatch.setattr(realmusic, audio_cache, tmp_path / "audio")
+    entry = getattr(realmusic, manifest)()[0]
+    ex, = beatdata.dance_validation_examples(1, progress=False, **{which: True})
+    others = {beatdata.DANCE_VALIDATION_SET, beatdata.MIX_VALIDATION_SET,
+              beatdata.SECOND_SOURCE_VALIDATION_SET} - {getattr(beatdata, set_name)}
+    assert ex["set"] == getattr(beatdata, set_name) and ex["set"] not in others
     assert ex["id"] == entry["id"] and np.array_equal(ex["beats"], entry["beat_times"])
     assert ex["mel"].shape[0] == pytest.approx(entry["seconds"] * FPS, abs=2)
     assert (tmp_path / "audio" / f"{entry['id']}_r{realmusic.RENDER_VERSION}.wav").exists()
-    again, = beatdata.dance_validation_examples(1, progress=False, mix=True)  # from the cache
+    again, = beatdata.dance_validation_examples(1, progress=False, **{which: True})  # from the cache
     assert np.array_equal(again["mel"], ex["mel"])
-
-
-@pytest.mark.skipif(fluidsynth_available() is not None, reason=f"{fluidsynth_available()}")
-def test_second_source_examples_are_a_validation_set_of_their_own(tmp_path, monkeypatch):
-    from mw_lib.music import beatdata, realmusic
-
-    monkeypatch.setattr(beatdata, "SECOND_SOURCE_VALIDATION_CACHE", tmp_path / "features")
-    monkeypatch.setattr(realmusic, "SECOND_SOURCE_CACHE_DIR", tmp_path / "audio")
-    entry = realmusic.second_source_manifest()[0]
-    ex, = beatdata.dance_validation_examples(1, progress=False, second_source=True)
-    assert ex["set"] == beatdata.SECOND_SOURCE_VALIDATION_SET
-    assert ex["set"] not in (beatdata.MIX_VALIDATION_SET, beatdata.DANCE_VALIDATION_SET)
-    assert ex["id"] == entry["id"] and np.array_equal(ex["beats"], entry["beat_times"])
-    assert ex["mel"].shape[0] == pytest.approx(entry["seconds"] * FPS, abs=2)
     with pytest.raises(ValueError, match="one set at a time"):
         beatdata.dance_validation_examples(1, progress=False, mix=True, second_source=True)
 

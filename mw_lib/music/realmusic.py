@@ -507,29 +507,39 @@ def select_validation_tunes(n: int = VALIDATION_N, seed: int = VALIDATION_SEED) 
 def build_validation_manifest(n: int = VALIDATION_N, seed: int = VALIDATION_SEED) -> list[dict]:
     """Selects and renders the test-like validation set and writes its manifest. A tune music21
     cannot render is skipped (and said so in the manifest's `skipped`)."""
+    return _render_manifest(select_validation_tunes(n, seed), VALIDATION_CACHE_DIR, VALIDATION_MANIFEST_PATH,
+                            {"source": "music21 corpus oneills1850 (O'Neill's Music of Ireland, 1850; "
+                                       "public domain): jigs, reels and hornpipes",
+                             "use": "validation (never test)", "seed": seed})
+
+
+def _render_manifest(specs, cache_dir: Path, path: Path, meta: dict) -> list[dict]:
+    """Renders validation tunes into cache_dir and writes their manifest (meta, then `excerpts`
+    and `skipped`: a tune music21 cannot render is recorded there, not fatal); returns the excerpts."""
     reason = fluidsynth_available()
     if reason:
         raise AudioError(f"cannot render the validation tunes: {reason}")
     entries, skipped = [], []
-    for spec in select_validation_tunes(n, seed):
+    for spec in specs:
         try:
-            entries.append(build_excerpt(spec, EXCERPT_S, VALIDATION_CACHE_DIR))
+            entries.append(build_excerpt(spec, EXCERPT_S, cache_dir))
         except Exception as err:  # noqa: BLE001 - an unparseable tune is recorded, not fatal
             skipped.append({"id": spec["id"], "reason": str(err)[:200]})
-    VALIDATION_MANIFEST_PATH.parent.mkdir(parents=True, exist_ok=True)
-    VALIDATION_MANIFEST_PATH.write_text(json.dumps(
-        {"source": "music21 corpus oneills1850 (O'Neill's Music of Ireland, 1850; public domain): "
-                   "jigs, reels and hornpipes", "use": "validation (never test)", "seed": seed,
-         "excerpts": entries, "skipped": skipped}, indent=1))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({**meta, "excerpts": entries, "skipped": skipped}, indent=1))
     return entries
 
 
 def validation_manifest() -> list[dict]:
     """The committed test-like validation manifest's excerpts."""
-    if not VALIDATION_MANIFEST_PATH.exists():
-        raise AudioError(f"validation dance-tune manifest missing: {VALIDATION_MANIFEST_PATH} "
-                         "(run mw_lib.music.realmusic.build_validation_manifest())")
-    return json.loads(VALIDATION_MANIFEST_PATH.read_text())["excerpts"]
+    return _read_manifest(VALIDATION_MANIFEST_PATH, "validation dance-tune", "build_validation_manifest")
+
+
+def _read_manifest(path: Path, what: str, builder: str) -> list[dict]:
+    """The excerpts of a committed manifest; a missing one names the function that builds it."""
+    if not path.exists():
+        raise AudioError(f"{what} manifest missing: {path} (run mw_lib.music.realmusic.{builder}())")
+    return json.loads(path.read_text())["excerpts"]
 
 
 def dance_validation(n: int | None = None):
@@ -600,31 +610,17 @@ def select_mix_tunes(seed: int = MIX_SEED) -> list[dict]:
 def build_mix_manifest(seed: int = MIX_SEED) -> list[dict]:
     """Selects and renders the meter-mix validation set and writes its manifest (a tune music21
     cannot render is skipped, and said so in `skipped`)."""
-    reason = fluidsynth_available()
-    if reason:
-        raise AudioError(f"cannot render the validation tunes: {reason}")
-    entries, skipped = [], []
-    for spec in select_mix_tunes(seed):
-        try:
-            entries.append(build_excerpt(spec, EXCERPT_S, MIX_CACHE_DIR))
-        except Exception as err:  # noqa: BLE001 - an unparseable tune is recorded, not fatal
-            skipped.append({"id": spec["id"], "reason": str(err)[:200]})
-    MIX_MANIFEST_PATH.parent.mkdir(parents=True, exist_ok=True)
-    MIX_MANIFEST_PATH.write_text(json.dumps(
+    return _render_manifest(
+        select_mix_tunes(seed), MIX_CACHE_DIR, MIX_MANIFEST_PATH,
         {"source": "music21 corpus oneills1850 (O'Neill's Music of Ireland, 1850; public domain): "
                    "tunes in the test set's meters, rendered as its reels, hornpipes, strathspeys "
                    "and clogs (realmusic.MIX_TYPES)", "use": "validation (never test)", "seed": seed,
-         "types": [[t[0], list(t[1]), list(t[2]), t[3], t[4]] for t in MIX_TYPES],
-         "excerpts": entries, "skipped": skipped}, indent=1))
-    return entries
+         "types": [[t[0], list(t[1]), list(t[2]), t[3], t[4]] for t in MIX_TYPES]})
 
 
 def mix_manifest() -> list[dict]:
     """The committed meter-mix validation manifest's excerpts."""
-    if not MIX_MANIFEST_PATH.exists():
-        raise AudioError(f"meter-mix validation manifest missing: {MIX_MANIFEST_PATH} "
-                         "(run mw_lib.music.realmusic.build_mix_manifest())")
-    return json.loads(MIX_MANIFEST_PATH.read_text())["excerpts"]
+    return _read_manifest(MIX_MANIFEST_PATH, "meter-mix validation", "build_mix_manifest")
 
 
 def dance_validation_mix(n: int | None = None):
@@ -673,31 +669,18 @@ def build_second_source_manifest(per_group: int = SECOND_SOURCE_PER_GROUP,
                                  seed: int = SECOND_SOURCE_SEED) -> list[dict]:
     """Selects and renders the second-source validation set and writes its manifest (a tune
     music21 cannot render is skipped, and said so in `skipped`)."""
-    reason = fluidsynth_available()
-    if reason:
-        raise AudioError(f"cannot render the validation tunes: {reason}")
-    entries, skipped = [], []
-    for spec in select_second_source_tunes(per_group, seed):
-        try:
-            entries.append(build_excerpt(spec, EXCERPT_S, SECOND_SOURCE_CACHE_DIR))
-        except Exception as err:  # noqa: BLE001 - an unparseable tune is recorded, not fatal
-            skipped.append({"id": spec["id"], "reason": str(err)[:200]})
-    SECOND_SOURCE_MANIFEST_PATH.parent.mkdir(parents=True, exist_ok=True)
-    SECOND_SOURCE_MANIFEST_PATH.write_text(json.dumps(
+    return _render_manifest(
+        select_second_source_tunes(per_group, seed), SECOND_SOURCE_CACHE_DIR, SECOND_SOURCE_MANIFEST_PATH,
         {"source": "music21 corpus miscFolk: The Northumbrian Minstrelsy (1882) and American fife "
                    "tunes (public domain), rendered as dance tunes of a type their meter allows "
                    "(realmusic.select_second_source_tunes)", "use": "validation (never test)",
-         "seed": seed, "groups": [list(g) for g in SECOND_SOURCE_GROUPS], "per_group": per_group,
-         "excerpts": entries, "skipped": skipped}, indent=1))
-    return entries
+         "seed": seed, "groups": [list(g) for g in SECOND_SOURCE_GROUPS], "per_group": per_group})
 
 
 def second_source_manifest() -> list[dict]:
     """The committed second-source validation manifest's excerpts."""
-    if not SECOND_SOURCE_MANIFEST_PATH.exists():
-        raise AudioError(f"second-source validation manifest missing: {SECOND_SOURCE_MANIFEST_PATH} "
-                         "(run mw_lib.music.realmusic.build_second_source_manifest())")
-    return json.loads(SECOND_SOURCE_MANIFEST_PATH.read_text())["excerpts"]
+    return _read_manifest(SECOND_SOURCE_MANIFEST_PATH, "second-source validation",
+                          "build_second_source_manifest")
 
 
 def dance_validation_second_source(n: int | None = None):
