@@ -126,11 +126,13 @@ def run(args) -> dict:
     if args.fall_penalty is not None and not args.fall_penalty <= 0.0:
         raise MwError(f"--fall-penalty is a penalty (<= 0), got {args.fall_penalty}")
     if args.prior_swing_height is not None:
-        from mw_lib.tasks.phase_tracking import PRIOR_SWING_HEIGHT_MAX_M
+        from mw_lib.tasks.phase_tracking import PRIOR_SWING_HEIGHT_MAX_M, TaskConfig
 
-        if not all(0.0 <= h <= PRIOR_SWING_HEIGHT_MAX_M for h in args.prior_swing_height):
+        try:  # TaskConfig owns the check; here it runs before anything is written
+            TaskConfig(prior_swing_height_m=tuple(args.prior_swing_height))
+        except ValueError:
             raise MwError(f"--prior-swing-height must be in [0, {PRIOR_SWING_HEIGHT_MAX_M}] m, "
-                          f"got {args.prior_swing_height}")
+                          f"got {args.prior_swing_height}") from None
     out = check_out_dir(args.out, args.allow_results, keep=(init,))
     start = time.perf_counter()
     with stdout_to_stderr():

@@ -287,7 +287,8 @@ PREDICTED_ROUGH_HIGH_SWING_RECIPE = dataclasses.replace(
     PREDICTED_ROUGH_FROZEN_FULL_SLOW_GAIT_RECIPE, prior_swing_height_m=(0.10, 0.07))
 
 
-_DEFAULT_SWING = (0.07, 0.07)  # gait_prior.SWING_HEIGHT for both pairs: every policy before the field
+# The prior's swing apexes of every policy trained before the field existed (its default).
+_DEFAULT_SWING = TaskConfig().prior_swing_height_m
 
 
 def train_robust_recipe(recipe: PredictedRobustRecipe, out_dir, progress_bar: bool = True,
