@@ -431,3 +431,101 @@ def test_group_rows_and_validation_groups_by_hand():
     assert ab.validation_group({"id": "dm49_clog_dotted_1787", "set": "meter-mix validation"}) == \
         "meter-mix validation: clog dotted"
     assert ab.validation_group({"id": "validation0003", "set": "validation split"}) == "validation split"
+
+
+def test_bar_contrast_by_hand():
+    """One beat in two accented: contrast log((1 + eps) / eps) at k = 2, none at k = 3; too few
+    bars say nothing."""
+    from mw_lib.music import meter_bar
+
+    v = np.array([1.0, 0.0] * 3)
+    assert meter_bar.bar_contrast(v, 2) == pytest.approx(np.log((1 + meter_bar.EPS) / meter_bar.EPS))
+    assert meter_bar.bar_contrast(v, 3) == pytest.approx(0.0, abs=1e-12)
+    assert meter_bar.bar_contrast(v[:3], 2) == 0.0
+    # The best phase wins: the accent on the second of every three.
+    w = np.array([0.2, 0.8, 0.2] * 4)
+    assert meter_bar.bar_contrast(w, 3) == pytest.approx(np.log((0.8 + 1e-3) / (0.2 + 1e-3)))
+
+
+def test_bar_features_tell_a_jigs_beat_from_its_3_2_level():
+    """A 6/8 bar of six eighths, downbeat on the first: beats every three eighths (the jig's beat)
+    group two to a bar, beats every two eighths (3:2) three to a bar."""
+    from mw_lib.music import meter_bar
+
+    eighth, n = 20, 2400
+    down = np.zeros(n)
+    down[np.arange(0, n, 6 * eighth)] = 1.0
+    flat = np.ones(n)
+    beat, three_two = np.arange(0, n, 3 * eighth), np.arange(0, n, 2 * eighth)
+    f_beat = dict(zip(meter_bar.BAR_FEATURES, meter_bar.bar_features(beat, flat, down, flat)))
+    f_32 = dict(zip(meter_bar.BAR_FEATURES, meter_bar.bar_features(three_two, flat, down, flat)))
+    assert f_beat["downbeat_bar2"] > 5 and abs(f_beat["downbeat_bar3"]) < 0.5
+    assert f_32["downbeat_bar3"] > 5 and abs(f_32["downbeat_bar2"]) < 0.5
+    assert f_beat["onset_bar2"] == pytest.approx(0.0) and f_beat["act_bar4"] == pytest.approx(0.0)
+
+
+def test_mlp_chooser_learns_a_rule_no_linear_score_can_and_round_trips(tmp_path):
+    """The right candidate is the one whose first two features agree in sign (no linear score of
+    the features picks it); the hidden-layer chooser learns it, saves and loads it exactly, and a
+    malformed hidden layer is refused."""
+    rng = np.random.default_rng(1)
+    names = meter.EXTENDED_FEATURES
+    k = len(names)
+
+    def rule(g):
+        return int(np.argmax(g[:, 0] * g[:, 1]))
+
+    def draw():  # two informative features; the others constant
+        g = np.zeros((5, k))
+        g[:, :2] = rng.normal(size=(5, 2))
+        return g
+
+    groups = [draw() for _ in range(300)]
+    chooser = meter.fit_mlp(groups, [rule(g) for g in groups], l2=1e-3, features=names)
+    linear = meter.fit(groups, [rule(g) for g in groups], l2=1e-3, features=names)
+    test = [draw() for _ in range(200)]
+
+    def hits(ch):
+        return np.mean([int(np.argmax(ch.scores([{"features": r} for r in g]))) == rule(g) for g in test])
+
+    assert hits(chooser) > 0.9 and hits(chooser) > hits(linear) + 0.3
+    chooser.save(tmp_path)
+    back = meter.MeterChooser.load(tmp_path)
+    assert back.features == names and back.hidden is not None
+    x = [{"features": r} for r in test[0]]
+    np.testing.assert_allclose(back.scores(x), chooser.scores(x), rtol=1e-12)
+    with pytest.raises(ValueError, match="carry"):
+        back.scores([{"features": r[: len(meter.FEATURES)]} for r in test[0]])
+    import json
+    d = json.loads((tmp_path / "meter.json").read_text())
+    d["hidden"]["w2"] = d["hidden"]["w2"][:-1]
+    (tmp_path / "meter.json").write_text(json.dumps(d))
+    with pytest.raises(CheckpointError, match="hidden layer"):
+        meter.MeterChooser.load(tmp_path)
+
+
+def test_offline_decoder_computes_the_bar_features_a_chooser_reads_and_online_refuses_it():
+    """An extended chooser that prefers two beats to a bar: on a 6/8 activation (every eighth
+    strong, the downbeat every six) the offline decode moves to the dotted-quarter level;
+    the online level check, which computes the shipped features only, refuses that chooser."""
+    from mw_lib.music.beat_hmm import BeatStateSpace
+    from mw_lib.music.neural import LevelCorrector
+
+    eighth, n = 15, 3000
+    act = np.full(n, 0.01)
+    down = np.zeros(n)
+    act[np.arange(5, n, eighth)] = 0.8
+    act[np.arange(5, n, 3 * eighth)] = 0.85  # the beats a little stronger: their phase is known
+    down[np.arange(5, n, 6 * eighth)] = 0.9
+    names = meter.EXTENDED_FEATURES
+    w = np.zeros(len(names))
+    w[names.index("downbeat_bar2")], w[names.index("downbeat_bar3")] = 1.0, -1.0
+    chooser = meter.MeterChooser(w, np.zeros(len(w)), np.ones(len(w)), l2=0.0, features=names)
+    act2 = np.stack([act, down], axis=1)
+    free = offline_beats(act2, flat_features(n), HMMConfig())
+    beats = offline_beats(act2, flat_features(n), HMMConfig(), chooser)
+    assert np.median(np.diff(free)) == pytest.approx(2 * eighth / FPS, abs=0.011)  # 3:2
+    assert np.median(np.diff(beats)) == pytest.approx(3 * eighth / FPS, abs=0.011)
+    assert np.all(np.isin(np.round(beats * FPS), np.arange(5, n, 3 * eighth)))
+    with pytest.raises(CheckpointError, match="online level check"):
+        LevelCorrector(chooser, BeatStateSpace(HMMConfig()))

@@ -125,3 +125,18 @@ def test_mixed_gravity_reading_draws_both_per_episode():
     quat = env.layout.base_quaternion(env.sensordata)
     expected = np.where(flags[:, None], world_to_base(quat, env.core.gravity_world), gravity_in_base(quat))
     np.testing.assert_allclose(env.observe(noise=False)[:, 3:6], expected, atol=1e-12)
+
+
+def test_on_step_sees_every_control_step_and_changes_nothing():
+    from mw_lib.policies.registry import load_low_level
+
+    policy = load_low_level("sim")
+    calls = []
+    kw = dict(seconds=4.5, seed=5, batch_size=1, progress=False)
+    plain = rb.robustness_episodes(policy, rb.ROUGH, 2, **kw)
+    hooked = rb.robustness_episodes(policy, rb.ROUGH, 2, on_step=lambda b, step, env: calls.append(
+        (b, step, env.n, env.state.shape[0])), **kw)
+    pd.testing.assert_frame_equal(plain, hooked)
+    steps = int(round(4.5 / 0.01))
+    assert [(b, s) for b, s, *_ in calls] == [(b, s) for b in range(2) for s in range(steps)]
+    assert all(n == 1 == rows for *_, n, rows in calls)

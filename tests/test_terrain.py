@@ -85,3 +85,29 @@ def test_bad_rough_range_is_refused():
         DomainRandomization(rough_height_range_m=(0.03, 0.01))
     with pytest.raises(ValueError, match="rough_height_range_m"):
         DomainRandomization(rough_height_range_m=(0.0, 0.5))
+
+
+def test_height_at_reads_the_grid_and_interpolates_between_its_points():
+    model = mujoco.MjModel.from_xml_string(build_model(feet_only=True, terrain=True).to_xml_string())
+    heights = terrain.draw_heights(np.random.default_rng(4), 0.04)
+    terrain.set_heights(model, heights)
+    x, y = terrain.grid_xy()
+    stored = terrain.heights_of(model)
+    for r, col in [(10, 300), (60, 250), (100, 77)]:
+        assert terrain.height_at(model, x[col], y[r]) == pytest.approx(stored[r, col], abs=1e-9)
+        mid = terrain.height_at(model, 0.5 * (x[col] + x[col + 1]), y[r])
+        assert mid == pytest.approx(0.5 * (stored[r, col] + stored[r, col + 1]), abs=1e-9)
+    assert terrain.height_at(model, x[-1] + 1.0, 0.0) == 0.0  # off the grid: the floor
+    flat = mujoco.MjModel.from_xml_string(build_model(feet_only=True).to_xml_string())
+    assert terrain.height_at(flat, x[300], y[10]) == 0.0
+
+
+def test_roll_pitch_of_known_rotations():
+    from mw_lib.go1.physics import roll_pitch_deg
+
+    half = np.radians(30.0) / 2
+    roll, pitch = roll_pitch_deg(np.array([np.cos(half), np.sin(half), 0.0, 0.0]))
+    assert roll == pytest.approx(30.0) and pitch == pytest.approx(0.0, abs=1e-9)
+    half = np.radians(-20.0) / 2
+    roll, pitch = roll_pitch_deg(np.array([np.cos(half), 0.0, np.sin(half), 0.0]))
+    assert pitch == pytest.approx(-20.0) and roll == pytest.approx(0.0, abs=1e-9)

@@ -95,7 +95,7 @@ def applied_randomization(env: BatchedPhaseTracking) -> list[dict]:
     return out
 
 
-def _batch(policy, randomization, freqs, seconds, vx_mps, seed, warmup_s):
+def _batch(policy, randomization, freqs, seconds, vx_mps, seed, warmup_s, on_step=None):
     cfg = dataclasses.replace(policy.task_config, randomization=randomization,
                               episode_seconds=seconds + 1.0)
     env = BatchedPhaseTracking(len(freqs), cfg, seed=seed)
@@ -117,6 +117,8 @@ def _batch(policy, randomization, freqs, seconds, vx_mps, seed, warmup_s):
     for step in range(n_steps):
         obs, _, terminated, _, rec = env.step(policy(obs), record=True)
         grf.append(rec["grf"][:, :, 0])
+        if on_step is not None:
+            on_step(step, env)
         newly = np.flatnonzero(terminated & ~fell)
         if newly.size:
             low = env.base_height()[newly] < cfg.fall_height_m
@@ -142,7 +144,8 @@ def _batch(policy, randomization, freqs, seconds, vx_mps, seed, warmup_s):
 
 def robustness_episodes(policy, randomization: DomainRandomization, n_episodes: int, seconds: float = 20.0,
                         vx_mps: float = TEST_VX_MPS, freq_range_hz=FREQ_RANGE_HZ, seed: int = 0,
-                        batch_size: int = 50, warmup_s: float = WARMUP_S, progress: bool = True):
+                        batch_size: int = 50, warmup_s: float = WARMUP_S, progress: bool = True,
+                        on_step=None):
     """Runs `n_episodes` randomized episodes (in batches of robots simulated together) and returns
     a DataFrame, one row per episode: episode, freq_hz_cmd, fell, fall_time_s, fall_cause
     ('height': the trunk under the fall height; 'tilt': tilted past the limit), the RF stepping
@@ -151,6 +154,8 @@ def robustness_episodes(policy, randomization: DomainRandomization, n_episodes: 
 
     Seeds: the frequencies come from `np.random.default_rng(seed)`; batch b's world draws from
     the environment seed `seed * 1000 + b`, so a run is reproduced by its seed and batch size.
+    `on_step(batch, step, env)`, when given, is called after every control step of every batch
+    (e.g. to keep the states before a fall, tools/rough_falls.py); it changes nothing.
     """
     import pandas as pd
     from tqdm.auto import tqdm
@@ -164,8 +169,9 @@ def robustness_episodes(policy, randomization: DomainRandomization, n_episodes: 
     rows = []
     starts = range(0, n_episodes, batch_size)
     for b, s in enumerate(tqdm(starts, desc="robustness batches", disable=not progress)):
+        hook = None if on_step is None else (lambda step, env, b=b: on_step(b, step, env))
         rows += _batch(policy, randomization, freqs[s:s + batch_size], seconds, vx_mps,
-                       seed * 1000 + b, warmup_s)
+                       seed * 1000 + b, warmup_s, hook)
     table = pd.DataFrame(rows)
     table.insert(0, "episode", np.arange(n_episodes))
     return table

@@ -113,6 +113,15 @@ def gravity_in_base(quat: np.ndarray) -> np.ndarray:
     return -np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=-1)
 
 
+def roll_pitch_deg(quat: np.ndarray) -> tuple[float, float]:
+    """Roll (about the base x axis, positive: the left side up) and pitch (about y, positive: the
+    nose down) in degrees of one base quaternion (w, x, y, z), as ZYX Euler angles."""
+    w, x, y, z = (float(v) for v in quat)
+    roll = np.degrees(np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)))
+    pitch = np.degrees(np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0)))
+    return float(roll), float(pitch)
+
+
 class Physics(engine.Physics):
     """The Go1's `Physics`, with named accessors in the paper's leg order (RF, LF, RH, LH).
 

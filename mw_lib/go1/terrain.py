@@ -96,3 +96,20 @@ def heights_of(model: mujoco.MjModel) -> np.ndarray | None:
     _, hfield = ids
     data = model.hfield_data[_hfield_slice(model, hfield)] * model.hfield_size[hfield, 2]
     return data.reshape(model.hfield_nrow[hfield], model.hfield_ncol[hfield]).copy()
+
+
+def height_at(model: mujoco.MjModel, x_m: float, y_m: float) -> float:
+    """Height (m) of the ground under the world point (x, y): the rough ground's, bilinear between
+    its grid points; 0 on the flat floor, outside the grid or without rough ground."""
+    heights = heights_of(model)
+    if heights is None:
+        return 0.0
+    gx, gy = grid_xy()
+    if not (gx[0] <= x_m <= gx[-1] and gy[0] <= y_m <= gy[-1]):
+        return 0.0
+    col, row = np.interp(x_m, gx, np.arange(gx.size)), np.interp(y_m, gy, np.arange(gy.size))
+    r0, c0 = int(row), int(col)
+    r1, c1 = min(r0 + 1, gy.size - 1), min(c0 + 1, gx.size - 1)
+    fr, fc = row - r0, col - c0
+    return float((1 - fr) * ((1 - fc) * heights[r0, c0] + fc * heights[r0, c1])
+                 + fr * ((1 - fc) * heights[r1, c0] + fc * heights[r1, c1]))

@@ -33,6 +33,7 @@ import numpy as np
 from mw_lib.errors import CheckpointError
 from mw_lib.music.beat_hmm import BeatStateSpace, HMMConfig, viterbi
 from mw_lib.music.envelope import FPS
+from mw_lib.music.meter_bar import BAR_FEATURES, bar_features
 
 # Candidate levels: multiples of the free decode's tempo.
 RATIOS = (1 / 3, 1 / 2, 2 / 3, 1.0, 3 / 2, 2.0, 3.0)
@@ -59,6 +60,10 @@ FEATURES = (
     "log2_ratio",          # log2(r)
     "abs_log2_ratio",
 )
+# The offline chooser may also read how the candidate's beats group into bars (`meter_bar`,
+# recipe v9's study); the online check reads FEATURES only.
+EXTENDED_FEATURES = FEATURES + BAR_FEATURES
+FEATURE_SETS = {"shipped": FEATURES, "bar": EXTENDED_FEATURES}
 
 
 def onset_flux(mel: np.ndarray) -> np.ndarray:
@@ -94,11 +99,13 @@ def _sub_positions(beats: np.ndarray, period: float, k: int) -> np.ndarray:
 
 
 def candidate_features(beats_f: np.ndarray, loglik: float, free_loglik: float, ratio: float,
-                       act: np.ndarray, downbeat: np.ndarray, onset: np.ndarray) -> np.ndarray:
-    """FEATURES of one candidate decode (beat frames, its log-likelihood) as an array."""
+                       act: np.ndarray, downbeat: np.ndarray, onset: np.ndarray,
+                       names: tuple = FEATURES) -> np.ndarray:
+    """The features `names` (FEATURES, or EXTENDED_FEATURES with the bar features) of one
+    candidate decode (beat frames, its log-likelihood) as an array."""
     n = act.size
     if beats_f.size < 2:
-        return np.full(len(FEATURES), np.nan)
+        return np.full(len(names), np.nan)
     act, downbeat, onset = _local_max(act), _local_max(downbeat), _local_max(onset)
     period = float(np.median(np.diff(beats_f)))
     inner = beats_f[beats_f + period < n]
@@ -115,15 +122,18 @@ def candidate_features(beats_f: np.ndarray, loglik: float, free_loglik: float, r
     vals["loglik_rate"] = (loglik - free_loglik) / n * FPS
     vals["log2_ratio"] = np.log2(ratio)
     vals["abs_log2_ratio"] = abs(np.log2(ratio))
-    return np.array([vals[f] for f in FEATURES], float)
+    if any(f in BAR_FEATURES for f in names):
+        vals.update(zip(BAR_FEATURES, bar_features(beats_f, act, downbeat, onset)))
+    return np.array([vals[f] for f in names], float)
 
 
 def candidates(act: np.ndarray, downbeat: np.ndarray, mel: np.ndarray, hmm: HMMConfig,
-               free: tuple | None = None, ratios=RATIOS) -> list[dict]:
+               free: tuple | None = None, ratios=RATIOS, names: tuple = FEATURES) -> list[dict]:
     """Every candidate level of one activation: [{'ratio', 'bpm', 'beats_f' (frames, before the
-    HMM's beat offset), 'features'}], the free decode (ratio 1) first. `free`: the free Viterbi
+    HMM's beat offset), 'features'}], the levels in `ratios` order. `free`: the free Viterbi
     result (beat frames, log-likelihood) when already computed; `ratios`: the levels tried (the
-    shipped choosers were fit on RATIOS; others are for `meter_ablation`)."""
+    shipped choosers were fit on RATIOS; others are for `meter_ablation`); `names`: the features
+    computed (a chooser's `features`)."""
     from mw_lib.music.neural import state_space, tempo_of_beats
 
     act = np.asarray(act, float)
@@ -143,7 +153,7 @@ def candidates(act: np.ndarray, downbeat: np.ndarray, mel: np.ndarray, hmm: HMMC
             band = dataclasses.replace(hmm, min_bpm=bpm * (1 - BAND), max_bpm=bpm * (1 + BAND),
                                        tempo_prior_sigma_oct=0.0)
             f, ll = viterbi(act, BeatStateSpace(band))
-        feats = candidate_features(f, ll, loglik, r, act, downbeat, onset)
+        feats = candidate_features(f, ll, loglik, r, act, downbeat, onset, names)
         if np.all(np.isfinite(feats)):
             out.append({"ratio": r, "bpm": bpm, "beats_f": f, "features": feats})
     return out
@@ -151,7 +161,9 @@ def candidates(act: np.ndarray, downbeat: np.ndarray, mel: np.ndarray, hmm: HMMC
 
 @dataclasses.dataclass
 class MeterChooser:
-    """A linear score over standardized candidate features; the highest-scoring level wins."""
+    """A score over standardized candidate features, linear (z @ weights) or, with `hidden`, a
+    one-hidden-layer network (tanh(z @ W1 + b1) @ w2 + z @ weights); the highest-scoring level
+    wins."""
 
     weights: np.ndarray
     mean: np.ndarray
@@ -160,6 +172,10 @@ class MeterChooser:
     record: dict = dataclasses.field(default_factory=dict)
     check: "OnlineCheck | None" = None
     """how the online decoder acts on the picks (None: `OnlineCheck()`; offline: unused)"""
+    features: tuple = FEATURES
+    """the features it reads, in order (FEATURES or EXTENDED_FEATURES)"""
+    hidden: dict | None = None
+    """the hidden layer {'W1' (F, H), 'b1' (H,), 'w2' (H,)}; None for the linear score"""
 
     @property
     def online_check(self) -> "OnlineCheck":
@@ -173,17 +189,28 @@ class MeterChooser:
 
     def scores(self, cands: list[dict]) -> np.ndarray:
         x = np.stack([c["features"] for c in cands])
-        return ((x - self.mean) / self.std) @ self.weights
+        if x.shape[1] != len(self.features):
+            raise ValueError(f"candidates carry {x.shape[1]} features, the chooser reads "
+                             f"{len(self.features)} ({self.features[-1]} last)")
+        z = (x - self.mean) / self.std
+        s = z @ self.weights
+        if self.hidden is not None:
+            h = self.hidden
+            s = s + np.tanh(z @ np.asarray(h["W1"]) + np.asarray(h["b1"])) @ np.asarray(h["w2"])
+        return s
 
     def choose(self, cands: list[dict]) -> dict:
         return cands[int(np.argmax(self.scores(cands)))]
 
     def save(self, folder) -> Path:
         path = Path(folder) / "meter.json"
-        path.write_text(json.dumps({"features": list(FEATURES), "ratios": list(RATIOS),
+        path.write_text(json.dumps({"features": list(self.features), "ratios": list(RATIOS),
                                     "band": BAND, "l2": self.l2,
                                     "weights": self.weights.tolist(), "mean": self.mean.tolist(),
                                     "std": self.std.tolist(),
+                                    **({"hidden": {k: np.asarray(v).tolist()
+                                                   for k, v in self.hidden.items()}}
+                                       if self.hidden is not None else {}),
                                     **({"online_check": dataclasses.asdict(self.check)}
                                        if self.check is not None else {}),
                                     **self.record}, indent=1))
@@ -196,21 +223,31 @@ class MeterChooser:
         if not path.exists():
             return None
         d = json.loads(path.read_text())
-        if d.get("features") != list(FEATURES):
+        names = next((f for f in FEATURE_SETS.values() if d.get("features") == list(f)), None)
+        if names is None:
             raise CheckpointError(f"{path} was fit on features {d.get('features')}, this code "
-                                  f"computes {list(FEATURES)}: refit it (train-beats --fit-meter)")
+                                  f"computes {list(FEATURES)} (or with {list(BAR_FEATURES)} "
+                                  "after them): refit it (train-beats --fit-meter)")
+        hidden = d.get("hidden")
+        if hidden is not None and (set(hidden) != {"W1", "b1", "w2"}
+                                   or np.shape(hidden["W1"]) != (len(names), len(hidden["b1"]))
+                                   or len(hidden["w2"]) != len(hidden["b1"])):
+            raise CheckpointError(f"{path}: its hidden layer is not W1 ({len(names)}, H), b1 (H,), w2 (H,)")
         record = {k: v for k, v in d.items() if k not in
-                  ("features", "ratios", "band", "l2", "weights", "mean", "std", "online_check")}
+                  ("features", "ratios", "band", "l2", "weights", "mean", "std", "online_check",
+                   "hidden")}
         try:
             check = OnlineCheck(**d["online_check"]) if "online_check" in d else None
         except (TypeError, ValueError) as err:
             raise CheckpointError(f"{path}: its online_check {d['online_check']} is not a valid "
                                   f"meter.OnlineCheck ({err})") from err
         return cls(np.asarray(d["weights"]), np.asarray(d["mean"]), np.asarray(d["std"]),
-                   float(d["l2"]), record, check)
+                   float(d["l2"]), record, check, names,
+                   None if hidden is None else {k: np.asarray(v, float) for k, v in hidden.items()})
 
 
-def fit(groups: list[np.ndarray], labels: list[int], l2: float) -> MeterChooser:
+def fit(groups: list[np.ndarray], labels: list[int], l2: float,
+        features: tuple = FEATURES) -> MeterChooser:
     """Conditional logistic regression: groups[i] (n_i, F) candidate features of example i,
     labels[i] the index of its right candidate; minimizes the mean cross-entropy of the softmax
     over each example's candidates plus l2 |w|^2 / 2 (features standardized on all candidates)."""
@@ -235,7 +272,48 @@ def fit(groups: list[np.ndarray], labels: list[int], l2: float) -> MeterChooser:
         return total, grad
 
     res = minimize(loss, np.zeros(allx.shape[1]), jac=True, method="L-BFGS-B")
-    return MeterChooser(res.x, mean, std, l2)
+    return MeterChooser(res.x, mean, std, l2, features=tuple(features))
+
+
+def fit_mlp(groups: list[np.ndarray], labels: list[int], l2: float, features: tuple = FEATURES,
+            hidden: int = 16, seed: int = 0) -> MeterChooser:
+    """The conditional logit of `fit` with a one-hidden-layer score (tanh, `hidden` units):
+    full-batch L-BFGS on the mean cross-entropy plus l2 |W|^2 / 2 over both weight matrices
+    (features standardized on all candidates; torch seeded with `seed`)."""
+    import torch
+
+    if not groups:
+        raise ValueError("no labelled examples to fit the meter chooser on")
+    allx = np.concatenate(groups)
+    mean, std = allx.mean(axis=0), allx.std(axis=0) + 1e-9
+    width = max(len(g) for g in groups)
+    x = np.zeros((len(groups), width, allx.shape[1]), np.float32)
+    mask = np.zeros((len(groups), width), bool)
+    for i, g in enumerate(groups):
+        x[i, :len(g)], mask[i, :len(g)] = (g - mean) / std, True
+    x, mask, y = torch.tensor(x), torch.tensor(mask), torch.tensor(labels)
+    gen = torch.Generator().manual_seed(seed)
+    w1 = (torch.randn(allx.shape[1], hidden, generator=gen) / np.sqrt(allx.shape[1])).requires_grad_()
+    b1 = torch.zeros(hidden, requires_grad=True)
+    w2 = (torch.randn(hidden, generator=gen) / np.sqrt(hidden)).requires_grad_()
+    opt = torch.optim.LBFGS([w1, b1, w2], max_iter=500, line_search_fn="strong_wolfe")
+
+    def closure():
+        opt.zero_grad()
+        s = (torch.tanh(x @ w1 + b1) @ w2).masked_fill(~mask, -1e9)
+        loss = torch.nn.functional.cross_entropy(s, y) + 0.5 * l2 * ((w1 ** 2).sum() + (w2 ** 2).sum())
+        loss.backward()
+        return loss
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # a tiny problem: threads only contend
+    try:
+        opt.step(closure)
+    finally:
+        torch.set_num_threads(threads)
+    layer = {"W1": w1.detach().double().numpy(), "b1": b1.detach().double().numpy(),
+             "w2": w2.detach().double().numpy()}
+    return MeterChooser(np.zeros(allx.shape[1]), mean, std, l2, features=tuple(features), hidden=layer)
 
 
 # -- online: candidates on a window of the past, from a constant-tempo grid ----------------------

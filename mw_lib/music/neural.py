@@ -103,6 +103,9 @@ class LevelCorrector:
     def __init__(self, chooser, space: BeatStateSpace, check=None):
         from mw_lib.music import meter
 
+        if tuple(chooser.features) != meter.FEATURES:
+            raise CheckpointError("the online level check computes meter.FEATURES only; this "
+                                  f"chooser reads {len(chooser.features)} features (an offline one)")
         self.chooser, self.space, self._meter = chooser, space, meter
         self.check = check if check is not None else chooser.online_check
         self.window = int(round(self.check.window_s * FPS))
@@ -293,7 +296,8 @@ def offline_decode(act2: np.ndarray, features: np.ndarray, cfg: HMMConfig = HMMC
     frames, loglik = viterbi(act, state_space(cfg))
     levels = []
     if chooser is not None and frames.size >= 2:
-        cands = candidates(act, act2[:, 1], features, cfg, free=(frames, loglik))
+        cands = candidates(act, act2[:, 1], features, cfg, free=(frames, loglik),
+                           names=chooser.features)
         if cands:
             scores = chooser.scores(cands)
             best = int(np.argmax(scores))

@@ -34,6 +34,7 @@ TRAIN = False        # True: retrain the shipped beat models from scratch: the o
 N_REAL = 24          # test excerpts (30 s each) of the real-music set
 N_DANCE_VAL = 48     # test-like validation excerpts (30 s each, O'Neill's dance tunes)
 N_MIX_VAL = 60       # meter-mix validation excerpts (30 s each, O'Neill's tunes in the test's meters)
+N_SECOND_VAL = 72    # second-source validation excerpts (30 s each, miscFolk tunes: another editor)
 N_STANDINS = 12      # AIST stand-ins (30 s each) besides the paper's three
 ABLATIONS = True     # also run the ablations of the classic offline tracker
 SEED = 0             # seed of everything random here (training seeds are in the configs)
@@ -42,7 +43,7 @@ SEED = 0             # seed of everything random here (training seeds are in the
 # Sizes derived from the parameters (a smoke run takes a few minutes: it trains two tiny models
 # on a dozen freshly rendered examples into a scratch folder, never over the shipped ones).
 if SMOKE:
-    N_REAL, N_DANCE_VAL, N_MIX_VAL, N_STANDINS, ABLATIONS = 3, 3, 2, 0, False
+    N_REAL, N_DANCE_VAL, N_MIX_VAL, N_SECOND_VAL, N_STANDINS, ABLATIONS = 3, 3, 2, 2, 0, False
 print(f"SMOKE={SMOKE} TRAIN={TRAIN}: {N_REAL} real excerpts, {N_DANCE_VAL} + {N_MIX_VAL} validation "
       f"dance tunes, {N_STANDINS} + 3 stand-ins, ablations={ABLATIONS}")
 
@@ -61,7 +62,9 @@ from mw_lib.music import analyze, beatdata, real_music, standin_track, tempo_to_
 from mw_lib.music import evaluate as ev
 from mw_lib.music.activation import ActivationModel
 from mw_lib.music.neural import CHECKPOINT_DIR, filter_track, viterbi_beats, hmm_config
-from mw_lib.music.realmusic import (dance_validation, dance_validation_mix, manifest, mix_manifest,
+from mw_lib.music.realmusic import (dance_validation, dance_validation_mix, dance_validation_second_source,
+                                   second_source_manifest,
+                                   manifest, mix_manifest,
                                     score_texture, validation_manifest)
 from mw_lib.music.standins import PAPER_TEMPOS, aist_ids
 from mw_lib.music.train_beats import (METER_TABLE, BeatTrainConfig, fit_meter, retrain_shipped,
@@ -345,6 +348,30 @@ display(mix_table)
 mix_rows.pivot_table(index="tune group", columns="tracker", values="f_measure", sort=False).round(3)
 
 # %% [markdown]
+# ## The second-source validation set: another editor's tunes
+#
+# Every set above is O'Neill's, and the test-like set's direction failed to carry to the test
+# offline twice (v6 and v8). The **second-source** set (`realmusic.SECOND_SOURCE_FILES`, built by
+# `realmusic.build_second_source_manifest`, data/beat_training/dance_validation_second_source.json)
+# renders 72 tunes of the music21 corpus's miscFolk (The Northumbrian Minstrelsy and American fife
+# tunes), 24 per meter group, each as a dance type its meter allows, by the test set's generator
+# through the validation soundfonts. Its role, declared before any tracker was scored on it: the
+# shipped folders are not re-chosen from it, and the next recipe weighs it as a fourth set. Same
+# trackers as the meter-mix set.
+
+# %%
+second_tracks = [(i, a, sr, b, "second-source validation")
+                 for i, a, sr, b in dance_validation_second_source(N_SECOND_VAL)]
+second_rows = ev.evaluate(second_tracks, trackers=[ev.OURS_OFFLINE, ev.OURS_ONLINE, ev.LIBROSA])
+second_rows["tune group"] = second_rows["track"].map(
+    {e["id"]: f"{e['type']} {e['meter']}" for e in second_source_manifest()})
+second_table = ev.summary_table(second_rows)
+ev.write_table(second_table, TABLE_DIR / "beat_tracking_validation_second_source")
+second_rows.to_csv(TABLE_DIR / "beat_tracking_validation_second_source_per_track.csv", index=False)
+display(second_table)
+second_rows.pivot_table(index="tune group", columns="tracker", values="f_measure", sort=False).round(3)
+
+# %% [markdown]
 # **The score texture of the three sets** (from the scores alone: no audio, no tracker): where
 # note onsets fall within the quarter note, by set, tune type and meter. `dotted` is the share of
 # onsets on the last sixteenth of a quarter minus those on its second (a dotted eighth and a
@@ -490,7 +517,7 @@ costs
 # %%
 # Key metrics, for the smoke test and the report to read back.
 key = {f"{r.set}/{r.tracker}/f_measure": round(float(r.f_measure), 4)
-       for t in (table, val_table, mix_table) for r in t.itertuples()}
+       for t in (table, val_table, mix_table, second_table) for r in t.itertuples()}
 key.update({f"relock/{r.perturbation}/{r.tracker}": float(r.relock_s) for r in recovery.itertuples()})
 key.update({f"block_cost_median_ms/{r.tracker}": round(float(r.median_ms), 4) for r in costs.itertuples()})
 record_metrics("01_music_features", key, SMOKE)
@@ -515,6 +542,10 @@ lines.append(f"* Meter-mix validation ({int(mt.loc[ev.OURS_OFFLINE, 'tracks'])} 
              + ". Offline, validation covering the test's meters and dotted clogs "
              + ("does not reproduce" if mt.loc[ev.OURS_OFFLINE, "f_measure"] - test.loc[ev.OURS_OFFLINE, "f_measure"] > 0.05
                 else "reproduces") + " the test's F.")
+st = second_table.set_index("tracker")
+lines.append(f"* Second-source validation ({int(st.loc[ev.OURS_OFFLINE, 'tracks'])} miscFolk tunes, another editor's, "
+             "reported beside the sets that chose the shipped folders): "
+             + ", ".join(f"{n} F {st.loc[n, 'f_measure']:.3f}" for n in st.index) + ".")
 lines.append(f"* Stand-ins: ours offline F {stand.loc[ev.OURS_OFFLINE, 'f_measure']:.3f}, online "
              f"{stand.loc[ev.OURS_ONLINE, 'f_measure']:.3f}." if len(stand) else "* Stand-ins: not run.")
 rec = recovery.set_index(["perturbation", "tracker"])["relock_s"]

@@ -1,0 +1,224 @@
+"""New evidence for the offline metrical-level chooser, judged on validation data only: the shipped
+chooser's features (`meter.FEATURES`) with and without the bar-level features of
+`meter_bar.BAR_FEATURES`, each fit on the training split over the L2 grid and scored on the four
+validation sets (the split, the test-like dance tunes, the meter-mix tunes, the second-source tunes;
+`validation_f_4sets` is the mean of the four sets' means). Also the oracle (each example's best
+candidate), which bounds any chooser over these candidates. Writes --out (.md and .csv).
+
+    python tools/meter_features.py [--folder results/checkpoints/beat_tracker/offline] [--workers 2]
+
+Candidate sets (each example's activation, onset strength and every candidate's beats and F) are
+cached under --cache (default scratch/meter_features, git-ignored), keyed by the model's weights.
+Nothing is shipped.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import numpy as np  # noqa: E402
+
+from mw_lib import REPO_ROOT  # noqa: E402
+
+
+def raw_candidate_set(job) -> dict:
+    """Worker: one example's beat and downbeat activation, onset strength and offline candidates
+    (each with its beat frames and F), job (folder, mel, beats)."""
+    from mw_lib.music import meter
+    from mw_lib.music.envelope import FPS
+    from mw_lib.music.evaluate import score_beats
+    from mw_lib.music.neural import hmm_config, load_model
+
+    folder, mel, beats = job
+    mel = mel.astype(np.float32)
+    model, hmm = load_model("offline", folder), hmm_config("offline", folder)
+    act = model.activations(mel)
+    cands = meter.candidates(act[:, 0], act[:, 1], mel, hmm)
+    for c in cands:
+        c["f"] = score_beats(beats, c["beats_f"] / FPS + hmm.beat_offset_s)["f_measure"]
+    return {"act": act.astype(np.float32), "onset": meter.onset_strength(mel).astype(np.float32),
+            "cands": cands}
+
+
+def main(argv=None) -> int:
+    import pickle
+
+    from meter_refit import _weights_key
+
+    from mw_lib.music import beatdata
+    from mw_lib.music.train_beats import _pool_map
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--folder", default=str(REPO_ROOT / "results/checkpoints/beat_tracker/offline"))
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--n-train", type=int, default=2280)
+    parser.add_argument("--cache", default=str(REPO_ROOT / "scratch/meter_features"))
+    parser.add_argument("--cache-only", action="store_true", help="build the cache and stop")
+    parser.add_argument("--out", default=str(REPO_ROOT / "results/tables/beat_meter_features.md"))
+    parser.add_argument("--write", metavar="FOLDER", default=None,
+                        help="when the best candidate replaces the shipped chooser, write the model "
+                             "folder with its meter.json here (the v9 candidate)")
+    args = parser.parse_args(argv)
+    t0 = time.perf_counter()
+    folder = Path(args.folder)
+    key = _weights_key(folder)
+    cache = Path(args.cache)
+    cache.mkdir(parents=True, exist_ok=True)
+
+    def cached(name, examples):
+        path = cache / f"offline_{name}_{key}.pkl"
+        if path.exists():
+            return pickle.loads(path.read_bytes())
+        value = _pool_map(raw_candidate_set, [(folder, ex["mel"], ex["beats"]) for ex in examples],
+                          args.workers, f"offline candidates ({name})", True)
+        path.write_bytes(pickle.dumps(value))
+        return value
+
+    val = beatdata.validation_examples(progress=False, n_mix=None, n_second=None)
+    val_raw = cached("val", val)
+    train = beatdata.build_split("train", args.n_train, progress=False)
+    train_raw = cached(f"train{args.n_train}", train)
+    print(f"cached in {time.perf_counter() - t0:.0f} s", flush=True)
+    if args.cache_only:
+        return 0
+    return report(args, folder, train_raw, val, val_raw, t0)
+
+
+MARGIN = 0.01
+MLP_L2_GRID = (1e-3, 1e-2, 1e-1)
+
+
+def write_candidate(folder: Path, out: Path, chooser, best, inc, n_sets: int, n_train: int,
+                    n_val: int, sets: list, commit: str, clean: bool, t0: float) -> None:
+    """The v9 candidate folder: the model folder's files with the chosen chooser's meter.json."""
+    import shutil
+
+    if out.exists():
+        shutil.rmtree(out)
+    shutil.copytree(folder, out)
+    (out / "meter_selection.md").unlink(missing_ok=True)
+    (out / "meter_selection.csv").unlink(missing_ok=True)
+    chooser.record = {
+        "variant": "offline", "validation_f": float(best.validation_f_4sets),
+        "validation_f_incumbent": float(inc.validation_f_4sets),
+        "validation_f_sets": {k: float(best[f"validation_f_{k.replace(' ', '_')}"]) for k in sets},
+        "chosen_by": "highest validation F (the mean of the four validation sets' means) over "
+                     "{shipped, bar} features x {linear over train_beats.METER_L2_GRID, mlp16 over "
+                     f"{MLP_L2_GRID}}} and the decoder without a chooser; it replaces the shipped "
+                     f"chooser only when {MARGIN} higher (docs/beat_tracking.md, v9)",
+        "fit_on": f"training split: {n_sets} labelled candidate sets of {n_train} examples (a set is "
+                  f"labelled when a candidate reaches F 0.8)",
+        "chosen_on": f"{', '.join(sets)} (beatdata.validation_examples, {n_val} examples)",
+        "validation_sets": list(sets), "model": best.model, "feature_set": best.features,
+        "network_and_hmm_from": str(folder.relative_to(REPO_ROOT) if folder.is_relative_to(REPO_ROOT) else folder),
+        "command": "python " + " ".join(sys.argv), "git_commit": commit, "git_clean": clean,
+        "wall_clock_s": round(time.perf_counter() - t0, 1)}
+    chooser.save(out)
+    print(f"wrote {out}")
+
+
+def with_bar_features(raw: list[dict]) -> list[list[dict]]:
+    """Each example's candidates with `features` = meter.FEATURES then meter_bar.BAR_FEATURES."""
+    from mw_lib.music.meter import _local_max
+    from mw_lib.music.meter_bar import bar_features
+
+    out = []
+    for ex in raw:
+        act, down, onset = (_local_max(ex["act"][:, 0]), _local_max(ex["act"][:, 1]),
+                            _local_max(ex["onset"]))
+        out.append([{**c, "features": np.concatenate(
+            [c["features"], bar_features(c["beats_f"], act, down, onset)])} for c in ex["cands"]])
+    return out
+
+
+def report(args, folder, train_raw, val, val_raw, t0) -> int:
+    import pandas as pd
+
+    from mw_lib.music import meter
+    from mw_lib.music.beatdata import set_balanced_mean, set_means
+    from mw_lib.music.meter_ablation import tune_type
+    from mw_lib.music.neural import load_meter
+    from mw_lib.music.train_beats import METER_L2_GRID, _git_commit
+
+    commit, clean = _git_commit()
+    n_base = len(meter.FEATURES)
+    train_sets, val_sets = with_bar_features(train_raw), with_bar_features(val_raw)
+    xs, ys = meter.labelled(train_sets)
+
+    def cols(keep):
+        return lambda groups: [g[:, keep] for g in groups]
+
+    feature_sets = {"shipped": np.arange(n_base), "bar": np.arange(xs[0].shape[1])}
+    sets = list(set_means(np.zeros(len(val)), val))
+    jigs = np.array([ex["set"] != sets[0] and tune_type(ex["id"]) == "jig" for ex in val])
+
+    def row(name, model, l2, pick):
+        f = np.array([cands[pick(cands)]["f"] if cands else 0.0 for cands in val_sets])
+        return {"features": name, "model": model, "l2": l2,
+                "validation_f_4sets": set_balanced_mean(f, val),
+                "validation_f_3sets": set_balanced_mean(f[np.array([ex["set"] != sets[3] for ex in val])],
+                                                        [ex for ex in val if ex["set"] != sets[3]]),
+                **{f"validation_f_{k.replace(' ', '_')}": v for k, v in set_means(f, val).items()},
+                "f_dance_jigs": float(f[jigs].mean())}
+
+    shipped = load_meter("offline", folder)
+    rows = [{**row("-", "oracle (best candidate)", None, lambda c: int(np.argmax([x["f"] for x in c]))),
+             "role": "bound"},
+            {**row("-", "none (HMM alone)", None,
+                   lambda c: next(i for i, x in enumerate(c) if x["ratio"] == 1.0)), "role": "candidate"},
+            {**row("shipped", "linear (shipped meter.json)", shipped.l2, lambda c: int(np.argmax(
+                shipped.scores([{**x, "features": x["features"][:n_base]} for x in c])))),
+             "role": "incumbent"}]
+    fitted = {}
+    for fname, keep in feature_sets.items():
+        def sub(c, keep=keep):
+            return [{**x, "features": x["features"][keep]} for x in c]
+        gx = [g[:, keep] for g in xs]
+        names = meter.FEATURE_SETS[fname]
+        for model, grid, fit in (("linear", METER_L2_GRID, meter.fit), ("mlp16", MLP_L2_GRID, meter.fit_mlp)):
+            for l2 in grid:
+                ch = fit(gx, ys, l2, features=names)
+                fitted[(fname, model, l2)] = ch
+                rows.append({**row(fname, model, l2, lambda c, ch=ch, sub=sub: int(np.argmax(ch.scores(sub(c))))),
+                             "role": "candidate"})
+                print({k: rows[-1][k] for k in ("features", "model", "l2", "validation_f_4sets")}, flush=True)
+    df = pd.DataFrame(rows)
+    cand = df[df.role == "candidate"]
+    best = cand.loc[cand.validation_f_4sets.idxmax()]
+    inc = df[df.role == "incumbent"].iloc[0]
+    df["chosen"] = False
+    df.loc[best.name, "chosen"] = True
+    replaces = bool(best.validation_f_4sets >= inc.validation_f_4sets + MARGIN)
+    verdict = (f"Best candidate: {best.features} features, {best.model}, l2 {best.l2}: four-set F "
+               f"{best.validation_f_4sets:.4f} against the shipped chooser's {inc.validation_f_4sets:.4f} "
+               f"({best.validation_f_4sets - inc.validation_f_4sets:+.4f}; the declared margin {MARGIN}): "
+               + ("it replaces the shipped chooser." if replaces else "the shipped chooser stays."))
+    if args.write and replaces and best.model != "none (HMM alone)":
+        write_candidate(folder, Path(args.write), fitted[(best.features, best.model, best.l2)], best,
+                        inc, len(xs), len(train_raw), len(val), sets, commit, clean, t0)
+    out = Path(args.out)
+    df.to_csv(out.with_suffix(".csv"), index=False)
+    out.write_text(
+        f"Offline metrical-level choosers for the model in `{folder.relative_to(REPO_ROOT) if folder.is_relative_to(REPO_ROOT) else folder}`"
+        f", fit on the training split ({len(xs)} labelled candidate sets of {len(train_raw)} "
+        f"examples) and scored on validation data only ({len(val)} examples, four sets; "
+        "`validation_f_4sets` is the mean of the four sets' means, `f_dance_jigs` the mean F of the "
+        "jigs of the three dance-tune sets). `shipped + bar features` adds "
+        "`mw_lib.music.meter_bar.BAR_FEATURES`; `mlp16` scores with a 16-unit tanh layer. "
+        f"`python tools/meter_features.py`, commit {commit[:7]}{'' if clean else ' + local changes'}, "
+        f"{(time.perf_counter() - t0) / 60:.0f} min. Rule (declared in docs/beat_tracking.md before "
+        "any of these was fit): the candidate with the highest four-set F replaces the shipped chooser "
+        f"when it exceeds it by at least {MARGIN}. " + verdict + "\n\n"
+        + df.to_markdown(index=False, floatfmt=".4f") + "\n")
+    print(df.to_string())
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
