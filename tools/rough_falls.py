@@ -71,7 +71,10 @@ def fall_record(model, states: np.ndarray, grf: np.ndarray, phi: np.ndarray, lay
     first = {}
     for name, before in stubs:
         first[name] = max(first.get(name, 0.0), before)
-    return {"roll_deg": roll, "pitch_deg": pitch,
+    side = "right" if roll > 0 else "left"  # the side the trunk rolls down to
+    on_side = [n for n in first if n.endswith("F") or n.endswith("H")]
+    low = [n for n in on_side if (n[0] == "R") == (side == "right")]
+    return {"roll_deg": roll, "pitch_deg": pitch, "low_side_stubbed": f"{len(low)} of {len(on_side)}",
             "over": ("roll right" if roll > 0 else "roll left") if abs(roll) >= abs(pitch) else
                     ("pitch down" if pitch > 0 else "pitch up"),
             "stubbed_feet": " ".join(f"{n}({first[n]:.2f}s)" for n in sorted(first, key=first.get, reverse=True)),
@@ -158,6 +161,7 @@ def main(argv=None) -> int:
         f"{args.episodes} episodes: {len(df)} falls; `python tools/rough_falls.py --policy "
         f"{args.policy} --episodes {args.episodes} --seed {args.seed}`, commit {commit[:7]}"
         f"{'' if clean else ' + local changes'}, {(time.perf_counter() - t0) / 60:.0f} min). "
+        "`low_side_stubbed`: how many of the stubbed feet are on the side the trunk rolls down to. "
         f"`stubbed_feet`: feet loaded in mid-swing (G > {STUB_G}, phase 0.15-0.85 pi), with how long "
         "before the fall they first were; `body_contacts`: geoms other than the feet touching the "
         "ground; `clearance_*_cm`: the foot's median height over the ground under it at "
