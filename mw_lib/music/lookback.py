@@ -161,7 +161,7 @@ def example_rows(job) -> dict:
     online decoder compared in `results/tables/beat_online_diagnosis.md`; job (features, beats,
     online folder, offline folder)."""
     from mw_lib.music.evaluate import score_beats
-    from mw_lib.music.meter import MeterChooser
+    from mw_lib.music.meter import FEATURES, MeterChooser
     from mw_lib.music.neural import filter_track, hmm_config, load_model
 
     mel, beats, on_dir, off_dir = job
@@ -184,7 +184,9 @@ def example_rows(job) -> dict:
             lookback_track(mel, cache, h_off, LookbackConfig(delay_frames=d))["beats"])
     cfg = LookbackConfig(delay_frames=CHOOSER_DELAY)
     for name, ch in (("online", ch_on), ("offline", ch_off)):
-        if ch is not None:
+        # The level check computes the shipped features only (an offline chooser with bar
+        # features, recipe v9, has no online row).
+        if ch is not None and tuple(ch.features) == FEATURES:
             f[f"look-back {CHOOSER_DELAY * 10} ms, filter + level check ({name} chooser)"] = score(
                 lookback_track(mel, cache, h_off, cfg, ch)["beats"])
     # Diagnosis rows (not decoders: the tempo is held near the true one).
