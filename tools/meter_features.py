@@ -92,6 +92,7 @@ def main(argv=None) -> int:
 
 MARGIN = 0.01
 MLP_L2_GRID = (1e-3, 1e-2, 1e-1)
+SEED_CHECK = (1, 2)
 
 
 def write_candidate(folder: Path, out: Path, chooser, best, inc, n_sets: int, n_train: int,
@@ -188,6 +189,20 @@ def report(args, folder, train_raw, val, val_raw, t0) -> int:
                 rows.append({**row(fname, model, l2, lambda c, ch=ch, sub=sub: int(np.argmax(ch.scores(sub(c))))),
                              "role": "candidate"})
                 print({k: rows[-1][k] for k in ("features", "model", "l2", "validation_f_4sets")}, flush=True)
+    # How much of an MLP's score is its initialization's: the MLP configurations at the chosen
+    # weight decay refit with other seeds (reported, never candidates: the rule saw seed 0 only).
+    mlps = [r for r in rows if r["role"] == "candidate" and r["model"] == "mlp16"]
+    best_mlp = max(mlps, key=lambda r: r["validation_f_4sets"])
+    for fname, keep in feature_sets.items():
+        def sub(c, keep=keep):
+            return [{**x, "features": x["features"][keep]} for x in c]
+        for seed in SEED_CHECK:
+            ch = meter.fit_mlp([g[:, keep] for g in xs], ys, best_mlp["l2"],
+                               features=meter.FEATURE_SETS[fname], seed=seed)
+            rows.append({**row(fname, f"mlp16, seed {seed}", best_mlp["l2"],
+                               lambda c, ch=ch, sub=sub: int(np.argmax(ch.scores(sub(c))))),
+                         "role": "seed check"})
+            print({k: rows[-1][k] for k in ("features", "model", "l2", "validation_f_4sets")}, flush=True)
     df = pd.DataFrame(rows)
     cand = df[df.role == "candidate"]
     best = cand.loc[cand.validation_f_4sets.idxmax()]
@@ -209,8 +224,10 @@ def report(args, folder, train_raw, val, val_raw, t0) -> int:
         f", fit on the training split ({len(xs)} labelled candidate sets of {len(train_raw)} "
         f"examples) and scored on validation data only ({len(val)} examples, four sets; "
         "`validation_f_4sets` is the mean of the four sets' means, `f_dance_jigs` the mean F of the "
-        "jigs of the three dance-tune sets). `shipped + bar features` adds "
-        "`mw_lib.music.meter_bar.BAR_FEATURES`; `mlp16` scores with a 16-unit tanh layer. "
+        "jigs of the three dance-tune sets). `bar` features add "
+        "`mw_lib.music.meter_bar.BAR_FEATURES`; `mlp16` scores with a 16-unit tanh layer (seed 0; the "
+        "`seed check` rows refit the MLPs at the best MLP's weight decay with other seeds and are no "
+        "candidates). "
         f"`python tools/meter_features.py`, commit {commit[:7]}{'' if clean else ' + local changes'}, "
         f"{(time.perf_counter() - t0) / 60:.0f} min. Rule (declared in docs/beat_tracking.md before "
         "any of these was fit): the candidate with the highest four-set F replaces the shipped chooser "

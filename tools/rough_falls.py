@@ -30,6 +30,17 @@ STUB_G = 0.05
 MID_SWING = (0.15 * np.pi, 0.85 * np.pi)
 
 
+def side_load(in_mid: np.ndarray, loaded: np.ndarray) -> float:
+    """A window's side load: per leg (RF, LF, RH, LH) the share of its mid-swing steps that carry
+    load, then the larger over the sides (RF-RH, LF-LH) of the smaller of the side's two legs;
+    NaN when a leg had no mid-swing step in the window."""
+    m = in_mid.sum(axis=0)
+    if np.any(m == 0):
+        return np.nan
+    share = loaded.sum(axis=0) / m
+    return float(max(min(share[0], share[2]), min(share[1], share[3])))
+
+
 def fall_record(model, states: np.ndarray, grf: np.ndarray, phi: np.ndarray, layout) -> dict:
     """Reads one fall's window: states (T, nstate), G (T, 4), phases (T, 4), the last the fall."""
     import mujoco
@@ -118,7 +129,7 @@ def main(argv=None) -> int:
     table = rb.robustness_episodes(policy, rb.randomization_set("rough"), args.episodes,
                                    seed=args.seed, on_step=on_step)
     # Stubs per second of every episode (after the warm-up, up to a fall): the base rate.
-    rates = []
+    rates, control_share, fall_share = [], [], []
     for _, ep in table.iterrows():
         b, i = divmod(int(ep.episode), 50)
         grf = np.stack(keep[b]["grf"])[:, i]
@@ -129,13 +140,29 @@ def main(argv=None) -> int:
         seconds = max(end - start, 1) * c.CONTROL_TIMESTEP
         rates.append({"fell": bool(ep.fell), "freq_hz_cmd": ep.freq_hz_cmd,
                       "stub_steps_per_s": float(mid[start:end].any(axis=1).sum() / seconds)})
+        # The same read on every earlier window of the episode (after the warm-up, before any
+        # fall's last window), the control for the fall windows.
+        win = n_win - 1
+        in_mid = (phi >= MID_SWING[0]) & (phi <= MID_SWING[1])
+        if ep.fell:
+            fall_share.append(side_load(in_mid[end - win:end], mid[end - win:end]))
+        for lo in range(start, end - 2 * win if ep.fell else end - win + 1, win):
+            control_share.append(side_load(in_mid[lo:lo + win], mid[lo:lo + win]))
     rates = pd.DataFrame(rates)
+    control_share, fall_share = np.array(control_share), np.array(fall_share)
+    q95 = float(np.nanquantile(control_share, 0.95)) if control_share.size else np.nan
     fast = rates.freq_hz_cmd >= 3.5
     base = (f"Steps with a stub per second after the {rb.WARMUP_S:g}-s warm-up: "
             f"episodes that fell {rates[rates.fell].stub_steps_per_s.mean():.2f}, the others "
             f"{rates[~rates.fell].stub_steps_per_s.mean():.2f} (at f >= 3.5 Hz: "
             f"{rates[rates.fell & fast].stub_steps_per_s.mean():.2f} / "
-            f"{rates[~rates.fell & fast].stub_steps_per_s.mean():.2f}).")
+            f"{rates[~rates.fell & fast].stub_steps_per_s.mean():.2f}). **Side load** of a "
+            f"{args.window:g}-s window: over the two sides, the larger of the smaller share of "
+            "mid-swing steps loaded of the side's two feet (1: both feet of one side never lifted). "
+            f"The last windows before the falls: mean {np.nanmean(fall_share):.2f}; every earlier window "
+            f"({control_share.size}, after the warm-up): mean {np.nanmean(control_share):.2f}, 95th "
+            f"percentile {q95:.2f}; fall windows above that percentile: "
+            f"{int(np.sum(fall_share > q95))} of {fall_share.size}.")
     rows = []
     for _, ep in table[table.fell].iterrows():
         b, i = divmod(int(ep.episode), 50)
