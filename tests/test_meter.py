@@ -529,3 +529,20 @@ def test_offline_decoder_computes_the_bar_features_a_chooser_reads_and_online_re
     assert np.all(np.isin(np.round(beats * FPS), np.arange(5, n, 3 * eighth)))
     with pytest.raises(CheckpointError, match="online level check"):
         LevelCorrector(chooser, BeatStateSpace(HMMConfig()))
+
+
+def test_v9_candidate_chooser_loads_and_records_what_chose_it():
+    """The v9 candidate folder (tools/meter_features.py --write): its chooser reads the bar
+    features through a hidden layer, records its data and rule, and decodes."""
+    folder = CHECKPOINT_DIR.parent / "beat_tracker_v9_candidate" / "offline"
+    c = meter.MeterChooser.load(folder)
+    assert c.features == meter.EXTENDED_FEATURES and c.hidden is not None
+    assert c.record["validation_f"] >= c.record["validation_f_incumbent"] + 0.01
+    assert c.record["validation_f"] > c.record["validation_f_without"]
+    assert len(c.record["validation_sets"]) == 4 and "training split" in c.record["fit_on"]
+    assert c.record["git_clean"] and len(c.record["git_commit"]) == 40
+    assert c.record["meter_constants"]["ratios"] == list(meter.RATIOS)
+    act, _ = hornpipe_activation(period=74)
+    beats = offline_beats(np.stack([act, np.zeros_like(act)], axis=1), flat_features(act.size),
+                          HMMConfig(), c)
+    assert beats.size > 10

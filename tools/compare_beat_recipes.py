@@ -4,7 +4,8 @@ the three validation sets (the split, the test-like dance tunes, the meter-mix t
 `validation_f` is the mean of the three sets' means, `validation_f_2sets` of the first two); with
 `--second-source` also the second-source tunes (`validation_f_4sets`, the mean of the four sets'
 means; `validation_f` stays the three sets', on which the shipped folders were chosen).
-`--per-track CSV` writes every example's F-measure and tempo ratio (estimated / true).
+`--per-track CSV` writes every example's F-measure, tempo ratio (estimated / true) and, offline,
+the ideal footfalls' dt_max (`dance_share_le_0_06`: the share within 0.06 s, the dance goal's proxy).
 Writes --out (.md and .csv); with --ship, copies the candidate with the highest `validation_f` to
 results/checkpoints/beat_tracker/<variant> and records the selection in its sidecar
 (`train_beats.ship_chosen`). With `--incumbent NAME --margin M` a challenger replaces the
@@ -31,8 +32,9 @@ from mw_lib import REPO_ROOT  # noqa: E402
 
 
 def _f_of(job) -> float:
-    from mw_lib.music.evaluate import score_beats
+    from mw_lib.music.evaluate import ideal_footfall_dt_max, score_beats
     from mw_lib.music.neural import filter_track, hmm_config, load_meter, load_model, offline_beats
+    from mw_lib.music.tempo import DANCE_FMIN_HZ
 
     variant, folder, mel, beats, hmm_only = job
     model, hmm = load_model(variant, folder), hmm_config(variant, folder)
@@ -45,7 +47,9 @@ def _f_of(job) -> float:
         est = filter_track(act[:, 0], hmm, chooser, act[:, 1], mel)["beats"]
     est = np.asarray(est, float)
     ratio = float(np.median(np.diff(beats)) / np.median(np.diff(est))) if est.size > 2 else float("nan")
-    return score_beats(beats, est)["f_measure"], ratio
+    # The dance's proxy (offline: the fold `dance` steps with): dt_max of the ideal footfalls.
+    dt = ideal_footfall_dt_max(est, beats, DANCE_FMIN_HZ) if variant == "offline" else float("nan")
+    return score_beats(beats, est)["f_measure"], ratio, dt
 
 
 def main(argv=None) -> int:
@@ -98,7 +102,10 @@ def main(argv=None) -> int:
                                     args.workers, f"{name} (validation)", True))
         f = scored[:, 0]
         per_track += [{"variant": args.variant, "candidate": name, "set": ex["set"], "id": ex["id"],
-                       "f_measure": fi, "tempo_ratio": ri} for ex, (fi, ri) in zip(val, scored)]
+                       "f_measure": fi, "tempo_ratio": ri, "ideal_dt_max_s": di}
+                      for ex, (fi, ri, di) in zip(val, scored)]
+        dt = scored[:, 2]
+        judged = np.isfinite(dt) | np.isinf(dt)  # NaN: no true beat in the window (or online)
         means = beatdata.set_means(f, val)
         side = json.loads((Path(folder) / "sidecar.json").read_text())
         ensemble = side.get("kind") == "beat_ensemble"
@@ -113,7 +120,10 @@ def main(argv=None) -> int:
                         if args.second_source else {}),
                      "validation_f_2sets": float(np.mean([means[beatdata.VALIDATION_SPLIT_SET],
                                                           means[beatdata.DANCE_VALIDATION_SET]])),
-                     **{f"validation_f_{k.replace(' ', '_')}": v for k, v in means.items()}})
+                     **{f"validation_f_{k.replace(' ', '_')}": v for k, v in means.items()},
+                     **({"dance_share_le_0_06": beatdata.set_balanced_mean(
+                         (dt[judged] <= 0.06).astype(float), [ex for ex, k in zip(val, judged) if k])}
+                        if judged.any() else {})})
     out = Path(args.out)
     csv = out.with_suffix(".csv")
     chosen_name = choose_with_margin({r["candidate"]: r["validation_f"] for r in rows},
@@ -134,7 +144,9 @@ def main(argv=None) -> int:
         + (", and the second-source tunes" if args.second_source else "") + "; "
         "`validation_f` is the mean of the three sets' means, `validation_f_2sets` of the first "
         "two" + (", `validation_f_4sets` of all four" if args.second_source else "") + "), each folder decoded with its own HMM and, where `level_chooser` says so, its level "
-        "chooser "
+        "chooser; offline, `dance_share_le_0_06` is the share of examples whose ideal footfalls "
+        "(the beats folded as `dance` folds them, `evaluate.ideal_footfall_dt_max`) are within "
+        "0.06 s of every true beat in 5-18 s, each set's share averaged over the sets "
         "(`python tools/compare_beat_recipes.py`, "
         f"commit {commit[:7]}{'' if clean else ' + local changes'}, "
         f"{(time.perf_counter() - t0) / 60:.0f} min). "

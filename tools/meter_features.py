@@ -95,10 +95,14 @@ MLP_L2_GRID = (1e-3, 1e-2, 1e-1)
 SEED_CHECK = (1, 2)
 
 
-def write_candidate(folder: Path, out: Path, chooser, best, inc, n_sets: int, n_train: int,
+def write_candidate(folder: Path, out: Path, chooser, best, inc, without, n_sets: int, n_train: int,
                     n_val: int, sets: list, commit: str, clean: bool, t0: float) -> None:
-    """The v9 candidate folder: the model folder's files with the chosen chooser's meter.json."""
+    """The v9 candidate folder: the model folder's files with the chosen chooser's meter.json
+    (its record as `train_beats.fit_meter` writes one, plus the incumbent's F)."""
     import shutil
+
+    from mw_lib.music import meter
+    from mw_lib.music.train_beats import METER_WINDOW_ENDS_S
 
     if out.exists():
         shutil.rmtree(out)
@@ -108,6 +112,7 @@ def write_candidate(folder: Path, out: Path, chooser, best, inc, n_sets: int, n_
     chooser.record = {
         "variant": "offline", "validation_f": float(best.validation_f_4sets),
         "validation_f_incumbent": float(inc.validation_f_4sets),
+        "validation_f_without": float(without.validation_f_4sets),
         "validation_f_sets": {k: float(best[f"validation_f_{k.replace(' ', '_')}"]) for k in sets},
         "chosen_by": "highest validation F (the mean of the four validation sets' means) over "
                      "{shipped, bar} features x {linear over train_beats.METER_L2_GRID, mlp16 over "
@@ -117,6 +122,10 @@ def write_candidate(folder: Path, out: Path, chooser, best, inc, n_sets: int, n_
                   f"labelled when a candidate reaches F 0.8)",
         "chosen_on": f"{', '.join(sets)} (beatdata.validation_examples, {n_val} examples)",
         "validation_sets": list(sets), "model": best.model, "feature_set": best.features,
+        "meter_constants": {"ratios": list(meter.RATIOS), "band": meter.BAND,
+                            "min_label_f": meter.MIN_LABEL_F, "window_s": meter.WINDOW_S,
+                            "check_s": meter.CHECK_S, "window_ends_s": list(METER_WINDOW_ENDS_S)},
+        "n_train_examples": n_train, "n_validation_examples": n_val,
         "network_and_hmm_from": str(folder.relative_to(REPO_ROOT) if folder.is_relative_to(REPO_ROOT) else folder),
         "command": "python " + " ".join(sys.argv), "git_commit": commit, "git_clean": clean,
         "wall_clock_s": round(time.perf_counter() - t0, 1)}
@@ -216,7 +225,7 @@ def report(args, folder, train_raw, val, val_raw, t0) -> int:
                + ("it replaces the shipped chooser." if replaces else "the shipped chooser stays."))
     if args.write and replaces and best.model != "none (HMM alone)":
         write_candidate(folder, Path(args.write), fitted[(best.features, best.model, best.l2)], best,
-                        inc, len(xs), len(train_raw), len(val), sets, commit, clean, t0)
+                        inc, df[df.model == "none (HMM alone)"].iloc[0], len(xs), len(train_raw), len(val), sets, commit, clean, t0)
     out = Path(args.out)
     df.to_csv(out.with_suffix(".csv"), index=False)
     out.write_text(
