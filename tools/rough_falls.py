@@ -6,7 +6,8 @@ For every fallen episode the states of the `--window` seconds before the fall ar
 the fall, which way it went over, and per foot whether it was in swing (oscillator phase in
 [0, pi)) and how it touched the ground: a **stub** is a swing foot carrying load (G > 0.05)
 in the middle of its swing (phase 0.15 pi - 0.85 pi), i.e. the foot struck a bump on its way
-forward; a **body contact** is any geom other than a foot touching the ground. Also each foot's
+forward; a **body contact** is any geom other than a foot touching the ground (none can in the
+task the shipped policies walk in: only the feet collide, `TaskConfig.feet_only`). Also each foot's
 clearance over the ground under it at mid-swing. Writes --out (.md, and .csv with one row per
 fall).
 
