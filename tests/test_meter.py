@@ -228,7 +228,8 @@ def test_shipped_chooser_matches_this_code(variant):
     if not path.exists():
         pytest.skip(f"no chooser shipped for {variant} (validation kept the HMM alone)")
     c = meter.MeterChooser.load(CHECKPOINT_DIR / variant)
-    assert c.weights.shape == (len(meter.FEATURES),)
+    assert c.features in meter.FEATURE_SETS.values()
+    assert c.weights.shape == (len(c.features),)
     assert c.record["variant"] == variant
     assert c.record["validation_f"] > c.record["validation_f_without"]
     assert "validation" in c.record["chosen_on"] and "training split" in c.record["fit_on"]
@@ -531,17 +532,20 @@ def test_offline_decoder_computes_the_bar_features_a_chooser_reads_and_online_re
         LevelCorrector(chooser, BeatStateSpace(HMMConfig()))
 
 
-def test_v9_candidate_chooser_loads_and_records_what_chose_it():
-    """The v9 candidate folder (tools/meter_features.py --write): its chooser reads the bar
-    features through a hidden layer, records its data and rule, and decodes."""
-    folder = CHECKPOINT_DIR.parent / "beat_tracker_v9_candidate" / "offline"
-    c = meter.MeterChooser.load(folder)
+def test_shipped_offline_chooser_is_v9_and_records_what_chose_it():
+    """The shipped offline chooser is v9 (tools/meter_features.py --write): it reads the bar
+    features through a hidden layer, beat v8's linear chooser (kept beside it) by the declared
+    margin on validation, records its data and rule, and decodes."""
+    c = meter.MeterChooser.load(CHECKPOINT_DIR / "offline")
     assert c.features == meter.EXTENDED_FEATURES and c.hidden is not None
     assert c.record["validation_f"] >= c.record["validation_f_incumbent"] + 0.01
     assert c.record["validation_f"] > c.record["validation_f_without"]
     assert len(c.record["validation_sets"]) == 4 and "training split" in c.record["fit_on"]
     assert c.record["git_clean"] and len(c.record["git_commit"]) == 40
     assert c.record["meter_constants"]["ratios"] == list(meter.RATIOS)
+    v8 = meter.MeterChooser.load(CHECKPOINT_DIR.parent / "beat_tracker_v8_chooser" / "offline")
+    assert v8.features == meter.FEATURES and v8.hidden is None
+    assert v8.record["validation_f"] > v8.record["validation_f_without"]
     act, _ = hornpipe_activation(period=74)
     beats = offline_beats(np.stack([act, np.zeros_like(act)], axis=1), flat_features(act.size),
                           HMMConfig(), c)

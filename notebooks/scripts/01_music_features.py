@@ -205,16 +205,27 @@ for name, path in recipe_tables.items():
 # the HMM held near it offline; online, a constant-tempo grid on the last 8 s, checked every
 # second, the filter moved and held on the level picked twice in a row) with a linear score fit
 # by conditional logistic regression on the **training split**; its L2 strength, and whether it
-# is used at all, are chosen on **both validation sets** (`python -m mw_lib train-beats --variant
+# is used at all, are chosen on **the validation sets** (`python -m mw_lib train-beats --variant
 # V --fit-meter --out FOLDER`). The row `none (HMM alone)` is the decoder without it.
+#
+# The offline chooser that ships is **v9**: the same conditional logit with a 16-unit tanh layer,
+# over those features and the bar-grouping features of `mw_lib.music.meter_bar`, chosen among 18
+# choosers by the mean F of the four validation sets under a rule declared before any was fit
+# (`python tools/meter_features.py`; docs/beat_tracking.md, v9). Its selection table follows the
+# linear fit's; v8's linear chooser is kept in `results/checkpoints/beat_tracker_v8_chooser/`.
 
 # %%
 meter_csv = (MODELS["offline"] / "meter_selection.csv") if SMOKE else METER_TABLE.with_suffix(".csv")
 if meter_csv.exists():
     display(pd.read_csv(meter_csv).drop(columns=["n_validation"], errors="ignore"))
+V9_TABLE = RESULTS_DIR / "tables" / "beat_meter_features.csv"
+if not SMOKE and V9_TABLE.exists():  # the v9 chooser's selection (validation only)
+    display(pd.read_csv(V9_TABLE)[["features", "model", "l2", "validation_f_4sets", "f_dance_jigs",
+                                   "role", "chosen"]])
 for v, f in MODELS.items():
     rec = json.loads((f / "meter.json").read_text()) if (f / "meter.json").exists() else None
-    print(f"{v}: " + (f"chooser l2 {rec['l2']:g} ships (validation F {rec['validation_f']:.3f} against "
+    print(f"{v}: " + (f"chooser {rec.get('model', 'linear')} over {rec.get('feature_set', 'shipped')} "
+                      f"features, l2 {rec['l2']:g}, ships (validation F {rec['validation_f']:.3f} against "
                       f"{rec['validation_f_without']:.3f} without; fit at {rec['git_commit'][:8]}, "
                       f"{rec['wall_clock_s'] / 60:.1f} min)" if rec else "no chooser (validation kept the HMM alone)"))
 
