@@ -285,6 +285,15 @@ PREDICTED_ROUGH_FALL_PENALTY_RECIPE = dataclasses.replace(
 # by the same 100-episode rule against the shipped policy.
 PREDICTED_ROUGH_HIGH_SWING_RECIPE = dataclasses.replace(
     PREDICTED_ROUGH_FROZEN_FULL_SLOW_GAIT_RECIPE, prior_swing_height_m=(0.10, 0.07))
+# It fell 7 times against 6 (results/tables/low_level_selection_predicted_100ep_high_swing.md). Five
+# recipes have now been scored against the shipped one by the 100-episode rule (6 to 17 falls), each
+# in one run of one fine-tune seed, and nobody knows how many of those falls are the seed's. The
+# shipped recipe itself with another fine-tune seed (4 instead of 3; the same initial policy,
+# randomization, frozen estimator and budget): a measurement of the fine-tune's seed spread, not a
+# candidate (choosing the better of two seeds would choose a seed, not a recipe). Declared before its
+# run; scored by the same 100-episode rule in one run with the shipped policy.
+PREDICTED_ROUGH_FROZEN_FULL_SEED4_RECIPE = dataclasses.replace(
+    PREDICTED_ROUGH_FROZEN_FULL_SLOW_GAIT_RECIPE, seed=4)
 
 
 # The prior's swing apexes of every policy trained before the field existed (its default).
