@@ -27,8 +27,10 @@ def f_measure(reference, estimated):
 # its chooser) the 60-BPM one. Tempos the shipped tracker is known to double go here (xfail).
 # The offline v8 ensemble (shipped 2026-12-24, chosen on validation) doubles the 60-BPM one again:
 # a regression on the stand-ins, reported in README and docs/beat_tracking.md; strict, so a
-# tracker that fixes it makes this test fail until the entry is removed.
-DOUBLED = (60.0,)
+# tracker that fixes it makes this test fail until the entry is removed. v9's level chooser
+# (shipped offline 2026-12-24, chosen on validation) takes it at its true tempo again: none is
+# doubled now (the test below is then skipped as an empty parameter set).
+DOUBLED = ()
 
 
 @pytest.mark.parametrize("bpm", [b if b not in DOUBLED else pytest.param(
