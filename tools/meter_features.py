@@ -6,6 +6,11 @@ validation sets (the split, the test-like dance tunes, the meter-mix tunes, the 
 candidate), which bounds any chooser over these candidates. Writes --out (.md and .csv).
 
     python tools/meter_features.py [--folder results/checkpoints/beat_tracker/offline] [--workers 2]
+        [--incumbent FOLDER]
+
+The incumbent is the chooser in --incumbent (default: --folder). v9 now ships in --folder; its
+selection table is reproduced with v8's chooser as the incumbent:
+`--incumbent results/checkpoints/beat_tracker_v8_chooser/offline`.
 
 Candidate sets (each example's activation, onset strength and every candidate's beats and F) are
 cached under --cache (default scratch/meter_features, git-ignored), keyed by the model's weights.
@@ -58,6 +63,8 @@ def main(argv=None) -> int:
     parser.add_argument("--folder", default=str(REPO_ROOT / "results/checkpoints/beat_tracker/offline"))
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--n-train", type=int, default=2280)
+    parser.add_argument("--incumbent", default=None, metavar="FOLDER",
+                        help="the folder whose meter.json is the incumbent chooser (default: --folder)")
     parser.add_argument("--cache", default=str(REPO_ROOT / "scratch/meter_features"))
     parser.add_argument("--cache-only", action="store_true", help="build the cache and stop")
     parser.add_argument("--out", default=str(REPO_ROOT / "results/tables/beat_meter_features.md"))
@@ -161,9 +168,6 @@ def report(args, folder, train_raw, val, val_raw, t0) -> int:
     train_sets, val_sets = with_bar_features(train_raw), with_bar_features(val_raw)
     xs, ys = meter.labelled(train_sets)
 
-    def cols(keep):
-        return lambda groups: [g[:, keep] for g in groups]
-
     feature_sets = {"shipped": np.arange(n_base), "bar": np.arange(xs[0].shape[1])}
     sets = list(set_means(np.zeros(len(val)), val))
     jigs = np.array([ex["set"] != sets[0] and tune_type(ex["id"]) == "jig" for ex in val])
@@ -177,13 +181,15 @@ def report(args, folder, train_raw, val, val_raw, t0) -> int:
                 **{f"validation_f_{k.replace(' ', '_')}": v for k, v in set_means(f, val).items()},
                 "f_dance_jigs": float(f[jigs].mean())}
 
-    shipped = load_meter("offline", folder)
+    shipped = load_meter("offline", Path(args.incumbent) if args.incumbent else folder)
+    inc_keep = np.arange(len(shipped.features))  # FEATURE_SETS' lists share their leading names
     rows = [{**row("-", "oracle (best candidate)", None, lambda c: int(np.argmax([x["f"] for x in c]))),
              "role": "bound"},
             {**row("-", "none (HMM alone)", None,
                    lambda c: next(i for i, x in enumerate(c) if x["ratio"] == 1.0)), "role": "candidate"},
-            {**row("shipped", "linear (shipped meter.json)", shipped.l2, lambda c: int(np.argmax(
-                shipped.scores([{**x, "features": x["features"][:n_base]} for x in c])))),
+            {**row("bar" if len(shipped.features) > n_base else "shipped",
+                   f"{'mlp16' if shipped.hidden is not None else 'linear'} (incumbent meter.json)", shipped.l2, lambda c: int(np.argmax(
+                shipped.scores([{**x, "features": x["features"][inc_keep]} for x in c])))),
              "role": "incumbent"}]
     fitted = {}
     for fname, keep in feature_sets.items():

@@ -124,8 +124,10 @@ class MusicFeatures:
 # Offline trackers `analyze` can use: the neural one (default) and the earlier envelope tracker.
 TRACKERS = ("neural", "classic")
 # The neural tracker reports no beat at all when the activation is both aperiodic at the decoded
-# period and weak at the decoded beats (both below): no validation example meets both (the least
-# periodic ones are confident, the least confident ones periodic), white and brown noise do.
+# period and weak at the decoded beats (both below); white and brown noise meet both. Set when no
+# validation example of its day met both; re-checked on today's four validation sets
+# (tools/no_beat_gate.py, results/tables/beat_no_beat_gate.md): 2 of 400 meet both, with the v8
+# and the v9 level chooser alike, and the tracker has both at a wrong tempo (F 0.18-0.32).
 NO_BEAT_PERIODICITY = 0.1
 NO_BEAT_CONFIDENCE = 0.3
 # Inter-beat-interval spread (std / mean) under which a tracked beat counts as steady.
