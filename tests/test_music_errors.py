@@ -78,3 +78,11 @@ def test_online_phase_before_warmup():
 
 def test_errors_are_library_errors():
     assert issubclass(AudioError, MwError) and issubclass(TempoError, MwError)
+
+
+def test_no_beat_gate_needs_both_below_their_thresholds():
+    """`features.no_beat`, the gate `analyze` refuses by and tools/no_beat_gate.py counts with."""
+    from mw_lib.music.features import no_beat
+
+    assert no_beat(0.05, 0.2) and not no_beat(0.05, 0.5) and not no_beat(0.5, 0.2)
+    assert no_beat(np.array([0.05, 0.05, 0.5]), np.array([0.2, 0.5, 0.2])).tolist() == [True, False, False]

@@ -51,7 +51,7 @@ def main(argv=None) -> int:
     import pandas as pd
 
     from mw_lib.music import beatdata
-    from mw_lib.music.features import NO_BEAT_CONFIDENCE, NO_BEAT_PERIODICITY
+    from mw_lib.music.features import NO_BEAT_CONFIDENCE, NO_BEAT_PERIODICITY, no_beat
     from mw_lib.music.train_beats import _git_commit, _pool_map
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -76,7 +76,7 @@ def main(argv=None) -> int:
     for j, name in enumerate(names):
         p = np.array([v[j][0] for v in values])
         c = np.array([v[j][1] for v in values])
-        both = (p < NO_BEAT_PERIODICITY) & (c < NO_BEAT_CONFIDENCE)
+        both = no_beat(p, c)
         rows.append({"chooser": name, "folder": str(Path(folders[j]).relative_to(REPO_ROOT))
                      if Path(folders[j]).is_relative_to(REPO_ROOT) else folders[j],
                      "examples": len(val), "refused": int(both.sum()),

@@ -130,6 +130,12 @@ TRACKERS = ("neural", "classic")
 # and the v9 level chooser alike, and the tracker has both at a wrong tempo (F 0.18-0.32).
 NO_BEAT_PERIODICITY = 0.1
 NO_BEAT_CONFIDENCE = 0.3
+
+
+def no_beat(periodicity, confidence):
+    """Whether the neural tracker's result is refused as no beat: both below their thresholds
+    (scalars, or arrays elementwise)."""
+    return (np.asarray(periodicity) < NO_BEAT_PERIODICITY) & (np.asarray(confidence) < NO_BEAT_CONFIDENCE)
 # Inter-beat-interval spread (std / mean) under which a tracked beat counts as steady.
 STEADY_IBI_CV = 0.03
 
@@ -155,7 +161,7 @@ def analyze(audio_or_path, sr=None, prior: bool = True, octave: bool = True,
     from mw_lib.music.neural import track_offline
 
     result = track_offline(audio, sr)
-    if result.periodicity < NO_BEAT_PERIODICITY and result.confidence < NO_BEAT_CONFIDENCE:
+    if no_beat(result.periodicity, result.confidence):
         raise TempoError(f"no periodic beat found in the audio (the beat network's activation has "
                          f"periodicity {result.periodicity:.2f} < {NO_BEAT_PERIODICITY} and confidence "
                          f"{result.confidence:.2f} < {NO_BEAT_CONFIDENCE})")
