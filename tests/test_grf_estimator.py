@@ -471,6 +471,26 @@ def test_a_high_swing_fine_tune_walks_with_its_prior_and_ships_only_under_its_re
         ship_run(tmp_path / "run", tmp_path / "x", dataclasses.replace(recipe, prior_swing_height_m=None))
 
 
+def test_a_swing_contact_fine_tune_pays_the_cost_and_ships_only_under_its_recipe(tmp_path):
+    """`PredictedRobustRecipe.swing_contact` reaches the reward the fine-tune trains with: the
+    sidecar's reward config and command carry it, the run logs the term (a cost, < 0), and ship_run
+    refuses the run under a recipe without it."""
+    import csv
+
+    from mw_lib.training.grf import PredictedRobustRecipe, recipe_of, ship_run, train_robust_recipe
+
+    recipe = PredictedRobustRecipe(total_steps=32, n_envs=2, n_steps=8, freeze_estimator=True,
+                                   swing_contact=-0.5)
+    side = train_robust_recipe(recipe, tmp_path / "run", progress_bar=False, final_eval=False)
+    assert side["task_config"]["reward"]["swing_contact"] == -0.5
+    assert "--swing-contact -0.5" in side["command"]
+    rows = list(csv.DictReader(open(tmp_path / "run" / "tensorboard" / "progress.csv")))
+    assert all(float(r["reward/swing_contact"]) <= 0 for r in rows)
+    assert recipe_of(ship_run(tmp_path / "run", tmp_path / "shipped", recipe)) == recipe
+    with pytest.raises(ValueError, match="swing-contact cost"):
+        ship_run(tmp_path / "run", tmp_path / "x", dataclasses.replace(recipe, swing_contact=0.0))
+
+
 def test_estimator_errors_score_every_estimator_on_the_same_rollouts():
     """Two copies of one estimator score the same; an estimator that always says 0 scores the
     mean of G^2 over the same samples, which is larger; other inputs are refused by name."""

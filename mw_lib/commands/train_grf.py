@@ -78,6 +78,10 @@ def add_arguments(parser):
                         help="swing apex (m) of the gait prior's front and hind feet (replaces the "
                              "--init policy's TaskConfig.prior_swing_height_m, 0.07 0.07 for every "
                              "policy before it)")
+    parser.add_argument("--swing-contact", type=float, default=None, metavar="X",
+                        help="scale of the swing-contact cost (RewardConfig.swing_contact: any foot "
+                             "on the ground in swing; <= 0; replaces the --init policy's, 0 for "
+                             "every policy before it)")
     parser.add_argument("--final-eval", action=argparse.BooleanOptionalAction,
                         default=param_default(fine_tune, "final_eval"),
                         help="evaluate frequency tracking at the end, with the policy's G source")
@@ -125,6 +129,8 @@ def run(args) -> dict:
         raise MwError("--freeze-estimator needs --estimator-from (the trained estimator to hold)")
     if args.fall_penalty is not None and not args.fall_penalty <= 0.0:
         raise MwError(f"--fall-penalty is a penalty (<= 0), got {args.fall_penalty}")
+    if args.swing_contact is not None and not args.swing_contact <= 0.0:
+        raise MwError(f"--swing-contact is a cost scale (<= 0), got {args.swing_contact}")
     if args.prior_swing_height is not None:
         from mw_lib.tasks.phase_tracking import PRIOR_SWING_HEIGHT_MAX_M, TaskConfig
 
@@ -142,7 +148,8 @@ def run(args) -> dict:
                             randomization_from=rand_from, estimator_from=est_from,
                             freeze_estimator=args.freeze_estimator, fall_penalty=args.fall_penalty,
                             prior_swing_height_m=None if args.prior_swing_height is None
-                            else tuple(args.prior_swing_height))
+                            else tuple(args.prior_swing_height),
+                            swing_contact=args.swing_contact)
     extra = {"source": args.source, "init": str(init), "ppo_iterations": sidecar["ppo_iterations"]}
     if args.source == "predicted":
         extra.update(estimator=str(out / ESTIMATOR_FILE),

@@ -193,6 +193,8 @@ class PredictedRobustRecipe:
     prior_swing_height_m: tuple | None = None
     """`TaskConfig.prior_swing_height_m` of the fine-tune ((front, hind) m; None keeps the initial
     policy's, (0.07, 0.07))"""
+    swing_contact: float = 0.0
+    """`RewardConfig.swing_contact` of the fine-tune (<= 0; 0 keeps the initial policy's, which is 0)"""
 
     def init_dir(self) -> Path:
         """The initial predicted-G policy folder (absolute)."""
@@ -294,6 +296,21 @@ PREDICTED_ROUGH_HIGH_SWING_RECIPE = dataclasses.replace(
 # run; scored by the same 100-episode rule in one run with the shipped policy.
 PREDICTED_ROUGH_FROZEN_FULL_SEED4_RECIPE = dataclasses.replace(
     PREDICTED_ROUGH_FROZEN_FULL_SLOW_GAIT_RECIPE, seed=4)
+# Seed 4 fell 11 times against seed 3's 5 (results/tables/low_level_selection_predicted_100ep_seed4.md),
+# so a candidate now runs with both fine-tune seeds and is compared with both of the shipped
+# recipe's (docs/protocols.md). The rough falls are tilts on bumps that a front foot clears by less
+# than their height; raising the prior's swing apex did not change the falls (7 against 6). The
+# task's r_Phase weighs swing load by sin phi, which vanishes near lift-off and touchdown, so a
+# foot that catches a bump early or late in its swing costs almost nothing. The shipped recipe with
+# one change, the swing-contact cost (`rewards.cost_swing_contact`: any foot on the ground in swing
+# costs alike) at -0.5: a probe fine-tune at -1.0 logged 0.0070 per control step over its first two
+# rollouts in this randomization (0.35 feet in swing contact on average), so -0.5 costs about 0.0035,
+# the size of the swing half of r_Phase there (0.0030). Declared before its runs; seeds 3 and 4 are scored by the
+# 100-episode rule in one run with the shipped recipe's seeds 3 (shipped) and 4.
+PREDICTED_ROUGH_SWING_CONTACT_RECIPE = dataclasses.replace(
+    PREDICTED_ROUGH_FROZEN_FULL_SLOW_GAIT_RECIPE, swing_contact=-0.5)
+PREDICTED_ROUGH_SWING_CONTACT_SEED4_RECIPE = dataclasses.replace(
+    PREDICTED_ROUGH_SWING_CONTACT_RECIPE, seed=4)
 
 
 # The prior's swing apexes of every policy trained before the field existed (its default).
@@ -312,7 +329,8 @@ def train_robust_recipe(recipe: PredictedRobustRecipe, out_dir, progress_bar: bo
                      estimator_from=recipe.init_dir(), quiet=not progress_bar,
                      freeze_estimator=recipe.freeze_estimator,
                      fall_penalty=recipe.fall_penalty or None,
-                     prior_swing_height_m=recipe.prior_swing_height_m)
+                     prior_swing_height_m=recipe.prior_swing_height_m,
+                     swing_contact=recipe.swing_contact or None)
 
 
 # Robots and seconds of the held-out rollouts on which the final estimator's MSE is measured.
@@ -424,7 +442,8 @@ def fine_tune_command(source: str, init, out_dir, ppo_cfg: PPOConfig, estimator_
                       rho_iterations: int | None = None, randomization_from=None,
                       estimator_from=None, freeze_estimator: bool = False,
                       fall_penalty: float | None = None,
-                      prior_swing_height_m: tuple | None = None) -> str:
+                      prior_swing_height_m: tuple | None = None,
+                      swing_contact: float | None = None) -> str:
     """The `python -m mw_lib train-grf` command that reproduces a fine-tune: every PPO (and
     estimator) field that differs from the command's defaults, paths relative to the repository."""
     from mw_lib.commands._common import command_path, config_flags
@@ -442,6 +461,8 @@ def fine_tune_command(source: str, init, out_dir, ppo_cfg: PPOConfig, estimator_
         parts.append(f"--fall-penalty {fall_penalty:g}")
     if prior_swing_height_m is not None:
         parts.append("--prior-swing-height " + " ".join(f"{h:g}" for h in prior_swing_height_m))
+    if swing_contact is not None:
+        parts.append(f"--swing-contact {swing_contact:g}")
     if rho_iterations:
         parts.append(f"--rho-iterations {rho_iterations}")
     if randomization_from is not None:
@@ -453,7 +474,8 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
               estimator_cfg: EstimatorConfig = EstimatorConfig(), rho_iterations: int | None = None,
               final_eval: bool = True, final_eval_seconds: float = 20.0, quiet: bool = False,
               randomization_from=None, estimator_from=None, freeze_estimator: bool = False,
-              fall_penalty: float | None = None, prior_swing_height_m: tuple | None = None) -> dict:
+              fall_penalty: float | None = None, prior_swing_height_m: tuple | None = None,
+              swing_contact: float | None = None) -> dict:
     """Fine-tunes the policy in `init` with G source `source`; returns the sidecar (policy.json).
 
     The task config is the initial policy's, with the G source set and, when `randomization_from`
@@ -477,6 +499,9 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
     fine-tune trained without one). `prior_swing_height_m` ((front, hind) m), when given, replaces
     the task config's gait-prior swing apex (0.07 m for every policy before issue 18's high-swing
     fine-tune); the policy keeps it, so it walks with that prior wherever it is loaded.
+    `swing_contact` (<= 0), when given, replaces the reward's `RewardConfig.swing_contact` (the
+    cost of any foot on the ground in swing; 0 for every policy before issue 18's swing-contact
+    fine-tune).
     """
     import torch
     from stable_baselines3 import PPO
@@ -513,6 +538,11 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
         task_cfg = dataclasses.replace(task_cfg, fall_penalty=float(fall_penalty))  # checks the sign
     if prior_swing_height_m is not None:
         task_cfg = dataclasses.replace(task_cfg, prior_swing_height_m=tuple(prior_swing_height_m))
+    if swing_contact is not None:
+        if not swing_contact <= 0.0:
+            raise ValueError(f"swing_contact is a cost scale (<= 0), got {swing_contact}")
+        task_cfg = dataclasses.replace(task_cfg, reward=dataclasses.replace(
+            task_cfg.reward, swing_contact=float(swing_contact)))
     torch.manual_seed(ppo_cfg.seed)
     torch.set_num_threads(ppo_cfg.torch_threads)
     env = PhaseTrackingVecEnv(ppo_cfg.n_envs, task_cfg, seed=ppo_cfg.seed, n_threads=ppo_cfg.n_threads)
@@ -552,7 +582,8 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
         "ppo_iterations": n_iterations,
         "command": fine_tune_command(source, init, out_dir, ppo_cfg, estimator_cfg if source == "predicted"
                                      else None, rho_iterations, randomization_from, estimator_from,
-                                     freeze_estimator, fall_penalty, prior_swing_height_m),
+                                     freeze_estimator, fall_penalty, prior_swing_height_m,
+                                     swing_contact),
     }
     from mw_lib.commands._common import command_path
 
@@ -699,7 +730,9 @@ def ship_run(run_dir, dest, recipe) -> dict:
                ("estimator freezing", bool(side.get("estimator_frozen", False)) == recipe.freeze_estimator),
                ("fall penalty", side["task_config"].get("fall_penalty", 0.0) == recipe.fall_penalty),
                ("prior swing height", tuple(side["task_config"].get("prior_swing_height_m", _DEFAULT_SWING))
-                == tuple(recipe.prior_swing_height_m or _DEFAULT_SWING)))
+                == tuple(recipe.prior_swing_height_m or _DEFAULT_SWING)),
+               ("swing-contact cost", side["task_config"]["reward"].get("swing_contact", 0.0)
+                == recipe.swing_contact))
     else:
         own = (("rho schedule", side.get("rho_iterations") == recipe.rho_iterations),
                # Sidecars written before the target lead existed lack it (it was 0).
