@@ -505,6 +505,28 @@ def test_mlp_chooser_learns_a_rule_no_linear_score_can_and_round_trips(tmp_path)
         meter.MeterChooser.load(tmp_path)
 
 
+def test_an_ensemble_scores_the_mean_of_its_members_and_round_trips(tmp_path):
+    """MLP choosers fit with different seeds merge into one chooser whose scores are the mean of
+    theirs (exactly, and after a save and load); members fit differently are refused."""
+    rng = np.random.default_rng(2)
+    names = meter.FEATURES
+    groups = [rng.normal(size=(4, len(names))) for _ in range(60)]
+    labels = [int(np.argmax(g[:, 0] - g[:, 1])) for g in groups]
+    members = [meter.fit_mlp(groups, labels, l2=1e-2, features=names, seed=s) for s in (0, 1, 2)]
+    ens = meter.ensemble(members)
+    x = [{"features": r} for r in rng.normal(size=(6, len(names)))]
+    want = np.mean([m.scores(x) for m in members], axis=0)
+    np.testing.assert_allclose(ens.scores(x), want, rtol=1e-12, atol=1e-12)
+    assert np.asarray(ens.hidden["W1"]).shape == (len(names), 3 * 16)
+    ens.save(tmp_path)
+    np.testing.assert_allclose(meter.MeterChooser.load(tmp_path).scores(x), want, rtol=1e-12, atol=1e-12)
+    other = meter.fit_mlp(groups, labels, l2=1e-1, features=names)
+    with pytest.raises(ValueError, match="same weight decay"):
+        meter.ensemble([members[0], other])
+    with pytest.raises(ValueError, match="MLP choosers"):
+        meter.ensemble([meter.fit(groups, labels, l2=1e-2, features=names)])
+
+
 def test_offline_decoder_computes_the_bar_features_a_chooser_reads_and_online_refuses_it():
     """An extended chooser that prefers two beats to a bar: on a 6/8 activation (every eighth
     strong, the downbeat every six) the offline decode moves to the dotted-quarter level;

@@ -8,6 +8,11 @@ candidate), which bounds any chooser over these candidates. Writes --out (.md an
     python tools/meter_features.py [--folder results/checkpoints/beat_tracker/offline] [--workers 2]
         [--incumbent FOLDER]
 
+With --ensemble K (recipe v10, docs/beat_tracking.md) the candidates are instead the K-seed
+ensembles (`meter.ensemble`, seeds 0 .. K-1) of the MLP chooser at each {shipped, bar} x
+MLP_L2_GRID configuration, each configuration's single seeds reported beside them (never
+candidates); it writes results/tables/beat_meter_ensemble.md unless --out is given.
+
 The incumbent is the chooser in --incumbent (default: --folder). v9 now ships in --folder; its
 selection table is reproduced with v8's chooser as the incumbent:
 `--incumbent results/checkpoints/beat_tracker_v8_chooser/offline`.
@@ -67,11 +72,20 @@ def main(argv=None) -> int:
                         help="the folder whose meter.json is the incumbent chooser (default: --folder)")
     parser.add_argument("--cache", default=str(REPO_ROOT / "scratch/meter_features"))
     parser.add_argument("--cache-only", action="store_true", help="build the cache and stop")
-    parser.add_argument("--out", default=str(REPO_ROOT / "results/tables/beat_meter_features.md"))
+    parser.add_argument("--out", default=None,
+                        help="table (.md, and .csv beside it); default results/tables/"
+                             "beat_meter_features.md, or beat_meter_ensemble.md with --ensemble")
+    parser.add_argument("--ensemble", type=int, default=0, metavar="K",
+                        help="the v10 study: K-seed MLP ensembles as the candidates")
     parser.add_argument("--write", metavar="FOLDER", default=None,
                         help="when the best candidate replaces the shipped chooser, write the model "
                              "folder with its meter.json here (the v9 candidate)")
     args = parser.parse_args(argv)
+    if args.ensemble == 1 or args.ensemble < 0:
+        parser.error(f"--ensemble needs K >= 2 seeds, got {args.ensemble}")
+    if args.out is None:
+        args.out = str(REPO_ROOT / "results/tables" / ("beat_meter_ensemble.md" if args.ensemble
+                                                       else "beat_meter_features.md"))
     t0 = time.perf_counter()
     folder = Path(args.folder)
     key = _weights_key(folder)
@@ -94,6 +108,8 @@ def main(argv=None) -> int:
     print(f"cached in {time.perf_counter() - t0:.0f} s", flush=True)
     if args.cache_only:
         return 0
+    if args.ensemble:
+        return ensemble_report(args, folder, train_raw, val, val_raw, t0)
     return report(args, folder, train_raw, val, val_raw, t0)
 
 
@@ -103,7 +119,8 @@ SEED_CHECK = (1, 2)
 
 
 def write_candidate(folder: Path, out: Path, chooser, best, inc, without, n_sets: int, n_train: int,
-                    n_val: int, sets: list, commit: str, clean: bool, t0: float) -> None:
+                    n_val: int, sets: list, commit: str, clean: bool, t0: float,
+                    chosen_by: str | None = None) -> None:
     """The v9 candidate folder: the model folder's files with the chosen chooser's meter.json
     (its record as `train_beats.fit_meter` writes one, plus the incumbent's F)."""
     import shutil
@@ -121,10 +138,11 @@ def write_candidate(folder: Path, out: Path, chooser, best, inc, without, n_sets
         "validation_f_incumbent": float(inc.validation_f_4sets),
         "validation_f_without": float(without.validation_f_4sets),
         "validation_f_sets": {k: float(best[f"validation_f_{k.replace(' ', '_')}"]) for k in sets},
-        "chosen_by": "highest validation F (the mean of the four validation sets' means) over "
-                     "{shipped, bar} features x {linear over train_beats.METER_L2_GRID, mlp16 over "
-                     f"{MLP_L2_GRID}}} and the decoder without a chooser; it replaces the shipped "
-                     f"chooser only when {MARGIN} higher (docs/beat_tracking.md, v9)",
+        "chosen_by": chosen_by or (
+            "highest validation F (the mean of the four validation sets' means) over "
+            "{shipped, bar} features x {linear over train_beats.METER_L2_GRID, mlp16 over "
+            f"{MLP_L2_GRID}}} and the decoder without a chooser; it replaces the shipped "
+            f"chooser only when {MARGIN} higher (docs/beat_tracking.md, v9)"),
         "fit_on": f"training split: {n_sets} labelled candidate sets of {n_train} examples (a set is "
                   f"labelled when a candidate reaches F 0.8)",
         "chosen_on": f"{', '.join(sets)} (beatdata.validation_examples, {n_val} examples)",
@@ -248,6 +266,94 @@ def report(args, folder, train_raw, val, val_raw, t0) -> int:
         "any of these was fit): the candidate with the highest four-set F replaces the shipped chooser "
         f"when it exceeds it by at least {MARGIN}. " + verdict + "\n\n"
         + df.to_markdown(index=False, floatfmt=".4f") + "\n")
+    print(df.to_string())
+    return 0
+
+
+def ensemble_report(args, folder, train_raw, val, val_raw, t0) -> int:
+    """The v10 study: K-seed ensembles of the MLP chooser against the incumbent."""
+    import pandas as pd
+
+    from mw_lib.music import meter
+    from mw_lib.music.beatdata import set_balanced_mean, set_means
+    from mw_lib.music.neural import load_meter
+    from mw_lib.music.train_beats import _git_commit
+
+    commit, clean = _git_commit()
+    k_seeds = args.ensemble
+    n_base = len(meter.FEATURES)
+    train_sets, val_sets = with_bar_features(train_raw), with_bar_features(val_raw)
+    xs, ys = meter.labelled(train_sets)
+    feature_sets = {"shipped": np.arange(n_base), "bar": np.arange(xs[0].shape[1])}
+    sets = list(set_means(np.zeros(len(val)), val))
+
+    def row(name, model, l2, chooser, keep, role):
+        def pick(c):
+            return int(np.argmax(chooser.scores([{**x, "features": x["features"][keep]} for x in c])))
+        f = np.array([cands[pick(cands)]["f"] if cands else 0.0 for cands in val_sets])
+        out = {"features": name, "model": model, "l2": l2, "validation_f_4sets": set_balanced_mean(f, val),
+               **{f"validation_f_{k.replace(' ', '_')}": v for k, v in set_means(f, val).items()},
+               "role": role}
+        print({k: out[k] for k in ("features", "model", "l2", "validation_f_4sets", "role")}, flush=True)
+        return out
+
+    def bound(name, pick):
+        f = np.array([cands[pick(cands)]["f"] if cands else 0.0 for cands in val_sets])
+        return {"features": "-", "model": name, "l2": None, "validation_f_4sets": set_balanced_mean(f, val),
+                **{f"validation_f_{k.replace(' ', '_')}": v for k, v in set_means(f, val).items()}}
+
+    inc_ch = load_meter("offline", Path(args.incumbent) if args.incumbent else folder)
+    rows = [{**bound("oracle (best candidate)", lambda c: int(np.argmax([x["f"] for x in c]))), "role": "bound"},
+            {**bound("none (HMM alone)", lambda c: next(i for i, x in enumerate(c) if x["ratio"] == 1.0)),
+             "role": "reference"},
+            row("bar" if len(inc_ch.features) > n_base else "shipped",
+                f"{'mlp16' if inc_ch.hidden is not None else 'linear'} (incumbent meter.json)", inc_ch.l2,
+                inc_ch, np.arange(len(inc_ch.features)), "incumbent")]
+    fitted = {}
+    for fname, keep in feature_sets.items():
+        gx = [g[:, keep] for g in xs]
+        for l2 in MLP_L2_GRID:
+            members = [meter.fit_mlp(gx, ys, l2, features=meter.FEATURE_SETS[fname], seed=s)
+                       for s in range(k_seeds)]
+            for s, m in enumerate(members):
+                rows.append(row(fname, f"mlp16, seed {s}", l2, m, keep, "single seed"))
+            ens = meter.ensemble(members)
+            fitted[(fname, l2)] = ens
+            rows.append(row(fname, f"mlp16 x {k_seeds} seeds (ensemble)", l2, ens, keep, "candidate"))
+    df = pd.DataFrame(rows)
+    cand = df[df.role == "candidate"]
+    best = cand.loc[cand.validation_f_4sets.idxmax()]
+    inc = df[df.role == "incumbent"].iloc[0]
+    df["chosen"] = False
+    df.loc[best.name, "chosen"] = True
+    replaces = bool(best.validation_f_4sets >= inc.validation_f_4sets + MARGIN)
+    singles = df[(df.role == "single seed") & (df.features == best.features) & (df.l2 == best.l2)]
+    verdict = (f"Best ensemble: {best.features} features, l2 {best.l2:g}: four-set F "
+               f"{best.validation_f_4sets:.4f} against the incumbent's {inc.validation_f_4sets:.4f} "
+               f"({best.validation_f_4sets - inc.validation_f_4sets:+.4f}; the declared margin {MARGIN}): "
+               + ("it replaces the incumbent chooser." if replaces else "the incumbent stays.")
+               + f" Its {k_seeds} single seeds: {singles.validation_f_4sets.min():.4f}-"
+               f"{singles.validation_f_4sets.max():.4f} (mean {singles.validation_f_4sets.mean():.4f}).")
+    if args.write and replaces:
+        write_candidate(folder, Path(args.write), fitted[(best.features, best.l2)], best, inc,
+                        df[df.model == "none (HMM alone)"].iloc[0], len(xs), len(train_raw), len(val),
+                        sets, commit, clean, t0, chosen_by=(
+                            f"highest validation F (the mean of the four validation sets' means) over the "
+                            f"{k_seeds}-seed ensembles of mlp16 at {{shipped, bar}} features x {MLP_L2_GRID}; "
+                            f"it replaces the incumbent only when {MARGIN} higher (docs/beat_tracking.md, v10)"))
+    out = Path(args.out)
+    df.to_csv(out.with_suffix(".csv"), index=False)
+    out.write_text(
+        f"Offline level choosers for the model in `{folder.relative_to(REPO_ROOT) if folder.is_relative_to(REPO_ROOT) else folder}`"
+        f" (recipe v10's study, docs/beat_tracking.md): {k_seeds}-seed ensembles of the 16-unit MLP "
+        f"chooser (`meter.ensemble`), fit on the training split ({len(xs)} labelled candidate sets of "
+        f"{len(train_raw)} examples) and scored on validation data only ({len(val)} examples, four sets; "
+        "`validation_f_4sets` is the mean of the four sets' means). `single seed` rows are the "
+        "ensembles' members, reported and never candidates. "
+        f"`python {' '.join(sys.argv)}`, commit {commit[:7]}{'' if clean else ' + local changes'}, "
+        f"{(time.perf_counter() - t0) / 60:.0f} min. Rule (declared in docs/beat_tracking.md before any "
+        f"ensemble was fit): the best ensemble replaces the incumbent when it exceeds it by at least "
+        f"{MARGIN}. " + verdict + "\n\n" + df.to_markdown(index=False, floatfmt=".4f") + "\n")
     print(df.to_string())
     return 0
 

@@ -316,6 +316,27 @@ def fit_mlp(groups: list[np.ndarray], labels: list[int], l2: float, features: tu
     return MeterChooser(np.zeros(allx.shape[1]), mean, std, l2, features=tuple(features), hidden=layer)
 
 
+def ensemble(members: list[MeterChooser]) -> MeterChooser:
+    """One chooser whose score is the mean of the members' scores: MLP choosers fit on the same
+    data (same features, standardization and weight decay; `fit_mlp` with different seeds) merge
+    exactly into one hidden layer holding every member's units, each output weight divided by the
+    number of members (and the mean of their linear weights)."""
+    if not members or any(m.hidden is None for m in members):
+        raise ValueError("an ensemble needs one or more MLP choosers (with a hidden layer)")
+    first = members[0]
+    for m in members[1:]:
+        if (m.features != first.features or not np.array_equal(m.mean, first.mean)
+                or not np.array_equal(m.std, first.std) or m.l2 != first.l2):
+            raise ValueError("ensemble members must read the same features, standardized alike, "
+                             "at the same weight decay")
+    k = len(members)
+    layer = {"W1": np.concatenate([np.asarray(m.hidden["W1"]) for m in members], axis=1),
+             "b1": np.concatenate([np.asarray(m.hidden["b1"]) for m in members]),
+             "w2": np.concatenate([np.asarray(m.hidden["w2"]) for m in members]) / k}
+    return MeterChooser(np.mean([m.weights for m in members], axis=0), first.mean, first.std,
+                        first.l2, features=first.features, hidden=layer)
+
+
 # -- online: candidates on a window of the past, from a constant-tempo grid ----------------------
 # The online check looks at the last WINDOW_S of activation every CHECK_S and fits each level a
 # constant-tempo grid instead of running the HMM (about 5 ms, inside a 20-ms block's budget).
