@@ -1,0 +1,78 @@
+"""The phase-evidence instrument (`mw_lib.music.phase`) against hand-computed cases."""
+
+import numpy as np
+import pytest
+
+from mw_lib.music import phase
+from mw_lib.music.envelope import N_MELS
+
+
+def test_the_half_beat_shift_takes_midpoints_and_the_ends_inside_the_signal():
+    np.testing.assert_allclose(phase.half_shift(np.array([10.0, 20, 30, 40]), 50), [5, 15, 25, 35, 45])
+    # The first shifted position (-3) and the last (27) fall outside 25 frames and are dropped.
+    np.testing.assert_allclose(phase.half_shift(np.array([2.0, 12, 22]), 25), [7, 17])
+    # Midpoints follow a changing tempo.
+    np.testing.assert_allclose(phase.half_shift(np.array([10.0, 20, 40]), 41), [5, 15, 30])
+
+
+def _dotted_tune(period=40, n_beats=12, n=None):
+    """mel frames of a tune with a dotted rhythm: a long note (3/4 of the beat) on every beat,
+    louder and with a low partial, and a short one (1/4) on the last quarter; each note a step up
+    of the bands' level that decays."""
+    n = n or period * n_beats
+    mel = np.zeros((n, N_MELS), np.float32)
+    onsets = []
+    for b in range(n_beats):
+        for off, level, low in ((0.0, 1.0, True), (0.75, 0.5, False)):
+            t = int(round((b + off) * period))
+            onsets.append(t)
+            bands = slice(0, N_MELS) if low else slice(phase.LOW_BANDS, N_MELS)
+            decay = np.exp(-np.arange(n - t) / 15.0)[:, None]
+            mel[t:, bands] = np.maximum(mel[t:, bands], level * decay)
+    return mel, np.arange(n_beats) * float(period), np.array(onsets)
+
+
+def test_signals_find_the_onsets_and_the_low_bands_of_a_dotted_tune():
+    mel, beats, onsets = _dotted_tune()
+    sig = phase.Signals.of(np.zeros(len(mel)), np.zeros(len(mel)), mel)
+    np.testing.assert_array_equal(sig.peaks, onsets[onsets > 0])  # frame 0 has no increment
+    # Only the beat notes have a low partial: the low-band onset strength peaks at the beats.
+    assert sig.onset_low[int(beats[3])] > 3 * sig.onset_low[int(beats[3] + 30)]
+
+
+def test_every_cue_sides_with_the_beats_of_a_dotted_tune_against_their_shift():
+    period = 40
+    mel, beats, _ = _dotted_tune(period)
+    act = np.zeros(len(mel))
+    act[beats.astype(int)] = 0.9
+    act[(beats + period / 2).astype(int)] = 0.3
+    down = np.zeros(len(mel))
+    down[beats[::2].astype(int)] = 0.8
+    sig = phase.Signals.of(act, down, mel)
+    on = phase.grid_features(sig, beats[1:], period)
+    vals = dict(zip(phase.PHASE_FEATURES, on))
+    assert vals["onset_hit"] == 1.0
+    # Each beat note lasts until the short note 3/4 of a beat later.
+    assert vals["note_length"] == pytest.approx(0.75, abs=1e-9)
+    assert vals["log_act"] == pytest.approx(np.log(0.9 + phase.EPS))
+    d = phase.pair_features(sig, beats)
+    assert np.all(d < 0), dict(zip(phase.PHASE_FEATURES, d))
+    # Decoded on the off-beat, the same cues say the shift (the beats) is on the beat.
+    assert np.all(phase.pair_features(sig, phase.half_shift(beats, len(mel))) > 0)
+
+
+def test_a_grid_of_fewer_than_three_beats_has_no_pair_features():
+    sig = phase.Signals.of(np.zeros(100), np.zeros(100), np.zeros((100, N_MELS), np.float32))
+    assert np.all(np.isnan(phase.pair_features(sig, np.array([10.0, 50.0]))))
+
+
+def test_the_antisymmetric_fit_weighs_the_cue_that_separates_the_pairs():
+    rng = np.random.default_rng(0)
+    d = rng.normal(size=(200, 3))
+    d[:, 1] = -np.abs(d[:, 1]) - 0.5  # the truth always has more of cue 1 than its shift
+    w, b, std = phase.fit(d, np.zeros(200), 1e-3, symmetric=True)
+    # y = 1 would say the shift is on the beat: the less of cue 1 the shift has, the less likely.
+    assert b == 0.0 and w[1] > 0 and abs(w[1]) > 3 * max(abs(w[0]), abs(w[2]))
+    # With a bias, labels that are all 0 drive the bias down.
+    _, b2, _ = phase.fit(d, np.zeros(200), 1e-1, symmetric=False)
+    assert b2 < -1
