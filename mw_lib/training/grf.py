@@ -305,7 +305,9 @@ PREDICTED_ROUGH_FROZEN_FULL_SEED4_RECIPE = dataclasses.replace(
 # one change, the swing-contact cost (`rewards.cost_swing_contact`: any foot on the ground in swing
 # costs alike) at -0.5: a probe fine-tune at -1.0 logged 0.0070 per control step over its first two
 # rollouts in this randomization (0.35 feet in swing contact on average), so -0.5 costs about 0.0035,
-# the size of the swing half of r_Phase there (0.0030). Declared before its runs; seeds 3 and 4 are scored by the
+# the size of the swing half of r_Phase there (0.0030); a quarter of the -2 that, in the slow-gait
+# probes of a sim-G policy trained from scratch, made its frequency tracking worse (README, the
+# slow-gait recipe), since here it only fine-tunes a walking policy. Declared before its runs; seeds 3 and 4 are scored by the
 # 100-episode rule in one run with the shipped recipe's seeds 3 (shipped) and 4.
 PREDICTED_ROUGH_SWING_CONTACT_RECIPE = dataclasses.replace(
     PREDICTED_ROUGH_FROZEN_FULL_SLOW_GAIT_RECIPE, swing_contact=-0.5)
