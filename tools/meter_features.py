@@ -118,6 +118,29 @@ MLP_L2_GRID = (1e-3, 1e-2, 1e-1)
 SEED_CHECK = (1, 2)
 
 
+def _shown(folder: Path) -> str:
+    """A folder as a table names it: relative to the repository when inside it."""
+    return str(folder.relative_to(REPO_ROOT) if folder.is_relative_to(REPO_ROOT) else folder)
+
+
+def _write_table(out: Path, df, text: str) -> None:
+    """The study's table (.md: `text`, then the table) and its .csv beside it."""
+    df.to_csv(out.with_suffix(".csv"), index=False)
+    out.write_text(text + "\n\n" + df.to_markdown(index=False, floatfmt=".4f") + "\n")
+
+
+def _choose(df):
+    """The declared rule on a study's table: (the table with its `chosen` column, the best
+    candidate's row, the incumbent's row, whether the best replaces the incumbent: at least
+    MARGIN higher four-set F)."""
+    cand = df[df.role == "candidate"]
+    best = cand.loc[cand.validation_f_4sets.idxmax()]
+    inc = df[df.role == "incumbent"].iloc[0]
+    df["chosen"] = False
+    df.loc[best.name, "chosen"] = True
+    return df, best, inc, bool(best.validation_f_4sets >= inc.validation_f_4sets + MARGIN)
+
+
 def write_candidate(folder: Path, out: Path, chooser, best, inc, without, n_sets: int, n_train: int,
                     n_val: int, sets: list, commit: str, clean: bool, t0: float,
                     chosen_by: str | None = None) -> None:
@@ -236,13 +259,7 @@ def report(args, folder, train_raw, val, val_raw, t0) -> int:
                                lambda c, ch=ch, sub=sub: int(np.argmax(ch.scores(sub(c))))),
                          "role": "seed check"})
             print({k: rows[-1][k] for k in ("features", "model", "l2", "validation_f_4sets")}, flush=True)
-    df = pd.DataFrame(rows)
-    cand = df[df.role == "candidate"]
-    best = cand.loc[cand.validation_f_4sets.idxmax()]
-    inc = df[df.role == "incumbent"].iloc[0]
-    df["chosen"] = False
-    df.loc[best.name, "chosen"] = True
-    replaces = bool(best.validation_f_4sets >= inc.validation_f_4sets + MARGIN)
+    df, best, inc, replaces = _choose(pd.DataFrame(rows))
     verdict = (f"Best candidate: {best.features} features, {best.model}, l2 {best.l2}: four-set F "
                f"{best.validation_f_4sets:.4f} against the shipped chooser's {inc.validation_f_4sets:.4f} "
                f"({best.validation_f_4sets - inc.validation_f_4sets:+.4f}; the declared margin {MARGIN}): "
@@ -250,10 +267,8 @@ def report(args, folder, train_raw, val, val_raw, t0) -> int:
     if args.write and replaces and best.model != "none (HMM alone)":
         write_candidate(folder, Path(args.write), fitted[(best.features, best.model, best.l2)], best,
                         inc, df[df.model == "none (HMM alone)"].iloc[0], len(xs), len(train_raw), len(val), sets, commit, clean, t0)
-    out = Path(args.out)
-    df.to_csv(out.with_suffix(".csv"), index=False)
-    out.write_text(
-        f"Offline metrical-level choosers for the model in `{folder.relative_to(REPO_ROOT) if folder.is_relative_to(REPO_ROOT) else folder}`"
+    _write_table(Path(args.out), df,
+        f"Offline metrical-level choosers for the model in `{_shown(folder)}`"
         f", fit on the training split ({len(xs)} labelled candidate sets of {len(train_raw)} "
         f"examples) and scored on validation data only ({len(val)} examples, four sets; "
         "`validation_f_4sets` is the mean of the four sets' means, `f_dance_jigs` the mean F of the "
@@ -264,8 +279,7 @@ def report(args, folder, train_raw, val, val_raw, t0) -> int:
         f"`python tools/meter_features.py`, commit {commit[:7]}{'' if clean else ' + local changes'}, "
         f"{(time.perf_counter() - t0) / 60:.0f} min. Rule (declared in docs/beat_tracking.md before "
         "any of these was fit): the candidate with the highest four-set F replaces the shipped chooser "
-        f"when it exceeds it by at least {MARGIN}. " + verdict + "\n\n"
-        + df.to_markdown(index=False, floatfmt=".4f") + "\n")
+        f"when it exceeds it by at least {MARGIN}. " + verdict)
     print(df.to_string())
     return 0
 
@@ -320,13 +334,7 @@ def ensemble_report(args, folder, train_raw, val, val_raw, t0) -> int:
             ens = meter.ensemble(members)
             fitted[(fname, l2)] = ens
             rows.append(row(fname, f"mlp16 x {k_seeds} seeds (ensemble)", l2, ens, keep, "candidate"))
-    df = pd.DataFrame(rows)
-    cand = df[df.role == "candidate"]
-    best = cand.loc[cand.validation_f_4sets.idxmax()]
-    inc = df[df.role == "incumbent"].iloc[0]
-    df["chosen"] = False
-    df.loc[best.name, "chosen"] = True
-    replaces = bool(best.validation_f_4sets >= inc.validation_f_4sets + MARGIN)
+    df, best, inc, replaces = _choose(pd.DataFrame(rows))
     singles = df[(df.role == "single seed") & (df.features == best.features) & (df.l2 == best.l2)]
     verdict = (f"Best ensemble: {best.features} features, l2 {best.l2:g}: four-set F "
                f"{best.validation_f_4sets:.4f} against the incumbent's {inc.validation_f_4sets:.4f} "
@@ -341,10 +349,8 @@ def ensemble_report(args, folder, train_raw, val, val_raw, t0) -> int:
                             f"highest validation F (the mean of the four validation sets' means) over the "
                             f"{k_seeds}-seed ensembles of mlp16 at {{shipped, bar}} features x {MLP_L2_GRID}; "
                             f"it replaces the incumbent only when {MARGIN} higher (docs/beat_tracking.md, v10)"))
-    out = Path(args.out)
-    df.to_csv(out.with_suffix(".csv"), index=False)
-    out.write_text(
-        f"Offline level choosers for the model in `{folder.relative_to(REPO_ROOT) if folder.is_relative_to(REPO_ROOT) else folder}`"
+    _write_table(Path(args.out), df,
+        f"Offline level choosers for the model in `{_shown(folder)}`"
         f" (recipe v10's study, docs/beat_tracking.md): {k_seeds}-seed ensembles of the 16-unit MLP "
         f"chooser (`meter.ensemble`), fit on the training split ({len(xs)} labelled candidate sets of "
         f"{len(train_raw)} examples) and scored on validation data only ({len(val)} examples, four sets; "
@@ -353,7 +359,7 @@ def ensemble_report(args, folder, train_raw, val, val_raw, t0) -> int:
         f"`python {' '.join(sys.argv)}`, commit {commit[:7]}{'' if clean else ' + local changes'}, "
         f"{(time.perf_counter() - t0) / 60:.0f} min. Rule (declared in docs/beat_tracking.md before any "
         f"ensemble was fit): the best ensemble replaces the incumbent when it exceeds it by at least "
-        f"{MARGIN}. " + verdict + "\n\n" + df.to_markdown(index=False, floatfmt=".4f") + "\n")
+        f"{MARGIN}. " + verdict)
     print(df.to_string())
     return 0
 
