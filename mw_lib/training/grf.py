@@ -316,7 +316,8 @@ PREDICTED_ROUGH_SWING_CONTACT_SEED4_RECIPE = dataclasses.replace(
 # Seeds 3 and 4 fell 9 and 5 times (14) against the shipped recipe's 5 and 11 (16), a difference
 # smaller than either recipe's own seed spread, while both tracked better than both of the shipped
 # recipe's seeds (results/tables/low_level_selection_predicted_100ep_swing_contact.md). No
-# two-seed shipping rule had been declared, so nothing ships; the next comparison declares one.
+# two-seed shipping rule had been declared, so nothing ships; docs/protocols.md now declares one
+# for later comparisons (fewer falls over both seeds by more than the larger seed spread).
 
 
 # The prior's swing apexes of every policy trained before the field existed (its default).
