@@ -301,20 +301,17 @@ def ensemble_report(args, folder, train_raw, val, val_raw, t0) -> int:
     feature_sets = {"shipped": np.arange(n_base), "bar": np.arange(xs[0].shape[1])}
     sets = list(set_means(np.zeros(len(val)), val))
 
+    def bound(name, pick, features="-", l2=None):
+        f = np.array([cands[pick(cands)]["f"] if cands else 0.0 for cands in val_sets])
+        return {"features": features, "model": name, "l2": l2, "validation_f_4sets": set_balanced_mean(f, val),
+                **{f"validation_f_{k.replace(' ', '_')}": v for k, v in set_means(f, val).items()}}
+
     def row(name, model, l2, chooser, keep, role):
         def pick(c):
             return int(np.argmax(chooser.scores([{**x, "features": x["features"][keep]} for x in c])))
-        f = np.array([cands[pick(cands)]["f"] if cands else 0.0 for cands in val_sets])
-        out = {"features": name, "model": model, "l2": l2, "validation_f_4sets": set_balanced_mean(f, val),
-               **{f"validation_f_{k.replace(' ', '_')}": v for k, v in set_means(f, val).items()},
-               "role": role}
+        out = {**bound(model, pick, name, l2), "role": role}
         print({k: out[k] for k in ("features", "model", "l2", "validation_f_4sets", "role")}, flush=True)
         return out
-
-    def bound(name, pick):
-        f = np.array([cands[pick(cands)]["f"] if cands else 0.0 for cands in val_sets])
-        return {"features": "-", "model": name, "l2": None, "validation_f_4sets": set_balanced_mean(f, val),
-                **{f"validation_f_{k.replace(' ', '_')}": v for k, v in set_means(f, val).items()}}
 
     inc_ch = load_meter("offline", Path(args.incumbent) if args.incumbent else folder)
     rows = [{**bound("oracle (best candidate)", lambda c: int(np.argmax([x["f"] for x in c]))), "role": "bound"},

@@ -29,22 +29,20 @@ import dataclasses
 
 import numpy as np
 
+from mw_lib.music.meter import EPS, RADIUS, _local_max, onset_flux, onset_strength
 
-# Half-width (frames) of the window a signal is read in around a position (as `meter.RADIUS`).
-RADIUS = 2
 # Mel bands counted as low (the first LOW_BANDS of 64 bands from 30 Hz: up to about 400 Hz).
 LOW_BANDS = 16
 # An onset peak: a local maximum of the onset strength (over +-PEAK_HALF frames) above PEAK_MIN
 # times its mean.
 PEAK_HALF = 3
 PEAK_MIN = 0.5
-EPS = 1e-3
 PHASE_FEATURES = (
     "log_act",         # log mean beat activation at the positions
     "log_downbeat",    # log mean downbeat activation at the positions
     "log_onset",       # log mean onset strength (all bands)
     "log_onset_low",   # log mean onset strength of the low bands
-    "onset_hit",       # fraction of positions with an onset peak within +-RADIUS frames
+    "onset_hit",       # fraction of positions with an onset peak within +-meter.RADIUS frames
     "note_length",     # mean length (beats: time to the next onset peak) of the notes starting at
                        # the positions, 0 where none starts
     "loudness",        # mean network input (log mel power) over the first quarter period after
@@ -59,14 +57,7 @@ def half_shift(beats_f: np.ndarray, n_frames: int) -> np.ndarray:
         return b.copy()
     mid = 0.5 * (b[1:] + b[:-1])
     first, last = b[0] - 0.5 * (b[1] - b[0]), b[-1] + 0.5 * (b[-1] - b[-2])
-    out = np.concatenate([[first] if first >= 0 else [], mid, [last] if last < n_frames else []])
-    return out
-
-
-def _local_max(x: np.ndarray) -> np.ndarray:
-    from scipy.ndimage import maximum_filter1d
-
-    return maximum_filter1d(np.asarray(x, float), 2 * RADIUS + 1, mode="nearest")
+    return np.concatenate([[first] if first >= 0 else [], mid, [last] if last < n_frames else []])
 
 
 def onset_peaks(onset: np.ndarray) -> np.ndarray:
@@ -94,11 +85,9 @@ class Signals:
 
     @classmethod
     def of(cls, act: np.ndarray, downbeat: np.ndarray, mel: np.ndarray) -> "Signals":
-        from mw_lib.music.meter import onset_flux
-
         mel = np.asarray(mel, np.float32)
-        flux, low = onset_flux(mel), onset_flux(mel[:, :LOW_BANDS])
-        onset = flux / max(float(flux.mean()), 1e-9)
+        low = onset_flux(mel[:, :LOW_BANDS])
+        onset = onset_strength(mel)
         return cls(_local_max(act), _local_max(downbeat), _local_max(onset),
                    _local_max(low / max(float(low.mean()), 1e-9)), onset_peaks(onset),
                    mel.mean(axis=1).astype(float))
@@ -112,10 +101,10 @@ def grid_features(sig: Signals, positions_f: np.ndarray, period_f: float) -> np.
     if idx.size < 2:
         return np.full(len(PHASE_FEATURES), np.nan)
     peaks = sig.peaks
-    # The onset peak nearest each position, and whether it is within RADIUS frames.
-    j = np.clip(np.searchsorted(peaks, idx), 1, max(peaks.size - 1, 1)) if peaks.size else None
     hit, length = np.zeros(idx.size, bool), np.zeros(idx.size)
     if peaks.size >= 2:
+        # The onset peak nearest each position, and whether it is within RADIUS frames.
+        j = np.clip(np.searchsorted(peaks, idx), 1, peaks.size - 1)
         near = np.where(np.abs(peaks[j - 1] - idx) <= np.abs(peaks[j] - idx), j - 1, j)
         hit = np.abs(peaks[near] - idx) <= RADIUS
         nxt = near + 1

@@ -526,6 +526,8 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
     for name in ("policy.zip", "vecnormalize.pkl"):
         if not (init / name).exists():
             raise CheckpointError(f"initial policy folder {init} lacks {name}")
+    if swing_contact is not None and not swing_contact <= 0.0:
+        raise ValueError(f"swing_contact is a cost scale (<= 0), got {swing_contact}")
     if freeze_estimator and estimator_from is None:
         raise ValueError("freeze_estimator needs estimator_from (a trained estimator to hold)")
     if estimator_from is not None:
@@ -546,8 +548,6 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
     if prior_swing_height_m is not None:
         task_cfg = dataclasses.replace(task_cfg, prior_swing_height_m=tuple(prior_swing_height_m))
     if swing_contact is not None:
-        if not swing_contact <= 0.0:
-            raise ValueError(f"swing_contact is a cost scale (<= 0), got {swing_contact}")
         task_cfg = dataclasses.replace(task_cfg, reward=dataclasses.replace(
             task_cfg.reward, swing_contact=float(swing_contact)))
     torch.manual_seed(ppo_cfg.seed)
