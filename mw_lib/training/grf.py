@@ -318,6 +318,15 @@ PREDICTED_ROUGH_SWING_CONTACT_SEED4_RECIPE = dataclasses.replace(
 # recipe's seeds (results/tables/low_level_selection_predicted_100ep_swing_contact.md). No
 # two-seed shipping rule had been declared, so nothing ships; docs/protocols.md now declares one
 # for later comparisons (fewer falls over both seeds by more than the larger seed spread).
+# The first recipe compared under that rule, declared before its runs: the same at -1.0 (the probe's
+# value, about twice r_Phase's swing half in this randomization). At -0.5 the tracking improved on
+# both seeds and seed 4's falls halved, so the dose is the open question. Seeds 3 and 4 are scored
+# in one run with the shipped recipe's seeds 3 and 4; it ships only if its falls over both seeds
+# are fewer by more than the larger seed spread (docs/protocols.md).
+PREDICTED_ROUGH_SWING_CONTACT_STRONG_RECIPE = dataclasses.replace(
+    PREDICTED_ROUGH_FROZEN_FULL_SLOW_GAIT_RECIPE, swing_contact=-1.0)
+PREDICTED_ROUGH_SWING_CONTACT_STRONG_SEED4_RECIPE = dataclasses.replace(
+    PREDICTED_ROUGH_SWING_CONTACT_STRONG_RECIPE, seed=4)
 
 
 # The prior's swing apexes of every policy trained before the field existed (its default).
