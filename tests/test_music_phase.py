@@ -76,3 +76,44 @@ def test_the_antisymmetric_fit_weighs_the_cue_that_separates_the_pairs():
     # With a bias, labels that are all 0 drive the bias down.
     _, b2, _ = phase.fit(d, np.zeros(200), 1e-1, symmetric=False)
     assert b2 < -1
+
+
+def _jumping_activation(period=50, n=3000, jump_at=1500, shift=25):
+    """A beat activation with a peak every `period` frames that moves by `shift` frames at
+    `jump_at` (a bar that is half a beat short), and its true beat frames."""
+    beats = np.concatenate([np.arange(0, jump_at, period), np.arange(jump_at + shift, n, period)])
+    act = np.full(n, 0.05)
+    for b in beats:
+        act[max(b - 1, 0):b + 2] = 0.5
+        act[b] = 0.9
+    return act, beats
+
+
+def _hits(est, truth, tol=1):
+    return int(np.sum(np.min(np.abs(np.asarray(est)[:, None] - truth[None, :]), axis=0) <= tol))
+
+
+def test_viterbi_without_jumps_is_the_hmms_viterbi():
+    from mw_lib.music.beat_hmm import BeatStateSpace, HMMConfig, viterbi
+
+    act, _ = _jumping_activation()
+    space = BeatStateSpace(HMMConfig(min_bpm=110, max_bpm=130, obs_lambda=8))
+    np.testing.assert_array_equal(phase.viterbi_with_jumps(act, space, -np.inf), viterbi(act, space)[0])
+
+
+def test_a_phase_jump_is_followed_at_once_with_jumps_and_not_without():
+    from mw_lib.music.beat_hmm import HMMConfig
+
+    act, truth = _jumping_activation()
+    hmm = HMMConfig(obs_lambda=8)
+    # The level as the chooser picked it (120 BPM, half the free decode's tempo), decoded again.
+    jumps = phase.decode_level_with_jumps(act, hmm, 0.5, 120.0, -30.0)
+    plain = phase.decode_level_with_jumps(act, hmm, 0.5, 120.0, -np.inf)
+    # With jumps every true beat is found, within a frame, on both sides of the jump.
+    assert _hits(jumps, truth) == truth.size
+    assert abs(len(jumps) - truth.size) <= 1
+    # Without them the path can only re-align through tempo changes (at most meter.BAND a beat):
+    # it spreads the shift over the beats around the jump and misses some of them.
+    assert _hits(plain, truth) <= truth.size - 3
+    # Over the HMM's whole tempo range (a level of ratio 1) the jumps find every beat as well.
+    assert _hits(phase.decode_level_with_jumps(act, hmm, 1.0, 120.0, -30.0), truth) == truth.size

@@ -9,7 +9,10 @@ the decoded grid, on its shift, on the true beats and on theirs. Reports
    each cue sides with the shift (the truth) against the decoded grid;
 3. the four-set F of the decode, of the better of decode and shift per example (the bound of any
    global phase choice), and of logistic phase choosers fit on these validation examples
-   themselves (in-sample, optimistic: an upper bound of such a chooser, not a candidate).
+   themselves (in-sample, optimistic: an upper bound of such a chooser, not a candidate);
+4. local phase: the four-set F of the chosen level decoded again with phase jumps allowed
+   (`phase.decode_level_with_jumps`) at each log probability of JUMP_LOG_PROBS (-inf: the level's
+   own decode, which must reproduce the shipped decode's F).
 
     python tools/phase_evidence.py [--folder results/checkpoints/beat_tracker/offline] [--workers 2]
 
@@ -32,6 +35,7 @@ from mw_lib import REPO_ROOT  # noqa: E402
 OFF_BEAT_GAIN = 0.3
 L2_GRID = (1e-3, 1e-2, 1e-1)
 MARGINS = (0.0, 1.0, 2.0, 3.0)
+JUMP_LOG_PROBS = (-np.inf, -100.0, -50.0, -25.0, -15.0)
 
 
 def decode(job) -> dict:
@@ -45,13 +49,17 @@ def decode(job) -> dict:
     mel = mel.astype(np.float32)
     model, hmm = load_model("offline", folder), hmm_config("offline", folder)
     act = model.activations(mel)
-    times, _ = offline_decode(act, mel, hmm, load_meter("offline", folder))
+    times, levels = offline_decode(act, mel, hmm, load_meter("offline", folder))
+    level = next((lv for lv in levels if lv["chosen"]), {"ratio": 1.0, "bpm": 0.0})
     grid = (times - hmm.beat_offset_s) * FPS
     sig = phase.Signals.of(act[:, 0], act[:, 1], mel)
     shift = phase.half_shift(grid, sig.act.size)
     truth = np.asarray(beats, float) * FPS
+    jumps = [score_beats(beats, phase.decode_level_with_jumps(act[:, 0], hmm, level["ratio"], level["bpm"], lj)
+                         / FPS + hmm.beat_offset_s)["f_measure"] for lj in JUMP_LOG_PROBS]
     return {"f_decoded": score_beats(beats, times)["f_measure"],
             "f_shift": score_beats(beats, shift / FPS + hmm.beat_offset_s)["f_measure"],
+            "f_jumps": jumps,
             "d_decoded": phase.pair_features(sig, grid), "d_truth": phase.pair_features(sig, truth)}
 
 
@@ -114,6 +122,11 @@ def main(argv=None) -> int:
                 s = lo > m
                 f_rows.append(row(f"logistic fit {label}, l2 {l2:g}, margin {m:g} (in-sample)",
                                   np.where(s, f1, f0), int(s.sum()), int((s & better).sum())))
+    n_choosers = len(f_rows)
+    fj = np.array([r["f_jumps"] for r in res])
+    for k, lj in enumerate(JUMP_LOG_PROBS):
+        f_rows.append(row(f"phase jumps: the chosen level decoded again, jump log p {lj:g}"
+                          + (" (no jumps: the shipped decode)" if not np.isfinite(lj) else ""), fj[:, k]))
     cues, fs = pd.DataFrame(cue_rows), pd.DataFrame(f_rows)
     per = pd.DataFrame({"id": [e["id"] for e in val], "set": [e["set"] for e in val],
                         "f_decoded": f0, "f_shift": f1,
@@ -121,7 +134,8 @@ def main(argv=None) -> int:
                         **{f"d_truth_{n}": dt[:, k] for k, n in enumerate(names)}})
     out = Path(args.out)
     per.to_csv(out.with_suffix(".csv"), index=False)
-    best = fs.iloc[2:].validation_f_4sets.max()
+    best = fs.iloc[2:n_choosers].validation_f_4sets.max()
+    jump_gain = fs.iloc[n_choosers + 1:].validation_f_4sets.max() - fs.iloc[n_choosers].validation_f_4sets
     out.write_text(
         f"Phase evidence for the offline decoder in `{folder.relative_to(REPO_ROOT) if folder.is_relative_to(REPO_ROOT) else folder}`, "
         f"validation data only ({len(val)} examples, four sets). `python tools/phase_evidence.py`, commit "
@@ -134,7 +148,9 @@ def main(argv=None) -> int:
         f"**Four-set F** of the decode, of each example's better of decode and shift (the bound of "
         f"any global phase choice: {f_rows[1]['validation_f_4sets'] - f_rows[0]['validation_f_4sets']:+.4f}), "
         f"and of logistic choosers fit on these validation examples themselves (in-sample, so "
-        f"optimistic; the best reaches {best:.4f} against the decode's {f_rows[0]['validation_f_4sets']:.4f}):\n\n"
+        f"optimistic; the best reaches {best:.4f} against the decode's {f_rows[0]['validation_f_4sets']:.4f}), "
+        f"and of the chosen level decoded again with phase jumps allowed (`phase.decode_level_with_jumps`; "
+        f"the best jump setting against the same decode without jumps: {jump_gain:+.4f}):\n\n"
         + fs.to_markdown(index=False, floatfmt=".4f") + "\n")
     print(cues.to_string())
     print(fs[["decoder", "validation_f_4sets", "shifted", "shifted_rightly"]].to_string())
