@@ -26,7 +26,11 @@ Local phase: `viterbi_with_jumps` lets the HMM's path jump to any state with log
 `log_jump` per frame, so that after a bar that moves the pulse the grid can re-align at once
 instead of through several beats of tempo change; `decode_level_with_jumps` decodes the offline
 decoder's chosen level again that way, in the state space it was decoded in. On the same
-validation examples it does not help either (`tools/phase_evidence.py`, the `phase jumps` rows).
+validation examples it does not help either (`tools/phase_evidence.py`, the `phase jumps` rows):
+at log p -100 the path never jumps, at -50 the four-set F moves by +0.0002, and at -25 and -15 it
+falls by 0.003 and 0.014 (the meter-mix set, which holds most of the tunes with an irregular bar,
+gains 0.004 at -25 while the others lose more). The activation does not mark where a pulse moved
+clearly enough for the path to follow it there and nowhere else.
 """
 
 from __future__ import annotations
