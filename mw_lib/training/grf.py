@@ -327,6 +327,9 @@ PREDICTED_ROUGH_SWING_CONTACT_STRONG_RECIPE = dataclasses.replace(
     PREDICTED_ROUGH_FROZEN_FULL_SLOW_GAIT_RECIPE, swing_contact=-1.0)
 PREDICTED_ROUGH_SWING_CONTACT_STRONG_SEED4_RECIPE = dataclasses.replace(
     PREDICTED_ROUGH_SWING_CONTACT_STRONG_RECIPE, seed=4)
+# Seeds 3 and 4 fell 19 and 5 times (all rough; 24 against the shipped recipe's 16), and seed 4
+# stepped at the wrong frequency at one validation frequency (0.284 Hz): the shipped recipe stays
+# (results/tables/low_level_selection_predicted_100ep_swing_strong.md).
 
 
 # The prior's swing apexes of every policy trained before the field existed (its default).
