@@ -572,3 +572,53 @@ def test_shipped_offline_chooser_is_v9_and_records_what_chose_it():
     beats = offline_beats(np.stack([act, np.zeros_like(act)], axis=1), flat_features(act.size),
                           HMMConfig(), c)
     assert beats.size > 10
+
+
+def _middle_sets(n_sets=300, seed=0):
+    """Candidate sets of three whose one feature is c - 1, c, c + 1 (shuffled), c drawn per set in
+    -5 .. 5: the right candidate is the middle one, which only a comparison with the others finds."""
+    rng = np.random.default_rng(seed)
+    groups, labels = [], []
+    for _ in range(n_sets):
+        order = rng.permutation(3)
+        x = (rng.uniform(-5, 5) + np.array([-1.0, 0.0, 1.0])[order])[:, None]
+        groups.append(x)
+        labels.append(int(np.flatnonzero(order == 1)[0]))
+    return groups, labels
+
+
+def test_context_adds_each_features_difference_from_the_set_mean():
+    x = np.array([[1.0, 10.0], [3.0, 20.0], [5.0, 0.0]])
+    np.testing.assert_allclose(meter.with_context(x), [[1, 10, -2, 0], [3, 20, 0, 10], [5, 0, 2, -10]])
+
+
+def test_a_context_mlp_finds_the_middle_candidate_and_a_plain_one_does_not():
+    groups, labels = _middle_sets()
+    test_groups, test_labels = _middle_sets(200, seed=1)
+
+    def accuracy(ch):
+        return np.mean([int(np.argmax(ch.scores([{"features": r} for r in g]))) == y
+                        for g, y in zip(test_groups, test_labels)])
+
+    names = ("log_act_beat",)
+    with_ctx = meter.fit_mlp(groups, labels, 1e-3, features=names, context=True)
+    plain = meter.fit_mlp(groups, labels, 1e-3, features=names)
+    assert with_ctx.context and with_ctx.mean.size == 2 and with_ctx.hidden["W1"].shape == (2, 16)
+    assert accuracy(with_ctx) > 0.95
+    assert accuracy(plain) < 0.8
+
+
+def test_a_context_ensemble_and_its_saved_copy_score_as_the_mean_of_its_members(tmp_path):
+    rng = np.random.default_rng(3)
+    groups = [rng.normal(size=(int(rng.integers(2, 6)), len(meter.FEATURES))) for _ in range(60)]
+    labels = [int(rng.integers(len(g))) for g in groups]
+    members = [meter.fit_mlp(groups, labels, 1e-2, context=True, seed=s) for s in range(2)]
+    ens = meter.ensemble(members)
+    cands = [{"features": row} for row in groups[0]]
+    np.testing.assert_allclose(ens.scores(cands), np.mean([m.scores(cands) for m in members], axis=0))
+    ens.save(tmp_path)
+    loaded = meter.MeterChooser.load(tmp_path)
+    assert loaded.context
+    np.testing.assert_allclose(loaded.scores(cands), ens.scores(cands))
+    with pytest.raises(ValueError, match="same features"):
+        meter.ensemble([members[0], meter.fit_mlp(groups, labels, 1e-2, seed=0)])

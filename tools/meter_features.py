@@ -11,7 +11,11 @@ candidate), which bounds any chooser over these candidates. Writes --out (.md an
 With --ensemble K (recipe v10, docs/beat_tracking.md) the candidates are instead the K-seed
 ensembles (`meter.ensemble`, seeds 0 .. K-1) of the MLP chooser at each {shipped, bar} x
 MLP_L2_GRID configuration, each configuration's single seeds reported beside them (never
-candidates); it writes results/tables/beat_meter_ensemble.md unless --out is given.
+candidates); it writes results/tables/beat_meter_ensemble.md unless --out is given. With
+--ensemble K --context (recipe v12) the candidates are the same ensembles of MLP choosers that
+also read each feature's difference from its candidate set's mean (`MeterChooser.context`), the
+plain ensembles of the same seeds reported beside them as references (v10's candidates, never
+candidates here); it writes results/tables/beat_meter_context.md unless --out is given.
 
 The incumbent is the chooser in --incumbent (default: --folder). v9 now ships in --folder; its
 selection table is reproduced with v8's chooser as the incumbent:
@@ -77,15 +81,21 @@ def main(argv=None) -> int:
                              "beat_meter_features.md, or beat_meter_ensemble.md with --ensemble")
     parser.add_argument("--ensemble", type=int, default=0, metavar="K",
                         help="the v10 study: K-seed MLP ensembles as the candidates")
+    parser.add_argument("--context", action="store_true",
+                        help="with --ensemble: the v12 study, choosers that read each feature's "
+                             "difference from its set's mean")
     parser.add_argument("--write", metavar="FOLDER", default=None,
                         help="when the best candidate replaces the shipped chooser, write the model "
                              "folder with its meter.json here (the v9 candidate)")
     args = parser.parse_args(argv)
     if args.ensemble == 1 or args.ensemble < 0:
         parser.error(f"--ensemble needs K >= 2 seeds, got {args.ensemble}")
+    if args.context and not args.ensemble:
+        parser.error("--context is a variant of the --ensemble K study: give --ensemble too")
     if args.out is None:
-        args.out = str(REPO_ROOT / "results/tables" / ("beat_meter_ensemble.md" if args.ensemble
-                                                       else "beat_meter_features.md"))
+        args.out = str(REPO_ROOT / "results/tables" / (
+            "beat_meter_context.md" if args.context else
+            "beat_meter_ensemble.md" if args.ensemble else "beat_meter_features.md"))
     t0 = time.perf_counter()
     folder = Path(args.folder)
     key = _weights_key(folder)
@@ -321,18 +331,26 @@ def ensemble_report(args, folder, train_raw, val, val_raw, t0) -> int:
                 f"{'mlp16' if inc_ch.hidden is not None else 'linear'} (incumbent meter.json)", inc_ch.l2,
                 inc_ch, np.arange(len(inc_ch.features)), "incumbent")]
     fitted = {}
+    # v12 (--context): the candidates read the set context; the plain ensembles are v10's, kept
+    # beside them as references.
+    contexts = (False, True) if args.context else (False,)
     for fname, keep in feature_sets.items():
         gx = [g[:, keep] for g in xs]
-        for l2 in MLP_L2_GRID:
-            members = [meter.fit_mlp(gx, ys, l2, features=meter.FEATURE_SETS[fname], seed=s)
-                       for s in range(k_seeds)]
-            for s, m in enumerate(members):
-                rows.append(row(fname, f"mlp16, seed {s}", l2, m, keep, "single seed"))
-            ens = meter.ensemble(members)
-            fitted[(fname, l2)] = ens
-            rows.append(row(fname, f"mlp16 x {k_seeds} seeds (ensemble)", l2, ens, keep, "candidate"))
+        for context in contexts:
+            tag = " + context" if context else ""
+            for l2 in MLP_L2_GRID:
+                members = [meter.fit_mlp(gx, ys, l2, features=meter.FEATURE_SETS[fname], seed=s,
+                                         context=context) for s in range(k_seeds)]
+                for s, m in enumerate(members):
+                    rows.append(row(fname, f"mlp16{tag}, seed {s}", l2, m, keep, "single seed"))
+                ens = meter.ensemble(members)
+                role = "candidate" if context == args.context else "reference (v10's ensemble)"
+                if role == "candidate":
+                    fitted[(fname, l2)] = ens
+                rows.append(row(fname, f"mlp16{tag} x {k_seeds} seeds (ensemble)", l2, ens, keep, role))
     df, best, inc, replaces = _choose(pd.DataFrame(rows))
-    singles = df[(df.role == "single seed") & (df.features == best.features) & (df.l2 == best.l2)]
+    singles = df[(df.role == "single seed") & (df.features == best.features) & (df.l2 == best.l2)
+                 & (df.model.str.contains("context") == args.context)]
     verdict = (f"Best ensemble: {best.features} features, l2 {best.l2:g}: four-set F "
                f"{best.validation_f_4sets:.4f} against the incumbent's {inc.validation_f_4sets:.4f} "
                f"({best.validation_f_4sets - inc.validation_f_4sets:+.4f}; the declared margin {MARGIN}): "
@@ -344,18 +362,23 @@ def ensemble_report(args, folder, train_raw, val, val_raw, t0) -> int:
                         df[df.model == "none (HMM alone)"].iloc[0], len(xs), len(train_raw), len(val),
                         sets, commit, clean, t0, chosen_by=(
                             f"highest validation F (the mean of the four validation sets' means) over the "
-                            f"{k_seeds}-seed ensembles of mlp16 at {{shipped, bar}} features x {MLP_L2_GRID}; "
-                            f"it replaces the incumbent only when {MARGIN} higher (docs/beat_tracking.md, v10)"))
+                            f"{k_seeds}-seed ensembles of mlp16{' with the set context' if args.context else ''} "
+                            f"at {{shipped, bar}} features x {MLP_L2_GRID}; it replaces the incumbent only "
+                            f"when {MARGIN} higher (docs/beat_tracking.md, {'v12' if args.context else 'v10'})"))
     _write_table(Path(args.out), df,
         f"Offline level choosers for the model in `{_shown(folder)}`"
-        f" (recipe v10's study, docs/beat_tracking.md): {k_seeds}-seed ensembles of the 16-unit MLP "
-        f"chooser (`meter.ensemble`), fit on the training split ({len(xs)} labelled candidate sets of "
+        f" (recipe {'v12' if args.context else 'v10'}'s study, docs/beat_tracking.md): {k_seeds}-seed "
+        f"ensembles of the 16-unit MLP chooser (`meter.ensemble`)"
+        + (", the candidates reading each feature's difference from its candidate set's mean as well "
+           "(`+ context`, `MeterChooser.context`; the plain ensembles of the same seeds are v10's "
+           "candidates, references here)" if args.context else "")
+        + f", fit on the training split ({len(xs)} labelled candidate sets of "
         f"{len(train_raw)} examples) and scored on validation data only ({len(val)} examples, four sets; "
         "`validation_f_4sets` is the mean of the four sets' means). `single seed` rows are the "
         "ensembles' members, reported and never candidates. "
         f"`python {' '.join(sys.argv)}`, commit {commit[:7]}{'' if clean else ' + local changes'}, "
         f"{(time.perf_counter() - t0) / 60:.0f} min. Rule (declared in docs/beat_tracking.md before any "
-        f"ensemble was fit): the best ensemble replaces the incumbent when it exceeds it by at least "
+        f"{'context chooser' if args.context else 'ensemble'} was fit): the best ensemble replaces the incumbent when it exceeds it by at least "
         f"{MARGIN}. " + verdict)
     print(df.to_string())
     return 0

@@ -176,6 +176,11 @@ class MeterChooser:
     """the features it reads, in order (FEATURES or EXTENDED_FEATURES)"""
     hidden: dict | None = None
     """the hidden layer {'W1' (F, H), 'b1' (H,), 'w2' (H,)}; None for the linear score"""
+    context: bool = False
+    """the score also reads each feature's difference from its mean over the candidate set
+    (`with_context`; mean, std and W1 then have 2 F rows), so that the hidden layer can weigh a
+    level against the others; a linear score gains nothing from it (a set-wide shift cancels in
+    the choice)"""
 
     @property
     def online_check(self) -> "OnlineCheck":
@@ -192,6 +197,8 @@ class MeterChooser:
         if x.shape[1] != len(self.features):
             raise ValueError(f"candidates carry {x.shape[1]} features, the chooser reads "
                              f"{len(self.features)} ({self.features[-1]} last)")
+        if self.context:
+            x = with_context(x)
         z = (x - self.mean) / self.std
         s = z @ self.weights
         if self.hidden is not None:
@@ -213,6 +220,7 @@ class MeterChooser:
                                        if self.hidden is not None else {}),
                                     **({"online_check": dataclasses.asdict(self.check)}
                                        if self.check is not None else {}),
+                                    **({"context": True} if self.context else {}),
                                     **self.record}, indent=1))
         return path
 
@@ -229,13 +237,18 @@ class MeterChooser:
                                   f"computes {list(FEATURES)} (or with {list(BAR_FEATURES)} "
                                   "after them): refit it (train-beats --fit-meter)")
         hidden = d.get("hidden")
+        context = bool(d.get("context", False))
+        n_in = len(names) * (2 if context else 1)
+        if len(d["mean"]) != n_in or len(d["std"]) != n_in or len(d["weights"]) != n_in:
+            raise CheckpointError(f"{path}: its mean, std and weights must have {n_in} entries "
+                                  f"({len(names)} features{', with context' if context else ''})")
         if hidden is not None and (set(hidden) != {"W1", "b1", "w2"}
-                                   or np.shape(hidden["W1"]) != (len(names), len(hidden["b1"]))
+                                   or np.shape(hidden["W1"]) != (n_in, len(hidden["b1"]))
                                    or len(hidden["w2"]) != len(hidden["b1"])):
-            raise CheckpointError(f"{path}: its hidden layer is not W1 ({len(names)}, H), b1 (H,), w2 (H,)")
+            raise CheckpointError(f"{path}: its hidden layer is not W1 ({n_in}, H), b1 (H,), w2 (H,)")
         record = {k: v for k, v in d.items() if k not in
                   ("features", "ratios", "band", "l2", "weights", "mean", "std", "online_check",
-                   "hidden")}
+                   "hidden", "context")}
         try:
             check = OnlineCheck(**d["online_check"]) if "online_check" in d else None
         except (TypeError, ValueError) as err:
@@ -243,7 +256,14 @@ class MeterChooser:
                                   f"meter.OnlineCheck ({err})") from err
         return cls(np.asarray(d["weights"]), np.asarray(d["mean"]), np.asarray(d["std"]),
                    float(d["l2"]), record, check, names,
-                   None if hidden is None else {k: np.asarray(v, float) for k, v in hidden.items()})
+                   None if hidden is None else {k: np.asarray(v, float) for k, v in hidden.items()},
+                   context)
+
+
+def with_context(x: np.ndarray) -> np.ndarray:
+    """One candidate set's features (n, F) and each one's difference from the set's mean (n, 2 F)."""
+    x = np.asarray(x, float)
+    return np.concatenate([x, x - x.mean(axis=0)], axis=1)
 
 
 def fit(groups: list[np.ndarray], labels: list[int], l2: float,
@@ -276,14 +296,17 @@ def fit(groups: list[np.ndarray], labels: list[int], l2: float,
 
 
 def fit_mlp(groups: list[np.ndarray], labels: list[int], l2: float, features: tuple = FEATURES,
-            hidden: int = 16, seed: int = 0) -> MeterChooser:
+            hidden: int = 16, seed: int = 0, context: bool = False) -> MeterChooser:
     """The conditional logit of `fit` with a one-hidden-layer score (tanh, `hidden` units):
     full-batch L-BFGS on the mean cross-entropy plus l2 |W|^2 / 2 over both weight matrices
-    (features standardized on all candidates; torch seeded with `seed`)."""
+    (features standardized on all candidates; torch seeded with `seed`). context: the score also
+    reads each feature's difference from its set's mean (`MeterChooser.context`)."""
     import torch
 
     if not groups:
         raise ValueError("no labelled examples to fit the meter chooser on")
+    if context:
+        groups = [with_context(g) for g in groups]
     allx = np.concatenate(groups)
     mean, std = allx.mean(axis=0), allx.std(axis=0) + 1e-9
     width = max(len(g) for g in groups)
@@ -313,7 +336,8 @@ def fit_mlp(groups: list[np.ndarray], labels: list[int], l2: float, features: tu
         torch.set_num_threads(threads)
     layer = {"W1": w1.detach().double().numpy(), "b1": b1.detach().double().numpy(),
              "w2": w2.detach().double().numpy()}
-    return MeterChooser(np.zeros(allx.shape[1]), mean, std, l2, features=tuple(features), hidden=layer)
+    return MeterChooser(np.zeros(allx.shape[1]), mean, std, l2, features=tuple(features), hidden=layer,
+                        context=context)
 
 
 def ensemble(members: list[MeterChooser]) -> MeterChooser:
@@ -326,7 +350,8 @@ def ensemble(members: list[MeterChooser]) -> MeterChooser:
     first = members[0]
     for m in members[1:]:
         if (m.features != first.features or not np.array_equal(m.mean, first.mean)
-                or not np.array_equal(m.std, first.std) or m.l2 != first.l2):
+                or not np.array_equal(m.std, first.std) or m.l2 != first.l2
+                or m.context != first.context):
             raise ValueError("ensemble members must read the same features, standardized alike, "
                              "at the same weight decay")
     k = len(members)
@@ -334,7 +359,7 @@ def ensemble(members: list[MeterChooser]) -> MeterChooser:
              "b1": np.concatenate([np.asarray(m.hidden["b1"]) for m in members]),
              "w2": np.concatenate([np.asarray(m.hidden["w2"]) for m in members]) / k}
     return MeterChooser(np.mean([m.weights for m in members], axis=0), first.mean, first.std,
-                        first.l2, features=first.features, hidden=layer)
+                        first.l2, features=first.features, hidden=layer, context=first.context)
 
 
 # -- online: candidates on a window of the past, from a constant-tempo grid ----------------------
