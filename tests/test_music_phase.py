@@ -93,12 +93,17 @@ def _hits(est, truth, tol=1):
     return int(np.sum(np.min(np.abs(np.asarray(est)[:, None] - truth[None, :]), axis=0) <= tol))
 
 
-def test_viterbi_without_jumps_is_the_hmms_viterbi():
+def test_a_jump_too_costly_to_take_leaves_the_viterbi_path_as_it_was():
     from mw_lib.music.beat_hmm import BeatStateSpace, HMMConfig, viterbi
 
     act, _ = _jumping_activation()
     space = BeatStateSpace(HMMConfig(min_bpm=110, max_bpm=130, obs_lambda=8))
-    np.testing.assert_array_equal(phase.viterbi_with_jumps(act, space, -np.inf), viterbi(act, space)[0])
+    plain, logp = viterbi(act, space)
+    never, logp_never = viterbi(act, space, log_jump=-1e6)
+    np.testing.assert_array_equal(never, plain)
+    assert logp_never == logp
+    # A jump worth taking raises the path's probability.
+    assert viterbi(act, space, log_jump=-30.0)[1] > logp
 
 
 def test_a_phase_jump_is_followed_at_once_with_jumps_and_not_without():

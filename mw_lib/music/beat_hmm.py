@@ -99,18 +99,27 @@ class BeatStateSpace:
         return np.where(self.beat_region, np.log(a), np.log((1 - a) / (self.cfg.obs_lambda - 1)))
 
 
-def viterbi(act: np.ndarray, space: BeatStateSpace) -> tuple[np.ndarray, float]:
+def viterbi(act: np.ndarray, space: BeatStateSpace,
+            log_jump: float = -np.inf) -> tuple[np.ndarray, float]:
     """Most likely state path of a beat activation (T,); returns (beat frames, each moved to the
-    activation peak of its beat region, and the path's log probability)."""
+    activation peak of its beat region, and the path's log probability). log_jump (finite): one
+    more transition, from the previous frame's best state to any state with log probability
+    log_jump + the state's initial log probability (a jump of the phase or the tempo at any
+    frame; `phase.decode_level_with_jumps`); -inf, the default, is the model above."""
     act = np.clip(np.asarray(act, np.float64), 1e-6, 1 - 1e-6)
     T = act.size
     if T == 0:
         return np.zeros(0, int), -np.inf
     log_a, log_na = np.log(act), np.log((1 - act) / (space.cfg.obs_lambda - 1))
     region = space.beat_region
-    delta = np.log(space.init) + np.where(region, log_a[0], log_na[0])
+    log_init = np.log(space.init)
+    delta = log_init + np.where(region, log_a[0], log_na[0])
     n_tau = space.intervals.size
     back = np.empty((T, n_tau), np.int32)  # best previous tempo index for each tempo's p = 0
+    jumps = np.isfinite(log_jump)
+    if jumps:
+        jumped = np.zeros((T, space.n_states), bool)
+        jump_from = np.zeros(T, np.int64)
     prev_nf = space.not_first - 1
     cols = np.arange(n_tau)
     for t in range(1, T):
@@ -120,6 +129,11 @@ def viterbi(act: np.ndarray, space: BeatStateSpace) -> tuple[np.ndarray, float]:
         best = np.argmax(cand, axis=0)
         back[t] = best
         new[space.first] = cand[best, cols]
+        if jumps:
+            jump_from[t] = int(np.argmax(delta))
+            via_jump = delta[jump_from[t]] + log_jump + log_init
+            jumped[t] = via_jump > new
+            new = np.where(jumped[t], via_jump, new)
         delta = new + np.where(region, log_a[t], log_na[t])
     state = int(np.argmax(delta))
     logp = float(delta[state])
@@ -128,7 +142,9 @@ def viterbi(act: np.ndarray, space: BeatStateSpace) -> tuple[np.ndarray, float]:
     tau_index = space.state_tempo_index
     for t in range(T - 1, 0, -1):
         s = path[t]
-        if s == space.first[tau_index[s]]:
+        if jumps and jumped[t, s]:
+            path[t - 1] = jump_from[t]
+        elif s == space.first[tau_index[s]]:
             path[t - 1] = space.last[back[t, tau_index[s]]]
         else:
             path[t - 1] = s - 1

@@ -22,7 +22,7 @@ mean F by 0.012 only; logistic choosers fit on the validation examples themselve
 gain nothing. Most phase errors are part of a tune, after a bar that moves the pulse, not all of
 it. Kept as the study's instrument; no tracker uses it.
 
-Local phase: `viterbi_with_jumps` lets the HMM's path jump to any state with log probability
+Local phase: `beat_hmm.viterbi`'s `log_jump` lets the HMM's path jump to any state with log probability
 `log_jump` per frame, so that after a bar that moves the pulse the grid can re-align at once
 instead of through several beats of tempo change; `decode_level_with_jumps` decodes the offline
 decoder's chosen level again that way, in the state space it was decoded in. On the same
@@ -39,7 +39,7 @@ import dataclasses
 
 import numpy as np
 
-from mw_lib.music.beat_hmm import BeatStateSpace, HMMConfig, correct_to_peaks
+from mw_lib.music.beat_hmm import BeatStateSpace, HMMConfig, viterbi
 from mw_lib.music.envelope import FPS
 from mw_lib.music.meter import BAND, EPS, RADIUS, _local_max, onset_flux, onset_strength
 
@@ -172,59 +172,12 @@ def fit(d: np.ndarray, y: np.ndarray, l2: float, symmetric: bool) -> tuple[np.nd
     return w[:z.shape[1]], float(w[-1]) if nb else 0.0, std
 
 
-def viterbi_with_jumps(act: np.ndarray, space: BeatStateSpace, log_jump: float) -> np.ndarray:
-    """`beat_hmm.viterbi` with one more transition: from the best state of the previous frame to
-    any state, with log probability `log_jump` + the state's initial log probability (a jump of
-    the phase, or the tempo, at any frame; -inf gives the plain Viterbi path). Returns the beat
-    frames, each moved to the activation peak of its beat region."""
-    act = np.clip(np.asarray(act, np.float64), 1e-6, 1 - 1e-6)
-    T = act.size
-    if T == 0:
-        return np.zeros(0, int)
-    log_a, log_na = np.log(act), np.log((1 - act) / (space.cfg.obs_lambda - 1))
-    region = space.beat_region
-    log_init = np.log(space.init)
-    delta = log_init + np.where(region, log_a[0], log_na[0])
-    n_tau = space.intervals.size
-    back = np.empty((T, n_tau), np.int32)   # best previous tempo index for each tempo's p = 0
-    jumped = np.zeros((T, space.n_states), bool)
-    jump_from = np.zeros(T, np.int64)
-    prev_nf = space.not_first - 1
-    cols = np.arange(n_tau)
-    for t in range(1, T):
-        new = np.empty_like(delta)
-        new[space.not_first] = delta[prev_nf]
-        cand = delta[space.last][:, None] + space.log_trans
-        best = np.argmax(cand, axis=0)
-        back[t] = best
-        new[space.first] = cand[best, cols]
-        if np.isfinite(log_jump):
-            jump_from[t] = int(np.argmax(delta))
-            via_jump = delta[jump_from[t]] + log_jump + log_init
-            jumped[t] = via_jump > new
-            new = np.where(jumped[t], via_jump, new)
-        delta = new + np.where(region, log_a[t], log_na[t])
-    path = np.empty(T, np.int64)
-    path[-1] = int(np.argmax(delta))
-    tau_index = space.state_tempo_index
-    for t in range(T - 1, 0, -1):
-        s = path[t]
-        if jumped[t, s]:
-            path[t - 1] = jump_from[t]
-        elif s == space.first[tau_index[s]]:
-            path[t - 1] = space.last[back[t, tau_index[s]]]
-        else:
-            path[t - 1] = s - 1
-    beats = np.flatnonzero(space.state_position[path] == 0)
-    return correct_to_peaks(beats, act, space)
-
-
 def decode_level_with_jumps(act: np.ndarray, hmm: HMMConfig, ratio: float, bpm: float,
                             log_jump: float) -> np.ndarray:
     """A level of the offline decoder (`neural.offline_decode`'s chosen level: its ratio to the
     free decode's tempo and its tempo in BPM) decoded again in the state space it was decoded in
     (the HMM's whole tempo range for ratio 1; for another, the tempo held within meter.BAND of
-    `bpm`, as `meter.candidates` holds it), with phase jumps (`viterbi_with_jumps`; log_jump -inf
+    `bpm`, as `meter.candidates` holds it), with phase jumps (`beat_hmm.viterbi` with `log_jump`; -inf
     gives that level's own beats). Returns beat frames."""
     from mw_lib.music.neural import state_space
 
@@ -233,4 +186,4 @@ def decode_level_with_jumps(act: np.ndarray, hmm: HMMConfig, ratio: float, bpm: 
     else:
         space = BeatStateSpace(dataclasses.replace(hmm, min_bpm=bpm * (1 - BAND), max_bpm=bpm * (1 + BAND),
                                                    tempo_prior_sigma_oct=0.0))
-    return viterbi_with_jumps(act, space, log_jump)
+    return viterbi(act, space, log_jump)[0]
