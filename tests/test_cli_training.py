@@ -278,6 +278,7 @@ def test_bad_input_exits_with_3_and_names_the_problem_on_stderr(tmp_path):
     (["train-grf", "--fall-penalty", "5"], "--fall-penalty is a penalty"),
     (["train-grf", "--prior-swing-height", "0.3", "0.07"], "--prior-swing-height must be in"),
     (["train-grf", "--swing-contact", "1"], "--swing-contact is a cost scale"),
+    (["train-grf", "--rough-height-range", "0.05", "0.02"], "--rough-height-range must satisfy"),
     (["train-high", "--low-level", "{tmp}"], "no policy.zip"),
     (["train-low", "--init", "{tmp}"], "lacks policy.zip"),
     (["notebooks", "--only", "99", "--smoke", "--out", "{tmp}"], "no notebook 99"),

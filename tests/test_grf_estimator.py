@@ -491,6 +491,27 @@ def test_a_swing_contact_fine_tune_pays_the_cost_and_ships_only_under_its_recipe
         ship_run(tmp_path / "run", tmp_path / "x", dataclasses.replace(recipe, swing_contact=0.0))
 
 
+def test_a_rough_range_fine_tune_trains_on_that_ground_and_ships_only_under_its_recipe(tmp_path):
+    """`PredictedRobustRecipe.rough_height_range_m` replaces the rough range of the randomization
+    it is taken from (the rest unchanged), the sidecar's task config and command carry it, and
+    ship_run refuses the run under a recipe without it."""
+    from mw_lib.training.grf import (PREDICTED_ROUGH_FROZEN_FULL_SLOW_GAIT_RECIPE, recipe_of, ship_run,
+                                     train_robust_recipe)
+
+    base = dataclasses.replace(PREDICTED_ROUGH_FROZEN_FULL_SLOW_GAIT_RECIPE, total_steps=32, n_envs=2,
+                               n_steps=8)
+    recipe = dataclasses.replace(base, rough_height_range_m=(0.02, 0.06))
+    assert recipe.randomization() == dataclasses.replace(base.randomization(),
+                                                         rough_height_range_m=(0.02, 0.06))
+    assert base.randomization().rough_height_range_m == (0.0, 0.05)
+    side = train_robust_recipe(recipe, tmp_path / "run", progress_bar=False, final_eval=False)
+    assert tuple(side["task_config"]["randomization"]["rough_height_range_m"]) == (0.02, 0.06)
+    assert "--rough-height-range 0.02 0.06" in side["command"]
+    assert recipe_of(ship_run(tmp_path / "run", tmp_path / "shipped", recipe)) == recipe
+    with pytest.raises(ValueError, match="task randomization"):
+        ship_run(tmp_path / "run", tmp_path / "x", base)
+
+
 def test_estimator_errors_score_every_estimator_on_the_same_rollouts():
     """Two copies of one estimator score the same; an estimator that always says 0 scores the
     mean of G^2 over the same samples, which is larger; other inputs are refused by name."""

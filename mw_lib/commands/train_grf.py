@@ -82,6 +82,10 @@ def add_arguments(parser):
                         help="scale of the swing-contact cost (RewardConfig.swing_contact: any foot "
                              "on the ground in swing; <= 0; replaces the --init policy's, 0 for "
                              "every policy before it)")
+    parser.add_argument("--rough-height-range", type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
+                        help="peak-to-peak range (m) of the rough ground's bumps, drawn per episode "
+                             "(replaces the randomization's DomainRandomization.rough_height_range_m, "
+                             "taken from --randomization-from or --init)")
     parser.add_argument("--final-eval", action=argparse.BooleanOptionalAction,
                         default=param_default(fine_tune, "final_eval"),
                         help="evaluate frequency tracking at the end, with the policy's G source")
@@ -139,6 +143,13 @@ def run(args) -> dict:
         except ValueError:
             raise MwError(f"--prior-swing-height must be in [0, {PRIOR_SWING_HEIGHT_MAX_M}] m, "
                           f"got {args.prior_swing_height}") from None
+    if args.rough_height_range is not None:
+        from mw_lib.go1.constants import TERRAIN_MAX_HEIGHT_M
+
+        lo, hi = args.rough_height_range
+        if not 0 <= lo <= hi <= TERRAIN_MAX_HEIGHT_M:
+            raise MwError(f"--rough-height-range must satisfy 0 <= LOW <= HIGH <= "
+                          f"{TERRAIN_MAX_HEIGHT_M} m, got {args.rough_height_range}")
     out = check_out_dir(args.out, args.allow_results, keep=(init,))
     start = time.perf_counter()
     with stdout_to_stderr():
@@ -149,7 +160,9 @@ def run(args) -> dict:
                             freeze_estimator=args.freeze_estimator, fall_penalty=args.fall_penalty,
                             prior_swing_height_m=None if args.prior_swing_height is None
                             else tuple(args.prior_swing_height),
-                            swing_contact=args.swing_contact)
+                            swing_contact=args.swing_contact,
+                            rough_height_range_m=None if args.rough_height_range is None
+                            else tuple(args.rough_height_range))
     extra = {"source": args.source, "init": str(init), "ppo_iterations": sidecar["ppo_iterations"]}
     if args.source == "predicted":
         extra.update(estimator=str(out / ESTIMATOR_FILE),

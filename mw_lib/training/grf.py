@@ -195,6 +195,9 @@ class PredictedRobustRecipe:
     policy's, (0.07, 0.07))"""
     swing_contact: float = 0.0
     """`RewardConfig.swing_contact` of the fine-tune (<= 0; 0 keeps the initial policy's, which is 0)"""
+    rough_height_range_m: tuple | None = None
+    """`DomainRandomization.rough_height_range_m` of the fine-tune ((low, high) m peak to peak;
+    None keeps `randomization_from`'s)"""
 
     def init_dir(self) -> Path:
         """The initial predicted-G policy folder (absolute)."""
@@ -203,10 +206,14 @@ class PredictedRobustRecipe:
         return REPO_ROOT / self.init_folder
 
     def randomization(self):
-        """The fine-tune's `DomainRandomization` (that of `randomization_from`)."""
+        """The fine-tune's `DomainRandomization` (that of `randomization_from`, with
+        `rough_height_range_m` when given)."""
         from mw_lib import REPO_ROOT
 
-        return randomization_of(REPO_ROOT / self.randomization_from)
+        dr = randomization_of(REPO_ROOT / self.randomization_from)
+        if self.rough_height_range_m is not None:
+            dr = dataclasses.replace(dr, rough_height_range_m=tuple(self.rough_height_range_m))
+        return dr
 
     def ppo_config(self, **machine) -> PPOConfig:
         """The fine-tune's PPO config (`machine`: thread counts, progress bar; not the recipe)."""
@@ -330,6 +337,16 @@ PREDICTED_ROUGH_SWING_CONTACT_STRONG_SEED4_RECIPE = dataclasses.replace(
 # Seeds 3 and 4 fell 19 and 5 times (all rough; 24 against the shipped recipe's 16), and seed 4
 # stepped at the wrong frequency at one validation frequency (0.284 Hz): the shipped recipe stays
 # (results/tables/low_level_selection_predicted_100ep_swing_strong.md).
+# Harder ground, declared before its runs: the shipped recipe with the rough ground's bumps drawn
+# at 2-6 cm peak to peak instead of 0-5 cm. The shipped policy's validation rough falls are tilts
+# on bumps of 3.1-4.0 cm (results/tables/low_level_swing_clearance.md; the validation draws are
+# 0-4 cm), and a uniform 0-5 cm draw puts only a fifth of the training episodes above 4 cm; every
+# change to how the policy walks (swing apex, swing contact, fall penalty) fell as often or more.
+# Seeds 3 and 4, scored in one run with the shipped recipe's seeds 3 and 4 by the two-seed rule
+# (docs/protocols.md).
+PREDICTED_ROUGH_HARD_GROUND_RECIPE = dataclasses.replace(
+    PREDICTED_ROUGH_FROZEN_FULL_SLOW_GAIT_RECIPE, rough_height_range_m=(0.02, 0.06))
+PREDICTED_ROUGH_HARD_GROUND_SEED4_RECIPE = dataclasses.replace(PREDICTED_ROUGH_HARD_GROUND_RECIPE, seed=4)
 
 
 # The prior's swing apexes of every policy trained before the field existed (its default).
@@ -349,7 +366,8 @@ def train_robust_recipe(recipe: PredictedRobustRecipe, out_dir, progress_bar: bo
                      freeze_estimator=recipe.freeze_estimator,
                      fall_penalty=recipe.fall_penalty or None,
                      prior_swing_height_m=recipe.prior_swing_height_m,
-                     swing_contact=recipe.swing_contact or None)
+                     swing_contact=recipe.swing_contact or None,
+                     rough_height_range_m=recipe.rough_height_range_m)
 
 
 # Robots and seconds of the held-out rollouts on which the final estimator's MSE is measured.
@@ -462,7 +480,8 @@ def fine_tune_command(source: str, init, out_dir, ppo_cfg: PPOConfig, estimator_
                       estimator_from=None, freeze_estimator: bool = False,
                       fall_penalty: float | None = None,
                       prior_swing_height_m: tuple | None = None,
-                      swing_contact: float | None = None) -> str:
+                      swing_contact: float | None = None,
+                      rough_height_range_m: tuple | None = None) -> str:
     """The `python -m mw_lib train-grf` command that reproduces a fine-tune: every PPO (and
     estimator) field that differs from the command's defaults, paths relative to the repository."""
     from mw_lib.commands._common import command_path, config_flags
@@ -482,6 +501,8 @@ def fine_tune_command(source: str, init, out_dir, ppo_cfg: PPOConfig, estimator_
         parts.append("--prior-swing-height " + " ".join(f"{h:g}" for h in prior_swing_height_m))
     if swing_contact is not None:
         parts.append(f"--swing-contact {swing_contact:g}")
+    if rough_height_range_m is not None:
+        parts.append("--rough-height-range " + " ".join(f"{h:g}" for h in rough_height_range_m))
     if rho_iterations:
         parts.append(f"--rho-iterations {rho_iterations}")
     if randomization_from is not None:
@@ -494,7 +515,7 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
               final_eval: bool = True, final_eval_seconds: float = 20.0, quiet: bool = False,
               randomization_from=None, estimator_from=None, freeze_estimator: bool = False,
               fall_penalty: float | None = None, prior_swing_height_m: tuple | None = None,
-              swing_contact: float | None = None) -> dict:
+              swing_contact: float | None = None, rough_height_range_m: tuple | None = None) -> dict:
     """Fine-tunes the policy in `init` with G source `source`; returns the sidecar (policy.json).
 
     The task config is the initial policy's, with the G source set and, when `randomization_from`
@@ -520,7 +541,8 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
     fine-tune); the policy keeps it, so it walks with that prior wherever it is loaded.
     `swing_contact` (<= 0), when given, replaces the reward's `RewardConfig.swing_contact` (the
     cost of any foot on the ground in swing; 0 for every policy before issue 18's swing-contact
-    fine-tune).
+    fine-tune). `rough_height_range_m` ((low, high) m), when given, replaces the randomization's
+    rough-ground range (after `randomization_from`'s is taken).
     """
     import torch
     from stable_baselines3 import PPO
@@ -555,6 +577,9 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
     task_cfg = dataclasses.replace(init_cfg, grf_source=source)
     if randomization_from is not None:
         task_cfg = dataclasses.replace(task_cfg, randomization=randomization_of(randomization_from))
+    if rough_height_range_m is not None:  # DomainRandomization checks the range
+        task_cfg = dataclasses.replace(task_cfg, randomization=dataclasses.replace(
+            task_cfg.randomization, rough_height_range_m=tuple(float(h) for h in rough_height_range_m)))
     if fall_penalty is not None:
         task_cfg = dataclasses.replace(task_cfg, fall_penalty=float(fall_penalty))  # checks the sign
     if prior_swing_height_m is not None:
@@ -602,7 +627,7 @@ def fine_tune(source: str, init, out_dir, ppo_cfg: PPOConfig = FINE_TUNE_PPO,
         "command": fine_tune_command(source, init, out_dir, ppo_cfg, estimator_cfg if source == "predicted"
                                      else None, rho_iterations, randomization_from, estimator_from,
                                      freeze_estimator, fall_penalty, prior_swing_height_m,
-                                     swing_contact),
+                                     swing_contact, rough_height_range_m),
     }
     from mw_lib.commands._common import command_path
 
