@@ -347,6 +347,9 @@ PREDICTED_ROUGH_SWING_CONTACT_STRONG_SEED4_RECIPE = dataclasses.replace(
 PREDICTED_ROUGH_HARD_GROUND_RECIPE = dataclasses.replace(
     PREDICTED_ROUGH_FROZEN_FULL_SLOW_GAIT_RECIPE, rough_height_range_m=(0.02, 0.06))
 PREDICTED_ROUGH_HARD_GROUND_SEED4_RECIPE = dataclasses.replace(PREDICTED_ROUGH_HARD_GROUND_RECIPE, seed=4)
+# Seeds 3 and 4 fell 2 and 16 times (18 against the shipped recipe's 16; a spread of 14), tracking
+# better than both shipped seeds: the shipped recipe stays
+# (results/tables/low_level_selection_predicted_100ep_hard_ground.md).
 
 
 # The prior's swing apexes of every policy trained before the field existed (its default).
