@@ -350,6 +350,17 @@ PREDICTED_ROUGH_HARD_GROUND_SEED4_RECIPE = dataclasses.replace(PREDICTED_ROUGH_H
 # Seeds 3 and 4 fell 2 and 16 times (18 against the shipped recipe's 16; a spread of 14), tracking
 # better than both shipped seeds: the shipped recipe stays
 # (results/tables/low_level_selection_predicted_100ep_hard_ground.md).
+# The recipe, not a seed (declared before their runs): over the four recipes run with two fine-tune
+# seeds, the seed moved the total falls by 4-14, more than any recipe change did, so two seeds
+# cannot tell the hard-ground recipe (2 + 16) from the shipped one (5 + 11). Both with fine-tune
+# seeds 5 and 6, scored in one run by the 100-episode rule and judged by the four-seed rule of
+# docs/protocols.md (the shipped recipe's seeds 5 and 6 are also a measurement of its seed spread).
+PREDICTED_ROUGH_FROZEN_FULL_SEED5_RECIPE = dataclasses.replace(
+    PREDICTED_ROUGH_FROZEN_FULL_SLOW_GAIT_RECIPE, seed=5)
+PREDICTED_ROUGH_FROZEN_FULL_SEED6_RECIPE = dataclasses.replace(
+    PREDICTED_ROUGH_FROZEN_FULL_SLOW_GAIT_RECIPE, seed=6)
+PREDICTED_ROUGH_HARD_GROUND_SEED5_RECIPE = dataclasses.replace(PREDICTED_ROUGH_HARD_GROUND_RECIPE, seed=5)
+PREDICTED_ROUGH_HARD_GROUND_SEED6_RECIPE = dataclasses.replace(PREDICTED_ROUGH_HARD_GROUND_RECIPE, seed=6)
 
 
 # The prior's swing apexes of every policy trained before the field existed (its default).
