@@ -1,0 +1,77 @@
+"""The train-only check behind recipe v13 (docs/beat_tracking.md): on the training split alone, with
+choosers cross-fitted in 5 folds (MLP over the bar features, weight decay 1e-3, seed 0: v9's kind),
+the dance proxy's share (every true beat in 5-18 s within 0.06 s of a step, the beats folded with
+`tempo.DANCE_FMIN_HZ`) of the chooser's pick, of `dance_level.dance_pick` at each delta, and of the
+oracle. No validation data is read. Reads the training candidate cache of `tools/meter_features.py`.
+
+    python tools/dance_level_train_check.py [--cache scratch/meter_features]
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import pickle
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import numpy as np  # noqa: E402
+
+from mw_lib import REPO_ROOT  # noqa: E402
+
+
+def main(argv=None) -> int:
+    from meter_features import with_bar_features
+
+    from mw_lib.music import beatdata, dance_level, meter
+    from mw_lib.music.envelope import FPS
+    from mw_lib.music.evaluate import ideal_footfall_dt_max
+    from mw_lib.music.neural import hmm_config
+    from mw_lib.music.tempo import DANCE_FMIN_HZ
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--cache", default=str(REPO_ROOT / "scratch/meter_features"))
+    parser.add_argument("--n-train", type=int, default=2280)
+    args = parser.parse_args(argv)
+    (path,) = glob.glob(str(Path(args.cache) / f"offline_train{args.n_train}_*.pkl"))
+    raw = pickle.loads(Path(path).read_bytes())
+    train = beatdata.build_split("train", args.n_train, progress=False)
+    sets = with_bar_features(raw)
+    folds = np.random.default_rng(0).integers(0, 5, len(raw))
+    probs = [None] * len(raw)
+    for k in range(5):
+        xs, ys = meter.labelled([sets[i] for i in range(len(sets)) if folds[i] != k])
+        ch = meter.fit_mlp(xs, ys, 1e-3, features=meter.EXTENDED_FEATURES, seed=0)
+        for i in np.where(folds == k)[0]:
+            if sets[i]:
+                probs[i] = ch.probabilities(sets[i])
+    off = hmm_config("offline").beat_offset_s
+    within = {d: [] for d in dance_level.DELTA_GRID}
+    moved = {d: [] for d in dance_level.DELTA_GRID}
+    oracle = []
+    for i, (cands, ex, r) in enumerate(zip(sets, train, raw)):
+        if not cands:
+            continue
+        beats = [c["beats_f"] / FPS + off for c in cands]
+        dt = np.array([ideal_footfall_dt_max(b, ex["beats"], DANCE_FMIN_HZ) for b in beats])
+        if np.isnan(dt).all():
+            continue
+        oracle.append(np.nanmin(dt) <= dance_level.TOL_S)
+        window = dance_level.coverage_window(r["act"].shape[0] / FPS)
+        pick = int(np.argmax(probs[i]))
+        for d in dance_level.DELTA_GRID:
+            k = dance_level.dance_pick(beats, probs[i], d, DANCE_FMIN_HZ, window)
+            within[d].append(dt[k] <= dance_level.TOL_S)
+            moved[d].append(k != pick)
+    print(f"training split, {len(oracle)} examples, 5-fold cross-fitted choosers")
+    print(f"oracle share {np.mean(oracle):.4f}")
+    for d in dance_level.DELTA_GRID:
+        print(f"delta {d:g}: share {np.mean(within[d]):.4f}, levels moved {np.mean(moved[d]):.4f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
