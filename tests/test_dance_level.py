@@ -75,3 +75,43 @@ def test_record_round_trip_and_bad_records(tmp_path):
     (tmp_path / dance_level.FILE).write_text("not json")
     with pytest.raises(CheckpointError, match="not a dance-level record"):
         dance_level.load_delta(tmp_path)
+
+
+def test_offline_decoder_steps_to_the_dance_pick_and_keeps_the_choosers_without_one(monkeypatch):
+    from mw_lib.music.beat_hmm import HMMConfig
+    from mw_lib.music.neural import offline_decode
+    from tests.test_meter import chooser_preferring, flat_features, hornpipe_activation
+
+    act, _ = hornpipe_activation(period=74)
+    act2 = np.stack([act, np.zeros_like(act)], axis=1)
+    feats, slow = flat_features(act.size), chooser_preferring("log2_ratio", -1.0)
+    free, _ = offline_decode(act2, feats, HMMConfig())
+    picked, levels = offline_decode(act2, feats, HMMConfig(), slow)
+    same, _ = offline_decode(act2, feats, HMMConfig(), slow, dance_delta=math.inf)
+    np.testing.assert_array_equal(picked, same)
+    assert next(lv for lv in levels if lv["chosen"])["ratio"] == 0.5
+    seen = {}
+
+    def pick_free_level(beat_lists, probs, delta, fmin_hz, window_s, tol_s=dance_level.TOL_S):
+        seen.update(delta=delta, fmin=fmin_hz, window=window_s, n=len(beat_lists))
+        np.testing.assert_allclose(probs.sum(), 1.0)
+        return [lv["ratio"] for lv in levels].index(1.0)
+
+    monkeypatch.setattr(dance_level, "dance_pick", pick_free_level)
+    danced, moved = offline_decode(act2, feats, HMMConfig(), slow, dance_delta=0.05)
+    np.testing.assert_array_equal(danced, free)
+    assert next(lv for lv in moved if lv["chosen"])["ratio"] == 1.0
+    assert seen == {"delta": 0.05, "fmin": FMIN, "window": dance_level.coverage_window(act.size / 100),
+                    "n": len(levels)}
+
+
+def test_shipped_dance_level_is_v13_and_records_what_chose_it():
+    from mw_lib.music.neural import CHECKPOINT_DIR
+
+    delta = dance_level.load_delta(CHECKPOINT_DIR / "offline")
+    assert delta in dance_level.DELTA_GRID and math.isfinite(delta)
+    import json
+
+    rec = json.loads((CHECKPOINT_DIR / "offline" / dance_level.FILE).read_text())["record"]
+    assert "validation" in rec["chosen_on"] and "test" not in rec["chosen_on"]
+    assert rec["validation_share"] >= rec["validation_share_incumbent"] + 0.01

@@ -82,7 +82,8 @@ def dance(audio_or_path, sr=None, seconds: float = 20.0, reward: str = "rhythm",
                       "warm-up; pass a longer --seconds or a longer track")
     if tracker not in ("ours", "classic"):
         raise MwError(f"tracker must be 'ours' or 'classic', got {tracker!r}")
-    feats = analyze(audio, sr, tracker="neural" if tracker == "ours" else "classic")
+    feats = analyze(audio, sr, tracker="neural" if tracker == "ours" else "classic",
+                          for_dance=tracker == "ours")
     freq_hz, fold = tempo_to_step_freq(feats.tempo_bpm, fmin=DANCE_FMIN_HZ)
     if feats.beat_times.size < 2:
         raise TempoError("the analysis found fewer than two beats")
@@ -132,7 +133,8 @@ def dance_against_truth(tracks, seconds: float = 20.0, reward: str = "rhythm", t
     for track_id, audio, sr, truth in tqdm(tracks, desc=f"tracking beats ({tracker})",
                                            disable=not progress):
         try:
-            feats = analyze(audio, sr, tracker="neural" if tracker == "ours" else "classic")
+            feats = analyze(audio, sr, tracker="neural" if tracker == "ours" else "classic",
+                          for_dance=tracker == "ours")
         except TempoError as err:  # the tracker found no beat: the robot cannot dance to it
             refused.append({"track": track_id, "tracker": tracker, "reward": reward,
                             "true_tempo_bpm": 60.0 / float(np.median(np.diff(truth))),

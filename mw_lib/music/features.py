@@ -141,12 +141,13 @@ STEADY_IBI_CV = 0.03
 
 
 def analyze(audio_or_path, sr=None, prior: bool = True, octave: bool = True,
-            grid: bool = True, tracker: str = "neural") -> MusicFeatures:
+            grid: bool = True, tracker: str = "neural", for_dance: bool = False) -> MusicFeatures:
     """Offline analysis of a whole file or array (any sample rate, mono or multi-channel).
 
     tracker: 'neural' (the TCN + HMM of mw_lib.music.neural; `meta` holds its confidence and
     tempo candidates) or 'classic' (the envelope tracker of tracker.py, whose improvements
-    prior / octave / grid can be switched off for the ablation table).
+    prior / octave / grid can be switched off for the ablation table). for_dance (neural only):
+    the metrical level `dance` steps to (`mw_lib.music.dance_level`) instead of the level chooser's.
     """
     if tracker not in TRACKERS:
         raise TempoError(f"unknown tracker {tracker!r}; one of {TRACKERS}")
@@ -160,7 +161,7 @@ def analyze(audio_or_path, sr=None, prior: bool = True, octave: bool = True,
         return feats
     from mw_lib.music.neural import track_offline
 
-    result = track_offline(audio, sr)
+    result = track_offline(audio, sr, for_dance=for_dance)
     if no_beat(result.periodicity, result.confidence):
         raise TempoError(f"no periodic beat found in the audio (the beat network's activation has "
                          f"periodicity {result.periodicity:.2f} < {NO_BEAT_PERIODICITY} and confidence "

@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -285,12 +286,16 @@ def load_meter(variant: str = "offline", folder=None):
 
 
 def offline_decode(act2: np.ndarray, features: np.ndarray, cfg: HMMConfig = HMMConfig(),
-                   chooser=None) -> tuple[np.ndarray, list]:
+                   chooser=None, dance_delta: float = math.inf) -> tuple[np.ndarray, list]:
     """The offline decoder: Viterbi over the beat activation (act2[:, 0]), then, when a
     metrical-level chooser is given (`meter.py`), the level it picks among the related tempi
-    (each decoded by the same HMM, its tempo held near that level). Returns (beat times in s,
-    the levels weighed: [{'ratio', 'bpm', 'score', 'chosen'}], empty without a chooser)."""
+    (each decoded by the same HMM, its tempo held near that level). With a finite dance_delta the
+    level is the dance's instead (`dance_level.dance_pick`: the chooser's pick unless another
+    level's folded steps cover the likely levels by more than dance_delta). Returns (beat times in
+    s, the levels weighed: [{'ratio', 'bpm', 'score', 'chosen'}], empty without a chooser)."""
+    from mw_lib.music import dance_level
     from mw_lib.music.meter import candidates
+    from mw_lib.music.tempo import DANCE_FMIN_HZ
 
     act = act2[:, 0]
     frames, loglik = viterbi(act, state_space(cfg))
@@ -301,6 +306,11 @@ def offline_decode(act2: np.ndarray, features: np.ndarray, cfg: HMMConfig = HMMC
         if cands:
             scores = chooser.scores(cands)
             best = int(np.argmax(scores))
+            if math.isfinite(dance_delta):
+                best = dance_level.dance_pick(
+                    [c["beats_f"] / FPS + cfg.beat_offset_s for c in cands],
+                    chooser.probabilities(cands), dance_delta, DANCE_FMIN_HZ,
+                    dance_level.coverage_window(act.size / FPS))
             frames = cands[best]["beats_f"]
             levels = [{"ratio": round(c["ratio"], 4), "bpm": round(float(c["bpm"]), 2),
                        "score": round(float(sc), 3), "chosen": i == best}
@@ -315,18 +325,22 @@ def offline_beats(act2: np.ndarray, features: np.ndarray, cfg: HMMConfig = HMMCo
 
 
 def track_offline(audio, sr, model: ActivationModel | None = None,
-                  cfg: HMMConfig | None = None, chooser="shipped") -> BeatResult:
+                  cfg: HMMConfig | None = None, chooser="shipped", for_dance: bool = False) -> BeatResult:
     """Offline neural tracking of a whole signal (chooser: a `meter.MeterChooser`, None for the
-    plain Viterbi decode, or 'shipped' for the one beside the shipped offline model)."""
+    plain Viterbi decode, or 'shipped' for the one beside the shipped offline model). for_dance:
+    the level the dance steps to (`dance_level`, the delta shipped beside the offline model)
+    instead of the chooser's pick."""
+    from mw_lib.music import dance_level
     from mw_lib.music.activation import spectral_frames
 
     model = model or load_model("offline")
     cfg = cfg or hmm_config("offline")
     chooser = load_meter("offline") if isinstance(chooser, str) else chooser
+    delta = dance_level.load_delta(CHECKPOINT_DIR / "offline") if for_dance else math.inf
     features = spectral_frames(audio, sr)
     act2 = model.activations(features)
     act = act2[:, 0]
-    beats, levels = offline_decode(act2, features, cfg, chooser)
+    beats, levels = offline_decode(act2, features, cfg, chooser, dance_delta=delta)
     if beats.size < 2:
         raise TempoError("no beats found in the audio (the neural tracker placed fewer than 2)")
     # The tempo candidates the HMM weighed: the filter's tempo posterior over the file.
