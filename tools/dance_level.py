@@ -42,7 +42,7 @@ def main(argv=None) -> int:
     import pickle
 
     import pandas as pd
-    from meter_features import _shown, _write_table, raw_candidate_set, with_bar_features
+    from meter_features import _shown, _write_table, provenance, raw_candidate_set, with_bar_features
     from meter_refit import _weights_key
 
     from mw_lib.music import beatdata, dance_level
@@ -149,8 +149,7 @@ def main(argv=None) -> int:
         "`expected coverage, delta d`: `dance_level.dance_pick` moves off the chooser's pick when "
         "another level's expected coverage is more than d higher; `beat_f`: the F-measure of the "
         "beats the dance steps to; `step_freq_ratio_mean`: its step frequency over the chooser's "
-        f"pick's. `python {' '.join(sys.argv)}`, commit {commit[:7]}{'' if clean else ' + local changes'}, "
-        f"{(time.perf_counter() - t0) / 60:.0f} min. Rule (declared in docs/beat_tracking.md before "
+        "pick's. " + provenance(commit, clean, t0) + " Rule (declared in docs/beat_tracking.md before "
         f"the study ran): the best delta replaces the shipped dance's level when its share is at "
         f"least {MARGIN} higher. " + verdict)
     print(df.to_string())

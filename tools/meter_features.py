@@ -133,6 +133,13 @@ def _shown(folder: Path) -> str:
     return str(folder.relative_to(REPO_ROOT) if folder.is_relative_to(REPO_ROOT) else folder)
 
 
+def provenance(commit: str, clean: bool, t0: float) -> str:
+    """How a study's table was made: the command line, the commit (and whether the tree was
+    clean) and the wall-clock minutes since t0."""
+    return (f"`python {' '.join(sys.argv)}`, commit {commit[:7]}{'' if clean else ' + local changes'}, "
+            f"{(time.perf_counter() - t0) / 60:.0f} min.")
+
+
 def _write_table(out: Path, df, text: str) -> None:
     """The study's table (.md: `text`, then the table) and its .csv beside it."""
     df.to_csv(out.with_suffix(".csv"), index=False)
@@ -376,8 +383,7 @@ def ensemble_report(args, folder, train_raw, val, val_raw, t0) -> int:
         f"{len(train_raw)} examples) and scored on validation data only ({len(val)} examples, four sets; "
         "`validation_f_4sets` is the mean of the four sets' means). `single seed` rows are the "
         "ensembles' members, reported and never candidates. "
-        f"`python {' '.join(sys.argv)}`, commit {commit[:7]}{'' if clean else ' + local changes'}, "
-        f"{(time.perf_counter() - t0) / 60:.0f} min. Rule (declared in docs/beat_tracking.md before any "
+        + provenance(commit, clean, t0) + " Rule (declared in docs/beat_tracking.md before any "
         f"{'context chooser' if args.context else 'ensemble'} was fit): the best ensemble replaces the incumbent when it exceeds it by at least "
         f"{MARGIN}. " + verdict)
     print(df.to_string())
