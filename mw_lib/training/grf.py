@@ -361,6 +361,8 @@ PREDICTED_ROUGH_FROZEN_FULL_SEED6_RECIPE = dataclasses.replace(
     PREDICTED_ROUGH_FROZEN_FULL_SLOW_GAIT_RECIPE, seed=6)
 PREDICTED_ROUGH_HARD_GROUND_SEED5_RECIPE = dataclasses.replace(PREDICTED_ROUGH_HARD_GROUND_RECIPE, seed=5)
 PREDICTED_ROUGH_HARD_GROUND_SEED6_RECIPE = dataclasses.replace(PREDICTED_ROUGH_HARD_GROUND_RECIPE, seed=6)
+# Over seeds 3-6 the shipped recipe fell 5 / 11 / 7 / 2 times, hard ground 2 / 16 / 5 / 6: the
+# shipped recipe stays (results/tables/low_level_four_seed_rule.md).
 
 
 # The prior's swing apexes of every policy trained before the field existed (its default).
