@@ -49,9 +49,8 @@ def main(argv=None) -> int:
     from mw_lib.music.beatdata import set_balanced_mean, set_means
     from mw_lib.music.envelope import FPS
     from mw_lib.music.evaluate import ideal_footfall_dt_max
-    from mw_lib.music.neural import hmm_config, load_meter
+    from mw_lib.music.neural import hmm_config, load_meter, tempo_of_beats
     from mw_lib.music.tempo import DANCE_FMIN_HZ, tempo_to_step_freq
-    from mw_lib.music.neural import tempo_of_beats
     from mw_lib.music.train_beats import _git_commit, _pool_map
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])

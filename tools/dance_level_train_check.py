@@ -9,9 +9,6 @@ oracle. No validation data is read. Reads the training candidate cache of `tools
 
 from __future__ import annotations
 
-import argparse
-import glob
-import pickle
 import sys
 from pathlib import Path
 
@@ -20,11 +17,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import numpy as np  # noqa: E402
 
-from mw_lib import REPO_ROOT  # noqa: E402
-
 
 def main(argv=None) -> int:
     from meter_features import with_bar_features
+    from train_checks import cross_fit, parse_args, train_candidates
 
     from mw_lib.music import beatdata, dance_level, meter
     from mw_lib.music.envelope import FPS
@@ -32,20 +28,13 @@ def main(argv=None) -> int:
     from mw_lib.music.neural import hmm_config
     from mw_lib.music.tempo import DANCE_FMIN_HZ
 
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--cache", default=str(REPO_ROOT / "scratch/meter_features"))
-    parser.add_argument("--n-train", type=int, default=2280)
-    args = parser.parse_args(argv)
-    (path,) = glob.glob(str(Path(args.cache) / f"offline_train{args.n_train}_*.pkl"))
-    raw = pickle.loads(Path(path).read_bytes())
+    args = parse_args(__doc__, argv)
+    raw = train_candidates(args.cache, args.n_train)
     train = beatdata.build_split("train", args.n_train, progress=False)
     sets = with_bar_features(raw)
-    folds = np.random.default_rng(0).integers(0, 5, len(raw))
     probs = [None] * len(raw)
-    for k in range(5):
-        xs, ys = meter.labelled([sets[i] for i in range(len(sets)) if folds[i] != k])
-        ch = meter.fit_mlp(xs, ys, 1e-3, features=meter.EXTENDED_FEATURES, seed=0)
-        for i in np.where(folds == k)[0]:
+    for ch, held_out in cross_fit(sets, meter.EXTENDED_FEATURES):
+        for i in held_out:
             if sets[i]:
                 probs[i] = ch.probabilities(sets[i])
     off = hmm_config("offline").beat_offset_s

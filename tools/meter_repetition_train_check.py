@@ -16,8 +16,6 @@ own spread); no validation data is read. Reads the training candidate cache of
 
 from __future__ import annotations
 
-import argparse
-import glob
 import pickle
 import sys
 from pathlib import Path
@@ -26,8 +24,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import numpy as np  # noqa: E402
-
-from mw_lib import REPO_ROOT  # noqa: E402
 
 MAX_LAG = 700  # frames (7 s): 3 periods of the slowest level (55 BPM)
 MULTIPLES = (1 / 3, 1 / 2, 2 / 3, 3 / 2, 2, 3)
@@ -57,15 +53,12 @@ def rep_features(s: np.ndarray, period: float) -> np.ndarray:
 
 def main(argv=None) -> int:
     from meter_features import with_bar_features
+    from train_checks import cross_fit, parse_args, train_candidates
 
     from mw_lib.music import beatdata, meter
 
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--cache", default=str(REPO_ROOT / "scratch/meter_features"))
-    parser.add_argument("--n-train", type=int, default=2280)
-    args = parser.parse_args(argv)
-    (path,) = glob.glob(str(Path(args.cache) / f"offline_train{args.n_train}_*.pkl"))
-    raw = pickle.loads(Path(path).read_bytes())
+    args = parse_args(__doc__, argv)
+    raw = train_candidates(args.cache, args.n_train)
     sim_path = Path(args.cache) / f"repetition_train{args.n_train}.pkl"
     if sim_path.exists():
         sims = pickle.loads(sim_path.read_bytes())
@@ -76,17 +69,14 @@ def main(argv=None) -> int:
     bar = with_bar_features(raw)
     rep = [[{**c, "features": np.concatenate([c["features"], rep_features(s, float(np.median(np.diff(c["beats_f"]))))])}
             for c in cands] for cands, s in zip(bar, sims)]
-    folds = np.random.default_rng(0).integers(0, 5, len(raw))
     oracle = np.mean([max(c["f"] for c in cands) if cands else 0.0 for cands in bar])
     print(f"training split, {len(raw)} examples, 5-fold cross-fitted MLP choosers; oracle {oracle:.4f}")
     for name, sets, names in (("v9's features", bar, meter.EXTENDED_FEATURES),
                               ("+ repetition", rep, meter.EXTENDED_FEATURES + REP_FEATURES)):
         for seed in (0, 1):
             f = np.zeros(len(sets))
-            for k in range(5):
-                xs, ys = meter.labelled([sets[i] for i in range(len(sets)) if folds[i] != k])
-                ch = meter.fit_mlp(xs, ys, 1e-3, features=names, seed=seed)
-                for i in np.where(folds == k)[0]:
+            for ch, held_out in cross_fit(sets, names, seed=seed):
+                for i in held_out:
                     f[i] = sets[i][int(np.argmax(ch.scores(sets[i])))]["f"] if sets[i] else 0.0
             print(f"{name}, seed {seed}: cross-fitted F {f.mean():.4f}")
     return 0
