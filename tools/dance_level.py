@@ -39,11 +39,8 @@ MARGIN = 0.01
 
 
 def main(argv=None) -> int:
-    import pickle
-
     import pandas as pd
-    from meter_features import _shown, _write_table, provenance, raw_candidate_set, with_bar_features
-    from meter_refit import _weights_key
+    from meter_features import _shown, _write_table, cached_candidates, provenance, with_bar_features
 
     from mw_lib.music import beatdata, dance_level
     from mw_lib.music.beatdata import set_balanced_mean, set_means
@@ -51,7 +48,7 @@ def main(argv=None) -> int:
     from mw_lib.music.evaluate import ideal_footfall_dt_max
     from mw_lib.music.neural import hmm_config, load_meter, tempo_of_beats
     from mw_lib.music.tempo import DANCE_FMIN_HZ, tempo_to_step_freq
-    from mw_lib.music.train_beats import _git_commit, _pool_map
+    from mw_lib.music.train_beats import _git_commit
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--folder", default=str(REPO_ROOT / "results/checkpoints/beat_tracker/offline"))
@@ -66,14 +63,7 @@ def main(argv=None) -> int:
     commit, clean = _git_commit()
     folder = Path(args.folder)
     val = beatdata.validation_examples(progress=False, n_mix=None, n_second=None)
-    path = Path(args.cache) / f"offline_val_{_weights_key(folder)}.pkl"
-    if path.exists():
-        raw = pickle.loads(path.read_bytes())
-    else:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        raw = _pool_map(raw_candidate_set, [(folder, ex["mel"], ex["beats"]) for ex in val],
-                        args.workers, "offline candidates (val)", True)
-        path.write_bytes(pickle.dumps(raw))
+    raw = cached_candidates(folder, Path(args.cache), "val", val, args.workers)
     sets_f = with_bar_features(raw)
     chooser = load_meter("offline", folder)
     keep = np.arange(len(chooser.features))
@@ -94,8 +84,9 @@ def main(argv=None) -> int:
         window = dance_level.coverage_window(r["act"].shape[0] / FPS)
         f_pick = int(np.argmax(probs))
         f_freq = tempo_to_step_freq(tempo_of_beats(beats[f_pick]), fmin=DANCE_FMIN_HZ)[0]
+        expected = dance_level.expected_coverage(beats, probs, DANCE_FMIN_HZ, window)
         for d in dance_level.DELTA_GRID:
-            k = dance_level.dance_pick(beats, probs, d, DANCE_FMIN_HZ, window)
+            k = dance_level.pick_by_coverage(expected, probs, d) if math.isfinite(d) else f_pick
             freq = tempo_to_step_freq(tempo_of_beats(beats[k]), fmin=DANCE_FMIN_HZ)[0]
             rows_by_delta[d].append((float(dt[k] <= dance_level.TOL_S), cands[k]["f"], float(k != f_pick),
                                      freq / f_freq))

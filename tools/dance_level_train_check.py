@@ -9,6 +9,7 @@ oracle. No validation data is read. Reads the training candidate cache of `tools
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
@@ -51,8 +52,9 @@ def main(argv=None) -> int:
         oracle.append(np.nanmin(dt) <= dance_level.TOL_S)
         window = dance_level.coverage_window(r["act"].shape[0] / FPS)
         pick = int(np.argmax(probs[i]))
+        expected = dance_level.expected_coverage(beats, probs[i], DANCE_FMIN_HZ, window)
         for d in dance_level.DELTA_GRID:
-            k = dance_level.dance_pick(beats, probs[i], d, DANCE_FMIN_HZ, window)
+            k = dance_level.pick_by_coverage(expected, probs[i], d) if math.isfinite(d) else pick
             within[d].append(dt[k] <= dance_level.TOL_S)
             moved[d].append(k != pick)
     print(f"training split, {len(oracle)} examples, 5-fold cross-fitted choosers")

@@ -60,13 +60,27 @@ def raw_candidate_set(job) -> dict:
             "cands": cands}
 
 
-def main(argv=None) -> int:
+def cached_candidates(folder: Path, cache: Path, name: str, examples: list[dict], workers: int) -> list[dict]:
+    """`raw_candidate_set` of every example (offline_{name}_{weights key}.pkl under cache, built
+    with `workers` processes when absent)."""
     import pickle
 
     from meter_refit import _weights_key
 
-    from mw_lib.music import beatdata
     from mw_lib.music.train_beats import _pool_map
+
+    path = Path(cache) / f"offline_{name}_{_weights_key(Path(folder))}.pkl"
+    if path.exists():
+        return pickle.loads(path.read_bytes())
+    path.parent.mkdir(parents=True, exist_ok=True)
+    value = _pool_map(raw_candidate_set, [(folder, ex["mel"], ex["beats"]) for ex in examples],
+                      workers, f"offline candidates ({name})", True)
+    path.write_bytes(pickle.dumps(value))
+    return value
+
+
+def main(argv=None) -> int:
+    from mw_lib.music import beatdata
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--folder", default=str(REPO_ROOT / "results/checkpoints/beat_tracker/offline"))
@@ -98,23 +112,12 @@ def main(argv=None) -> int:
             "beat_meter_ensemble.md" if args.ensemble else "beat_meter_features.md"))
     t0 = time.perf_counter()
     folder = Path(args.folder)
-    key = _weights_key(folder)
     cache = Path(args.cache)
-    cache.mkdir(parents=True, exist_ok=True)
-
-    def cached(name, examples):
-        path = cache / f"offline_{name}_{key}.pkl"
-        if path.exists():
-            return pickle.loads(path.read_bytes())
-        value = _pool_map(raw_candidate_set, [(folder, ex["mel"], ex["beats"]) for ex in examples],
-                          args.workers, f"offline candidates ({name})", True)
-        path.write_bytes(pickle.dumps(value))
-        return value
 
     val = beatdata.validation_examples(progress=False, n_mix=None, n_second=None)
-    val_raw = cached("val", val)
+    val_raw = cached_candidates(folder, cache, "val", val, args.workers)
     train = beatdata.build_split("train", args.n_train, progress=False)
-    train_raw = cached(f"train{args.n_train}", train)
+    train_raw = cached_candidates(folder, cache, f"train{args.n_train}", train, args.workers)
     print(f"cached in {time.perf_counter() - t0:.0f} s", flush=True)
     if args.cache_only:
         return 0

@@ -61,21 +61,38 @@ def coverage_matrix(beat_lists: list[np.ndarray], fmin_hz: float, window_s: tupl
     return out
 
 
-def dance_pick(beat_lists: list[np.ndarray], probs: np.ndarray, delta: float, fmin_hz: float,
-               window_s: tuple[float, float], tol_s: float = TOL_S) -> int:
-    """The level the dance steps to: the chooser's pick (argmax probs) unless another level's
-    expected coverage exceeds the pick's by more than delta (then the highest; ties to the
-    earlier level)."""
+def expected_coverage(beat_lists: list[np.ndarray], probs: np.ndarray, fmin_hz: float,
+                      window_s: tuple[float, float], tol_s: float = TOL_S) -> np.ndarray:
+    """(C,) each level's expected coverage: the probability mass (probs, the chooser's) of the
+    levels its folded steps cover (`coverage_matrix`)."""
+    return coverage_matrix(beat_lists, fmin_hz, window_s, tol_s) @ _checked(beat_lists, probs)
+
+
+def _checked(beat_lists: list, probs) -> np.ndarray:
+    """probs as a float array, one per level (ValueError otherwise)."""
     probs = np.asarray(probs, float)
     if probs.shape != (len(beat_lists),):
         raise ValueError(f"{probs.shape[0] if probs.ndim else 0} probabilities for "
                          f"{len(beat_lists)} levels")
+    return probs
+
+
+def pick_by_coverage(expected: np.ndarray, probs: np.ndarray, delta: float) -> int:
+    """The chooser's pick (argmax probs) unless another level's expected coverage exceeds the
+    pick's by more than delta (then the highest; ties to the earlier level)."""
     pick = int(np.argmax(probs))
-    if not math.isfinite(delta) or len(beat_lists) < 2:
-        return pick
-    expected = coverage_matrix(beat_lists, fmin_hz, window_s, tol_s) @ probs
     best = int(np.argmax(expected))
     return best if expected[best] > expected[pick] + delta else pick
+
+
+def dance_pick(beat_lists: list[np.ndarray], probs: np.ndarray, delta: float, fmin_hz: float,
+               window_s: tuple[float, float], tol_s: float = TOL_S) -> int:
+    """The level the dance steps to: `pick_by_coverage` of the levels' `expected_coverage`
+    (the chooser's pick when delta is inf or there is one level)."""
+    probs = _checked(beat_lists, probs)
+    if not math.isfinite(delta) or len(beat_lists) < 2:
+        return int(np.argmax(probs))
+    return pick_by_coverage(expected_coverage(beat_lists, probs, fmin_hz, window_s, tol_s), probs, delta)
 
 
 def save(folder, delta: float, record: dict) -> Path:
