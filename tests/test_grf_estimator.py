@@ -539,3 +539,26 @@ def test_estimator_errors_score_every_estimator_on_the_same_rollouts():
     other = GrfEstimator(dataclasses.replace(est.config, history_steps=2))
     with pytest.raises(MwError, match="reads other inputs"):
         rb.estimator_errors(policy, {"other": other}, rb.ROUGH, n_episodes=1, seconds=1.0)
+
+
+def test_a_sim_policy_fine_tune_starts_from_another_folders_estimator_and_ships_only_under_its_recipe(tmp_path):
+    """`PredictedRobustRecipe.estimator_from` (the from-scratch rough chain's stage 2): the initial
+    policy is a sim one without an estimator, the estimator comes from the named folder, is held
+    frozen, and ship_run refuses the run under a recipe that names another estimator."""
+    from mw_lib.policies.grf_estimator import GrfEstimator
+    from mw_lib.training.grf import (PREDICTED_FROM_SCRATCH_ROUGH_RECIPE, recipe_of, ship_run,
+                                     train_robust_recipe)
+
+    recipe = dataclasses.replace(PREDICTED_FROM_SCRATCH_ROUGH_RECIPE, total_steps=32, n_envs=2, n_steps=8,
+                                 init_folder="results/checkpoints/low_level_sim_slow_gait_s3")
+    assert recipe.estimator_dir().name == "low_level_predicted_slow_gait_s3"
+    assert not (recipe.init_dir() / "grf_estimator.pt").exists()
+    side = train_robust_recipe(recipe, tmp_path / "run", progress_bar=False, final_eval=False)
+    assert side["estimator_from"].endswith("low_level_predicted_slow_gait_s3") and side["estimator_frozen"]
+    assert side["rho_fixed"] == 1.0
+    start, end = GrfEstimator.load(recipe.estimator_dir()), GrfEstimator.load(tmp_path / "run")
+    for a, b in zip(start.net.state_dict().values(), end.net.state_dict().values()):
+        assert (a == b).all()
+    assert recipe_of(ship_run(tmp_path / "run", tmp_path / "shipped", recipe)) == recipe
+    with pytest.raises(ValueError, match="initial estimator"):
+        ship_run(tmp_path / "run", tmp_path / "x", dataclasses.replace(recipe, estimator_from=None))

@@ -108,3 +108,17 @@ def test_shipping_a_run_of_another_recipe_is_refused(run_dir, tmp_path):
     with pytest.raises(ValueError, match=r"\(2, 400, 2, 100\)"):
         ll.ship_run(run_dir, tmp_path / "out", ll.LowLevelRecipe(total_steps=800, seed=2, n_envs=2, n_steps=100))
     assert not (tmp_path / "out").exists()
+
+
+def test_the_rough_slow_gait_recipe_trains_in_the_rough_randomization_from_the_first_step():
+    """`LowLevelRecipe.randomization_from` replaces the task's randomization by that folder's (the
+    rough sim fine-tune's slopes, bumps and wide ranges) and nothing else."""
+    from mw_lib.training.grf import randomization_of
+
+    rough, base = ll.ROUGH_SLOW_GAIT_RECIPE, ll.SLOW_GAIT_RECIPE
+    task = rough.task_config()
+    dr = randomization_of(ll.REPO_ROOT / "results/checkpoints/low_level_sim_rough")
+    assert task.randomization == dr and dr.rough_height_range_m == (0.0, 0.05) and dr.slope_range_deg == (0.0, 8.0)
+    assert ll.dataclasses.replace(task, randomization=ll.TaskConfig().randomization) == base.task_config()
+    assert ll.dataclasses.replace(rough, seed=base.seed, randomization_from=None) == base
+    assert ll.recipe_from_dict(ll.config_to_dict(rough)) == rough

@@ -198,12 +198,22 @@ class PredictedRobustRecipe:
     rough_height_range_m: tuple | None = None
     """`DomainRandomization.rough_height_range_m` of the fine-tune ((low, high) m peak to peak;
     None keeps `randomization_from`'s)"""
+    estimator_from: str | None = None
+    """the policy folder (relative to the repository) whose trained GRF estimator the fine-tune
+    starts from; None: `init_folder`'s (then the initial policy must be a predicted-G one; a sim
+    policy needs this)"""
 
     def init_dir(self) -> Path:
-        """The initial predicted-G policy folder (absolute)."""
+        """The initial policy folder (absolute)."""
         from mw_lib import REPO_ROOT
 
         return REPO_ROOT / self.init_folder
+
+    def estimator_dir(self) -> Path:
+        """The folder of the estimator the fine-tune starts from (absolute)."""
+        from mw_lib import REPO_ROOT
+
+        return self.init_dir() if self.estimator_from is None else REPO_ROOT / self.estimator_from
 
     def randomization(self):
         """The fine-tune's `DomainRandomization` (that of `randomization_from`, with
@@ -363,6 +373,18 @@ PREDICTED_ROUGH_HARD_GROUND_SEED5_RECIPE = dataclasses.replace(PREDICTED_ROUGH_H
 PREDICTED_ROUGH_HARD_GROUND_SEED6_RECIPE = dataclasses.replace(PREDICTED_ROUGH_HARD_GROUND_RECIPE, seed=6)
 # Over seeds 3-6 the shipped recipe fell 5 / 11 / 7 / 2 times, hard ground 2 / 16 / 5 / 6: the
 # shipped recipe stays (results/tables/low_level_four_seed_rule.md).
+# The rough ground from the first step (declared before its runs; docs/protocols.md): every fine-tune
+# of a flat-trained policy left the rough-ground falls to its seed, so stage 1 trains the sim policy
+# from scratch in the rough randomization (low_level.ROUGH_SLOW_GAIT_RECIPE, shipped as
+# low_level_sim_rough_slow_gait_s3) and stage 2 moves it to predicted G in the same randomization:
+# 4 M steps at rho = 1 with the shipped policy's estimator frozen (an estimator fitted in the rough
+# randomization blurs, tools/grf_estimator_terrain_error.py). Screened with one seed against the
+# shipped recipe's four (the screening rule of docs/protocols.md).
+PREDICTED_FROM_SCRATCH_ROUGH_RECIPE = PredictedRobustRecipe(
+    init_folder="results/checkpoints/low_level_sim_rough_slow_gait_s3",
+    estimator_from="results/checkpoints/low_level_predicted_slow_gait_s3",
+    randomization_from="results/checkpoints/low_level_sim_rough", freeze_estimator=True,
+    total_steps=4_000_000, seed=3)
 
 
 # The prior's swing apexes of every policy trained before the field existed (its default).
@@ -378,7 +400,7 @@ def train_robust_recipe(recipe: PredictedRobustRecipe, out_dir, progress_bar: bo
     return fine_tune("predicted", recipe.init_dir(), out_dir,
                      recipe.ppo_config(progress_bar=progress_bar, **machine), final_eval=final_eval,
                      randomization_from=REPO_ROOT / recipe.randomization_from,
-                     estimator_from=recipe.init_dir(), quiet=not progress_bar,
+                     estimator_from=recipe.estimator_dir(), quiet=not progress_bar,
                      freeze_estimator=recipe.freeze_estimator,
                      fall_penalty=recipe.fall_penalty or None,
                      prior_swing_height_m=recipe.prior_swing_height_m,
@@ -785,7 +807,7 @@ def ship_run(run_dir, dest, recipe) -> dict:
                or side["task_config"]["randomization"]
                == json.loads(json.dumps(config_to_dict(recipe.randomization())))))
     if isinstance(recipe, PredictedRobustRecipe):
-        own = (("initial estimator", Path(side.get("estimator_from") or "").name == recipe.init_dir().name),
+        own = (("initial estimator", Path(side.get("estimator_from") or "").name == recipe.estimator_dir().name),
                ("rho", side.get("rho_fixed") == 1.0),
                ("estimator freezing", bool(side.get("estimator_frozen", False)) == recipe.freeze_estimator),
                ("fall penalty", side["task_config"].get("fall_penalty", 0.0) == recipe.fall_penalty),

@@ -409,14 +409,24 @@ class LowLevelRecipe:
     """actions around the phase-driven foot-trajectory prior (False: the paper's joint targets)"""
     action_scale: tuple = TaskConfig.action_scale
     """rad per unit action for (abduction, hip, knee) (`TaskConfig.action_scale`)"""
+    randomization_from: str | None = None
+    """a policy folder (relative to the repository) whose task randomization the run trains in
+    from its first step (e.g. the rough sim fine-tune's slopes and bumps); None: the default
+    `DomainRandomization`"""
 
     def task_config(self) -> TaskConfig:
         """Returns the task the recipe trains on: the default one with the recipe's frequency
-        draws, stroke limit, action space and action scale."""
-        return dataclasses.replace(TaskConfig(), freq_sampling=self.freq_sampling,
+        draws, stroke limit, action space, action scale and, when it names one, the
+        randomization of `randomization_from`."""
+        task = dataclasses.replace(TaskConfig(), freq_sampling=self.freq_sampling,
                                    prior_max_stroke_m=self.prior_max_stroke_m,
                                    trajectory_prior=self.trajectory_prior,
                                    action_scale=tuple(self.action_scale))
+        if self.randomization_from is not None:
+            from mw_lib.training.grf import randomization_of
+
+            task = dataclasses.replace(task, randomization=randomization_of(REPO_ROOT / self.randomization_from))
+        return task
 
 
 def recipe_from_dict(d: dict) -> LowLevelRecipe:
@@ -440,6 +450,14 @@ SLOW_GAIT_RECIPE = LowLevelRecipe(n_envs=128, n_steps=64, freq_sampling="log", p
 # limit is the task default, unused without the prior.
 PLAIN_SLOW_GAIT_RECIPE = dataclasses.replace(SLOW_GAIT_RECIPE, prior_max_stroke_m=TaskConfig.prior_max_stroke_m,
                                              trajectory_prior=False, action_scale=(0.2, 0.5, 0.5))
+# The slow-gait recipe with the rough sim fine-tune's randomization (wide ranges, slopes 0-8 deg with
+# the IMU's gravity true or level, bumps of 0-5 cm) from the first step instead of in a 2 M-step
+# fine-tune at the end (issue 18: every fine-tune tried left the predicted policy's rough-ground falls
+# to its seed). Stage 1 of the from-scratch rough chain; its seed S ships as
+# results/checkpoints/low_level_sim_rough_slow_gait_sS/ and grf.PREDICTED_FROM_SCRATCH_ROUGH_RECIPE
+# fine-tunes it for predicted G in the same randomization.
+ROUGH_SLOW_GAIT_RECIPE = dataclasses.replace(SLOW_GAIT_RECIPE, seed=3,
+                                             randomization_from="results/checkpoints/low_level_sim_rough")
 
 
 def train_recipe(recipe: LowLevelRecipe, runs_dir, dest, progress_bar: bool = True) -> dict:
