@@ -286,13 +286,37 @@ def load_meter(variant: str = "offline", folder=None):
 
 
 def offline_decode(act2: np.ndarray, features: np.ndarray, cfg: HMMConfig = HMMConfig(),
-                   chooser=None, dance_delta: float = math.inf) -> tuple[np.ndarray, list]:
+                   chooser=None, dance_delta: float = math.inf,
+                   section_s: float | None = None) -> tuple[np.ndarray, list]:
     """The offline decoder: Viterbi over the beat activation (act2[:, 0]), then, when a
     metrical-level chooser is given (`meter.py`), the level it picks among the related tempi
     (each decoded by the same HMM, its tempo held near that level). With a finite dance_delta the
     level is the dance's instead (`dance_level.dance_pick`: the chooser's pick unless another
-    level's folded steps cover the likely levels by more than dance_delta). Returns (beat times in
-    s, the levels weighed: [{'ratio', 'bpm', 'score', 'chosen'}], empty without a chooser)."""
+    level's folded steps cover the likely levels by more than dance_delta). With section_s (and a
+    chooser), a file longer than `sections.MIN_FILE_FACTOR` x section_s is decoded window by
+    window, each window's level chosen on its own (`sections`). Returns (beat times in s, the
+    levels weighed: [{'ratio', 'bpm', 'score', 'chosen'}, plus 'section_s': [start, end] of the
+    window when sectioned], empty without a chooser)."""
+    from mw_lib.music import sections
+
+    n = act2.shape[0]
+    if chooser is None or section_s is None:
+        return _decode_whole(act2, features, cfg, chooser, dance_delta)
+    spans = sections.windows(n, int(round(section_s * FPS)))
+    if len(spans) == 1:
+        return _decode_whole(act2, features, cfg, chooser, dance_delta)
+    pieces, levels = [], []
+    for start, end, lo, hi in spans:
+        beats, lv = _decode_whole(act2[start:end], features[start:end], cfg, chooser, dance_delta)
+        beats = beats + start / FPS
+        pieces.append(beats[(beats >= lo / FPS) & (beats < hi / FPS)])
+        levels += [{**x, "section_s": [round(start / FPS, 2), round(end / FPS, 2)]} for x in lv]
+    return sections.stitch(pieces), levels
+
+
+def _decode_whole(act2: np.ndarray, features: np.ndarray, cfg: HMMConfig, chooser,
+                  dance_delta: float) -> tuple[np.ndarray, list]:
+    """`offline_decode` of one stretch as a whole (the decode of every file before v14)."""
     from mw_lib.music import dance_level
     from mw_lib.music.meter import candidates
     from mw_lib.music.tempo import DANCE_FMIN_HZ
@@ -325,22 +349,26 @@ def offline_beats(act2: np.ndarray, features: np.ndarray, cfg: HMMConfig = HMMCo
 
 
 def track_offline(audio, sr, model: ActivationModel | None = None,
-                  cfg: HMMConfig | None = None, chooser="shipped", for_dance: bool = False) -> BeatResult:
+                  cfg: HMMConfig | None = None, chooser="shipped", for_dance: bool = False,
+                  section_s="shipped") -> BeatResult:
     """Offline neural tracking of a whole signal (chooser: a `meter.MeterChooser`, None for the
     plain Viterbi decode, or 'shipped' for the one beside the shipped offline model). for_dance:
     the level the dance steps to (`dance_level`, the delta shipped beside the offline model)
-    instead of the chooser's pick."""
-    from mw_lib.music import dance_level
+    instead of the chooser's pick. section_s: the window (s) in which long files choose their
+    level (`sections`; None: the whole file; 'shipped': the record beside the offline model)."""
+    from mw_lib.music import dance_level, sections
     from mw_lib.music.activation import spectral_frames
 
     model = model or load_model("offline")
     cfg = cfg or hmm_config("offline")
     chooser = load_meter("offline") if isinstance(chooser, str) else chooser
     delta = dance_level.load_delta(CHECKPOINT_DIR / "offline") if for_dance else math.inf
+    if isinstance(section_s, str):
+        section_s = sections.load_section_s(CHECKPOINT_DIR / "offline")
     features = spectral_frames(audio, sr)
     act2 = model.activations(features)
     act = act2[:, 0]
-    beats, levels = offline_decode(act2, features, cfg, chooser, dance_delta=delta)
+    beats, levels = offline_decode(act2, features, cfg, chooser, dance_delta=delta, section_s=section_s)
     if beats.size < 2:
         raise TempoError("no beats found in the audio (the neural tracker placed fewer than 2)")
     # The tempo candidates the HMM weighed: the filter's tempo posterior over the file.
