@@ -1,0 +1,130 @@
+"""The metrical level chosen section by section in long files (`mw_lib.music.sections`, v14)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from mw_lib.errors import CheckpointError
+from mw_lib.music import sections
+from mw_lib.music.envelope import FPS
+
+
+def test_windows_cover_the_file_and_keep_a_partition_of_it():
+    spans = sections.windows(12_000, 3000)
+    starts = [s for s, _, _, _ in spans]
+    assert starts[:3] == [0, 1500, 3000] and spans[-1][1] == 12_000
+    assert all(e - s == 3000 for s, e, _, _ in spans)
+    keeps = [(lo, hi) for _, _, lo, hi in spans]
+    assert keeps[0][0] == 0 and keeps[-1][1] == 12_000
+    assert all(a[1] == b[0] for a, b in zip(keeps, keeps[1:]))
+    # every kept stretch lies inside its window, a quarter window from its inner edges
+    for i, (s, e, lo, hi) in enumerate(spans):
+        assert s <= lo < hi <= e
+        if 0 < i < len(spans) - 1:
+            assert lo - s >= 750 and e - hi >= 750
+    # a last window that does not fall on the hop ends at the file's end
+    odd = sections.windows(10_100, 3000)
+    assert odd[-1][:2] == (7100, 10_100) and odd[-2][0] == 6000
+
+
+def test_a_file_up_to_one_and_a_half_windows_is_one_window():
+    assert sections.windows(4500, 3000) == [(0, 4500, 0, 4500)]
+    assert len(sections.windows(4501, 3000)) > 1
+    with pytest.raises(ValueError, match="positive"):
+        sections.windows(100, 0)
+
+
+def test_stitch_drops_the_beat_two_windows_share_and_nothing_inside_a_piece():
+    a = np.array([1.0, 1.5, 2.0, 2.5])
+    b = np.array([2.52, 3.0, 3.5])  # the seam's beat seen again 20 ms later
+    assert np.allclose(sections.stitch([a, b]), [1.0, 1.5, 2.0, 2.5, 3.0, 3.5])
+    # a level change at the seam: the new piece's first beat 0.1 s after the last is dropped,
+    # the rest follow at the new interval
+    c = np.array([2.6, 2.93, 3.27, 3.6])
+    assert np.allclose(sections.stitch([a, c]), [1.0, 1.5, 2.0, 2.5, 2.93, 3.27, 3.6])
+    # close beats inside one piece stay (only seams are cleaned)
+    d = np.array([1.0, 1.1, 1.6, 2.1])
+    assert np.allclose(sections.stitch([d]), d)
+    assert sections.stitch([np.zeros(0), a]).tolist() == a.tolist()
+
+
+class NearestTempoChooser:
+    """A stand-in level chooser that prefers the candidate nearest `target_bpm` (so that a
+    window's pick depends on its own free decode's tempo)."""
+
+    def __init__(self, target_bpm):
+        from mw_lib.music.meter import FEATURES
+
+        self.features = FEATURES
+        self.target = target_bpm
+
+    def scores(self, cands):
+        return -np.array([abs(np.log2(c["bpm"] / self.target)) for c in cands]) * 20.0
+
+    def probabilities(self, cands):
+        s = self.scores(cands)
+        p = np.exp(s - s.max())
+        return p / p.sum()
+
+
+def _pulses(bpm_halves, seconds_each):
+    """An activation with sharp beats at each half's tempo, and a small-noise mel spectrum."""
+    act = np.full(int(len(bpm_halves) * seconds_each * FPS), 0.02)
+    t0 = 0.3
+    for i, bpm in enumerate(bpm_halves):
+        end = (i + 1) * seconds_each
+        t = t0
+        while t < end:
+            act[int(round(t * FPS))] = 0.95
+            t += 60.0 / bpm
+        t0 = t
+    rng = np.random.default_rng(0)
+    mel = (0.5 + 0.01 * rng.standard_normal((act.size, 64))).astype(np.float32)
+    act2 = np.stack([act, np.full_like(act, 0.05)], axis=1)
+    return act2, mel
+
+
+def _local_bpm(beats, lo, hi):
+    b = beats[(beats >= lo) & (beats < hi)]
+    return 60.0 / float(np.median(np.diff(b)))
+
+
+def test_each_section_chooses_its_own_level_where_one_pick_for_the_file_cannot():
+    from mw_lib.music.beat_hmm import HMMConfig
+    from mw_lib.music.neural import offline_decode
+
+    # The levels nearest the chooser's 120 BPM: 3/2 x 80 = 120 in the first minute, 2/3 x 150 = 100
+    # in the second; no one tempo held within 4 % is both.
+    act2, mel = _pulses([80.0, 150.0], 60.0)
+    chooser, cfg = NearestTempoChooser(120.0), HMMConfig()
+    want = (120.0, 100.0)
+    whole, _ = offline_decode(act2, mel, cfg, chooser)
+    cut, levels = offline_decode(act2, mel, cfg, chooser, section_s=30.0)
+    halves = ((15.0, 50.0), (75.0, 110.0))
+    cut_bpm = [_local_bpm(cut, lo, hi) for lo, hi in halves]
+    whole_bpm = [_local_bpm(whole, lo, hi) for lo, hi in halves]
+    assert all(abs(b / w - 1) < 0.05 for b, w in zip(cut_bpm, want)), cut_bpm
+    assert not all(abs(b / w - 1) < 0.05 for b, w in zip(whole_bpm, want)), whole_bpm
+    # the levels say which window weighed them
+    assert levels and all(len(x["section_s"]) == 2 for x in levels)
+    assert {tuple(x["section_s"]) for x in levels} >= {(0.0, 30.0), (90.0, 120.0)}
+    # a file up to 1.5 windows long is decoded whole, bit for bit
+    short2, short_mel = act2[:4000], mel[:4000]
+    assert np.array_equal(offline_decode(short2, short_mel, cfg, chooser, section_s=30.0)[0],
+                          offline_decode(short2, short_mel, cfg, chooser)[0])
+    # without a chooser there is no level to choose: the plain Viterbi decode
+    assert np.array_equal(offline_decode(act2, mel, cfg, None, section_s=30.0)[0],
+                          offline_decode(act2, mel, cfg, None)[0])
+
+
+def test_the_record_round_trips_and_bad_records_are_named(tmp_path):
+    assert sections.load_section_s(tmp_path) is None
+    sections.save(tmp_path, 30.0, {"chosen_on": "x"})
+    assert sections.load_section_s(tmp_path) == 30.0
+    sections.save(tmp_path, None, {})
+    assert sections.load_section_s(tmp_path) is None
+    for bad in ("{", json.dumps({"x": 1}), json.dumps({"section_s": 2.0}), json.dumps({"section_s": "30"})):
+        (tmp_path / sections.FILE).write_text(bad)
+        with pytest.raises(CheckpointError, match=sections.FILE):
+            sections.load_section_s(tmp_path)
