@@ -128,3 +128,50 @@ def test_the_record_round_trips_and_bad_records_are_named(tmp_path):
         (tmp_path / sections.FILE).write_text(bad)
         with pytest.raises(CheckpointError, match=sections.FILE):
             sections.load_section_s(tmp_path)
+
+
+def test_change_segments_cut_between_the_beats_where_the_tempo_steps():
+    a = np.arange(0.0, 40.0, 0.5)  # 120 BPM for 40 s
+    b = a[-1] + np.cumsum(np.full(80, 0.4))  # then 150 BPM: a step of 1.25
+    segs = sections.change_segments(np.concatenate([a, b]), int(round(b[-1] * FPS)) + 50)
+    assert len(segs) == 2 and segs[0][0] == 0 and segs[0][1] == segs[1][0]
+    # the step is at the beat 39.5 s (the intervals before it are 0.5 s, after it 0.4 s): the cut
+    # is half an interval before it, so the second segment starts on it
+    assert abs(segs[0][1] / FPS - (a[-1] - 0.25)) <= 0.011
+    # a step inside what one held level spans (4 %), a steady tempo, or too few beats: no cut
+    c = a[-1] + np.cumsum(np.full(80, 0.5 / 1.03))
+    assert len(sections.change_segments(np.concatenate([a, c]), 7000)) == 1
+    assert sections.change_segments(a, 4000) == [(0, 4000)]
+    assert sections.change_segments(a[:10], 500) == [(0, 500)]
+    # a change nearer than MIN_SEGMENT_S to the file's start is not cut
+    d = np.arange(0.0, 6.0, 0.5)
+    e = d[-1] + np.cumsum(np.full(100, 0.4))
+    assert len(sections.change_segments(np.concatenate([d, e]), 5000)) == 1
+
+
+def test_a_file_cut_at_its_tempo_change_chooses_a_level_in_each_segment():
+    from mw_lib.music.beat_hmm import HMMConfig
+    from mw_lib.music.neural import offline_decode
+
+    act2, mel = _pulses([80.0, 150.0], 60.0)
+    chooser, cfg = NearestTempoChooser(120.0), HMMConfig()
+    cut, levels = offline_decode(act2, mel, cfg, chooser, at_changes=True)
+    bpm = [_local_bpm(cut, lo, hi) for lo, hi in ((5.0, 55.0), (65.0, 115.0))]
+    assert all(abs(b / w - 1) < 0.05 for b, w in zip(bpm, (120.0, 100.0))), bpm
+    starts = sorted({x["section_s"][0] for x in levels})
+    assert len(starts) == 2 and abs(starts[1] - 60.0) < 1.0
+    # a steady file has no change: decoded whole, bit for bit
+    steady2, steady_mel = _pulses([80.0, 80.0], 60.0)
+    assert np.array_equal(offline_decode(steady2, steady_mel, cfg, chooser, at_changes=True)[0],
+                          offline_decode(steady2, steady_mel, cfg, chooser)[0])
+
+
+def test_the_at_changes_flag_round_trips_and_old_records_mean_no(tmp_path):
+    assert sections.load_at_changes(tmp_path) is False
+    sections.save(tmp_path, None, {}, at_changes=True)
+    assert sections.load_at_changes(tmp_path) is True and sections.load_section_s(tmp_path) is None
+    (tmp_path / sections.FILE).write_text(json.dumps({"section_s": 30.0}))
+    assert sections.load_at_changes(tmp_path) is False
+    (tmp_path / sections.FILE).write_text(json.dumps({"section_s": None, "at_changes": "yes"}))
+    with pytest.raises(CheckpointError, match="at_changes"):
+        sections.load_at_changes(tmp_path)

@@ -15,7 +15,10 @@ dance coverage (the share of true beats from 5 s to 2 s before the end that have
 folded dance beats within 0.06 s). The score of a row is the mean over the six subsets (two kinds
 x three sets) of their mean F. Writes --out (.md and .csv).
 
-    python tools/sections.py [--folder results/checkpoints/beat_tracker/offline] [--write FOLDER]
+    python tools/sections.py [--folder results/checkpoints/beat_tracker/offline] [--changes] [--write FOLDER]
+
+With --changes (v14b) the one candidate is the file cut where its free decode's tempo changes
+(`sections.change_segments`), each segment decoded as a file of its own; the same files and rule.
 
 Rule (declared before this study was run): the best section length by that score replaces the
 whole-file decode only if it is at least MARGIN higher and its mean F on the long tunes alone is
@@ -88,8 +91,9 @@ def long_files(cache: Path, n_long: int = N_LONG) -> list[dict]:
 
 
 def sectioned_picks(act2, mel, hmm, chooser, delta, section_s):
-    """(the chooser's beats, the dance's beats) of `neural.offline_decode` at section_s, the
-    candidates of each window computed once for both."""
+    """(the chooser's beats, the dance's beats) of `neural.offline_decode` at section_s (a number
+    of seconds, None: the whole file, or 'changes': cut at the tempo changes, v14b), the candidates
+    of each window computed once for both."""
     from mw_lib.music import dance_level, sections
     from mw_lib.music.beat_hmm import viterbi
     from mw_lib.music.envelope import FPS
@@ -98,7 +102,11 @@ def sectioned_picks(act2, mel, hmm, chooser, delta, section_s):
     from mw_lib.music.tempo import DANCE_FMIN_HZ
 
     n = act2.shape[0]
-    spans = ([(0, n, 0, n)] if section_s is None else sections.windows(n, int(round(section_s * FPS))))
+    if section_s == "changes":
+        free, _ = viterbi(act2[:, 0], state_space(hmm))
+        spans = [(lo, hi, lo, hi) for lo, hi in sections.change_segments(free / FPS, n)]
+    else:
+        spans = ([(0, n, 0, n)] if section_s is None else sections.windows(n, int(round(section_s * FPS))))
     pick_pieces, dance_pieces = [], []
     for start, end, lo, hi in spans:
         a2, m = act2[start:end], mel[start:end]
@@ -157,10 +165,18 @@ def main(argv=None) -> int:
     parser.add_argument("--folder", default=str(REPO_ROOT / "results/checkpoints/beat_tracker/offline"))
     parser.add_argument("--cache", default=str(REPO_ROOT / "scratch/long_validation"))
     parser.add_argument("--n-long", type=int, default=N_LONG)
-    parser.add_argument("--out", default=str(REPO_ROOT / "results/tables/beat_sections.md"))
+    parser.add_argument("--out", default=None)
+    parser.add_argument("--changes", action="store_true",
+                        help="v14b: the one candidate is the cut at tempo changes "
+                             "(sections.change_segments); writes results/tables/beat_sections_changes.md "
+                             "unless --out is given")
     parser.add_argument("--write", metavar="FOLDER", default=None,
                         help=f"when a section length wins, write its {sections.FILE} here")
     args = parser.parse_args(argv)
+    if args.out is None:
+        args.out = str(REPO_ROOT / "results/tables" / ("beat_sections_changes.md" if args.changes
+                                                        else "beat_sections.md"))
+    grid = ("changes", None) if args.changes else sections.SECTION_GRID
     t0 = time.perf_counter()
     commit, clean = _git_commit()
     folder = Path(args.folder)
@@ -173,13 +189,15 @@ def main(argv=None) -> int:
         mel = spectral_frames(f["audio"], f["sr"])
         act2 = model.activations(mel)
         duration = act2.shape[0] / FPS
-        for s in sections.SECTION_GRID:
+        for s in grid:
             pick, dance = sectioned_picks(act2, mel, hmm, chooser, delta, s)
             if i % 20 == 0:  # the study decodes as the shipped code path does
-                same = offline_decode(act2, mel, hmm, chooser, section_s=s)[0]
+                same = (offline_decode(act2, mel, hmm, chooser, at_changes=True)[0] if s == "changes"
+                        else offline_decode(act2, mel, hmm, chooser, section_s=s)[0])
                 if not np.array_equal(same, pick):
                     raise AssertionError(f"{f['id']} at {s}: the study's decode differs from offline_decode")
-            rows.append({"id": f["id"], "set": f["set"], "kind": f["kind"], "section_s": s,
+            rows.append({"id": f["id"], "set": f["set"], "kind": f["kind"],
+                         "section_s": -2.0 if s == "changes" else s,
                          "f": score_beats(f["beats"], pick)["f_measure"],
                          "dance_coverage": dance_coverage(dance, f["beats"], duration),
                          "dance_all_beats": float(dance_coverage(dance, f["beats"], duration) == 1.0)})
@@ -188,7 +206,7 @@ def main(argv=None) -> int:
     table = []
     for s, g in per.groupby(per.section_s.fillna(-1.0), sort=False):
         sub = g.groupby(["kind", "set"])
-        row = {"section_s": "whole file" if s < 0 else f"{s:g}",
+        row = {"section_s": "whole file" if s == -1 else "at tempo changes" if s == -2 else f"{s:g}",
                "score_f": float(sub.f.mean().mean()),
                "f_medleys": float(g[g.kind == "medley"].groupby("set").f.mean().mean()),
                "f_long_tunes": float(g[g.kind == "long tune"].groupby("set").f.mean().mean()),
@@ -196,7 +214,7 @@ def main(argv=None) -> int:
                "dance_coverage": float(sub.dance_coverage.mean().mean()),
                "dance_all_beats_medleys": float(g[g.kind == "medley"].groupby("set").dance_all_beats.mean().mean()),
                "dance_all_beats_long_tunes": float(g[g.kind == "long tune"].groupby("set").dance_all_beats.mean().mean()),
-               "role": "incumbent" if s < 0 else "candidate"}
+               "role": "incumbent" if s == -1 else "candidate"}
         table.append(row)
     df = pd.DataFrame(table)
     cand = df[df.role == "candidate"]
@@ -205,26 +223,29 @@ def main(argv=None) -> int:
     wins = bool(best.score_f >= inc.score_f + MARGIN and best.f_long_tunes >= inc.f_long_tunes - MARGIN)
     df["chosen"] = False
     df.loc[best.name, "chosen"] = True
-    verdict = (f"Best: section {best.section_s} s, score {best.score_f:.4f} against the whole-file "
+    verdict = (f"Best: section {best.section_s}{'' if args.changes else ' s'}, score {best.score_f:.4f} against the whole-file "
                f"decode's {inc.score_f:.4f} ({best.score_f - inc.score_f:+.4f}), long tunes "
                f"{best.f_long_tunes:.4f} against {inc.f_long_tunes:.4f}: "
                + ("it replaces the whole-file decode." if wins else "the whole-file decode stays."))
     if args.write and wins:
-        out = sections.save(Path(args.write), float(best.section_s), {
+        out = sections.save(Path(args.write), None if args.changes else float(best.section_s), {
             "chosen_by": f"the mean beat F over six long validation subsets (medleys and {LONG_S:g}-s "
-                         f"tunes of three validation sets), over section_s in "
-                         f"{[str(x) for x in sections.SECTION_GRID]}; it replaces the whole-file decode "
-                         f"only when {MARGIN} higher and within {MARGIN} on the long tunes "
-                         "(docs/beat_tracking.md, v14)",
+                         f"tunes of three validation sets), over {[str(x) for x in grid]}; it replaces "
+                         f"the whole-file decode only when {MARGIN} higher and within {MARGIN} on the "
+                         f"long tunes (docs/beat_tracking.md, {'v14b' if args.changes else 'v14'})",
             "chosen_on": f"{len(files)} long validation files built by tools/sections.py from "
                          f"{', '.join(SETS)} validation",
             "validation_score_f": float(best.score_f), "validation_score_f_incumbent": float(inc.score_f),
             "model_from": _shown(folder), "command": "python " + " ".join(sys.argv),
-            "git_commit": commit, "git_clean": clean, "wall_clock_s": round(time.perf_counter() - t0, 1)})
+            "git_commit": commit, "git_clean": clean, "wall_clock_s": round(time.perf_counter() - t0, 1)},
+            at_changes=args.changes)
         print(f"wrote {out}")
     n_med = int((per[per.section_s.isna()].kind == "medley").sum())
+    what = ("v14b's study: the file cut at its tempo changes (`sections.change_segments`, fixed "
+            f"thresholds: {sections.CHANGE_BEATS} beats, ratio {sections.CHANGE_RATIO}, segments "
+            f">= {sections.MIN_SEGMENT_S:g} s)" if args.changes else "recipe v14's study")
     _write_table(Path(args.out), df,
-        f"The metrical level chosen section by section in long files (recipe v14's study, "
+        f"The metrical level chosen section by section in long files ({what}, "
         f"docs/beat_tracking.md) for the model in `{_shown(folder)}`, on validation data only: "
         f"{n_med} medleys ({MEDLEY_N} excerpts of one validation set laid end to end) and "
         f"{len(files) - n_med} long tunes (the first {args.n_long} tunes of each set rendered at "

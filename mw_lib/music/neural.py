@@ -287,22 +287,28 @@ def load_meter(variant: str = "offline", folder=None):
 
 def offline_decode(act2: np.ndarray, features: np.ndarray, cfg: HMMConfig = HMMConfig(),
                    chooser=None, dance_delta: float = math.inf,
-                   section_s: float | None = None) -> tuple[np.ndarray, list]:
+                   section_s: float | None = None, at_changes: bool = False) -> tuple[np.ndarray, list]:
     """The offline decoder: Viterbi over the beat activation (act2[:, 0]), then, when a
     metrical-level chooser is given (`meter.py`), the level it picks among the related tempi
     (each decoded by the same HMM, its tempo held near that level). With a finite dance_delta the
     level is the dance's instead (`dance_level.dance_pick`: the chooser's pick unless another
     level's folded steps cover the likely levels by more than dance_delta). With section_s (and a
     chooser), a file longer than `sections.MIN_FILE_FACTOR` x section_s is decoded window by
-    window, each window's level chosen on its own (`sections`). Returns (beat times in s, the
-    levels weighed: [{'ratio', 'bpm', 'score', 'chosen'}, plus 'section_s': [start, end] of the
-    window when sectioned], empty without a chooser)."""
+    window, each window's level chosen on its own (`sections`). With at_changes (and a chooser;
+    v14b) the file is instead cut where the free decode's tempo changes
+    (`sections.change_segments`) and each segment decoded as a file of its own. Returns (beat
+    times in s, the levels weighed: [{'ratio', 'bpm', 'score', 'chosen'}, plus 'section_s':
+    [start, end] of the window or segment when cut], empty without a chooser)."""
     from mw_lib.music import sections
 
     n = act2.shape[0]
-    if chooser is None or section_s is None:
+    if chooser is None or (section_s is None and not at_changes):
         return _decode_whole(act2, features, cfg, chooser, dance_delta)
-    spans = sections.windows(n, int(round(section_s * FPS)))
+    if at_changes:
+        free, _ = viterbi(act2[:, 0], state_space(cfg))
+        spans = [(lo, hi, lo, hi) for lo, hi in sections.change_segments(free / FPS, n)]
+    else:
+        spans = sections.windows(n, int(round(section_s * FPS)))
     if len(spans) == 1:
         return _decode_whole(act2, features, cfg, chooser, dance_delta)
     pieces, levels = [], []
@@ -355,7 +361,8 @@ def track_offline(audio, sr, model: ActivationModel | None = None,
     plain Viterbi decode, or 'shipped' for the one beside the shipped offline model). for_dance:
     the level the dance steps to (`dance_level`, the delta shipped beside the offline model)
     instead of the chooser's pick. section_s: the window (s) in which long files choose their
-    level (`sections`; None: the whole file; 'shipped': the record beside the offline model)."""
+    level (`sections`; None: the whole file; 'shipped': the record beside the offline model, which
+    also says whether files are cut at their tempo changes instead)."""
     from mw_lib.music import dance_level, sections
     from mw_lib.music.activation import spectral_frames
 
@@ -363,12 +370,15 @@ def track_offline(audio, sr, model: ActivationModel | None = None,
     cfg = cfg or hmm_config("offline")
     chooser = load_meter("offline") if isinstance(chooser, str) else chooser
     delta = dance_level.load_delta(CHECKPOINT_DIR / "offline") if for_dance else math.inf
+    at_changes = False
     if isinstance(section_s, str):
         section_s = sections.load_section_s(CHECKPOINT_DIR / "offline")
+        at_changes = sections.load_at_changes(CHECKPOINT_DIR / "offline")
     features = spectral_frames(audio, sr)
     act2 = model.activations(features)
     act = act2[:, 0]
-    beats, levels = offline_decode(act2, features, cfg, chooser, dance_delta=delta, section_s=section_s)
+    beats, levels = offline_decode(act2, features, cfg, chooser, dance_delta=delta, section_s=section_s,
+                                   at_changes=at_changes)
     if beats.size < 2:
         raise TempoError("no beats found in the audio (the neural tracker placed fewer than 2)")
     # The tempo candidates the HMM weighed: the filter's tempo posterior over the file.

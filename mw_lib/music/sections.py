@@ -32,6 +32,13 @@ import numpy as np
 from mw_lib.errors import CheckpointError
 
 FILE = "sections.json"
+# v14b, cuts at tempo changes: a beat where the median inter-beat interval of the CHANGE_BEATS
+# intervals after it differs from that of the CHANGE_BEATS before it by more than CHANGE_RATIO
+# (twice `meter.BAND`: more than one held level spans) starts a new segment; segments are at least
+# MIN_SEGMENT_S long (the strongest changes first). Fixed before the study, not tuned.
+CHANGE_RATIO = 1.08
+CHANGE_BEATS = 8
+MIN_SEGMENT_S = 10.0
 # Files up to this many section lengths are decoded whole (a window would cover most of them).
 MIN_FILE_FACTOR = 1.5
 # At a seam, a beat closer than this fraction of the local inter-beat interval to the one before
@@ -63,6 +70,41 @@ def windows(n_frames: int, section_frames: int) -> list[tuple[int, int, int, int
     return out
 
 
+def change_segments(beats_s, n_frames: int, ratio: float = CHANGE_RATIO, k: int = CHANGE_BEATS,
+                    min_s: float = MIN_SEGMENT_S) -> list[tuple[int, int]]:
+    """The segments (start, end frames, covering [0, n_frames)) between the tempo changes of a
+    decode's beats (s): a cut before beat i when the median of the k inter-beat intervals from it
+    and that of the k before it differ by more than `ratio`; the strongest changes are taken first,
+    each at least min_s from the file's ends and from every cut taken (at the midpoint between beat
+    i - 1 and beat i). One segment when there is no such change."""
+    from mw_lib.music.envelope import FPS
+
+    b = np.asarray(beats_s, float)
+    if b.size < 2 * k + 1:
+        return [(0, n_frames)]
+    ibi = np.diff(b)
+    log_ibi = np.log(ibi)
+    score = np.zeros(b.size)
+    # The medians' change is flat over the beats near a step (a skipped beat does not move it);
+    # the means' change peaks at the step itself and breaks those ties.
+    peak = np.zeros(b.size)
+    for i in range(k, b.size - k):
+        score[i] = abs(np.log(np.median(ibi[i:i + k]) / np.median(ibi[i - k:i])))
+        peak[i] = abs(log_ibi[i:i + k].mean() - log_ibi[i - k:i].mean())
+    order = sorted((i for i in range(k, b.size - k) if score[i] > np.log(ratio)),
+                   key=lambda i: (-round(float(score[i]), 9), -peak[i]))
+    end_s = n_frames / FPS
+    taken: list[int] = []
+    for i in order:
+        t = b[i]
+        if t < min_s or t > end_s - min_s or any(abs(t - b[j]) < min_s for j in taken):
+            continue
+        taken.append(i)
+    cuts = sorted(int(round(0.5 * (b[i - 1] + b[i]) * FPS)) for i in taken)
+    edges = [0, *cuts, n_frames]
+    return [(lo, hi) for lo, hi in zip(edges, edges[1:])]
+
+
 def stitch(pieces: list[np.ndarray]) -> np.ndarray:
     """The windows' kept beats (s, each piece sorted and inside its own stretch, the pieces in
     time order) as one sequence; at each seam, the leading beats of a piece closer than
@@ -86,11 +128,28 @@ def stitch(pieces: list[np.ndarray]) -> np.ndarray:
     return np.asarray(out)
 
 
-def save(folder: Path, section_s: float | None, record: dict) -> Path:
-    """Writes FILE (the section length in s, null: decode files whole, and how it was chosen)."""
+def save(folder: Path, section_s: float | None, record: dict, at_changes: bool = False) -> Path:
+    """Writes FILE (the section length in s, null: decode files whole; whether files are cut at
+    their tempo changes instead (v14b); and how it was chosen)."""
     path = Path(folder) / FILE
-    path.write_text(json.dumps({"section_s": section_s, **record}, indent=1) + "\n")
+    path.write_text(json.dumps({"section_s": section_s, "at_changes": bool(at_changes), **record},
+                               indent=1) + "\n")
     return path
+
+
+def load_at_changes(folder) -> bool:
+    """Whether the model in folder cuts files at their tempo changes (`change_segments`); False
+    when it has no FILE or the record lacks the key (v14's records)."""
+    path = Path(folder) / FILE
+    if not path.exists():
+        return False
+    try:
+        v = json.loads(path.read_text()).get("at_changes", False)
+    except json.JSONDecodeError as err:
+        raise CheckpointError(f"{path} is not a sections record ({err})") from err
+    if not isinstance(v, bool):
+        raise CheckpointError(f"{path}: at_changes must be true or false, got {v!r}")
+    return v
 
 
 def load_section_s(folder) -> float | None:
