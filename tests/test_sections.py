@@ -143,6 +143,10 @@ def test_change_segments_cut_between_the_beats_where_the_tempo_steps():
     assert len(sections.change_segments(np.concatenate([a, c]), 7000)) == 1
     assert sections.change_segments(a, 4000) == [(0, 4000)]
     assert sections.change_segments(a[:10], 500) == [(0, 500)]
+    # a file up to MIN_CUT_FILE_S long is one example of the chooser's: never cut
+    short = np.concatenate([np.arange(0.0, 20.0, 0.5), 19.5 + np.cumsum(np.full(50, 0.4))])
+    assert sections.change_segments(short, 4000) == [(0, 4000)]
+    assert len(sections.change_segments(short, 4600)) == 2
     # a change nearer than MIN_SEGMENT_S to the file's start is not cut
     d = np.arange(0.0, 6.0, 0.5)
     e = d[-1] + np.cumsum(np.full(100, 0.4))

@@ -39,6 +39,9 @@ FILE = "sections.json"
 CHANGE_RATIO = 1.08
 CHANGE_BEATS = 8
 MIN_SEGMENT_S = 10.0
+# ... and only in files longer than this (s): the level chooser was fit on 20-30-s examples, so a
+# file of that length is one example; a free decode that changes level inside one is left whole.
+MIN_CUT_FILE_S = 45.0
 # Files up to this many section lengths are decoded whole (a window would cover most of them).
 MIN_FILE_FACTOR = 1.5
 # At a seam, a beat closer than this fraction of the local inter-beat interval to the one before
@@ -76,11 +79,12 @@ def change_segments(beats_s, n_frames: int, ratio: float = CHANGE_RATIO, k: int 
     decode's beats (s): a cut before beat i when the median of the k inter-beat intervals from it
     and that of the k before it differ by more than `ratio`; the strongest changes are taken first,
     each at least min_s from the file's ends and from every cut taken (at the midpoint between beat
-    i - 1 and beat i). One segment when there is no such change."""
+    i - 1 and beat i). One segment when there is no such change or the file is not longer than
+    MIN_CUT_FILE_S."""
     from mw_lib.music.envelope import FPS
 
     b = np.asarray(beats_s, float)
-    if b.size < 2 * k + 1:
+    if b.size < 2 * k + 1 or n_frames <= MIN_CUT_FILE_S * FPS:
         return [(0, n_frames)]
     ibi = np.diff(b)
     log_ibi = np.log(ibi)
