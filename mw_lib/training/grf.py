@@ -377,14 +377,13 @@ PREDICTED_ROUGH_HARD_GROUND_SEED6_RECIPE = dataclasses.replace(PREDICTED_ROUGH_H
 # of a flat-trained policy left the rough-ground falls to its seed, so stage 1 trains the sim policy
 # from scratch in the rough randomization (low_level.ROUGH_SLOW_GAIT_RECIPE, shipped as
 # low_level_sim_rough_slow_gait_s3) and stage 2 moves it to predicted G in the same randomization:
-# 4 M steps at rho = 1 with the shipped policy's estimator frozen (an estimator fitted in the rough
-# randomization blurs, tools/grf_estimator_terrain_error.py). Screened with one seed against the
-# shipped recipe's four (the screening rule of docs/protocols.md).
+# 2 M steps (the shipped rough fine-tune's budget) at rho = 1 with the shipped policy's estimator
+# frozen (an estimator fitted in the rough randomization blurs, tools/grf_estimator_terrain_error.py).
+# Screened with one seed against the shipped recipe's four (the screening rule of docs/protocols.md).
 PREDICTED_FROM_SCRATCH_ROUGH_RECIPE = PredictedRobustRecipe(
     init_folder="results/checkpoints/low_level_sim_rough_slow_gait_s3",
     estimator_from="results/checkpoints/low_level_predicted_slow_gait_s3",
-    randomization_from="results/checkpoints/low_level_sim_rough", freeze_estimator=True,
-    total_steps=4_000_000, seed=3)
+    randomization_from="results/checkpoints/low_level_sim_rough", freeze_estimator=True, seed=3)
 
 
 # The prior's swing apexes of every policy trained before the field existed (its default).
