@@ -179,3 +179,25 @@ def test_the_at_changes_flag_round_trips_and_old_records_mean_no(tmp_path):
     (tmp_path / sections.FILE).write_text(json.dumps({"section_s": None, "at_changes": "yes"}))
     with pytest.raises(CheckpointError, match="at_changes"):
         sections.load_at_changes(tmp_path)
+
+
+def test_the_shipped_record_is_v14b_chosen_on_validation_and_the_tracker_reads_it(monkeypatch):
+    from mw_lib.music import neural
+
+    folder = neural.CHECKPOINT_DIR / "offline"
+    rec = json.loads((folder / sections.FILE).read_text())
+    assert sections.load_at_changes(folder) is True and sections.load_section_s(folder) is None
+    assert "validation" in rec["chosen_on"] and "test" not in rec["chosen_on"].replace("test-like", "")
+    assert rec["validation_score_f"] >= rec["validation_score_f_incumbent"] + 0.01 and rec["git_clean"]
+    # track_offline('shipped') hands the record to the decoder; None decodes whole
+    seen = []
+
+    def spy(act2, features, cfg, chooser, dance_delta=float("inf"), section_s=None, at_changes=False):
+        seen.append((section_s, at_changes))
+        return np.array([0.5, 1.0, 1.5]), []
+
+    monkeypatch.setattr(neural, "offline_decode", spy)
+    audio = np.zeros(22050 * 3, np.float32)
+    neural.track_offline(audio, 22050)
+    neural.track_offline(audio, 22050, section_s=None)
+    assert seen == [(None, True), (None, False)]
