@@ -40,6 +40,10 @@ class DanceResult:
     tempo_candidates: list | None = None
     low_confidence: bool = False
     truth_metrics: dict | None = None
+    segments: list | None = None
+    """a long file cut at its tempo changes (`sections`, v14b): [{'start_s', 'end_s', 'tempo_bpm',
+    'freq_hz', 'fold'}], each segment folded by its own tempo (`bank.fold_by_segments`); then
+    tempo_bpm, freq_hz and fold are the longest segment's. None when the file is danced whole."""
 
     def as_dict(self) -> dict:
         m = self.metrics
@@ -54,7 +58,8 @@ class DanceResult:
                 "fell": bool(self.traces["fell"][0]), "music_beats": np.round(self.music_beats, 4),
                 "kinematic_beats": np.round(m["kinematic_beats"], 4),
                 "step_beats": np.round(self.step_beats, 4), "n_beats_scored": m["n_beats"],
-                "window_s": m["window_s"], "seconds": self.seconds, "reward": self.reward}
+                "window_s": m["window_s"], "seconds": self.seconds, "reward": self.reward,
+                "segments": self.segments}
 
 
 def dance(audio_or_path, sr=None, seconds: float = 20.0, reward: str = "rhythm",
@@ -84,12 +89,17 @@ def dance(audio_or_path, sr=None, seconds: float = 20.0, reward: str = "rhythm",
         raise MwError(f"tracker must be 'ours' or 'classic', got {tracker!r}")
     feats = analyze(audio, sr, tracker="neural" if tracker == "ours" else "classic",
                           for_dance=tracker == "ours")
-    freq_hz, fold = tempo_to_step_freq(feats.tempo_bpm, fmin=DANCE_FMIN_HZ)
     if feats.beat_times.size < 2:
         raise TempoError("the analysis found fewer than two beats")
+    tempo_bpm = float(feats.tempo_bpm)
+    steps, fold, segments = dance_steps(feats)
+    freq_hz = tempo_to_step_freq(tempo_bpm, fmin=DANCE_FMIN_HZ)[0]
+    if segments:
+        longest = max(segments, key=lambda g: g["end_s"] - g["start_s"])
+        tempo_bpm, freq_hz = longest["tempo_bpm"], longest["freq_hz"]
     high_policy = high_policy if high_policy is not None else load_high_level(reward)
     low_policy = low_policy if low_policy is not None else low_level_for(high_policy)
-    bank = pm.MusicBank.from_tracks([("audio", feats.beat_times, duration)], fold=fold)
+    bank = pm.MusicBank.from_tracks([("audio", steps, duration)], fold=1.0 if segments else fold)
     traces = walk_to_music(high_policy, low_policy, bank, seconds, seed=seed, record_qpos=record_qpos)
     steps = traces["step_beats"][0]
     metrics = rhythm_metrics(traces["grf"][0, :, pm.RF], traces["dt"], steps,
@@ -100,18 +110,40 @@ def dance(audio_or_path, sr=None, seconds: float = 20.0, reward: str = "rhythm",
                                     traces["omega_tilde"][0], seconds,
                                     TRUTH_WARMUP_S if truth_warmup_s is None else truth_warmup_s)
     music = feats.beat_times[feats.beat_times < seconds]
-    return DanceResult(tempo_bpm=float(feats.tempo_bpm), freq_hz=float(freq_hz), fold=float(fold),
+    return DanceResult(tempo_bpm=tempo_bpm, freq_hz=float(freq_hz), fold=float(fold),
                        metrics=metrics, music_beats=music, step_beats=steps, traces=traces,
                        seconds=seconds, reward=reward, tracker=tracker,
                        confidence=feats.meta.get("confidence"),
                        tempo_candidates=feats.meta.get("tempo_candidates"),
                        low_confidence=bool(feats.meta.get("low_confidence", False)),
-                       truth_metrics=truth)
+                       truth_metrics=truth, segments=segments or None)
+
+
+def dance_steps(feats, fold_segments: bool = True) -> tuple[np.ndarray, float, list]:
+    """What the robot steps on for analysed music (`MusicFeatures`): (beats, or steps when cut,
+    fold, segments). A file decoded whole is folded by its tempo into [DANCE_FMIN_HZ, 4] Hz, and the
+    bank folds its beats (the steps returned are the beats, the fold that one); a file cut at its
+    tempo changes (`feats.meta['segments_s']`, v14b) has each segment folded by its own tempo
+    (`bank.fold_by_segments`): the steps returned are folded already (the bank then takes fold 1)
+    and the fold is the longest segment's. fold_segments False folds a cut file by one tempo too
+    (the dance before v14c)."""
+    from mw_lib.music.bank import fold_by_segments
+
+    segments_s = (feats.meta.get("segments_s") or []) if fold_segments else []
+    fold = tempo_to_step_freq(feats.tempo_bpm, fmin=DANCE_FMIN_HZ)[1]
+    if not segments_s:
+        return np.asarray(feats.beat_times, float), float(fold), []
+    steps, segments = fold_by_segments(feats.beat_times, segments_s, DANCE_FMIN_HZ)
+    if not segments:
+        return np.asarray(feats.beat_times, float), float(fold), []
+    longest = max(segments, key=lambda g: g["end_s"] - g["start_s"])
+    return steps, longest["fold"], segments
 
 
 def dance_against_truth(tracks, seconds: float = 20.0, reward: str = "rhythm", tracker: str = "ours",
                         high_policy=None, low_policy=None, warmup_s: float = WARMUP_S,
-                        truth_warmup_s: float = TRUTH_WARMUP_S, seed: int = 0, progress: bool = True):
+                        truth_warmup_s: float = TRUTH_WARMUP_S, seed: int = 0, progress: bool = True,
+                        fold_segments: bool = True):
     """The whole loop on recordings with known beats: each track's beats are tracked from its
     audio (offline, `tracker` 'ours' or 'classic'), the robots walk to the tracked beats (all at
     once, one robot a track) and their footfalls are scored against the true beats from
@@ -121,7 +153,9 @@ def dance_against_truth(tracks, seconds: float = 20.0, reward: str = "rhythm", t
     track: true and tracked tempo, fold, confidence, the metrics against the truth (dt_max_s,
     dt_mean_s, beat_f_measure) and against the tracker's own beats (own_dt_max_s), and `fell`.
     A track on which the tracker finds no beat gets a row with dt_max_s NaN and its `error`
-    (it counts as a failure: the robot cannot dance to it).
+    (it counts as a failure: the robot cannot dance to it). fold_segments False: a long file cut
+    at its tempo changes is folded by one tempo as every file was before v14c (the study's
+    reference); `n_segments` says into how many segments each file was cut (1: danced whole).
     """
     import pandas as pd
     from tqdm.auto import tqdm
@@ -145,11 +179,12 @@ def dance_against_truth(tracks, seconds: float = 20.0, reward: str = "rhythm", t
         return pd.DataFrame(refused)
     high_policy = high_policy if high_policy is not None else load_high_level(reward)
     low_policy = low_policy if low_policy is not None else low_level_for(high_policy)
-    # The same tempo fold as `dance` (double time under DANCE_FMIN_HZ), from the tracked tempo.
-    bank = pm.MusicBank.from_tracks([(tid, f.beat_times, min(d, seconds + 1.0))
-                                     for tid, f, d, _ in analysed],
-                                    fold=[tempo_to_step_freq(f.tempo_bpm, fmin=DANCE_FMIN_HZ)[1]
-                                          for _, f, _, _ in analysed])
+    # The same tempo fold as `dance` (double time under DANCE_FMIN_HZ), from the tracked tempo
+    # (each segment's own when a long file was cut at its tempo changes).
+    danced = [dance_steps(f, fold_segments) for _, f, _, _ in analysed]
+    bank = pm.MusicBank.from_tracks([(tid, st, min(d, seconds + 1.0))
+                                     for (tid, _, d, _), (st, _, _) in zip(analysed, danced)],
+                                    fold=[1.0 if seg else k for st, k, seg in danced])
     traces = walk_to_music(high_policy, low_policy, bank, seconds, seed=seed)
     rows = []
     for i, (tid, feats, _, truth) in enumerate(analysed):
@@ -162,8 +197,9 @@ def dance_against_truth(tracks, seconds: float = 20.0, reward: str = "rhythm", t
         rows.append({"track": tid, "tracker": tracker, "reward": reward,
                      "true_tempo_bpm": true_tempo, "tempo_bpm": float(feats.tempo_bpm),
                      "tempo_ratio": float(feats.tempo_bpm) / true_tempo,
-                     "fold": float(bank.folds[i]), "confidence": feats.meta.get("confidence"),
+                     "fold": float(danced[i][1]), "confidence": feats.meta.get("confidence"),
                      "dt_max_s": vs["dt_max_s"], "dt_mean_s": vs["dt_mean_s"],
                      "beat_f_measure": vs["beat_f_measure"], "own_dt_max_s": own["dt_max_s"],
-                     "fell": bool(traces["fell"][i]), "error": None})
+                     "fell": bool(traces["fell"][i]), "error": None,
+                     "n_segments": max(len(feats.meta.get("segments_s") or []), 1)})
     return pd.DataFrame(rows + refused)

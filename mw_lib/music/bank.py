@@ -37,6 +37,40 @@ def fold_beats(beat_times, fold: float) -> np.ndarray:
     return beats[::int(round(1.0 / fold))].copy()
 
 
+def fold_by_segments(beat_times, segments_s, fmin_hz: float) -> tuple[np.ndarray, list[dict]]:
+    """The steps of a file cut at its tempo changes (`sections`, v14b): each segment's beats
+    ([start, end) s) folded by their own tempo into [fmin_hz, 4] Hz (`tempo_to_step_freq`), so that
+    a slow section is stepped in double time and a fast one is not stepped above 4 Hz, where one
+    fold for the file would do either. Beats outside every segment are kept as they are; at a seam
+    a step closer than half the shorter step interval to the one before it is dropped
+    (`sections.stitch`). Returns (steps in s, [{'start_s', 'end_s', 'tempo_bpm', 'freq_hz',
+    'fold'}] of the segments with at least two beats)."""
+    from mw_lib.music.neural import tempo_of_beats
+    from mw_lib.music.sections import stitch
+    from mw_lib.music.tempo import tempo_to_step_freq
+
+    beats = np.asarray(beat_times, dtype=float)
+    pieces, info = [], []
+    covered = np.zeros(beats.size, bool)
+    for start, end in segments_s:
+        inside = (beats >= start) & (beats < end)
+        covered |= inside
+        seg = beats[inside]
+        if seg.size < 2:
+            pieces.append(seg)
+            continue
+        tempo = tempo_of_beats(seg)
+        freq, fold = tempo_to_step_freq(tempo, fmin=fmin_hz)
+        pieces.append(fold_beats(seg, fold))
+        info.append({"start_s": float(start), "end_s": float(end), "tempo_bpm": float(tempo),
+                     "freq_hz": float(freq), "fold": float(fold)})
+    rest = beats[~covered]
+    if rest.size:
+        pieces.append(rest)
+        pieces.sort(key=lambda p: p[0] if p.size else np.inf)
+    return stitch(pieces), info
+
+
 @dataclasses.dataclass
 class MusicBank:
     """Tracks laid end to end as per-frame arrays at 100 fps (frame k of the bank at k / 100 s).

@@ -172,7 +172,8 @@ def analyze(audio_or_path, sr=None, prior: bool = True, octave: bool = True,
                                      confidence=result.confidence,
                                      low_confidence=result.low_confidence,
                                      tempo_candidates=result.tempo_candidates,
-                                     periodicity=result.periodicity, metrical_levels=result.levels)
+                                     periodicity=result.periodicity, metrical_levels=result.levels,
+                                     segments_s=result.segments_s)
     # The neural tracker's tempo (docs/beat_tracking.md): the mean inter-beat interval within 5 %
     # of the median, not the median alone (frame-quantized intervals average out).
     feats.tempo_bpm = result.tempo_bpm

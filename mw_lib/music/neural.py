@@ -271,6 +271,9 @@ class BeatResult:
     periodicity: float = 1.0
     levels: list = dataclasses.field(default_factory=list)
     """the metrical levels the chooser weighed (`offline_decode`); empty without a chooser"""
+    segments_s: list = dataclasses.field(default_factory=list)
+    """[(start, end)] (s) of the segments a long file was cut into at its tempo changes
+    (`sections`, v14b), each decoded (and danced) on its own; empty when decoded whole"""
 
     @property
     def low_confidence(self) -> bool:
@@ -384,8 +387,11 @@ def track_offline(audio, sr, model: ActivationModel | None = None,
     # The tempo candidates the HMM weighed: the filter's tempo posterior over the file.
     post = filter_track(act, cfg)["tempo_posterior"]
     cands = tempo_candidates(post, state_space(cfg))
+    segments = (sorted({tuple(x["section_s"]) for x in levels if "section_s" in x})
+                if at_changes and section_s is None else [])
     return BeatResult(tempo_of_beats(beats), beats, confidence_of(act, beats), cands, act,
-                      low_confidence("offline"), periodicity_of(act, beats), levels)
+                      low_confidence("offline"), periodicity_of(act, beats), levels,
+                      [(float(a), float(b)) for a, b in segments])
 
 
 def tempo_of_beats(beats: np.ndarray) -> float:
