@@ -201,3 +201,42 @@ def test_the_shipped_record_is_v14b_chosen_on_validation_and_the_tracker_reads_i
     neural.track_offline(audio, 22050)
     neural.track_offline(audio, 22050, section_s=None)
     assert seen == [(None, True), (None, False)]
+
+
+def test_each_segment_is_folded_by_its_own_tempo_into_the_dance_band():
+    from mw_lib.music.bank import fold_beats, fold_by_segments
+    from mw_lib.music.tempo import DANCE_FMIN_HZ
+
+    slow = np.arange(0.0, 30.0, 60.0 / 70.0)  # 70 BPM: 1.17 Hz, stepped in double time
+    fast = slow[-1] + np.cumsum(np.full(60, 60.0 / 150.0))  # 150 BPM: 2.5 Hz, fold 1
+    beats = np.concatenate([slow, fast])
+    cut = 0.5 * (slow[-1] + fast[0]) - 0.2
+    steps, segs = fold_by_segments(beats, [(0.0, cut), (cut, 60.0)], DANCE_FMIN_HZ)
+    assert [g["fold"] for g in segs] == [2.0, 1.0]
+    assert all(DANCE_FMIN_HZ <= g["freq_hz"] <= 4.0 for g in segs)
+    first = steps[steps < cut]
+    assert np.allclose(first, fold_beats(slow[slow < cut], 2.0))  # a step midway between beats
+    assert np.allclose(steps[steps >= cut], beats[beats >= cut])
+    # one fold for the file (its median tempo, 150 BPM: fold 1) would step the slow part at 1.17 Hz
+    assert np.all(np.diff(steps) > 0) and np.median(np.diff(first)) < 0.5
+    # beats outside every segment are kept as they are
+    steps2, _ = fold_by_segments(beats, [(cut, 60.0)], DANCE_FMIN_HZ)
+    assert np.allclose(steps2[steps2 < cut], slow[slow < cut])
+
+
+def test_the_dance_steps_on_segment_folds_only_for_a_cut_file():
+    from mw_lib.evaluation.dance import dance_steps
+    from mw_lib.music.features import MusicFeatures
+
+    beats = np.concatenate([np.arange(0.0, 30.0, 60.0 / 70.0), 29.98 + np.arange(1, 61) * 0.4])
+    env = np.zeros(6000)
+    whole = MusicFeatures.from_beats(env, beats, segments_s=[])
+    whole.tempo_bpm = 150.0
+    steps, fold, segs = dance_steps(whole)
+    assert np.array_equal(steps, beats) and fold == 1.0 and segs == []
+    cut = MusicFeatures.from_beats(env, beats, segments_s=[(0.0, 29.8), (29.8, 60.0)])
+    cut.tempo_bpm = 150.0
+    steps, fold, segs = dance_steps(cut)
+    assert len(segs) == 2 and steps.size > beats.size and fold == 1.0  # the longer segment's fold
+    steps, fold, segs = dance_steps(cut, fold_segments=False)
+    assert np.array_equal(steps, beats) and segs == []
