@@ -232,11 +232,12 @@ def test_the_dance_steps_on_segment_folds_only_for_a_cut_file():
     env = np.zeros(6000)
     whole = MusicFeatures.from_beats(env, beats, segments_s=[])
     whole.tempo_bpm = 150.0
-    steps, fold, segs = dance_steps(whole)
+    steps, fold, segs = dance_steps(whole, fold_segments=True)
     assert np.array_equal(steps, beats) and fold == 1.0 and segs == []
     cut = MusicFeatures.from_beats(env, beats, segments_s=[(0.0, 29.8), (29.8, 60.0)])
     cut.tempo_bpm = 150.0
-    steps, fold, segs = dance_steps(cut)
+    steps, fold, segs = dance_steps(cut, fold_segments=True)
     assert len(segs) == 2 and steps.size > beats.size and fold == 1.0  # the longer segment's fold
-    steps, fold, segs = dance_steps(cut, fold_segments=False)
-    assert np.array_equal(steps, beats) and segs == []
+    # the shipped dance (v14c's study kept one fold per file) folds a cut file by one tempo
+    for steps, fold, segs in (dance_steps(cut, fold_segments=False), dance_steps(cut)):
+        assert np.array_equal(steps, beats) and segs == [] and fold == 1.0

@@ -65,13 +65,16 @@ class DanceResult:
 def dance(audio_or_path, sr=None, seconds: float = 20.0, reward: str = "rhythm",
           high_policy=None, low_policy=None, warmup_s: float = WARMUP_S, seed: int = 0,
           record_qpos: bool = False, tracker: str = "ours", truth_beats=None,
-          truth_warmup_s: float | None = None) -> DanceResult:
+          truth_warmup_s: float | None = None, fold_segments: bool = False) -> DanceResult:
     """Analyses the music, folds its tempo into [DANCE_FMIN_HZ, 4] Hz (`mw_lib.music.tempo`), walks the robot to it for `seconds`
     (at most the audio's length) and scores the footfalls against the (folded) beats.
 
     tracker: 'ours' (the neural offline tracker) or 'classic' (the envelope tracker).
     truth_beats: the music's true beat times (s), when known: the footfalls are then also scored
     against them (`truth_metrics`, window truth_warmup_s (default TRUTH_WARMUP_S) to `seconds`).
+    fold_segments True: a long file cut at its tempo changes has each segment folded by its own
+    tempo (`dance_steps`; v14c, not shipped: docs/beat_tracking.md); False (the default) folds it by
+    one tempo.
 
     Raises AudioError (bad audio), TempoError (no tempo, or one that cannot be folded), MwError
     (too short to score after the warm-up), CheckpointError (no modulator shipped).
@@ -92,7 +95,7 @@ def dance(audio_or_path, sr=None, seconds: float = 20.0, reward: str = "rhythm",
     if feats.beat_times.size < 2:
         raise TempoError("the analysis found fewer than two beats")
     tempo_bpm = float(feats.tempo_bpm)
-    steps, fold, segments = dance_steps(feats)
+    steps, fold, segments = dance_steps(feats, fold_segments)
     freq_hz = tempo_to_step_freq(tempo_bpm, fmin=DANCE_FMIN_HZ)[0]
     if segments:
         longest = max(segments, key=lambda g: g["end_s"] - g["start_s"])
@@ -119,14 +122,14 @@ def dance(audio_or_path, sr=None, seconds: float = 20.0, reward: str = "rhythm",
                        truth_metrics=truth, segments=segments or None)
 
 
-def dance_steps(feats, fold_segments: bool = True) -> tuple[np.ndarray, float, list]:
+def dance_steps(feats, fold_segments: bool = False) -> tuple[np.ndarray, float, list]:
     """What the robot steps on for analysed music (`MusicFeatures`): (beats, or steps when cut,
     fold, segments). A file decoded whole is folded by its tempo into [DANCE_FMIN_HZ, 4] Hz, and the
     bank folds its beats (the steps returned are the beats, the fold that one); a file cut at its
     tempo changes (`feats.meta['segments_s']`, v14b) has each segment folded by its own tempo
     (`bank.fold_by_segments`): the steps returned are folded already (the bank then takes fold 1)
-    and the fold is the longest segment's. fold_segments False folds a cut file by one tempo too
-    (the dance before v14c)."""
+    and the fold is the longest segment's. Only with fold_segments True: v14c's study kept one fold
+    per file (docs/beat_tracking.md), so by default a cut file is folded by one tempo too."""
     from mw_lib.music.bank import fold_by_segments
 
     segments_s = (feats.meta.get("segments_s") or []) if fold_segments else []
@@ -143,7 +146,7 @@ def dance_steps(feats, fold_segments: bool = True) -> tuple[np.ndarray, float, l
 def dance_against_truth(tracks, seconds: float = 20.0, reward: str = "rhythm", tracker: str = "ours",
                         high_policy=None, low_policy=None, warmup_s: float = WARMUP_S,
                         truth_warmup_s: float = TRUTH_WARMUP_S, seed: int = 0, progress: bool = True,
-                        fold_segments: bool = True):
+                        fold_segments: bool = False):
     """The whole loop on recordings with known beats: each track's beats are tracked from its
     audio (offline, `tracker` 'ours' or 'classic'), the robots walk to the tracked beats (all at
     once, one robot a track) and their footfalls are scored against the true beats from
@@ -153,9 +156,10 @@ def dance_against_truth(tracks, seconds: float = 20.0, reward: str = "rhythm", t
     track: true and tracked tempo, fold, confidence, the metrics against the truth (dt_max_s,
     dt_mean_s, beat_f_measure) and against the tracker's own beats (own_dt_max_s), and `fell`.
     A track on which the tracker finds no beat gets a row with dt_max_s NaN and its `error`
-    (it counts as a failure: the robot cannot dance to it). fold_segments False: a long file cut
-    at its tempo changes is folded by one tempo as every file was before v14c (the study's
-    reference); `n_segments` says into how many segments each file was cut (1: danced whole).
+    (it counts as a failure: the robot cannot dance to it). fold_segments True: a long file cut at
+    its tempo changes has each segment folded by its own tempo (v14c, not shipped; the default
+    folds every file by one tempo); `n_segments` says into how many segments each file was cut (1:
+    decoded whole).
     """
     import pandas as pd
     from tqdm.auto import tqdm

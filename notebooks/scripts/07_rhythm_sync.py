@@ -45,7 +45,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from mw_lib import rhythm, rhythm_plots
+from mw_lib import RESULTS_DIR, rhythm, rhythm_plots
 from mw_lib.errors import CheckpointError
 from mw_lib.music import real_music
 from mw_lib.runner import output_dir, record_metrics
@@ -364,6 +364,93 @@ axes[0].set_title(f"{bank_tc.track_names[i]}: the rhythm modulator through a tem
 for ax in axes:
     rhythm_plots.legend_outside(ax)
 plt.savefig(FIG_DIR / "rhythm_tempo_step.png", dpi=120); plt.show()
+
+# %% [markdown]
+# ## Beyond the paper: a long file whose tempo and meter change (a medley)
+#
+# A user's file runs for minutes and changes tempo between its sections. Here six test-like
+# validation tunes (validation data, never the test set) are laid end to end, 30 s each, and
+# danced for the whole file. Since v14b the offline tracker cuts a file over 45 s where its tempo
+# changes and chooses each segment's metrical level on its own (`mw_lib.music.sections`,
+# `results/tables/beat_sections_changes.md`, chosen on long validation files by `tools/sections.py`).
+# The dance still folds the whole file by one tempo: a fold per segment (`bank.fold_by_segments`,
+# v14c) did not pass its declared rule (`results/tables/dance_sections.md`, `tools/dance_sections.py`:
+# no fall against 2 on 93 long validation files, but a footfall F 0.006 lower). Below: the tracked
+# tempo over time with the whole-file decode and with the cuts, and the footfalls' error against
+# the true beats with one fold for the file (shipped) and with a fold per segment.
+
+# %%
+from mw_lib.evaluation.dance import dance as dance_file
+from mw_lib.music.evaluate import score_beats
+from mw_lib.music.neural import track_offline
+from mw_lib.music.realmusic import dance_validation
+
+n_medley = 6 if not SMOKE else 2
+parts = dance_validation(n_medley)
+medley_sr = parts[0][2]
+medley_audio = np.concatenate([a for _, a, _, _ in parts]).astype(np.float32)
+starts = np.cumsum([0.0] + [a.size / medley_sr for _, a, _, _ in parts])
+medley_truth = np.concatenate([np.asarray(b) + t0 for (_, _, _, b), t0 in zip(parts, starts)])
+whole = track_offline(medley_audio, medley_sr, section_s=None)
+cut = track_offline(medley_audio, medley_sr)
+medley_f = {"whole-file decode": score_beats(medley_truth, whole.beat_times)["f_measure"],
+            "cut at tempo changes (shipped)": score_beats(medley_truth, cut.beat_times)["f_measure"]}
+print("tunes:", ", ".join(f"{i} ({t0:.0f} s)" for (i, _, _, _), t0 in zip(parts, starts)))
+print("segments (s):", [(round(a, 1), round(b, 1)) for a, b in cut.segments_s])
+pd.Series(medley_f, name="beat F-measure").round(3)
+
+# %%
+medley_s = medley_audio.size / medley_sr
+dances = {name: dance_file(medley_audio, medley_sr, seconds=medley_s, truth_beats=medley_truth,
+                           fold_segments=fs, high_policy=policies["rhythm"], low_policy=low, seed=SEED)
+          for name, fs in (("one fold for the file (shipped)", False), ("a fold per segment", True))}
+pd.DataFrame({name: {"fell": bool(d.traces["fell"][0]), **{k: d.truth_metrics[k] for k in (
+    "dt_max_s", "dt_mean_s", "beat_f_measure")}} for name, d in dances.items()}).T
+
+# %%
+def local_bpm(beats):
+    """(midpoint times, BPM) of consecutive beat intervals."""
+    b = np.asarray(beats, float)
+    return 0.5 * (b[1:] + b[:-1]), 60.0 / np.diff(b)
+
+
+def footfall_errors(d, truth):
+    """(true beat times, |nearest RF footfall - beat| in s) from 5 s on."""
+    kin = np.asarray(d.metrics["kinematic_beats"], float)
+    t = truth[truth >= 5.0]
+    return t, np.min(np.abs(t[:, None] - kin[None, :]), axis=1) if kin.size else np.full(t.size, np.nan)
+
+
+fig, axes = plt.subplots(2, 1, figsize=(10, 5.6), sharex=True, layout="constrained")
+for name, res, style in (("whole-file decode", whole, dict(color="tab:red", lw=1.0)),
+                         ("cut at tempo changes (shipped)", cut, dict(color="tab:blue", lw=1.6))):
+    axes[0].plot(*local_bpm(res.beat_times), label=name, **style)
+axes[0].plot(*local_bpm(medley_truth), color="0.2", ls=":", lw=1.2, label="true beats")
+for name, d, style in (("one fold for the file (shipped)", dances["one fold for the file (shipped)"],
+                        dict(color="tab:red", marker="x")),
+                       ("a fold per segment", dances["a fold per segment"], dict(color="tab:blue", marker="o", ms=3))):
+    t, err = footfall_errors(d, medley_truth)
+    axes[1].semilogy(t, np.maximum(err, 1e-3), ls="none", label=name + (" (fell)" if d.traces["fell"][0] else ""),
+                     **style)
+axes[1].axhline(0.06, color="0.3", ls="--", lw=1, label="goal 0.06 s")
+for ax in axes:
+    for t0 in starts[1:-1]:
+        ax.axvline(t0, color="0.7", lw=0.8)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
+axes[0].set_ylabel("beat rate (BPM)")
+axes[0].set_title("a medley of test-like validation tunes (grey lines: where a tune starts)")
+axes[1].set_ylabel("footfall error at each\ntrue beat (s)")
+axes[1].set_xlabel("time in the file (s)")
+plt.savefig(FIG_DIR / "rhythm_medley_sections.png", dpi=120); plt.show()
+
+# %% [markdown]
+# The two studies behind these choices (validation files only; run by the tools, read here):
+
+# %%
+for name in ("beat_sections_changes", "dance_sections"):
+    path = RESULTS_DIR / "tables" / f"{name}.csv"
+    if path.exists():
+        display(pd.read_csv(path))
 
 # %% [markdown]
 # ## The paper's ablation as the paper ran it: two arms, three rewards, seeds 1-3
