@@ -256,3 +256,32 @@ def test_predicted_slow_gait_seeds_are_the_recipe_fine_tuned_from_the_same_sim_s
     assert side["rho_iterations"] == recipe.rho_iterations
     assert side["curriculum"][-1]["rho"] == 1.0  # the last iterations train on G_pred alone
     assert (folder / "grf_estimator.pt").exists() and side["git_commit"] and "dirty" not in side["git_commit"]
+
+
+def test_the_from_scratch_rough_chain_is_its_two_recipes_from_clean_commits():
+    """Issue 18's one-seed screen: low_level_sim_rough_slow_gait_s3 is low_level.ROUGH_SLOW_GAIT_RECIPE
+    (the slow-gait recipe in the rough randomization from step 0; a checkpoint chosen at the
+    slow-band validation frequencies), and low_level_predicted_from_scratch_rough_s3 is
+    grf.PREDICTED_FROM_SCRATCH_ROUGH_RECIPE on it (rho = 1, the shipped policy's estimator held)."""
+    from mw_lib import REPO_ROOT
+    from mw_lib.policies.grf_estimator import GrfEstimator
+    from mw_lib.policies.low_level import task_config_from_dict
+    from mw_lib.training import grf
+    from mw_lib.training import low_level as ll
+
+    sim = REPO_ROOT / "results/checkpoints/low_level_sim_rough_slow_gait_s3"
+    side = json.loads((sim / "policy.json").read_text())
+    assert ll.recipe_from_dict(side["recipe"]) == ll.ROUGH_SLOW_GAIT_RECIPE
+    task = task_config_from_dict(side["task_config"])
+    assert task == ll.ROUGH_SLOW_GAIT_RECIPE.task_config() and task.randomization.rough_height_range_m == (0.0, 0.05)
+    assert side["selection"]["validation_freqs_hz"] == list(ll.VALIDATION_FREQS_SLOW_BAND_HZ)
+    assert len(side["git_commit"]) == 40 and side["init_from"] is None
+    pred = REPO_ROOT / "results/checkpoints/low_level_predicted_from_scratch_rough_s3"
+    pside = json.loads((pred / "policy.json").read_text())
+    assert grf.recipe_of(pside) == grf.PREDICTED_FROM_SCRATCH_ROUGH_RECIPE
+    assert Path(pside["fine_tuned_from"]["folder"]).name == sim.name
+    assert pside["estimator_frozen"] and pside["rho_fixed"] == 1.0
+    assert pside["task_config"]["randomization"] == side["task_config"]["randomization"]
+    held, start = GrfEstimator.load(pred), GrfEstimator.load(grf.PREDICTED_FROM_SCRATCH_ROUGH_RECIPE.estimator_dir())
+    for a, b in zip(held.net.state_dict().values(), start.net.state_dict().values()):
+        assert (a == b).all()
