@@ -22,6 +22,10 @@ from mw_lib.policies.high_level import load_high_level
 from mw_lib.policies.registry import low_level_for
 from mw_lib.tasks import phase_modulation as pm
 
+# A true beat counts as danced when an RF footfall is this close (s): the dance goal's bound.
+COVER_TOL_S = 0.06
+
+
 @dataclasses.dataclass
 class DanceResult:
     """What `dance` found and did (see `as_dict` for the `dance` command's keys)."""
@@ -154,7 +158,9 @@ def dance_against_truth(tracks, seconds: float = 20.0, reward: str = "rhythm", t
 
     tracks: iterable of (track_id, audio, sr, true_beat_times). Returns a DataFrame, one row per
     track: true and tracked tempo, fold, confidence, the metrics against the truth (dt_max_s,
-    dt_mean_s, beat_f_measure) and against the tracker's own beats (own_dt_max_s), and `fell`.
+    dt_mean_s, beat_f_measure, and truth_coverage: the share of the true beats in the window with
+    an RF footfall within COVER_TOL_S) and against the tracker's own beats (own_dt_max_s), and
+    `fell`.
     A track on which the tracker finds no beat gets a row with dt_max_s NaN and its `error`
     (it counts as a failure: the robot cannot dance to it). fold_segments True: a long file cut at
     its tempo changes has each segment folded by its own tempo (v14c, not shipped; the default
@@ -198,12 +204,17 @@ def dance_against_truth(tracks, seconds: float = 20.0, reward: str = "rhythm", t
         vs = score_against_truth(grf, traces["dt"], truth, traces["omega_tilde"][i], seconds,
                                  truth_warmup_s)
         true_tempo = 60.0 / float(np.median(np.diff(truth)))
+        scored = truth[(truth >= truth_warmup_s) & (truth <= seconds)]
+        kin = np.asarray(vs["kinematic_beats"], float)
+        near = (np.min(np.abs(scored[:, None] - kin[None, :]), axis=1) <= COVER_TOL_S) if kin.size \
+            else np.zeros(scored.size, bool)
         rows.append({"track": tid, "tracker": tracker, "reward": reward,
                      "true_tempo_bpm": true_tempo, "tempo_bpm": float(feats.tempo_bpm),
                      "tempo_ratio": float(feats.tempo_bpm) / true_tempo,
                      "fold": float(danced[i][1]), "confidence": feats.meta.get("confidence"),
                      "dt_max_s": vs["dt_max_s"], "dt_mean_s": vs["dt_mean_s"],
                      "beat_f_measure": vs["beat_f_measure"], "own_dt_max_s": own["dt_max_s"],
+                     "truth_coverage": float(near.mean()) if scored.size else float("nan"),
                      "fell": bool(traces["fell"][i]), "error": None,
                      "n_segments": max(len(feats.meta.get("segments_s") or []), 1)})
     return pd.DataFrame(rows + refused)
