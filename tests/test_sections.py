@@ -238,6 +238,7 @@ def test_the_dance_steps_on_segment_folds_only_for_a_cut_file():
     cut.tempo_bpm = 150.0
     steps, fold, segs = dance_steps(cut, fold_segments=True)
     assert len(segs) == 2 and steps.size > beats.size and fold == 1.0  # the longer segment's fold
-    # the shipped dance (v14c's study kept one fold per file) folds a cut file by one tempo
-    for steps, fold, segs in (dance_steps(cut, fold_segments=False), dance_steps(cut)):
-        assert np.array_equal(steps, beats) and segs == [] and fold == 1.0
+    # the shipped dance (since v14d) folds each segment by its own tempo; False: one tempo
+    assert len(dance_steps(cut)[2]) == 2
+    steps, fold, segs = dance_steps(cut, fold_segments=False)
+    assert np.array_equal(steps, beats) and segs == [] and fold == 1.0

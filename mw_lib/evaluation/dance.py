@@ -69,16 +69,15 @@ class DanceResult:
 def dance(audio_or_path, sr=None, seconds: float = 20.0, reward: str = "rhythm",
           high_policy=None, low_policy=None, warmup_s: float = WARMUP_S, seed: int = 0,
           record_qpos: bool = False, tracker: str = "ours", truth_beats=None,
-          truth_warmup_s: float | None = None, fold_segments: bool = False) -> DanceResult:
+          truth_warmup_s: float | None = None, fold_segments: bool = True) -> DanceResult:
     """Analyses the music, folds its tempo into [DANCE_FMIN_HZ, 4] Hz (`mw_lib.music.tempo`), walks the robot to it for `seconds`
     (at most the audio's length) and scores the footfalls against the (folded) beats.
 
     tracker: 'ours' (the neural offline tracker) or 'classic' (the envelope tracker).
     truth_beats: the music's true beat times (s), when known: the footfalls are then also scored
     against them (`truth_metrics`, window truth_warmup_s (default TRUTH_WARMUP_S) to `seconds`).
-    fold_segments True: a long file cut at its tempo changes has each segment folded by its own
-    tempo (`dance_steps`; v14c, not shipped: docs/beat_tracking.md); False (the default) folds it by
-    one tempo.
+    fold_segments (the default since v14d): a long file cut at its tempo changes has each segment
+    folded by its own tempo (`dance_steps`, docs/beat_tracking.md); False folds it by one tempo.
 
     Raises AudioError (bad audio), TempoError (no tempo, or one that cannot be folded), MwError
     (too short to score after the warm-up), CheckpointError (no modulator shipped).
@@ -126,14 +125,14 @@ def dance(audio_or_path, sr=None, seconds: float = 20.0, reward: str = "rhythm",
                        truth_metrics=truth, segments=segments or None)
 
 
-def dance_steps(feats, fold_segments: bool = False) -> tuple[np.ndarray, float, list]:
+def dance_steps(feats, fold_segments: bool = True) -> tuple[np.ndarray, float, list]:
     """What the robot steps on for analysed music (`MusicFeatures`): (beats, or steps when cut,
     fold, segments). A file decoded whole is folded by its tempo into [DANCE_FMIN_HZ, 4] Hz, and the
     bank folds its beats (the steps returned are the beats, the fold that one); a file cut at its
     tempo changes (`feats.meta['segments_s']`, v14b) has each segment folded by its own tempo
     (`bank.fold_by_segments`): the steps returned are folded already (the bank then takes fold 1)
-    and the fold is the longest segment's. Only with fold_segments True: v14c's study kept one fold
-    per file (docs/beat_tracking.md), so by default a cut file is folded by one tempo too."""
+    and the fold is the longest segment's. fold_segments False folds a cut file by one tempo too
+    (the dance before v14d, docs/beat_tracking.md)."""
     from mw_lib.music.bank import fold_by_segments
 
     segments_s = (feats.meta.get("segments_s") or []) if fold_segments else []
@@ -150,7 +149,7 @@ def dance_steps(feats, fold_segments: bool = False) -> tuple[np.ndarray, float, 
 def dance_against_truth(tracks, seconds: float = 20.0, reward: str = "rhythm", tracker: str = "ours",
                         high_policy=None, low_policy=None, warmup_s: float = WARMUP_S,
                         truth_warmup_s: float = TRUTH_WARMUP_S, seed: int = 0, progress: bool = True,
-                        fold_segments: bool = False):
+                        fold_segments: bool = True):
     """The whole loop on recordings with known beats: each track's beats are tracked from its
     audio (offline, `tracker` 'ours' or 'classic'), the robots walk to the tracked beats (all at
     once, one robot a track) and their footfalls are scored against the true beats from
@@ -162,9 +161,9 @@ def dance_against_truth(tracks, seconds: float = 20.0, reward: str = "rhythm", t
     an RF footfall within COVER_TOL_S) and against the tracker's own beats (own_dt_max_s), and
     `fell`.
     A track on which the tracker finds no beat gets a row with dt_max_s NaN and its `error`
-    (it counts as a failure: the robot cannot dance to it). fold_segments True: a long file cut at
-    its tempo changes has each segment folded by its own tempo (v14c, not shipped; the default
-    folds every file by one tempo); `n_segments` says into how many segments each file was cut (1:
+    (it counts as a failure: the robot cannot dance to it). fold_segments (the default since v14d):
+    a long file cut at its tempo changes has each segment folded by its own tempo (False: by one
+    tempo, the dance before v14d); `n_segments` says into how many segments each file was cut (1:
     decoded whole).
     """
     import pandas as pd
