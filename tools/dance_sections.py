@@ -116,8 +116,7 @@ def main(argv=None) -> int:
                      "falls": int(g.fell.sum()), "files": int(len(g)), "files_cut": int(g.cut.sum()),
                      "role": "candidate" if name == "segment fold" else "incumbent"})
     df = pd.DataFrame(rows)
-    cand, inc = df[df.role == "candidate"].iloc[0], df[df.role == "incumbent"].iloc[0]
-    keeps = bool(cand.falls <= inc.falls and cand.score_footfall_f >= inc.score_footfall_f + MARGIN)
+    cand, inc, keeps = _rule(df, "score_footfall_f")
     verdict = (f"The segment fold scores {cand.score_footfall_f:.4f} against one fold per file's "
                f"{inc.score_footfall_f:.4f} ({cand.score_footfall_f - inc.score_footfall_f:+.4f}), "
                f"falls {cand.falls} against {inc.falls}: "
@@ -133,6 +132,13 @@ def main(argv=None) -> int:
         f"and scores at least {MARGIN} higher. " + verdict)
     print(df.to_string())
     return 0
+
+
+def _rule(df, score: str):
+    """Both studies' declared rule on their table: (the candidate's row, the incumbent's, whether
+    the candidate passes: it falls no more often and its `score` is at least MARGIN higher)."""
+    cand, inc = df[df.role == "candidate"].iloc[0], df[df.role == "incumbent"].iloc[0]
+    return cand, inc, bool(cand.falls <= inc.falls and cand[score] >= inc[score] + MARGIN)
 
 
 def _split_report(args, files, per, commit, clean, t0) -> int:
@@ -163,8 +169,7 @@ def _split_report(args, files, per, commit, clean, t0) -> int:
                      "tracker_f_cut": float(fdf.f_cut.mean()), "tracker_f_whole_file": float(fdf.f_whole_file.mean()),
                      "role": "candidate" if name == "segment fold" else "incumbent"})
     df = pd.DataFrame(rows)
-    cand, inc = df[df.role == "candidate"].iloc[0], df[df.role == "incumbent"].iloc[0]
-    ships = bool(cand.falls <= inc.falls and cand.truth_coverage >= inc.truth_coverage + MARGIN)
+    cand, inc, ships = _rule(df, "truth_coverage")
     verdict = (f"The segment fold dances {cand.truth_coverage:.4f} of the true beats against one fold per "
                f"file's {inc.truth_coverage:.4f} ({cand.truth_coverage - inc.truth_coverage:+.4f}), falls "
                f"{cand.falls} against {inc.falls}: " + ("it ships in `dance`." if ships else "`dance` keeps one fold per file.")
