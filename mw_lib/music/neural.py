@@ -307,13 +307,16 @@ def offline_decode(act2: np.ndarray, features: np.ndarray, cfg: HMMConfig = HMMC
     n = act2.shape[0]
     if chooser is None or (section_s is None and not at_changes):
         return _decode_whole(act2, features, cfg, chooser, dance_delta)
+    free = None
     if at_changes:
-        free, _ = viterbi(act2[:, 0], state_space(cfg))
-        spans = [(lo, hi, lo, hi) for lo, hi in sections.change_segments(free / FPS, n)]
+        if n <= sections.MIN_CUT_FILE_S * FPS:  # never cut: no free decode to look at first
+            return _decode_whole(act2, features, cfg, chooser, dance_delta)
+        free = viterbi(act2[:, 0], state_space(cfg))
+        spans = [(lo, hi, lo, hi) for lo, hi in sections.change_segments(free[0] / FPS, n)]
     else:
         spans = sections.windows(n, int(round(section_s * FPS)))
-    if len(spans) == 1:
-        return _decode_whole(act2, features, cfg, chooser, dance_delta)
+    if len(spans) == 1:  # the file's free decode, when made above, is the whole decode's
+        return _decode_whole(act2, features, cfg, chooser, dance_delta, free=free)
     pieces, levels = [], []
     for start, end, lo, hi in spans:
         beats, lv = _decode_whole(act2[start:end], features[start:end], cfg, chooser, dance_delta)
@@ -324,14 +327,15 @@ def offline_decode(act2: np.ndarray, features: np.ndarray, cfg: HMMConfig = HMMC
 
 
 def _decode_whole(act2: np.ndarray, features: np.ndarray, cfg: HMMConfig, chooser,
-                  dance_delta: float) -> tuple[np.ndarray, list]:
-    """`offline_decode` of one stretch as a whole (the decode of every file before v14)."""
+                  dance_delta: float, free: tuple | None = None) -> tuple[np.ndarray, list]:
+    """`offline_decode` of one stretch as a whole (the decode of every file before v14); free: its
+    free Viterbi result (beat frames, log-likelihood) when already computed."""
     from mw_lib.music import dance_level
     from mw_lib.music.meter import candidates
     from mw_lib.music.tempo import DANCE_FMIN_HZ
 
     act = act2[:, 0]
-    frames, loglik = viterbi(act, state_space(cfg))
+    frames, loglik = free if free is not None else viterbi(act, state_space(cfg))
     levels = []
     if chooser is not None and frames.size >= 2:
         cands = candidates(act, act2[:, 1], features, cfg, free=(frames, loglik),
