@@ -187,6 +187,11 @@ class ActivationModel:
 
     def logits(self, features: np.ndarray) -> np.ndarray:
         """Logits (T, 2) of features (T, n_in), offline or causal as configured."""
+        return self._conv(self.hidden(features).T, "head", 1, self.cfg.causal).T
+
+    def hidden(self, features: np.ndarray) -> np.ndarray:
+        """The last residual stream (T, channels) of features (T, n_in): what the 1 x 1 output
+        convolution reads (the logits are one linear map of it per frame)."""
         c = self.cfg
         x = np.asarray(features, np.float32).T
         if c.diff_input:
@@ -196,7 +201,7 @@ class ActivationModel:
         for i, d in enumerate(c.dilations):
             g = self._elu(self._conv(h, f"blocks.{i}.conv", d, c.causal))
             h = h + self._conv(g, f"blocks.{i}.mix", 1, c.causal)
-        return self._conv(h, "head", 1, c.causal).T
+        return np.asarray(h, np.float32).T
 
     def activations(self, features: np.ndarray) -> np.ndarray:
         """Beat and downbeat probabilities (T, 2)."""
@@ -389,6 +394,11 @@ class EnsembleActivationModel:
         """The members' mean beat and downbeat probabilities (T, 2)."""
         acts = [m.activations(features) for m in self.members.values()]
         return (np.sum(acts, axis=0) / len(acts)).astype(np.float32)
+
+    def hidden(self, features: np.ndarray) -> np.ndarray:
+        """The members' last residual streams side by side (T, sum of their channels), in the
+        members' order."""
+        return np.concatenate([m.hidden(features) for m in self.members.values()], axis=1)
 
     def logits(self, features: np.ndarray) -> np.ndarray:
         """Logits (T, 2) of the mean probabilities."""
