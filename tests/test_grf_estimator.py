@@ -562,3 +562,29 @@ def test_a_sim_policy_fine_tune_starts_from_another_folders_estimator_and_ships_
     assert recipe_of(ship_run(tmp_path / "run", tmp_path / "shipped", recipe)) == recipe
     with pytest.raises(ValueError, match="initial estimator"):
         ship_run(tmp_path / "run", tmp_path / "x", dataclasses.replace(recipe, estimator_from=None))
+
+
+def test_the_from_scratch_chain_with_its_own_estimator_is_declared_on_the_right_folders():
+    """Issue 18's screen of the from-scratch chain with its own estimator: stage A is the standard
+    predicted curriculum on the rough-from-scratch sim policy of seed 3, in the flat slow-gait sim
+    policy's randomization (3 M steps); stage B is the from-scratch rough stage on stage A, holding
+    stage A's own estimator frozen."""
+    from mw_lib import REPO_ROOT
+    from mw_lib.training import grf
+
+    a, b = grf.PREDICTED_FROM_SCRATCH_OWN_RECIPE, grf.PREDICTED_FROM_SCRATCH_OWN_ROUGH_RECIPE
+    assert isinstance(a, grf.PredictedRecipe) and a.seed == 3
+    assert a.init_dir() == REPO_ROOT / "results/checkpoints/low_level_sim_rough_slow_gait_s3"
+    assert a == dataclasses.replace(grf.PREDICTED_SLOW_GAIT_RECIPE, init_folder=a.init_folder, seed=3,
+                                    total_steps=3_000_000, randomization_from=a.randomization_from)
+    flat = grf.randomization_of(REPO_ROOT / "results/checkpoints/low_level_sim_slow_gait_s3")
+    assert a.randomization() == flat and flat.slope_range_deg == (0.0, 0.0)
+    assert flat.rough_height_range_m == (0.0, 0.0)
+    assert flat != grf.randomization_of(a.init_dir())  # the init trained on rough ground
+    assert isinstance(b, grf.PredictedRobustRecipe)
+    assert b == dataclasses.replace(grf.PREDICTED_FROM_SCRATCH_ROUGH_RECIPE,
+                                    init_folder="results/checkpoints/low_level_predicted_from_scratch_own_s3",
+                                    estimator_from=None)
+    assert b.estimator_dir() == b.init_dir() == REPO_ROOT / "results/checkpoints/low_level_predicted_from_scratch_own_s3"
+    assert b.freeze_estimator and b.seed == 3 and b.total_steps == 2_000_000
+    assert b.randomization_from == "results/checkpoints/low_level_sim_rough"

@@ -384,6 +384,22 @@ PREDICTED_FROM_SCRATCH_ROUGH_RECIPE = PredictedRobustRecipe(
     init_folder="results/checkpoints/low_level_sim_rough_slow_gait_s3",
     estimator_from="results/checkpoints/low_level_predicted_slow_gait_s3",
     randomization_from="results/checkpoints/low_level_sim_rough", freeze_estimator=True, seed=3)
+# Its 22 falls against 5 came with an estimator fitted to another policy's gait (held-out MSE 0.027
+# against the shipped policy's 0.013), so the from-scratch chain with its own estimator (declared
+# before its runs; docs/protocols.md), a one-seed screen by the same rule. Stage A: the standard
+# predicted curriculum on low_level_sim_rough_slow_gait_s3 (init_dir adds the _s3), trained on flat
+# ground in the flat slow-gait sim policy's training randomization (that of low_level_sim_slow_gait_s3,
+# the one PREDICTED_SLOW_GAIT_RECIPE's seed 3 trained in), so that the estimator is fitted to this
+# policy's own gait; 3 M steps instead of the recipe's 4 M so that it fits in the session (rho still
+# reaches 1 after about 2 M steps). Ships as low_level_predicted_from_scratch_own_s3.
+PREDICTED_FROM_SCRATCH_OWN_RECIPE = dataclasses.replace(
+    PREDICTED_SLOW_GAIT_RECIPE, init_folder="results/checkpoints/low_level_sim_rough_slow_gait",
+    seed=3, total_steps=3_000_000, randomization_from="results/checkpoints/low_level_sim_slow_gait_s3")
+# Stage B: PREDICTED_FROM_SCRATCH_ROUGH_RECIPE on stage A with stage A's own estimator, frozen (2 M
+# steps at rho = 1 in the rough randomization). Ships as low_level_predicted_from_scratch_own_rough_s3.
+PREDICTED_FROM_SCRATCH_OWN_ROUGH_RECIPE = dataclasses.replace(
+    PREDICTED_FROM_SCRATCH_ROUGH_RECIPE, init_folder="results/checkpoints/low_level_predicted_from_scratch_own_s3",
+    estimator_from=None)
 
 
 # The prior's swing apexes of every policy trained before the field existed (its default).
