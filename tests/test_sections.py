@@ -224,6 +224,18 @@ def test_each_segment_is_folded_by_its_own_tempo_into_the_dance_band():
     assert np.allclose(steps2[steps2 < cut], slow[slow < cut])
 
 
+def test_danced_segment_is_the_one_with_the_longest_overlap():
+    from mw_lib.evaluation.dance import danced_segment
+
+    segs = [{"start_s": 0.0, "end_s": 25.0}, {"start_s": 25.0, "end_s": 100.0}]
+    assert danced_segment(segs) is segs[1]              # the whole file: the longer one
+    assert danced_segment(segs, 20.0) is segs[0]        # 20 s danced, all in the first
+    assert danced_segment(segs, 45.0) is segs[0]        # 25 s against 20 s
+    assert danced_segment(segs, 60.0) is segs[1]        # 25 s against 35 s
+    with pytest.raises(ValueError, match="at least one segment"):
+        danced_segment([])
+
+
 def test_the_dance_steps_on_segment_folds_only_for_a_cut_file():
     from mw_lib.evaluation.dance import dance_steps
     from mw_lib.music.features import MusicFeatures
@@ -238,6 +250,9 @@ def test_the_dance_steps_on_segment_folds_only_for_a_cut_file():
     cut.tempo_bpm = 150.0
     steps, fold, segs = dance_steps(cut, fold_segments=True)
     assert len(segs) == 2 and steps.size > beats.size and fold == 1.0  # the longer segment's fold
+    # a dance of the first 20 s is in the slow segment only: its fold (70 BPM: double time) is the
+    # one reported, not the longer fast segment's
+    assert dance_steps(cut, fold_segments=True, seconds=20.0)[1] == 2.0
     # the shipped dance (since v14d) folds each segment by its own tempo; False: one tempo
     assert len(dance_steps(cut)[2]) == 2
     steps, fold, segs = dance_steps(cut, fold_segments=False)

@@ -47,7 +47,8 @@ class DanceResult:
     segments: list | None = None
     """a long file cut at its tempo changes (`sections`, v14b): [{'start_s', 'end_s', 'tempo_bpm',
     'freq_hz', 'fold'}], each segment folded by its own tempo (`bank.fold_by_segments`); then
-    tempo_bpm, freq_hz and fold are the longest segment's. None when the file is danced whole."""
+    tempo_bpm, freq_hz and fold are those of the segment the dance spends most time in
+    (`danced_segment`). None when the file is danced whole."""
 
     def as_dict(self) -> dict:
         m = self.metrics
@@ -98,11 +99,11 @@ def dance(audio_or_path, sr=None, seconds: float = 20.0, reward: str = "rhythm",
     if feats.beat_times.size < 2:
         raise TempoError("the analysis found fewer than two beats")
     tempo_bpm = float(feats.tempo_bpm)
-    steps, fold, segments = dance_steps(feats, fold_segments)
+    steps, fold, segments = dance_steps(feats, fold_segments, seconds)
     freq_hz = tempo_to_step_freq(tempo_bpm, fmin=DANCE_FMIN_HZ)[0]
     if segments:
-        longest = max(segments, key=lambda g: g["end_s"] - g["start_s"])
-        tempo_bpm, freq_hz = longest["tempo_bpm"], longest["freq_hz"]
+        danced = danced_segment(segments, seconds)
+        tempo_bpm, freq_hz = danced["tempo_bpm"], danced["freq_hz"]
     high_policy = high_policy if high_policy is not None else load_high_level(reward)
     low_policy = low_policy if low_policy is not None else low_level_for(high_policy)
     bank = pm.MusicBank.from_tracks([("audio", steps, duration)], fold=1.0 if segments else fold)
@@ -125,14 +126,27 @@ def dance(audio_or_path, sr=None, seconds: float = 20.0, reward: str = "rhythm",
                        truth_metrics=truth, segments=segments or None)
 
 
-def dance_steps(feats, fold_segments: bool = True) -> tuple[np.ndarray, float, list]:
+def danced_segment(segments: list, seconds: float | None = None) -> dict:
+    """The segment a dance of the first `seconds` (None: the whole file) spends most time in: the
+    one of `dance_steps`' segments with the longest overlap with [0, seconds] (the earliest on a
+    tie). Its tempo, step frequency and fold are the ones `dance` reports."""
+    if not segments:
+        raise ValueError("danced_segment needs at least one segment")
+    end = np.inf if seconds is None else float(seconds)
+    overlap = [min(g["end_s"], end) - max(g["start_s"], 0.0) for g in segments]
+    return segments[int(np.argmax(overlap))]
+
+
+def dance_steps(feats, fold_segments: bool = True,
+                seconds: float | None = None) -> tuple[np.ndarray, float, list]:
     """What the robot steps on for analysed music (`MusicFeatures`): (beats, or steps when cut,
     fold, segments). A file decoded whole is folded by its tempo into [DANCE_FMIN_HZ, 4] Hz, and the
     bank folds its beats (the steps returned are the beats, the fold that one); a file cut at its
     tempo changes (`feats.meta['segments_s']`, v14b) has each segment folded by its own tempo
     (`bank.fold_by_segments`): the steps returned are folded already (the bank then takes fold 1)
-    and the fold is the longest segment's. fold_segments False folds a cut file by one tempo too
-    (the dance before v14d, docs/beat_tracking.md)."""
+    and the fold is that of the segment the first `seconds` are danced in most (`danced_segment`;
+    None: the whole file). fold_segments False folds a cut file by one tempo too (the dance before
+    v14d, docs/beat_tracking.md)."""
     from mw_lib.music.bank import fold_by_segments
 
     segments_s = (feats.meta.get("segments_s") or []) if fold_segments else []
@@ -142,8 +156,7 @@ def dance_steps(feats, fold_segments: bool = True) -> tuple[np.ndarray, float, l
     steps, segments = fold_by_segments(feats.beat_times, segments_s, DANCE_FMIN_HZ)
     if not segments:
         return np.asarray(feats.beat_times, float), float(fold), []
-    longest = max(segments, key=lambda g: g["end_s"] - g["start_s"])
-    return steps, longest["fold"], segments
+    return steps, danced_segment(segments, seconds)["fold"], segments
 
 
 def dance_against_truth(tracks, seconds: float = 20.0, reward: str = "rhythm", tracker: str = "ours",
@@ -190,7 +203,7 @@ def dance_against_truth(tracks, seconds: float = 20.0, reward: str = "rhythm", t
     low_policy = low_policy if low_policy is not None else low_level_for(high_policy)
     # The same tempo fold as `dance` (double time under DANCE_FMIN_HZ), from the tracked tempo
     # (each segment's own when a long file was cut at its tempo changes).
-    danced = [dance_steps(f, fold_segments) for _, f, _, _ in analysed]
+    danced = [dance_steps(f, fold_segments, seconds) for _, f, _, _ in analysed]
     bank = pm.MusicBank.from_tracks([(tid, st, min(d, seconds + 1.0))
                                      for (tid, _, d, _), (st, _, _) in zip(analysed, danced)],
                                     fold=[1.0 if seg else k for st, k, seg in danced])
