@@ -45,56 +45,53 @@ def hidden_raw(job) -> list[np.ndarray]:
     return [meter_hidden.raw_features(b, z) for b in beats]
 
 
-def main(argv=None) -> int:
-    import pandas as pd
+def load_study_data(folder: Path, cache: Path, n_train: int, workers: int):
+    """(validation examples, their cached candidate sets, training examples, theirs): the
+    candidate caches of tools/meter_features.py (built there when absent)."""
+    from meter_features import cached_candidates
 
-    from meter_features import (MARGIN, MLP_L2_GRID, SEED_CHECK, _choose, _shown, _write_table,
-                                cached_candidates, with_bar_features)
-
-    from mw_lib.music import beatdata, meter, meter_hidden
-    from mw_lib.music.beatdata import set_balanced_mean, set_means
-    from mw_lib.music.neural import load_meter
-    from mw_lib.music.train_beats import METER_L2_GRID, _git_commit, _pool_map
-
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--folder", default=str(REPO_ROOT / "results/checkpoints/beat_tracker/offline"))
-    parser.add_argument("--workers", type=int, default=1)
-    parser.add_argument("--n-train", type=int, default=2280)
-    parser.add_argument("--cache", default=str(REPO_ROOT / "scratch/meter_features"))
-    parser.add_argument("--out", default=str(REPO_ROOT / "results/tables/beat_meter_hidden.md"))
-    args = parser.parse_args(argv)
-    t0 = time.perf_counter()
-    folder, cache = Path(args.folder), Path(args.cache)
-    commit, clean = _git_commit()
+    from mw_lib.music import beatdata
 
     val = beatdata.validation_examples(progress=False, n_mix=None, n_second=None)
-    val_raw = cached_candidates(folder, cache, "val", val, args.workers)
-    train = beatdata.build_split("train", args.n_train, progress=False)
-    train_raw = cached_candidates(folder, cache, f"train{args.n_train}", train, args.workers)
+    val_raw = cached_candidates(folder, cache, "val", val, workers)
+    train = beatdata.build_split("train", n_train, progress=False)
+    train_raw = cached_candidates(folder, cache, f"train{n_train}", train, workers)
+    return val, val_raw, train, train_raw
 
-    def hidden_of(examples, raws, name):
-        jobs = [(folder, ex["mel"], [c["beats_f"] for c in r["cands"]]) for ex, r in zip(examples, raws)]
-        return _pool_map(hidden_raw, jobs, args.workers, f"hidden features ({name})", True)
 
-    train_h, val_h = hidden_of(train, train_raw, "train"), hidden_of(val, val_raw, "val")
-    del train
-    print(f"features in {time.perf_counter() - t0:.0f} s", flush=True)
+def added_feature_study(folder: Path, val, val_raw, train_raw, variants: dict, out: Path,
+                        what: str, command: str, t0: float) -> int:
+    """The declared rule for features added to v9's chooser: for each variant {label: (names, train
+    rows, validation rows)} (rows: per example, per candidate, the added values), choosers fit on the
+    training split with v9's features and the added ones after them (linear over
+    train_beats.METER_L2_GRID, mlp16 over MLP_L2_GRID, seed 0), scored on the four validation sets
+    beside the shipped chooser (the incumbent), v9's configuration refit (a reference) and the
+    best MLP refit with SEED_CHECK seeds; the best candidate replaces the shipped chooser only when
+    at least MARGIN higher. Writes out (.md and .csv); returns 0."""
+    import pandas as pd
+
+    from meter_features import MARGIN, MLP_L2_GRID, SEED_CHECK, _choose, _shown, _write_table, with_bar_features
+
+    from mw_lib.music import meter
+    from mw_lib.music.beatdata import set_balanced_mean, set_means
+    from mw_lib.music.neural import load_meter
+    from mw_lib.music.train_beats import METER_L2_GRID, _git_commit
+
+    commit, clean = _git_commit()
     train_sets, val_sets = with_bar_features(train_raw), with_bar_features(val_raw)
-    pool = np.concatenate([np.stack(h) for h in train_h if h])
-    pool = pool[np.all(np.isfinite(pool), axis=1)]
-    projections = {n: meter_hidden.fit_projection(pool, n) for n in N_GRID}
 
-    def augmented(sets, hs, proj):
-        return [[{**c, "features": np.concatenate([c["features"], np.nan_to_num(proj(h))])}
-                 for c, h in zip(cands, hrows)] for cands, hrows in zip(sets, hs)]
-
-    sets = list(set_means(np.zeros(len(val)), val))
+    def augmented(sets, extra):
+        return [[{**c, "features": np.concatenate([c["features"], np.nan_to_num(e)])}
+                 for c, e in zip(cands, rows)] for cands, rows in zip(sets, extra)]
 
     def row(name, model, l2, vsets, pick):
         f = np.array([cands[pick(cands)]["f"] if cands else 0.0 for cands in vsets])
         return {"features": name, "model": model, "l2": l2,
                 "validation_f_4sets": set_balanced_mean(f, val),
                 **{f"validation_f_{k.replace(' ', '_')}": v for k, v in set_means(f, val).items()}}
+
+    def show(r):
+        print({k: r[k] for k in ("features", "model", "l2", "validation_f_4sets")}, flush=True)
 
     shipped = load_meter("offline", folder)
     base_names = meter.EXTENDED_FEATURES
@@ -109,47 +106,80 @@ def main(argv=None) -> int:
     ref = meter.fit_mlp(xs0, ys0, shipped.l2, features=base_names)
     rows.append({**row("bar", "mlp16, v9's configuration refit", shipped.l2, val_sets,
                        lambda c: int(np.argmax(ref.scores(c)))), "role": "reference"})
-    print({k: rows[-1][k] for k in ("model", "validation_f_4sets")}, flush=True)
+    show(rows[-1])
     data = {}
-    for n, proj in projections.items():
-        tr, va = augmented(train_sets, train_h, proj), augmented(val_sets, val_h, proj)
+    for label, (added, train_extra, val_extra) in variants.items():
+        tr, va = augmented(train_sets, train_extra), augmented(val_sets, val_extra)
         xs, ys = meter.labelled(tr)
-        names = base_names + meter_hidden.names(n)
-        data[n] = (xs, ys, va, names)
+        names = base_names + tuple(added)
+        data[label] = (xs, ys, va, names)
         for model, grid, fit in (("linear", METER_L2_GRID, meter.fit), ("mlp16", MLP_L2_GRID, meter.fit_mlp)):
             for l2 in grid:
                 ch = fit(xs, ys, l2, features=names)
-                rows.append({**row(f"bar + hidden{n}", model, l2, va,
-                                   lambda c, ch=ch: int(np.argmax(ch.scores(c)))), "role": "candidate"})
-                print({k: rows[-1][k] for k in ("features", "model", "l2", "validation_f_4sets")}, flush=True)
+                rows.append({**row(label, model, l2, va, lambda c, ch=ch: int(np.argmax(ch.scores(c)))),
+                             "role": "candidate"})
+                show(rows[-1])
     mlps = [r for r in rows if r["role"] == "candidate" and r["model"] == "mlp16"]
     best_mlp = max(mlps, key=lambda r: r["validation_f_4sets"])
-    n_best = int(best_mlp["features"].removeprefix("bar + hidden"))
-    xs, ys, va, names = data[n_best]
+    xs, ys, va, names = data[best_mlp["features"]]
     for seed in SEED_CHECK:
         ch = meter.fit_mlp(xs, ys, best_mlp["l2"], features=names, seed=seed)
         rows.append({**row(best_mlp["features"], f"mlp16, seed {seed}", best_mlp["l2"], va,
                            lambda c, ch=ch: int(np.argmax(ch.scores(c)))), "role": "seed check"})
-        print({k: rows[-1][k] for k in ("features", "model", "validation_f_4sets")}, flush=True)
+        show(rows[-1])
     df, best, inc, replaces = _choose(pd.DataFrame(rows))
     verdict = (f"Best candidate: {best.features}, {best.model}, l2 {best.l2}: four-set F "
                f"{best.validation_f_4sets:.4f} against the shipped chooser's {inc.validation_f_4sets:.4f} "
                f"({best.validation_f_4sets - inc.validation_f_4sets:+.4f}; the declared margin {MARGIN}): "
                + ("it replaces the shipped chooser." if replaces else "the shipped chooser stays."))
-    _write_table(Path(args.out), df,
-        f"Offline metrical-level choosers with the hidden-state features of `mw_lib.music.meter_hidden` "
-        f"(recipe v15) for the model in `{_shown(folder)}`, fit on the training split ({len(xs)} "
-        f"labelled candidate sets of {len(train_raw)} examples; the principal components fit on its "
-        f"{len(pool)} candidates) and scored on validation data only ({len(val)} examples, four sets; "
-        "`validation_f_4sets` is the mean of the four sets' means). `bar + hiddenN`: v9's features and "
-        "the first N components; `mlp16` a 16-unit tanh layer (seed 0). The `reference` and `seed check` "
-        f"rows are no candidates. `python {' '.join(sys.argv)}`, commit {commit[:7]}"
-        f"{'' if clean else ' + local changes'}, {(time.perf_counter() - t0) / 60:.0f} min. Rule "
-        "(declared in docs/beat_tracking.md before any of these was fit): the candidate with the highest "
-        f"four-set F replaces the shipped chooser when it exceeds it by at least {MARGIN}. " + verdict)
+    _write_table(Path(out), df,
+        f"Offline metrical-level choosers with {what} for the model in `{_shown(folder)}`, fit on the "
+        f"training split ({len(xs)} labelled candidate sets of {len(train_raw)} examples) and scored on "
+        f"validation data only ({len(val)} examples, four sets; `validation_f_4sets` is the mean of the "
+        "four sets' means); `mlp16` a 16-unit tanh layer (seed 0). The `reference` and `seed check` "
+        f"rows are no candidates. `{command}`, commit {commit[:7]}{'' if clean else ' + local changes'}, "
+        f"{(time.perf_counter() - t0) / 60:.0f} min. Rule (declared in docs/beat_tracking.md before any "
+        "of these was fit): the candidate with the highest four-set F replaces the shipped chooser when "
+        f"it exceeds it by at least {MARGIN}. " + verdict)
     print(df.to_string())
     print(verdict)
     return 0
+
+
+def main(argv=None) -> int:
+    from mw_lib.music import meter_hidden
+    from mw_lib.music.train_beats import _pool_map
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--folder", default=str(REPO_ROOT / "results/checkpoints/beat_tracker/offline"))
+    parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--n-train", type=int, default=2280)
+    parser.add_argument("--cache", default=str(REPO_ROOT / "scratch/meter_features"))
+    parser.add_argument("--out", default=str(REPO_ROOT / "results/tables/beat_meter_hidden.md"))
+    args = parser.parse_args(argv)
+    t0 = time.perf_counter()
+    folder = Path(args.folder)
+    val, val_raw, train, train_raw = load_study_data(folder, Path(args.cache), args.n_train, args.workers)
+
+    def hidden_of(examples, raws, name):
+        jobs = [(folder, ex["mel"], [c["beats_f"] for c in r["cands"]]) for ex, r in zip(examples, raws)]
+        return _pool_map(hidden_raw, jobs, args.workers, f"hidden features ({name})", True)
+
+    train_h, val_h = hidden_of(train, train_raw, "train"), hidden_of(val, val_raw, "val")
+    del train
+    print(f"features in {time.perf_counter() - t0:.0f} s", flush=True)
+    pool = np.concatenate([np.stack(h) for h in train_h if h])
+    pool = pool[np.all(np.isfinite(pool), axis=1)]
+    variants = {}
+    for n in N_GRID:
+        proj = meter_hidden.fit_projection(pool, n)
+        variants[f"bar + hidden{n}"] = (meter_hidden.names(n), [[proj(h) for h in rows] for rows in train_h],
+                                        [[proj(h) for h in rows] for rows in val_h])
+    return added_feature_study(
+        folder, val, val_raw, train_raw, variants, Path(args.out),
+        f"the hidden-state features of `mw_lib.music.meter_hidden` (recipe v15; `bar + hiddenN`: v9's "
+        f"features and the first N principal components, fit on the training split's {len(pool)} "
+        "candidates)", f"python {' '.join(sys.argv)}", t0)
 
 
 if __name__ == "__main__":
