@@ -21,7 +21,14 @@ import numpy as np
 # Multiples of the beat period the repetition is read at: a third and a half of a beat (the
 # subdivisions a level error confuses with the beat), the beat, and bars of 2, 3 and 4 beats.
 LAGS = (1 / 3, 1 / 2, 1.0, 2.0, 3.0, 4.0)
-SELFSIM_FEATURES = tuple(f"selfsim_{name}" for name in ("third", "half", "beat", "bar2", "bar3", "bar4"))
+_LAG_NAMES = ("third", "half", "beat", "bar2", "bar3", "bar4")
+SELFSIM_FEATURES = tuple(f"selfsim_{name}" for name in _LAG_NAMES)
+# v16b: the similarity at each lag minus the mean of the similarities at (1 - PEAK_OFFSET) and
+# (1 + PEAK_OFFSET) times it. v16's plain similarities fall with the lag (a note sounds for a while,
+# so near frames are alike), which favours the faster level whatever the melody does; a melody that
+# repeats with the beat makes a peak at the beat's lag above its neighbours.
+PEAK_OFFSET = 0.2
+SELFSIM_PEAK_FEATURES = tuple(f"selfsim_peak_{name}" for name in _LAG_NAMES)
 EPS = 1e-9
 
 
@@ -60,3 +67,19 @@ def selfsim_features(beats_f: np.ndarray, z: np.ndarray) -> np.ndarray:
         return np.full(len(LAGS), np.nan)
     period = float(np.median(np.diff(beats_f)))
     return np.array([similarity_at(z, k * period) for k in LAGS])
+
+
+def selfsim_peak_features(beats_f: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """The SELFSIM_PEAK_FEATURES of one candidate (v16b): for each lag L = k x its median beat
+    period (k in LAGS), the similarity at L minus the mean of those at (1 -+ PEAK_OFFSET) L. NaN
+    when fewer than 2 beats."""
+    beats_f = np.asarray(beats_f, float)
+    if beats_f.size < 2:
+        return np.full(len(LAGS), np.nan)
+    period = float(np.median(np.diff(beats_f)))
+    out = []
+    for k in LAGS:
+        lag = k * period
+        out.append(similarity_at(z, lag) - 0.5 * (similarity_at(z, (1 - PEAK_OFFSET) * lag)
+                                                  + similarity_at(z, (1 + PEAK_OFFSET) * lag)))
+    return np.array(out)
