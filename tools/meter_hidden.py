@@ -146,15 +146,22 @@ def added_feature_study(folder: Path, val, val_raw, train_raw, variants: dict, o
     return 0
 
 
-def main(argv=None) -> int:
-    from mw_lib.music import meter_hidden
-    from mw_lib.music.train_beats import _pool_map
-
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def study_parser(doc: str) -> argparse.ArgumentParser:
+    """The arguments every added-feature study takes: --folder (the offline model), --workers,
+    --n-train, --cache (the candidate caches of tools/meter_features.py)."""
+    parser = argparse.ArgumentParser(description=doc.splitlines()[0])
     parser.add_argument("--folder", default=str(REPO_ROOT / "results/checkpoints/beat_tracker/offline"))
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--n-train", type=int, default=2280)
     parser.add_argument("--cache", default=str(REPO_ROOT / "scratch/meter_features"))
+    return parser
+
+
+def main(argv=None) -> int:
+    from mw_lib.music import meter_hidden
+    from mw_lib.music.train_beats import _pool_map
+
+    parser = study_parser(__doc__)
     parser.add_argument("--out", default=str(REPO_ROOT / "results/tables/beat_meter_hidden.md"))
     args = parser.parse_args(argv)
     t0 = time.perf_counter()

@@ -13,7 +13,6 @@ computed here from the examples' frames (a few minutes).
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from pathlib import Path
@@ -36,16 +35,12 @@ def selfsim_rows(job) -> list:
 
 
 def main(argv=None) -> int:
-    from meter_hidden import added_feature_study, load_study_data
+    from meter_hidden import added_feature_study, load_study_data, study_parser
 
     from mw_lib.music.meter_selfsim import SELFSIM_FEATURES, SELFSIM_PEAK_FEATURES
     from mw_lib.music.train_beats import _pool_map
 
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--folder", default=str(REPO_ROOT / "results/checkpoints/beat_tracker/offline"))
-    parser.add_argument("--workers", type=int, default=1)
-    parser.add_argument("--n-train", type=int, default=2280)
-    parser.add_argument("--cache", default=str(REPO_ROOT / "scratch/meter_features"))
+    parser = study_parser(__doc__)
     parser.add_argument("--peak", action="store_true",
                         help="v16b: the peak features (meter_selfsim.SELFSIM_PEAK_FEATURES) instead")
     parser.add_argument("--out", default=None,
