@@ -104,8 +104,12 @@ def _soundfont() -> str:
     return next(p for p in SOUNDFONTS if Path(p).exists())
 
 
-def select_tunes(n: int = N_EXCERPTS, seed: int = SEED) -> list[dict]:
-    """Chooses n tunes (types in turn) and a tempo for each so that together they span 60-200 BPM."""
+def select_tunes(n: int = N_EXCERPTS, seed: int = SEED, exclude_titles: set | None = None,
+                 keep_first: int = 0) -> list[dict]:
+    """Chooses n tunes (types in turn) and a tempo for each so that together they span 60-200 BPM.
+    exclude_titles: normalized titles (`_normal_title`) a tune drawn after the first keep_first
+    must not carry (it is skipped and the next tune of its type drawn), so that the first
+    keep_first tunes are those of select_tunes(keep_first, seed) whatever is excluded."""
     import music21
 
     root = Path(music21.__file__).parent / "corpus" / "ryansMammoth"
@@ -118,6 +122,9 @@ def select_tunes(n: int = N_EXCERPTS, seed: int = SEED) -> list[dict]:
     i = 0
     while len(chosen) < n:
         t = types[i % len(types)]
+        while (exclude_titles and len(chosen) >= keep_first and by_type[t]
+               and _file_titles(root / by_type[t][-1]) & exclude_titles):
+            by_type[t].pop()
         if by_type[t]:
             lo, hi, swing = TUNE_TYPES[t]
             k = sum(1 for c in chosen if c["type"] == t)
@@ -432,6 +439,71 @@ def build_manifest(n: int = N_EXCERPTS, seed: int = SEED) -> list[dict]:
     return entries
 
 
+# -- the extended test set -----------------------------------------------------------------------
+# 96 more of Ryan's tunes, drawn by `select_tunes` after the 24 of the test set (the same seed,
+# types, tempo sequence and programs), none carrying a title of any tune in the collections the
+# training and validation data read (`training_and_validation_titles`): the same melody under
+# another collection's spelling would put training or validation music in the test set. Built to
+# measure the shipped trackers with an interval half as wide as the 24 tunes allow (docs/protocols.md,
+# "The extended test set"); test data like the 24, evaluated once per shipped model, chooses nothing.
+EXTENDED_N = 96
+EXTENDED_MANIFEST_PATH = DATA_DIR / "real_music_extended_manifest.json"
+EXTENDED_CACHE_DIR = DATA_DIR / "generated" / "real_music_extended"
+
+
+def training_and_validation_titles() -> set[str]:
+    """Normalized titles of every tune in the ABC collections that training or validation data
+    are drawn from: Aird's Airs (books 1-6), O'Neill's 1850 (every file), the second-source files
+    and the training's Essen files."""
+    import music21
+
+    from mw_lib.music.beatdata import DANCE_FILES, MELODY_FILES
+
+    corpus = Path(music21.__file__).parent / "corpus"
+    paths = set((corpus / "oneills1850").glob("*.abc")) | set((corpus / "airdsAirs").glob("*.abc"))
+    for name in [*MELODY_FILES["train"], *MELODY_FILES["validation"], *DANCE_FILES["train"],
+                 *SECOND_SOURCE_FILES]:
+        paths.add(corpus / name)
+    titles = set()
+    for p in sorted(paths):
+        titles |= _file_titles(p)
+    titles.discard("")
+    return titles
+
+
+def build_extended_manifest(n: int = EXTENDED_N, seed: int = SEED) -> list[dict]:
+    """Selects and renders the extended test set (tunes N_EXCERPTS .. N_EXCERPTS + n - 1 of
+    `select_tunes` with the training and validation titles excluded) and writes its manifest."""
+    reason = fluidsynth_available()
+    if reason:
+        raise AudioError(f"cannot render real music: {reason}")
+    specs = select_tunes(N_EXCERPTS + n, seed, training_and_validation_titles(), keep_first=N_EXCERPTS)
+    test_files = [e["file"] for e in manifest()]
+    if [s["file"] for s in specs[:N_EXCERPTS]] != test_files:
+        raise AudioError("select_tunes no longer draws the committed test set's tunes first; the "
+                         "extended set would not continue it")
+    entries = []
+    for i, spec in enumerate(specs[N_EXCERPTS:], start=N_EXCERPTS):
+        spec["id"] = f"rm{i:03d}_{spec['file'][:-4]}"
+        entries.append(build_excerpt(spec, cache_dir=EXTENDED_CACHE_DIR))
+    EXTENDED_MANIFEST_PATH.write_text(json.dumps(
+        {"source": "music21 corpus ryansMammoth (public domain, 1883)", "soundfont": Path(_soundfont()).name,
+         "seed": seed, "follows": "data/real_music_manifest.json (its 24 tunes are drawn first)",
+         "excluded": "titles of the training and validation collections "
+                     "(realmusic.training_and_validation_titles)", "excerpts": entries}, indent=1))
+    return entries
+
+
+def real_music_extended(n: int | None = None):
+    """The extended test set's first n excerpts as [(id, audio, sr, beat_times)] (rendered on
+    first use from the committed manifest)."""
+    if not EXTENDED_MANIFEST_PATH.exists():
+        raise AudioError(f"extended test manifest missing: {EXTENDED_MANIFEST_PATH} "
+                         "(run realmusic.build_extended_manifest())")
+    entries = json.loads(EXTENDED_MANIFEST_PATH.read_text())["excerpts"]
+    return _load_entries(entries[: n or None], EXTENDED_CACHE_DIR)
+
+
 def manifest() -> list[dict]:
     """The committed manifest's excerpts."""
     if not MANIFEST_PATH.exists():
@@ -549,6 +621,11 @@ def dance_validation(n: int | None = None):
 
 def _normal_title(title: str) -> str:
     return re.sub(r"[^a-z]", "", title.lower().replace("the ", ""))
+
+
+def _file_titles(path: Path) -> set[str]:
+    """The normalized titles (every `T:` field) of an ABC file."""
+    return {_normal_title(t) for t in re.findall(r"(?m)^T:\s*(.*?)\s*$", path.read_text(errors="replace"))}
 
 
 def test_titles() -> set[str]:
