@@ -6,7 +6,8 @@ the validation sets' `beat_tracking_validation*_per_track.csv`, and
 `rhythm_real_music_vs_truth_per_track.csv`) and writes `results/tables/beat_test_uncertainty.md`
 (and .csv): each tracker's mean F-measure with its 95 % interval per set, the paired differences on
 the test set, the test set against the test-like validation set, and the dance's share of excerpts
-within 0.06 s with its Wilson interval, each beside the issue's goal.
+within 0.06 s with its Wilson interval, each beside the issue's goal; the same for the extended test
+set (`tools/extended_test.py`) and for all 120 test tunes when its tables exist.
 
     python tools/test_uncertainty.py [--out results/tables/beat_test_uncertainty.md]
 """
@@ -27,8 +28,13 @@ from mw_lib.evaluation import uncertainty as u  # noqa: E402
 TABLES = REPO_ROOT / "results/tables"
 PER_TRACK = ("beat_tracking_per_track.csv", "beat_tracking_validation_per_track.csv",
              "beat_tracking_validation_mix_per_track.csv",
-             "beat_tracking_validation_second_source_per_track.csv")
+             "beat_tracking_validation_second_source_per_track.csv",
+             "beat_tracking_extended_per_track.csv")  # the last when tools/extended_test.py has run
+DANCE = {"real music (test)": "rhythm_real_music_vs_truth_per_track.csv",
+         "real music (extended test)": "rhythm_real_music_extended_vs_truth_per_track.csv"}
 TEST = "real music (test)"
+EXTENDED = "real music (extended test)"
+COMBINED = "real music (test + extended, 120)"
 TEST_LIKE = "dance validation"
 GOAL_F = 0.85
 GOAL_SHARE = 0.95
@@ -41,32 +47,47 @@ def _fmt(m, lo, hi) -> dict:
     return {"value": m, "ci95_low": lo, "ci95_high": hi}
 
 
-def rows(per_track: pd.DataFrame, dance: pd.DataFrame) -> list[dict]:
+def _dance_rows(dance: pd.DataFrame, set_name: str) -> list[dict]:
+    ours = dance[dance.tracker == "ours"]
+    k = int((ours.dt_max_s.fillna(float("inf")) <= DANCE_TOL_S).sum())
+    cov = ours.truth_coverage.dropna()
+    return [{"what": f"dance: share of excerpts with dt_max <= {DANCE_TOL_S} s (Wilson)", "set": set_name,
+             "tracker": "ours", "n": len(ours), **_fmt(*u.wilson_interval(k, len(ours))), "goal": GOAL_SHARE},
+            {"what": "dance: mean share of true beats with a footfall within 0.06 s", "set": set_name,
+             "tracker": "ours", "n": len(cov), **_fmt(*u.bootstrap_mean_ci(cov))}]
+
+
+def rows(per_track: pd.DataFrame, dances: dict) -> list[dict]:
+    """The table's rows: per_track (every set's per-excerpt scores, `evaluate.evaluate`'s columns)
+    and dances {set: dance_against_truth's per-excerpt rows}."""
+    test_sets = [s for s in (TEST, EXTENDED) if s in set(per_track.set)]
+    if len(test_sets) == 2:
+        both = per_track[per_track.set.isin(test_sets)]
+        shared = set.intersection(*(set(both[both.set == s].tracker) for s in test_sets))
+        per_track = pd.concat([per_track, both[both.tracker.isin(shared)].assign(set=COMBINED)],
+                              ignore_index=True)
+        dances = {**dances, COMBINED: pd.concat(list(dances.values()), ignore_index=True)}
+    is_test = {TEST, EXTENDED, COMBINED}
     out = []
     for (s, tracker), g in per_track.groupby(["set", "tracker"], sort=False):
         m = u.bootstrap_mean_ci(g.f_measure)
         out.append({"what": "mean F", "set": s, "tracker": tracker, "n": len(g), **_fmt(*m),
-                    "goal": GOAL_F if s == TEST and tracker.startswith("ours") else None})
-    test = per_track[per_track.set == TEST].pivot(index="track", columns="tracker", values="f_measure")
-    for a, b in PAIRS:
-        if a in test and b in test:
-            pair = test[[a, b]].dropna()
-            out.append({"what": "paired F difference", "set": TEST, "tracker": f"{a} - {b}",
-                        "n": len(pair), **_fmt(*u.paired_difference_ci(pair[a], pair[b]))})
-    for tracker in ("ours offline", "ours online"):
-        t = per_track[(per_track.set == TEST) & (per_track.tracker == tracker)].f_measure
-        v = per_track[(per_track.set == TEST_LIKE) & (per_track.tracker == tracker)].f_measure
-        if len(t) and len(v):
-            out.append({"what": "F difference, test - test-like validation", "set": f"{TEST} - {TEST_LIKE}",
-                        "tracker": tracker, "n": len(t) + len(v), **_fmt(*u.set_difference_ci(t, v))})
-    ours = dance[dance.tracker == "ours"]
-    k = int((ours.dt_max_s.fillna(float("inf")) <= DANCE_TOL_S).sum())
-    out.append({"what": f"dance: share of excerpts with dt_max <= {DANCE_TOL_S} s (Wilson)", "set": TEST,
-                "tracker": "ours", "n": len(ours), **_fmt(*u.wilson_interval(k, len(ours))),
-                "goal": GOAL_SHARE})
-    cov = ours.truth_coverage.dropna()
-    out.append({"what": "dance: mean share of true beats with a footfall within 0.06 s", "set": TEST,
-                "tracker": "ours", "n": len(cov), **_fmt(*u.bootstrap_mean_ci(cov))})
+                    "goal": GOAL_F if s in is_test and tracker.startswith("ours") else None})
+    for s in [x for x in (TEST, EXTENDED, COMBINED) if x in set(per_track.set)]:
+        scores = per_track[per_track.set == s].pivot(index="track", columns="tracker", values="f_measure")
+        for a, b in PAIRS:
+            if a in scores and b in scores:
+                pair = scores[[a, b]].dropna()
+                out.append({"what": "paired F difference", "set": s, "tracker": f"{a} - {b}",
+                            "n": len(pair), **_fmt(*u.paired_difference_ci(pair[a], pair[b]))})
+        for tracker in ("ours offline", "ours online"):
+            t = per_track[(per_track.set == s) & (per_track.tracker == tracker)].f_measure
+            v = per_track[(per_track.set == TEST_LIKE) & (per_track.tracker == tracker)].f_measure
+            if len(t) and len(v):
+                out.append({"what": "F difference, test - test-like validation", "set": f"{s} - {TEST_LIKE}",
+                            "tracker": tracker, "n": len(t) + len(v), **_fmt(*u.set_difference_ci(t, v))})
+    for s, dance in dances.items():
+        out += _dance_rows(dance, s)
     return out
 
 
@@ -74,9 +95,10 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default=str(TABLES / "beat_test_uncertainty.md"))
     args = parser.parse_args(argv)
-    per_track = pd.concat([pd.read_csv(TABLES / f) for f in PER_TRACK], ignore_index=True)
-    dance = pd.read_csv(TABLES / "rhythm_real_music_vs_truth_per_track.csv")
-    df = pd.DataFrame(rows(per_track, dance))
+    per_track = pd.concat([pd.read_csv(TABLES / f) for f in PER_TRACK if (TABLES / f).exists()],
+                          ignore_index=True)
+    dances = {s: pd.read_csv(TABLES / f) for s, f in DANCE.items() if (TABLES / f).exists()}
+    df = pd.DataFrame(rows(per_track, dances))
     out = Path(args.out)
     df.to_csv(out.with_suffix(".csv"), index=False)
     out.write_text(
@@ -85,7 +107,9 @@ def main(argv=None) -> int:
         "per-excerpt scores of notebooks 01 and 07 (no tracker was run for this table), and the "
         "Wilson interval of the dance's share of excerpts within 0.06 s of the true beats. `goal`: "
         "the issue's target. Paired differences resample the same test excerpts for both trackers; "
-        "the test against the test-like validation set resamples each set on its own. "
+        "the test against the test-like validation set resamples each set on its own. The extended "
+        "test set (96 more of Ryan's tunes, `tools/extended_test.py`) and the 120 together appear "
+        "when its tables exist. "
         f"`python tools/test_uncertainty.py`.\n\n" + df.to_markdown(index=False, floatfmt=".3f") + "\n")
     print(df.to_string())
     return 0
