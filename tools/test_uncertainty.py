@@ -4,7 +4,7 @@ per-excerpt scores (no tracker is run, no test excerpt is evaluated again).
 Reads the per-excerpt tables notebooks 01 and 07 write (`results/tables/beat_tracking_per_track.csv`,
 the validation sets' `beat_tracking_validation*_per_track.csv`, and
 `rhythm_real_music_vs_truth_per_track.csv`) and writes `results/tables/beat_test_uncertainty.md`
-(and .csv): each tracker's mean F-measure with its 95 % interval per set, the paired differences on
+(and .csv; the figure `results/figures/beat_test_uncertainty.png`): each tracker's mean F-measure with its 95 % interval per set, the paired differences on
 the test set, the test set against the test-like validation set, and the dance's share of excerpts
 within 0.06 s with its Wilson interval, each beside the issue's goal; the same for the extended test
 set (`tools/extended_test.py`) and for all 120 test tunes when its tables exist.
@@ -20,6 +20,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from mw_lib import REPO_ROOT  # noqa: E402
@@ -111,8 +112,52 @@ def main(argv=None) -> int:
         "test set (96 more of Ryan's tunes, `tools/extended_test.py`) and the 120 together appear "
         "when its tables exist. "
         f"`python tools/test_uncertainty.py`.\n\n" + df.to_markdown(index=False, floatfmt=".3f") + "\n")
+    figure(df, REPO_ROOT / "results/figures/beat_test_uncertainty.png")
     print(df.to_string())
     return 0
+
+
+def figure(df: pd.DataFrame, path: Path) -> None:
+    """Mean F with its 95 % interval per tracker on each test set, and the dance's share within
+    0.06 s, each beside the issue's goal (a forest plot)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    sets = [x for x in (TEST, EXTENDED, COMBINED) if x in set(df.set)]
+    trackers = ["ours offline", "ours online", "madmom offline", "madmom online", "librosa default"]
+    f = df[(df.what == "mean F") & df.set.isin(sets) & df.tracker.isin(trackers)]
+    share = df[df.what.str.startswith("dance: share") & df.set.isin(sets)]
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.8), gridspec_kw={"width_ratios": [3, 1.4]})
+    colours = dict(zip(sets, ("tab:blue", "tab:orange", "tab:green")))
+    for j, s in enumerate(sets):
+        g = f[f.set == s].set_index("tracker").reindex(trackers).dropna(subset=["value"])
+        y = np.array([trackers.index(t) for t in g.index]) + (j - (len(sets) - 1) / 2) * 0.22
+        ax.errorbar(g.value, y, xerr=[g.value - g.ci95_low, g.ci95_high - g.value], fmt="o", capsize=3,
+                    color=colours[s], label=f"{s} (n = {int(g.n.iloc[0])})")
+        h = share[share.set == s]
+        bx.errorbar(h.value, [j], xerr=[h.value - h.ci95_low, h.ci95_high - h.value], fmt="o", capsize=3,
+                    color=colours[s])
+    ax.axvline(GOAL_F, color="k", ls="--", lw=1)
+    ax.text(GOAL_F, len(trackers) - 0.6, f" goal {GOAL_F}", fontsize=8, va="bottom")
+    ax.set_yticks(range(len(trackers)), trackers)
+    ax.set_ylim(len(trackers) - 0.5, -0.5)
+    ax.set_xlabel("mean beat F-measure (mir_eval, +-70 ms), 95 % bootstrap interval")
+    fig.legend(*ax.get_legend_handles_labels(), loc="lower center", ncol=len(sets), fontsize=8,
+               frameon=False)
+    bx.axvline(GOAL_SHARE, color="k", ls="--", lw=1)
+    bx.set_yticks(range(len(sets)), [s.replace("real music ", "").strip("()").replace(", 120", "")
+                                     for s in sets], fontsize=8)
+    bx.set_ylim(len(sets) - 0.5, -0.5)
+    bx.set_xlim(0.4, 1.0)
+    bx.set_xlabel(f"share of excerpts, dt_max <= {DANCE_TOL_S} s\n(Wilson 95 %; goal {GOAL_SHARE})")
+    ax.set_title("Beat tracking on the test sets (Ryan's Mammoth tunes)", fontsize=10)
+    bx.set_title("Dance against the true beats", fontsize=10)
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
 
 
 if __name__ == "__main__":
