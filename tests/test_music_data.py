@@ -124,6 +124,32 @@ def test_dance_validation_is_test_like_and_never_the_test_collection():
     assert "/usr/share/sounds/sf2/FluidR3_GM.sf2" in {e["soundfont"] for e in entries}
 
 
+def test_extended_test_set_continues_the_test_set_and_shares_no_title_with_training_or_validation():
+    import json
+    from pathlib import Path
+
+    import music21
+
+    from mw_lib.music import realmusic
+
+    ext = json.loads(realmusic.EXTENDED_MANIFEST_PATH.read_text())["excerpts"]
+    assert len(ext) == realmusic.EXTENDED_N
+    test_files = [e["file"] for e in manifest()]
+    assert not {e["file"] for e in ext} & set(test_files) and len({e["file"] for e in ext}) == len(ext)
+    excluded = realmusic.training_and_validation_titles()
+    root = Path(music21.__file__).parent / "corpus" / "ryansMammoth"
+    assert not any(realmusic._file_titles(root / e["file"]) & excluded for e in ext)
+    # the manifest is what the selection rule draws: the 24 first, then these, types in turn
+    specs = realmusic.select_tunes(realmusic.N_EXCERPTS + len(ext), realmusic.SEED, excluded,
+                                   keep_first=realmusic.N_EXCERPTS)
+    assert [s["file"] for s in specs] == test_files + [e["file"] for e in ext]
+    assert [s["tempo_bpm"] for s in specs[realmusic.N_EXCERPTS:]] == [e["tempo_bpm"] for e in ext]
+    # an excluded title is skipped only after keep_first: the 24 are drawn whatever is excluded
+    every = {t for f in test_files for t in realmusic._file_titles(root / f)}
+    assert [s["file"] for s in realmusic.select_tunes(realmusic.N_EXCERPTS, realmusic.SEED, every,
+                                                      keep_first=realmusic.N_EXCERPTS)] == test_files
+
+
 @pytest.mark.skipif(fluidsynth_available() is not None, reason=f"{fluidsynth_available()}")
 def test_render_tune_labels_bars_and_beats_from_the_score():
     from mw_lib.music.envelope import onset_envelope
