@@ -285,3 +285,35 @@ def test_the_from_scratch_rough_chain_is_its_two_recipes_from_clean_commits():
     held, start = GrfEstimator.load(pred), GrfEstimator.load(grf.PREDICTED_FROM_SCRATCH_ROUGH_RECIPE.estimator_dir())
     for a, b in zip(held.net.state_dict().values(), start.net.state_dict().values()):
         assert (a == b).all()
+
+
+def test_the_from_scratch_chain_with_its_own_estimator_is_its_two_recipes_from_clean_commits():
+    """Issue 18's second one-seed screen of the from-scratch chain: low_level_predicted_from_scratch_own_s3
+    is grf.PREDICTED_FROM_SCRATCH_OWN_RECIPE (the curriculum on low_level_sim_rough_slow_gait_s3 in
+    the flat slow-gait randomization) and low_level_predicted_from_scratch_own_rough_s3 is
+    grf.PREDICTED_FROM_SCRATCH_OWN_ROUGH_RECIPE on it (rho = 1, stage A's own estimator held)."""
+    from mw_lib import REPO_ROOT
+    from mw_lib.policies.grf_estimator import GrfEstimator
+    from mw_lib.training import grf
+
+    own = REPO_ROOT / "results/checkpoints/low_level_predicted_from_scratch_own_s3"
+    side = json.loads((own / "policy.json").read_text())
+    assert grf.recipe_of(side) == grf.PREDICTED_FROM_SCRATCH_OWN_RECIPE
+    assert Path(side["fine_tuned_from"]["folder"]).name == "low_level_sim_rough_slow_gait_s3"
+    init = json.loads((REPO_ROOT / "results/checkpoints/low_level_sim_rough_slow_gait_s3/policy.json").read_text())
+    flat = json.loads((REPO_ROOT / "results/checkpoints/low_level_sim_slow_gait_s3/policy.json").read_text())
+    assert side["task_config"] == {**init["task_config"], "grf_source": "predicted",
+                                   "randomization": flat["task_config"]["randomization"]}
+    assert side["rho_iterations"] == 250 and side["curriculum"][-1]["rho"] == 1.0
+    assert len(side["git_commit"]) == 40
+    rough = REPO_ROOT / "results/checkpoints/low_level_predicted_from_scratch_own_rough_s3"
+    rside = json.loads((rough / "policy.json").read_text())
+    assert grf.recipe_of(rside) == grf.PREDICTED_FROM_SCRATCH_OWN_ROUGH_RECIPE
+    assert Path(rside["fine_tuned_from"]["folder"]).name == own.name
+    assert Path(rside["estimator_from"]).name == own.name
+    assert rside["estimator_frozen"] and rside["rho_fixed"] == 1.0 and len(rside["git_commit"]) == 40
+    sim_rough = json.loads((REPO_ROOT / "results/checkpoints/low_level_sim_rough/policy.json").read_text())
+    assert rside["task_config"]["randomization"] == sim_rough["task_config"]["randomization"]
+    held, start = GrfEstimator.load(rough), GrfEstimator.load(own)
+    for a, b in zip(held.net.state_dict().values(), start.net.state_dict().values()):
+        assert (a == b).all()
