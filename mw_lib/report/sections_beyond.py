@@ -90,6 +90,19 @@ def section_beyond(inp: Inputs) -> Section:
     body += md_table(["tracker", "F-measure", "CMLt", "AMLt", "tempo within 4 %", "octave errors"],
                      [(r.tracker, fmt(r.f_measure), fmt(r.cmlt), fmt(r.amlt), fmt(r.tempo_within_4pct, 2),
                        fmt(r.octave_errors)) for r in real_bt.itertuples()])
+    # Optional: written by tools/test_uncertainty.py (the extended test set by tools/extended_test.py).
+    unc = inp.csv("beat_test_uncertainty.csv", required=False)
+    if unc is not None:
+        rows = unc[unc["set"].str.startswith("real music")
+                   & (unc["what"].eq("mean F") | unc["what"].str.startswith("dance: share"))]
+        body += ["", "**What the test sets can resolve** (95 % bootstrap intervals over excerpts; the dance's "
+                     "share of excerpts within 0.06 s of the true beats with its Wilson interval; the extended "
+                     "test set is 96 more of Ryan's tunes, evaluated once, choosing nothing):", ""]
+        body += md_table(["set", "tracker", "what", "n", "value", "95 % interval", "goal"],
+                         [(r["set"], r["tracker"], "F-measure" if r["what"] == "mean F" else "dance within 0.06 s",
+                           fmt(r["n"]), fmt(r["value"]), f"[{fmt(r['ci95_low'])}, {fmt(r['ci95_high'])}]",
+                           "" if r["goal"] != r["goal"] else fmt(r["goal"], 2))
+                          for r in rows.to_dict("records")])
     plain = inp.csv("frequency_tracking_plain.csv", required=False)  # optional: the ablation may be unshipped
     body += ["", "**Low-level ablation: plain joint-target PPO** (no foot-trajectory prior, shorter budget):", ""]
     if plain is not None:
