@@ -132,6 +132,42 @@ def _sigmoid(x):
     return 1.0 / (1.0 + np.exp(-x))
 
 
+def time_stretched(features: np.ndarray, s: float) -> np.ndarray:
+    """Frames (T, bands) played s times as fast: frame k of the result is the original at k x s
+    frames (each band interpolated linearly between its two neighbouring frames), ceil(T / s)
+    frames long; the music's tempo is then s times the original's."""
+    x = np.asarray(features, np.float32)
+    if s <= 0:
+        raise ValueError(f"time_stretched needs a positive factor, got {s}")
+    t = np.arange(int(np.ceil(x.shape[0] / s))) * s
+    lo = np.minimum(np.floor(t).astype(int), x.shape[0] - 1)
+    hi = np.minimum(lo + 1, x.shape[0] - 1)
+    w = (t - lo)[:, None].astype(np.float32)
+    return (1 - w) * x[lo] + w * x[hi]
+
+
+# Stretch factors of the test-time tempo augmentation (v17, docs/beat_tracking.md).
+TTA_FACTORS = (0.9, 1.0, 1 / 0.9)
+
+
+def tta_activations(model, features: np.ndarray, factors=TTA_FACTORS) -> np.ndarray:
+    """Beat and downbeat probabilities (T, 2) averaged over the model run on the frames stretched
+    by each factor (`time_stretched`), each mapped back to the original frames: frame j of the
+    original is frame j / s of the stretched (interpolated linearly)."""
+    x = np.asarray(features, np.float32)
+    n = x.shape[0]
+    out = np.zeros((n, 2), np.float64)
+    for s in factors:
+        if abs(s - 1.0) < 1e-12:
+            out += model.activations(x)
+            continue
+        a = model.activations(time_stretched(x, s))
+        pos = np.arange(n) / s
+        for c in range(2):
+            out[:, c] += np.interp(pos, np.arange(a.shape[0]), a[:, c])
+    return (out / len(factors)).astype(np.float32)
+
+
 class ActivationModel:
     """A trained TCN's weights in numpy: whole-sequence inference (offline or causal) and a
     frame-by-frame streaming state (`stream()`), with its sidecar."""
