@@ -69,3 +69,19 @@ def test_hidden_is_what_the_output_layer_reads_and_ensembles_stack_members():
     assert np.allclose(head, a.logits(x), atol=1e-5)
     ens = EnsembleActivationModel({"a": a, "b": b})
     assert np.allclose(ens.hidden(x), np.hstack([h, b.hidden(x)]))
+
+
+def test_time_stretch_by_hand_and_tta_maps_back_to_the_original_frames():
+    from mw_lib.music.activation import time_stretched, tta_activations
+
+    x = np.arange(10, dtype=np.float32)[:, None] * np.ones((1, 3), np.float32)
+    assert np.allclose(time_stretched(x, 2.0)[:, 0], [0, 2, 4, 6, 8])          # twice as fast
+    assert np.allclose(time_stretched(x, 0.5)[:5, 0], [0, 0.5, 1, 1.5, 2])     # half as fast
+    assert time_stretched(x, 0.5).shape == (20, 3)
+    with pytest.raises(ValueError, match="positive factor"):
+        time_stretched(x, 0.0)
+    a = _tiny(0)
+    f = np.random.default_rng(5).normal(size=(80, 5)).astype(np.float32)
+    assert np.allclose(tta_activations(a, f, factors=(1.0,)), a.activations(f), atol=1e-6)
+    out = tta_activations(a, f, factors=(0.9, 1.0, 1 / 0.9))
+    assert out.shape == (80, 2) and np.all((out > 0) & (out < 1))
