@@ -9,7 +9,6 @@ and level chooser unchanged, against the shipped decode, on the four validation 
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from pathlib import Path
@@ -46,26 +45,22 @@ def tta_f(job) -> float:
 
 def main(argv=None) -> int:
     import pandas as pd
-    from meter_hidden import load_study_data
+    from meter_features import cached_candidates, with_bar_features
+    from meter_hidden import study_parser
 
+    from mw_lib.music import beatdata
     from mw_lib.music.activation import TTA_FACTORS
     from mw_lib.music.beatdata import set_balanced_mean, set_means
     from mw_lib.music.neural import load_meter
     from mw_lib.music.train_beats import _git_commit, _pool_map
 
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--folder", default=str(REPO_ROOT / "results/checkpoints/beat_tracker/offline"))
-    parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--cache", default=str(REPO_ROOT / "scratch/meter_features"))
+    parser = study_parser(__doc__)
+    parser.set_defaults(workers=2)
     parser.add_argument("--out", default=str(REPO_ROOT / "results/tables/beat_tta.md"))
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
     commit, clean = _git_commit()
     folder = Path(args.folder)
-    from meter_features import cached_candidates, with_bar_features
-
-    from mw_lib.music import beatdata
-
     val = beatdata.validation_examples(progress=False, n_mix=None, n_second=None)
     val_raw = cached_candidates(folder, Path(args.cache), "val", val, args.workers)
     shipped = load_meter("offline", folder)
