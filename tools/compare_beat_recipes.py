@@ -67,7 +67,7 @@ def main(argv=None) -> int:
                         help="decode every folder with its HMM alone (no level chooser): the networks "
                              "compared as such")
     parser.add_argument("--ship", action="store_true",
-                        help="ship the candidate with the highest three-set validation F")
+                        help="ship the candidate with the highest three-set validation F (four-set with --four-set-rule)")
     parser.add_argument("--incumbent", metavar="NAME",
                         help="the candidate shipped now: another replaces it only by --margin")
     parser.add_argument("--margin", type=float, default=0.0,
@@ -75,9 +75,15 @@ def main(argv=None) -> int:
     parser.add_argument("--second-source", action="store_true",
                         help="also score the second-source validation tunes (validation_f_4sets); "
                              "the choice (--ship) stays on the three sets")
+    parser.add_argument("--four-set-rule", action="store_true",
+                        help="choose (and apply --margin) on the four sets' validation_f_4sets, the "
+                             "rule of every recipe declared since the second-source set (implies "
+                             "--second-source)")
     parser.add_argument("--per-track", metavar="CSV", help="write each example's F and tempo ratio here")
     parser.add_argument("--out", default=str(REPO_ROOT / "results/tables/beat_recipe_selection_v6.md"))
     args = parser.parse_args(argv)
+    args.second_source = args.second_source or args.four_set_rule
+    rule_key = "validation_f_4sets" if args.four_set_rule else "validation_f"
     t0 = time.perf_counter()
     commit, clean = _git_commit()
     if args.ship and args.hmm_only:
@@ -126,7 +132,7 @@ def main(argv=None) -> int:
                         if judged.any() else {})})
     out = Path(args.out)
     csv = out.with_suffix(".csv")
-    chosen_name = choose_with_margin({r["candidate"]: r["validation_f"] for r in rows},
+    chosen_name = choose_with_margin({r["candidate"]: r[rule_key] for r in rows},
                                      args.incumbent, args.margin)
     best = next(r for r in rows if r["candidate"] == chosen_name)
     for r in rows:
@@ -150,10 +156,13 @@ def main(argv=None) -> int:
         "(`python tools/compare_beat_recipes.py`, "
         f"commit {commit[:7]}{'' if clean else ' + local changes'}, "
         f"{(time.perf_counter() - t0) / 60:.0f} min). "
-        + (("The candidate with the highest `validation_f` ships (`--ship`; `chosen`)"
+        + ((f"The candidate with the highest `{rule_key}` ships (`--ship`; `chosen`)"
             + (f", except that the incumbent {args.incumbent} stays unless another exceeds its "
-               f"`validation_f` by at least {args.margin:g}" if args.incumbent else "") + ".")
-           if args.ship else "Nothing here is shipped.") + "\n\n"
+               f"`{rule_key}` by at least {args.margin:g}" if args.incumbent else "") + ".")
+           if args.ship else "Nothing here is shipped.")
+        + (f" Rule: the incumbent {args.incumbent} is replaced only by a candidate whose "
+           f"`{rule_key}` is at least {args.margin:g} higher; the rule's pick is "
+           f"{chosen_name}." if args.incumbent and not args.ship else "") + "\n\n"
         + df.to_markdown(index=False, floatfmt=".4f") + "\n")
     print(f"wrote {out.with_suffix('.md')}")
     if args.ship and args.incumbent is not None and best["candidate"] == args.incumbent:
@@ -162,9 +171,12 @@ def main(argv=None) -> int:
     elif args.ship:
         md = out.with_suffix(".md").resolve()
         dest = ship_chosen(Path(best["folder"]), args.variant, [r["candidate"] for r in rows],
-                           best["candidate"], "highest mean validation F over the three validation "
-                           "sets (the split, the test-like dance tunes, the meter-mix tunes), each "
-                           "candidate decoded as it ships (its HMM and level chooser)"
+                           best["candidate"], ("highest mean validation F over the four validation "
+                           "sets (the split, the test-like dance tunes, the meter-mix tunes, the "
+                           "second-source tunes)" if args.four_set_rule else "highest mean validation "
+                           "F over the three validation sets (the split, the test-like dance tunes, "
+                           "the meter-mix tunes)") + ", each candidate decoded as it ships (its HMM "
+                           "and level chooser)"
                            + (f"; it replaces the incumbent {args.incumbent} only by at least "
                               f"{args.margin:g}" if args.incumbent else ""),
                            str(md.relative_to(REPO_ROOT)) if md.is_relative_to(REPO_ROOT) else str(md))
