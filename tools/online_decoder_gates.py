@@ -6,6 +6,11 @@ that pass (`--ship` rewrites results/checkpoints/beat_tracker/online/decoder.jso
 a rejected look-back decoder is kept in it under 'rejected_lookback').
 
     python tools/online_decoder_gates.py [--ship] [--smoke]
+    python tools/online_decoder_gates.py --candidate NAME=FOLDER --out results/tables/STEM
+
+With --candidate, the causal tracker of another online folder (its network, HMM and level
+chooser) is gated against the shipped causal tracker instead of the look-back decoder (a new
+online model must pass the same gates before it ships); the table goes to --out.
 
 The perturbed tracks are synthesized here with seeds, tempi and styles of their own (not the
 recovery check of notebook 01, seed 11 at 120 -> 140 BPM, and not the stand-ins). Gate rule,
@@ -47,13 +52,31 @@ def main(argv=None) -> int:
 
     from mw_lib.music import evaluate as ev
     from mw_lib.music.lookback import DECODER_FILE
-    from mw_lib.music.neural import CHECKPOINT_DIR, lookback_record, track_online_neural
+    from mw_lib.commands.train_beats import name_and_folder
+    from mw_lib.music.neural import (CHECKPOINT_DIR, hmm_config, load_meter, load_model,
+                                     lookback_record, track_online_neural)
     from mw_lib.music.train_beats import _git_commit
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--ship", action="store_true", help="rewrite the shipped decoder record by the gates")
     parser.add_argument("--smoke", action="store_true", help="two perturbations, nothing written to results/")
+    parser.add_argument("--candidate", type=name_and_folder, metavar="NAME=FOLDER",
+                        help="gate this online folder's causal tracker against the shipped one "
+                             "(instead of the look-back decoder)")
+    parser.add_argument("--out", help="table stem (.md, .csv, _per_track.csv); default "
+                                      "results/tables/beat_online_gates")
     args = parser.parse_args(argv)
+    if args.candidate and args.ship:
+        raise SystemExit("error: --ship rewrites the shipped decoder record; a --candidate ships "
+                         "with its folder, not through this record")
+    decoders = dict(DECODERS)
+    if args.candidate:
+        name, folder = args.candidate
+        decoders = {f"causal TCN, {name}": {"causal": True, "model": load_model("online", folder),
+                                             "hmm": hmm_config("online", folder),
+                                             "chooser": load_meter("online", folder)},
+                    CAUSAL: {"causal": True}}
+    stem = Path(args.out) if args.out else REPO_ROOT / "results/tables/beat_online_gates"
     t0 = time.perf_counter()
     commit, clean = _git_commit()
     lookback = lookback_record()  # the shipped record's look-back decoder, or the one it rejected
@@ -62,7 +85,7 @@ def main(argv=None) -> int:
     for bpm, step, style, seed in perts:
         tracks = ev.perturbed_tracks(bpm=bpm, step_bpm=step, style=style, seed=seed)
         for kind, (audio, sr, truth, change) in tracks.items():
-            for name, flags in DECODERS.items():
+            for name, flags in decoders.items():
                 tr = track_online_neural(audio, sr, block_s=BLOCK_S, **flags)
                 ann = np.asarray(tr.announced_beats)
                 cost = ev.block_cost_stats(tr.block_costs_s, BLOCK_S)
@@ -83,7 +106,7 @@ def main(argv=None) -> int:
     summ = pd.DataFrame(summ)
     ref = summ[summ.decoder == CAUSAL].set_index("perturbation")
     passes = {}
-    for name in DECODERS:
+    for name in decoders:
         mine = summ[summ.decoder == name].set_index("perturbation")
         ok = all(mine.loc[k, "relock_median_s"] <= ref.loc[k, "relock_median_s"] + RELOCK_SLACK_S
                  and mine.loc[k, "relocked"] >= ref.loc[k, "relocked"]
@@ -96,13 +119,13 @@ def main(argv=None) -> int:
     print(f"gates: {passes}; load average {load:.2f}; {time.perf_counter() - t0:.0f} s")
     if args.smoke:
         return 0
-    tables = REPO_ROOT / "results/tables"
-    per.to_csv(tables / "beat_online_gates_per_track.csv", index=False)
-    summ.to_csv(tables / "beat_online_gates.csv", index=False)
-    (tables / "beat_online_gates.md").write_text(
+    per.to_csv(stem.parent / (stem.name + "_per_track.csv"), index=False)
+    summ.to_csv(stem.with_suffix(".csv"), index=False)
+    stem.with_suffix(".md").write_text(
         "The issue's regression gates for the online decoder on validation perturbations (8 synthesized tracks, "
         "seeds 201-208, each with half a beat cut out at 15 s and, separately, a tempo step at 15 s; "
-        "`python tools/online_decoder_gates.py`, commit " + commit[:7] + f", load average {load:.2f} while it ran). "
+        "`python tools/online_decoder_gates.py" + (f" --candidate {args.candidate[0]}={args.candidate[1]}"
+                                                  if args.candidate else "") + "`, commit " + commit[:7] + f", load average {load:.2f} while it ran). "
         "`relock_median_s`: median time from the change to the first of 4 true beats in a row hit within 70 ms; "
         "`held_share_mean`: share of true beats hit from 5 s after the change on; `block_p99_ms`: median over "
         "tracks of each run's p99 cost of a 20-ms block. Gate: median re-lock <= the causal tracker's + 1 s, as "
