@@ -588,3 +588,29 @@ def test_the_from_scratch_chain_with_its_own_estimator_is_declared_on_the_right_
     assert b.estimator_dir() == b.init_dir() == REPO_ROOT / "results/checkpoints/low_level_predicted_from_scratch_own_s3"
     assert b.freeze_estimator and b.seed == 3 and b.total_steps == 2_000_000
     assert b.randomization_from == "results/checkpoints/low_level_sim_rough"
+
+
+@pytest.mark.parametrize("seed", [4, 5, 6])
+def test_the_own_estimator_chain_seeds_differ_from_seed_3_only_in_the_seed(seed):
+    """Issue 18's four-seed follow-up of the from-scratch chain with its own estimator: seeds 4-6
+    are fine-tune seeds of the same sim policy (low_level_sim_rough_slow_gait_s3, `init_seed` 3),
+    each stage exactly seed 3's recipe but the seed; stage B starts from (and holds the estimator
+    of) its own seed's stage A."""
+    from mw_lib import REPO_ROOT
+    from mw_lib.training import grf
+
+    a = getattr(grf, f"PREDICTED_FROM_SCRATCH_OWN_SEED{seed}_RECIPE")
+    b = getattr(grf, f"PREDICTED_FROM_SCRATCH_OWN_ROUGH_SEED{seed}_RECIPE")
+    a3, b3 = grf.PREDICTED_FROM_SCRATCH_OWN_RECIPE, grf.PREDICTED_FROM_SCRATCH_OWN_ROUGH_RECIPE
+    assert a == dataclasses.replace(a3, seed=seed, init_seed=3) and a.total_steps == 3_000_000
+    assert a.init_dir() == a3.init_dir() == REPO_ROOT / "results/checkpoints/low_level_sim_rough_slow_gait_s3"
+    assert a.init_dir().is_dir() and a.randomization() == a3.randomization()
+    assert a.ppo_config() == dataclasses.replace(a3.ppo_config(), seed=seed)
+    stage_a = f"results/checkpoints/low_level_predicted_from_scratch_own_s{seed}"
+    assert b == dataclasses.replace(b3, seed=seed, init_folder=stage_a)
+    assert b.init_dir() == b.estimator_dir() == REPO_ROOT / stage_a
+    assert b.ppo_config() == dataclasses.replace(b3.ppo_config(), seed=seed)
+    # A recipe's sidecar round-trips, and one written before init_seed existed reads as None.
+    assert grf.recipe_of({"recipe": grf.config_to_dict(a)}) == a
+    old = {k: v for k, v in grf.config_to_dict(a3).items() if k != "init_seed"}
+    assert grf.recipe_of({"recipe": old}) == a3 and a3.init_seed is None

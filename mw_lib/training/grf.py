@@ -93,12 +93,18 @@ class PredictedRecipe:
     """a policy folder (relative to the repository) whose task randomization the fine-tune trains
     in instead of the initial policy's (e.g. the rough sim recipe's slopes and bumps); None keeps
     the initial policy's"""
+    init_seed: int | None = None
+    """the seed of the initial sim policy folder when it differs from the fine-tune seed (fine-tune
+    seeds of one sim policy); None: the fine-tune seed. Sidecars written before the field existed
+    lack it (None)"""
 
     def init_dir(self) -> Path:
-        """The sim policy folder this seed starts from (absolute)."""
+        """The sim policy folder this seed starts from (absolute): `init_folder` with `_sS`, S the
+        `init_seed` when given, else the fine-tune seed (no suffix for 1)."""
         from mw_lib import REPO_ROOT
 
-        return REPO_ROOT / (self.init_folder + ("" if self.seed == 1 else f"_s{self.seed}"))
+        s = self.seed if self.init_seed is None else self.init_seed
+        return REPO_ROOT / (self.init_folder + ("" if s == 1 else f"_s{s}"))
 
     def randomization(self):
         """The fine-tune's `DomainRandomization` when the recipe sets one (`randomization_from`),
@@ -400,6 +406,25 @@ PREDICTED_FROM_SCRATCH_OWN_RECIPE = dataclasses.replace(
 PREDICTED_FROM_SCRATCH_OWN_ROUGH_RECIPE = dataclasses.replace(
     PREDICTED_FROM_SCRATCH_ROUGH_RECIPE, init_folder="results/checkpoints/low_level_predicted_from_scratch_own_s3",
     estimator_from=None)
+# Its one seed fell 3 times against the screen's bound of 2 (the shipped policy 5): a near miss, so
+# the follow-up (declared before its runs; docs/protocols.md): fine-tune seeds 4-6 of the same chain,
+# each from the same sim policy low_level_sim_rough_slow_gait_s3 (init_seed 3, as the four-seed
+# rule's seeds 5 and 6 were fine-tune seeds of one initial policy), with exactly seed 3's recipe but
+# the seed (stage A kept at 3 M steps so that seed 3's row counts), judged with seed 3 by the
+# four-seed rule. Stage A ships as low_level_predicted_from_scratch_own_sS, stage B (its own stage-A
+# estimator frozen) as low_level_predicted_from_scratch_own_rough_sS.
+PREDICTED_FROM_SCRATCH_OWN_SEED4_RECIPE = dataclasses.replace(PREDICTED_FROM_SCRATCH_OWN_RECIPE, seed=4, init_seed=3)
+PREDICTED_FROM_SCRATCH_OWN_SEED5_RECIPE = dataclasses.replace(PREDICTED_FROM_SCRATCH_OWN_RECIPE, seed=5, init_seed=3)
+PREDICTED_FROM_SCRATCH_OWN_SEED6_RECIPE = dataclasses.replace(PREDICTED_FROM_SCRATCH_OWN_RECIPE, seed=6, init_seed=3)
+PREDICTED_FROM_SCRATCH_OWN_ROUGH_SEED4_RECIPE = dataclasses.replace(
+    PREDICTED_FROM_SCRATCH_OWN_ROUGH_RECIPE, seed=4,
+    init_folder="results/checkpoints/low_level_predicted_from_scratch_own_s4")
+PREDICTED_FROM_SCRATCH_OWN_ROUGH_SEED5_RECIPE = dataclasses.replace(
+    PREDICTED_FROM_SCRATCH_OWN_ROUGH_RECIPE, seed=5,
+    init_folder="results/checkpoints/low_level_predicted_from_scratch_own_s5")
+PREDICTED_FROM_SCRATCH_OWN_ROUGH_SEED6_RECIPE = dataclasses.replace(
+    PREDICTED_FROM_SCRATCH_OWN_ROUGH_RECIPE, seed=6,
+    init_folder="results/checkpoints/low_level_predicted_from_scratch_own_s6")
 
 
 # The prior's swing apexes of every policy trained before the field existed (its default).
