@@ -1,0 +1,160 @@
+"""The online tracker's metrical level from the offline tracker on the audio heard so far (v19).
+
+Why (validation data, `results/tables/beat_online_diagnosis.md`): held at the true tempo, the
+forward filter over the causal activation reaches F 0.83 on two validation sets, against the
+shipped online tracker's 0.75; the online level check, a chooser over 8-s grids of the causal
+activation, recovers little of that (+0.02, v11), while offline the centred network, the Viterbi
+decode and its chooser over the whole file take the level right far more often. So every
+`every_s` the offline tracker (centred ensemble, Viterbi, its level chooser) decodes the last
+`history_s` of audio heard; its decision is applied `latency_s` later (the decode runs beside the
+audio thread; up to about 2 s for 24 s of audio on one core of this machine). Until the first
+decision applies, the online level check works as shipped. A decision only corrects the
+metrical level: when the offline tempo is r x the filter's for a level ratio r != 1 of
+`meter.RATIOS` (within `band`), the filter's belief is moved onto the offline beat grid, as the
+online level check moves it; in every case the level is then held (tempi more than a quarter
+octave away are penalised) and re-centred each second on the current level's grid
+(`neural.LevelCorrector`, whose own level moves are then off), so a tempo change is still followed
+by the filter itself. Everything at frame t comes from audio heard before t.
+
+This module is the emulation used to measure the idea on validation data (whole examples,
+frame by frame); the streaming tracker does not use it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from mw_lib.music.beat_hmm import ForwardFilter, HMMConfig
+from mw_lib.music.envelope import FPS
+from mw_lib.music.neural import LevelCorrector, state_space
+from mw_lib.music.online import MIN_SPACING
+
+# A frame's 64-ms window is heard 32 ms after its centre (docs/beat_tracking.md, "Frames").
+_HALF_WINDOW_S = 0.032
+
+
+@dataclasses.dataclass(frozen=True)
+class HeardLevelConfig:
+    """When the offline tracker decodes the heard audio, and how its decision is read."""
+
+    first_s: float = 6.0
+    """audio heard (s) at the first decode"""
+    every_s: float = 4.0
+    """seconds between two decodes"""
+    latency_s: float = 2.5
+    """seconds from the end of the decoded audio to the frame its decision applies at (above the
+    decode's time: 24 s of audio took at most about 2 s on one core of this machine)"""
+    history_s: float = 24.0
+    """the decoded audio: at most this many seconds before the decode"""
+    band: float = 0.08
+    """relative tolerance within which the offline tempo counts as r x the filter's"""
+
+    def __post_init__(self):
+        if not (self.first_s >= 2.0 and self.every_s > 0 and self.latency_s >= 0
+                and self.history_s >= self.first_s and 0 < self.band < 0.2):
+            raise ValueError(f"HeardLevelConfig needs first_s >= 2, every_s > 0, latency_s >= 0, "
+                             f"history_s >= first_s and 0 < band < 0.2, got {self}")
+
+
+def heard_frames(t_s: float) -> int:
+    """Number of frames whose window has been heard by time t_s (s)."""
+    return max(0, int(np.floor((t_s - _HALF_WINDOW_S) * FPS)) + 1)
+
+
+def offline_decisions(features: np.ndarray, model, hmm: HMMConfig, chooser,
+                      cfg: HeardLevelConfig = HeardLevelConfig()) -> list[dict]:
+    """The offline tracker's decisions over an example's network input features (T, N_MELS):
+    [{'apply_frame', 'bpm' (the chosen level's tempo), 'last_beat_frame' (absolute), 'heard_frames'}],
+    each from the features of the frames heard by its decode time only (causal)."""
+    from mw_lib.music.neural import offline_decode
+
+    n = features.shape[0]
+    out = []
+    t = cfg.first_s
+    while True:
+        hi = min(heard_frames(t), n)
+        apply = int(round((t + cfg.latency_s) * FPS))
+        if apply >= n:
+            break
+        lo = max(0, hi - int(round(cfg.history_s * FPS)))
+        act2 = model.activations(features[lo:hi])
+        beats, levels = offline_decode(act2, features[lo:hi], hmm, chooser)
+        if beats.size >= 3:
+            chosen = [x for x in levels if x["chosen"]]
+            bpm = chosen[0]["bpm"] if chosen else 60.0 / float(np.median(np.diff(beats)))
+            last = lo + int(round((beats[-1] - hmm.beat_offset_s) * FPS))
+            out.append({"apply_frame": apply, "bpm": float(bpm), "last_beat_frame": last,
+                        "heard_frames": hi})
+        t += cfg.every_s
+    return out
+
+
+def level_ratio(bpm_offline: float, bpm_filter: float, band: float) -> float | None:
+    """The level ratio r of `meter.RATIOS` with bpm_offline within `band` of r x bpm_filter (the
+    closest), or None when none is."""
+    from mw_lib.music.meter import RATIOS
+
+    q = bpm_offline / bpm_filter
+    err = [abs(np.log(q / r)) for r in RATIOS]
+    i = int(np.argmin(err))
+    return float(RATIOS[i]) if err[i] <= np.log1p(band) else None
+
+
+def filter_track_heard(act: np.ndarray, cfg: HMMConfig, chooser, downbeat: np.ndarray,
+                       features: np.ndarray, decisions: list[dict],
+                       band: float = HeardLevelConfig.band) -> dict:
+    """`neural.filter_track` with the level from `decisions` (`offline_decisions`): until the first
+    decision applies, the online level check as shipped; from then on the online chooser only
+    re-centres the held level (its own moves are off), and each decision moves the filter
+    when the offline tempo is another level of the filter's, then holds that level. Returns the
+    announced beats (s) and the moves made [(frame, ratio)]."""
+    sp = state_space(cfg)
+    filt = ForwardFilter(sp)
+    level = _RecentreOnly(chooser, sp)
+    todo = sorted(decisions, key=lambda d: d["apply_frame"])
+    beats, last_pos, last_beat, moves = [], None, -np.inf, []
+    for t, a in enumerate(act):
+        filt.step(a)
+        moved = level.step(filt, a, downbeat[t], features[t])
+        while todo and todo[0]["apply_frame"] <= t:
+            d = todo.pop(0)
+            level.allow_moves = False
+            bpm0 = 60.0 * FPS / sp.state_interval[filt.map_state()]
+            r = level_ratio(d["bpm"], bpm0, band)
+            if r is not None and r != 1.0:
+                period = 60.0 * FPS / d["bpm"]
+                since = t - d["last_beat_frame"]
+                alpha = np.zeros(sp.n_states)
+                for i, iv in enumerate(sp.intervals):
+                    if abs(iv - period) <= 1.0:
+                        alpha[sp.first[i] + int(round(since)) % iv] = 1.0
+                if alpha.sum() > 0:
+                    filt.alpha = (1 - LevelCorrector.FLOOR) * alpha / alpha.sum() + \
+                        LevelCorrector.FLOOR * sp.init
+                    moved = True
+                    moves.append((t, r))
+            level._hold(60.0 * FPS / sp.state_interval[filt.map_state()])
+        s = filt.map_state()
+        if moved:
+            last_pos = sp.state_position[s]  # a move is not a wrap: no beat is announced for it
+        tau, pos = sp.state_interval[s], sp.state_position[s]
+        wrapped = last_pos is not None and (pos < last_pos or pos == 0) and last_pos != 0
+        if wrapped and t - pos - last_beat >= MIN_SPACING * tau:
+            last_beat = t - pos
+            beats.append(last_beat)
+        last_pos = pos
+    return {"beats": np.asarray(beats, float) / FPS + cfg.beat_offset_s, "moves": moves}
+
+
+class _RecentreOnly(LevelCorrector):
+    """A `neural.LevelCorrector` that, once `allow_moves` is False, only re-centres a held level
+    (no moves of its own)."""
+
+    allow_moves = True
+
+    def _pick(self, cands, bpm0):
+        if self.allow_moves:
+            return super()._pick(cands, bpm0)
+        return None, next((c for c in cands if c["ratio"] == 1.0), None)
