@@ -81,3 +81,23 @@ def test_a_decision_moves_the_filter_to_its_level_and_holds_it():
     same = filter_track_heard(act, hmm, chooser, np.full(n, 0.1), feats,
                               [{**dec[0], "bpm": 121.0}])
     assert same["moves"] == []
+
+
+def test_the_stream_gives_the_emulation_beats_and_moves():
+    """`OnlineNeuralTracker(heard=...)` (the decode in a worker thread, each decision awaited at
+    its frame) announces the beats `filter_track_heard` computes from the whole signal's frames."""
+    from mw_lib.music import evaluate as ev
+    from mw_lib.music.activation import spectral_frames
+    from mw_lib.music.neural import hmm_config, load_meter, load_model, track_online_neural
+
+    audio, sr, _, _ = ev.perturbed_tracks(bpm=96.0, step_bpm=112.0, style="pop", seed=205)["tempo step"]
+    cfg = HeardLevelConfig()
+    tr = track_online_neural(audio, sr, causal=True, heard=cfg)
+    feats = spectral_frames(audio, sr)
+    act = load_model("online").activations(feats)
+    dec = offline_decisions(feats, load_model("offline"), hmm_config("offline"), load_meter("offline"), cfg)
+    em = filter_track_heard(act[:, 0], hmm_config("online"), load_meter("online"), act[:, 1], feats, dec)
+    assert np.allclose(tr.announced_beats, em["beats"], atol=1e-9)
+    assert [(m["t_s"], m["ratio"]) for m in tr.level_moves if m["t_s"] >= cfg.first_s + cfg.latency_s] == \
+        [(round(f / FPS, 3), round(r, 4)) for f, r in em["moves"]]
+    assert [d["bpm"] for d in tr._heard.decisions] == [d["bpm"] for d in dec]

@@ -63,10 +63,15 @@ def main(argv=None) -> int:
     parser.add_argument("--candidate", type=name_and_folder, metavar="NAME=FOLDER",
                         help="gate this online folder's causal tracker against the shipped one "
                              "(instead of the look-back decoder)")
+    parser.add_argument("--heard", action="store_true",
+                        help="gate the causal tracker with v19's heard level (mw_lib.music.heard_level, "
+                             "its default HeardLevelConfig) against the shipped causal tracker")
     parser.add_argument("--out", help="table stem (.md, .csv, _per_track.csv); default "
                                       "results/tables/beat_online_gates")
     args = parser.parse_args(argv)
-    if args.candidate and args.ship:
+    if args.candidate and args.heard:
+        raise SystemExit("error: --candidate and --heard are two different challengers; give one")
+    if (args.candidate or args.heard) and args.ship:
         raise SystemExit("error: --ship rewrites the shipped decoder record; a --candidate ships "
                          "with its folder, not through this record")
     decoders = dict(DECODERS)
@@ -75,6 +80,11 @@ def main(argv=None) -> int:
         decoders = {f"causal TCN, {name}": {"causal": True, "model": load_model("online", folder),
                                              "hmm": hmm_config("online", folder),
                                              "chooser": load_meter("online", folder)},
+                    CAUSAL: {"causal": True}}
+    if args.heard:
+        from mw_lib.music.heard_level import HeardLevelConfig
+
+        decoders = {"causal TCN + heard level (v19)": {"causal": True, "heard": HeardLevelConfig()},
                     CAUSAL: {"causal": True}}
     stem = Path(args.out) if args.out else REPO_ROOT / "results/tables/beat_online_gates"
     t0 = time.perf_counter()
@@ -125,7 +135,8 @@ def main(argv=None) -> int:
         "The issue's regression gates for the online decoder on validation perturbations (8 synthesized tracks, "
         "seeds 201-208, each with half a beat cut out at 15 s and, separately, a tempo step at 15 s; "
         "`python tools/online_decoder_gates.py" + (f" --candidate {args.candidate[0]}={args.candidate[1]}"
-                                                  if args.candidate else "") + "`, commit " + commit[:7] + f", load average {load:.2f} while it ran). "
+                                                  if args.candidate else "")
+        + (" --heard" if args.heard else "") + "`, commit " + commit[:7] + f", load average {load:.2f} while it ran). "
         "`relock_median_s`: median time from the change to the first of 4 true beats in a row hit within 70 ms; "
         "`held_share_mean`: share of true beats hit from 5 s after the change on; `block_p99_ms`: median over "
         "tracks of each run's p99 cost of a 20-ms block. Gate: median re-lock <= the causal tracker's + 1 s, as "

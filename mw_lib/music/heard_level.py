@@ -63,32 +63,71 @@ def heard_frames(t_s: float) -> int:
     return max(0, int(np.floor((t_s - _HALF_WINDOW_S) * FPS)) + 1)
 
 
-def offline_decisions(features: np.ndarray, model, hmm: HMMConfig, chooser,
-                      cfg: HeardLevelConfig = HeardLevelConfig()) -> list[dict]:
-    """The offline tracker's decisions over an example's network input features (T, N_MELS):
-    [{'apply_frame', 'bpm' (the chosen level's tempo), 'last_beat_frame' (absolute), 'heard_frames'}],
-    each from the features of the frames heard by its decode time only (causal)."""
+def decide(features: np.ndarray, lo: int, apply_frame: int, model, hmm: HMMConfig, chooser) -> dict | None:
+    """One decision of the offline tracker over the heard frames `features` (the frames lo, lo+1,
+    ... of the stream): {'apply_frame', 'bpm' (the chosen level's tempo), 'last_beat_frame'
+    (absolute), 'heard_frames'}, or None when it placed fewer than 3 beats."""
     from mw_lib.music.neural import offline_decode
 
-    n = features.shape[0]
-    out = []
+    act2 = model.activations(features)
+    beats, levels = offline_decode(act2, features, hmm, chooser)
+    if beats.size < 3:
+        return None
+    chosen = [x for x in levels if x["chosen"]]
+    bpm = chosen[0]["bpm"] if chosen else 60.0 / float(np.median(np.diff(beats)))
+    return {"apply_frame": int(apply_frame), "bpm": float(bpm),
+            "last_beat_frame": lo + int(round((beats[-1] - hmm.beat_offset_s) * FPS)),
+            "heard_frames": lo + features.shape[0]}
+
+
+def decode_points(cfg: HeardLevelConfig):
+    """(heard frames, first frame decoded, frame the decision applies at) of every decode, in order
+    (an endless generator)."""
     t = cfg.first_s
     while True:
-        hi = min(heard_frames(t), n)
-        apply = int(round((t + cfg.latency_s) * FPS))
+        hi = heard_frames(t)
+        yield hi, max(0, hi - int(round(cfg.history_s * FPS))), int(round((t + cfg.latency_s) * FPS))
+        t += cfg.every_s
+
+
+def offline_decisions(features: np.ndarray, model, hmm: HMMConfig, chooser,
+                      cfg: HeardLevelConfig = HeardLevelConfig()) -> list[dict]:
+    """The offline tracker's decisions (`decide`) over an example's network input features
+    (T, N_MELS) whose frame of application lies inside it, each from the features of the frames
+    heard by its decode time only (causal)."""
+    n = features.shape[0]
+    out = []
+    for hi, lo, apply in decode_points(cfg):
         if apply >= n:
             break
-        lo = max(0, hi - int(round(cfg.history_s * FPS)))
-        act2 = model.activations(features[lo:hi])
-        beats, levels = offline_decode(act2, features[lo:hi], hmm, chooser)
-        if beats.size >= 3:
-            chosen = [x for x in levels if x["chosen"]]
-            bpm = chosen[0]["bpm"] if chosen else 60.0 / float(np.median(np.diff(beats)))
-            last = lo + int(round((beats[-1] - hmm.beat_offset_s) * FPS))
-            out.append({"apply_frame": apply, "bpm": float(bpm), "last_beat_frame": last,
-                        "heard_frames": hi})
-        t += cfg.every_s
+        d = decide(features[lo:min(hi, n)], lo, apply, model, hmm, chooser)
+        if d is not None:
+            out.append(d)
     return out
+
+
+def apply_decision(filt: ForwardFilter, level: "RecentreOnly", d: dict, t: int,
+                   band: float = HeardLevelConfig.band) -> float | None:
+    """Applies one decision at frame t: turns the online chooser's own moves off, moves the filter
+    onto the offline grid when the offline tempo is another level of the filter's (returns that
+    ratio; None when nothing moved), then holds the filter's level."""
+    sp = level.space
+    level.allow_moves = False
+    bpm0 = 60.0 * FPS / sp.state_interval[filt.map_state()]
+    r = level_ratio(d["bpm"], bpm0, band)
+    moved = None
+    if r is not None and r != 1.0:
+        period = 60.0 * FPS / d["bpm"]
+        since = t - d["last_beat_frame"]
+        alpha = np.zeros(sp.n_states)
+        for i, iv in enumerate(sp.intervals):
+            if abs(iv - period) <= 1.0:
+                alpha[sp.first[i] + int(round(since)) % iv] = 1.0
+        if alpha.sum() > 0:
+            filt.alpha = (1 - LevelCorrector.FLOOR) * alpha / alpha.sum() + LevelCorrector.FLOOR * sp.init
+            moved = r
+    level._hold(60.0 * FPS / sp.state_interval[filt.map_state()])
+    return moved
 
 
 def level_ratio(bpm_offline: float, bpm_filter: float, band: float) -> float | None:
@@ -112,30 +151,17 @@ def filter_track_heard(act: np.ndarray, cfg: HMMConfig, chooser, downbeat: np.nd
     announced beats (s) and the moves made [(frame, ratio)]."""
     sp = state_space(cfg)
     filt = ForwardFilter(sp)
-    level = _RecentreOnly(chooser, sp)
+    level = RecentreOnly(chooser, sp)
     todo = sorted(decisions, key=lambda d: d["apply_frame"])
     beats, last_pos, last_beat, moves = [], None, -np.inf, []
     for t, a in enumerate(act):
         filt.step(a)
         moved = level.step(filt, a, downbeat[t], features[t])
         while todo and todo[0]["apply_frame"] <= t:
-            d = todo.pop(0)
-            level.allow_moves = False
-            bpm0 = 60.0 * FPS / sp.state_interval[filt.map_state()]
-            r = level_ratio(d["bpm"], bpm0, band)
-            if r is not None and r != 1.0:
-                period = 60.0 * FPS / d["bpm"]
-                since = t - d["last_beat_frame"]
-                alpha = np.zeros(sp.n_states)
-                for i, iv in enumerate(sp.intervals):
-                    if abs(iv - period) <= 1.0:
-                        alpha[sp.first[i] + int(round(since)) % iv] = 1.0
-                if alpha.sum() > 0:
-                    filt.alpha = (1 - LevelCorrector.FLOOR) * alpha / alpha.sum() + \
-                        LevelCorrector.FLOOR * sp.init
-                    moved = True
-                    moves.append((t, r))
-            level._hold(60.0 * FPS / sp.state_interval[filt.map_state()])
+            r = apply_decision(filt, level, todo.pop(0), t, band)
+            if r is not None:
+                moved = True
+                moves.append((t, r))
         s = filt.map_state()
         if moved:
             last_pos = sp.state_position[s]  # a move is not a wrap: no beat is announced for it
@@ -148,7 +174,7 @@ def filter_track_heard(act: np.ndarray, cfg: HMMConfig, chooser, downbeat: np.nd
     return {"beats": np.asarray(beats, float) / FPS + cfg.beat_offset_s, "moves": moves}
 
 
-class _RecentreOnly(LevelCorrector):
+class RecentreOnly(LevelCorrector):
     """A `neural.LevelCorrector` that, once `allow_moves` is False, only re-centres a held level
     (no moves of its own)."""
 
@@ -158,3 +184,64 @@ class _RecentreOnly(LevelCorrector):
         if self.allow_moves:
             return super()._pick(cands, bpm0)
         return None, next((c for c in cands if c["ratio"] == 1.0), None)
+
+
+class HeardLevelStream:
+    """v19 in a stream (`neural.OnlineNeuralTracker(heard=...)`): `push` each frame's network input
+    features with the tracker's filter and its `RecentreOnly` level check; a decode starts as soon
+    as its audio has been heard, in a worker thread (`asynchronous`) or at its frame of
+    application, and its decision is applied at that frame, waiting for the worker if it is late.
+    The beats are therefore those of `filter_track_heard`, whatever the worker's speed."""
+
+    def __init__(self, cfg: HeardLevelConfig = HeardLevelConfig(), model=None, hmm=None, chooser="shipped",
+                 asynchronous: bool = True):
+        from mw_lib.music.neural import hmm_config, load_meter, load_model
+
+        self.cfg = cfg
+        self.model = model or load_model("offline")
+        self.hmm = hmm or hmm_config("offline")
+        self.chooser = load_meter("offline") if isinstance(chooser, str) else chooser
+        self._points = decode_points(cfg)
+        self._next = next(self._points)
+        self._feats: list[np.ndarray] = []
+        self._base = 0        # stream frame of self._feats[0]
+        self._pending = []    # (apply frame, future or decision)
+        self._pool = None
+        if asynchronous:
+            from concurrent.futures import ThreadPoolExecutor
+
+            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="heard-level")
+        self.decisions: list[dict] = []  # every decision applied
+        self.moves: list[tuple[int, float]] = []
+
+    def push(self, features: np.ndarray, filt: ForwardFilter, level: "RecentreOnly") -> bool:
+        """Records one frame (after the filter's and the level check's step); True when a decision
+        moved the filter."""
+        self._feats.append(np.asarray(features, np.float32))
+        t = self._base + len(self._feats) - 1  # this frame's index in the stream
+        hi, lo, apply = self._next
+        if t + 1 >= hi:
+            chunk = np.stack(self._feats[lo - self._base:hi - self._base])
+            job = (chunk, lo, apply, self.model, self.hmm, self.chooser)
+            self._pending.append((apply, self._pool.submit(decide, *job) if self._pool else job))
+            self._next = next(self._points)
+            keep = self._base + len(self._feats) - int(round(self.cfg.history_s * FPS)) - 1
+            if keep > self._base:  # only the last history_s of frames is ever decoded again
+                del self._feats[:keep - self._base]
+                self._base = keep
+        moved = False
+        while self._pending and self._pending[0][0] <= t:
+            _, job = self._pending.pop(0)
+            d = job.result() if hasattr(job, "result") else decide(*job)
+            if d is None:
+                continue
+            self.decisions.append(d)
+            r = apply_decision(filt, level, d, t, self.cfg.band)
+            if r is not None:
+                moved = True
+                self.moves.append((t, r))
+        return moved
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)

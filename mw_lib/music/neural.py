@@ -420,7 +420,7 @@ class OnlineNeuralTracker(OnlineBeatTracker):
 
     def __init__(self, sr: int, model: ActivationModel | None = None, hmm: HMMConfig | None = None,
                  update_every_s: float = ONLINE_UPDATE_S, median_of: int = 1, chooser="shipped",
-                 **kwargs):
+                 heard=None, **kwargs):
         super().__init__(sr, update_every_s=update_every_s, median_of=median_of, **kwargs)
         self.model = model or load_model("online")
         self.hmm = hmm or hmm_config("online")
@@ -430,7 +430,20 @@ class OnlineNeuralTracker(OnlineBeatTracker):
         # The metrical-level check (None: the filter alone; 'shipped': the chooser beside the
         # shipped online model, if it has one).
         chooser = load_meter("online") if isinstance(chooser, str) else chooser
-        self._level = LevelCorrector(chooser, self._space) if chooser is not None else None
+        # v19 (`heard_level`, a `HeardLevelConfig` or a `HeardLevelStream`): the level from the
+        # offline tracker on the audio heard so far; the level check then only re-centres.
+        self._heard = None
+        if heard is not None:
+            from mw_lib.music import heard_level
+
+            if chooser is None:
+                raise ValueError("the heard level (v19) holds and re-centres the level with the online "
+                                 "level chooser; this tracker has none")
+            self._heard = heard if isinstance(heard, heard_level.HeardLevelStream) \
+                else heard_level.HeardLevelStream(heard)
+            self._level = heard_level.RecentreOnly(chooser, self._space)
+        else:
+            self._level = LevelCorrector(chooser, self._space) if chooser is not None else None
         self._acts = []          # beat activation of every frame so far
         self._last_pos = None
         self._frame_beats = []   # beats (frame index) where the MAP position wrapped
@@ -447,7 +460,10 @@ class OnlineNeuralTracker(OnlineBeatTracker):
             act = float(out[0])
             self._acts.append(act)
             self._filter.step(act)
-            if self._level is not None and self._level.step(self._filter, act, float(out[1]), f):
+            moved = self._level is not None and self._level.step(self._filter, act, float(out[1]), f)
+            if self._heard is not None:
+                moved = self._heard.push(f, self._filter, self._level) or moved
+            if moved:
                 # A move onto another level is not a wrap: no beat is announced for it.
                 self._last_pos = sp.state_position[self._filter.map_state()]
             s = self._filter.map_state()
@@ -502,8 +518,9 @@ class OnlineNeuralTracker(OnlineBeatTracker):
         of its tempo (empty without a chooser)."""
         if self._level is None:
             return []
+        moves = sorted(self._level.moves + (self._heard.moves if self._heard is not None else []))
         return [{"t_s": round((self._origin or 0.0) + f / FPS, 3), "ratio": round(r, 4)}
-                for f, r in self._level.moves]
+                for f, r in moves]
 
 
 def track_online_neural(audio, sr, block_s: float = 0.02, causal: bool = False,
@@ -531,9 +548,10 @@ _LOOKBACK_KEYS = ("model", "hmm_of", "chooser_of", "lookback", "beat_offset_s", 
 def online_decoder(folder=None) -> dict | None:
     """The record of the shipped online decoder (`lookback.DECODER_FILE` beside the online
     model), or None when there is none. 'decoder' is 'lookback' (the look-back decoder, its
-    parameters in the record) or 'causal' (the causal-TCN tracker, `OnlineNeuralTracker`; a
+    parameters in the record), 'causal' (the causal-TCN tracker, `OnlineNeuralTracker`; a
     look-back decoder the regression gates of tools/online_decoder_gates.py rejected is kept
-    under 'rejected_lookback')."""
+    under 'rejected_lookback') or 'heard' (the causal-TCN tracker with the offline tracker's level
+    on the audio heard so far, v19; its `HeardLevelConfig` under 'heard_level')."""
     from mw_lib.music.lookback import DECODER_FILE
 
     path = Path(folder or CHECKPOINT_DIR / "online") / DECODER_FILE
@@ -543,10 +561,17 @@ def online_decoder(folder=None) -> dict | None:
         rec = json.loads(path.read_text())
     except json.JSONDecodeError as e:
         raise CheckpointError(f"{path} is not valid JSON: {e}") from None
-    if not isinstance(rec, dict) or rec.get("decoder") not in ("lookback", "causal"):
+    if not isinstance(rec, dict) or rec.get("decoder") not in ("lookback", "causal", "heard"):
         raise CheckpointError(f"{path}: unknown online decoder "
                               f"{rec.get('decoder') if isinstance(rec, dict) else rec!r} "
-                              "(expected 'lookback' or 'causal')")
+                              "(expected 'lookback', 'causal' or 'heard')")
+    if rec["decoder"] == "heard":
+        from mw_lib.music.heard_level import HeardLevelConfig
+
+        try:
+            HeardLevelConfig(**rec.get("heard_level", {}))
+        except (TypeError, ValueError) as e:
+            raise CheckpointError(f"{path}: bad heard_level record: {e}") from None
     sub = rec if rec["decoder"] == "lookback" else rec.get("rejected_lookback")
     if sub is not None:
         missing = [k for k in _LOOKBACK_KEYS if k not in sub]
@@ -592,6 +617,10 @@ def online_tracker(sr: int, folder=None, **kwargs) -> OnlineNeuralTracker:
     rec = online_decoder(folder)
     if rec is None or rec["decoder"] == "causal":
         return OnlineNeuralTracker(sr, **kwargs)
+    if rec["decoder"] == "heard":  # v19: the causal tracker with the offline tracker's level
+        from mw_lib.music.heard_level import HeardLevelConfig
+
+        return OnlineNeuralTracker(sr, heard=HeardLevelConfig(**rec["heard_level"]), **kwargs)
     return lookback_tracker(sr, folder, **kwargs)
 
 
