@@ -101,3 +101,25 @@ def test_the_stream_gives_the_emulation_beats_and_moves():
     assert [(m["t_s"], m["ratio"]) for m in tr.level_moves if m["t_s"] >= cfg.first_s + cfg.latency_s] == \
         [(round(f / FPS, 3), round(r, 4)) for f, r in em["moves"]]
     assert [d["bpm"] for d in tr._heard.decisions] == [d["bpm"] for d in dec]
+
+
+def test_a_record_naming_the_heard_level_makes_it_the_online_tracker(tmp_path):
+    import json
+    import shutil
+
+    from mw_lib.errors import CheckpointError
+    from mw_lib.music.lookback import DECODER_FILE
+    from mw_lib.music.neural import CHECKPOINT_DIR, OnlineNeuralTracker, online_tracker
+
+    online = tmp_path / "online"
+    shutil.copytree(CHECKPOINT_DIR / "online", online)
+    rec = json.loads((online / DECODER_FILE).read_text())
+    (online / DECODER_FILE).write_text(json.dumps({**rec, "decoder": "heard",
+                                                   "heard_level": {"latency_s": 3.0}}))
+    tr = online_tracker(22050, folder=online)
+    assert type(tr) is OnlineNeuralTracker and tr._heard.cfg == HeardLevelConfig(latency_s=3.0)
+    tr._heard.close()
+    assert online_tracker(22050)._heard is None  # the shipped record: the causal tracker alone
+    (online / DECODER_FILE).write_text(json.dumps({"decoder": "heard", "heard_level": {"band": 0.5}}))
+    with pytest.raises(CheckpointError, match="bad heard_level record"):
+        online_tracker(22050, folder=online)

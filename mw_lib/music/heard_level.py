@@ -190,7 +190,8 @@ class HeardLevelStream:
     """v19 in a stream (`neural.OnlineNeuralTracker(heard=...)`): `push` each frame's network input
     features with the tracker's filter and its `RecentreOnly` level check; a decode starts as soon
     as its audio has been heard, in a worker thread (`asynchronous`) or at its frame of
-    application, and its decision is applied at that frame, waiting for the worker if it is late.
+    application, and its decision is applied at that frame, waiting for the worker if it is late
+    (one worker thread per process, shared by its streams).
     The beats are therefore those of `filter_track_heard`, whatever the worker's speed."""
 
     def __init__(self, cfg: HeardLevelConfig = HeardLevelConfig(), model=None, hmm=None, chooser="shipped",
@@ -206,11 +207,7 @@ class HeardLevelStream:
         self._feats: list[np.ndarray] = []
         self._base = 0        # stream frame of self._feats[0]
         self._pending = []    # (apply frame, future or decision)
-        self._pool = None
-        if asynchronous:
-            from concurrent.futures import ThreadPoolExecutor
-
-            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="heard-level")
+        self._pool = _worker() if asynchronous else None
         self.decisions: list[dict] = []  # every decision applied
         self.moves: list[tuple[int, float]] = []
 
@@ -243,5 +240,22 @@ class HeardLevelStream:
         return moved
 
     def close(self) -> None:
-        if self._pool is not None:
-            self._pool.shutdown(wait=False, cancel_futures=True)
+        """Drops the decodes not yet applied (the shared worker thread stays)."""
+        for _, job in self._pending:
+            if hasattr(job, "cancel"):
+                job.cancel()
+        self._pending = []
+
+
+_WORKER = None
+
+
+def _worker():
+    """The one worker thread of every stream in this process (created on first use): streams in
+    one process queue their decodes, each awaiting only its own."""
+    global _WORKER
+    if _WORKER is None:
+        from concurrent.futures import ThreadPoolExecutor
+
+        _WORKER = ThreadPoolExecutor(max_workers=1, thread_name_prefix="heard-level")
+    return _WORKER
