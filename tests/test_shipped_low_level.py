@@ -317,3 +317,38 @@ def test_the_from_scratch_chain_with_its_own_estimator_is_its_two_recipes_from_c
     held, start = GrfEstimator.load(rough), GrfEstimator.load(own)
     for a, b in zip(held.net.state_dict().values(), start.net.state_dict().values()):
         assert (a == b).all()
+
+
+@pytest.mark.parametrize("seed", [4])
+def test_the_own_estimator_chain_seeds_are_their_recipes_from_the_declaring_commit(seed):
+    """Issue 18's four-seed follow-up of the from-scratch chain with its own estimator (seeds 5
+    and 6 were not trained: the declared early stop closed it after seed 4's 26 falls):
+    low_level_predicted_from_scratch_own_sS is grf.PREDICTED_FROM_SCRATCH_OWN_SEEDS_RECIPE (fine-tune
+    seed S from low_level_sim_rough_slow_gait_s3, in the flat slow-gait randomization) and
+    low_level_predicted_from_scratch_own_rough_sS is grf.PREDICTED_FROM_SCRATCH_OWN_ROUGH_SEEDS_RECIPE
+    on it (rho = 1, its own stage-A estimator held), both trained in a clean worktree at 781dd47."""
+    from mw_lib import REPO_ROOT
+    from mw_lib.policies.grf_estimator import GrfEstimator
+    from mw_lib.training import grf
+
+    own = REPO_ROOT / f"results/checkpoints/low_level_predicted_from_scratch_own_s{seed}"
+    side = json.loads((own / "policy.json").read_text())
+    assert grf.recipe_of(side) == getattr(grf, f"PREDICTED_FROM_SCRATCH_OWN_SEED{seed}_RECIPE")
+    assert side["seed"] == seed and side["env_steps"] >= 3_000_000
+    assert Path(side["fine_tuned_from"]["folder"]).name == "low_level_sim_rough_slow_gait_s3"
+    seed3 = json.loads((REPO_ROOT / "results/checkpoints/low_level_predicted_from_scratch_own_s3/policy.json").read_text())
+    assert side["task_config"] == seed3["task_config"]
+    assert side["rho_iterations"] == 250 and side["curriculum"][-1]["rho"] == 1.0
+    assert side["git_commit"].startswith("781dd47") and len(side["git_commit"]) == 40
+    rough = REPO_ROOT / f"results/checkpoints/low_level_predicted_from_scratch_own_rough_s{seed}"
+    rside = json.loads((rough / "policy.json").read_text())
+    assert grf.recipe_of(rside) == getattr(grf, f"PREDICTED_FROM_SCRATCH_OWN_ROUGH_SEED{seed}_RECIPE")
+    assert rside["seed"] == seed and rside["env_steps"] >= 2_000_000
+    assert Path(rside["fine_tuned_from"]["folder"]).name == own.name == Path(rside["estimator_from"]).name
+    assert rside["estimator_frozen"] and rside["rho_fixed"] == 1.0
+    assert rside["git_commit"].startswith("781dd47") and len(rside["git_commit"]) == 40
+    rseed3 = json.loads((REPO_ROOT / "results/checkpoints/low_level_predicted_from_scratch_own_rough_s3/policy.json").read_text())
+    assert rside["task_config"] == rseed3["task_config"]
+    held, start = GrfEstimator.load(rough), GrfEstimator.load(own)
+    for a, b in zip(held.net.state_dict().values(), start.net.state_dict().values()):
+        assert (a == b).all()

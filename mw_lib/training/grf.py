@@ -425,6 +425,9 @@ PREDICTED_FROM_SCRATCH_OWN_ROUGH_SEED5_RECIPE = dataclasses.replace(
 PREDICTED_FROM_SCRATCH_OWN_ROUGH_SEED6_RECIPE = dataclasses.replace(
     PREDICTED_FROM_SCRATCH_OWN_ROUGH_RECIPE, seed=6,
     init_folder="results/checkpoints/low_level_predicted_from_scratch_own_s6")
+# Seed 4 fell 26 times (seed 3: 3), past the declared early stop (seeds 4-6 at most 6 in total):
+# seeds 5 and 6 were not trained, the direction is closed and the shipped recipe stays
+# (results/tables/low_level_four_seed_rule_from_scratch_own.md).
 
 
 # The prior's swing apexes of every policy trained before the field existed (its default).
