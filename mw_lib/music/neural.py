@@ -418,6 +418,8 @@ class OnlineNeuralTracker(OnlineBeatTracker):
     Estimate (tempo median-filtered over the last `median_of` estimates, beat reference = the
     position's last beat)."""
 
+    _heard = None  # v19's `heard_level.HeardLevelStream` when given (subclasses never set one)
+
     def __init__(self, sr: int, model: ActivationModel | None = None, hmm: HMMConfig | None = None,
                  update_every_s: float = ONLINE_UPDATE_S, median_of: int = 1, chooser="shipped",
                  heard=None, **kwargs):
