@@ -26,7 +26,6 @@ import numpy as np  # noqa: E402
 from mw_lib import REPO_ROOT  # noqa: E402
 
 SHIPPED, HEARD = "shipped online (causal TCN, filter + level check)", "heard level (v19)"
-RELOCK_SLACK_S, HELD_SLACK = 1.0, 0.05  # the online gates' (tools/online_decoder_gates.py)
 
 
 def _decode_both(mel: np.ndarray) -> dict:
@@ -80,7 +79,8 @@ def main(argv=None) -> int:
     from mw_lib.music.train_beats import _git_commit, _pool_map
 
     sys.path.insert(0, str(REPO_ROOT / "tools"))
-    from online_decoder_gates import PERTURBATIONS
+    from online_decoder_gates import HELD_SLACK, PERTURBATIONS, RELOCK_SLACK_S
+    from online_decoder_gates import gates_pass as gates_pass_rule
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--workers", type=int, default=2)
@@ -116,12 +116,7 @@ def main(argv=None) -> int:
         tracks=("seed", "size"), relock_median_s=("relock_s", "median"),
         relocked=("relock_s", lambda x: int(np.isfinite(x).sum())),
         held_share_mean=("held_share", "mean")).reset_index()
-    ref = summ[summ.decoder == SHIPPED].set_index("perturbation")
-    mine = summ[summ.decoder == HEARD].set_index("perturbation")
-    gates_pass = all(mine.loc[k, "relock_median_s"] <= ref.loc[k, "relock_median_s"] + RELOCK_SLACK_S
-                     and mine.loc[k, "relocked"] >= ref.loc[k, "relocked"]
-                     and mine.loc[k, "held_share_mean"] >= ref.loc[k, "held_share_mean"] - HELD_SLACK
-                     for k in ref.index)
+    gates_pass = gates_pass_rule(summ, HEARD, SHIPPED)
     verdict = ("replaces the shipped level check (it then needs its streaming implementation and "
                "its one test evaluation)" if gain >= 0.01 and gates_pass else "the shipped online tracker stays")
     dec_s = per.decode_s_mean[per.decisions > 0]

@@ -47,6 +47,19 @@ P99_BUDGET_SHARE = 0.5
 BLOCK_S = 0.02
 
 
+def gates_pass(summ, name: str, reference: str) -> bool:
+    """The gate rule on a summary table (one row per perturbation and decoder): `name` against
+    `reference` on every perturbation; the block-cost gate only where the table has its column."""
+    ref = summ[summ.decoder == reference].set_index("perturbation")
+    mine = summ[summ.decoder == name].set_index("perturbation")
+    return bool(all(mine.loc[k, "relock_median_s"] <= ref.loc[k, "relock_median_s"] + RELOCK_SLACK_S
+                    and mine.loc[k, "relocked"] >= ref.loc[k, "relocked"]
+                    and mine.loc[k, "held_share_mean"] >= ref.loc[k, "held_share_mean"] - HELD_SLACK
+                    and ("block_p99_ms" not in mine
+                         or mine.loc[k, "block_p99_ms"] <= P99_BUDGET_SHARE * 1e3 * BLOCK_S)
+                    for k in ref.index))
+
+
 def main(argv=None) -> int:
     import pandas as pd
 
@@ -114,15 +127,7 @@ def main(argv=None) -> int:
                      "held_share_mean": float(g.held_share.mean()),
                      "block_p99_ms": float(g.block_p99_ms.median())})
     summ = pd.DataFrame(summ)
-    ref = summ[summ.decoder == CAUSAL].set_index("perturbation")
-    passes = {}
-    for name in decoders:
-        mine = summ[summ.decoder == name].set_index("perturbation")
-        ok = all(mine.loc[k, "relock_median_s"] <= ref.loc[k, "relock_median_s"] + RELOCK_SLACK_S
-                 and mine.loc[k, "relocked"] >= ref.loc[k, "relocked"]
-                 and mine.loc[k, "held_share_mean"] >= ref.loc[k, "held_share_mean"] - HELD_SLACK
-                 and mine.loc[k, "block_p99_ms"] <= P99_BUDGET_SHARE * 1e3 * BLOCK_S for k in ref.index)
-        passes[name] = bool(ok)
+    passes = {name: gates_pass(summ, name, CAUSAL) for name in decoders}
     summ["passes_gates"] = summ.decoder.map(passes)
     load = os.getloadavg()[0]
     print(summ.to_string(index=False))

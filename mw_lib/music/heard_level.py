@@ -28,8 +28,7 @@ import numpy as np
 
 from mw_lib.music.beat_hmm import ForwardFilter, HMMConfig
 from mw_lib.music.envelope import FPS
-from mw_lib.music.neural import LevelCorrector, state_space
-from mw_lib.music.online import MIN_SPACING
+from mw_lib.music.neural import LevelCorrector
 
 # A frame's 64-ms window is heard 32 ms after its centre (docs/beat_tracking.md, "Frames").
 _HALF_WINDOW_S = 0.032
@@ -116,16 +115,9 @@ def apply_decision(filt: ForwardFilter, level: "RecentreOnly", d: dict, t: int,
     bpm0 = 60.0 * FPS / sp.state_interval[filt.map_state()]
     r = level_ratio(d["bpm"], bpm0, band)
     moved = None
-    if r is not None and r != 1.0:
-        period = 60.0 * FPS / d["bpm"]
-        since = t - d["last_beat_frame"]
-        alpha = np.zeros(sp.n_states)
-        for i, iv in enumerate(sp.intervals):
-            if abs(iv - period) <= 1.0:
-                alpha[sp.first[i] + int(round(since)) % iv] = 1.0
-        if alpha.sum() > 0:
-            filt.alpha = (1 - LevelCorrector.FLOOR) * alpha / alpha.sum() + LevelCorrector.FLOOR * sp.init
-            moved = r
+    if r is not None and r != 1.0 and level.move_onto_grid(filt, 60.0 * FPS / d["bpm"],
+                                                           t - d["last_beat_frame"]):
+        moved = r
     level._hold(60.0 * FPS / sp.state_interval[filt.map_state()])
     return moved
 
@@ -146,32 +138,13 @@ def filter_track_heard(act: np.ndarray, cfg: HMMConfig, chooser, downbeat: np.nd
                        band: float = HeardLevelConfig.band) -> dict:
     """`neural.filter_track` with the level from `decisions` (`offline_decisions`): until the first
     decision applies, the online level check as shipped; from then on the online chooser only
-    re-centres the held level (its own moves are off), and each decision moves the filter
-    when the offline tempo is another level of the filter's, then holds that level. Returns the
-    announced beats (s) and the moves made [(frame, ratio)]."""
-    sp = state_space(cfg)
-    filt = ForwardFilter(sp)
-    level = RecentreOnly(chooser, sp)
-    todo = sorted(decisions, key=lambda d: d["apply_frame"])
-    beats, last_pos, last_beat, moves = [], None, -np.inf, []
-    for t, a in enumerate(act):
-        filt.step(a)
-        moved = level.step(filt, a, downbeat[t], features[t])
-        while todo and todo[0]["apply_frame"] <= t:
-            r = apply_decision(filt, level, todo.pop(0), t, band)
-            if r is not None:
-                moved = True
-                moves.append((t, r))
-        s = filt.map_state()
-        if moved:
-            last_pos = sp.state_position[s]  # a move is not a wrap: no beat is announced for it
-        tau, pos = sp.state_interval[s], sp.state_position[s]
-        wrapped = last_pos is not None and (pos < last_pos or pos == 0) and last_pos != 0
-        if wrapped and t - pos - last_beat >= MIN_SPACING * tau:
-            last_beat = t - pos
-            beats.append(last_beat)
-        last_pos = pos
-    return {"beats": np.asarray(beats, float) / FPS + cfg.beat_offset_s, "moves": moves}
+    re-centres the held level (its own moves are off), and each decision moves the filter when
+    the offline tempo is another level of the filter's, then holds that level. Returns the
+    announced beats (s) and the moves the decisions made [(frame, ratio)]."""
+    from mw_lib.music.neural import filter_track
+
+    out = filter_track(act, cfg, chooser, downbeat, features, decisions=decisions, band=band)
+    return {"beats": out["beats"], "moves": out["moves"]}
 
 
 class RecentreOnly(LevelCorrector):

@@ -154,6 +154,20 @@ class LevelCorrector:
         self._evidence, self._evidence_bpm = {}, None
         return next(c for c in cands if round(c["ratio"], 6) == lead), None
 
+    def move_onto_grid(self, filt: ForwardFilter, period: float, since: float) -> bool:
+        """Sets the filter's belief onto a beat grid: the intervals within a frame of `period`
+        (frames), at the position `since` frames after a grid beat, with a FLOOR share of the
+        initial distribution. False (nothing changed) when no interval is that close."""
+        sp = self.space
+        alpha = np.zeros(sp.n_states)
+        for i, iv in enumerate(sp.intervals):
+            if abs(iv - period) <= 1.0:
+                alpha[sp.first[i] + int(round(since)) % iv] = 1.0
+        if alpha.sum() == 0:
+            return False
+        filt.alpha = (1 - self.FLOOR) * alpha / alpha.sum() + self.FLOOR * sp.init
+        return True
+
     def step(self, filt: ForwardFilter, act: float, downbeat: float, features: np.ndarray) -> bool:
         """Records one frame (after the filter's step); True when the filter was moved."""
         f = np.asarray(features, np.float32)
@@ -183,40 +197,50 @@ class LevelCorrector:
             return False
         period = float(np.median(np.diff(best["beats_f"])))
         since = (self.window - 1) - best["beats_f"][-1]  # frames since its last grid beat
-        sp = self.space
-        alpha = np.zeros(sp.n_states)
-        for i, iv in enumerate(sp.intervals):
-            if abs(iv - period) <= 1.0:
-                alpha[sp.first[i] + int(round(since)) % iv] = 1.0
-        if alpha.sum() == 0:
+        if not self.move_onto_grid(filt, period, since):
             return False
-        filt.alpha = (1 - self.FLOOR) * alpha / alpha.sum() + self.FLOOR * sp.init
         self._hold(best["bpm"])
         self.moves.append((t - 1, best["ratio"]))
         return True
 
 
 def filter_track(act: np.ndarray, cfg: HMMConfig = HMMConfig(), chooser=None,
-                 downbeat: np.ndarray | None = None, features: np.ndarray | None = None) -> dict:
+                 downbeat: np.ndarray | None = None, features: np.ndarray | None = None,
+                 decisions: list | None = None, band: float | None = None) -> dict:
     """Runs the forward filter over an activation: announced beats (s), the most likely interval
     and position at every frame, and the tempo posterior averaged over frames. With a metrical-
     level chooser (`LevelCorrector`; needs the downbeat activation and the network's input
     features), the filter is moved onto the level the chooser picks, as the streaming tracker
-    does."""
+    does. With `decisions` (v19, `heard_level.offline_decisions`; needs the chooser) each is
+    applied at its frame (`heard_level.apply_decision`, tolerance `band`), and 'moves' lists the
+    moves they made [(frame, ratio)]."""
+    from mw_lib.music import heard_level
+
     sp = state_space(cfg)
     filt = ForwardFilter(sp)
-    level = LevelCorrector(chooser, sp) if chooser is not None else None
+    if decisions is not None and chooser is None:
+        raise ValueError("the heard level (v19) holds and re-centres the level with the online "
+                         "level chooser; none was given")
+    level = None if chooser is None else (LevelCorrector(chooser, sp) if decisions is None
+                                          else heard_level.RecentreOnly(chooser, sp))
     if level is not None and (downbeat is None or features is None):
         raise ValueError("the level chooser needs the downbeat activation and the input features")
-    beats, last_pos, last_beat = [], None, -np.inf
+    todo = sorted(decisions or [], key=lambda d: d["apply_frame"])
+    band = heard_level.HeardLevelConfig.band if band is None else band
+    beats, last_pos, last_beat, moves = [], None, -np.inf, []
     tau = np.empty(act.size, int)
     pos = np.empty(act.size, int)
     mean_post = np.zeros(sp.intervals.size)
     for t, a in enumerate(act):
         filt.step(a)
-        if level is not None and level.step(filt, a, downbeat[t], features[t]):
-            s = filt.map_state()
-            last_pos = sp.state_position[s]  # a move is not a wrap: no beat is announced for it
+        moved = level is not None and level.step(filt, a, downbeat[t], features[t])
+        while todo and todo[0]["apply_frame"] <= t:
+            r = heard_level.apply_decision(filt, level, todo.pop(0), t, band)
+            if r is not None:
+                moved = True
+                moves.append((t, r))
+        if moved:
+            last_pos = sp.state_position[filt.map_state()]  # a move is not a wrap: no beat is announced for it
         s = filt.map_state()
         tau[t], pos[t] = sp.state_interval[s], sp.state_position[s]
         if t % 10 == 0:
@@ -227,7 +251,7 @@ def filter_track(act: np.ndarray, cfg: HMMConfig = HMMConfig(), chooser=None,
             beats.append(last_beat)
         last_pos = pos[t]
     return {"beats": np.asarray(beats, float) / FPS + cfg.beat_offset_s, "interval": tau, "position": pos,
-            "tempo_posterior": mean_post / max(mean_post.sum(), 1e-12)}
+            "tempo_posterior": mean_post / max(mean_post.sum(), 1e-12), "moves": moves}
 
 
 def decoder_for(variant: str, cfg: HMMConfig | None = None):
