@@ -408,10 +408,11 @@ def test_beats_command_reports_confidence_and_candidates(tmp_path):
         if extra == ["--online"]:
             assert res["level_moves"] == [] or (CHECKPOINT_DIR / "online" / "meter.json").exists()
             shipped_decoder = json.loads((CHECKPOINT_DIR / "online" / "decoder.json").read_text())["decoder"]
-            assert res["decoder"] == {"causal": "OnlineNeuralTracker",
+            assert res["decoder"] == {"causal": "OnlineNeuralTracker", "heard": "OnlineNeuralTracker",
                                       "lookback": "OnlineLookbackTracker"}[shipped_decoder]
+            assert res["heard_level"] == (shipped_decoder == "heard")
         if "ours-causal" in extra:
-            assert res["decoder"] == "OnlineNeuralTracker"
+            assert res["decoder"] == "OnlineNeuralTracker" and not res["heard_level"]
         if "ours-lookback" in extra:
             assert res["decoder"] == "OnlineLookbackTracker"
     for name in ("ours-causal", "ours-lookback"):

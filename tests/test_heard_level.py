@@ -119,7 +119,10 @@ def test_a_record_naming_the_heard_level_makes_it_the_online_tracker(tmp_path):
     tr = online_tracker(22050, folder=online)
     assert type(tr) is OnlineNeuralTracker and tr._heard.cfg == HeardLevelConfig(latency_s=3.0)
     tr._heard.close()
-    assert online_tracker(22050)._heard is None  # the shipped record: the causal tracker alone
+    assert OnlineNeuralTracker(22050)._heard is None  # the causal tracker alone ('ours-causal')
     (online / DECODER_FILE).write_text(json.dumps({"decoder": "heard", "heard_level": {"band": 0.5}}))
     with pytest.raises(CheckpointError, match="bad heard_level record"):
+        online_tracker(22050, folder=online)
+    (online / DECODER_FILE).write_text(json.dumps({"decoder": "heard"}))
+    with pytest.raises(CheckpointError, match="lacks its heard_level"):
         online_tracker(22050, folder=online)

@@ -133,11 +133,15 @@ def test_the_shipped_online_tracker_is_the_decoder_its_record_names(tmp_path):
     from mw_lib.music.neural import (CHECKPOINT_DIR, OnlineLookbackTracker, OnlineNeuralTracker,
                                      lookback_record, lookback_tracker, online_decoder, online_tracker)
 
-    # The shipped record: the causal tracker, the look-back decoder the gates rejected kept in it.
+    # The shipped record: the causal tracker with v19's heard level; the causal record it replaced
+    # and the look-back decoder the gates rejected are kept in it.
     rec = online_decoder()
-    assert rec is not None and rec["decoder"] == "causal"
-    assert rec["gates"]["passes"] == {"look-back decoder": False, "causal TCN": True}
-    assert type(online_tracker(22050)) is OnlineNeuralTracker
+    assert rec is not None and rec["decoder"] == "heard"
+    assert rec["replaced"]["decoder"] == "causal"
+    assert rec["replaced"]["gates"]["passes"] == {"look-back decoder": False, "causal TCN": True}
+    tr = online_tracker(22050)
+    assert type(tr) is OnlineNeuralTracker and tr._heard is not None
+    tr._heard.close()
     lb = lookback_record()
     assert lb is rec["rejected_lookback"] or lb == rec["rejected_lookback"]
     for key in ("validation_f", "chosen_by", "git_commit", "low_confidence", "beat_offset_s"):

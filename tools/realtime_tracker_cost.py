@@ -47,6 +47,18 @@ GATE_MISS_SHARE = 0.01
 MODES = {"spread": True, "whole": False}  # push mode -> RealtimeConfig.spread_blocks
 
 
+def whole_tick_gate(table):
+    """The whole-tick gate per tracker and mode, from the per-run table (one row per tracker,
+    mode and repeat): median misses over repeats, their share of the ticks, and 'passes'."""
+    gate = (table.groupby(["tracker", "mode"])
+            .agg(median_misses=("deadline_misses", "median"), ticks=("ticks", "first"),
+                 median_tick_p99_ms=("tick_p99_ms", "median"), median_dt_max_s=("dt_max_s", "median"))
+            .reset_index())
+    gate["miss_share"] = gate.median_misses / gate.ticks
+    gate["passes"] = gate.miss_share <= GATE_MISS_SHARE
+    return gate
+
+
 def use_online_folder(folder: Path, scratch: Path) -> None:
     """Points the shipped-tracker lookups (`neural.CHECKPOINT_DIR`) at a folder whose `online` is
     `folder` and whose `offline` is the shipped one, and drops the cached models."""
@@ -116,12 +128,7 @@ def main(argv=None) -> None:
                     rows.append(row)
                     print(row, flush=True)
     table = pd.DataFrame(rows)
-    gate = (table.groupby(["tracker", "mode"])
-            .agg(median_misses=("deadline_misses", "median"), ticks=("ticks", "first"),
-                 median_tick_p99_ms=("tick_p99_ms", "median"), median_dt_max_s=("dt_max_s", "median"))
-            .reset_index())
-    gate["miss_share"] = gate.median_misses / gate.ticks
-    gate["passes"] = gate.miss_share <= GATE_MISS_SHARE
+    gate = whole_tick_gate(table)
     table.to_csv(args.table.with_suffix(".csv"), index=False)
     args.table.with_suffix(".md").write_text(
         f"Notebook 08's wall-clock timing run ({label}, {args.seconds:g} s, seed {SEED}) per online "

@@ -7,8 +7,8 @@ import sys
 
 NAME = "beats"
 HELP = "tempo (BPM) and beat times (s) of an audio file, offline or with the causal online tracker"
-# Tracker names: ours (neural, default), ours online with the causal TCN or with the look-back
-# decoder (whatever the shipped record names, "ours" runs), the earlier envelope tracker,
+# Tracker names: ours (neural, default; online, what the shipped record names), ours online with
+# the causal TCN alone or with the look-back decoder (whatever the shipped record names), the earlier envelope tracker,
 # librosa, madmom (optional).
 TRACKERS = ("ours", "ours-causal", "ours-lookback", "classic", "librosa", "madmom")
 ONLINE_ONLY = ("ours-causal", "ours-lookback")
@@ -22,8 +22,10 @@ def add_arguments(parser):
     parser.add_argument("--tracker", choices=TRACKERS, default="ours",
                         help="ours: the neural TCN + HMM (default; online, the decoder that "
                              "results/checkpoints/beat_tracker/online/decoder.json names: the causal "
-                             "TCN + forward filter); ours-causal: online only, the causal TCN + "
-                             "forward filter; ours-lookback: online only, the look-back decoder "
+                             "TCN + forward filter, its metrical level from the offline tracker on the "
+                             "audio heard so far); ours-causal: online only, the causal TCN + "
+                             "forward filter with the online level check alone; ours-lookback: online "
+                             "only, the look-back decoder "
                              "(not shipped: it failed the regression gates); "
                              "classic: the earlier envelope "
                              "tracker; librosa: librosa.beat.beat_track (offline only); madmom: "
@@ -64,6 +66,7 @@ def run(args) -> dict:
             confidence, candidates = tr.confidence, tr.tempo_candidates()
             threshold = tr.low_confidence_threshold
             extra["decoder"] = type(tr).__name__
+            extra["heard_level"] = getattr(tr, "_heard", None) is not None  # v19's level decisions
             extra["cost_per_block_ms"] = 1e3 * float(np.mean(tr.block_costs_s))
             extra["max_block_ms"] = 1e3 * float(np.max(tr.block_costs_s))
             extra["level_moves"] = tr.level_moves

@@ -594,8 +594,11 @@ def online_decoder(folder=None) -> dict | None:
     if rec["decoder"] == "heard":
         from mw_lib.music.heard_level import HeardLevelConfig
 
+        if not isinstance(rec.get("heard_level"), dict):
+            raise CheckpointError(f"{path}: the heard level's record lacks its heard_level "
+                                  "configuration (a HeardLevelConfig's fields)")
         try:
-            HeardLevelConfig(**rec.get("heard_level", {}))
+            HeardLevelConfig(**rec["heard_level"])
         except (TypeError, ValueError) as e:
             raise CheckpointError(f"{path}: bad heard_level record: {e}") from None
     sub = rec if rec["decoder"] == "lookback" else rec.get("rejected_lookback")
