@@ -67,7 +67,7 @@ def main(argv=None) -> int:
     from mw_lib.music.lookback import DECODER_FILE
     from mw_lib.commands.train_beats import name_and_folder
     from mw_lib.music.neural import (CHECKPOINT_DIR, hmm_config, load_meter, load_model,
-                                     lookback_record, track_online_neural)
+                                     lookback_record, online_decoder, track_online_neural)
     from mw_lib.music.train_beats import _git_commit
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -87,6 +87,10 @@ def main(argv=None) -> int:
     if (args.candidate or args.heard) and args.ship:
         raise SystemExit("error: --ship rewrites the shipped decoder record; a --candidate ships "
                          "with its folder, not through this record")
+    if args.ship and (lookback_rec := online_decoder()) is not None and lookback_rec["decoder"] == "heard":
+        raise SystemExit("error: the shipped record names the heard level (v19), which --ship does not "
+                         "weigh (it chooses between the look-back decoder and the causal tracker); "
+                         "v19 ships through tools/ship_heard_level.py")
     decoders = dict(DECODERS)
     if args.candidate:
         name, folder = args.candidate

@@ -16,6 +16,10 @@ no, and keeps the record it replaces (under 'replaced') and the look-back decode
 rejected (under 'rejected_lookback'). The test data chose nothing.
 
     python tools/ship_heard_level.py [--dry-run]
+    python tools/ship_heard_level.py --candidate-folder scratch/v19_candidate/online
+
+`--candidate-folder` only writes a copy of the shipped online folder whose record names the heard
+level (what `tools/realtime_tracker_cost.py v19=FOLDER` times before the real-time gate exists).
 """
 
 from __future__ import annotations
@@ -60,7 +64,25 @@ def main(argv=None) -> int:
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--dry-run", action="store_true", help="print the record, write nothing")
+    parser.add_argument("--candidate-folder", type=Path,
+                        help="write a copy of the shipped online folder naming the heard level there "
+                             "(for the real-time gate), nothing else")
     args = parser.parse_args(argv)
+    if args.candidate_folder is not None:
+        import shutil
+
+        dest = args.candidate_folder.resolve()
+        if dest == (CHECKPOINT_DIR / "online").resolve() or REPO_ROOT / "results" in dest.parents:
+            raise SystemExit(f"error: --candidate-folder {dest} is under results/: give a scratch folder")
+        shutil.rmtree(dest, ignore_errors=True)
+        shutil.copytree(CHECKPOINT_DIR / "online", dest)
+        old = online_decoder(dest)
+        base = old.get("replaced", old) if old else {}
+        (dest / DECODER_FILE).write_text(json.dumps(
+            {**base, "decoder": "heard", "heard_level": dataclasses.asdict(HeardLevelConfig())}, indent=1) + "\n")
+        online_decoder(dest)
+        print(f"wrote {dest}: the shipped online folder, its record naming the heard level")
+        return 0
     t0 = time.perf_counter()
     commit, clean = _git_commit()
     old = online_decoder()

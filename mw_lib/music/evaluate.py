@@ -293,7 +293,10 @@ def recovery_table(trackers=(OURS_ONLINE, OURS_LOOKBACK, CLASSIC_ONLINE), **kwar
 
 def block_costs(audio, sr, block_s: float = 0.02, tracker: str = "ours") -> dict:
     """Per-block processing cost of an online tracker ('ours': the shipped one, 'ours-causal',
-    'ours-lookback', 'classic') fed audio in blocks: `block_cost_stats` of its blocks."""
+    'ours-lookback', 'classic') fed audio in blocks: `block_cost_stats` of its blocks. Fed faster
+    than real time, the heard level's tracker waits for each offline decode at its frame (in real
+    time the decode has `latency_s` of audio to run beside it): those waits are taken out of the
+    blocks' costs and reported apart ('waits', 'wait_max_ms'; 0 for the other trackers)."""
     from mw_lib.music.neural import track_online_neural
     from mw_lib.music.online import track_online
 
@@ -305,7 +308,10 @@ def block_costs(audio, sr, block_s: float = 0.02, tracker: str = "ours") -> dict
     else:
         tr = track_online_neural(audio, sr, block_s=block_s, causal=tracker == "ours-causal",
                                  lookback=tracker == "ours-lookback")
-    return {"tracker": tracker, **block_cost_stats(tr.block_costs_s, block_s)}
+    costs = np.asarray(tr.block_costs_s, float)
+    waits = np.asarray(getattr(tr, "block_waits_s", None) or np.zeros(costs.size), float)
+    return {"tracker": tracker, **block_cost_stats(costs - waits, block_s),
+            "waits": int((waits > 0).sum()), "wait_max_ms": 1e3 * float(waits.max(initial=0.0))}
 
 
 def block_cost_stats(block_costs_s, block_s: float) -> dict:

@@ -23,6 +23,7 @@ frame by frame); the streaming tracker does not use it.
 from __future__ import annotations
 
 import dataclasses
+import time
 
 import numpy as np
 
@@ -183,6 +184,7 @@ class HeardLevelStream:
         self._pool = _worker() if asynchronous else None
         self.decisions: list[dict] = []  # every decision applied
         self.moves: list[tuple[int, float]] = []
+        self.wait_s = 0.0  # wall time spent waiting for late decodes (fed faster than real time, most)
 
     def push(self, features: np.ndarray, filt: ForwardFilter, level: "RecentreOnly") -> bool:
         """Records one frame (after the filter's and the level check's step); True when a decision
@@ -202,7 +204,10 @@ class HeardLevelStream:
         moved = False
         while self._pending and self._pending[0][0] <= t:
             _, job = self._pending.pop(0)
+            tic = time.perf_counter()
             d = job.result() if hasattr(job, "result") else decide(*job)
+            if hasattr(job, "result"):
+                self.wait_s += time.perf_counter() - tic
             if d is None:
                 continue
             self.decisions.append(d)

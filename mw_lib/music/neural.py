@@ -470,6 +470,7 @@ class OnlineNeuralTracker(OnlineBeatTracker):
             self._level = heard_level.RecentreOnly(chooser, self._space)
         else:
             self._level = LevelCorrector(chooser, self._space) if chooser is not None else None
+        self.block_waits_s: list[float] = []  # per block, with the heard level (`push`)
         self._acts = []          # beat activation of every frame so far
         self._last_pos = None
         self._frame_beats = []   # beats (frame index) where the MAP position wrapped
@@ -477,6 +478,17 @@ class OnlineNeuralTracker(OnlineBeatTracker):
         self._state = None
         # The confidence under which a result is flagged (chosen on validation for the model).
         self.low_confidence_threshold = low_confidence("online")
+
+    def push(self, block, t_start: float) -> list[float]:
+        """`OnlineBeatTracker.push`; with the heard level, `block_waits_s` also records each
+        block's wait for a late offline decode (within its `block_costs_s`)."""
+        if self._heard is None:
+            return super().push(block, t_start)
+        w0 = self._heard.wait_s
+        try:
+            return super().push(block, t_start)
+        finally:
+            self.block_waits_s.append(self._heard.wait_s - w0)
 
     def _on_mel_power(self, mel_power: np.ndarray) -> None:
         feats = frames_to_features(mel_power, self._ex.n_win)

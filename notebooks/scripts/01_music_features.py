@@ -15,7 +15,9 @@
 #    another soundfont, and a test-like set of dance tunes from another collection);
 # 2. draws the paper's Fig. 2 for a 3-s clip at 120 BPM (the mJS4 stand-in);
 # 3. folds the paper's three tempos into stepping frequencies;
-# 4. measures every tracker (ours offline, ours online (the causal-TCN decoder, shipped) and the
+# 4. measures every tracker (ours offline, ours online (shipped: the causal-TCN decoder with its
+#    metrical level from the offline tracker on the audio heard so far, v19), the causal-TCN decoder
+#    alone (shipped before v19) and the
 #    look-back decoder that validation F chose and the regression gates rejected, the earlier
 #    envelope trackers, librosa's
 #    default and, where installed, madmom) on the **test** set, public-domain tunes of the music21
@@ -287,26 +289,57 @@ plt.show()
 # shipped online tracker is the causal TCN again, and the look-back decoder stays available as
 # `--tracker ours-lookback` and in the tables below. This gate was added after the look-back
 # decoder had been evaluated once on the test set (it scored below the causal tracker there), so
-# the switch is not blind to the test result: both test numbers are reported. With `TRAIN =
-# True` all three tools are re-run on the new models.
+# the switch is not blind to the test result: both test numbers are reported.
+#
+# **The heard level (v19, shipped).** Held at the true tempo, the filter on the causal activation
+# reaches validation F 0.83 against the causal tracker's 0.75: most of the online loss is the
+# metrical level, which the online level check (a chooser over 8-s grids of the causal
+# activation) rarely corrects. So every 4 s from 6 s on, the offline tracker (centred ensemble,
+# Viterbi, its level chooser) decodes the last 24 s heard, in a worker thread beside the audio;
+# its decision applies 2.5 s after that audio ends and only corrects the level: when the offline
+# tempo is r times the filter's for a level ratio r != 1 (within 8 %), the filter's belief moves
+# onto the offline beat grid; the level is then held and re-centred by the level check, whose own
+# moves are off (`mw_lib.music.heard_level`). One configuration, declared with its rule before the
+# study ran (`python tools/heard_level_study.py`, about 45 min: four-set validation F at least
+# 0.01 higher and the re-lock gates in the same emulation; then the gates in the stream and the
+# real-time loop's whole-tick gate); it won on every validation set and
+# `python tools/ship_heard_level.py` wrote the record from those tables. The causal tracker alone
+# stays available as `--tracker ours-causal` and in the tables below. With `TRAIN = True` the tools
+# are re-run on the new models, in that order, and v19 ships again only if it wins again.
 
 # %%
-if TRAIN and not SMOKE:  # the comparison, the look-back record, then the gates, on the new models
+if TRAIN and not SMOKE:  # the comparison, the look-back record, the gates, then v19, on the new models
     import subprocess
     import sys
-    for tool in ("online_lookback.py", "ship_online_decoder.py", "online_decoder_gates.py"):
-        subprocess.run([sys.executable, str(REPO_ROOT / "tools" / tool)] + (["--ship"] if "gates" in tool else []),
-                       check=True)
+    tools = [["online_lookback.py"], ["ship_online_decoder.py"], ["online_decoder_gates.py", "--ship"],
+             ["heard_level_study.py"],
+             ["online_decoder_gates.py", "--heard", "--out", "results/tables/beat_online_gates_heard"],
+             ["ship_heard_level.py", "--candidate-folder", "scratch/v19_candidate/online"],
+             ["realtime_tracker_cost.py", "v7=results/checkpoints/beat_tracker/online",
+              "v19=scratch/v19_candidate/online", "--modes", "spread", "--repeats", "2",
+              "--table", "results/tables/realtime_tracker_cost_heard"],
+             ["ship_heard_level.py"]]
+    for tool, *tool_args in tools:
+        done = subprocess.run([sys.executable, str(REPO_ROOT / "tools" / tool), *tool_args], cwd=REPO_ROOT)
+        if done.returncode != 0 and tool == "ship_heard_level.py" and not tool_args:
+            print("v19 did not ship on the new models (see the message above): the causal tracker stays")
+        elif done.returncode != 0:
+            raise RuntimeError(f"tools/{tool} failed")
 diag = pd.read_csv(RESULTS_DIR / "tables" / "beat_online_diagnosis.csv")
 display(diag.round(4))
 display(pd.read_csv(RESULTS_DIR / "tables" / "beat_online_gates.csv").round(3))
+display(pd.read_csv(RESULTS_DIR / "tables" / "beat_heard_level.csv").round(4))
+display(pd.read_csv(RESULTS_DIR / "tables" / "beat_online_gates_heard.csv").round(3))
 dec = json.loads((CHECKPOINT_DIR / "online" / "decoder.json").read_text())
 lb = dec if dec["decoder"] == "lookback" else dec["rejected_lookback"]
+gates = dec.get("gates") or dec["replaced"]["gates"]  # the look-back / causal gates (v19's record keeps them)
 print(f"look-back decoder {lb['lookback']}: validation F {lb['validation_f']:.4f} "
       f"({', '.join(f'{k} {v:.3f}' for k, v in lb['validation_f_sets'].items())}), beat offset "
       f"{lb['beat_offset_s']} s, low confidence < {lb['low_confidence']:.3f}")
-print(f"shipped online decoder: {dec['decoder']} (validation F {dec['validation_f']:.4f}); gates passed: "
-      f"{dec['gates']['passes']}; rule: {dec['gates']['rule']}")
+print(f"look-back against causal gates passed: {gates['passes']}; rule: {gates['rule']}")
+print(f"shipped online decoder: {dec['decoder']} (validation F {dec['validation_f']:.4f}"
+      + (f" on four sets; heard level {dec['heard_level']}; chosen by {dec['chosen_by']}" if dec["decoder"] == "heard"
+         else "") + ")")
 
 # %% [markdown]
 # ## Beat tracking on the test-like validation set
@@ -318,7 +351,7 @@ print(f"shipped online decoder: {dec['decoder']} (validation F {dec['validation_
 
 # %%
 val_tracks = [(i, a, sr, b, "dance validation") for i, a, sr, b in dance_validation(N_DANCE_VAL)]
-val_trackers = [ev.OURS_OFFLINE, ev.OURS_ONLINE, ev.OURS_LOOKBACK, ev.LIBROSA]
+val_trackers = [ev.OURS_OFFLINE, ev.OURS_ONLINE, ev.OURS_CAUSAL, ev.OURS_LOOKBACK, ev.LIBROSA]
 if ev.madmom_available() is None:
     val_trackers += [ev.MADMOM_OFFLINE, ev.MADMOM_ONLINE]
 val_rows = ev.evaluate(val_tracks, trackers=val_trackers)
@@ -348,7 +381,7 @@ val_rows.pivot_table(index="tune type", columns="tracker", values="f_measure", s
 
 # %%
 mix_tracks = [(i, a, sr, b, "meter-mix validation") for i, a, sr, b in dance_validation_mix(N_MIX_VAL)]
-mix_rows = ev.evaluate(mix_tracks, trackers=[ev.OURS_OFFLINE, ev.OURS_ONLINE, ev.LIBROSA])
+mix_rows = ev.evaluate(mix_tracks, trackers=[ev.OURS_OFFLINE, ev.OURS_ONLINE, ev.OURS_CAUSAL, ev.LIBROSA])
 groups = {e["id"]: f"{e['type']} {e['meter']}" + (" dotted" if e.get("dotted") else "")
           for e in mix_manifest()}
 mix_rows["tune group"] = mix_rows["track"].map(groups)
@@ -373,7 +406,7 @@ mix_rows.pivot_table(index="tune group", columns="tracker", values="f_measure", 
 # %%
 second_tracks = [(i, a, sr, b, "second-source validation")
                  for i, a, sr, b in dance_validation_second_source(N_SECOND_VAL)]
-second_rows = ev.evaluate(second_tracks, trackers=[ev.OURS_OFFLINE, ev.OURS_ONLINE, ev.LIBROSA])
+second_rows = ev.evaluate(second_tracks, trackers=[ev.OURS_OFFLINE, ev.OURS_ONLINE, ev.OURS_CAUSAL, ev.LIBROSA])
 second_rows["tune group"] = second_rows["track"].map(
     {e["id"]: f"{e['type']} {e['meter']}" for e in second_source_manifest()})
 second_table = ev.summary_table(second_rows)
@@ -441,7 +474,9 @@ pd.DataFrame(rows)
 #
 # Trackers: **ours offline** (centred TCN + Viterbi), **ours online** (the shipped online
 # tracker, fed 20-ms blocks as the robot hears them: the causal TCN with the forward filter on the
-# frame just heard and the online level check), **ours online, look-back** (the centred TCN over
+# frame just heard, its level from the offline tracker on the audio heard so far, v19), **ours
+# online, causal TCN** (the same without v19: the online level check alone; shipped before v19,
+# whose test numbers it repeats), **ours online, look-back** (the centred TCN over
 # the last 10 s heard every 0.1 s and the forward filter 0.3 s behind the audio, its beats
 # predicted ahead; the best online decoder on validation F, rejected by the regression gates
 # above), **classic offline / online** (the earlier
@@ -459,7 +494,7 @@ standins = list(PAPER_TEMPOS) + [i for i in aist_ids() if i not in PAPER_TEMPOS]
 for aist_id in standins:
     a, sr, b = standin_track(aist_id)
     tracks.append((aist_id, a, sr, b, "stand-ins"))
-trackers = [ev.OURS_OFFLINE, ev.OURS_ONLINE, ev.OURS_LOOKBACK, ev.CLASSIC_OFFLINE, ev.CLASSIC_ONLINE,
+trackers = [ev.OURS_OFFLINE, ev.OURS_ONLINE, ev.OURS_CAUSAL, ev.OURS_LOOKBACK, ev.CLASSIC_OFFLINE, ev.CLASSIC_ONLINE,
             ev.LIBROSA]
 if ev.madmom_available() is None:
     trackers += [ev.MADMOM_OFFLINE, ev.MADMOM_ONLINE]
@@ -516,12 +551,12 @@ else:
 # 20-ms block of a 30-s track (the block's budget is its own 20 ms).
 
 # %%
-recovery = ev.recovery_table()
+recovery = ev.recovery_table(trackers=(ev.OURS_ONLINE, ev.OURS_CAUSAL, ev.OURS_LOOKBACK, ev.CLASSIC_ONLINE))
 recovery.to_csv(TABLE_DIR / "beat_tracker_recovery.csv", index=False)
 display(recovery)
 a, sr, _ = standin_track("mJB1")
 costs = pd.DataFrame([ev.block_costs(a[: int((10 if SMOKE else 30) * sr)], sr, tracker=t)
-                      for t in ("ours", "ours-lookback", "classic")])
+                      for t in ("ours", "ours-causal", "ours-lookback", "classic")])
 costs.to_csv(TABLE_DIR / "beat_tracker_block_cost.csv", index=False)
 costs
 
@@ -565,6 +600,9 @@ c = costs.set_index("tracker")
 lines.append("* One 20-ms block costs (median / p99 / max, ms): "
              + "; ".join(f"{t} {c.loc[t, 'median_ms']:.2f} / {c.loc[t, 'p99_ms']:.2f} / {c.loc[t, 'max_ms']:.2f}"
                          for t in c.index)
-             + " (the look-back decoder runs the TCN over 10 s every fifth block: its p99 and max).")
+             + " (the look-back decoder runs the TCN over 10 s every fifth block: its p99 and max; the heard "
+               f"level's decodes run in a worker thread: fed faster than real time here, {c.loc['ours', 'waits']} "
+               f"blocks waited for one, at most {c.loc['ours', 'wait_max_ms']:.0f} ms, taken out of the costs; "
+               "notebook 08 times it in real time).")
 from IPython.display import Markdown
 Markdown("\n".join(lines))
