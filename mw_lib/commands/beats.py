@@ -17,7 +17,7 @@ ONLINE_ONLY = ("ours-causal", "ours-lookback")
 def add_arguments(parser):
     parser.add_argument("audio", metavar="AUDIO", help="audio file (wav, flac, ogg, mp3 ...)")
     parser.add_argument("--online", action="store_true",
-                        help="feed the file in blocks to the causal tracker and report the beats it "
+                        help="feed the file in blocks to the shipped online tracker and report the beats it "
                              "announced (default: offline, the whole file at once)")
     parser.add_argument("--tracker", choices=TRACKERS, default="ours",
                         help="ours: the neural TCN + HMM (default; online, the decoder that "

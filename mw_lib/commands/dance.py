@@ -35,9 +35,11 @@ def add_arguments(parser):
     parser.add_argument("--tracker", choices=("ours", "ours-causal", "ours-lookback", "classic"),
                         default="ours",
                         help="beat tracker: ours (neural TCN + HMM, default; with --realtime the "
-                             "shipped online tracker), ours-causal / ours-lookback (with "
-                             "--realtime: the causal-TCN tracker / the look-back decoder, which "
-                             "failed the regression gates) or classic (envelope)")
+                             "shipped online tracker: the causal TCN with its level from the offline "
+                             "tracker on the audio heard so far), ours-causal / ours-lookback (with "
+                             "--realtime: the causal-TCN tracker with the online level check alone / "
+                             "the look-back decoder, which failed the regression gates) or classic "
+                             "(envelope)")
     parser.add_argument("--truth", default=None, metavar="BEATS",
                         help="file of the music's true beat times (s; whitespace, comma or JSON "
                              "list): the footfalls are also scored against them (`against_truth`)")

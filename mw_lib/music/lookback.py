@@ -198,9 +198,11 @@ def example_rows(job) -> dict:
     return f
 
 
-# -- the shipped online decoder (tools/ship_online_decoder.py) -----------------------------------
+# -- the shipped online decoder (tools/ship_online_decoder.py, online_decoder_gates.py --ship,
+# ship_heard_level.py) ----------------------------------------------------------------------------
 # Beside the online model: which decoder the shipped online tracker runs (absent: the causal TCN
-# with its forward filter, `neural.OnlineNeuralTracker`).
+# with its forward filter, `neural.OnlineNeuralTracker`; shipped: that tracker with v19's heard
+# level, `neural.online_decoder`).
 DECODER_FILE = "decoder.json"
 # The diagnosis row the shipped decoder is (chosen there: the highest validation F).
 SHIPPED_ROW = f"look-back {CHOOSER_DELAY * 10} ms, filter + level check (online chooser)"

@@ -653,8 +653,8 @@ def lookback_tracker(sr: int, folder=None, **kwargs) -> "OnlineLookbackTracker":
 
 def online_tracker(sr: int, folder=None, **kwargs) -> OnlineNeuralTracker:
     """The shipped online tracker: what `online_decoder` names (the look-back decoder,
-    `lookback_tracker`, or the causal-TCN tracker); the causal-TCN tracker when there is no
-    record. kwargs go to the tracker (update_every_s, median_of, warmup_s ...)."""
+    `lookback_tracker`, the causal-TCN tracker, or that tracker with v19's heard level, as
+    shipped); the causal-TCN tracker when there is no record. kwargs go to the tracker (update_every_s, median_of, warmup_s ...)."""
     rec = online_decoder(folder)
     if rec is None or rec["decoder"] == "causal":
         return OnlineNeuralTracker(sr, **kwargs)

@@ -3,7 +3,9 @@ with latency compensation and the tempo fold.
 
 `MusicFollower` feeds the timestamped blocks to the online tracker: by default the shipped one,
 `mw_lib.music.neural.online_tracker` (what its record names: the causal TCN with the filter on the
-frame just heard, `OnlineNeuralTracker`), 'ours-causal' (that tracker, whatever the record says),
+frame just heard, `OnlineNeuralTracker`, its metrical level from the offline tracker on the audio
+heard so far, decoded in a worker thread, v19 `mw_lib.music.heard_level`), 'ours-causal' (the
+causal tracker with the online level check alone, whatever the record says),
 'ours-lookback' (`neural.lookback_tracker`: the centred TCN over the heard past, the HMM forward
 filter 0.3 s behind; not shipped, it failed the regression gates), or the classic
 `mw_lib.music.OnlineBeatTracker` (tempo re-estimated every 0.25 s); either
