@@ -30,7 +30,9 @@ TABLES = REPO_ROOT / "results/tables"
 PER_TRACK = ("beat_tracking_per_track.csv", "beat_tracking_validation_per_track.csv",
              "beat_tracking_validation_mix_per_track.csv",
              "beat_tracking_validation_second_source_per_track.csv",
-             "beat_tracking_extended_per_track.csv")  # the last when tools/extended_test.py has run
+             "beat_tracking_extended_per_track.csv",  # when tools/extended_test.py has run
+             # v7 (the online tracker before v19, now 'ours online, causal TCN') on the extended set
+             "beat_tracker_online_v7/beat_tracking_extended_per_track.csv")
 DANCE = {"real music (test)": "rhythm_real_music_vs_truth_per_track.csv",
          "real music (extended test)": "rhythm_real_music_extended_vs_truth_per_track.csv"}
 TEST = "real music (test)"
@@ -41,7 +43,8 @@ GOAL_F = 0.85
 GOAL_SHARE = 0.95
 DANCE_TOL_S = 0.06
 PAIRS = (("ours offline", "librosa default"), ("ours offline", "madmom offline"),
-         ("ours online", "madmom online"), ("ours offline", "ours online"))
+         ("ours online", "madmom online"), ("ours offline", "ours online"),
+         ("ours online", "ours online, causal TCN"))  # the last: v19 against the tracker it replaced
 
 
 def _fmt(m, lo, hi) -> dict:
