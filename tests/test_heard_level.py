@@ -101,6 +101,11 @@ def test_the_stream_gives_the_emulation_beats_and_moves():
     assert [(m["t_s"], m["ratio"]) for m in tr.level_moves if m["t_s"] >= cfg.first_s + cfg.latency_s] == \
         [(round(f / FPS, 3), round(r, 4)) for f, r in em["moves"]]
     assert [d["bpm"] for d in tr._heard.decisions] == [d["bpm"] for d in dec]
+    # Each block's wait for a late decode is recorded apart, within the block's cost.
+    waits = np.asarray(tr.block_waits_s)
+    assert waits.size == len(tr.block_costs_s) and (waits >= 0).all()
+    assert (waits <= np.asarray(tr.block_costs_s) + 1e-9).all()
+    assert waits.sum() == pytest.approx(tr._heard.wait_s)
 
 
 def test_a_record_naming_the_heard_level_makes_it_the_online_tracker(tmp_path):
