@@ -411,6 +411,8 @@ def test_beats_command_reports_confidence_and_candidates(tmp_path):
             assert res["decoder"] == {"causal": "OnlineNeuralTracker", "heard": "OnlineNeuralTracker",
                                       "lookback": "OnlineLookbackTracker"}[shipped_decoder]
             assert res["heard_level"] == (shipped_decoder == "heard")
+            if res["heard_level"]:  # the waits for late decodes lie within the longest block
+                assert 0 <= res["decode_waits"]["max_ms"] <= res["max_block_ms"] + 1e-6
         if "ours-causal" in extra:
             assert res["decoder"] == "OnlineNeuralTracker" and not res["heard_level"]
         if "ours-lookback" in extra:
