@@ -82,3 +82,4 @@ def test_the_candidate_folder_is_the_shipped_one_naming_the_heard_level(tmp_path
 def test_the_causal_gates_tool_does_not_overwrite_a_heard_record():
     with pytest.raises(SystemExit, match="heard level"):
         _tool("online_decoder_gates").main(["--ship"])
+
