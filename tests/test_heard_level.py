@@ -83,6 +83,28 @@ def test_a_decision_moves_the_filter_to_its_level_and_holds_it():
     assert same["moves"] == []
 
 
+def test_v20_moves_the_phase_at_the_filters_own_level_only_past_its_share():
+    from mw_lib.music.neural import hmm_config, load_meter
+
+    n = 20 * FPS
+    act = _clicks(n, 50)  # the filter locks at 120 BPM on the clicks (frames 0, 50, ...)
+    feats = np.zeros((n, 64), np.float32)
+    hmm, chooser = hmm_config("online"), load_meter("online")
+    off = {"apply_frame": 850, "bpm": 120.0, "last_beat_frame": 825, "heard_frames": 597}  # half a beat off
+    args = (act, hmm, chooser, np.full(n, 0.1), feats)
+    assert filter_track_heard(*args, [off])["moves"] == []  # v19: the level is held, the phase kept
+    out = filter_track_heard(*args, [off], phase_share=0.25)
+    assert out["moves"] == [(850, 1.0)]
+    first = out["beats"][out["beats"] > 8.5][0]
+    frame = int(round((first - hmm.beat_offset_s) * FPS))
+    assert abs(frame % 50 - 25) <= 2  # the next beat is on the offline grid, between two clicks
+    # In phase within the share (5 of 50 frames off), or at another tempo within the band: no phase move.
+    near = {**off, "last_beat_frame": 805}
+    assert filter_track_heard(*args, [near], phase_share=0.25)["moves"] == []
+    with pytest.raises(ValueError, match="phase_share"):
+        HeardLevelConfig(phase_share=0.5)
+
+
 def test_the_stream_gives_the_emulation_beats_and_moves():
     """`OnlineNeuralTracker(heard=...)` (the decode in a worker thread, each decision awaited at
     its frame) announces the beats `filter_track_heard` computes from the whole signal's frames."""

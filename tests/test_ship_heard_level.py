@@ -37,7 +37,8 @@ def test_the_shipped_record_is_what_the_tool_writes(causal_incumbent, capsys):
     rec = json.loads(capsys.readouterr().out)
     shipped = json.loads((CHECKPOINT_DIR / "online" / "decoder.json").read_text())
     assert rec["decoder"] == shipped["decoder"] == "heard"
-    assert rec["heard_level"] == shipped["heard_level"] == HeardLevelConfig().__dict__
+    assert HeardLevelConfig(**rec["heard_level"]) == HeardLevelConfig(**shipped["heard_level"]) \
+        == HeardLevelConfig()  # v19: no phase share (v20's field defaults to None)
     assert all(rec["checks"].values()) and rec["checks"] == shipped["checks"]
     study = pd.read_csv(tool.STUDY).set_index("decoder")
     assert rec["validation_f"] == pytest.approx(study.loc["heard level (v19)", "validation_f_4sets"])

@@ -50,12 +50,18 @@ class HeardLevelConfig:
     """the decoded audio: at most this many seconds before the decode"""
     band: float = 0.08
     """relative tolerance within which the offline tempo counts as r x the filter's"""
+    phase_share: float | None = None
+    """None (v19, shipped): a decision at the filter's own level (r = 1) only holds it. A share of
+    the beat (v20, a candidate not yet measured): such a decision also moves the filter onto the
+    offline beat grid when the two grids' phases differ by more than this share of the beat"""
 
     def __post_init__(self):
         if not (self.first_s >= 2.0 and self.every_s > 0 and self.latency_s >= 0
-                and self.history_s >= self.first_s and 0 < self.band < 0.2):
+                and self.history_s >= self.first_s and 0 < self.band < 0.2
+                and (self.phase_share is None or 0 < self.phase_share < 0.5)):
             raise ValueError(f"HeardLevelConfig needs first_s >= 2, every_s > 0, latency_s >= 0, "
-                             f"history_s >= first_s and 0 < band < 0.2, got {self}")
+                             f"history_s >= first_s, 0 < band < 0.2 and phase_share None or in (0, 0.5), "
+                             f"got {self}")
 
 
 def heard_frames(t_s: float) -> int:
@@ -107,18 +113,26 @@ def offline_decisions(features: np.ndarray, model, hmm: HMMConfig, chooser,
 
 
 def apply_decision(filt: ForwardFilter, level: "RecentreOnly", d: dict, t: int,
-                   band: float = HeardLevelConfig.band) -> float | None:
+                   band: float = HeardLevelConfig.band, phase_share: float | None = None) -> float | None:
     """Applies one decision at frame t: turns the online chooser's own moves off, moves the filter
     onto the offline grid when the offline tempo is another level of the filter's (returns that
-    ratio; None when nothing moved), then holds the filter's level."""
+    ratio; None when nothing moved) or, with `phase_share` (v20), when it is the filter's own level
+    and the grids' phases differ by more than that share of the filter's beat (returns 1.0), then
+    holds the filter's level."""
     sp = level.space
     level.allow_moves = False
-    bpm0 = 60.0 * FPS / sp.state_interval[filt.map_state()]
+    s = filt.map_state()
+    tau = int(sp.state_interval[s])
+    bpm0 = 60.0 * FPS / tau
     r = level_ratio(d["bpm"], bpm0, band)
+    since = t - d["last_beat_frame"]  # frames from the offline grid's last beat to now
     moved = None
-    if r is not None and r != 1.0 and level.move_onto_grid(filt, 60.0 * FPS / d["bpm"],
-                                                           t - d["last_beat_frame"]):
+    if r is not None and r != 1.0 and level.move_onto_grid(filt, 60.0 * FPS / d["bpm"], since):
         moved = r
+    elif r == 1.0 and phase_share is not None:
+        off = (int(sp.state_position[s]) - int(round(since))) % tau
+        if min(off, tau - off) > phase_share * tau and level.move_onto_grid(filt, float(tau), since):
+            moved = 1.0
     level._hold(60.0 * FPS / sp.state_interval[filt.map_state()])
     return moved
 
@@ -136,7 +150,7 @@ def level_ratio(bpm_offline: float, bpm_filter: float, band: float) -> float | N
 
 def filter_track_heard(act: np.ndarray, cfg: HMMConfig, chooser, downbeat: np.ndarray,
                        features: np.ndarray, decisions: list[dict],
-                       band: float = HeardLevelConfig.band) -> dict:
+                       band: float = HeardLevelConfig.band, phase_share: float | None = None) -> dict:
     """`neural.filter_track` with the level from `decisions` (`offline_decisions`): until the first
     decision applies, the online level check as shipped; from then on the online chooser only
     re-centres the held level (its own moves are off), and each decision moves the filter when
@@ -144,7 +158,8 @@ def filter_track_heard(act: np.ndarray, cfg: HMMConfig, chooser, downbeat: np.nd
     announced beats (s) and the moves the decisions made [(frame, ratio)]."""
     from mw_lib.music.neural import filter_track
 
-    out = filter_track(act, cfg, chooser, downbeat, features, decisions=decisions, band=band)
+    out = filter_track(act, cfg, chooser, downbeat, features, decisions=decisions, band=band,
+                       phase_share=phase_share)
     return {"beats": out["beats"], "moves": out["moves"]}
 
 
@@ -211,7 +226,7 @@ class HeardLevelStream:
             if d is None:
                 continue
             self.decisions.append(d)
-            r = apply_decision(filt, level, d, t, self.cfg.band)
+            r = apply_decision(filt, level, d, t, self.cfg.band, self.cfg.phase_share)
             if r is not None:
                 moved = True
                 self.moves.append((t, r))

@@ -206,14 +206,15 @@ class LevelCorrector:
 
 def filter_track(act: np.ndarray, cfg: HMMConfig = HMMConfig(), chooser=None,
                  downbeat: np.ndarray | None = None, features: np.ndarray | None = None,
-                 decisions: list | None = None, band: float | None = None) -> dict:
+                 decisions: list | None = None, band: float | None = None,
+                 phase_share: float | None = None) -> dict:
     """Runs the forward filter over an activation: announced beats (s), the most likely interval
     and position at every frame, and the tempo posterior averaged over frames. With a metrical-
     level chooser (`LevelCorrector`; needs the downbeat activation and the network's input
     features), the filter is moved onto the level the chooser picks, as the streaming tracker
     does. With `decisions` (v19, `heard_level.offline_decisions`; needs the chooser) each is
-    applied at its frame (`heard_level.apply_decision`, tolerance `band`), and 'moves' lists the
-    moves they made [(frame, ratio)]."""
+    applied at its frame (`heard_level.apply_decision`, tolerance `band`, v20's `phase_share`), and
+    'moves' lists the moves they made [(frame, ratio)]."""
     from mw_lib.music import heard_level
 
     sp = state_space(cfg)
@@ -235,7 +236,7 @@ def filter_track(act: np.ndarray, cfg: HMMConfig = HMMConfig(), chooser=None,
         filt.step(a)
         moved = level is not None and level.step(filt, a, downbeat[t], features[t])
         while todo and todo[0]["apply_frame"] <= t:
-            r = heard_level.apply_decision(filt, level, todo.pop(0), t, band)
+            r = heard_level.apply_decision(filt, level, todo.pop(0), t, band, phase_share)
             if r is not None:
                 moved = True
                 moves.append((t, r))
