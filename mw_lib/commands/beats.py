@@ -66,11 +66,9 @@ def run(args) -> dict:
             confidence, candidates = tr.confidence, tr.tempo_candidates()
             threshold = tr.low_confidence_threshold
             extra["decoder"] = type(tr).__name__
-            extra["heard_level"] = getattr(tr, "_heard", None) is not None  # v19's level decisions
+            extra["heard_level"] = tr._heard is not None  # v19's level decisions
             if extra["heard_level"]:  # fed faster than real time, a block may wait for a decode
-                waits = np.asarray(tr.block_waits_s, float)
-                extra["decode_waits"] = {"blocks": int((waits > 0).sum()),
-                                         "max_ms": 1e3 * float(waits.max(initial=0.0))}
+                extra["decode_waits"] = tr.decode_waits
             extra["cost_per_block_ms"] = 1e3 * float(np.mean(tr.block_costs_s))
             extra["max_block_ms"] = 1e3 * float(np.max(tr.block_costs_s))
             extra["level_moves"] = tr.level_moves

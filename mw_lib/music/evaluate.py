@@ -309,9 +309,13 @@ def block_costs(audio, sr, block_s: float = 0.02, tracker: str = "ours") -> dict
         tr = track_online_neural(audio, sr, block_s=block_s, causal=tracker == "ours-causal",
                                  lookback=tracker == "ours-lookback")
     costs = np.asarray(tr.block_costs_s, float)
-    waits = np.asarray(getattr(tr, "block_waits_s", None) or np.zeros(costs.size), float)
-    return {"tracker": tracker, **block_cost_stats(costs - waits, block_s),
-            "waits": int((waits > 0).sum()), "wait_max_ms": 1e3 * float(waits.max(initial=0.0))}
+    waits = getattr(tr, "decode_waits", None)  # the heard level's tracker only
+    if waits is not None:
+        costs = costs - np.asarray(tr.block_waits_s, float)
+    else:
+        waits = {"blocks": 0, "max_ms": 0.0}
+    return {"tracker": tracker, **block_cost_stats(costs, block_s),
+            "waits": waits["blocks"], "wait_max_ms": waits["max_ms"]}
 
 
 def block_cost_stats(block_costs_s, block_s: float) -> dict:

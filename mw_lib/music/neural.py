@@ -491,6 +491,15 @@ class OnlineNeuralTracker(OnlineBeatTracker):
         finally:
             self.block_waits_s.append(self._heard.wait_s - w0)
 
+    @property
+    def decode_waits(self) -> dict | None:
+        """With the heard level: {'blocks' (how many blocks waited for a late offline decode),
+        'max_ms' (the longest wait)}; None without it."""
+        if self._heard is None:
+            return None
+        waits = np.asarray(self.block_waits_s, float)
+        return {"blocks": int((waits > 0).sum()), "max_ms": 1e3 * float(waits.max(initial=0.0))}
+
     def _on_mel_power(self, mel_power: np.ndarray) -> None:
         feats = frames_to_features(mel_power, self._ex.n_win)
         sp = self._space
